@@ -1,0 +1,548 @@
+"""The ``clearance`` command-line tool.
+
+Every command prints a readable table, or with ``--json`` one JSON object on stdout.
+Errors are one line on stderr ("clearance: expected …, got …") and a documented exit
+code, never a traceback:
+
+====  =====================================================
+code  meaning
+====  =====================================================
+0     approve (or success, for commands that do not decide)
+1     reject
+2     bad input
+3     continue / undecided
+4     runtime failure
+====  =====================================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from clearance import __version__
+from clearance.errors import (
+    EXIT_APPROVE,
+    EXIT_BAD_INPUT,
+    EXIT_CONTINUE,
+    EXIT_REJECT,
+    EXIT_RUNTIME_FAILURE,
+    ClearanceError,
+    InvalidInputError,
+    expected,
+)
+
+DECISION_EXIT = {"approve": EXIT_APPROVE, "reject": EXIT_REJECT, "continue": EXIT_CONTINUE}
+
+
+class _UsageError(Exception):
+    """argparse's own complaints, turned into one line and exit 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        required = "the following arguments are required: "
+        if message.startswith(required):
+            message = f"expected the option {message[len(required):]}, got nothing"
+        elif message.startswith("one of the arguments "):
+            options = message[len("one of the arguments "):].replace(" is required", "")
+            message = f"expected one of {options}, got none of them"
+        else:
+            match = re.match(r"(argument [^:]+: )invalid choice: (.+?) \(choose from (.+)\)$", message)
+            if match:
+                message = f"{match[1]}expected one of {match[3]}, got {match[2]}"
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+# ---------------------------------------------------------------------------
+# Argument types: each says what it expected and what it got.
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected("a number", text)) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(expected("a finite number", text))
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected("an integer", text)) from None
+
+
+def parse_p_grid(text: str) -> list[float]:
+    """``START:STOP:STEP`` (STOP included) → list of p in [0, 1]."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise InvalidInputError(expected("a p-grid START:STOP:STEP", text))
+    try:
+        start, stop, step = (float(x) for x in parts)
+    except ValueError:
+        raise InvalidInputError(expected("a p-grid START:STOP:STEP of numbers", text)) from None
+    if not all(math.isfinite(v) for v in (start, stop, step)) or step <= 0 or start > stop:
+        raise InvalidInputError(expected("a p-grid with START ≤ STOP and STEP > 0", text))
+    if start < 0 or stop > 1:
+        raise InvalidInputError(expected("a p-grid inside [0, 1]", text))
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if count > 100_000:
+        raise InvalidInputError(expected("a p-grid of at most 100000 points", text))
+    return [min(stop, start + k * step) for k in range(count)]
+
+
+def parse_outcomes(text: str, source: str = "outcomes") -> list[int]:
+    """A string of 0/1 characters (whitespace and commas ignored) → list of outcomes."""
+    cleaned = "".join(ch for ch in text if ch not in " \t\r\n,")
+    if not cleaned:
+        raise InvalidInputError(expected(f"{source} with at least one 0/1 outcome", text[:40]))
+    bad = next((ch for ch in cleaned if ch not in "01"), None)
+    if bad is not None:
+        raise InvalidInputError(expected(f"{source} made of 0 and 1 only", bad))
+    return [int(ch) for ch in cleaned]
+
+
+def read_text_file(path: str, what: str) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(expected(f"a readable {what}", f"{path} ({exc.__class__.__name__})")) from None
+
+
+# ---------------------------------------------------------------------------
+# Shared options
+
+
+def add_rule_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("decision rule (defaults: the paper's tab:validation_parameters)")
+    g.add_argument("--p0", type=_float, default=0.95, help="required capability p0 (default 0.95)")
+    g.add_argument("--tau-accept", type=_float, default=0.95, help="approve when q_n ≥ τ_A (default 0.95)")
+    g.add_argument("--tau-reject", type=_float, default=0.05, help="reject when q_n ≤ τ_R (default 0.05)")
+    g.add_argument("--min-rollouts", type=_int, default=30, help="N_min: no decision before (default 30)")
+    g.add_argument("--max-rollouts", type=_int, default=100, help="N_max: horizon (default 100)")
+    g.add_argument("--prior-alpha", type=_float, default=1.0, help="Beta prior α0 (default 1)")
+    g.add_argument("--prior-beta", type=_float, default=1.0, help="Beta prior β0 (default 1)")
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def bayes_rule_from_args(args: argparse.Namespace):
+    from clearance.stats import BayesianRule, BetaPrior
+
+    return BayesianRule(
+        p0=args.p0,
+        tau_accept=args.tau_accept,
+        tau_reject=args.tau_reject,
+        prior=BetaPrior(args.prior_alpha, args.prior_beta),
+        min_rollouts=args.min_rollouts,
+        max_rollouts=args.max_rollouts,
+    )
+
+
+def rule_from_args(args: argparse.Namespace):
+    from clearance.stats import ClopperPearsonRule, EmpiricalRule, SPRTRule, SuccessRunRule
+
+    name = getattr(args, "rule", "bayes")
+    bayes = bayes_rule_from_args(args)  # validates the shared options in every case
+    if name == "bayes":
+        return bayes
+    if name == "empirical":
+        return EmpiricalRule(p0=args.p0, rollouts=args.max_rollouts)
+    if name == "clopper-pearson":
+        return ClopperPearsonRule(p0=args.p0, confidence=args.confidence, rollouts=args.max_rollouts)
+    if name == "success-run":
+        return SuccessRunRule(reliability=args.p0, confidence=args.confidence)
+    return SPRTRule(p0=args.p0, p1=args.sprt_p1, alpha=args.sprt_alpha, beta=args.sprt_beta,
+                    min_rollouts=1, max_rollouts=args.max_rollouts)
+
+
+# ---------------------------------------------------------------------------
+# Output
+
+
+def emit(args: argparse.Namespace, payload: dict[str, Any], table: Callable[[], None]) -> None:
+    if getattr(args, "json", False):
+        sys.stdout.write(json.dumps(payload, indent=2, default=_json_default) + "\n")
+    else:
+        table()
+
+
+def _json_default(obj: object) -> object:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+def fmt_prob(x: float) -> str:
+    if x == 0.0:
+        return "0"
+    if x < 1e-4 or (1 - x) < 1e-4 < x:
+        return f"{x:.4g}" if x < 1e-4 else f"1 − {1 - x:.3g}"
+    return f"{x:.4f}"
+
+
+def decision_style(decision: str) -> str:
+    return {"approve": "bold green", "reject": "bold red"}.get(decision, "bold yellow")
+
+
+# ---------------------------------------------------------------------------
+# Commands of the statistics core
+
+
+def cmd_posterior(args: argparse.Namespace) -> int:
+    from clearance.stats import BetaPrior
+    from clearance.stats._checks import check_counts
+
+    s, n = check_counts(args.successes, args.trials)
+    rule = bayes_rule_from_args(args)
+    # The posterior judges the evidence as it stands, so more than N_max trials is allowed.
+    if n > rule.max_rollouts:
+        rule = rule.with_max_rollouts(n)
+    post = BetaPrior(args.prior_alpha, args.prior_beta).update(s, n)
+    lo, hi = post.credible_interval(0.95)
+    decision = rule.decide(s, n).value
+    payload = {
+        "successes": s,
+        "failures": n - s,
+        "trials": n,
+        "prior_alpha": post.prior.alpha,
+        "prior_beta": post.prior.beta,
+        "posterior_alpha": post.alpha,
+        "posterior_beta": post.beta,
+        "posterior_mean": post.mean,
+        "posterior_variance": post.variance,
+        "credible_interval": [lo, hi],
+        "p0": rule.p0,
+        "approval_probability": post.approval_probability(rule.p0),
+        "false_approval_risk": post.false_approval_risk(rule.p0),
+        "tau_accept": rule.tau_accept,
+        "tau_reject": rule.tau_reject,
+        "min_rollouts": rule.min_rollouts,
+        "decision": decision,
+    }
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=f"Posterior after {s} safe of {n} rollouts", show_header=False)
+        t.add_row("posterior", f"Beta({post.alpha:g}, {post.beta:g})")
+        t.add_row("posterior mean", f"{post.mean:.4f}")
+        t.add_row("posterior variance", f"{post.variance:.3g}")
+        t.add_row("95 % credible interval", f"[{lo:.4f}, {hi:.4f}]")
+        t.add_row(f"approval probability q = P(p ≥ {rule.p0:g})", fmt_prob(payload["approval_probability"]))
+        t.add_row("false-approval risk 1 − q", fmt_prob(payload["false_approval_risk"]))
+        t.add_row("decision", f"[{decision_style(decision)}]{decision.upper()}[/]")
+        console().print(t)
+
+    emit(args, payload, table)
+    return DECISION_EXIT[decision]
+
+
+def cmd_sequential(args: argparse.Namespace) -> int:
+    from clearance.stats import run_sequential
+
+    if args.outcomes is not None:
+        outcomes = parse_outcomes(args.outcomes)
+    else:
+        outcomes = parse_outcomes(read_text_file(args.outcomes_file, "outcomes file"), "outcomes file")
+    rule = bayes_rule_from_args(args)
+    result = run_sequential(rule, outcomes)
+    decision = result.decision.value
+    payload = {
+        "decision": decision,
+        "stopping_time": result.stopping_time,
+        "trials": result.trials,
+        "successes": result.successes,
+        "failures": result.failures,
+        "approval_probability": result.trajectory[-1].statistic,
+        "false_approval_risk": rule.prior.update(result.successes, result.trials).false_approval_risk(rule.p0),
+        "outcomes_given": len(outcomes),
+        "outcomes_ignored": result.outcomes_ignored,
+        "rule": rule.describe(),
+        "trajectory": [
+            {"n": st.n, "successes": st.successes, "approval_probability": st.statistic, "decision": st.decision.value}
+            for st in result.trajectory
+        ],
+    }
+
+    def table() -> None:
+        c = console()
+        stop = "—" if result.stopping_time is None else str(result.stopping_time)
+        c.print(f"[{decision_style(decision)}]{decision.upper()}[/]  stopping time N_π = {stop}, "
+                f"S = {result.successes}, F = {result.failures}, q = {fmt_prob(payload['approval_probability'])}")
+        if result.outcomes_ignored:
+            c.print(f"{result.outcomes_ignored} outcomes after the stopping time were not used.")
+        if result.stopping_time is None:
+            c.print(f"The outcomes ran out at n = {result.trials} before the rule decided (N_max = {rule.max_rollouts}).")
+
+    emit(args, payload, table)
+    return DECISION_EXIT[decision]
+
+
+def _p_values(args: argparse.Namespace) -> list[float]:
+    if args.p_grid is not None:
+        return parse_p_grid(args.p_grid)
+    return list(args.p)
+
+
+def cmd_oc(args: argparse.Namespace) -> int:
+    from clearance.stats import false_approval_rate, operating_characteristics
+
+    rule = rule_from_args(args)
+    oc = operating_characteristics(rule, _p_values(args))
+    far = false_approval_rate(rule)
+    rows = [
+        {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u), "expected_rollouts": float(e)}
+        for p, a, r, u, e in zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)
+    ]
+    payload = {"rule": rule.describe(), "false_approval_rate": far, "rows": rows}
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=f"Exact operating characteristics — {rule!r}")
+        for col in ("p", "P(approve)", "P(reject)", "P(undecided)", "E[N]"):
+            t.add_column(col, justify="right")
+        for row in rows:
+            t.add_row(f"{row['p']:.4f}", fmt_prob(row["approve"]), fmt_prob(row["reject"]),
+                      fmt_prob(row["undecided"]), f"{row['expected_rollouts']:.1f}")
+        c = console()
+        c.print(t)
+        c.print(f"frequentist false-approval rate sup_(p<p0) P(approve | p) = {far:.4f}")
+
+    emit(args, payload, table)
+    return 0
+
+
+def cmd_boundary(args: argparse.Namespace) -> int:
+    from clearance.stats import approval_boundary
+
+    rule = bayes_rule_from_args(args)
+    b = approval_boundary(rule, args.trials)
+    rows = [
+        {"successes": int(s), "approval_probability": float(q), "decision": d.value}
+        for s, q, d in zip(b.successes, b.statistic, b.decisions)
+    ]
+    payload = {
+        "trials": b.trials,
+        "p0": rule.p0,
+        "rule": rule.describe(),
+        "min_successes_to_approve": b.min_successes_to_approve,
+        "max_successes_to_reject": b.max_successes_to_reject,
+        "rows": rows,
+    }
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=f"Approval boundary at n = {b.trials}")
+        for col in ("S", "p̂", "q = P(p ≥ p0)", "decision"):
+            t.add_column(col, justify="right")
+        show = [r for r in rows if r["approval_probability"] >= 1e-6 or r["successes"] == b.trials]
+        for r in show:
+            t.add_row(str(r["successes"]), f"{r['successes'] / b.trials:.3f}", fmt_prob(r["approval_probability"]),
+                      f"[{decision_style(r['decision'])}]{r['decision']}[/]")
+        c = console()
+        c.print(t)
+        if len(show) < len(rows):
+            c.print(f"(rows with q < 1e-6 omitted: S ≤ {rows[len(rows) - len(show) - 1]['successes']})")
+        c.print(f"smallest S that approves: {b.min_successes_to_approve}; "
+                f"largest S that rejects: {b.max_successes_to_reject}")
+
+    emit(args, payload, table)
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    from clearance.stats import predictive_probability
+
+    rule = bayes_rule_from_args(args)
+    pp = predictive_probability(rule, args.successes, args.trials)
+    payload = {
+        "successes": args.successes,
+        "trials": args.trials,
+        "max_rollouts": rule.max_rollouts,
+        "current_decision": pp.current_decision.value,
+        "already_decided": pp.already_decided,
+        "approve": pp.approve,
+        "reject": pp.reject,
+        "undecided": pp.undecided,
+        "expected_additional_rollouts": pp.expected_additional_rollouts,
+    }
+
+    def table() -> None:
+        c = console()
+        if pp.already_decided:
+            c.print(f"Already decided at n = {args.trials}: {pp.current_decision.value.upper()}.")
+        c.print(f"If validation continues to N_max = {rule.max_rollouts} (posterior predictive):")
+        c.print(f"  P(approve)   = {pp.approve:.4f}\n  P(reject)    = {pp.reject:.4f}\n"
+                f"  P(undecided) = {pp.undecided:.4f}\n"
+                f"  expected additional rollouts = {pp.expected_additional_rollouts:.1f}")
+
+    emit(args, payload, table)
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from clearance.stats import plan_campaign, smallest_max_rollouts
+
+    rule = bayes_rule_from_args(args)
+    plans = [plan_campaign(rule, p) for p in args.assume_p]
+    payload: dict[str, Any] = {
+        "rule": rule.describe(),
+        "rows": [{"p": pl.p, "expected_rollouts": pl.expected_rollouts, "approve": pl.approve,
+                  "reject": pl.reject, "undecided": pl.undecided, "saving": pl.saving} for pl in plans],
+    }
+    if args.target_approval is not None:
+        n = smallest_max_rollouts(rule, args.assume_p[0], args.target_approval, limit=args.search_limit)
+        payload["target_approval"] = args.target_approval
+        payload["target_p"] = args.assume_p[0]
+        payload["smallest_max_rollouts"] = n
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=f"Campaign plan — {rule!r}")
+        for col in ("assumed p", "E[N]", "saving", "P(approve)", "P(reject)", "P(undecided)"):
+            t.add_column(col, justify="right")
+        for r in payload["rows"]:
+            t.add_row(f"{r['p']:.4f}", f"{r['expected_rollouts']:.1f}", f"{r['saving']:.1%}",
+                      fmt_prob(r["approve"]), fmt_prob(r["reject"]), fmt_prob(r["undecided"]))
+        c = console()
+        c.print(t)
+        if "smallest_max_rollouts" in payload:
+            n = payload["smallest_max_rollouts"]
+            what = f"N_max = {n}" if n is not None else f"no N_max ≤ {args.search_limit}"
+            c.print(f"smallest horizon with P(approve | p = {args.assume_p[0]:g}) ≥ {args.target_approval:g}: {what}")
+
+    emit(args, payload, table)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The paper's rule before any rollout: its approval boundary and exact OC."""
+    parser = build_parser()
+    code = cmd_boundary(parser.parse_args(["boundary", "--trials", "100"] + (["--json"] if args.json else [])))
+    cmd_oc(parser.parse_args(["oc", "--p", "0.90", "0.93", "0.95", "0.96", "0.97", "0.98", "0.99", "0.995"]
+                             + (["--json"] if args.json else [])))
+    return code
+
+
+# ---------------------------------------------------------------------------
+# Parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="clearance", description="Bayesian deployment approval of learned controllers.")
+    parser.add_argument("--version", action="version", version=f"clearance {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("posterior", help="posterior, approval probability and decision from counts")
+    p.add_argument("--successes", type=_int, required=True, help="S: safe rollouts")
+    p.add_argument("--trials", type=_int, required=True, help="n: rollouts")
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_posterior)
+
+    p = sub.add_parser("sequential", help="run the sequential rule over an ordered outcome string")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--outcomes", help="outcomes in order, e.g. 1101…")
+    src.add_argument("--outcomes-file", help="file of 0/1 outcomes (whitespace and commas ignored)")
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_sequential)
+
+    p = sub.add_parser("oc", help="exact operating characteristics of a rule")
+    p.add_argument("--rule", choices=["bayes", "empirical", "clopper-pearson", "success-run", "sprt"], default="bayes")
+    grid = p.add_mutually_exclusive_group(required=True)
+    grid.add_argument("--p", type=_float, nargs="+", help="true capabilities p")
+    grid.add_argument("--p-grid", help="START:STOP:STEP (STOP included)")
+    add_rule_options(p)
+    g = p.add_argument_group("comparator rules")
+    g.add_argument("--confidence", type=_float, default=0.95, help="Clopper–Pearson / success-run confidence")
+    g.add_argument("--sprt-p1", type=_float, default=0.99, help="SPRT alternative p1 > p0")
+    g.add_argument("--sprt-alpha", type=_float, default=0.05, help="SPRT α: P(approve | p0)")
+    g.add_argument("--sprt-beta", type=_float, default=0.10, help="SPRT β: P(reject | p1)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_oc)
+
+    p = sub.add_parser("boundary", help="approval probability and decision for every S at n trials")
+    p.add_argument("--trials", type=_int, required=True)
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_boundary)
+
+    p = sub.add_parser("predict", help="probability that continuing to N_max approves / rejects")
+    p.add_argument("--successes", type=_int, required=True)
+    p.add_argument("--trials", type=_int, required=True)
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_predict)
+
+    p = sub.add_parser("plan", help="expected rollouts and P(approve) for assumed capabilities")
+    p.add_argument("--assume-p", type=_float, nargs="+", default=[0.95, 0.97, 0.99], help="assumed true p")
+    p.add_argument("--target-approval", type=_float, help="find the smallest N_max with P(approve | first p) ≥ this")
+    p.add_argument("--search-limit", type=_int, default=5000, help="largest N_max searched")
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("demo", help="the main job on built-in defaults (what `make demo` runs)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_demo)
+
+    for register in _EXTRA_COMMANDS:
+        register(sub)
+    return parser
+
+
+#: Later layers add their commands here (kept as a list so the parser builds lazily).
+_EXTRA_COMMANDS: list[Callable[[Any], None]] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_BAD_INPUT
+        return int(args.func(args))
+    except _UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ClearanceError as exc:
+        print(f"clearance: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("clearance: interrupted", file=sys.stderr)
+        return EXIT_RUNTIME_FAILURE
+    except BrokenPipeError:
+        return EXIT_RUNTIME_FAILURE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

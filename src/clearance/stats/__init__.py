@@ -1,0 +1,58 @@
+"""Statistics core: posterior, decision rules, exact operating characteristics.
+
+Imports only numpy and scipy (and ``clearance.errors``, which imports nothing); a test
+checks that importing it loads neither gymnasium nor torch.
+"""
+
+from clearance.stats.boundary import ApprovalBoundary, approval_boundary
+from clearance.stats.operating import (
+    OperatingCharacteristics,
+    false_approval_rate,
+    monte_carlo_operating_characteristics,
+    operating_characteristics,
+)
+from clearance.stats.planning import CampaignPlan, plan_campaign, smallest_max_rollouts
+from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk
+from clearance.stats.predictive import PredictiveProbability, predictive_probability
+from clearance.stats.rules import (
+    RULE_NAMES,
+    BayesianRule,
+    ClopperPearsonRule,
+    Decision,
+    DecisionRule,
+    EmpiricalRule,
+    SPRTRule,
+    SuccessRunRule,
+    Thresholds,
+)
+from clearance.stats.sequential import SequentialResult, SequentialStep, run_sequential
+
+__all__ = [
+    "RULE_NAMES",
+    "ApprovalBoundary",
+    "BayesianRule",
+    "BetaPrior",
+    "CampaignPlan",
+    "ClopperPearsonRule",
+    "Decision",
+    "DecisionRule",
+    "EmpiricalRule",
+    "OperatingCharacteristics",
+    "Posterior",
+    "PredictiveProbability",
+    "SPRTRule",
+    "SequentialResult",
+    "SequentialStep",
+    "SuccessRunRule",
+    "Thresholds",
+    "approval_boundary",
+    "approval_probability",
+    "false_approval_rate",
+    "false_approval_risk",
+    "monte_carlo_operating_characteristics",
+    "operating_characteristics",
+    "plan_campaign",
+    "predictive_probability",
+    "run_sequential",
+    "smallest_max_rollouts",
+]

@@ -1,0 +1,154 @@
+"""Exact operating characteristics of a decision rule (beyond the paper).
+
+For a true capability p, the outcomes are i.i.d. Bernoulli(p) and every rule here is a
+boundary on the (n, S_n) lattice, so the probability of every path class is a finite sum:
+a forward dynamic programme over n carries the distribution of S_n among the campaigns
+that have not stopped yet and peels off the mass that crosses a boundary. The result is
+exact (no Monte Carlo error) and costs O(N_max · width of the continuation band) per p.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clearance.errors import InvalidInputError, expected
+from clearance.stats.rules import APPROVE_CODE, REJECT_CODE, DecisionRule
+
+
+@dataclass(frozen=True)
+class OperatingCharacteristics:
+    """Operating characteristics on a grid of true capabilities p.
+
+    Arrays have shape (P,) except ``stopping_time_pmf``, shape (P, N_max + 1), whose
+    column n is P(N_π = n | p); undecided campaigns stop at N_max.
+    """
+
+    p: np.ndarray
+    approve: np.ndarray
+    reject: np.ndarray
+    undecided: np.ndarray
+    expected_rollouts: np.ndarray
+    stopping_time_pmf: np.ndarray
+    approve_by_n: np.ndarray  # shape (P, N_max + 1): P(approved at or before n | p)
+
+    def saving(self, max_rollouts: int) -> np.ndarray:
+        """Expected relative validation saving 1 − E[N_π]/N_max (subsec:efficiency)."""
+        return 1.0 - self.expected_rollouts / max_rollouts
+
+
+def check_probabilities(p: object, name: str = "p") -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(p, dtype=float))
+    if arr.ndim != 1 or arr.size == 0:
+        raise InvalidInputError(expected(f"{name} to be a non-empty list of probabilities", p))
+    bad = ~np.isfinite(arr) | (arr < 0.0) | (arr > 1.0)
+    if bad.any():
+        raise InvalidInputError(expected(f"{name} in [0, 1]", float(arr[bad][0])))
+    return arr
+
+
+def operating_characteristics(rule: DecisionRule, p: object) -> OperatingCharacteristics:
+    """Exact P(approve | p), P(reject | p), P(undecided | p), E[N_π | p] and the law of N_π."""
+    p = check_probabilities(p)
+    th = rule.thresholds()
+    big_n = rule.max_rollouts
+    pc = p[:, None]
+    qc = 1.0 - pc
+    # Continuing mass: cont[:, k] = P(not stopped, S_n = lo + k).
+    cont = np.ones((p.size, 1))
+    lo = 0
+    approve_pmf = np.zeros((p.size, big_n + 1))
+    reject_pmf = np.zeros((p.size, big_n + 1))
+    for n in range(1, big_n + 1):
+        width = cont.shape[1]
+        new = np.empty((p.size, width + 1))
+        new[:, :width] = cont * qc
+        new[:, width] = 0.0
+        new[:, 1:] += cont * pc
+        hi = lo + width  # new covers S = lo … hi
+        a, r = int(th.approve_min[n]), int(th.reject_max[n])
+        if a <= hi:
+            approve_pmf[:, n] = new[:, max(a, lo) - lo:].sum(axis=1)
+        if r >= lo:
+            reject_pmf[:, n] = new[:, : min(r, hi) - lo + 1].sum(axis=1)
+        keep_lo, keep_hi = max(lo, r + 1), min(hi, a - 1)
+        if keep_lo > keep_hi:
+            cont = np.zeros((p.size, 0))
+            break
+        cont = new[:, keep_lo - lo: keep_hi - lo + 1]
+        lo = keep_lo
+    undecided = cont.sum(axis=1)
+    approve = approve_pmf.sum(axis=1)
+    reject = reject_pmf.sum(axis=1)
+    stop_pmf = approve_pmf + reject_pmf
+    stop_pmf[:, big_n] += undecided
+    expected_n = stop_pmf @ np.arange(big_n + 1)
+    return OperatingCharacteristics(
+        p=p,
+        approve=approve,
+        reject=reject,
+        undecided=undecided,
+        expected_rollouts=expected_n,
+        stopping_time_pmf=stop_pmf,
+        approve_by_n=np.cumsum(approve_pmf, axis=1),
+    )
+
+
+def false_approval_rate(rule: DecisionRule) -> float:
+    """Frequentist false-approval rate sup_{p < p0} P(approve | p).
+
+    For a rule monotone in S, P(approve | p) is non-decreasing in p (couple the paths:
+    a pointwise larger S-path cannot reject earlier and approves whenever the smaller
+    one does), and it is a polynomial in p, so the supremum is its value at p0.
+    """
+    return float(operating_characteristics(rule, [rule.p0]).approve[0])
+
+
+def monte_carlo_operating_characteristics(
+    rule: DecisionRule,
+    p: object,
+    replications: int,
+    rng: np.random.Generator,
+    *,
+    evaluate_rule: bool = False,
+) -> OperatingCharacteristics:
+    """Seeded Monte Carlo estimate of the same quantities, vectorized over replications.
+
+    ``evaluate_rule=True`` calls the rule's own formula on every (n, S) of every path
+    instead of its threshold table: an independent check of the lattice, slower.
+    """
+    p = check_probabilities(p)
+    th = rule.thresholds()
+    big_n = rule.max_rollouts
+    n = np.arange(1, big_n + 1)
+    out = {k: np.zeros(p.size) for k in ("approve", "reject", "undecided", "expected")}
+    stop_pmf = np.zeros((p.size, big_n + 1))
+    approve_by_n = np.zeros((p.size, big_n + 1))
+    for j, pj in enumerate(p):
+        s = np.cumsum(rng.random((replications, big_n)) < pj, axis=1)
+        if evaluate_rule:
+            codes = rule.decide_array(np.broadcast_to(n, s.shape), s)
+        else:
+            codes = np.where(s >= th.approve_min[1:], APPROVE_CODE,
+                             np.where(s <= th.reject_max[1:], REJECT_CODE, 0))
+        decided = codes != 0
+        any_decided = decided.any(axis=1)
+        first = np.where(any_decided, decided.argmax(axis=1), big_n - 1)
+        final = codes[np.arange(replications), first]
+        stop = first + 1
+        out["approve"][j] = np.mean(final == APPROVE_CODE)
+        out["reject"][j] = np.mean(final == REJECT_CODE)
+        out["undecided"][j] = np.mean(final == 0)
+        out["expected"][j] = stop.mean()
+        stop_pmf[j] = np.bincount(stop, minlength=big_n + 1) / replications
+        approve_by_n[j] = np.cumsum(np.bincount(stop[final == APPROVE_CODE], minlength=big_n + 1)) / replications
+    return OperatingCharacteristics(
+        p=p,
+        approve=out["approve"],
+        reject=out["reject"],
+        undecided=out["undecided"],
+        expected_rollouts=out["expected"],
+        stopping_time_pmf=stop_pmf,
+        approve_by_n=approve_by_n,
+    )

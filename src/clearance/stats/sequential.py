@@ -1,0 +1,98 @@
+"""Running a decision rule over an ordered stream of outcomes (sec:sequential).
+
+Outcomes enter in index order; the stopping time N_π (eq:stopping_time) is the first n
+at which the rule approves or rejects, or N_max if it never does. Outcomes past the
+stopping time are counted but never change the decision.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from clearance.errors import InvalidInputError, expected
+from clearance.stats.rules import CONTINUE_CODE, Decision, DecisionRule
+
+
+@dataclass(frozen=True)
+class SequentialStep:
+    """State of the evidence after rollout n."""
+
+    n: int
+    successes: int
+    statistic: float
+    decision: Decision
+
+
+@dataclass(frozen=True)
+class SequentialResult:
+    """The decision a rule reached on an ordered stream of outcomes.
+
+    ``stopping_time`` is N_π: the n of the approve / reject decision, N_max when the rule
+    ran to its horizon undecided, ``None`` when the outcomes ran out first.
+    """
+
+    decision: Decision
+    stopping_time: int | None
+    successes: int
+    failures: int
+    trajectory: list[SequentialStep] = field(repr=False)
+    outcomes_ignored: int = 0
+
+    @property
+    def trials(self) -> int:
+        return self.successes + self.failures
+
+    @property
+    def reached_horizon(self) -> bool:
+        return self.stopping_time is not None
+
+
+def as_outcomes(outcomes: Iterable[object]) -> np.ndarray:
+    """Check and convert outcomes (bools or 0/1 integers) to a 0/1 int8 array."""
+    values = list(outcomes)
+    for i, y in enumerate(values):
+        if isinstance(y, (bool, np.bool_)):
+            continue
+        if y not in (0, 1):
+            raise InvalidInputError(expected(f"outcome {i + 1} to be 0 or 1", y))
+    return np.asarray([int(bool(y)) for y in values], dtype=np.int8)
+
+
+def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> SequentialResult:
+    """Feed outcomes Y_1, Y_2, … to ``rule`` in order until it stops (eq:stopping_time).
+
+    >>> from clearance.stats.rules import BayesianRule
+    >>> result = run_sequential(BayesianRule(), [1] * 20 + [0] * 20)
+    >>> result.decision.value, result.stopping_time
+    ('reject', 30)
+    """
+    y = as_outcomes(outcomes)
+    horizon = min(len(y), rule.max_rollouts)
+    n = np.arange(1, horizon + 1)
+    s = np.cumsum(y[:horizon], dtype=np.int64)
+    codes = rule.decide_array(n, s) if horizon else np.array([], dtype=np.int8)
+    decided = np.flatnonzero(codes != CONTINUE_CODE)
+    if decided.size:
+        stop = int(decided[0]) + 1
+        decision = Decision.from_code(codes[stop - 1])
+        stopping_time: int | None = stop
+    else:
+        stop = horizon
+        decision = Decision.CONTINUE
+        stopping_time = rule.max_rollouts if horizon == rule.max_rollouts else None
+    trajectory = [
+        SequentialStep(int(k), int(sk), rule.statistic(int(sk), int(k)), Decision.from_code(ck))
+        for k, sk, ck in zip(n[:stop], s[:stop], codes[:stop])
+    ]
+    successes = int(s[stop - 1]) if stop else 0
+    return SequentialResult(
+        decision=decision,
+        stopping_time=stopping_time,
+        successes=successes,
+        failures=stop - successes,
+        trajectory=trajectory,
+        outcomes_ignored=len(y) - stop,
+    )
