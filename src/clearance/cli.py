@@ -442,13 +442,173 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------
+# Validation
+
+
+def _load_campaign_inputs(args: argparse.Namespace):
+    from clearance.domains import get_domain
+    from clearance.policies import load_controller
+    from clearance.safety import load_spec_toml
+
+    domain = get_domain(args.domain)
+    conditions = domain.load_conditions(args.conditions)
+    spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
+    spec.check_quantities(domain.outcome_quantities)
+    controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code)
+    return domain, conditions, spec, controller
+
+
+def _check_ledger_target(args: argparse.Namespace) -> None:
+    if args.ledger is None:
+        return
+    path = Path(args.ledger)
+    if path.exists() and path.is_dir():
+        raise InvalidInputError(expected("a ledger file path", f"{path} (a directory)"))
+    if not path.exists():
+        if args.resume:
+            raise InvalidInputError(expected("an existing ledger to resume", str(path)))
+        if not path.parent.exists():
+            raise InvalidInputError(expected("a ledger path in an existing directory", str(path)))
+        import os
+
+        if not os.access(path.parent, os.W_OK):
+            raise InvalidInputError(expected("a writable ledger directory", str(path.parent)))
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from clearance.validate import CampaignSettings, run_campaign
+
+    rule = bayes_rule_from_args(args)
+    _check_ledger_target(args)
+    domain, conditions, spec, controller = _load_campaign_inputs(args)
+    settings = CampaignSettings(
+        domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
+        master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
+        on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
+    )
+    summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
+    payload = summary.payload
+    if not args.trajectory:
+        payload = {k: v for k, v in payload.items() if k not in ("trajectory", "seeds")}
+    emit(args, payload, lambda: print_validation(summary.payload))
+    return DECISION_EXIT[summary.decision]
+
+
+def _run_with_progress(settings, *, quiet: bool, label: str):
+    from clearance.validate import run_campaign
+
+    if quiet or not sys.stderr.isatty():
+        return run_campaign(settings)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    columns = [TextColumn(f"[bold]{label}[/]"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
+    with Progress(*columns, console=console_err(), transient=False) as bar:
+        task = bar.add_task("validate", total=settings.rule.max_rollouts, info="")
+
+        def update(p) -> None:
+            q = "—" if p.n == 0 else fmt_prob(p.approval_probability)
+            bar.update(task, completed=p.n,
+                       info=f"S={p.successes} F={p.failures} q={q} {p.decision} (computed {p.computed})")
+
+        return run_campaign(settings, progress=update)
+
+
+def console_err():
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False)
+
+
+def print_validation(p: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    c = console()
+    d = p["decision"]
+    mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
+    c.print(f"[{decision_style(d)}]{d.upper()}[/]  {p['controller']['name']} under {p['conditions']} "
+            f"({mode}, N_π = {p['stopping_time']}, seed {p['master_seed']})")
+    t = Table(show_header=False, box=None)
+    t.add_row("evidence", f"n = {p['trials']}, S = {p['successes']}, F = {p['failures']}, "
+                          f"prior Beta({p['rule']['prior_alpha']:g}, {p['rule']['prior_beta']:g})")
+    t.add_row("empirical success p̂", f"{p['empirical_success_rate']:.3f} → empirical rule: {p['empirical_decision']}")
+    t.add_row(f"approval probability q = P(p ≥ {p['rule']['p0']:g})", fmt_prob(p["approval_probability"]))
+    t.add_row("false-approval risk 1 − q", fmt_prob(p["false_approval_risk"]))
+    lo, hi = p["credible_interval"]
+    t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
+    t.add_row("thresholds", f"τ_A = {p['rule']['tau_accept']:g}, τ_R = {p['rule']['tau_reject']:g}, "
+                            f"N_min = {p['rule']['min_rollouts']}, N_max = {p['rule']['max_rollouts']}")
+    if "sequential_decision" in p:
+        t.add_row("sequential rule on the same outcomes",
+                  f"{p['sequential_decision']} at n = {p['sequential_stopping_time']}")
+    t.add_row("pass rate per constraint", ", ".join(f"{k} {v:.2f}" for k, v in p["constraint_pass_rates"].items()))
+    t.add_row("end reasons", ", ".join(f"{k} {v}" for k, v in p["end_reasons"].items()))
+    if p["errored_rollouts"]:
+        t.add_row("[red]errored rollouts[/]", str(p["errored_rollouts"]))
+    t.add_row("mean reward", f"{p['mean_reward']:.1f}")
+    t.add_row("rollouts computed", f"{p['rollouts_computed']} ({p['steps']} steps in {p['wall_seconds']:.1f} s)")
+    t.add_row("ledger", f"{p['ledger'] or '(not kept: no --ledger)'} campaign {p['campaign_id']}")
+    c.print(t)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from clearance.policies.sb3 import read_sb3_zip
+
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
+        raise InvalidInputError(expected("an output directory that is empty or does not exist", str(out)))
+    model = Path(args.model)
+    if not model.is_file():
+        raise InvalidInputError(expected("an existing SB3 model zip", str(model)))
+    policy = read_sb3_zip(model, name=args.name or model.stem)
+    files = policy.save(out)
+    payload = {"out": str(out), "name": policy.name, "files": [str(f) for f in files],
+               "observation_dim": policy.observation_dim, "action_dim": policy.action_dim,
+               "algorithm": policy.source.get("algorithm")}
+    emit(args, payload, lambda: console().print(f"exported {policy.name} ({payload['algorithm']}) to {out}"))
+    return 0
+
+
+def cmd_ledger(args: argparse.Namespace) -> int:
+    from clearance.evidence import Ledger, export_campaign
+
+    path = Path(args.ledger)
+    if not path.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(path)))
+    with Ledger(path, create=False) as ledger:
+        campaigns = ledger.campaigns()
+        if args.export:
+            campaign = ledger.campaign(args.campaign)
+            out = export_campaign(ledger, campaign.id, args.export)
+            payload: dict[str, Any] = {"exported": str(out), "campaign_id": campaign.id,
+                                       "rollouts": ledger.count(campaign.id)}
+            emit(args, payload, lambda: console().print(f"campaign {campaign.id}: {payload['rollouts']} rollouts → {out}"))
+            return 0
+        rows = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
+                 "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
+                 "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at}
+                for c in campaigns]
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=str(path))
+        for col in ("id", "controller", "conditions", "mode", "seed", "status", "decision", "N_π", "rollouts"):
+            t.add_column(col)
+        for r in rows:
+            t.add_row(str(r["id"]), r["controller"], str(r["conditions"]), r["mode"], str(r["seed"]), r["status"],
+                      str(r["decision"] or "—"), str(r["stopping_time"] or "—"), str(r["rollouts"]))
+        console().print(t)
+
+    emit(args, {"ledger": str(path), "campaigns": rows}, table)
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The paper's rule before any rollout: its approval boundary and exact OC."""
-    parser = build_parser()
-    code = cmd_boundary(parser.parse_args(["boundary", "--trials", "100"] + (["--json"] if args.json else [])))
-    cmd_oc(parser.parse_args(["oc", "--p", "0.90", "0.93", "0.95", "0.96", "0.97", "0.98", "0.99", "0.995"]
-                             + (["--json"] if args.json else [])))
-    return code
+    """The main job on built-in defaults: validate tuned-heuristic under `paper`."""
+    argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--seed", "0"]
+    return cmd_validate(build_parser().parse_args(argv + (["--json"] if args.json else [])))
 
 
 # ---------------------------------------------------------------------------
@@ -509,6 +669,44 @@ def build_parser() -> argparse.ArgumentParser:
     add_rule_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
+    p.add_argument("--controller", required=True,
+                   help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, sb3:PATH.zip "
+                        "or module:callable")
+    p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
+    p.add_argument("--conditions", default="paper", help="nominal | paper | stress | FILE.toml (default paper)")
+    p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
+    add_rule_options(p)
+    p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
+    p.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--batch-size", type=_int, default=16, help="environments stepped together per worker")
+    p.add_argument("--seed", type=_int, default=0, help="master seed of the campaign (default 0)")
+    p.add_argument("--ledger", help="SQLite evidence ledger to write (default: keep evidence in memory only)")
+    p.add_argument("--resume", action="store_true", help="continue the ledger's last (or --campaign) campaign")
+    p.add_argument("--campaign", type=_int, help="campaign id to resume")
+    p.add_argument("--on-error", choices=["fail", "abort"], default="fail",
+                   help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
+    p.add_argument("--trust-model-code", action="store_true",
+                   help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
+    p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json_option(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("export", help="export a SB3 zip to the numpy policy format (no pickle)")
+    p.add_argument("model", help="SB3 model zip")
+    p.add_argument("out", help="output directory")
+    p.add_argument("--name", help="controller name stored in the export (default: the file stem)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("ledger", help="list a ledger's campaigns, or export one to CSV / JSON")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=_int, help="campaign id (default: the last)")
+    p.add_argument("--export", help="write the campaign's rollouts to OUT.csv or OUT.json")
+    add_json_option(p)
+    p.set_defaults(func=cmd_ledger)
 
     p = sub.add_parser("demo", help="the main job on built-in defaults (what `make demo` runs)")
     add_json_option(p)

@@ -1,0 +1,27 @@
+"""Operating-condition distributions G: named parameters, each fixed or random.
+
+Generic: nothing here knows any environment. A domain names the parameters it accepts
+and checks their ranges (``ParameterRange``); the distribution only samples.
+"""
+
+from clearance.conditions.distribution import (
+    ConditionDistribution,
+    Fixed,
+    LogUniform,
+    Normal,
+    ParameterRange,
+    Uniform,
+    load_distribution_toml,
+    parse_distribution,
+)
+
+__all__ = [
+    "ConditionDistribution",
+    "Fixed",
+    "LogUniform",
+    "Normal",
+    "ParameterRange",
+    "Uniform",
+    "load_distribution_toml",
+    "parse_distribution",
+]

@@ -1,0 +1,244 @@
+"""A distribution over operating conditions ζ, sampled with an explicit Generator."""
+
+from __future__ import annotations
+
+import math
+import numbers
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from clearance.errors import ConfigError, expected
+
+
+class Marginal(Protocol):
+    def sample(self, rng: np.random.Generator) -> float: ...
+    def support(self) -> tuple[float, float]: ...
+    def density(self, x: np.ndarray) -> np.ndarray: ...
+    def describe(self) -> Any: ...
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
+        raise ConfigError(expected(f"a finite number for {name}", value))
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Fixed:
+    value: float | bool
+
+    def sample(self, rng: np.random.Generator) -> float | bool:
+        return self.value
+
+    def support(self) -> tuple[float, float]:
+        v = float(self.value)
+        return v, v
+
+    def density(self, x: np.ndarray) -> np.ndarray:
+        # A point mass: "density" 1 where equal (importance weights need a common base).
+        return (np.asarray(x, dtype=float) == float(self.value)).astype(float)
+
+    def describe(self) -> Any:
+        return self.value
+
+
+@dataclass(frozen=True)
+class Uniform:
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if not self.low <= self.high:
+            raise ConfigError(expected("uniform low ≤ high", [self.low, self.high]))
+
+    def sample(self, rng: np.random.Generator) -> float:
+        return float(rng.uniform(self.low, self.high)) if self.high > self.low else self.low
+
+    def support(self) -> tuple[float, float]:
+        return self.low, self.high
+
+    def density(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self.high == self.low:
+            return (x == self.low).astype(float)
+        return np.where((x >= self.low) & (x <= self.high), 1.0 / (self.high - self.low), 0.0)
+
+    def describe(self) -> Any:
+        return {"uniform": [self.low, self.high]}
+
+
+@dataclass(frozen=True)
+class Normal:
+    mean: float
+    std: float
+
+    def __post_init__(self) -> None:
+        if not self.std > 0:
+            raise ConfigError(expected("normal std > 0", self.std))
+
+    def sample(self, rng: np.random.Generator) -> float:
+        return float(rng.normal(self.mean, self.std))
+
+    def support(self) -> tuple[float, float]:
+        return -math.inf, math.inf
+
+    def density(self, x: np.ndarray) -> np.ndarray:
+        z = (np.asarray(x, dtype=float) - self.mean) / self.std
+        return np.exp(-0.5 * z * z) / (self.std * math.sqrt(2 * math.pi))
+
+    def describe(self) -> Any:
+        return {"normal": [self.mean, self.std]}
+
+
+@dataclass(frozen=True)
+class LogUniform:
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if not 0 < self.low <= self.high:
+            raise ConfigError(expected("loguniform 0 < low ≤ high", [self.low, self.high]))
+
+    def sample(self, rng: np.random.Generator) -> float:
+        return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
+
+    def support(self) -> tuple[float, float]:
+        return self.low, self.high
+
+    def density(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        span = math.log(self.high / self.low)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = 1.0 / (x * span)
+        return np.where((x >= self.low) & (x <= self.high), d, 0.0)
+
+    def describe(self) -> Any:
+        return {"loguniform": [self.low, self.high]}
+
+
+def parse_marginal(name: str, spec: object) -> Marginal:
+    """``0.5`` / ``true`` (fixed), ``{uniform = [a, b]}``, ``{normal = [m, s]}``, ``{loguniform = [a, b]}``."""
+    if isinstance(spec, bool):
+        return Fixed(spec)
+    if isinstance(spec, numbers.Real):
+        return Fixed(_number(name, spec))
+    if isinstance(spec, Mapping) and len(spec) == 1:
+        (kind, args), = spec.items()
+        makers = {"uniform": Uniform, "normal": Normal, "loguniform": LogUniform}
+        if kind == "fixed":
+            return parse_marginal(name, args)
+        if kind in makers:
+            if not isinstance(args, (list, tuple)) or len(args) != 2:
+                raise ConfigError(expected(f"{name} = {{{kind} = [a, b]}}", spec))
+            return makers[kind](_number(name, args[0]), _number(name, args[1]))
+        raise ConfigError(expected(f"{name} as fixed, uniform, normal or loguniform", kind))
+    raise ConfigError(expected(f"{name} as a number, true/false or {{uniform = [a, b]}}", spec))
+
+
+@dataclass(frozen=True)
+class ParameterRange:
+    """The values a domain accepts for one parameter (closed or open bounds)."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+    boolean: bool = False
+    description: str = ""
+
+    def check(self, name: str, marginal: Marginal) -> None:
+        if self.boolean:
+            if not (isinstance(marginal, Fixed) and isinstance(marginal.value, bool)):
+                raise ConfigError(expected(f"{name} to be true or false", marginal.describe()))
+            return
+        if isinstance(marginal, Fixed) and isinstance(marginal.value, bool):
+            raise ConfigError(expected(f"{name} to be a number", marginal.value))
+        lo, hi = marginal.support()
+        bad_low = lo <= self.low if self.open_low else lo < self.low
+        bad_high = hi >= self.high if self.open_high else hi > self.high
+        if bad_low or bad_high:
+            left = "(" if self.open_low else "["
+            right = ")" if self.open_high else "]"
+            raise ConfigError(expected(f"{name} within {left}{self.low:g}, {self.high:g}{right}", marginal.describe()))
+
+
+@dataclass(frozen=True)
+class ConditionDistribution:
+    """G: a product of independent marginals over named parameters.
+
+    >>> g = ConditionDistribution("demo", {"wind_power": Uniform(0, 8), "enable_wind": Fixed(True)})
+    >>> zeta = g.sample(np.random.default_rng(0))
+    >>> sorted(zeta), 0 <= zeta["wind_power"] <= 8
+    (['enable_wind', 'wind_power'], True)
+    """
+
+    name: str
+    marginals: Mapping[str, Marginal]
+    #: A preset this distribution overrides (resolved by the domain), or None.
+    base: str | None = None
+
+    def sample(self, rng: np.random.Generator) -> dict[str, Any]:
+        # Sorted order: the draw for a parameter does not depend on how the file lists them.
+        return {k: self.marginals[k].sample(rng) for k in sorted(self.marginals)}
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "parameters": {k: self.marginals[k].describe() for k in sorted(self.marginals)}}
+
+    def log_density(self, conditions: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Log density of a batch of conditions (columns by name), for importance weights."""
+        total = None
+        for k in sorted(self.marginals):
+            if k not in conditions:
+                raise ConfigError(expected(f"conditions to include {k!r}", sorted(conditions)))
+            with np.errstate(divide="ignore"):
+                term = np.log(self.marginals[k].density(np.asarray(conditions[k], dtype=float)))
+            total = term if total is None else total + term
+        return total if total is not None else np.zeros(0)
+
+    def validate(self, ranges: Mapping[str, ParameterRange], defaults: Mapping[str, Marginal] | None = None
+                 ) -> ConditionDistribution:
+        """Check names and ranges against a domain; fill missing parameters from ``defaults``."""
+        unknown = sorted(set(self.marginals) - set(ranges))
+        if unknown:
+            raise ConfigError(expected(f"condition parameters among {sorted(ranges)}", unknown[0]))
+        merged = dict(defaults or {})
+        merged.update(self.marginals)
+        for k, m in merged.items():
+            ranges[k].check(k, m)
+        return ConditionDistribution(self.name, merged)
+
+
+def parse_distribution(name: str, table: Mapping[str, Any]) -> ConditionDistribution:
+    """From a mapping ``{parameter: spec}`` (the ``[conditions]`` table of a TOML file)."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(expected("a table of condition parameters", table))
+    return ConditionDistribution(name, {str(k): parse_marginal(str(k), v) for k, v in table.items()})
+
+
+def load_distribution_toml(path: str | Path) -> ConditionDistribution:
+    """A TOML file with a ``[conditions]`` table (and optionally ``name = "..."``)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(expected("a readable conditions file", f"{path} ({exc.__class__.__name__})")) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(expected("a valid TOML conditions file", f"{path}: {exc}")) from None
+    unknown = sorted(set(data) - {"name", "conditions", "base"})
+    if unknown:
+        raise ConfigError(expected("only the keys name, base and [conditions] in a conditions file", unknown[0]))
+    if "conditions" not in data:
+        raise ConfigError(expected("a [conditions] table", f"{path} without one"))
+    name = data.get("name", path.stem)
+    if not isinstance(name, str):
+        raise ConfigError(expected("name to be a string", name))
+    base = data.get("base")
+    if base is not None and not isinstance(base, str):
+        raise ConfigError(expected("base to be a preset name", base))
+    dist = parse_distribution(name, data["conditions"])
+    return ConditionDistribution(dist.name, dist.marginals, base=base)

@@ -1,0 +1,8 @@
+"""Domains: everything environment-specific (env, conditions, outcome record, spec, controllers).
+
+The rollout engine, ledger, rules and report only see the :class:`Domain` protocol.
+"""
+
+from clearance.domains.base import Domain, EpisodeOutcome, EpisodeSimulator, get_domain, list_domains
+
+__all__ = ["Domain", "EpisodeOutcome", "EpisodeSimulator", "get_domain", "list_domains"]

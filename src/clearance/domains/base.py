@@ -1,0 +1,96 @@
+"""The domain protocol and the domain registry."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution, ParameterRange
+from clearance.errors import ConfigError, InvalidInputError, expected
+from clearance.safety import SafetySpec
+
+#: How an episode may end. ``no_touchdown``: the time limit came before any outcome event.
+END_REASONS = ("rest", "crash", "out_of_bounds", "timeout", "no_touchdown", "error")
+
+
+@dataclass
+class EpisodeOutcome:
+    """What a finished rollout produced, read from the true simulator state."""
+
+    record: dict[str, float | None]
+    reward: float
+    length: int
+    end_reason: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class EpisodeSimulator(Protocol):
+    """One reusable environment slot of a worker: start an episode, step it, read the outcome."""
+
+    def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
+        """Reset for operating condition ζ; return the observation the controller sees."""
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Advance one step; return (observation seen by the controller, episode over)."""
+
+    def outcome(self) -> EpisodeOutcome:
+        """The outcome record of the finished episode."""
+
+
+@runtime_checkable
+class Domain(Protocol):
+    name: str
+    observation_dim: int
+    action_dim: int
+    #: Named quantities of the outcome record a safety spec may constrain.
+    outcome_quantities: tuple[str, ...]
+
+    def presets(self) -> Mapping[str, ConditionDistribution]: ...
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]: ...
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution: ...
+    def default_spec(self) -> SafetySpec: ...
+    def make_simulator(self, render_mode: str | None = None) -> EpisodeSimulator: ...
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]: ...
+
+
+def _lunar_lander() -> Domain:
+    from clearance.domains.lunar_lander import LunarLanderDomain
+
+    return LunarLanderDomain()
+
+
+_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander}
+
+
+def register_domain(name: str, factory: Callable[[], Domain]) -> None:
+    _BUILTIN[name] = factory
+
+
+def list_domains() -> list[str]:
+    return sorted(_BUILTIN)
+
+
+def get_domain(spec: str = "lunar-lander") -> Domain:
+    """A built-in domain by name, or ``module:factory`` for a user's own."""
+    if spec in _BUILTIN:
+        domain = _BUILTIN[spec]()
+    elif ":" in spec:
+        module_name, _, attr = spec.partition(":")
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as exc:
+            raise InvalidInputError(expected("an importable domain module", f"{module_name} ({exc})")) from None
+        factory = getattr(module, attr, None)
+        if not callable(factory):
+            raise InvalidInputError(expected(f"a callable {attr!r} in {module_name}", factory))
+        domain = factory()
+    else:
+        raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
+    if not isinstance(domain, Domain):
+        raise ConfigError(expected("a factory returning the Domain protocol", type(domain).__name__))
+    return domain

@@ -1,0 +1,52 @@
+"""The landing domain: Gymnasium LunarLander-v3 (continuous) as the reference testbed."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from clearance.conditions import ConditionDistribution, ParameterRange
+from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, load_conditions, resolve_conditions
+from clearance.domains.lunar_lander.heuristics import HeuristicController, RandomController, TunedHeuristicController
+from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
+from clearance.safety import SafetySpec
+
+
+class LunarLanderDomain:
+    """Landing a 2-D vehicle; safe iff the six touchdown constraints hold together."""
+
+    name = "lunar-lander"
+    env_id = "LunarLander-v3"
+    observation_dim = 8
+    action_dim = 2
+    outcome_quantities = OUTCOME_QUANTITIES
+
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return PRESETS
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        return PARAMETER_RANGES
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        return resolve_conditions(dist)
+
+    def load_conditions(self, name_or_path: str) -> ConditionDistribution:
+        return load_conditions(name_or_path)
+
+    def default_spec(self) -> SafetySpec:
+        return PAPER_SPEC
+
+    def make_simulator(self, render_mode: str | None = None):
+        from clearance.domains.lunar_lander.env import LunarLanderSimulator
+
+        return LunarLanderSimulator(render_mode=render_mode)
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        return {
+            "heuristic": HeuristicController,
+            "tuned-heuristic": TunedHeuristicController,
+            "random": RandomController,
+        }
+
+
+__all__ = ["LunarLanderDomain", "PAPER_SPEC", "PRESETS"]

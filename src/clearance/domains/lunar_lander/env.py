@@ -1,0 +1,219 @@
+"""Gymnasium LunarLander-v3 (continuous) driven by an operating condition ζ.
+
+The only code, with its siblings, that knows LunarLander. Facts it relies on, read from
+Gymnasium's ``lunar_lander.py``:
+
+- gravity and ``enable_wind`` are read in ``reset`` (the Box2D world is rebuilt there);
+- engine power is the module constants ``MAIN_ENGINE_POWER`` / ``SIDE_ENGINE_POWER``,
+  read at every ``step``; a thrust *gain* scales those (the throttle maps affinely to
+  50–100 % and saturates, so scaling the action would not scale the thrust);
+- the leg-contact flag ``ground_contact`` is a latch that any ``EndContact`` clears,
+  even while the leg still touches another terrain edge, so contact during the touchdown
+  window is recomputed from the Box2D contact list;
+- the observation is the true state; sensor noise is added here, only to what the
+  controller sees.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from clearance.domains.base import EpisodeOutcome
+
+#: Steps of the touchdown window T … T+24 (0.5 s at 50 FPS) for the contact indicators.
+CONTACT_WINDOW = 25
+#: Gymnasium's TimeLimit for LunarLander-v3.
+MAX_EPISODE_STEPS = 1000
+
+
+def _lunar_module():
+    from gymnasium.envs.box2d import lunar_lander
+
+    return lunar_lander
+
+
+class LunarLanderSimulator:
+    """One reusable LunarLander slot: reset to ζ, step, read the touchdown record."""
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        ll = _lunar_module()
+        self._ll = ll
+        self.env = ll.LunarLander(render_mode=render_mode, continuous=True)
+        self._main_power = ll.MAIN_ENGINE_POWER
+        self._side_power = ll.SIDE_ENGINE_POWER
+        # World ↔ normalized observation units (the constants Gymnasium's step uses).
+        self._half_w = ll.VIEWPORT_W / ll.SCALE / 2
+        self._half_h = ll.VIEWPORT_H / ll.SCALE / 2
+        self._fps = ll.FPS
+        self._leg_down = ll.LEG_DOWN / ll.SCALE
+        self._seen = np.zeros(8, dtype=np.float32)
+
+    # -- episode ------------------------------------------------------------------
+    def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
+        env = self.env
+        env.gravity = float(conditions.get("gravity", -10.0))
+        env.enable_wind = bool(conditions.get("enable_wind", False))
+        env.wind_power = float(conditions.get("wind_power", 15.0))
+        env.turbulence_power = float(conditions.get("turbulence_power", 1.5))
+        self._main_gain = float(conditions.get("main_engine_gain", 1.0))
+        self._side_gain = float(conditions.get("side_engine_gain", 1.0))
+        self._noise_std = float(conditions.get("sensor_noise", 0.0))
+        self._noise_rng = noise_rng
+        obs, _ = env.reset(seed=int(env_seed))
+        if conditions.get("initial_state", False):
+            obs = self._set_initial_state(
+                conditions["x0"], conditions["y0"], conditions["vx0"], conditions["vz0"],
+                conditions["theta0"], conditions["omega0"],
+            )
+        self.steps = 0
+        self.reward = 0.0
+        self.end_reason: str | None = None
+        self.touchdown_step: int | None = None
+        self.touchdown_state: np.ndarray | None = None
+        self._contacts: list[tuple[float, float]] = []
+        self._last_obs = obs
+        return self._observe(obs)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        ll, env = self._ll, self.env
+        ll.MAIN_ENGINE_POWER = self._main_power * self._main_gain
+        ll.SIDE_ENGINE_POWER = self._side_power * self._side_gain
+        try:
+            obs, reward, terminated, _, _ = env.step(action)
+        finally:
+            ll.MAIN_ENGINE_POWER, ll.SIDE_ENGINE_POWER = self._main_power, self._side_power
+        self.steps += 1
+        self.reward += float(reward)
+        self._last_obs = obs
+        self._track_touchdown(obs)
+        if terminated:
+            if env.game_over:
+                self.end_reason = "crash"
+            elif abs(float(obs[0])) >= 1.0:
+                self.end_reason = "out_of_bounds"
+            else:
+                self.end_reason = "rest"
+        elif self.steps >= MAX_EPISODE_STEPS:
+            self.end_reason = "timeout" if self.touchdown_step is not None else "no_touchdown"
+        return self._observe(obs), self.end_reason is not None
+
+    def outcome(self) -> EpisodeOutcome:
+        record: dict[str, float | None] = dict.fromkeys(
+            ("x", "y", "vx", "vz", "theta", "omega", "c_left", "c_right"), None)
+        if self.touchdown_state is not None:
+            s = self.touchdown_state
+            record.update(x=float(s[0]), y=float(s[1]), vx=float(s[2]), vz=float(s[3]),
+                          theta=float(s[4]), omega=float(s[5]))
+            left, right = self._contact_fractions()
+            record.update(c_left=left, c_right=right)
+        return EpisodeOutcome(
+            record=record,
+            reward=self.reward,
+            length=self.steps,
+            end_reason=self.end_reason or "error",
+            extra={"touchdown_step": self.touchdown_step},
+        )
+
+    def render(self) -> np.ndarray | None:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+    # -- internals ----------------------------------------------------------------
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        if self._noise_std > 0.0:
+            seen = obs.copy()
+            seen[:6] += self._noise_rng.normal(0.0, self._noise_std, size=6).astype(np.float32)
+            return seen
+        return obs
+
+    def true_contacts(self) -> tuple[bool, bool]:
+        """(left, right) leg touching the ground now, from the Box2D contact list.
+
+        legs[0] sits at +x (screen right, obs[6]); legs[1] at −x (obs[7]).
+        """
+        right_leg, left_leg = self.env.legs
+        return (any(ce.contact.touching for ce in left_leg.contacts),
+                any(ce.contact.touching for ce in right_leg.contacts))
+
+    def _track_touchdown(self, obs: np.ndarray) -> None:
+        if self.touchdown_step is None:
+            # Before touchdown the latch is exact: it goes up at the first BeginContact.
+            legs = self.env.legs
+            if not (legs[0].ground_contact or legs[1].ground_contact):
+                return
+            left, right = self.true_contacts()
+            if not (left or right):
+                return
+            self.touchdown_step = self.steps
+            self.touchdown_state = np.array(obs[:6], dtype=np.float64)
+            self._contacts.append((float(left), float(right)))
+        elif len(self._contacts) < CONTACT_WINDOW:
+            left, right = self.true_contacts()
+            self._contacts.append((float(left), float(right)))
+
+    def _contact_fractions(self) -> tuple[float, float]:
+        window = list(self._contacts)
+        if len(window) < CONTACT_WINDOW:
+            if self.end_reason in ("rest", "timeout"):
+                last = window[-1] if window else (0.0, 0.0)
+            else:  # crash, out of bounds: the lander is no longer standing
+                last = (0.0, 0.0)
+            window += [last] * (CONTACT_WINDOW - len(window))
+        arr = np.asarray(window)
+        return float(arr[:, 0].mean()), float(arr[:, 1].mean())
+
+    def _set_initial_state(self, x0: float, y0: float, vx0: float, vz0: float,
+                           theta0: float, omega0: float) -> np.ndarray:
+        """Rigid-body move of lander and legs to an initial state in normalized obs units.
+
+        Replaces the random push of reset: positions and angle are set exactly, each leg is
+        rotated about the lander's centre by the change of angle, velocities are v + ω × r,
+        the bodies are woken, and the observation and reward-shaping baseline recomputed.
+        """
+        env = self.env
+        lander = env.lander
+        cx = self._half_w + float(x0) * self._half_w
+        cy = env.helipad_y + self._leg_down + float(y0) * self._half_h
+        vx = float(vx0) * self._fps / self._half_w
+        vy = float(vz0) * self._fps / self._half_h
+        w = float(omega0) * self._fps / 20.0
+        dtheta = float(theta0) - lander.angle
+        c, s = math.cos(dtheta), math.sin(dtheta)
+        old = lander.position
+        for leg in env.legs:
+            rx, ry = leg.position[0] - old[0], leg.position[1] - old[1]
+            rx, ry = c * rx - s * ry, s * rx + c * ry
+            leg.position = (cx + rx, cy + ry)
+            leg.angle = leg.angle + dtheta
+            leg.linearVelocity = (vx - w * ry, vy + w * rx)
+            leg.angularVelocity = w
+            leg.awake = True
+            leg.ground_contact = False
+        lander.position = (cx, cy)
+        lander.angle = float(theta0)
+        lander.linearVelocity = (vx, vy)
+        lander.angularVelocity = w
+        lander.awake = True
+        pos, vel = lander.position, lander.linearVelocity
+        state = np.array([
+            (pos.x - self._half_w) / self._half_w,
+            (pos.y - (env.helipad_y + self._leg_down)) / self._half_h,
+            vel.x * self._half_w / self._fps,
+            vel.y * self._half_h / self._fps,
+            lander.angle,
+            20.0 * lander.angularVelocity / self._fps,
+            0.0,
+            0.0,
+        ], dtype=np.float32)
+        env.prev_shaping = (
+            -100 * np.sqrt(state[0] ** 2 + state[1] ** 2)
+            - 100 * np.sqrt(state[2] ** 2 + state[3] ** 2)
+            - 100 * abs(state[4])
+        )
+        return state

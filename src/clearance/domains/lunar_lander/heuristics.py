@@ -1,0 +1,58 @@
+"""Built-in landing controllers, vectorized over a batch of observations.
+
+- ``heuristic`` — Gymnasium's ``heuristic`` for the continuous lander, on a batch.
+- ``tuned-heuristic`` — the same, but it holds altitude while lateral speed and tilt are
+  large: hover target raised by 1.0·|vx| + 0.25·|θ|. Under ``paper`` it lands safely
+  close to the p0 = 0.95 boundary, which makes it the natural demo.
+- ``random`` — uniform actions from the rollout's own generator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class HeuristicController:
+    """Gymnasium's PID-like landing heuristic (continuous actions), batched."""
+
+    name = "heuristic"
+    observation_dim = 8
+    action_dim = 2
+
+    def __init__(self, vx_hold: float = 0.0, theta_hold: float = 0.0) -> None:
+        self.vx_hold = vx_hold
+        self.theta_hold = theta_hold
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        s = np.asarray(observations, dtype=np.float64)
+        angle_targ = np.clip(s[:, 0] * 0.5 + s[:, 2] * 1.0, -0.4, 0.4)
+        hover_targ = 0.55 * np.abs(s[:, 0]) + self.vx_hold * np.abs(s[:, 2]) + self.theta_hold * np.abs(s[:, 4])
+        angle_todo = (angle_targ - s[:, 4]) * 0.5 - s[:, 5] * 1.0
+        hover_todo = (hover_targ - s[:, 1]) * 0.5 - s[:, 3] * 0.5
+        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
+        angle_todo = np.where(contact, 0.0, angle_todo)
+        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+        return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
+
+
+class TunedHeuristicController(HeuristicController):
+    name = "tuned-heuristic"
+
+    def __init__(self) -> None:
+        super().__init__(vx_hold=1.0, theta_hold=0.25)
+
+
+class RandomController:
+    """Uniform random actions; each rollout draws from its own seeded generator."""
+
+    name = "random"
+    observation_dim = 8
+    action_dim = 2
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        n = len(observations)
+        if generators is None:
+            raise ValueError("the random controller needs one generator per observation row")
+        return np.stack([g.uniform(-1.0, 1.0, size=2) for g in generators]) if n else np.zeros((0, 2))

@@ -1,0 +1,310 @@
+"""The evidence ledger: one SQLite file (WAL) of campaigns and their rollouts.
+
+Every rollout is committed as it arrives, so a campaign killed at any moment loses at
+most the rollouts still running. ``(campaign_id, idx)`` is the primary key: a rollout can
+never be stored twice. A campaign's identity (controller hash, safety spec, condition
+distribution, rule, master seed, domain) is fixed when it is created; resuming checks
+every part and refuses on any mismatch, so evidence of two campaigns never mixes.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import sqlite3
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import LedgerError, expected
+from clearance.evidence.records import RolloutResult
+
+FORMAT = "clearance-ledger"
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS campaigns (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    created_at TEXT NOT NULL,
+    updated_at TEXT NOT NULL,
+    domain TEXT NOT NULL,
+    controller_name TEXT NOT NULL,
+    controller_sha256 TEXT NOT NULL,
+    controller_json TEXT NOT NULL,
+    spec_json TEXT NOT NULL,
+    conditions_json TEXT NOT NULL,
+    rule_json TEXT NOT NULL,
+    mode TEXT NOT NULL,
+    master_seed INTEGER NOT NULL,
+    on_error TEXT NOT NULL,
+    versions_json TEXT NOT NULL,
+    status TEXT NOT NULL,
+    decision TEXT,
+    stopping_time INTEGER,
+    summary_json TEXT
+);
+CREATE TABLE IF NOT EXISTS rollouts (
+    campaign_id INTEGER NOT NULL REFERENCES campaigns(id),
+    idx INTEGER NOT NULL,
+    seed INTEGER NOT NULL,
+    safe INTEGER NOT NULL,
+    reward REAL NOT NULL,
+    length INTEGER NOT NULL,
+    end_reason TEXT NOT NULL,
+    conditions_json TEXT NOT NULL,
+    touchdown_json TEXT NOT NULL,
+    flags_json TEXT NOT NULL,
+    wall_seconds REAL NOT NULL,
+    error TEXT,
+    extra_json TEXT,
+    PRIMARY KEY (campaign_id, idx)
+) WITHOUT ROWID;
+"""
+
+#: The parts of a campaign's identity that a resume must match, with their columns.
+IDENTITY = {
+    "domain": "domain",
+    "controller hash": "controller_sha256",
+    "safety spec": "spec_json",
+    "condition distribution": "conditions_json",
+    "decision rule": "rule_json",
+    "mode": "mode",
+    "master seed": "master_seed",
+}
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def canonical_json(obj: Any) -> str:
+    """Key-sorted compact JSON: equal objects, equal text (identity comparisons rely on it)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_default)
+
+
+def _default(obj: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(obj, np.generic):
+            return obj.item()
+    except ImportError:  # pragma: no cover
+        pass
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+@dataclass
+class Campaign:
+    id: int
+    domain: str
+    controller: dict[str, Any]
+    spec: dict[str, Any]
+    conditions: dict[str, Any]
+    rule: dict[str, Any]
+    mode: str
+    master_seed: int
+    on_error: str
+    versions: dict[str, Any]
+    status: str
+    decision: str | None
+    stopping_time: int | None
+    summary: dict[str, Any] | None
+    created_at: str
+    updated_at: str
+
+    @property
+    def controller_name(self) -> str:
+        return str(self.controller.get("name", "?"))
+
+
+class Ledger:
+    """A clearance ledger file. Use as a context manager."""
+
+    def __init__(self, path: str | Path, *, create: bool = True, readonly: bool = False) -> None:
+        if str(path) == ":memory:":
+            # Evidence kept for this process only (validate without --ledger).
+            self.path = Path(":memory:")
+            self.conn = sqlite3.connect(":memory:", isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            self._initialize()
+            return
+        self.path = Path(path)
+        exists = self.path.exists()
+        if not exists and not create:
+            raise LedgerError(expected("an existing ledger file", str(self.path)))
+        if exists and self.path.is_dir():
+            raise LedgerError(expected("a ledger file path", f"{self.path} (a directory)"))
+        if exists:
+            self._check_header()
+        elif not self.path.parent.exists():
+            raise LedgerError(expected("a ledger path in an existing directory", str(self.path)))
+        try:
+            uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
+            self.conn = sqlite3.connect(uri, uri=True, timeout=5.0, isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            if not readonly:
+                self.conn.execute("PRAGMA journal_mode=WAL")
+                # NORMAL in WAL mode: a committed row survives a killed process (not a power cut).
+                self.conn.execute("PRAGMA synchronous=NORMAL")
+            self.conn.execute("PRAGMA foreign_keys=ON")
+            if exists:
+                self._check_format()
+            else:
+                self._initialize()
+        except sqlite3.DatabaseError as exc:
+            raise LedgerError(expected("a clearance ledger (SQLite)", f"{self.path} ({exc})")) from None
+
+    # -- set-up -------------------------------------------------------------------
+    def _check_header(self) -> None:
+        try:
+            with open(self.path, "rb") as fh:
+                head = fh.read(16)
+        except OSError as exc:
+            raise LedgerError(expected("a readable ledger file", f"{self.path} ({exc.__class__.__name__})")) from None
+        if head and head != b"SQLite format 3\x00":
+            raise LedgerError(expected("a clearance ledger (SQLite file)", f"{self.path} (not SQLite)"))
+        if not head:
+            raise LedgerError(expected("a clearance ledger", f"{self.path} (an empty file)"))
+
+    def _initialize(self) -> None:
+        try:
+            with self.conn:
+                self.conn.executescript(_SCHEMA)
+                self.conn.execute("INSERT OR REPLACE INTO meta VALUES ('format', ?), ('schema_version', ?)",
+                                  (FORMAT, str(SCHEMA_VERSION)))
+        except sqlite3.OperationalError as exc:
+            raise LedgerError(expected("a writable ledger path", f"{self.path} ({exc})")) from None
+
+    def _check_format(self) -> None:
+        try:
+            row = self.conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+        except sqlite3.DatabaseError:
+            row = None
+        if row is None or row[0] != FORMAT:
+            raise LedgerError(expected("a clearance ledger", f"{self.path} (an SQLite file of another kind)"))
+        version = self.conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        if version is None or int(version[0]) != SCHEMA_VERSION:
+            raise LedgerError(expected(f"ledger schema version {SCHEMA_VERSION}", version[0] if version else None))
+        check = self.conn.execute("PRAGMA quick_check").fetchone()[0]
+        if check != "ok":
+            raise LedgerError(expected("an intact ledger", f"{self.path} (integrity check: {check})"))
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> Ledger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- campaigns ----------------------------------------------------------------
+    def create_campaign(self, *, domain: str, controller: Mapping[str, Any], spec: Mapping[str, Any],
+                        conditions: Mapping[str, Any], rule: Mapping[str, Any], mode: str, master_seed: int,
+                        on_error: str, versions: Mapping[str, Any]) -> int:
+        now = _now()
+        cur = self.conn.execute(
+            "INSERT INTO campaigns (created_at, updated_at, domain, controller_name, controller_sha256, "
+            "controller_json, spec_json, conditions_json, rule_json, mode, master_seed, on_error, versions_json, "
+            "status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'running')",
+            (now, now, domain, controller["name"], controller["sha256"], canonical_json(controller),
+             canonical_json(spec), canonical_json(conditions), canonical_json(rule), mode, int(master_seed),
+             on_error, canonical_json(versions)),
+        )
+        return int(cur.lastrowid)
+
+    def campaign(self, campaign_id: int | None = None) -> Campaign:
+        """A campaign by id, or the most recent one."""
+        if campaign_id is None:
+            row = self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC LIMIT 1").fetchone()
+            if row is None:
+                raise LedgerError(expected("a ledger holding at least one campaign", f"{self.path} (empty)"))
+        else:
+            row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (int(campaign_id),)).fetchone()
+            if row is None:
+                ids = [r[0] for r in self.conn.execute("SELECT id FROM campaigns ORDER BY id")]
+                raise LedgerError(expected(f"a campaign id among {ids}", campaign_id))
+        return self._campaign(row)
+
+    def campaigns(self) -> list[Campaign]:
+        return [self._campaign(r) for r in self.conn.execute("SELECT * FROM campaigns ORDER BY id")]
+
+    @staticmethod
+    def _campaign(row: sqlite3.Row) -> Campaign:
+        return Campaign(
+            id=row["id"], domain=row["domain"], controller=json.loads(row["controller_json"]),
+            spec=json.loads(row["spec_json"]), conditions=json.loads(row["conditions_json"]),
+            rule=json.loads(row["rule_json"]), mode=row["mode"], master_seed=row["master_seed"],
+            on_error=row["on_error"], versions=json.loads(row["versions_json"]), status=row["status"],
+            decision=row["decision"], stopping_time=row["stopping_time"],
+            summary=json.loads(row["summary_json"]) if row["summary_json"] else None,
+            created_at=row["created_at"], updated_at=row["updated_at"],
+        )
+
+    def find_resumable(self, identity: Mapping[str, Any], campaign_id: int | None = None) -> Campaign:
+        """The campaign to resume; refuses with the first part of the identity that differs."""
+        row = (self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC LIMIT 1").fetchone()
+               if campaign_id is None else
+               self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (int(campaign_id),)).fetchone())
+        if row is None:
+            what = "a campaign to resume" if campaign_id is None else f"campaign {campaign_id} to resume"
+            raise LedgerError(expected(f"{what} in {self.path}", "none"))
+        for label, column in IDENTITY.items():
+            want = identity[column]
+            have = row[column]
+            if column.endswith("_json"):
+                want = canonical_json(want)
+            if have != want:
+                raise LedgerError(expected(f"the same {label} as campaign {row['id']} to resume it",
+                                           f"a different one ({_short(want)} vs {_short(have)})"))
+        return self._campaign(row)
+
+    def set_status(self, campaign_id: int, status: str, *, decision: str | None = None,
+                   stopping_time: int | None = None, summary: Mapping[str, Any] | None = None) -> None:
+        self.conn.execute(
+            "UPDATE campaigns SET status = ?, decision = ?, stopping_time = ?, summary_json = ?, updated_at = ? "
+            "WHERE id = ?",
+            (status, decision, stopping_time, canonical_json(summary) if summary is not None else None, _now(),
+             campaign_id),
+        )
+
+    # -- rollouts -----------------------------------------------------------------
+    def add_rollout(self, campaign_id: int, r: RolloutResult) -> None:
+        """Store one rollout and commit it (autocommit: each statement is its own transaction)."""
+        self.conn.execute(
+            "INSERT INTO rollouts VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (campaign_id, r.index, r.seed, int(r.safe), r.reward, r.length, r.end_reason,
+             canonical_json(r.conditions), canonical_json(r.record), canonical_json(r.flags), r.wall_seconds,
+             r.error, canonical_json(r.extra) if r.extra else None),
+        )
+
+    def add_rollouts(self, campaign_id: int, results: Iterable[RolloutResult]) -> None:
+        """Many rollouts in one transaction (bulk import, benchmarks)."""
+        with self.conn:
+            self.conn.execute("BEGIN")
+            for r in results:
+                self.add_rollout(campaign_id, r)
+
+    def indices(self, campaign_id: int) -> set[int]:
+        return {row[0] for row in self.conn.execute("SELECT idx FROM rollouts WHERE campaign_id = ?", (campaign_id,))}
+
+    def rollouts(self, campaign_id: int) -> Iterator[RolloutResult]:
+        """The campaign's rollouts in index order."""
+        for row in self.conn.execute("SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY idx", (campaign_id,)):
+            yield RolloutResult(
+                index=row["idx"], seed=row["seed"], conditions=json.loads(row["conditions_json"]),
+                record=json.loads(row["touchdown_json"]), flags=json.loads(row["flags_json"]),
+                safe=bool(row["safe"]), reward=row["reward"], length=row["length"], end_reason=row["end_reason"],
+                wall_seconds=row["wall_seconds"], error=row["error"],
+                extra=json.loads(row["extra_json"]) if row["extra_json"] else {},
+            )
+
+    def count(self, campaign_id: int) -> int:
+        return int(self.conn.execute("SELECT COUNT(*) FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchone()[0])
+
+
+def _short(text: object, n: int = 60) -> str:
+    s = str(text)
+    return s if len(s) <= n else s[: n - 1] + "…"

@@ -1,0 +1,124 @@
+"""The exported policy format: an MLP as plain arrays, evaluated in numpy.
+
+``DIR/policy.npz`` holds the arrays (read with ``allow_pickle=False``: no code can hide
+in it) and ``DIR/policy.json`` the architecture::
+
+    {"format": "clearance-mlp", "version": 1, "name": "PPO-7M",
+     "observation_dim": 8, "action_dim": 2,
+     "layers": [{"weight": "w0", "bias": "b0", "activation": "tanh"}, ...],
+     "output": "clip" | "tanh_scale", "action_low": [...], "action_high": [...],
+     "source": {...}}
+
+``output = "clip"`` is an on-policy Gaussian's deterministic action (PPO, A2C: the mean,
+clipped to the action bounds, as SB3's ``predict`` does); ``"tanh_scale"`` a squashed
+actor's (SAC, TD3: tanh, then scaled from [−1, 1] to the bounds).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clearance.errors import ControllerLoadError, expected
+
+FORMAT = "clearance-mlp"
+ACTIVATIONS = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, 0.0),
+    "identity": lambda x: x,
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
+}
+
+
+class MLPPolicy:
+    """A deterministic MLP controller in numpy (float32, one matmul per layer)."""
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, str]], output: str,
+                 action_low: np.ndarray, action_high: np.ndarray, name: str = "mlp",
+                 source: dict[str, Any] | None = None) -> None:
+        if not layers:
+            raise ControllerLoadError(expected("an MLP with at least one layer", 0))
+        for i, (w, b, act) in enumerate(layers):
+            if w.ndim != 2 or b.shape != (w.shape[0],):
+                raise ControllerLoadError(expected(f"layer {i} weight (out, in) and bias (out,)", (w.shape, b.shape)))
+            if i and w.shape[1] != layers[i - 1][0].shape[0]:
+                raise ControllerLoadError(expected(f"layer {i} input size {layers[i - 1][0].shape[0]}", w.shape[1]))
+            if act not in ACTIVATIONS:
+                raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATIONS)}", act))
+        if output not in ("clip", "tanh_scale"):
+            raise ControllerLoadError(expected("output clip or tanh_scale", output))
+        # Pre-transposed float32 weights: obs @ W.T without a per-call transpose.
+        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float32), b.astype(np.float32), ACTIVATIONS[a])
+                        for w, b, a in layers]
+        self._raw = layers
+        self.output = output
+        self.action_low = np.asarray(action_low, dtype=np.float32)
+        self.action_high = np.asarray(action_high, dtype=np.float32)
+        self.observation_dim = layers[0][0].shape[1]
+        self.action_dim = layers[-1][0].shape[0]
+        if self.action_low.shape != (self.action_dim,) or self.action_high.shape != (self.action_dim,):
+            raise ControllerLoadError(expected(f"action bounds of length {self.action_dim}", self.action_low.shape))
+        self.name = name
+        self.source = source or {}
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        x = np.asarray(observations, dtype=np.float32)
+        for w_t, b, f in self._layers:
+            x = f(x @ w_t + b)
+        if self.output == "clip":
+            return np.clip(x, self.action_low, self.action_high)
+        x = np.tanh(x)
+        return self.action_low + 0.5 * (x + 1.0) * (self.action_high - self.action_low)
+
+    # -- the exported format ---------------------------------------------------------
+    def save(self, directory: str | Path) -> list[Path]:
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        arrays, layers = {}, []
+        for i, (w, b, act) in enumerate(self._raw):
+            arrays[f"w{i}"], arrays[f"b{i}"] = np.asarray(w, np.float32), np.asarray(b, np.float32)
+            layers.append({"weight": f"w{i}", "bias": f"b{i}", "activation": act})
+        meta = {
+            "format": FORMAT, "version": 1, "name": self.name,
+            "observation_dim": int(self.observation_dim), "action_dim": int(self.action_dim),
+            "layers": layers, "output": self.output,
+            "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
+            "source": self.source,
+        }
+        npz, js = out / "policy.npz", out / "policy.json"
+        np.savez(npz, **arrays)
+        js.write_text(json.dumps(meta, indent=2) + "\n")
+        return [js, npz]
+
+
+def exported_files(directory: str | Path) -> list[Path]:
+    d = Path(directory)
+    return [d / "policy.json", d / "policy.npz"]
+
+
+def load_exported(directory: str | Path) -> MLPPolicy:
+    js, npz = exported_files(directory)
+    try:
+        meta = json.loads(js.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ControllerLoadError(expected("a readable policy.json", f"{js} ({exc.__class__.__name__})")) from None
+    except json.JSONDecodeError as exc:
+        raise ControllerLoadError(expected("valid JSON in policy.json", f"{js}: {exc.msg}")) from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ControllerLoadError(expected(f"policy.json of format {FORMAT!r}", meta.get("format") if isinstance(meta, dict) else meta))
+    try:
+        with np.load(npz, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise ControllerLoadError(expected("a readable policy.npz without pickled objects", f"{npz} ({exc})")) from None
+    try:
+        layers = [(arrays[l["weight"]], arrays[l["bias"]], l["activation"]) for l in meta["layers"]]
+        return MLPPolicy(layers, meta["output"], np.asarray(meta["action_low"]), np.asarray(meta["action_high"]),
+                         name=str(meta.get("name", Path(directory).name)), source=meta.get("source", {}))
+    except (KeyError, TypeError) as exc:
+        raise ControllerLoadError(expected("policy.json layers naming arrays in policy.npz", f"missing {exc}")) from None

@@ -1,0 +1,204 @@
+"""Running whole rollouts in one process: a batch of environment slots, one controller call per step.
+
+A worker owns ``batch_size`` simulator slots. Each slot runs one rollout at a time; when
+it finishes, the slot takes the next index of the worker's queue. Every step, the
+observations of all running slots go to the controller in one batched call. Nothing
+crosses a process boundary per step.
+
+Faults never drop a rollout: an exception from the environment or the controller, a
+NaN/inf observation, or a NaN/inf or wrongly shaped action ends that rollout with end
+reason ``error`` (and the message), and the other slots go on.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sized
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution
+from clearance.evidence.records import RolloutResult
+from clearance.rollout.seeds import rollout_seeds
+from clearance.safety import SafetySpec
+
+
+@dataclass
+class RolloutTask:
+    """Everything a worker needs to compute any rollout index of a campaign."""
+
+    domain: Any
+    controller: Any
+    conditions: ConditionDistribution
+    spec: SafetySpec
+    master_seed: int
+    batch_size: int = 16
+    max_steps: int | None = None  # None: the domain's own limit
+
+
+class _Slot:
+    __slots__ = ("sim", "index", "seeds", "conditions", "t0", "obs")
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self.index = -1
+
+
+def _error_result(task: RolloutTask, slot: _Slot, message: str) -> RolloutResult:
+    sim = slot.sim
+    flags = {c.name: False for c in task.spec.constraints}
+    return RolloutResult(
+        index=slot.index,
+        seed=slot.seeds.env_seed,
+        conditions=slot.conditions,
+        record=dict.fromkeys(task.domain.outcome_quantities),
+        flags=flags,
+        safe=False,
+        reward=float(getattr(sim, "reward", 0.0) or 0.0),
+        length=int(getattr(sim, "steps", 0) or 0),
+        end_reason="error",
+        wall_seconds=time.perf_counter() - slot.t0,
+        error=message,
+    )
+
+
+def _finished_result(task: RolloutTask, slot: _Slot) -> RolloutResult:
+    out = slot.sim.outcome()
+    flags, safe = task.spec.evaluate(out.record)
+    return RolloutResult(
+        index=slot.index,
+        seed=slot.seeds.env_seed,
+        conditions=slot.conditions,
+        record=out.record,
+        flags=flags,
+        safe=bool(safe),
+        reward=float(out.reward),
+        length=int(out.length),
+        end_reason=out.end_reason,
+        wall_seconds=time.perf_counter() - slot.t0,
+        extra=out.extra,
+    )
+
+
+def _describe_exception(exc: BaseException) -> str:
+    frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    where = f" at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno}" if frame else ""
+    return f"{exc.__class__.__name__}: {exc}{where}"[:500]
+
+
+def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[], bool] = lambda: False,
+             simulators: list[Any] | None = None) -> Iterator[RolloutResult]:
+    """Run rollouts ``indices`` with up to ``task.batch_size`` concurrent slots; yield each as it ends.
+
+    ``indices`` may be a lazy iterator (a worker pulling chunks): a slot asks for the next
+    index only when it is free. ``simulators`` lets a caller reuse environment slots.
+    """
+    out: list[RolloutResult] = []
+    emit = out.append
+    n_slots = min(task.batch_size, len(indices)) if isinstance(indices, Sized) else task.batch_size
+    queue = iter(indices)
+    if n_slots == 0:
+        return
+    sims = simulators if simulators is not None else []
+    while len(sims) < n_slots:
+        sims.append(task.domain.make_simulator())
+    slots = [_Slot(s) for s in sims[:n_slots]]
+    obs_dim = task.domain.observation_dim
+    act_dim = task.domain.action_dim
+    controller = task.controller
+
+    def start(slot: _Slot) -> bool:
+        """Start the next queued rollout in ``slot``; False when the queue is empty."""
+        while (index := next(queue, None)) is not None:
+            slot.index = index
+            slot.t0 = time.perf_counter()
+            slot.seeds = rollout_seeds(task.master_seed, slot.index)
+            slot.conditions = task.conditions.sample(slot.seeds.condition_rng)
+            try:
+                obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
+                obs = np.asarray(obs, dtype=np.float32)
+                if obs.shape != (obs_dim,) or not np.all(np.isfinite(obs)):
+                    raise ValueError(f"environment returned a bad observation {obs!r}")
+                slot.obs = obs
+                return True
+            except Exception as exc:  # the rollout is recorded, never dropped
+                emit(_error_result(task, slot, _describe_exception(exc)))
+        slot.index = -1
+        return False
+
+    active = [s for s in slots if start(s)]
+    yield from out
+    out.clear()
+    batch = np.empty((len(slots), obs_dim), dtype=np.float32)
+    while active:
+        if should_stop():
+            return
+        n = len(active)
+        for j, slot in enumerate(active):
+            batch[j] = slot.obs
+        gens = [slot.seeds.controller_rng for slot in active]
+        actions, failures = _act(controller, batch[:n], gens, act_dim)
+        still: list[_Slot] = []
+        for j, slot in enumerate(active):
+            failure = failures.get(j)
+            done = False
+            if failure is None:
+                try:
+                    obs, done = slot.sim.step(actions[j])
+                    if not done:
+                        if not np.all(np.isfinite(obs)):
+                            raise ValueError("environment returned a NaN/inf observation")
+                        slot.obs = obs
+                        if task.max_steps is not None and slot.sim.steps >= task.max_steps:
+                            done = True
+                except Exception as exc:
+                    failure = _describe_exception(exc)
+            if failure is not None:
+                emit(_error_result(task, slot, failure))
+                done = True
+            elif done:
+                emit(_finished_result(task, slot))
+            if not done or start(slot):
+                still.append(slot)
+        active = still
+        if out:
+            yield from out
+            out.clear()
+
+
+def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int) -> tuple[np.ndarray, dict[int, str]]:
+    """One batched controller call; on failure, find the offending rows one by one."""
+    failures: dict[int, str] = {}
+    try:
+        actions = np.asarray(controller.act(obs, gens), dtype=np.float64)
+        if actions.shape == (len(obs), act_dim) and np.all(np.isfinite(actions)):
+            return actions, failures
+    except Exception:
+        pass
+    # Slow path, only on a fault: call row by row to attribute it to the right rollouts.
+    actions = np.zeros((len(obs), act_dim))
+    for j in range(len(obs)):
+        try:
+            a = np.asarray(controller.act(obs[j:j + 1], gens[j:j + 1]), dtype=np.float64)
+        except Exception as exc:
+            failures[j] = "controller raised " + _describe_exception(exc)
+            continue
+        if a.shape != (1, act_dim):
+            failures[j] = f"controller returned actions of shape {a.shape[1:] if a.ndim else a.shape}, expected ({act_dim},)"
+        elif not np.all(np.isfinite(a)):
+            failures[j] = f"controller returned a non-finite action {a[0].tolist()}"
+        else:
+            actions[j] = a[0]
+    return actions, failures
+
+
+def run_inline(task: RolloutTask, indices: Iterable[int]) -> list[RolloutResult]:
+    """Convenience: all results of ``indices`` in index order, in this process."""
+    return sorted(simulate(task, indices), key=lambda r: r.index)
+
+
+def result_to_row(result: RolloutResult) -> Mapping[str, Any]:
+    return result.__dict__

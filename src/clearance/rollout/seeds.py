@@ -1,0 +1,54 @@
+"""Seeds of a campaign: every random draw traces to ``SeedSequence(master_seed)``.
+
+Rollout i uses the child ``SeedSequence(master_seed, spawn_key=(i,))`` — the same as
+``SeedSequence(master_seed).spawn(i + 1)[i]``, but in O(1) — and splits it into four
+independent streams: the operating condition ζ, the environment's reset seed, the
+sensor noise, and the controller's own randomness. So rollout i is a pure function of
+(controller, spec, distribution, master seed, i), whichever worker runs it and in
+whatever order.
+
+Training draws from ``spawn_key=(TRAINING_STREAM, …)`` (see ``train/``), a branch of the
+seed tree no validation index can reach: validation keys are (i,) with i < 2**31.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clearance.errors import InvalidInputError, expected
+
+#: First spawn-key element reserved for training environments (never a rollout index).
+TRAINING_STREAM = 2**31 + 7
+MAX_INDEX = 2**31 - 1
+
+
+@dataclass(frozen=True)
+class RolloutSeeds:
+    index: int
+    env_seed: int
+    condition_rng: np.random.Generator
+    noise_rng: np.random.Generator
+    controller_rng: np.random.Generator
+
+
+def check_master_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
+        raise InvalidInputError(expected("a master seed: an integer ≥ 0", seed))
+    return int(seed)
+
+
+def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
+    """The four random streams of rollout ``index`` of a campaign seeded ``master_seed``."""
+    if not 0 <= index <= MAX_INDEX:
+        raise InvalidInputError(expected(f"a rollout index in [0, {MAX_INDEX}]", index))
+    root = np.random.SeedSequence(master_seed, spawn_key=(index,))
+    cond, env, noise, ctrl = root.spawn(4)
+    return RolloutSeeds(
+        index=index,
+        env_seed=int(env.generate_state(1, dtype=np.uint32)[0]),
+        condition_rng=np.random.default_rng(cond),
+        noise_rng=np.random.default_rng(noise),
+        controller_rng=np.random.default_rng(ctrl),
+    )

@@ -1,0 +1,290 @@
+"""One validation campaign: rollout engine + decision rule + evidence ledger.
+
+Outcomes enter the decision in index order, whatever order the workers finish in
+(sec:sequential, eq:stopping_time); rollouts finished after the stopping time are kept
+in the ledger and never change the decision. A rollout that errored counts as unsafe
+(``on_error = "fail"``) or stops the campaign (``"abort"``), never silently dropped.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from clearance import __version__
+from clearance.conditions import ConditionDistribution
+from clearance.errors import InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.records import RolloutResult
+from clearance.policies.base import LoadedController
+from clearance.rollout.engine import RolloutTask
+from clearance.rollout.local import LocalBackend
+from clearance.rollout.seeds import check_master_seed
+from clearance.safety import SafetySpec
+from clearance.stats import BayesianRule, Decision, run_sequential
+
+ON_ERROR = ("fail", "abort")
+
+
+@dataclass
+class CampaignSettings:
+    domain: Any
+    controller: LoadedController
+    conditions: ConditionDistribution
+    spec: SafetySpec
+    rule: BayesianRule
+    master_seed: int = 0
+    fixed: bool = False
+    workers: int | None = None
+    batch_size: int = 16
+    on_error: str = "fail"
+    ledger: str | Path | None = None
+    resume: bool = False
+    campaign_id: int | None = None
+    backend: Any = None  # None: LocalBackend(workers)
+
+    def __post_init__(self) -> None:
+        self.master_seed = check_master_seed(self.master_seed)
+        if self.on_error not in ON_ERROR:
+            raise InvalidInputError(expected(f"on-error among {list(ON_ERROR)}", self.on_error))
+        if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) < 1):
+            raise InvalidInputError(expected("workers ≥ 1", self.workers))
+        if int(self.batch_size) < 1:
+            raise InvalidInputError(expected("batch size ≥ 1", self.batch_size))
+        if self.resume and self.ledger is None:
+            raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
+        self.spec.check_quantities(self.domain.outcome_quantities)
+
+    @property
+    def mode(self) -> str:
+        return "fixed" if self.fixed else "sequential"
+
+
+@dataclass
+class Progress:
+    """Evidence after the last in-order rollout (what a progress bar shows)."""
+
+    n: int
+    successes: int
+    failures: int
+    approval_probability: float
+    decision: str
+    computed: int
+    max_rollouts: int
+
+
+@dataclass
+class CampaignSummary:
+    payload: dict[str, Any]
+    results: list[RolloutResult] = field(repr=False)
+
+    @property
+    def decision(self) -> str:
+        return self.payload["decision"]
+
+
+def software_versions() -> dict[str, str]:
+    import gymnasium
+    import numpy
+    import scipy
+
+    versions = {"clearance": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
+                "scipy": scipy.__version__, "gymnasium": gymnasium.__version__}
+    try:
+        from importlib.metadata import version
+
+        versions["box2d"] = version("box2d")
+    except Exception:  # pragma: no cover - metadata missing
+        pass
+    return versions
+
+
+def identity_of(s: CampaignSettings) -> dict[str, Any]:
+    return {
+        "domain": s.domain.name,
+        "controller_sha256": s.controller.sha256,
+        "spec_json": s.spec.describe(),
+        "conditions_json": s.conditions.describe(),
+        "rule_json": s.rule.describe(),
+        "mode": s.mode,
+        "master_seed": s.master_seed,
+    }
+
+
+def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | None = None) -> CampaignSummary:
+    t_start = time.perf_counter()
+    ledger_path = str(s.ledger) if s.ledger is not None else ":memory:"
+    ledger = Ledger(ledger_path, create=not s.resume)
+    try:
+        return _run(s, ledger, progress, t_start)
+    finally:
+        ledger.close()
+
+
+def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> CampaignSummary:
+    rule = s.rule
+    n_max = rule.max_rollouts
+    if s.resume:
+        campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
+        if campaign.on_error != s.on_error:
+            raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
+                                       s.on_error))
+        cid = campaign.id
+        known = {r.index: r for r in ledger.rollouts(cid)}
+    else:
+        cid = ledger.create_campaign(
+            domain=s.domain.name, controller=s.controller.describe(), spec=s.spec.describe(),
+            conditions=s.conditions.describe(), rule=rule.describe(), mode=s.mode, master_seed=s.master_seed,
+            on_error=s.on_error, versions=software_versions())
+        known = {}
+
+    state = _OrderedEvidence(rule, s.fixed, known)
+    aborted: RolloutResult | None = next((r for r in known.values() if r.errored), None) if s.on_error == "abort" else None
+    steps_computed = 0
+    new_rows = 0
+    if progress:
+        progress(state.progress(len(known)))
+    todo = [i for i in range(n_max) if i not in known]
+    if not state.done and aborted is None and todo:
+        task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
+                           spec=s.spec, master_seed=s.master_seed, batch_size=s.batch_size)
+        backend = s.backend or LocalBackend(s.workers)
+        stop = False
+        try:
+            for result in backend.run(task, todo, lambda: stop):
+                ledger.add_rollout(cid, result)
+                new_rows += 1
+                steps_computed += result.length
+                if s.on_error == "abort" and result.errored:
+                    aborted = aborted or result
+                    stop = True
+                state.add(result)
+                if state.done:
+                    stop = True
+                if progress:
+                    progress(state.progress(len(known) + new_rows))
+        except KeyboardInterrupt:
+            ledger.set_status(cid, "interrupted")
+            raise
+        except RuntimeFailure:
+            ledger.set_status(cid, "failed")
+            raise
+    if aborted is not None:
+        ledger.set_status(cid, "aborted")
+        raise RuntimeFailure(
+            f"expected no rollout errors with --on-error abort, got rollout {aborted.index}: {aborted.error}; "
+            "no decision was made")
+    if not state.done:
+        ledger.set_status(cid, "failed")
+        raise RuntimeFailure(expected(f"results for rollouts 0…{n_max - 1}", f"{state.n} in order"))
+
+    results = [state.by_index[i] for i in sorted(state.by_index)]
+    payload = summarize(s, state, results, ledger_rows=ledger.count(cid))
+    payload.update(campaign_id=cid, ledger=None if ledger_path_is_memory(ledger) else str(ledger.path),
+                   steps=steps_computed, rollouts_computed_now=new_rows,
+                   wall_seconds=time.perf_counter() - t_start)
+    ledger.set_status(cid, "decided" if payload["decision"] != "continue" else "undecided",
+                      decision=payload["decision"], stopping_time=payload["stopping_time"],
+                      summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
+    return CampaignSummary(payload, results)
+
+
+def ledger_path_is_memory(ledger: Ledger) -> bool:
+    return str(ledger.path) == ":memory:"
+
+
+class _OrderedEvidence:
+    """Re-orders results by index and advances the decision over the contiguous prefix."""
+
+    def __init__(self, rule: BayesianRule, fixed: bool, known: dict[int, RolloutResult]) -> None:
+        self.rule = rule
+        self.fixed = fixed
+        self.by_index: dict[int, RolloutResult] = {}
+        self.n = 0
+        self.successes = 0
+        self.decision = Decision.CONTINUE
+        self.stopping_time: int | None = None
+        self.done = False
+        for r in sorted(known.values(), key=lambda r: r.index):
+            self.add(r)
+
+    def add(self, r: RolloutResult) -> None:
+        self.by_index[r.index] = r
+        while not self.done and self.n in self.by_index:
+            self.successes += int(self.by_index[self.n].safe)
+            self.n += 1
+            d = self.rule.decide(self.successes, self.n)
+            if d is not Decision.CONTINUE or self.n == self.rule.max_rollouts:
+                if self.stopping_time is None:
+                    self.stopping_time, self.decision = self.n, d
+                if not self.fixed or self.n == self.rule.max_rollouts:
+                    self.done = True
+
+    def progress(self, computed: int) -> Progress:
+        q = self.rule.statistic(self.successes, self.n) if self.n else float("nan")
+        decision = self.decision.value if self.stopping_time is not None else "continue"
+        return Progress(self.n, self.successes, self.n - self.successes, q, decision, computed,
+                        self.rule.max_rollouts)
+
+
+def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[RolloutResult],
+              ledger_rows: int) -> dict[str, Any]:
+    rule = s.rule
+    n_used = state.n if s.fixed else (state.stopping_time or state.n)
+    used = [state.by_index[i] for i in range(n_used)]
+    successes = sum(r.safe for r in used)
+    failures = n_used - successes
+    post = rule.prior.update(successes, n_used)
+    q = post.approval_probability(rule.p0)
+    seq = run_sequential(rule, [int(r.safe) for r in used])
+    if s.fixed:
+        # The fixed-N decision: the same thresholds applied once, at N_max.
+        decision = rule.decide(successes, n_used).value
+        stopping_time = n_used
+    else:
+        decision, stopping_time = seq.decision.value, seq.stopping_time
+    names = s.spec.names
+    pass_rates = {c: (sum(r.flags.get(c, False) for r in used) / n_used if n_used else None) for c in names}
+    end_reasons = dict(sorted(Counter(r.end_reason for r in used).items()))
+    p_hat = successes / n_used if n_used else None
+    lo, hi = post.credible_interval(0.95)
+    payload: dict[str, Any] = {
+        "decision": decision,
+        "stopping_time": stopping_time,
+        "trials": n_used,
+        "successes": successes,
+        "failures": failures,
+        "empirical_success_rate": p_hat,
+        "empirical_decision": ("approve" if p_hat is not None and p_hat >= rule.p0 else "reject"),
+        "approval_probability": q,
+        "false_approval_risk": post.false_approval_risk(rule.p0),
+        "posterior_alpha": post.alpha,
+        "posterior_beta": post.beta,
+        "posterior_mean": post.mean,
+        "credible_interval": [lo, hi],
+        "constraint_pass_rates": pass_rates,
+        "end_reasons": end_reasons,
+        "errored_rollouts": sum(r.errored for r in used),
+        "mean_reward": (sum(r.reward for r in used) / n_used) if n_used else None,
+        "rollouts_computed": ledger_rows,
+        "mode": s.mode,
+        "controller": s.controller.describe(),
+        "domain": s.domain.name,
+        "conditions": s.conditions.name,
+        "spec": s.spec.name,
+        "master_seed": s.master_seed,
+        "on_error": s.on_error,
+        "rule": rule.describe(),
+        "seeds": [r.seed for r in used],
+        "trajectory": [{"n": st.n, "successes": st.successes, "approval_probability": st.statistic}
+                       for st in seq.trajectory],
+    }
+    if s.fixed:
+        payload["sequential_decision"] = seq.decision.value
+        payload["sequential_stopping_time"] = seq.stopping_time
+    return payload
