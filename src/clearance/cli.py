@@ -605,6 +605,35 @@ def cmd_ledger(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from clearance.train.steps import parse_steps
+
+    timesteps = parse_steps(args.timesteps, "--timesteps")
+    every = parse_steps(args.checkpoint_every, "--checkpoint-every")
+    try:
+        from clearance.train.runner import TrainConfig, train
+    except ImportError as exc:  # pragma: no cover - the train extra missing
+        raise InvalidInputError(expected("the train extra (pip install 'clearance[train]')", str(exc))) from None
+    cfg = TrainConfig(algo=args.algo, timesteps=timesteps, checkpoint_every=every, conditions=args.conditions,
+                      seed=args.seed, out=Path(args.out), n_envs=args.n_envs, resume=args.resume,
+                      threads=args.threads)
+    from clearance.domains import get_domain
+
+    get_domain("lunar-lander").load_conditions(cfg.conditions)  # bad conditions fail before any work
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        raise InvalidInputError(expected("stable-baselines3 installed (pip install 'clearance[train]')",
+                                         "not installed")) from None
+    manifest = train(cfg, show_progress=not args.json)
+    run = manifest["runs"][cfg.algo]
+    payload = {"out": str(cfg.out), "algo": cfg.algo, "checkpoints": run.get("checkpoints", []),
+               "settings": run["settings"]}
+    emit(args, payload, lambda: console().print(
+        f"{cfg.algo}: {len(payload['checkpoints'])} checkpoints in {cfg.out} (manifest.json)"))
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: validate tuned-heuristic under `paper`."""
     argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--seed", "0"]
@@ -707,6 +736,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export", help="write the campaign's rollouts to OUT.csv or OUT.json")
     add_json_option(p)
     p.set_defaults(func=cmd_ledger)
+
+    p = sub.add_parser("train", help="train PPO or SAC on the testbed with frozen checkpoints (the zoo)")
+    p.add_argument("--algo", choices=["ppo", "sac"], required=True)
+    p.add_argument("--timesteps", default="10M", help="total steps: 10M, 2.5e6, 500k (default 10M)")
+    p.add_argument("--checkpoint-every", default="1M", help="freeze a checkpoint every … steps (default 1M)")
+    p.add_argument("--conditions", default="paper", help="operating conditions during training (default paper)")
+    p.add_argument("--seed", type=_int, default=0)
+    p.add_argument("--out", default="models", help="zoo directory (default models/)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--n-envs", type=_int, help="parallel environments (default: 16 for PPO, 4 for SAC)")
+    p.add_argument("--threads", type=_int, default=1, help="torch threads (default 1)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("demo", help="the main job on built-in defaults (what `make demo` runs)")
     add_json_option(p)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from clearance._imports import import_user_module
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.errors import ConfigError, InvalidInputError, expected
 from clearance.safety import SafetySpec
@@ -82,7 +82,7 @@ def get_domain(spec: str = "lunar-lander") -> Domain:
     elif ":" in spec:
         module_name, _, attr = spec.partition(":")
         try:
-            module = importlib.import_module(module_name)
+            module = import_user_module(module_name)
         except ImportError as exc:
             raise InvalidInputError(expected("an importable domain module", f"{module_name} ({exc})")) from None
         factory = getattr(module, attr, None)

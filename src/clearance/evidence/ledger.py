@@ -136,6 +136,8 @@ class Ledger:
             raise LedgerError(expected("an existing ledger file", str(self.path)))
         if exists and self.path.is_dir():
             raise LedgerError(expected("a ledger file path", f"{self.path} (a directory)"))
+        if exists and self.path.is_file() and self.path.stat().st_size == 0:
+            exists = False  # an empty file (e.g. `touch`ed) holds no evidence: start a ledger in it
         if exists:
             self._check_header()
         elif not self.path.parent.exists():
@@ -163,10 +165,8 @@ class Ledger:
                 head = fh.read(16)
         except OSError as exc:
             raise LedgerError(expected("a readable ledger file", f"{self.path} ({exc.__class__.__name__})")) from None
-        if head and head != b"SQLite format 3\x00":
+        if head != b"SQLite format 3\x00":
             raise LedgerError(expected("a clearance ledger (SQLite file)", f"{self.path} (not SQLite)"))
-        if not head:
-            raise LedgerError(expected("a clearance ledger", f"{self.path} (an empty file)"))
 
     def _initialize(self) -> None:
         try:

@@ -57,3 +57,4 @@ def sha256_files(paths: Sequence[str | Path]) -> str:
 
 def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
+

@@ -8,7 +8,6 @@ exported format (``models/ppo-7M``); ``sb3:PATH.zip`` (or a path ending in .zip)
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import json
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
+from clearance._imports import import_user_module
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported
 
@@ -71,7 +71,7 @@ def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False) -
     elif ":" in spec and not path.exists():
         module_name, _, attr = spec.partition(":")
         try:
-            module = importlib.import_module(module_name)
+            module = import_user_module(module_name)
         except Exception as exc:
             raise ControllerLoadError(expected("an importable controller module", f"{module_name} ({exc.__class__.__name__}: {exc})")) from None
         obj = getattr(module, attr, None)

@@ -1,0 +1,428 @@
+"""``clearance train``: SB3 PPO / SAC on the testbed, with frozen checkpoints and resume.
+
+Layout of ``--out`` (the zoo)::
+
+    manifest.json            every run's settings and every checkpoint with its hashes
+    ppo-1M/policy.{json,npz} the exported numpy policy (what validation loads)
+    ppo-1M.zip               the SB3 zip of that checkpoint (no replay buffer)
+    .runs/ppo/latest.zip     a recent snapshot for resuming mid-interval (not committed)
+    .runs/sac/latest_replay_buffer.pkl
+
+A run killed at any point resumes from the newest of its snapshot and its last
+checkpoint with the step count it had (SB3's ``num_timesteps``); SAC reloads its replay
+buffer when the snapshot has one (a resume from a committed checkpoint alone starts with
+an empty buffer, which the manifest records).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.train.steps import format_steps
+
+MANIFEST = "manifest.json"
+
+#: PPO: the well-known LunarLanderContinuous settings (RL Baselines3 Zoo).
+PPO_HYPERPARAMETERS: dict[str, Any] = {
+    "n_steps": 1024, "batch_size": 64, "gae_lambda": 0.98, "gamma": 0.999, "n_epochs": 4, "ent_coef": 0.01,
+    "learning_rate": 3e-4, "policy": "MlpPolicy", "net_arch": [64, 64], "activation": "tanh",
+}
+#: SAC: chosen to reach 2M steps in the compute here (measured ~684 steps/s with 4 envs and
+#: [64, 64] networks): 4 envs, one gradient step per vector step → update-to-data ratio 1/4.
+SAC_HYPERPARAMETERS: dict[str, Any] = {
+    "learning_rate": 7.3e-4, "buffer_size": 1_000_000, "batch_size": 256, "gamma": 0.99, "tau": 0.01,
+    "train_freq": 1, "gradient_steps": 1, "learning_starts": 10_000, "ent_coef": "auto",
+    "policy": "MlpPolicy", "net_arch": [64, 64], "activation": "relu",
+}
+DEFAULT_N_ENVS = {"ppo": 16, "sac": 4}
+HYPERPARAMETERS = {"ppo": PPO_HYPERPARAMETERS, "sac": SAC_HYPERPARAMETERS}
+
+
+@dataclass
+class TrainConfig:
+    algo: str
+    timesteps: int
+    checkpoint_every: int
+    conditions: str
+    seed: int
+    out: Path
+    n_envs: int | None = None
+    resume: bool = False
+    threads: int = 1
+    snapshot_every: int = 250_000
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algo not in HYPERPARAMETERS:
+            raise InvalidInputError(expected(f"an algorithm among {sorted(HYPERPARAMETERS)}", self.algo))
+        if self.checkpoint_every > self.timesteps:
+            raise InvalidInputError(expected(f"a checkpoint interval ≤ the run's {self.timesteps} steps",
+                                             self.checkpoint_every))
+        if self.seed < 0:
+            raise InvalidInputError(expected("a seed ≥ 0", self.seed))
+        self.n_envs = self.n_envs or DEFAULT_N_ENVS[self.algo]
+        if self.n_envs < 1:
+            raise InvalidInputError(expected("n-envs ≥ 1", self.n_envs))
+        self.hyperparameters = {**HYPERPARAMETERS[self.algo], **self.hyperparameters}
+        self.out = Path(self.out)
+
+    def settings(self) -> dict[str, Any]:
+        """What must match for a resume (timesteps may grow)."""
+        return {"algo": self.algo, "checkpoint_every": self.checkpoint_every, "conditions": self.conditions,
+                "seed": self.seed, "n_envs": self.n_envs, "hyperparameters": self.hyperparameters}
+
+
+def checkpoint_name(algo: str, steps: int) -> str:
+    return f"{algo.upper()}-{format_steps(steps)}"
+
+
+def checkpoint_dir(algo: str, steps: int) -> str:
+    return f"{algo}-{format_steps(steps)}"
+
+
+def read_manifest(out: Path) -> dict[str, Any]:
+    path = out / MANIFEST
+    if not path.exists():
+        return {"format": "clearance-zoo", "version": 1, "runs": {}, "controllers": []}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(expected("a readable zoo manifest", f"{path} ({exc.__class__.__name__})")) from None
+    if not isinstance(data, dict) or data.get("format") != "clearance-zoo":
+        raise InvalidInputError(expected("a clearance zoo manifest", str(path)))
+    return data
+
+
+def write_manifest(out: Path, manifest: dict[str, Any], algo: str | None = None) -> None:
+    """Write the manifest atomically; with ``algo``, merge only that run into what is on disk.
+
+    Several runs (PPO and SAC) may train into one zoo at once: each holds an exclusive lock
+    while it re-reads the file and replaces its own run and controllers, so no run's
+    entries are lost to another's write.
+    """
+    import fcntl
+
+    with open(out / ".manifest.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if algo is not None:
+            on_disk = read_manifest(out)
+            on_disk["runs"][algo] = manifest["runs"][algo]
+            mine = [c for c in manifest.get("controllers", []) if c["algo"] == algo]
+            others = [c for c in on_disk.get("controllers", []) if c["algo"] != algo]
+            on_disk["controllers"] = sorted(others + mine, key=lambda c: (c["algo"], c["timesteps"]))
+            manifest = on_disk
+        tmp = out / (MANIFEST + f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
+        os.replace(tmp, out / MANIFEST)  # atomic: a kill never leaves half a manifest
+
+
+def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] | None:
+    """The existing run of this algorithm, if resuming; refuse anything that would overwrite."""
+    run = manifest["runs"].get(cfg.algo)
+    if run is None:
+        if cfg.resume:
+            raise InvalidInputError(expected(f"a {cfg.algo} run in {cfg.out} to resume", "none"))
+        clash = [p for p in cfg.out.glob(f"{cfg.algo}-*") if p.exists()]
+        if clash:
+            raise InvalidInputError(expected(f"an output directory without {cfg.algo} checkpoints of another run",
+                                             str(clash[0])))
+        return None
+    if not cfg.resume:
+        raise InvalidInputError(expected(f"--resume to continue the {cfg.algo} run in {cfg.out} (or another --out)",
+                                         "an existing run"))
+    for key, want in cfg.settings().items():
+        have = run["settings"].get(key)
+        if json.dumps(have, sort_keys=True) != json.dumps(want, sort_keys=True):
+            raise InvalidInputError(expected(f"the same {key} as the {cfg.algo} run being resumed ({have!r})", want))
+    return run
+
+
+def library_versions() -> dict[str, str]:
+    import gymnasium
+    import numpy
+    import stable_baselines3
+    import torch
+
+    from clearance import __version__
+
+    return {"clearance": __version__, "python": platform.python_version(), "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__,
+            "numpy": numpy.__version__}
+
+
+def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    manifest = read_manifest(cfg.out)
+    existing = check_out_dir(cfg, manifest)
+
+    import torch
+
+    torch.set_num_threads(cfg.threads)
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from clearance.domains import get_domain
+
+    domain = get_domain("lunar-lander")
+    conditions = domain.load_conditions(cfg.conditions)
+    spec = domain.default_spec()
+    run_dir = cfg.out / ".runs" / cfg.algo
+    run_dir.mkdir(parents=True, exist_ok=True)
+    algo_cls = PPO if cfg.algo == "ppo" else SAC
+    hp = dict(cfg.hyperparameters)
+
+    start_from, start_steps, buffer_path = _resume_point(cfg, existing, run_dir)
+
+    def make_vec(resume_step: int):
+        from clearance.train.env import TestbedEnv
+
+        fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, resume_step) for r in range(cfg.n_envs)]
+        return DummyVecEnv(fns)
+
+    vec = make_vec(start_steps)
+    if start_from is not None:
+        model = algo_cls.load(str(start_from), env=vec, device="cpu")
+        if cfg.algo == "sac":
+            if buffer_path is not None and buffer_path.exists():
+                model.load_replay_buffer(str(buffer_path))
+            else:
+                _note(manifest, cfg.algo, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
+    else:
+        model = _new_model(algo_cls, cfg, hp, vec)
+    run = existing or {"settings": cfg.settings(), "notes": [], "wall_seconds": 0.0}
+    run["settings"] = cfg.settings()
+    run["timesteps"] = cfg.timesteps
+    run["seed_stream"] = ("training environments draw from SeedSequence(seed, spawn_key=(2**31 + 7, rank, "
+                          "resume_step)); validation rollout i uses spawn_key=(i,), i < 2**31: disjoint")
+    manifest["runs"][cfg.algo] = run
+    write_manifest(cfg.out, manifest, cfg.algo)
+
+    tracker = _Tracker()
+    callback = _make_callback(tracker, cfg, run_dir, model)
+    t0 = time.perf_counter()
+    every = cfg.checkpoint_every
+    progress = _progress(show_progress, cfg, model.num_timesteps)
+    try:
+        with progress as bar:
+            task = bar.add_task(cfg.algo, total=cfg.timesteps, completed=model.num_timesteps, info="")
+            tracker.on_update = lambda steps: bar.update(task, completed=min(steps, cfg.timesteps),
+                                                         info=tracker.describe())
+            while model.num_timesteps < cfg.timesteps:
+                next_ckpt = (model.num_timesteps // every + 1) * every
+                target = min(next_ckpt, cfg.timesteps)
+                seg_t0, seg_steps = time.perf_counter(), model.num_timesteps
+                model.learn(total_timesteps=target - model.num_timesteps, reset_num_timesteps=False,
+                            callback=callback, progress_bar=False)
+                fps = (model.num_timesteps - seg_steps) / max(time.perf_counter() - seg_t0, 1e-9)
+                if model.num_timesteps >= target and (target % every == 0 or target == cfg.timesteps):
+                    entry = _save_checkpoint(cfg, model, target, tracker, fps, manifest)
+                    run["wall_seconds"] = run.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
+                    t0 = time.perf_counter()
+                    write_manifest(cfg.out, manifest, cfg.algo)
+                    bar.console.print(f"checkpoint {entry['name']} at {entry['timesteps']} steps "
+                                      f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})")
+    finally:
+        vec.close()
+    return manifest
+
+
+def _note(manifest: dict[str, Any], algo: str, text: str) -> None:
+    manifest["runs"].setdefault(algo, {"notes": []}).setdefault("notes", []).append(text)
+
+
+def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path):
+    if existing is None:
+        return None, 0, None
+    candidates = []
+    latest = run_dir / "latest.zip"
+    state = run_dir / "latest.json"
+    if latest.exists() and state.exists():
+        try:
+            steps = int(json.loads(state.read_text())["num_timesteps"])
+            candidates.append((steps, latest, run_dir / "latest_replay_buffer.pkl"))
+        except (ValueError, KeyError, json.JSONDecodeError):
+            pass
+    for ck in existing.get("checkpoints", []):
+        zip_path = cfg.out / ck["zip"]
+        if zip_path.exists():
+            candidates.append((int(ck["timesteps"]), zip_path, None))
+    if not candidates:
+        raise RuntimeFailure(expected(f"a checkpoint or snapshot of the {cfg.algo} run to resume from", "none"))
+    steps, path, buf = max(candidates, key=lambda c: c[0])
+    return path, steps, buf
+
+
+def _new_model(algo_cls, cfg: TrainConfig, hp: dict[str, Any], vec):
+    import torch
+
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hp.pop("activation")]
+    net_arch = hp.pop("net_arch")
+    policy = hp.pop("policy")
+    return algo_cls(policy, vec, seed=cfg.seed, device="cpu", verbose=0,
+                    policy_kwargs={"net_arch": net_arch, "activation_fn": act}, **hp)
+
+
+class _Tracker:
+    def __init__(self) -> None:
+        self.rewards: deque[float] = deque(maxlen=100)
+        self.safe: deque[bool] = deque(maxlen=100)
+        self.t0 = time.perf_counter()
+        self.steps0: int | None = None
+        self.steps = 0
+        self.on_update = lambda steps: None
+
+    def fps(self) -> float:
+        if self.steps0 is None:
+            return 0.0
+        return (self.steps - self.steps0) / max(time.perf_counter() - self.t0, 1e-9)
+
+    def mean_reward(self) -> float | None:
+        return round(sum(self.rewards) / len(self.rewards), 1) if self.rewards else None
+
+    def safe_rate(self) -> float | None:
+        return round(sum(self.safe) / len(self.safe), 3) if self.safe else None
+
+    def describe(self) -> str:
+        return f"{self.fps():.0f} steps/s  reward {self.mean_reward()}  safe {self.safe_rate()}"
+
+
+def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Callback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self._last_snapshot = model.num_timesteps
+            self._last_update = 0.0
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "episode" in info:
+                    tracker.rewards.append(float(info["episode"]["r"]))
+                    tracker.safe.append(bool(info.get("safe", False)))
+            n = self.model.num_timesteps
+            if tracker.steps0 is None:
+                tracker.steps0, tracker.t0 = n, time.perf_counter()
+            tracker.steps = n
+            now = time.perf_counter()
+            if now - self._last_update > 0.5:
+                self._last_update = now
+                tracker.on_update(n)
+            if n - self._last_snapshot >= cfg.snapshot_every:
+                self._last_snapshot = n
+                _snapshot(self.model, run_dir, cfg.algo)
+            return True
+
+    return Callback()
+
+
+def _snapshot(model, run_dir: Path, algo: str) -> None:
+    # Write then rename: a kill mid-write leaves the previous snapshot intact.
+    tmp = run_dir / "latest.tmp.zip"
+    model.save(str(tmp))
+    if algo == "sac":
+        buf_tmp = run_dir / "latest_replay_buffer.tmp.pkl"
+        model.save_replay_buffer(str(buf_tmp))
+        os.replace(buf_tmp, run_dir / "latest_replay_buffer.pkl")
+    os.replace(tmp, run_dir / "latest.zip")
+    (run_dir / "latest.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
+
+
+def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, fps: float,
+                     manifest: dict[str, Any]) -> dict[str, Any]:
+    from clearance.policies.base import sha256_file
+    from clearance.policies.mlp import exported_files
+    from clearance.policies.sb3 import read_sb3_zip
+
+    name = checkpoint_name(cfg.algo, nominal)
+    dname = checkpoint_dir(cfg.algo, nominal)
+    zip_path = cfg.out / f"{dname}.zip"
+    tmp = cfg.out / f".{dname}.tmp.zip"
+    model.save(str(tmp))
+    os.replace(tmp, zip_path)
+    policy = read_sb3_zip(zip_path, name=name)
+    policy.save(cfg.out / dname)
+    files = [zip_path, *exported_files(cfg.out / dname)]
+    entry = {
+        "name": name,
+        "algo": cfg.algo,
+        "dir": dname,
+        "zip": zip_path.name,
+        "timesteps": int(model.num_timesteps),
+        "nominal_timesteps": nominal,
+        "seed": cfg.seed,
+        "conditions": cfg.conditions,
+        "n_envs": cfg.n_envs,
+        "hyperparameters": cfg.hyperparameters,
+        "update_to_data_ratio": (cfg.hyperparameters["gradient_steps"] / (cfg.hyperparameters["train_freq"] * cfg.n_envs)
+                                 if cfg.algo == "sac" else None),
+        "fps": round(fps, 1),
+        "training_reward": tracker.mean_reward(),
+        "training_safe_rate": tracker.safe_rate(),
+        "saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "sha256": {str(f.relative_to(cfg.out)): sha256_file(f) for f in files},
+        "versions": library_versions(),
+    }
+    run = manifest["runs"][cfg.algo]
+    run.setdefault("checkpoints", [])
+    run["checkpoints"] = [c for c in run["checkpoints"] if c["name"] != name] + [entry]
+    manifest["controllers"] = [c for c in manifest.get("controllers", []) if c["name"] != name] + [
+        {"name": name, "dir": dname, "algo": cfg.algo, "timesteps": entry["timesteps"]}]
+    manifest["controllers"].sort(key=lambda c: (c["algo"], c["timesteps"]))
+    return entry
+
+
+class _NullProgress:
+    console = type("C", (), {"print": staticmethod(lambda *a, **k: print(*a, flush=True))})()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def add_task(self, *a, **k):
+        return 0
+
+    def update(self, *a, **k):
+        pass
+
+
+class _LogProgress(_NullProgress):
+    """For a log file (nohup): one line every ``period`` seconds."""
+
+    def __init__(self, algo: str, total: int, period: float = 30.0) -> None:
+        self.algo, self.total, self.period, self._last = algo, total, period, 0.0
+
+    def update(self, task, completed=0, info="", **k):
+        now = time.perf_counter()
+        if now - self._last >= self.period:
+            self._last = now
+            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", flush=True)
+
+
+def _progress(show: bool, cfg: TrainConfig, start: int):
+    import sys
+
+    if not show:
+        return _NullProgress()
+    if not sys.stderr.isatty():
+        return _LogProgress(cfg.algo, cfg.timesteps)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn(f"[bold]{cfg.algo}[/]"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("{task.fields[info]}"), TimeRemainingColumn())
+
+
+def config_dict(cfg: TrainConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    d["out"] = str(cfg.out)
+    return d

@@ -1,0 +1,48 @@
+"""Imports flow downward only (DESIGN.md, layers); cli.py alone imports everything."""
+
+import ast
+import pathlib
+
+import clearance
+
+RANK = {
+    "errors": 0, "_imports": 0, "__init__": 0,
+    "stats": 1, "safety": 1, "conditions": 1,
+    "evidence": 2,
+    "domains": 3,
+    "policies": 4,
+    "rollout": 5,
+    "train": 6,
+    "validate": 7,
+    "study": 8, "report": 8,
+    "cli": 9, "__main__": 10,
+}
+ROOT = pathlib.Path(clearance.__file__).parent
+
+
+def layer_of(parts):
+    return parts[0].removesuffix(".py")
+
+
+def test_no_upward_imports():
+    problems = []
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT).parts
+        here = layer_of(rel)
+        if here not in RANK:
+            problems.append(f"{path}: unknown layer {here}")
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("clearance."):
+                target = node.module.split(".")[1]
+            elif isinstance(node, ast.Import):
+                targets = [a.name.split(".")[1] for a in node.names if a.name.startswith("clearance.")]
+                target = targets[0] if targets else None
+            else:
+                continue
+            if target is None or target == here:
+                continue
+            if RANK.get(target, 99) > RANK[here] or (RANK[target] == RANK[here] and here not in ("__init__",)):
+                if not (RANK[target] == 0):
+                    problems.append(f"{'/'.join(rel)} imports clearance.{target}")
+    assert problems == []
