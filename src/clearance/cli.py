@@ -634,6 +634,64 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from clearance.study.protocol import StudyConfig, run_study
+
+    rule = bayes_rule_from_args(args)
+    cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
+                      reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
+                      seed=args.seed, rule=rule)
+    from clearance.domains import get_domain
+
+    get_domain("lunar-lander").load_conditions(cfg.conditions)
+    quiet = args.json
+    result = run_study(cfg, log=(lambda m: None) if quiet else (lambda m: console_err().print(m)))
+    payload = {"out": str(cfg.out), "index": str(cfg.out / "index.html"), **result}
+    emit(args, payload, lambda: console().print(
+        f"study of {len(result['controllers'])} checkpoints in {result['wall_seconds']:.0f} s → {cfg.out}/index.html"))
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from clearance.report.html import write_report
+
+    ledger = Path(args.ledger)
+    if not ledger.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    out = write_report(ledger, args.out, args.campaign)
+    emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from clearance.replay import replay_rollout, save_gif
+
+    ledger = Path(args.ledger)
+    if not ledger.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    if args.index < 0:
+        raise InvalidInputError(expected("a rollout index ≥ 0", args.index))
+    rep = replay_rollout(ledger, args.index, args.campaign, every=args.every,
+                         trust_model_code=args.trust_model_code)
+    out = save_gif(rep.frames, args.out) if args.out else None
+    payload = {"index": args.index, "seed": rep.recorded.seed, "matches": rep.matches, "mismatches": rep.mismatches,
+               "safe": rep.replayed.safe, "end_reason": rep.replayed.end_reason, "length": rep.replayed.length,
+               "frames": len(rep.frames), "out": str(out) if out else None}
+
+    def table() -> None:
+        c = console()
+        verdict = "[green]matches the ledger[/]" if rep.matches else "[red]DIFFERS from the ledger[/]"
+        c.print(f"rollout {args.index} (seed {rep.recorded.seed}): {rep.replayed.end_reason}, "
+                f"{'safe' if rep.replayed.safe else 'unsafe'}, {rep.replayed.length} steps — {verdict}")
+        for m in rep.mismatches:
+            c.print(f"  {m}")
+        if out:
+            c.print(f"animation ({len(rep.frames)} frames) → {out}")
+
+    emit(args, payload, table)
+    return 0 if rep.matches else EXIT_RUNTIME_FAILURE
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: validate tuned-heuristic under `paper`."""
     argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--seed", "0"]
@@ -749,6 +807,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=_int, default=1, help="torch threads (default 1)")
     add_json_option(p)
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("study", help="the paper's protocol over a zoo: tables, figures, README, index.html")
+    p.add_argument("--zoo", default="models", help="zoo directory with manifest.json (default models/)")
+    p.add_argument("--conditions", default="paper")
+    p.add_argument("--out", default="study", help="output directory (default study/); its ledger is reused")
+    p.add_argument("--reference-rollouts", type=_int, default=1000)
+    p.add_argument("--workers", type=_int)
+    p.add_argument("--seed", type=_int, default=0)
+    p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")
+    add_rule_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("report", help="one self-contained HTML report of a campaign")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=_int, help="campaign id (default: the last)")
+    p.add_argument("--out", required=True, help="report.html")
+    add_json_option(p)
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("replay", help="re-run one rollout from its seed, check it, save an animation")
+    p.add_argument("ledger")
+    p.add_argument("--index", type=_int, required=True)
+    p.add_argument("--campaign", type=_int)
+    p.add_argument("--out", help="rollout.gif")
+    p.add_argument("--every", type=_int, default=2, help="keep a frame every N steps (default 2)")
+    p.add_argument("--trust-model-code", action="store_true")
+    add_json_option(p)
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("demo", help="the main job on built-in defaults (what `make demo` runs)")
     add_json_option(p)

@@ -261,6 +261,14 @@ class Ledger:
                                            f"a different one ({_short(want)} vs {_short(have)})"))
         return self._campaign(row)
 
+    def find_matching(self, identity: Mapping[str, Any]) -> Campaign | None:
+        """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies)."""
+        for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC"):
+            if all((row[col] == (canonical_json(identity[col]) if col.endswith("_json") else identity[col]))
+                   for col in IDENTITY.values()):
+                return self._campaign(row)
+        return None
+
     def set_status(self, campaign_id: int, status: str, *, decision: str | None = None,
                    stopping_time: int | None = None, summary: Mapping[str, Any] | None = None) -> None:
         self.conn.execute(

@@ -1,0 +1,105 @@
+"""Replaying one rollout of a ledger from its seed, with frames (Gymnasium's rgb_array render).
+
+Rollout i is a pure function of (controller, spec, distribution, master seed, i), so the
+replay must reproduce the recorded outcome exactly; it is compared field by field and a
+mismatch is reported (a changed controller file is refused before anything runs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import parse_distribution
+from clearance.domains import get_domain
+from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.records import RolloutResult
+from clearance.policies import load_controller
+from clearance.rollout.engine import RolloutTask, simulate
+from clearance.safety import parse_spec
+
+
+@dataclass
+class Replay:
+    recorded: RolloutResult
+    replayed: RolloutResult
+    frames: list[np.ndarray]
+    mismatches: list[str]
+
+    @property
+    def matches(self) -> bool:
+        return not self.mismatches
+
+
+class _RecordingSimulator:
+    """Wraps a simulator built with render_mode="rgb_array" and keeps a frame every ``every`` steps."""
+
+    def __init__(self, sim: Any, every: int) -> None:
+        self.sim, self.every, self.frames = sim, every, []
+
+    def start(self, conditions, env_seed, noise_rng):
+        obs = self.sim.start(conditions, env_seed, noise_rng)
+        self.frames.append(self.sim.render())
+        return obs
+
+    def step(self, action):
+        obs, done = self.sim.step(action)
+        if done or self.sim.steps % self.every == 0:
+            self.frames.append(self.sim.render())
+        return obs, done
+
+    def outcome(self):
+        return self.sim.outcome()
+
+    def __getattr__(self, name):
+        return getattr(self.sim, name)
+
+
+def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None = None, every: int = 2,
+                   trust_model_code: bool = False) -> Replay:
+    with Ledger(ledger_path, create=False) as ledger:
+        campaign = ledger.campaign(campaign_id)
+        recorded = next((r for r in ledger.rollouts(campaign.id) if r.index == index), None)
+        if recorded is None:
+            indices = sorted(ledger.indices(campaign.id))
+            span = f"0…{indices[-1]}" if indices else "none"
+            raise InvalidInputError(expected(f"a rollout index of campaign {campaign.id} ({span})", index))
+    domain = get_domain(campaign.domain)
+    controller = load_controller(campaign.controller["spec"], domain, trust_model_code=trust_model_code)
+    if controller.sha256 != campaign.controller["sha256"]:
+        raise LedgerError(expected(f"the controller the campaign ran (sha256 {campaign.controller['sha256'][:12]}…)",
+                                   f"{campaign.controller['spec']} with sha256 {controller.sha256[:12]}…"))
+    conditions = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
+    spec = parse_spec(campaign.spec["name"], campaign.spec["constraints"])
+    task = RolloutTask(domain=domain, controller=controller.controller, conditions=conditions, spec=spec,
+                       master_seed=campaign.master_seed, batch_size=1)
+    sim = _RecordingSimulator(domain.make_simulator(render_mode="rgb_array"), max(1, every))
+    (replayed,) = list(simulate(task, [index], simulators=[sim]))
+    mismatches = []
+    for field in ("seed", "safe", "length", "end_reason", "flags", "conditions"):
+        a, b = getattr(recorded, field), getattr(replayed, field)
+        if a != b:
+            mismatches.append(f"{field}: recorded {a!r}, replayed {b!r}")
+    if not np.isclose(recorded.reward, replayed.reward, rtol=0, atol=1e-9):
+        mismatches.append(f"reward: recorded {recorded.reward!r}, replayed {replayed.reward!r}")
+    for k, v in recorded.record.items():
+        w = replayed.record.get(k)
+        if (v is None) != (w is None) or (v is not None and not np.isclose(v, w, rtol=0, atol=1e-9)):
+            mismatches.append(f"touchdown {k}: recorded {v!r}, replayed {w!r}")
+    sim.sim.close()
+    return Replay(recorded, replayed, sim.frames, mismatches)
+
+
+def save_gif(frames: list[np.ndarray], out: str | Path, fps: int = 25) -> Path:
+    from PIL import Image
+
+    out = Path(out)
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames if f is not None]
+    if not images:
+        raise InvalidInputError(expected("frames to write", 0))
+    images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0, optimize=True)
+    return out

@@ -1,0 +1,185 @@
+"""Plots. Each function takes ``ax=None`` and returns the axes (rliable's habit).
+
+Array shapes are given in the docstrings; nothing here computes statistics beyond what
+``clearance.stats`` provides.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from clearance.stats import BayesianRule, approval_boundary  # noqa: E402
+
+COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _ax(ax, figsize=(6.4, 4.0)):
+    if ax is None:
+        _, ax = plt.subplots(figsize=figsize, constrained_layout=True)
+    return ax
+
+
+def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequence[float]]], rule: BayesianRule,
+                          ax=None, log=False):
+    """q_n against n for each controller (fig:posterior_evolution); n and q of equal length."""
+    ax = _ax(ax)
+    for i, (name, (n, q)) in enumerate(trajectories.items()):
+        ax.plot(n, q, lw=1.6, color=COLORS[i % len(COLORS)], label=name)
+    ax.axhline(rule.tau_accept, color="green", ls="--", lw=1, label=f"τ_A = {rule.tau_accept:g}")
+    ax.axhline(rule.tau_reject, color="red", ls="--", lw=1, label=f"τ_R = {rule.tau_reject:g}")
+    ax.axvline(rule.min_rollouts, color="gray", ls=":", lw=1, label=f"N_min = {rule.min_rollouts}")
+    ax.set_xlim(1, rule.max_rollouts)
+    ax.set_ylim(-0.02, 1.02)
+    if log:
+        ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_xlabel("rollouts n")
+    ax.set_ylabel(f"approval probability q_n = P(p ≥ {rule.p0:g} | D_n)")
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def posterior_density(alpha: float, beta: float, p0: float, ax=None, prior=(1.0, 1.0)):
+    """Posterior Beta(α, β) density with p0 and the approval mass shaded."""
+    from scipy import stats
+
+    ax = _ax(ax)
+    lo = max(0.0, min(stats.beta.ppf(1e-4, alpha, beta), p0) - 0.05)
+    p = np.linspace(lo, 1.0, 600)
+    d = stats.beta.pdf(p, alpha, beta)
+    ax.plot(p, d, color=COLORS[0], label=f"posterior Beta({alpha:g}, {beta:g})")
+    ax.fill_between(p, d, where=p >= p0, color=COLORS[2], alpha=0.3, label="P(p ≥ p0)")
+    ax.plot(p, stats.beta.pdf(p, *prior), color="gray", ls=":", label=f"prior Beta{prior}")
+    ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
+    ax.set_xlabel("capability p")
+    ax.set_ylabel("density")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax=None):
+    """q against S at n = trials (fig:approval_boundary), with the empirical rule's threshold."""
+    ax = _ax(ax)
+    b = approval_boundary(rule, trials)
+    s = b.successes
+    ax.plot(s / trials, b.statistic, marker=".", color=COLORS[0], label="q = P(p ≥ p0 | S, N)")
+    ax.axhline(rule.tau_accept, color="green", ls="--", lw=1, label=f"τ_A = {rule.tau_accept:g}")
+    if b.min_successes_to_approve is not None:
+        ax.axvline(b.min_successes_to_approve / trials, color="green", ls=":",
+                   label=f"minimal S to approve = {b.min_successes_to_approve}")
+    ax.axvline(rule.p0, color="red", ls=":", label=f"empirical rule: p̂ ≥ {rule.p0:g}")
+    ax.set_xlim(max(0.0, rule.p0 - 0.15), 1.0)
+    ax.set_xlabel(f"empirical success p̂ = S / {trials}")
+    ax.set_ylabel("approval probability q")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, Sequence[bool]], ax=None):
+    """Episode reward of safe and unsafe rollouts per controller (fig:reward_reliability)."""
+    ax = _ax(ax, figsize=(7.5, 4.0))
+    names = list(rewards)
+    rng = np.random.default_rng(0)  # jitter only: a fixed generator, nothing statistical
+    for i, name in enumerate(names):
+        r = np.asarray(rewards[name], dtype=float)
+        y = np.asarray(safe[name], dtype=bool)
+        for flag, color, off in ((True, "tab:green", -0.15), (False, "tab:red", 0.15)):
+            pts = r[y == flag]
+            if pts.size:
+                ax.scatter(i + off + rng.uniform(-0.07, 0.07, pts.size), pts, s=6, alpha=0.5, color=color,
+                           label=("safe" if flag else "unsafe") if i == 0 else None)
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("episode reward")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    return ax
+
+
+def training_progression(timesteps: Sequence[float], reward: Sequence[float], success: Sequence[float],
+                         q: Sequence[float], ax=None):
+    """Mean reward (right axis), empirical success and q_N (left axis) against timesteps."""
+    ax = _ax(ax)
+    t = np.asarray(timesteps, dtype=float) / 1e6
+    ax.plot(t, success, marker="o", color=COLORS[0], label="empirical success p̂_N")
+    ax.plot(t, q, marker="s", color=COLORS[2], label="approval probability q_N")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("training timesteps (millions)")
+    ax.set_ylabel("probability")
+    ax2 = ax.twinx()
+    ax2.plot(t, reward, marker="^", color=COLORS[3], ls="--", label="mean reward")
+    ax2.set_ylabel("mean episode reward")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax=None):
+    """P(approve | p) for several rules; p shape (P,), each curve shape (P,)."""
+    ax = _ax(ax)
+    for i, (name, y) in enumerate(curves.items()):
+        ax.plot(p, y, color=COLORS[i % len(COLORS)], label=name)
+    ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
+    ax.set_xlabel("true capability p")
+    ax.set_ylabel("P(approve | p)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, axes=None):
+    """Posterior safe rate per bin of each operating parameter; rows have lo, hi, mean, ci_lo, ci_hi, n."""
+    k = len(panels)
+    if axes is None:
+        fig, axes = plt.subplots(1, k, figsize=(3.0 * k, 3.2), constrained_layout=True, sharey=True)
+        axes = np.atleast_1d(axes)
+    for ax, (name, rows) in zip(axes, panels.items()):
+        mids = [(r["lo"] + r["hi"]) / 2 for r in rows]
+        mean = np.array([r["mean"] for r in rows])
+        err = np.array([[r["mean"] - r["ci_lo"] for r in rows], [r["ci_hi"] - r["mean"] for r in rows]])
+        ax.errorbar(mids, mean, yerr=err, marker="o", capsize=3)
+        ax.axhline(p0, color="black", ls="--", lw=1)
+        ax.set_xlabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("posterior safe rate (95 % CI)")
+    return axes
+
+
+def predictive_bars(approve: float, reject: float, undecided: float, ax=None):
+    ax = _ax(ax, figsize=(4.5, 2.6))
+    ax.barh(["approve", "reject", "undecided"], [approve, reject, undecided],
+            color=["tab:green", "tab:red", "tab:olive"])
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("probability by N_max (posterior predictive)")
+    return ax
+
+
+def save(fig_or_ax, path_stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+    fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
+    if isinstance(fig_or_ax, np.ndarray):
+        fig = fig_or_ax.flat[0].figure
+    out = []
+    for ext in formats:
+        p = Path(f"{path_stem}.{ext}")
+        fig.savefig(p, dpi=130)
+        out.append(p)
+    plt.close(fig)
+    return out
+
+
+def to_png_bytes(fig_or_ax) -> bytes:
+    fig = fig_or_ax.flat[0].figure if isinstance(fig_or_ax, np.ndarray) else getattr(fig_or_ax, "figure", fig_or_ax)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()

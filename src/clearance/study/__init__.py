@@ -1,0 +1,1 @@
+"""The paper's experimental protocol over a zoo of controllers (`clearance study`)."""

@@ -1,0 +1,344 @@
+"""Tables, figures, README and index of a study (regenerated from its evidence every run)."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clearance.report import figures
+from clearance.report.html import write_report
+from clearance.report.tables import markdown, write_table
+from clearance.stats import (
+    BayesianRule,
+    ClopperPearsonRule,
+    EmpiricalRule,
+    SPRTRule,
+    SuccessRunRule,
+    false_approval_rate,
+    operating_characteristics,
+)
+from clearance.stats.conditional import binned_capability
+from clearance.stats.ranking import probability_best
+from clearance.stats.reweighting import importance_reweight
+
+#: The paper's reported outcomes (tab:sequential_validation_outcomes, tab:training_progression_summary).
+PAPER = {
+    "PPO-1M": (30, "reject", 0.413, 0.0000), "PPO-2M": (32, "reject", 0.898, 0.0123),
+    "PPO-3M": (30, "reject", 0.821, 0.0000), "PPO-4M": (30, "reject", 0.789, 0.0000),
+    "PPO-5M": (30, "reject", 0.794, 0.0000), "PPO-6M": (31, "reject", 0.886, 0.0046),
+    "PPO-7M": (100, "continue", 0.941, 0.2415), "PPO-8M": (30, "reject", 0.872, 0.0005),
+    "PPO-9M": (31, "reject", 0.889, 0.0046), "PPO-10M": (100, "continue", 0.957, 0.5729),
+    "SAC-1M": (30, "reject", 0.880, 0.0016), "SAC-2M": (74, "approve", 0.990, 0.9645),
+}
+SHIFT_PARAMETERS = ("wind_power", "turbulence_power", "main_engine_gain", "gravity")
+
+
+def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Path) -> dict[str, Any]:
+    out = cfg.out
+    (out / "tables").mkdir(exist_ok=True)
+    (out / "figures").mkdir(exist_ok=True)
+    (out / "reports").mkdir(exist_ok=True)
+    rule: BayesianRule = cfg.rule
+    p0 = rule.p0
+    written: dict[str, list[str]] = {"tables": [], "figures": [], "reports": []}
+
+    def table(name, rows, caption, label=""):
+        write_table(out / "tables" / name, rows, caption=caption, label=label)
+        written["tables"].append(name)
+        return rows
+
+    def figure(name, fig):
+        figures.save(fig, out / "figures" / name)
+        written["figures"].append(name)
+
+    # -- parameters and thresholds ------------------------------------------------------
+    table("validation_parameters", [
+        {"parameter": "p0", "value": rule.p0, "description": "Deployment reliability threshold"},
+        {"parameter": "tau_A", "value": rule.tau_accept, "description": "Posterior approval threshold"},
+        {"parameter": "tau_R", "value": rule.tau_reject, "description": "Posterior rejection threshold"},
+        {"parameter": "(alpha0, beta0)", "value": f"({rule.prior.alpha:g}, {rule.prior.beta:g})",
+         "description": "Beta prior hyperparameters"},
+        {"parameter": "N_min", "value": rule.min_rollouts, "description": "Minimum decision rollout count"},
+        {"parameter": "N_max", "value": rule.max_rollouts, "description": "Maximum rollout-validation horizon"},
+    ], "Bayesian deployment-validation parameters", "tab:validation_parameters")
+    table("safety_thresholds", [{"constraint": c.name, "requirement": c.text()} for c in domain.default_spec().constraints],
+          "Touchdown safety thresholds (normalized observation units)", "tab:safety_thresholds")
+
+    # -- sequential outcomes and empirical vs Bayesian ---------------------------------------
+    seq_rows, summary_rows = [], []
+    for ev in evidence:
+        name = ev.entry.name
+        paper = PAPER.get(name)
+        seq_rows.append({"controller": name, "stopping rollout": ev.sequential["stopping_time"],
+                         "decision": ev.sequential["decision"],
+                         "paper stopping rollout": paper[0] if paper else None,
+                         "paper decision": paper[1] if paper else None})
+        ref = ev.reference
+        truth = ref["posterior_mean"] >= p0
+        lo, hi = ref["credible_interval"]
+        settled = not (lo < p0 < hi)
+
+        def right(decision):
+            if decision == "continue":
+                return "undecided"
+            ok = (decision == "approve") == truth
+            return ("right" if ok else "wrong") + ("" if settled else " (reference uncertain)")
+
+        fx = ev.fixed
+        summary_rows.append({
+            "controller": name, "success": fx["empirical_success_rate"], "empirical": fx["empirical_decision"],
+            "q_N": fx["approval_probability"], "bayesian": fx["decision"],
+            "reference p (mean)": ref["posterior_mean"], "reference 95% CI": f"[{lo:.3f}, {hi:.3f}]",
+            "reference P(p≥p0)": ref["approval_probability"], "p ≥ p0?": bool(truth),
+            "empirical right?": right(fx["empirical_decision"]), "bayesian right?": right(fx["decision"]),
+            "sequential right?": right(ev.sequential["decision"]),
+        })
+    table("sequential_outcomes", seq_rows, "Sequential outcomes per checkpoint (ours beside the paper's)",
+          "tab:sequential_validation_outcomes")
+    table("training_progression_summary", summary_rows,
+          f"Empirical vs Bayesian on the fixed {rule.max_rollouts}-rollout campaign, against the reference capability "
+          f"({cfg.reference_rollouts} rollouts on another seed)", "tab:training_progression_summary")
+
+    # -- figures of the paper ------------------------------------------------------------------
+    traj = {ev.entry.name: ([t["n"] for t in ev.sequential["trajectory"]],
+                            [t["approval_probability"] for t in ev.sequential["trajectory"]]) for ev in evidence}
+    figure("posterior_evolution", figures.approval_trajectories(traj, rule))
+    # The rejected checkpoints' q_n lives near 0: a symmetric-log axis shows them apart.
+    figure("posterior_evolution_log", figures.approval_trajectories(traj, rule, log=True))
+    ppo = [ev for ev in evidence if ev.entry.algo == "ppo"] or evidence
+    figure("reward_vs_safety", figures.reward_vs_safety({ev.entry.name: [r.reward for r in ev.fixed_results] for ev in ppo},
+                                                        {ev.entry.name: [r.safe for r in ev.fixed_results] for ev in ppo}))
+    figure("approval_boundary", figures.approval_boundary_plot(rule, rule.max_rollouts))
+    figure("training_progression", figures.training_progression(
+        [ev.entry.timesteps for ev in ppo], [ev.fixed["mean_reward"] for ev in ppo],
+        [ev.fixed["empirical_success_rate"] for ev in ppo], [ev.fixed["approval_probability"] for ev in ppo]))
+
+    # -- operating characteristics of the rule and its comparators ----------------------------
+    rules = {
+        "Bayesian (sequential)": rule,
+        f"empirical at {rule.max_rollouts}": EmpiricalRule(p0, rule.max_rollouts),
+        f"Clopper–Pearson 95 % at {rule.max_rollouts}": ClopperPearsonRule(p0, 0.95, rule.max_rollouts),
+        "success run (C = 0.95)": SuccessRunRule(p0, 0.95),
+        "SPRT (p1 = 0.99, α 0.05, β 0.1)": SPRTRule(p0, 0.99, 0.05, 0.10, max_rollouts=rule.max_rollouts),
+    }
+    grid = np.linspace(0.85, 1.0, 151)
+    oc_rows, curves = [], {}
+    for label, r in rules.items():
+        oc = operating_characteristics(r, grid)
+        curves[label] = oc.approve
+        at = operating_characteristics(r, [0.90, 0.93, 0.95, 0.97, 0.99])
+        row = {"rule": label, "false-approval rate sup P(approve|p<p0)": false_approval_rate(r)}
+        for p, a, n in zip(at.p, at.approve, at.expected_rollouts):
+            row[f"P(approve|{p:g})"] = float(a)
+            row[f"E[N]|{p:g}"] = float(n)
+        oc_rows.append(row)
+    table("operating_characteristics", oc_rows, "Exact operating characteristics of the rules on the same evidence")
+    figure("operating_characteristics", figures.oc_curves(grid, curves, p0))
+
+    # -- failure attribution -------------------------------------------------------------------
+    fa_rows = []
+    for ev in evidence:
+        rates = ev.reference["constraint_pass_rates"]
+        row = {"controller": ev.entry.name, **{k: v for k, v in rates.items()}}
+        row["joint safe rate"] = ev.reference["empirical_success_rate"]
+        row["product of marginals"] = float(np.prod(list(rates.values())))
+        fa_rows.append(row)
+    table("failure_attribution", fa_rows,
+          "Pass rate of each constraint (reference campaign); joint safe rate vs the product of the marginals")
+
+    # -- conditional capability of the strongest --------------------------------------------
+    best = strongest[0]
+    res = best.reference_results
+    y = np.array([r.safe for r in res])
+    panels, cc_rows = {}, []
+    for param in SHIFT_PARAMETERS:
+        vals = np.array([float(r.conditions.get(param, np.nan)) for r in res])
+        if not np.all(np.isfinite(vals)) or vals.max() == vals.min():
+            continue
+        rows = binned_capability(vals, y, 5, p0)
+        panels[param] = rows
+        cc_rows += [{"parameter": param, "bin": f"[{r['lo']:.3g}, {r['hi']:.3g}]", "n": r["n"], "S": r["successes"],
+                     "posterior mean": r["mean"], "95% CI": f"[{r['ci_lo']:.3f}, {r['ci_hi']:.3f}]",
+                     "P(p≥p0)": r["approval_probability"]} for r in rows]
+    if panels:
+        table("conditional_capability", cc_rows, f"Conditional capability p(ζ) of {best.entry.name} (reference campaign)")
+        figure("conditional_capability", figures.conditional_capability(panels, p0))
+
+    # -- distribution shift and re-weighting ---------------------------------------------------
+    shift_rows = []
+    for ev in strongest:
+        for preset, d in ev.shift.items():
+            p = d["payload"]
+            lo, hi = p["credible_interval"]
+            shift_rows.append({"controller": ev.entry.name, "conditions": preset, "n": p["trials"], "S": p["successes"],
+                               "posterior mean": p["posterior_mean"], "95% CI": f"[{lo:.3f}, {hi:.3f}]",
+                               "P(p≥p0)": p["approval_probability"], "decision at N": p["decision"]})
+    table("distribution_shift", shift_rows, "The strongest checkpoints under nominal, paper and stress conditions")
+    rw_rows = _reweighting_rows(best, conditions, domain)
+    table("reweighting", rw_rows, f"Re-weighting {best.entry.name}'s paper-condition rollouts to other distributions")
+
+    # -- ranking ------------------------------------------------------------------------------
+    a = np.array([ev.reference["posterior_alpha"] for ev in evidence])
+    b = np.array([ev.reference["posterior_beta"] for ev in evidence])
+    pbest = probability_best(a, b)
+    rank_rows = sorted(({"controller": ev.entry.name, "reference S/n": f"{ev.reference['successes']}/{ev.reference['trials']}",
+                         "P(p ≥ p0)": ev.reference["approval_probability"], "P(best)": float(pb)}
+                        for ev, pb in zip(evidence, pbest)), key=lambda r: -r["P(best)"])
+    table("ranking", rank_rows, "Ranking across checkpoints (reference evidence)")
+
+    # -- per-controller reports ----------------------------------------------------------------
+    from clearance.evidence.ledger import Ledger
+
+    with Ledger(ledger_path, create=False) as ledger:
+        for ev in evidence:
+            name = ev.entry.name
+            path = out / "reports" / f"{name}.html"
+            write_report(ledger_path, path, ev.fixed["campaign_id"])
+            written["reports"].append(name)
+        _ = ledger
+
+    readme = _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows)
+    (out / "README.md").write_text(readme)
+    (out / "index.html").write_text(_index_html(cfg, written, readme))
+    return {"controllers": [ev.entry.name for ev in evidence], "strongest": best.entry.name, **written,
+            "sequential_outcomes": seq_rows, "summary": summary_rows, "ranking": rank_rows}
+
+
+def _reweighting_rows(best, conditions, domain) -> list[dict[str, Any]]:
+    from clearance.conditions import ConditionDistribution, Uniform
+
+    res = best.reference_results
+    y = np.array([r.safe for r in res], dtype=float)
+    cols = {k: np.array([float(r.conditions[k]) for r in res]) for k in conditions.marginals}
+    source = conditions.log_density(cols)
+    high_wind = ConditionDistribution("paper, wind_power U(4, 8)", {**conditions.marginals, "wind_power": Uniform(4.0, 8.0)})
+    strong_turb = ConditionDistribution("paper, turbulence U(0.4, 0.8)",
+                                        {**conditions.marginals, "turbulence_power": Uniform(0.4, 0.8)})
+    targets = [high_wind, strong_turb, domain.load_conditions("stress")]
+    rows = []
+    for target in targets:
+        try:
+            lt = target.log_density(cols)
+        except Exception as exc:  # a target naming other parameters
+            rows.append({"target": target.name, "estimate": None, "ESS": 0.0, "n": len(res), "warning": str(exc)})
+            continue
+        est = importance_reweight(y, source, lt)
+        direct = None
+        if target.name == "stress" and "stress" in best.shift:
+            p = best.shift["stress"]["payload"]
+            direct = p["empirical_success_rate"]
+        rows.append({"target": target.name, "estimate": est.estimate, "ESS": est.effective_sample_size, "n": est.n,
+                     "direct estimate": direct, "warning": est.warning or ""})
+    return rows
+
+
+def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows) -> str:
+    matched, differed = [], []
+    for row in seq_rows:
+        if row["paper decision"] is None:
+            continue
+        same = row["decision"] == row["paper decision"]
+        line = (f"{row['controller']}: sequential {row['decision']} at {row['stopping rollout']} "
+                f"(paper: {row['paper decision']} at {row['paper stopping rollout']})")
+        (matched if same else differed).append(line)
+    wrong_emp = [r["controller"] for r in summary_rows if r["empirical right?"].startswith("wrong")]
+    wrong_bayes = [r["controller"] for r in summary_rows if r["bayesian right?"].startswith("wrong")]
+    joint_gap = [r for r in fa_rows if r["product of marginals"] - r["joint safe rate"] > 0.005]
+    lines = [
+        "# Study: Bayesian deployment approval of the clearance zoo",
+        "",
+        f"Conditions `{cfg.conditions}`, rule {cfg.rule!r}, study seed {cfg.seed}, reference campaigns of "
+        f"{cfg.reference_rollouts} rollouts on master seed {cfg.seed} + 1000003. Generated by `clearance study`"
+        + (" --quick" if cfg.quick else "") + "; every number below comes from `ledger.sqlite`.",
+        "",
+        "## What matched the paper and what did not",
+        "",
+        _paper_q_sentence(),
+        _boundary_sentence(cfg.rule),
+        f"- Exact operating characteristics (not in the paper): the Bayesian rule's frequentist false-approval "
+        f"rate is {oc_rows[0]['false-approval rate sup P(approve|p<p0)']:.4f}, above 1 − τ_A = "
+        f"{1 - cfg.rule.tau_accept:.2f}; the empirical rule's is {oc_rows[1]['false-approval rate sup P(approve|p<p0)']:.3f}.",
+    ]
+    if matched:
+        lines.append(f"- Sequential decisions that matched the paper's ({len(matched)}): " + "; ".join(matched) + ".")
+    if differed:
+        lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
+                     ". Our zoo is our own training run (same algorithms and budgets, different seeds and code), "
+                     "so checkpoint-by-checkpoint agreement is not expected; the pattern is what the paper claims.")
+    lines.append(f"- Against the reference capability, the empirical rule was wrong for: {', '.join(wrong_emp) or 'none'}; "
+                 f"the Bayesian fixed-N decision was wrong for: {', '.join(wrong_bayes) or 'none'}.")
+    if joint_gap:
+        lines.append("- Constraints are dependent (the paper's point): the joint safe rate differs from the product of "
+                     "the marginal pass rates for " + ", ".join(f"{r['controller']} ({r['joint safe rate']:.3f} vs "
+                                                                 f"{r['product of marginals']:.3f})" for r in joint_gap[:4]) + ".")
+    lines += ["", "## Tables", ""]
+    for name, rows in (("Sequential outcomes", seq_rows), ("Empirical vs Bayesian vs reference", summary_rows),
+                       ("Ranking", rank_rows), ("Distribution shift", shift_rows), ("Re-weighting", rw_rows)):
+        lines += [f"### {name}", "", markdown(rows) if rows else "none\n"]
+    lines += ["Figures are in `figures/` (PNG and SVG), tables in `tables/` (Markdown, CSV, LaTeX), one HTML report "
+              "per checkpoint in `reports/`, and `index.html` links everything.", ""]
+    return "\n".join(lines)
+
+
+def _paper_q_sentence() -> str:
+    """Which S out of 100 reproduces each q_N the paper reports (computed, not copied)."""
+    from clearance.stats import approval_probability
+
+    consistent, inconsistent = [], []
+    for name, (_, _, success, q_paper) in PAPER.items():
+        if q_paper <= 0:
+            continue
+        s = min(range(101), key=lambda k: abs(round(approval_probability(k, 100, 0.95), 4) - q_paper))
+        if round(approval_probability(s, 100, 0.95), 4) != q_paper:
+            continue
+        if round(success * 100, 6) == s:
+            consistent.append(f"{name} (S = {s})")
+        else:
+            inconsistent.append(f"{name}: q_N {q_paper:.4f} = q({s}, 100) but Success {success:.1%}")
+    text = ("- Every non-zero q_N the paper prints is reproduced to its 4 decimals by q(S, 100) = 1 − F_Beta(0.95; "
+            "1 + S, 101 − S) for an integer S. ")
+    if consistent:
+        text += "Its Success column agrees (= S/100) for " + ", ".join(consistent) + ". "
+    if inconsistent:
+        text += ("It does not for " + "; ".join(inconsistent) + ": a success rate such as 95.7 % cannot be a count "
+                 "out of 100, so those two columns come from different rollouts. We report S/100 of one campaign.")
+    return text
+
+
+def _boundary_sentence(rule: BayesianRule) -> str:
+    from clearance.stats import approval_boundary
+
+    n = rule.max_rollouts
+    b = approval_boundary(rule, n)
+    a = b.min_successes_to_approve
+    q_a = b.statistic[a] if a is not None else float("nan")
+    q_below = b.statistic[a - 1] if a else float("nan")
+    empirical = int(np.ceil(rule.p0 * n - 1e-9))
+    return (f"- The approval boundary (fig:approval_boundary): at N = {n} approval needs S ≥ {a} (q = {q_a:.4f}); "
+            f"S = {a - 1} gives q = {q_below:.4f} and continues, while the empirical rule approves from S = {empirical}.")
+
+
+def _index_html(cfg, written, readme: str) -> str:
+    e = html.escape
+    parts = ["<!doctype html><html lang='en'><head><meta charset='utf-8'><title>clearance study</title>",
+             "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2rem auto}img{max-width:100%}"
+             "table{border-collapse:collapse;font-size:.85rem}td,th{border:1px solid #ddd;padding:.2rem .5rem}"
+             ".grid{display:grid;grid-template-columns:1fr 1fr;gap:1rem}</style></head><body>",
+             "<h1>clearance study</h1>",
+             f"<p>Zoo <code>{e(str(cfg.zoo))}</code>, conditions <code>{e(cfg.conditions)}</code>. "
+             "<a href='README.md'>README.md</a> says what matched the paper.</p>", "<h2>Figures</h2><div class='grid'>"]
+    for f in written["figures"]:
+        parts.append(f"<figure><img src='figures/{e(f)}.png' alt='{e(f)}'><figcaption>{e(f)} "
+                     f"(<a href='figures/{e(f)}.svg'>svg</a>)</figcaption></figure>")
+    parts.append("</div><h2>Tables</h2><ul>")
+    for t in written["tables"]:
+        parts.append(f"<li>{e(t)}: <a href='tables/{e(t)}.md'>md</a> · <a href='tables/{e(t)}.csv'>csv</a> · "
+                     f"<a href='tables/{e(t)}.tex'>tex</a></li>")
+    parts.append("</ul><h2>Reports per checkpoint</h2><ul>")
+    for r in written["reports"]:
+        parts.append(f"<li><a href='reports/{e(r)}.html'>{e(r)}</a></li>")
+    parts.append("</ul><h2>README</h2><pre style='white-space:pre-wrap'>" + e(readme) + "</pre></body></html>")
+    return "\n".join(parts)

@@ -1,0 +1,176 @@
+"""``clearance study``: the paper's experimental protocol over the zoo, and what it leaves out.
+
+For every checkpoint: the sequential campaign (N_min 30, N_max 100), the fixed
+100-rollout campaign, and a reference campaign of ≥ 1000 rollouts on another master
+seed (the controller's reference capability). Every controller sees the same operating
+conditions in the same order (one master seed for all: common random numbers), so their
+evidence is comparable, as the paper asks ("the same deployment-condition distribution is
+used consistently during validation for all controllers").
+
+All evidence goes to one ledger, ``OUT/ledger.sqlite``. The study is incremental: a
+campaign already in the ledger with the same identity is resumed (or reused when
+finished), never recomputed; the tables and figures are regenerated from the ledger.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clearance.domains import get_domain
+from clearance.errors import InvalidInputError, expected
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.records import RolloutResult
+from clearance.policies import load_controller
+from clearance.policies.base import LoadedController
+from clearance.stats import BayesianRule
+from clearance.validate import CampaignSettings, identity_of, run_campaign
+
+#: Offsets of the master seeds of the reference and shift campaigns from the study seed.
+REFERENCE_SEED_OFFSET = 1_000_003
+SHIFT_SEED_OFFSET = 2_000_003
+
+
+@dataclass
+class ZooEntry:
+    name: str
+    path: Path
+    algo: str
+    timesteps: int
+
+
+@dataclass
+class StudyConfig:
+    zoo: Path
+    out: Path
+    conditions: str = "paper"
+    reference_rollouts: int = 1000
+    shift_rollouts: int = 1000
+    workers: int | None = None
+    quick: bool = False
+    seed: int = 0
+    rule: BayesianRule = field(default_factory=BayesianRule)
+
+    def __post_init__(self) -> None:
+        self.zoo, self.out = Path(self.zoo), Path(self.out)
+        if self.reference_rollouts < 1:
+            raise InvalidInputError(expected("--reference-rollouts ≥ 1", self.reference_rollouts))
+        if self.quick:
+            self.reference_rollouts = min(self.reference_rollouts, 150)
+            self.shift_rollouts = min(self.shift_rollouts, 100)
+
+
+@dataclass
+class ControllerEvidence:
+    entry: ZooEntry
+    sequential: dict[str, Any]
+    fixed: dict[str, Any]
+    reference: dict[str, Any]
+    fixed_results: list[RolloutResult]
+    reference_results: list[RolloutResult]
+    shift: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def load_zoo(zoo: Path) -> list[ZooEntry]:
+    manifest_path = zoo / "manifest.json"
+    if not zoo.is_dir():
+        raise InvalidInputError(expected("a zoo directory", str(zoo)))
+    if not manifest_path.is_file():
+        raise InvalidInputError(expected("a zoo with manifest.json (made by clearance train)", str(zoo)))
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(expected("a readable zoo manifest", f"{manifest_path} ({exc.__class__.__name__})")) from None
+    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]))
+               for c in manifest.get("controllers", []) if isinstance(c, dict) and {"name", "dir", "algo", "timesteps"} <= set(c)]
+    if not entries:
+        raise InvalidInputError(expected("a zoo with at least one checkpoint", f"{zoo} (empty)"))
+    return sorted(entries, key=lambda e: (e.algo != "ppo", e.algo, e.timesteps))
+
+
+def select_quick(entries: list[ZooEntry]) -> list[ZooEntry]:
+    """A few checkpoints: the first and last of each algorithm."""
+    out: list[ZooEntry] = []
+    for algo in dict.fromkeys(e.algo for e in entries):
+        group = [e for e in entries if e.algo == algo]
+        for e in (group[0], group[-1]):
+            if e not in out:
+                out.append(e)
+    return out
+
+
+def _campaign(ledger_path: Path, base: dict[str, Any], **kw) -> tuple[dict[str, Any], list[RolloutResult]]:
+    settings = CampaignSettings(**base, **kw, ledger=ledger_path)
+    with Ledger(ledger_path) as ledger:
+        match = ledger.find_matching(identity_of(settings))
+    if match is not None:
+        settings.resume, settings.campaign_id = True, match.id
+    summary = run_campaign(settings)
+    return summary.payload, summary.results
+
+
+def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    entries = load_zoo(cfg.zoo)
+    if cfg.quick:
+        entries = select_quick(entries)
+    domain = get_domain("lunar-lander")
+    conditions = domain.load_conditions(cfg.conditions)
+    spec = domain.default_spec()
+    controllers: dict[str, LoadedController] = {}
+    for e in entries:  # every entry must load before any work starts
+        try:
+            controllers[e.name] = load_controller(str(e.path), domain)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"zoo entry {e.name}: {exc}") from None
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    ledger_path = cfg.out / "ledger.sqlite"
+    rule = cfg.rule
+    reference_rule = BayesianRule(rule.p0, rule.tau_accept, rule.tau_reject, rule.prior,
+                                  min(rule.min_rollouts, cfg.reference_rollouts), cfg.reference_rollouts)
+    evidence: list[ControllerEvidence] = []
+    for e in entries:
+        base = dict(domain=domain, controller=controllers[e.name], conditions=conditions, spec=spec,
+                    workers=cfg.workers)
+        seq, _ = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed)
+        fixed, fixed_results = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed, fixed=True)
+        ref, ref_results = _campaign(ledger_path, base, rule=reference_rule, fixed=True,
+                                     master_seed=cfg.seed + REFERENCE_SEED_OFFSET)
+        log(f"{e.name:8s} sequential {seq['decision']:8s} at {seq['stopping_time']:3d}; fixed S = {fixed['successes']}/100 "
+            f"q = {fixed['approval_probability']:.4f}; reference {ref['successes']}/{ref['trials']}")
+        evidence.append(ControllerEvidence(e, seq, fixed, ref, fixed_results, ref_results))
+
+    # Distribution shift: the strongest checkpoints under every preset.
+    ranked = sorted(evidence, key=lambda ev: ev.reference["posterior_mean"], reverse=True)
+    strongest = ranked[: 1 if cfg.quick else 2]
+    shift_rule = BayesianRule(rule.p0, rule.tau_accept, rule.tau_reject, rule.prior,
+                              min(rule.min_rollouts, cfg.shift_rollouts), cfg.shift_rollouts)
+    for ev in strongest:
+        for preset in ("nominal", "paper", "stress"):
+            base = dict(domain=domain, controller=controllers[ev.entry.name],
+                        conditions=domain.load_conditions(preset), spec=spec, workers=cfg.workers)
+            payload, results = _campaign(ledger_path, base, rule=shift_rule, fixed=True,
+                                         master_seed=cfg.seed + SHIFT_SEED_OFFSET)
+            ev.shift[preset] = {"payload": payload, "results": results}
+            log(f"{ev.entry.name:8s} under {preset:8s}: {payload['successes']}/{payload['trials']} safe")
+
+    from clearance.study.outputs import write_outputs
+
+    outputs = write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path)
+    outputs["wall_seconds"] = time.perf_counter() - t0
+    (cfg.out / "study.json").write_text(json.dumps(outputs, indent=1, default=_json_default) + "\n")
+    return outputs
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(type(obj).__name__)

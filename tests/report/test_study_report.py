@@ -1,0 +1,142 @@
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+
+ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
+pytest.importorskip("stable_baselines3")
+
+
+@pytest.fixture(scope="module")
+def tiny_zoo(tmp_path_factory):
+    from clearance.train.runner import TrainConfig, train
+
+    out = tmp_path_factory.mktemp("zoo")
+    train(TrainConfig(algo="ppo", timesteps=2048, checkpoint_every=1024, conditions="paper", seed=0, out=out,
+                      n_envs=2, hyperparameters={"n_steps": 256}, snapshot_every=10**9), show_progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def quick_study(tiny_zoo, tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick",
+                             "--reference-rollouts", "60", timeout=600)
+    assert code == 0
+    return out, payload
+
+
+def test_study_writes_the_paper_outputs(quick_study):
+    out, payload = quick_study
+    for t in ("validation_parameters", "safety_thresholds", "sequential_outcomes", "training_progression_summary",
+              "operating_characteristics", "failure_attribution", "distribution_shift", "reweighting", "ranking"):
+        for ext in ("md", "csv", "tex"):
+            assert (out / "tables" / f"{t}.{ext}").is_file(), (t, ext)
+    for f in ("posterior_evolution", "reward_vs_safety", "approval_boundary", "training_progression",
+              "operating_characteristics"):
+        assert (out / "figures" / f"{f}.png").stat().st_size > 1000
+        assert (out / "figures" / f"{f}.svg").is_file()
+    readme = (out / "README.md").read_text()
+    assert "What matched the paper and what did not" in readme
+    assert (out / "index.html").is_file() and len(payload["controllers"]) == 2
+    summary = json.loads((out / "study.json").read_text())
+    assert summary["strongest"] in payload["controllers"]
+
+
+def test_study_is_incremental(quick_study, tiny_zoo):
+    out, _ = quick_study
+    code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--reference-rollouts",
+                             "60", timeout=600)
+    assert code == 0
+    from clearance.evidence import Ledger
+
+    with Ledger(out / "ledger.sqlite", create=False) as led:
+        # 2 checkpoints × 3 campaigns + 1 strongest × 3 presets, none duplicated by the second run
+        assert len(led.campaigns()) == 9
+
+
+def test_report_and_replay(quick_study, tmp_path):
+    out, _ = quick_study
+    ledger = out / "ledger.sqlite"
+    code, payload = run_json("report", str(ledger), "--campaign", "2", "--out", str(tmp_path / "r.html"))
+    assert code == 0
+    text = (tmp_path / "r.html").read_text()
+    assert "data:image/png;base64," in text and "Failed rollouts" in text
+    code, rep = run_json("replay", str(ledger), "--campaign", "2", "--index", "3", "--out", str(tmp_path / "r.gif"))
+    assert code == 0 and rep["matches"] and (tmp_path / "r.gif").stat().st_size > 1000
+    assert_one_line_error(run_cli("replay", str(ledger), "--campaign", "2", "--index", "5000"), 2,
+                          "expected a rollout index of campaign 2")
+    assert_one_line_error(run_cli("report", str(ledger), "--campaign", "99", "--out", str(tmp_path / "x.html")), 2,
+                          "expected a campaign id among")
+
+
+def test_report_escapes_user_strings(tmp_path):
+    from clearance.domains import get_domain
+    from clearance.policies.base import LoadedController
+    from clearance.report.html import write_report
+    from clearance.stats import BayesianRule
+    from clearance.validate import CampaignSettings, run_campaign
+    from clearance.domains.lunar_lander.heuristics import TunedHeuristicController
+
+    d = get_domain()
+    evil = LoadedController(TunedHeuristicController(), "<script>alert(1)</script>", "0" * 64, "<img src=x onerror=1>",
+                            "builtin")
+    run_campaign(CampaignSettings(domain=d, controller=evil, conditions=d.load_conditions("paper"), spec=d.default_spec(),
+                                  rule=BayesianRule(min_rollouts=3, max_rollouts=6), ledger=tmp_path / "l.sqlite",
+                                  workers=1))
+    text = write_report(tmp_path / "l.sqlite", tmp_path / "r.html").read_text()
+    assert "<script>" not in text and "&lt;script&gt;alert(1)&lt;/script&gt;" in text
+    assert "<img src=x" not in text
+
+
+def test_study_bad_input(tmp_path):
+    assert_one_line_error(run_cli("study", "--zoo", str(tmp_path / "none"), "--out", str(tmp_path / "s")), 2,
+                          "expected a zoo directory")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert_one_line_error(run_cli("study", "--zoo", str(empty), "--out", str(tmp_path / "s")), 2,
+                          "expected a zoo with manifest.json")
+    (empty / "manifest.json").write_text(json.dumps({"format": "clearance-zoo", "runs": {}, "controllers": []}))
+    assert_one_line_error(run_cli("study", "--zoo", str(empty), "--out", str(tmp_path / "s")), 2,
+                          "expected a zoo with at least one checkpoint")
+    (empty / "manifest.json").write_text(json.dumps({"format": "clearance-zoo", "runs": {}, "controllers": [
+        {"name": "PPO-1M", "dir": "ppo-1M", "algo": "ppo", "timesteps": 1}]}))
+    assert_one_line_error(run_cli("study", "--zoo", str(empty), "--out", str(tmp_path / "s")), 2,
+                          "zoo entry PPO-1M")
+    not_ledger = tmp_path / "x.sqlite"
+    not_ledger.write_text("hello")
+    assert_one_line_error(run_cli("report", str(not_ledger), "--out", str(tmp_path / "r.html")), 2, "not SQLite")
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(os.environ.get("CI") is None and _chromium() is None, reason="chromium not installed")
+def test_reports_render_in_a_real_browser(quick_study):
+    from playwright.sync_api import sync_playwright
+
+    out, _ = quick_study
+    ARTIFACTS.mkdir(exist_ok=True)
+    pages = [out / "index.html", out / "reports" / sorted(os.listdir(out / "reports"))[0]]
+    flags = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync"]
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=_chromium(), args=flags, headless=True)
+        for path in pages:
+            page = browser.new_page(viewport={"width": 1200, "height": 1600})
+            errors = []
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.goto(path.as_uri())
+            page.wait_for_load_state("load")
+            images = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth])")
+            assert images, f"no images in {path.name}"
+            assert all(complete and width > 0 for complete, width in images), (path.name, images)
+            assert errors == [], errors
+            page.screenshot(path=str(ARTIFACTS / f"{path.stem}.png"), full_page=True)
+        browser.close()
