@@ -54,7 +54,7 @@ def find_model(path: str | None) -> Path:
 
 
 def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> tuple[float, float]:
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
     from clearance.stats import BayesianRule
@@ -64,7 +64,7 @@ def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> t
     loaded = load_controller(f"sb3:{model}", d)
     if controller is not None:
         loaded = LoadedController(controller, "constant", "0" * 64, "constant", "builtin")
-    s = CampaignSettings(domain=d, controller=loaded, conditions=d.load_conditions("nominal"), spec=d.default_spec(),
+    s = CampaignSettings(domain=d, controller=loaded, conditions=load_conditions(d, "nominal"), spec=d.default_spec(),
                          rule=BayesianRule(min_rollouts=min(30, rollouts), max_rollouts=rollouts), fixed=True,
                          workers=workers, batch_size=16)
     t0 = time.perf_counter()

@@ -14,8 +14,9 @@ RANK = {
     "rollout": 5,
     "train": 6,
     "validate": 7, "replay": 7,
-    "study": 8, "report": 8,
-    "cli": 9, "__main__": 10,
+    "study": 8,
+    "report": 9,
+    "cli": 10, "__main__": 11,
 }
 ROOT = pathlib.Path(clearance.__file__).parent
 

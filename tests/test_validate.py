@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from clearance.domains import get_domain
+from clearance.domains import get_domain, load_conditions
 from clearance.errors import LedgerError, RuntimeFailure
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
@@ -20,7 +20,7 @@ SMALL = BayesianRule(min_rollouts=10, max_rollouts=40)
 
 def settings(**kw):
     d = get_domain()
-    base = dict(domain=d, controller=load_controller("tuned-heuristic", d), conditions=d.load_conditions("paper"),
+    base = dict(domain=d, controller=load_controller("tuned-heuristic", d), conditions=load_conditions(d, "paper"),
                 spec=d.default_spec(), rule=SMALL, master_seed=1, workers=1)
     base.update(kw)
     return CampaignSettings(**base)
@@ -28,7 +28,7 @@ def settings(**kw):
 
 def fake_settings(plan=None, **kw):
     d = FakeDomain(plan)
-    base = dict(domain=d, controller=load_controller("zero", d), conditions=d.load_conditions("default"),
+    base = dict(domain=d, controller=load_controller("zero", d), conditions=load_conditions(d, "default"),
                 spec=d.default_spec(), rule=BayesianRule(p0=0.5, min_rollouts=5, max_rollouts=30), master_seed=4,
                 workers=1)
     base.update(kw)

@@ -447,12 +447,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _load_campaign_inputs(args: argparse.Namespace):
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.safety import load_spec_toml
 
     domain = get_domain(args.domain)
-    conditions = domain.load_conditions(args.conditions)
+    conditions = load_conditions(domain, args.conditions)
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
     spec.check_quantities(domain.outcome_quantities)
     controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code)
@@ -617,9 +617,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(algo=args.algo, timesteps=timesteps, checkpoint_every=every, conditions=args.conditions,
                       seed=args.seed, out=Path(args.out), n_envs=args.n_envs, resume=args.resume,
                       threads=args.threads)
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
 
-    get_domain("lunar-lander").load_conditions(cfg.conditions)  # bad conditions fail before any work
+    load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -641,11 +641,13 @@ def cmd_study(args: argparse.Namespace) -> int:
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
                       seed=args.seed, rule=rule)
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
 
-    get_domain("lunar-lander").load_conditions(cfg.conditions)
+    load_conditions(get_domain("lunar-lander"), cfg.conditions)
+    from clearance.report.study import write_study
+
     quiet = args.json
-    result = run_study(cfg, log=(lambda m: None) if quiet else (lambda m: console_err().print(m)))
+    result = write_study(run_study(cfg, log=(lambda m: None) if quiet else (lambda m: console_err().print(m))))
     payload = {"out": str(cfg.out), "index": str(cfg.out / "index.html"), **result}
     emit(args, payload, lambda: console().print(
         f"study of {len(result['controllers'])} checkpoints in {result['wall_seconds']:.0f} s → {cfg.out}/index.html"))
@@ -868,6 +870,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("clearance: interrupted", file=sys.stderr)
         return EXIT_RUNTIME_FAILURE
     except BrokenPipeError:
+        return EXIT_RUNTIME_FAILURE
+    except Exception as exc:  # a bug, not bad input: still one line, and never a passing exit code
+        import os
+
+        if os.environ.get("CLEARANCE_DEBUG"):
+            raise
+        print(f"clearance: internal error ({exc.__class__.__name__}: {exc}); rerun with CLEARANCE_DEBUG=1 for "
+              "the traceback", file=sys.stderr)
         return EXIT_RUNTIME_FAILURE
 
 

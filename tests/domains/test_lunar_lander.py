@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from clearance.conditions import parse_distribution
-from clearance.domains import get_domain
+from clearance.domains import get_domain, load_conditions
 from clearance.domains.lunar_lander.conditions import PRESETS, resolve_conditions
 from clearance.domains.lunar_lander.env import CONTACT_WINDOW, LunarLanderSimulator
 from clearance.errors import ConfigError
@@ -194,15 +194,15 @@ def test_bad_conditions(table, message):
 def test_conditions_toml_with_base(tmp_path):
     f = tmp_path / "windy.toml"
     f.write_text('name = "windy"\nbase = "paper"\n[conditions]\nwind_power = {uniform = [5.0, 15.0]}\n')
-    dist = get_domain().load_conditions(str(f))
+    dist = load_conditions(get_domain(), str(f))
     d = dist.describe()["parameters"]
     assert d["wind_power"] == {"uniform": [5.0, 15.0]} and d["gravity"] == {"uniform": [-11.0, -9.0]}
     bad = tmp_path / "bad.toml"
     bad.write_text("[conditions\n")
     with pytest.raises(ConfigError, match="expected a valid TOML conditions file"):
-        get_domain().load_conditions(str(bad))
+        load_conditions(get_domain(), str(bad))
     with pytest.raises(ConfigError, match=re.escape("expected conditions among ['nominal', 'paper', 'stress']")):
-        get_domain().load_conditions("windy")
+        load_conditions(get_domain(), "windy")
 
 
 def test_builtin_heuristic_matches_gymnasium():

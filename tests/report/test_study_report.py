@@ -75,7 +75,7 @@ def test_report_and_replay(quick_study, tmp_path):
 
 
 def test_report_escapes_user_strings(tmp_path):
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
     from clearance.policies.base import LoadedController
     from clearance.report.html import write_report
     from clearance.stats import BayesianRule
@@ -85,7 +85,7 @@ def test_report_escapes_user_strings(tmp_path):
     d = get_domain()
     evil = LoadedController(TunedHeuristicController(), "<script>alert(1)</script>", "0" * 64, "<img src=x onerror=1>",
                             "builtin")
-    run_campaign(CampaignSettings(domain=d, controller=evil, conditions=d.load_conditions("paper"), spec=d.default_spec(),
+    run_campaign(CampaignSettings(domain=d, controller=evil, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
                                   rule=BayesianRule(min_rollouts=3, max_rollouts=6), ledger=tmp_path / "l.sqlite",
                                   workers=1))
     text = write_report(tmp_path / "l.sqlite", tmp_path / "r.html").read_text()

@@ -1,13 +1,14 @@
 import numpy as np
 import pytest
 
+from clearance.domains import load_conditions
 from clearance.rollout import LocalBackend, RolloutTask, rollout_seeds, run_inline
 from tests.fakes import CenteringController, FakeDomain, FaultPlan, FaultyController, ZeroController, env_seed_of
 
 
 def make_task(plan=None, controller=None, seed=11, batch=4):
     d = FakeDomain(plan)
-    return RolloutTask(d, controller or CenteringController(), d.load_conditions("default"), d.default_spec(),
+    return RolloutTask(d, controller or CenteringController(), load_conditions(d, "default"), d.default_spec(),
                        master_seed=seed, batch_size=batch)
 
 

@@ -3,6 +3,15 @@
 The rollout engine, ledger, rules and report only see the :class:`Domain` protocol.
 """
 
-from clearance.domains.base import Domain, EpisodeOutcome, EpisodeSimulator, get_domain, list_domains
+from clearance.domains.base import (
+    Domain,
+    EpisodeOutcome,
+    EpisodeSimulator,
+    get_domain,
+    list_domains,
+    load_conditions,
+    register_domain,
+)
 
-__all__ = ["Domain", "EpisodeOutcome", "EpisodeSimulator", "get_domain", "list_domains"]
+__all__ = ["Domain", "EpisodeOutcome", "EpisodeSimulator", "get_domain", "list_domains", "load_conditions",
+           "register_domain"]

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from clearance.domains import get_domain
+from clearance.domains import get_domain, load_conditions
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -115,13 +115,13 @@ def _campaign(ledger_path: Path, base: dict[str, Any], **kw) -> tuple[dict[str, 
     return summary.payload, summary.results
 
 
-def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> dict[str, Any]:
+def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResult:
     t0 = time.perf_counter()
     entries = load_zoo(cfg.zoo)
     if cfg.quick:
         entries = select_quick(entries)
     domain = get_domain("lunar-lander")
-    conditions = domain.load_conditions(cfg.conditions)
+    conditions = load_conditions(domain, cfg.conditions)
     spec = domain.default_spec()
     controllers: dict[str, LoadedController] = {}
     for e in entries:  # every entry must load before any work starts
@@ -154,23 +154,23 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> dict[str,
     for ev in strongest:
         for preset in ("nominal", "paper", "stress"):
             base = dict(domain=domain, controller=controllers[ev.entry.name],
-                        conditions=domain.load_conditions(preset), spec=spec, workers=cfg.workers)
+                        conditions=load_conditions(domain, preset), spec=spec, workers=cfg.workers)
             payload, results = _campaign(ledger_path, base, rule=shift_rule, fixed=True,
                                          master_seed=cfg.seed + SHIFT_SEED_OFFSET)
             ev.shift[preset] = {"payload": payload, "results": results}
             log(f"{ev.entry.name:8s} under {preset:8s}: {payload['successes']}/{payload['trials']} safe")
 
-    from clearance.study.outputs import write_outputs
-
-    outputs = write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path)
-    outputs["wall_seconds"] = time.perf_counter() - t0
-    (cfg.out / "study.json").write_text(json.dumps(outputs, indent=1, default=_json_default) + "\n")
-    return outputs
+    return StudyResult(cfg, evidence, strongest, conditions, domain, ledger_path, time.perf_counter() - t0)
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(type(obj).__name__)
+@dataclass
+class StudyResult:
+    """The evidence of a study; ``clearance.report.study`` renders it."""
+
+    config: StudyConfig
+    evidence: list[ControllerEvidence]
+    strongest: list[ControllerEvidence]
+    conditions: Any
+    domain: Any
+    ledger_path: Path
+    wall_seconds: float

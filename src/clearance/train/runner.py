@@ -169,10 +169,10 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from clearance.domains import get_domain
+    from clearance.domains import get_domain, load_conditions
 
     domain = get_domain("lunar-lander")
-    conditions = domain.load_conditions(cfg.conditions)
+    conditions = load_conditions(domain, cfg.conditions)
     spec = domain.default_spec()
     run_dir = cfg.out / ".runs" / cfg.algo
     run_dir.mkdir(parents=True, exist_ok=True)

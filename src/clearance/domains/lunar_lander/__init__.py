@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from clearance.conditions import ConditionDistribution, ParameterRange
-from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, load_conditions, resolve_conditions
+from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, resolve_conditions
 from clearance.domains.lunar_lander.heuristics import HeuristicController, RandomController, TunedHeuristicController
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
 from clearance.safety import SafetySpec
@@ -29,9 +29,6 @@ class LunarLanderDomain:
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         return resolve_conditions(dist)
-
-    def load_conditions(self, name_or_path: str) -> ConditionDistribution:
-        return load_conditions(name_or_path)
 
     def default_spec(self) -> SafetySpec:
         return PAPER_SPEC

@@ -15,15 +15,7 @@ Presets (subsec:uncertainty, subsec:simulation_environment):
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
-from clearance.conditions import (
-    ConditionDistribution,
-    Fixed,
-    ParameterRange,
-    Uniform,
-    load_distribution_toml,
-)
+from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.errors import ConfigError, expected
 
 INITIAL_STATE_KEYS = ("x0", "y0", "vx0", "vz0", "theta0", "omega0")
@@ -112,13 +104,3 @@ def resolve_conditions(dist: ConditionDistribution) -> ConditionDistribution:
     elif given:
         raise ConfigError(expected(f"initial_state = true when {given[0]} is given", False))
     return ConditionDistribution(dist.name, marginals)
-
-
-def load_conditions(name_or_path: str) -> ConditionDistribution:
-    """A preset name (``nominal``, ``paper``, ``stress``) or a TOML file."""
-    if name_or_path in PRESETS:
-        return PRESETS[name_or_path]
-    path = Path(name_or_path)
-    if path.suffix != ".toml" and not path.exists():
-        raise ConfigError(expected(f"conditions among {sorted(PRESETS)} or a .toml file", name_or_path))
-    return resolve_conditions(load_distribution_toml(path))

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import html
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from clearance.domains import load_conditions
 from clearance.report import figures
 from clearance.report.html import write_report
 from clearance.report.tables import markdown, write_table
@@ -34,6 +36,23 @@ PAPER = {
     "SAC-1M": (30, "reject", 0.880, 0.0016), "SAC-2M": (74, "approve", 0.990, 0.9645),
 }
 SHIFT_PARAMETERS = ("wind_power", "turbulence_power", "main_engine_gain", "gravity")
+
+
+def write_study(result) -> dict[str, Any]:
+    """Write everything a study shows into ``result.config.out``; returns a summary (also study.json)."""
+    summary = write_outputs(result.config, result.evidence, result.strongest, result.conditions, result.domain,
+                            result.ledger_path)
+    summary["wall_seconds"] = result.wall_seconds
+    (result.config.out / "study.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    return summary
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(type(obj).__name__)
 
 
 def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Path) -> dict[str, Any]:
@@ -217,7 +236,7 @@ def _reweighting_rows(best, conditions, domain) -> list[dict[str, Any]]:
     high_wind = ConditionDistribution("paper, wind_power U(4, 8)", {**conditions.marginals, "wind_power": Uniform(4.0, 8.0)})
     strong_turb = ConditionDistribution("paper, turbulence U(0.4, 0.8)",
                                         {**conditions.marginals, "turbulence_power": Uniform(0.4, 0.8)})
-    targets = [high_wind, strong_turb, domain.load_conditions("stress")]
+    targets = [high_wind, strong_turb, load_conditions(domain, "stress")]
     rows = []
     for target in targets:
         try:
