@@ -576,7 +576,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
     path = Path(args.ledger)
     if not path.is_file():
         raise InvalidInputError(expected("an existing ledger file", str(path)))
-    with Ledger(path, create=False) as ledger:
+    with Ledger(path, create=False, readonly=True) as ledger:
         campaigns = ledger.campaigns()
         if args.export:
             campaign = ledger.campaign(args.campaign)

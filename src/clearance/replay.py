@@ -61,7 +61,7 @@ class _RecordingSimulator:
 
 def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None = None, every: int = 2,
                    trust_model_code: bool = False) -> Replay:
-    with Ledger(ledger_path, create=False) as ledger:
+    with Ledger(ledger_path, create=False, readonly=True) as ledger:
         campaign = ledger.campaign(campaign_id)
         recorded = next((r for r in ledger.rollouts(campaign.id) if r.index == index), None)
         if recorded is None:

@@ -142,6 +142,7 @@ class Ledger:
             self._check_header()
         elif not self.path.parent.exists():
             raise LedgerError(expected("a ledger path in an existing directory", str(self.path)))
+        self._lock = None if readonly else self._acquire_write_lock()
         try:
             uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
             self.conn = sqlite3.connect(uri, uri=True, timeout=5.0, isolation_level=None)
@@ -156,9 +157,41 @@ class Ledger:
             else:
                 self._initialize()
         except sqlite3.DatabaseError as exc:
+            self._release()
             raise LedgerError(expected("a clearance ledger (SQLite)", f"{self.path} ({exc})")) from None
+        except LedgerError:
+            self._release()
+            raise
 
-    # -- set-up -------------------------------------------------------------------
+    # -- set-up
+    def _acquire_write_lock(self):
+        """One writer per ledger: an exclusive lock on ``LEDGER.lock`` for as long as it is open.
+
+        SQLite would let two campaigns interleave their commits; two writers of one ledger
+        are always a mistake (a second ``--resume`` of a running campaign would duplicate
+        its work), so the second one is refused at once.
+        """
+        import fcntl
+
+        lock_path = self.path.with_name(self.path.name + ".lock")
+        try:
+            fh = open(lock_path, "a")
+        except OSError as exc:
+            raise LedgerError(expected("a writable ledger directory", f"{lock_path.parent} ({exc.__class__.__name__})")) from None
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            raise LedgerError(expected("a ledger no other process is writing", f"{self.path} (locked by another "
+                                       "clearance process)")) from None
+        return fh
+
+    def _release(self) -> None:
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.close()
+            self._lock = None
+
     def _check_header(self) -> None:
         try:
             with open(self.path, "rb") as fh:
@@ -193,6 +226,7 @@ class Ledger:
 
     def close(self) -> None:
         self.conn.close()
+        self._release()
 
     def __enter__(self) -> Ledger:
         return self

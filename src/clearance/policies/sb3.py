@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import json
 import re
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -76,7 +77,9 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
         version = zf.read("_stable_baselines3_version").decode(errors="replace") if "_stable_baselines3_version" in names else "?"
     torch = _import_torch()
     try:
-        state_t = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns about pickle protocols; the error below says enough
+            warnings.simplefilter("ignore")
+            state_t = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for bad or unsafe pickles
         raise ControllerLoadError(expected("policy weights loadable with weights_only=True",
                                            f"{path} ({exc.__class__.__name__})")) from None

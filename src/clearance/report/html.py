@@ -190,7 +190,7 @@ def _numeric_conditions(results: list[RolloutResult], limit: int = 4) -> dict[st
 
 def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None) -> Path:
     out = Path(out)
-    with Ledger(ledger_path, create=False) as ledger:
+    with Ledger(ledger_path, create=False, readonly=True) as ledger:
         text = campaign_report(ledger, campaign_id)
     out.write_text(text, encoding="utf-8")
     return out

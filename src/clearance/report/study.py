@@ -211,7 +211,7 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     # -- per-controller reports ----------------------------------------------------------------
     from clearance.evidence.ledger import Ledger
 
-    with Ledger(ledger_path, create=False) as ledger:
+    with Ledger(ledger_path, create=False, readonly=True) as ledger:
         for ev in evidence:
             name = ev.entry.name
             path = out / "reports" / f"{name}.html"
