@@ -452,7 +452,8 @@ def _load_campaign_inputs(args: argparse.Namespace):
     from clearance.safety import load_spec_toml
 
     domain = get_domain(args.domain)
-    conditions = load_conditions(domain, args.conditions)
+    chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
+    conditions = load_conditions(domain, chosen)
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
     spec.check_quantities(domain.outcome_quantities)
     controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code)
@@ -486,6 +487,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
+        domain_ref=args.domain,
     )
     summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
     payload = summary.payload
@@ -694,6 +696,34 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if rep.matches else EXIT_RUNTIME_FAILURE
 
 
+def cmd_domains(args: argparse.Namespace) -> int:
+    from clearance.domains import get_domain, list_domains
+
+    names = list_domains() + ([args.domain] if args.domain and args.domain not in list_domains() else [])
+    rows = []
+    for name in names:
+        d = get_domain(name)
+        doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
+        rows.append({"name": name, "description": doc[0] if doc else "", "presets": sorted(d.presets()),
+                     "outcome_quantities": list(d.outcome_quantities),
+                     "controllers": sorted(d.builtin_controllers()),
+                     "spec": [c.text() for c in d.default_spec().constraints],
+                     "parameters": {k: r.description for k, r in d.parameter_ranges().items()}})
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title="domains (use --domain NAME or --domain module:factory)")
+        for col in ("domain", "presets", "controllers", "default spec (all must hold)"):
+            t.add_column(col)
+        for r in rows:
+            t.add_row(r["name"], ", ".join(r["presets"]), ", ".join(r["controllers"]), "; ".join(r["spec"]))
+        console().print(t)
+
+    emit(args, {"domains": rows}, table)
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: validate tuned-heuristic under `paper`."""
     argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--seed", "0"]
@@ -764,7 +794,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, sb3:PATH.zip "
                         "or module:callable")
     p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
-    p.add_argument("--conditions", default="paper", help="nominal | paper | stress | FILE.toml (default paper)")
+    p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
+                                        "paper for lunar-lander: nominal | paper | stress)")
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
     add_rule_options(p)
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
@@ -838,6 +869,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trust-model-code", action="store_true")
     add_json_option(p)
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("domains", help="list the domains, their presets, controllers and default specs")
+    p.add_argument("--domain", help="also describe this module:factory domain")
+    add_json_option(p)
+    p.set_defaults(func=cmd_domains)
 
     p = sub.add_parser("demo", help="the main job on built-in defaults (what `make demo` runs)")
     add_json_option(p)

@@ -41,15 +41,24 @@ class _RecordingSimulator:
     def __init__(self, sim: Any, every: int) -> None:
         self.sim, self.every, self.frames = sim, every, []
 
+    def _frame(self) -> None:
+        render = getattr(self.sim, "render", None)  # optional in the simulator protocol
+        if render is not None:
+            frame = render()
+            if frame is not None:
+                self.frames.append(frame)
+
     def start(self, conditions, env_seed, noise_rng):
         obs = self.sim.start(conditions, env_seed, noise_rng)
-        self.frames.append(self.sim.render())
+        self._steps = 0
+        self._frame()
         return obs
 
     def step(self, action):
         obs, done = self.sim.step(action)
-        if done or self.sim.steps % self.every == 0:
-            self.frames.append(self.sim.render())
+        self._steps += 1
+        if done or self._steps % self.every == 0:
+            self._frame()
         return obs, done
 
     def outcome(self):
@@ -90,7 +99,9 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
         w = replayed.record.get(k)
         if (v is None) != (w is None) or (v is not None and not np.isclose(v, w, rtol=0, atol=1e-9)):
             mismatches.append(f"touchdown {k}: recorded {v!r}, replayed {w!r}")
-    sim.sim.close()
+    close = getattr(sim.sim, "close", None)
+    if close is not None:
+        close()
     return Replay(recorded, replayed, sim.frames, mismatches)
 
 
@@ -100,6 +111,7 @@ def save_gif(frames: list[np.ndarray], out: str | Path, fps: int = 25) -> Path:
     out = Path(out)
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames if f is not None]
     if not images:
-        raise InvalidInputError(expected("frames to write", 0))
+        raise InvalidInputError(expected("a domain whose simulator renders frames (render()) for an animation",
+                                         "no frames"))
     images[0].save(out, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0, optimize=True)
     return out

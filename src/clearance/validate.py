@@ -18,7 +18,7 @@ from typing import Any
 
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
-from clearance.errors import InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.errors import ConfigError, InvalidInputError, LedgerError, RuntimeFailure, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
@@ -47,6 +47,8 @@ class CampaignSettings:
     resume: bool = False
     campaign_id: int | None = None
     backend: Any = None  # None: LocalBackend(workers)
+    #: How to load the domain again (replay): a built-in name or module:factory.
+    domain_ref: str | None = None
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -59,6 +61,8 @@ class CampaignSettings:
         if self.resume and self.ledger is None:
             raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
         self.spec.check_quantities(self.domain.outcome_quantities)
+        if self.domain_ref is None:
+            self.domain_ref = self.domain.name
 
     @property
     def mode(self) -> str:
@@ -106,7 +110,7 @@ def software_versions() -> dict[str, str]:
 
 def identity_of(s: CampaignSettings) -> dict[str, Any]:
     return {
-        "domain": s.domain.name,
+        "domain": s.domain_ref,
         "controller_sha256": s.controller.sha256,
         "spec_json": s.spec.describe(),
         "conditions_json": s.conditions.describe(),
@@ -138,7 +142,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
         known = {r.index: r for r in ledger.rollouts(cid)}
     else:
         cid = ledger.create_campaign(
-            domain=s.domain.name, controller=s.controller.describe(), spec=s.spec.describe(),
+            domain=s.domain_ref, controller=s.controller.describe(), spec=s.spec.describe(),
             conditions=s.conditions.describe(), rule=rule.describe(), mode=s.mode, master_seed=s.master_seed,
             on_error=s.on_error, versions=software_versions())
         known = {}
@@ -157,6 +161,12 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
         stop = False
         try:
             for result in backend.run(task, todo, lambda: stop):
+                missing = sorted(s.spec.quantities - set(result.record)) if not result.errored else []
+                if missing:
+                    # The domain's record lacks what the spec judges: the spec cannot apply.
+                    ledger.set_status(cid, "failed")
+                    raise ConfigError(expected(f"outcome records holding {missing[0]!r}, which the spec names",
+                                               f"a {s.domain.name} record with {sorted(result.record)}"))
                 ledger.add_rollout(cid, result)
                 new_rows += 1
                 steps_computed += result.length

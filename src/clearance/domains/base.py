@@ -79,7 +79,13 @@ def _lunar_lander() -> Domain:
     return LunarLanderDomain()
 
 
-_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander}
+def _cart_pole() -> Domain:
+    from clearance.domains.cart_pole import CartPoleDomain
+
+    return CartPoleDomain()
+
+
+_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole}
 
 
 def register_domain(name: str, factory: Callable[[], Domain]) -> None:

@@ -16,6 +16,7 @@ class LunarLanderDomain:
     """Landing a 2-D vehicle; safe iff the six touchdown constraints hold together."""
 
     name = "lunar-lander"
+    default_conditions = "paper"
     env_id = "LunarLander-v3"
     observation_dim = 8
     action_dim = 2

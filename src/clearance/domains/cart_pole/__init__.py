@@ -1,0 +1,175 @@
+"""The balancing domain: Gymnasium CartPole-v1 under randomized physics.
+
+A different kind of safety event from the landing domain: not a state at one moment
+(touchdown) but an invariant over the whole episode. A rollout is safe when, for all
+500 steps, the pole stays within a tighter angle than Gymnasium's 12° termination and
+the cart stays near the centre of the track.
+
+Operating conditions ζ: pole half-length, pole and cart masses, push force, gravity,
+process noise on the pole's angular velocity (gusts), sensor noise and the spread of the
+initial state. The built-in ``pd`` controller (a bang-bang PD law on angle and position)
+balances the nominal pole every time and fails on some long, heavy, gusty ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
+from clearance.domains.base import EpisodeOutcome
+from clearance.errors import ConfigError, expected
+from clearance.safety import Constraint, SafetySpec
+
+MAX_STEPS = 500
+OUTCOME_QUANTITIES = ("survival", "max_abs_theta", "max_abs_x", "final_abs_x")
+
+RANGES = {
+    "length": ParameterRange(0.1, 2.0, description="pole half-length (m)"),
+    "masspole": ParameterRange(0.01, 1.0, description="pole mass (kg)"),
+    "masscart": ParameterRange(0.1, 5.0, description="cart mass (kg)"),
+    "force_mag": ParameterRange(1.0, 30.0, description="push force (N)"),
+    "gravity": ParameterRange(1.0, 20.0, description="gravity (m/s²)"),
+    "gust": ParameterRange(0.0, 1.0, description="std of the pole's angular-velocity noise per step (rad/s)"),
+    "sensor_noise": ParameterRange(0.0, 0.5, description="std of Gaussian noise on every observation"),
+    "initial_spread": ParameterRange(0.0, 0.2, description="initial state ~ U(±spread) per component"),
+}
+NOMINAL = {"length": Fixed(0.5), "masspole": Fixed(0.1), "masscart": Fixed(1.0), "force_mag": Fixed(10.0),
+           "gravity": Fixed(9.8), "gust": Fixed(0.0), "sensor_noise": Fixed(0.0), "initial_spread": Fixed(0.05)}
+RANDOMIZED = {"length": Uniform(0.3, 1.2), "masspole": Uniform(0.05, 0.4), "masscart": Uniform(0.6, 1.6),
+              "force_mag": Uniform(6.0, 14.0), "gravity": Uniform(9.0, 10.6), "gust": Uniform(0.0, 0.06),
+              "sensor_noise": Fixed(0.01), "initial_spread": Fixed(0.08)}
+STRESS = {**RANDOMIZED, "length": Uniform(0.3, 1.6), "gust": Uniform(0.0, 0.15), "force_mag": Uniform(5.0, 12.0),
+          "sensor_noise": Fixed(0.03), "initial_spread": Fixed(0.1)}
+PRESETS = {"nominal": ConditionDistribution("nominal", NOMINAL),
+           "randomized": ConditionDistribution("randomized", RANDOMIZED),
+           "stress": ConditionDistribution("stress", STRESS)}
+SPEC = SafetySpec("balance", (
+    Constraint("survives", "survival", "min", 1.0),
+    Constraint("pole_upright", "max_abs_theta", "max", 0.15),
+    Constraint("stays_centred", "max_abs_x", "max", 1.5),
+))
+
+
+class CartPoleSimulator:
+    def __init__(self, render_mode: str | None = None) -> None:
+        from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+        self.env = CartPoleEnv(render_mode=render_mode)
+
+    def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
+        env = self.env
+        for k in ("length", "masspole", "masscart", "force_mag", "gravity"):
+            setattr(env, k, float(conditions[k]))
+        # CartPoleEnv derives these in __init__ only; recompute them for the new masses.
+        env.total_mass = env.masspole + env.masscart
+        env.polemass_length = env.masspole * env.length
+        env.reset(seed=int(env_seed))
+        spread = float(conditions["initial_spread"])
+        env.state = env.np_random.uniform(-spread, spread, size=4)
+        self._gust = float(conditions["gust"])
+        self._noise = float(conditions["sensor_noise"])
+        self._rng = noise_rng
+        self.steps, self.reward, self.end_reason = 0, 0.0, None
+        self._max_theta = abs(float(env.state[2]))
+        self._max_x = abs(float(env.state[0]))
+        return self._observe()
+
+    def _observe(self) -> np.ndarray:
+        obs = np.asarray(self.env.state, dtype=np.float32)
+        if self._noise > 0:
+            obs = obs + self._rng.normal(0.0, self._noise, size=4).astype(np.float32)
+        return obs
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        env = self.env
+        push = 1 if float(action[0]) > 0 else 0
+        _, reward, terminated, _, _ = env.step(push)
+        if self._gust > 0:
+            state = np.array(env.state, dtype=np.float64)
+            state[3] += self._rng.normal(0.0, self._gust)
+            env.state = state
+        self.steps += 1
+        self.reward += float(reward)
+        x, _, theta, _ = (float(v) for v in env.state)
+        self._max_theta = max(self._max_theta, abs(theta))
+        self._max_x = max(self._max_x, abs(x))
+        if terminated:
+            self.end_reason = "out_of_bounds" if abs(x) > env.x_threshold else "crash"
+        elif self.steps >= MAX_STEPS:
+            self.end_reason = "timeout"
+        return self._observe(), self.end_reason is not None
+
+    def outcome(self) -> EpisodeOutcome:
+        return EpisodeOutcome(
+            record={"survival": self.steps / MAX_STEPS if self.end_reason == "timeout" else
+                    (self.steps - 1) / MAX_STEPS,
+                    "max_abs_theta": self._max_theta, "max_abs_x": self._max_x,
+                    "final_abs_x": abs(float(self.env.state[0]))},
+            reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
+
+    def render(self):
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class PDController:
+    """Bang-bang PD law: push towards where the pole is falling, and back towards the centre."""
+
+    name = "pd"
+    observation_dim = 4
+    action_dim = 1
+
+    def __init__(self, k_theta: float = 10.0, k_omega: float = 1.5, k_x: float = 0.3, k_v: float = 0.6) -> None:
+        self.k = (k_x, k_v, k_theta, k_omega)
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        s = np.asarray(observations, dtype=np.float64)
+        k_x, k_v, k_t, k_w = self.k
+        return np.tanh(k_t * s[:, 2] + k_w * s[:, 3] + k_x * s[:, 0] + k_v * s[:, 1])[:, None]
+
+
+class RandomPushController:
+    name = "random"
+    observation_dim = 4
+    action_dim = 1
+
+    def act(self, observations, generators=None):
+        return np.array([[g.uniform(-1, 1)] for g in generators]) if len(observations) else np.zeros((0, 1))
+
+
+class CartPoleDomain:
+    name = "cart-pole"
+    default_conditions = "randomized"
+    env_id = "CartPole-v1"
+    observation_dim = 4
+    action_dim = 1
+    outcome_quantities = OUTCOME_QUANTITIES
+
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return PRESETS
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        return RANGES
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        base = dist.base or "nominal"
+        if base not in PRESETS:
+            raise ConfigError(expected(f"base among {sorted(PRESETS)}", base))
+        return dist.validate(RANGES, defaults=PRESETS[base].marginals)
+
+    def default_spec(self) -> SafetySpec:
+        return SPEC
+
+    def make_simulator(self, render_mode: str | None = None) -> CartPoleSimulator:
+        return CartPoleSimulator(render_mode)
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        return {"pd": PDController, "random": RandomPushController}
+
+
+__all__ = ["CartPoleDomain", "PDController"]
