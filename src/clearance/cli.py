@@ -487,7 +487,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
-        domain_ref=args.domain,
+        domain_ref=args.domain, backend=make_backend(args),
     )
     summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
     payload = summary.payload
@@ -495,6 +495,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
         payload = {k: v for k, v in payload.items() if k not in ("trajectory", "seeds")}
     emit(args, payload, lambda: print_validation(summary.payload))
     return DECISION_EXIT[summary.decision]
+
+
+def make_backend(args: argparse.Namespace):
+    """``--backend local`` (default: worker processes here) or ``--backend ray [--address …]``."""
+    if getattr(args, "backend", "local") == "ray":
+        from clearance.rollout.ray_backend import RayBackend, import_ray
+
+        import_ray()  # a clear error before any work when the extra is missing
+        return RayBackend(address=args.address, num_cpus=args.workers)
+    if getattr(args, "address", None):
+        raise InvalidInputError(expected("--address only with --backend ray", args.address))
+    return None
 
 
 def _run_with_progress(settings, *, quiet: bool, label: str):
@@ -642,7 +654,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     rule = bayes_rule_from_args(args)
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
-                      seed=args.seed, rule=rule)
+                      seed=args.seed, rule=rule, backend=make_backend(args))
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)
@@ -801,6 +813,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
     p.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=_int, default=16, help="environments stepped together per worker")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks (the ray extra)")
+    p.add_argument("--address", help="Ray cluster address: auto or HOST:PORT (default: start a local Ray)")
     p.add_argument("--seed", type=_int, default=0, help="master seed of the campaign (default 0)")
     p.add_argument("--ledger", help="SQLite evidence ledger to write (default: keep evidence in memory only)")
     p.add_argument("--resume", action="store_true", help="continue the ledger's last (or --campaign) campaign")
@@ -849,6 +864,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_int)
     p.add_argument("--seed", type=_int, default=0)
     p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")
+    p.add_argument("--backend", choices=["local", "ray"], default="local")
+    p.add_argument("--address", help="Ray cluster address (with --backend ray)")
     add_rule_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_study)

@@ -56,6 +56,7 @@ class StudyConfig:
     quick: bool = False
     seed: int = 0
     rule: BayesianRule = field(default_factory=BayesianRule)
+    backend: Any = None  # None: the local backend
 
     def __post_init__(self) -> None:
         self.zoo, self.out = Path(self.zoo), Path(self.out)
@@ -137,7 +138,7 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     evidence: list[ControllerEvidence] = []
     for e in entries:
         base = dict(domain=domain, controller=controllers[e.name], conditions=conditions, spec=spec,
-                    workers=cfg.workers)
+                    workers=cfg.workers, backend=cfg.backend)
         seq, _ = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed)
         fixed, fixed_results = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed, fixed=True)
         ref, ref_results = _campaign(ledger_path, base, rule=reference_rule, fixed=True,
@@ -154,7 +155,8 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     for ev in strongest:
         for preset in ("nominal", "paper", "stress"):
             base = dict(domain=domain, controller=controllers[ev.entry.name],
-                        conditions=load_conditions(domain, preset), spec=spec, workers=cfg.workers)
+                        conditions=load_conditions(domain, preset), spec=spec, workers=cfg.workers,
+                        backend=cfg.backend)
             payload, results = _campaign(ledger_path, base, rule=shift_rule, fixed=True,
                                          master_seed=cfg.seed + SHIFT_SEED_OFFSET)
             ev.shift[preset] = {"payload": payload, "results": results}

@@ -1,0 +1,124 @@
+"""The Ray backend: chunks of rollout indices become Ray tasks.
+
+The campaign's task (domain, controller, condition distribution, spec, master seed) goes
+into the object store once; each Ray task runs one chunk of indices with the same batched
+engine as a local worker and returns its results. Results are handed back as chunks
+finish; the campaign re-orders them by index exactly as it does locally, so outcomes are
+identical to the local backend for the same master seed. Once the rule decides, the
+outstanding tasks are cancelled. A task whose worker dies is retried by Ray
+(``max_retries``), so a lost worker's chunk is rerun; a cluster that goes away stops the
+campaign with a resumable ledger.
+
+Ray is an optional extra (``pip install 'clearance[ray]'``), imported only here, lazily.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.evidence.records import RolloutResult
+from clearance.rollout.engine import RolloutTask, simulate
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise InvalidInputError(expected("the ray extra for --backend ray (pip install 'clearance[ray]')",
+                                         "ray not installed")) from None
+    return ray
+
+
+def _check_reachable(address: str, timeout: float = 3.0) -> None:
+    """Refuse an unreachable HOST:PORT at once (ray.init would retry for minutes)."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise InvalidInputError(expected("--address auto or HOST:PORT", address))
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise InvalidInputError(expected(f"a reachable Ray cluster at {address}",
+                                         f"{exc.__class__.__name__}: {exc}")) from None
+
+
+def _run_chunk(task: RolloutTask, chunk: list[int]) -> list[RolloutResult]:
+    return list(simulate(task, chunk))
+
+
+class RayBackend:
+    name = "ray"
+
+    def __init__(self, address: str | None = None, chunk_size: int = 16, max_in_flight: int | None = None,
+                 num_cpus: int | None = None, max_retries: int = 3) -> None:
+        self.address = address
+        self.chunk_size = chunk_size
+        self.max_in_flight = max_in_flight
+        self.num_cpus = num_cpus
+        self.max_retries = max_retries
+
+    def connect(self):
+        import os
+
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no network calls home from a CI box
+        os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")
+        ray = import_ray()
+        if ray.is_initialized():
+            return ray
+        if self.address and self.address != "auto":
+            _check_reachable(self.address)
+        kwargs: dict[str, Any] = {"ignore_reinit_error": True, "include_dashboard": False, "logging_level": "ERROR",
+                                  "log_to_driver": False}
+        if self.address:
+            kwargs["address"] = self.address
+        elif self.num_cpus:
+            kwargs["num_cpus"] = self.num_cpus
+        try:
+            ray.init(**kwargs)
+        except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError …
+            where = self.address or "a local Ray instance"
+            raise InvalidInputError(expected(f"a reachable Ray cluster at {where}",
+                                             f"{exc.__class__.__name__}: {str(exc).splitlines()[0][:160]}")) from None
+        return ray
+
+    def run(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
+            ) -> Iterator[RolloutResult]:
+        if not indices:
+            return
+        ray = self.connect()
+        remote = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_run_chunk)
+        task_ref = ray.put(task)
+        chunks = [list(indices[i:i + self.chunk_size]) for i in range(0, len(indices), self.chunk_size)]
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        limit = self.max_in_flight or max(2, 2 * cpus)
+        pending: dict[Any, int] = {}
+        next_chunk = 0
+        try:
+            while next_chunk < len(chunks) or pending:
+                while next_chunk < len(chunks) and len(pending) < limit and not should_stop():
+                    pending[remote.remote(task_ref, chunks[next_chunk])] = next_chunk
+                    next_chunk += 1
+                if not pending:
+                    break
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+                for ref in done:
+                    pending.pop(ref)
+                    try:
+                        results = ray.get(ref)
+                    except Exception as exc:
+                        raise RuntimeFailure(f"expected the Ray cluster to finish its tasks, got "
+                                             f"{exc.__class__.__name__}: {str(exc).splitlines()[0][:160]}; finished "
+                                             "rollouts are in the ledger, continue with --resume") from None
+                    yield from results
+                if should_stop():
+                    break
+        finally:
+            for ref in pending:
+                try:
+                    ray.cancel(ref, force=True)
+                except Exception:  # already finished or the cluster is gone
+                    pass
