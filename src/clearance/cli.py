@@ -736,10 +736,40 @@ def cmd_domains(args: argparse.Namespace) -> int:
     return 0
 
 
+def strongest_zoo_checkpoint(zoo: Path = Path("models"), study: Path = Path("study")) -> Path | None:
+    """The zoo's strongest checkpoint: the study's (highest reference capability) if a study
+    was run, else the highest safe-landing rate seen during training."""
+    try:
+        manifest = json.loads((zoo / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    entries = {c["name"]: c for c in manifest.get("controllers", [])}
+    if not entries:
+        return None
+    try:
+        best = json.loads((study / "study.json").read_text())["strongest"]
+        if best in entries and (zoo / entries[best]["dir"]).is_dir():
+            return zoo / entries[best]["dir"]
+    except (OSError, ValueError, KeyError):
+        pass
+    rates = {ck["name"]: ck.get("training_safe_rate") or 0.0
+             for run in manifest.get("runs", {}).values() for ck in run.get("checkpoints", [])}
+    name = max(entries, key=lambda n: (rates.get(n, 0.0), entries[n]["timesteps"]))
+    path = zoo / entries[name]["dir"]
+    return path if path.is_dir() else None
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on built-in defaults: validate tuned-heuristic under `paper`."""
-    argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--seed", "0"]
-    return cmd_validate(build_parser().parse_args(argv + (["--json"] if args.json else [])))
+    """The main job on built-in defaults: validate the strongest zoo checkpoint under `paper`."""
+    best = strongest_zoo_checkpoint()
+    controller = str(best) if best is not None else "tuned-heuristic"
+    argv = ["validate", "--controller", controller, "--conditions", "paper", "--seed", "0"]
+    parsed = build_parser().parse_args(argv + (["--json"] if args.json else []))
+    code = cmd_validate(parsed)
+    if not args.json:
+        console().print("\nReward and empirical success are not deployment readiness: the decision above comes "
+                        "from q = P(p ≥ p0 | evidence), not from p̂.")
+    return code
 
 
 # ---------------------------------------------------------------------------

@@ -109,5 +109,6 @@ def test_bad_validate_inputs(tmp_path):
 
 def test_demo_is_a_validation():
     code, out = run_json("demo")
-    assert out["controller"]["name"] == "tuned-heuristic" and out["conditions"] == "paper"
+    assert out["conditions"] == "paper"
+    assert out["controller"]["kind"] in ("exported", "builtin")
     assert code == {"approve": 0, "reject": 1, "continue": 3}[out["decision"]]
