@@ -36,7 +36,7 @@ def fake_settings(plan=None, **kw):
 
 
 def rows(path, cid=1):
-    with Ledger(path, create=False) as led:
+    with Ledger(path, create=False, readonly=True) as led:
         return [(r.index, r.seed, r.safe, r.reward, r.length, r.end_reason, r.conditions, r.record)
                 for r in led.rollouts(cid)]
 

@@ -194,3 +194,36 @@ def test_exported_format_never_unpickles(tmp_path):
     proc = run_cli("validate", "--controller", str(d), "--max-rollouts", "5", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "without pickled objects")
     assert not (tmp_path / "pwned").exists()
+
+
+def test_killing_only_the_parent_leaves_no_orphans_and_resumes(reference, tmp_path):
+    path = tmp_path / "p.sqlite"
+    proc = subprocess.Popen([CLEARANCE, *ARGS, "--ledger", str(path)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and count_rows(path) < 10 and proc.poll() is None:
+        time.sleep(0.02)
+    children = _children(proc.pid)
+    assert children, "the campaign should be running its worker processes"
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only: its workers must not live on
+    proc.wait()
+    time.sleep(0.5)
+    assert [c for c in children if Path(f"/proc/{c}").exists() and _state(c) != "Z"] == []
+    out = subprocess.run([CLEARANCE, *ARGS, "--ledger", str(path), "--resume"], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode in (0, 1, 3), out.stderr
+    assert ledger_rows(path) == reference
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return "gone"

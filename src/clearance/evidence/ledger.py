@@ -75,6 +75,10 @@ IDENTITY = {
 }
 
 
+#: Lock files this process holds (a second Ledger on the same file here is refused too).
+_HELD: set[str] = set()
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
@@ -169,21 +173,29 @@ class Ledger:
 
         SQLite would let two campaigns interleave their commits; two writers of one ledger
         are always a mistake (a second ``--resume`` of a running campaign would duplicate
-        its work), so the second one is refused at once.
+        its work), so the second one is refused at once. The lock is a POSIX record lock
+        (``lockf``): it belongs to this process only, so forked rollout workers never hold
+        it, and it is released when the process dies, however it dies. A set of the paths
+        this process holds refuses a second writer inside the same process too.
         """
         import fcntl
 
         lock_path = self.path.with_name(self.path.name + ".lock")
+        key = str(lock_path.resolve())
+        if key in _HELD:
+            raise LedgerError(expected("a ledger no other writer has open", f"{self.path} (open in this process)"))
         try:
             fh = open(lock_path, "a")
         except OSError as exc:
             raise LedgerError(expected("a writable ledger directory", f"{lock_path.parent} ({exc.__class__.__name__})")) from None
         try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.lockf(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             fh.close()
             raise LedgerError(expected("a ledger no other process is writing", f"{self.path} (locked by another "
                                        "clearance process)")) from None
+        _HELD.add(key)
+        self._lock_key = key
         return fh
 
     def _release(self) -> None:
@@ -191,6 +203,7 @@ class Ledger:
         if lock is not None:
             lock.close()
             self._lock = None
+            _HELD.discard(getattr(self, "_lock_key", ""))
 
     def _check_header(self) -> None:
         try:

@@ -136,9 +136,29 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
     while active:
         if should_stop():
             return
-        n = len(active)
+        # Gather the observations; check them for the whole batch at once (one isfinite per
+        # step, not one per environment) and end the rollouts whose observation is bad.
+        bad: dict[int, str] = {}
         for j, slot in enumerate(active):
-            batch[j] = slot.obs
+            try:
+                batch[j] = slot.obs
+            except ValueError:
+                bad[j] = f"environment returned an observation of shape {np.shape(slot.obs)}, expected ({obs_dim},)"
+        n = len(active)
+        finite = np.isfinite(batch[:n]).all(axis=1)
+        if bad or not finite.all():
+            keep = []
+            for j, slot in enumerate(active):
+                if j in bad or not finite[j]:
+                    emit(_error_result(task, slot, bad.get(j, "environment returned a NaN/inf observation")))
+                    if start(slot):
+                        keep.append(slot)
+                else:
+                    keep.append(slot)
+            active = keep
+            yield from out
+            out.clear()
+            continue
         gens = [slot.seeds.controller_rng for slot in active]
         actions, failures = _act(controller, batch[:n], gens, act_dim)
         still: list[_Slot] = []
@@ -147,13 +167,9 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             done = False
             if failure is None:
                 try:
-                    obs, done = slot.sim.step(actions[j])
-                    if not done:
-                        if not np.all(np.isfinite(obs)):
-                            raise ValueError("environment returned a NaN/inf observation")
-                        slot.obs = obs
-                        if task.max_steps is not None and slot.sim.steps >= task.max_steps:
-                            done = True
+                    slot.obs, done = slot.sim.step(actions[j])
+                    if task.max_steps is not None and not done and slot.sim.steps >= task.max_steps:
+                        done = True
                 except Exception as exc:
                     failure = _describe_exception(exc)
             if failure is not None:

@@ -34,18 +34,30 @@ def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
-def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any) -> None:
-    # Each worker is single-threaded: BLAS or torch threads would fight over 2 cores.
+def _die_with_parent() -> None:
+    """Ask Linux to SIGKILL this worker when its parent dies (a killed campaign leaves no orphans)."""
     try:
-        import threadpoolctl  # noqa: F401  (optional)
-    except ImportError:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the getppid check below still ends the worker
         pass
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int) -> None:
+    _die_with_parent()
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(0)
     pending: list[int] = []
+
+    def stopped() -> bool:
+        return stop.is_set() or os.getppid() != parent
 
     def feed() -> Iterator[int]:
         # A lazy index stream: pull the next chunk only when a slot needs an index.
-        while not stop.is_set():
+        while not stopped():
             if pending:
                 yield pending.pop(0)
                 continue
@@ -58,7 +70,7 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
             pending.extend(chunk)
 
     try:
-        for result in simulate(task, feed(), stop.is_set):
+        for result in simulate(task, feed(), stopped):
             results.put((_RESULT, worker_id, result))
         results.put((_DONE, worker_id, None))
     except BaseException as exc:  # report, then die: the parent decides what to do
@@ -96,7 +108,7 @@ class LocalBackend:
         n = max(1, n)
         for _ in range(n):
             tasks.put(None)
-        procs = [ctx.Process(target=_worker_main, args=(w, task, tasks, results, stop), daemon=True)
+        procs = [ctx.Process(target=_worker_main, args=(w, task, tasks, results, stop, os.getpid()), daemon=True)
                  for w in range(n)]
         for p in procs:
             p.start()
