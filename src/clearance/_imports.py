@@ -1,4 +1,4 @@
-"""Importing a user's module (a controller or a domain factory). Imports nothing else."""
+"""Importing a user's module (a controller or a domain factory). Imports only clearance.errors."""
 
 from __future__ import annotations
 
@@ -6,6 +6,9 @@ import importlib
 import os
 import sys
 from types import ModuleType
+from typing import Any
+
+from clearance.errors import InvalidInputError, expected
 
 
 def import_user_module(module_name: str) -> ModuleType:
@@ -14,3 +17,16 @@ def import_user_module(module_name: str) -> ModuleType:
     if cwd not in sys.path and "" not in sys.path:
         sys.path.insert(0, cwd)
     return importlib.import_module(module_name)
+
+
+def import_attribute(spec: str, what: str, error: type[InvalidInputError] = InvalidInputError) -> tuple[ModuleType, Any]:
+    """``module:attr`` → (module, attribute), with one-line errors for either part missing."""
+    module_name, _, attr = spec.partition(":")
+    try:
+        module = import_user_module(module_name)
+    except Exception as exc:  # an ImportError, or whatever the user's module raised at import
+        raise error(expected(f"an importable {what} module", f"{module_name} ({exc.__class__.__name__}: {exc})")) from None
+    obj = getattr(module, attr, None)
+    if obj is None or not callable(obj) and not hasattr(obj, "act"):
+        raise error(expected(f"a callable {attr!r} in module {module_name}", type(obj).__name__ if obj else "nothing"))
+    return module, obj

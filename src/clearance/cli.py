@@ -314,10 +314,14 @@ def cmd_oc(args: argparse.Namespace) -> int:
     rule = rule_from_args(args)
     oc = operating_characteristics(rule, _p_values(args))
     far = false_approval_rate(rule)
-    rows = [
-        {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u), "expected_rollouts": float(e)}
-        for p, a, r, u, e in zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)
-    ]
+    rows = []
+    for k, (p, a, r, u, e) in enumerate(zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)):
+        row = {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u),
+               "expected_rollouts": float(e), "saving": 1.0 - float(e) / rule.max_rollouts}
+        if args.stopping_time:
+            # The law of the stopping time N_π: P(N_π = n) for n = 1 … N_max.
+            row["stopping_time_pmf"] = [float(x) for x in oc.stopping_time_pmf[k, 1:]]
+        rows.append(row)
     payload = {"rule": rule.describe(), "false_approval_rate": far, "rows": rows}
 
     def table() -> None:
@@ -803,6 +807,7 @@ def build_parser() -> argparse.ArgumentParser:
     grid.add_argument("--p-grid", help="START:STOP:STEP (STOP included)")
     add_rule_options(p)
     g = p.add_argument_group("comparator rules")
+    p.add_argument("--stopping-time", action="store_true", help="include P(N_π = n) for every n in --json rows")
     g.add_argument("--confidence", type=_float, default=0.95, help="Clopper–Pearson / success-run confidence")
     g.add_argument("--sprt-p1", type=_float, default=0.99, help="SPRT alternative p1 > p0")
     g.add_argument("--sprt-alpha", type=_float, default=0.05, help="SPRT α: P(approve | p0)")

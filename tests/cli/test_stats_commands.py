@@ -56,7 +56,11 @@ def test_oc_contract_and_false_approval_rate():
     assert code == 0
     assert len(out["rows"]) == 11
     assert out["rows"][-1]["p"] == pytest.approx(1.0)
-    assert set(out["rows"][0]) == {"p", "approve", "reject", "undecided", "expected_rollouts"}
+    assert set(out["rows"][0]) >= {"p", "approve", "reject", "undecided", "expected_rollouts"}
+    code, out = run_json("oc", "--p", "0.97", "--stopping-time")
+    pmf = out["rows"][0]["stopping_time_pmf"]
+    assert len(pmf) == 100 and abs(sum(pmf) - 1) < 1e-9 and sum(pmf[:29]) == 0
+    assert abs(sum((n + 1) * x for n, x in enumerate(pmf)) - out["rows"][0]["expected_rollouts"]) < 1e-9
     assert out["false_approval_rate"] == pytest.approx(false_approval_rate(BayesianRule()))
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from clearance._toml import read_toml
 from clearance.errors import ConfigError, expected
 
 
@@ -223,15 +223,7 @@ def parse_distribution(name: str, table: Mapping[str, Any]) -> ConditionDistribu
 def load_distribution_toml(path: str | Path) -> ConditionDistribution:
     """A TOML file with a ``[conditions]`` table (and optionally ``name = "..."``)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(expected("a readable conditions file", f"{path} ({exc.__class__.__name__})")) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(expected("a valid TOML conditions file", f"{path}: {exc}")) from None
-    unknown = sorted(set(data) - {"name", "conditions", "base"})
-    if unknown:
-        raise ConfigError(expected("only the keys name, base and [conditions] in a conditions file", unknown[0]))
+    data = read_toml(path, "conditions", {"name", "base", "conditions"})
     if "conditions" not in data:
         raise ConfigError(expected("a [conditions] table", f"{path} without one"))
     name = data.get("name", path.stem)

@@ -8,7 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from clearance._imports import import_user_module
+from clearance._imports import import_attribute
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.errors import ConfigError, InvalidInputError, expected
 from clearance.safety import SafetySpec
@@ -101,14 +101,7 @@ def get_domain(spec: str = "lunar-lander") -> Domain:
     if spec in _BUILTIN:
         domain = _BUILTIN[spec]()
     elif ":" in spec:
-        module_name, _, attr = spec.partition(":")
-        try:
-            module = import_user_module(module_name)
-        except ImportError as exc:
-            raise InvalidInputError(expected("an importable domain module", f"{module_name} ({exc})")) from None
-        factory = getattr(module, attr, None)
-        if not callable(factory):
-            raise InvalidInputError(expected(f"a callable {attr!r} in {module_name}", factory))
+        _, factory = import_attribute(spec, "domain")
         domain = factory()
     else:
         raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
-from clearance._imports import import_user_module
+from clearance._imports import import_attribute
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported
 
@@ -69,14 +69,8 @@ def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False) -
         controller = load_exported(path)
         loaded = LoadedController(controller, _zoo_name(path, path.name), sha256_files(files), spec, "exported")
     elif ":" in spec and not path.exists():
-        module_name, _, attr = spec.partition(":")
-        try:
-            module = import_user_module(module_name)
-        except Exception as exc:
-            raise ControllerLoadError(expected("an importable controller module", f"{module_name} ({exc.__class__.__name__}: {exc})")) from None
-        obj = getattr(module, attr, None)
-        if obj is None:
-            raise ControllerLoadError(expected(f"a callable {attr!r} in module {module_name}", "nothing"))
+        module, obj = import_attribute(spec, "controller", ControllerLoadError)
+        attr = spec.partition(":")[2]
         if hasattr(obj, "act"):
             controller = obj() if inspect.isclass(obj) else obj
         elif callable(obj):

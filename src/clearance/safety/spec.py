@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import math
 import numbers
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from clearance._toml import read_toml
 from clearance.errors import ConfigError, InvalidInputError, expected
 
 KINDS = ("abs_max", "min", "max")
@@ -131,15 +131,7 @@ def parse_spec(name: str, entries: object) -> SafetySpec:
 def load_spec_toml(path: str | Path) -> SafetySpec:
     """A TOML file of ``[[constraint]]`` tables (and optionally ``name = "..."``)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(expected("a readable spec file", f"{path} ({exc.__class__.__name__})")) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(expected("a valid TOML spec file", f"{path}: {exc}")) from None
-    unknown = sorted(set(data) - {"name", "constraint"})
-    if unknown:
-        raise ConfigError(expected("only name and [[constraint]] in a spec file", unknown[0]))
+    data = read_toml(path, "spec", {"name", "constraint"})
     name = data.get("name", path.stem)
     if not isinstance(name, str):
         raise InvalidInputError(expected("name to be a string", name))
