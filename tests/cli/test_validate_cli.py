@@ -90,7 +90,7 @@ def test_bad_validate_inputs(tmp_path):
           _bad_toml(tmp_path, "s3.toml", "[[constraint]]\nquantity = 'x'\nabs_max = 'wide'\n")],
          "expected a finite number for x.bound"),
         (["--controller", "tuned-heuristic", "--spec", _bad_toml(tmp_path, "s4.toml", "colour = 1\n")],
-         "expected only name and [[constraint]]"),
+         "expected only the keys constraint, name in a spec file"),
         (["--controller", "tuned-heuristic", "--ledger", "/nonexistent/dir/l.sqlite"], "existing directory"),
         (["--controller", "tuned-heuristic", "--ledger", str(notledger)], "not SQLite"),
         (["--controller", "tuned-heuristic", "--ledger", str(tmp_path / "none.sqlite"), "--resume"],
