@@ -285,8 +285,20 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
         lines.append(f"- Sequential decisions that matched the paper's ({len(matched)}): " + "; ".join(matched) + ".")
     if differed:
         lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
-                     ". Our zoo is our own training run (same algorithms and budgets, different seeds and code), "
-                     "so checkpoint-by-checkpoint agreement is not expected; the pattern is what the paper claims.")
+                     ". Our zoo is our own training run (same algorithms and budgets, our seeds and code), so "
+                     "checkpoint-by-checkpoint agreement is not expected.")
+    caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence]
+    ppo_caps = [c for c in caps if c[0].startswith("PPO")] or caps
+    lo_c, hi_c = min(c[1] for c in ppo_caps), max(c[1] for c in ppo_caps)
+    lo_r, hi_r = min(c[2] for c in ppo_caps), max(c[2] for c in ppo_caps)
+    paper_success = [v[2] for k, v in PAPER.items() if k.startswith("PPO")]
+    lines.append(f"- Capability: our PPO checkpoints land safely {lo_c:.0%}–{hi_c:.0%} of the time (reference "
+                 f"campaigns) while their mean reward is {lo_r:.0f}–{hi_r:.0f} (LunarLander counts 200 as solved); "
+                 f"the paper's PPO success rates are {min(paper_success):.0%}–{max(paper_success):.0%}. We train on "
+                 "Gymnasium's reward as it is; the paper's reward \"encourages stable touchdown behavior\" in ways it "
+                 "does not specify. The reward–reliability mismatch the paper reports is therefore starker here: "
+                 f"high reward, low capability; {sum(r['decision'] == 'reject' for r in seq_rows)} of {len(seq_rows)} "
+                 "sequential decisions are rejects.")
     lines.append(f"- Against the reference capability, the empirical rule was wrong for: {', '.join(wrong_emp) or 'none'}; "
                  f"the Bayesian fixed-N decision was wrong for: {', '.join(wrong_bayes) or 'none'}.")
     if joint_gap:
