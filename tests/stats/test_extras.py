@@ -33,10 +33,11 @@ def test_reweighting_recovers_a_known_shift():
     with np.errstate(divide="ignore"):
         lt = sps.uniform(4, 4).logpdf(w)
     est = importance_reweight(y, ls, lt)
-    assert est.estimate == pytest.approx(0.6 - 0.0, abs=0.02) or est.estimate == pytest.approx(0.4, abs=0.02)
     assert est.estimate == pytest.approx(1 - 6 / 10, abs=0.02)
     assert 9000 < est.effective_sample_size < 11000
-    assert "outside the target's support" in est.warning
+    assert est.warning is None and est.zero_weight_fraction == pytest.approx(0.5, abs=0.02)
+    uncovered = importance_reweight(y, ls, lt, uncovered=("w",))
+    assert "where the rollouts never went (w)" in uncovered.warning
 
 
 def test_reweighting_warns_on_small_ess():

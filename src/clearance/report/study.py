@@ -244,14 +244,29 @@ def _reweighting_rows(best, conditions, domain) -> list[dict[str, Any]]:
         except Exception as exc:  # a target naming other parameters
             rows.append({"target": target.name, "estimate": None, "ESS": 0.0, "n": len(res), "warning": str(exc)})
             continue
-        est = importance_reweight(y, source, lt)
+        est = importance_reweight(y, source, lt, uncovered=_uncovered(conditions, target))
         direct = None
         if target.name == "stress" and "stress" in best.shift:
             p = best.shift["stress"]["payload"]
             direct = p["empirical_success_rate"]
         rows.append({"target": target.name, "estimate": est.estimate, "ESS": est.effective_sample_size, "n": est.n,
-                     "direct estimate": direct, "warning": est.warning or ""})
+                     "zero-weight fraction": est.zero_weight_fraction, "direct estimate": direct,
+                     "warning": est.warning or ""})
     return rows
+
+
+def _uncovered(source, target) -> tuple[str, ...]:
+    """Parameters whose target support reaches outside the source's (importance weights cannot see there)."""
+    out = []
+    for k, m in target.marginals.items():
+        src = source.marginals.get(k)
+        if src is None:
+            out.append(k)
+            continue
+        (lo_t, hi_t), (lo_s, hi_s) = m.support(), src.support()
+        if lo_t < lo_s or hi_t > hi_s:
+            out.append(k)
+    return tuple(sorted(out))
 
 
 def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows) -> str:

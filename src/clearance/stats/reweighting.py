@@ -25,7 +25,7 @@ class ReweightedEstimate:
 
 
 def importance_reweight(outcomes: np.ndarray, log_density_source: np.ndarray, log_density_target: np.ndarray,
-                        min_ess: float = 100.0) -> ReweightedEstimate:
+                        min_ess: float = 100.0, uncovered: tuple[str, ...] = ()) -> ReweightedEstimate:
     """Self-normalized estimate of P(safe) under the target; all arrays shape (n,)."""
     y = np.asarray(outcomes, dtype=float)
     ls = np.asarray(log_density_source, dtype=float)
@@ -42,12 +42,14 @@ def importance_reweight(outcomes: np.ndarray, log_density_source: np.ndarray, lo
     w = np.zeros_like(y)
     w[finite] = np.exp(logw[finite] - logw[finite].max())
     ess = float(w.sum() ** 2 / np.sum(w**2))
+    # Rollouts outside the target's support get weight 0: that costs sample size (the ESS
+    # shows it) but no bias. Target mass outside the *source's* support cannot be seen in the
+    # samples at all; the caller checks the supports (``uncovered``).
     zero = float(np.mean(w == 0))
-    warning = None
+    warnings = []
     if ess < min_ess:
-        warning = f"effective sample size {ess:.1f} < {min_ess:g}: the re-weighted estimate is unreliable"
-    if zero > 0:
-        note = (f"{zero:.0%} of rollouts fall outside the target's support; the target's mass outside the "
-                "source's support is not covered")
-        warning = f"{warning}; {note}" if warning else note
-    return ReweightedEstimate(float(np.sum(w * y) / w.sum()), ess, int(y.size), zero, warning)
+        warnings.append(f"effective sample size {ess:.1f} < {min_ess:g}: the re-weighted estimate is unreliable")
+    if uncovered:
+        warnings.append(f"the target puts mass where the rollouts never went ({', '.join(uncovered)}): "
+                        "the estimate covers only the overlap")
+    return ReweightedEstimate(float(np.sum(w * y) / w.sum()), ess, int(y.size), zero, "; ".join(warnings) or None)
