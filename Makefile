@@ -21,8 +21,12 @@ browser:
 	@command -v chromium >/dev/null 2>&1 || { $(SUDO) apt-get update -q && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q chromium; }
 
+# The demo's exit code is its decision (0 approve, 1 reject, 3 continue); only bad input (2)
+# or a runtime failure (4) makes `make demo` fail.
 demo: $(STAMP)
-	$(BIN)/clearance demo
+	@code=0; $(BIN)/clearance demo || code=$$?; \
+	echo "clearance exit code $$code (0 approve, 1 reject, 3 continue)"; \
+	[ $$code -ne 2 ] && [ $$code -ne 4 ]
 
 test: $(STAMP) browser
 	$(BIN)/python -m pytest -q

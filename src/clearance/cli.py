@@ -196,11 +196,19 @@ def console():
     return Console(highlight=False)
 
 
-def fmt_prob(x: float) -> str:
+def fmt_prob(x: float, complement: float | None = None) -> str:
+    """A probability for people: tiny values in scientific notation, values near 1 as 1 − ε.
+
+    ``complement`` is 1 − x computed directly (e.g. the risk beside q): near 1, x itself has
+    lost the digits that matter.
+    """
     if x == 0.0:
         return "0"
-    if x < 1e-4 or (1 - x) < 1e-4 < x:
-        return f"{x:.4g}" if x < 1e-4 else f"1 − {1 - x:.3g}"
+    if x < 1e-4:
+        return f"{x:.4g}"
+    eps = complement if complement is not None else 1.0 - x
+    if eps < 1e-4:
+        return f"1 − {eps:.3g}" if eps > 0 else "1 − <1e-16"
     return f"{x:.4f}"
 
 
@@ -252,8 +260,9 @@ def cmd_posterior(args: argparse.Namespace) -> int:
         t.add_row("posterior mean", f"{post.mean:.4f}")
         t.add_row("posterior variance", f"{post.variance:.3g}")
         t.add_row("95 % credible interval", f"[{lo:.4f}, {hi:.4f}]")
-        t.add_row(f"approval probability q = P(p ≥ {rule.p0:g})", fmt_prob(payload["approval_probability"]))
-        t.add_row("false-approval risk 1 − q", fmt_prob(payload["false_approval_risk"]))
+        q, risk = payload["approval_probability"], payload["false_approval_risk"]
+        t.add_row(f"approval probability q = P(p ≥ {rule.p0:g})", fmt_prob(q, risk))
+        t.add_row("false-approval risk 1 − q", fmt_prob(risk, q))
         t.add_row("decision", f"[{decision_style(decision)}]{decision.upper()}[/]")
         console().print(t)
 
@@ -551,8 +560,9 @@ def print_validation(p: dict[str, Any]) -> None:
     t.add_row("evidence", f"n = {p['trials']}, S = {p['successes']}, F = {p['failures']}, "
                           f"prior Beta({p['rule']['prior_alpha']:g}, {p['rule']['prior_beta']:g})")
     t.add_row("empirical success p̂", f"{p['empirical_success_rate']:.3f} → empirical rule: {p['empirical_decision']}")
-    t.add_row(f"approval probability q = P(p ≥ {p['rule']['p0']:g})", fmt_prob(p["approval_probability"]))
-    t.add_row("false-approval risk 1 − q", fmt_prob(p["false_approval_risk"]))
+    q, risk = p["approval_probability"], p["false_approval_risk"]
+    t.add_row(f"approval probability q = P(p ≥ {p['rule']['p0']:g})", fmt_prob(q, risk))
+    t.add_row("false-approval risk 1 − q", fmt_prob(risk, q))
     lo, hi = p["credible_interval"]
     t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
     t.add_row("thresholds", f"τ_A = {p['rule']['tau_accept']:g}, τ_R = {p['rule']['tau_reject']:g}, "
