@@ -584,7 +584,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     from clearance.policies.sb3 import read_sb3_zip
 
     out = Path(args.out)
-    if out.exists() and any(out.iterdir()) if out.is_dir() else out.exists():
+    occupied = any(out.iterdir()) if out.is_dir() else out.exists()
+    if occupied:  # never overwrite: an existing file, or a directory with anything in it
         raise InvalidInputError(expected("an output directory that is empty or does not exist", str(out)))
     model = Path(args.model)
     if not model.is_file():
@@ -668,7 +669,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     rule = bayes_rule_from_args(args)
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
-                      seed=args.seed, rule=rule, backend=make_backend(args))
+                      seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline))
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)
@@ -678,7 +679,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     result = write_study(run_study(cfg, log=(lambda m: None) if quiet else (lambda m: console_err().print(m))))
     payload = {"out": str(cfg.out), "index": str(cfg.out / "index.html"), **result}
     emit(args, payload, lambda: console().print(
-        f"study of {len(result['controllers'])} checkpoints in {result['wall_seconds']:.0f} s → {cfg.out}/index.html"))
+        f"study of {len(result['controllers'])} controllers in {result['wall_seconds']:.0f} s → {cfg.out}/index.html"))
     return 0
 
 
@@ -909,6 +910,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_int)
     p.add_argument("--seed", type=_int, default=0)
     p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")
+    p.add_argument("--baseline", nargs="*", default=["tuned-heuristic"],
+                   help="built-in controllers studied beside the zoo (default: tuned-heuristic; none: --baseline)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")
     p.add_argument("--address", help="Ray cluster address (with --backend ray)")
     add_rule_options(p)

@@ -42,7 +42,8 @@ def test_study_writes_the_paper_outputs(quick_study):
         assert (out / "figures" / f"{f}.svg").is_file()
     readme = (out / "README.md").read_text()
     assert "What matched the paper and what did not" in readme
-    assert (out / "index.html").is_file() and len(payload["controllers"]) == 2
+    assert (out / "index.html").is_file() and len(payload["controllers"]) == 3
+    assert "tuned-heuristic" in payload["controllers"] and payload["strongest"] != "tuned-heuristic"
     summary = json.loads((out / "study.json").read_text())
     assert summary["strongest"] in payload["controllers"]
 
@@ -55,8 +56,9 @@ def test_study_is_incremental(quick_study, tiny_zoo):
     from clearance.evidence import Ledger
 
     with Ledger(out / "ledger.sqlite", create=False) as led:
-        # 2 checkpoints × 3 campaigns + 1 strongest × 3 presets, none duplicated by the second run
-        assert len(led.campaigns()) == 9
+        # (2 checkpoints + the tuned-heuristic baseline) × 3 campaigns + 1 strongest × 3 presets,
+        # none duplicated by the second run
+        assert len(led.campaigns()) == 12
 
 
 def test_report_and_replay(quick_study, tmp_path):

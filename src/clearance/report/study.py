@@ -127,7 +127,7 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     figure("posterior_evolution", figures.approval_trajectories(traj, rule))
     # The rejected checkpoints' q_n lives near 0: a symmetric-log axis shows them apart.
     figure("posterior_evolution_log", figures.approval_trajectories(traj, rule, log=True))
-    ppo = [ev for ev in evidence if ev.entry.algo == "ppo"] or evidence
+    ppo = [ev for ev in evidence if ev.entry.algo == "ppo"] or [ev for ev in evidence if ev.entry.algo != "baseline"]
     figure("reward_vs_safety", figures.reward_vs_safety({ev.entry.name: [r.reward for r in ev.fixed_results] for ev in ppo},
                                                         {ev.entry.name: [r.safe for r in ev.fixed_results] for ev in ppo}))
     figure("approval_boundary", figures.approval_boundary_plot(rule, rule.max_rollouts))
@@ -302,7 +302,9 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
         lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
                      ". Our zoo is our own training run (same algorithms and budgets, our seeds and code), so "
                      "checkpoint-by-checkpoint agreement is not expected.")
-    caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence]
+    zoo_seq = [r for r, ev in zip(seq_rows, evidence) if ev.entry.algo != "baseline"]
+    caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence
+            if ev.entry.algo != "baseline"]
     ppo_caps = [c for c in caps if c[0].startswith("PPO")] or caps
     lo_c, hi_c = min(c[1] for c in ppo_caps), max(c[1] for c in ppo_caps)
     lo_r, hi_r = min(c[2] for c in ppo_caps), max(c[2] for c in ppo_caps)
@@ -312,8 +314,16 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
                  f"the paper's PPO success rates are {min(paper_success):.0%}–{max(paper_success):.0%}. We train on "
                  "Gymnasium's reward as it is; the paper's reward \"encourages stable touchdown behavior\" in ways it "
                  "does not specify. The reward–reliability mismatch the paper reports is therefore starker here: "
-                 f"high reward, low capability; {sum(r['decision'] == 'reject' for r in seq_rows)} of {len(seq_rows)} "
-                 "sequential decisions are rejects.")
+                 f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
+                 "sequential decisions on the zoo are rejects.")
+    for ev in (e for e in evidence if e.entry.algo == "baseline"):
+        lo, hi = ev.reference["credible_interval"]
+        lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "
+                     f"{ev.reference['posterior_mean']:.3f} [{lo:.3f}, {hi:.3f}], an interval that "
+                     f"{'contains' if lo < cfg.rule.p0 < hi else 'excludes'} p0 = {cfg.rule.p0:g}; "
+                     f"sequential {ev.sequential['decision']} at {ev.sequential['stopping_time']}, fixed-N "
+                     f"{ev.fixed['successes']}/100 → {ev.fixed['decision']} (q = {ev.fixed['approval_probability']:.4f}) "
+                     f"while the empirical rule says {ev.fixed['empirical_decision']}.")
     lines.append(f"- Against the reference capability, the empirical rule was wrong for: {', '.join(wrong_emp) or 'none'}; "
                  f"the Bayesian fixed-N decision was wrong for: {', '.join(wrong_bayes) or 'none'}.")
     if joint_gap:

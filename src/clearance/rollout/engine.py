@@ -194,7 +194,9 @@ def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int) -> tuple[np
             return actions, failures
     except Exception:
         pass
-    # Slow path, only on a fault: call row by row to attribute it to the right rollouts.
+    # Slow path, only on a fault: call row by row to attribute it to the right rollouts. (A
+    # stochastic controller draws again for the healthy rows here, so their outcomes depend on
+    # the faulty batch-mate: acceptable, since the campaign's evidence already holds an error.)
     actions = np.zeros((len(obs), act_dim))
     for j in range(len(obs)):
         try:

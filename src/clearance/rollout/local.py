@@ -104,8 +104,9 @@ class LocalBackend:
         tasks, results, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
         for chunk in _chunks(indices, self.chunk_size):
             tasks.put(chunk)
-        n = min(self.workers, max(1, len(indices) // max(1, task.batch_size // 4)), len(indices))
-        n = max(1, n)
+        # A handful of rollouts does not pay for a second process (fork + imports ~0.2 s):
+        # one worker per batch_size/4 rollouts, at most ``workers``.
+        n = max(1, min(self.workers, len(indices) // max(1, task.batch_size // 4), len(indices)))
         for _ in range(n):
             tasks.put(None)
         procs = [ctx.Process(target=_worker_main, args=(w, task, tasks, results, stop, os.getpid()), daemon=True)

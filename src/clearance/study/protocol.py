@@ -57,6 +57,8 @@ class StudyConfig:
     seed: int = 0
     rule: BayesianRule = field(default_factory=BayesianRule)
     backend: Any = None  # None: the local backend
+    #: Built-in controllers studied beside the zoo (the tuned heuristic sits near p0).
+    baselines: tuple[str, ...] = ("tuned-heuristic",)
 
     def __post_init__(self) -> None:
         self.zoo, self.out = Path(self.zoo), Path(self.out)
@@ -121,6 +123,9 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     entries = load_zoo(cfg.zoo)
     if cfg.quick:
         entries = select_quick(entries)
+    # Baselines are controllers too (path = the built-in's name), but never "the strongest
+    # checkpoint": the shift and p(ζ) analyses are about the zoo.
+    entries += [ZooEntry(name, Path(name), "baseline", 0) for name in cfg.baselines]
     domain = get_domain("lunar-lander")
     conditions = load_conditions(domain, cfg.conditions)
     spec = domain.default_spec()
@@ -148,7 +153,8 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
         evidence.append(ControllerEvidence(e, seq, fixed, ref, fixed_results, ref_results))
 
     # Distribution shift: the strongest checkpoints under every preset.
-    ranked = sorted(evidence, key=lambda ev: ev.reference["posterior_mean"], reverse=True)
+    ranked = sorted((ev for ev in evidence if ev.entry.algo != "baseline"),
+                    key=lambda ev: ev.reference["posterior_mean"], reverse=True)
     strongest = ranked[: 1 if cfg.quick else 2]
     shift_rule = BayesianRule(rule.p0, rule.tau_accept, rule.tau_reject, rule.prior,
                               min(rule.min_rollouts, cfg.shift_rollouts), cfg.shift_rollouts)
