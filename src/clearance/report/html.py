@@ -32,6 +32,10 @@ th{background:#f5f5f5} .grid{display:grid;grid-template-columns:1fr 1fr;gap:1rem
 """
 
 
+#: The report lists at most this many failed rollouts (the ledger export has them all).
+MAX_FAILED_ROWS = 200
+
+
 def e(value: Any) -> str:
     """Escape anything for HTML text or attribute context."""
     return html.escape(str(value), quote=True)
@@ -162,10 +166,13 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
 
     # Failed rollouts
     failed = [r for r in used if not r.safe]
+    shown = failed[:MAX_FAILED_ROWS]
     frows = [{"index": r.index, "seed": r.seed, "end reason": r.end_reason, "reward": r.reward,
               "failed constraints": ", ".join(k for k, v in r.flags.items() if not v), "error": r.error or ""}
-             for r in failed]
-    parts.append(f"<h2>Failed rollouts ({len(failed)})</h2>" + _table(frows) +
+             for r in shown]
+    more = (f"<p class='note'>… and {len(failed) - len(shown)} more (all of them: <code>clearance ledger LEDGER "
+            f"--campaign {campaign.id} --export failed.csv</code>).</p>") if len(failed) > len(shown) else ""
+    parts.append(f"<h2>Failed rollouts ({len(failed)})</h2>" + _table(frows) + more +
                  "<p class='note'>Replay any of them with <code>clearance replay LEDGER --index I --out r.gif</code>.</p>")
     parts.append("<h2>Condition distribution</h2><pre>" + e(json.dumps(campaign.conditions, indent=1)) + "</pre>")
     parts.append("</body></html>")
