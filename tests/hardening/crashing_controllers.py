@@ -17,3 +17,24 @@ class DiesInWorker(TunedHeuristicController):
             if np.any(np.asarray(observations)[:, 1] < 0.5):
                 os._exit(3)
         return super().act(observations, generators)
+
+
+class DiesOnceInRayWorker(TunedHeuristicController):
+    """Kills the Ray worker running it the first time it acts (the flag file is consumed first).
+
+    The flag path and the driver's pid travel with the pickled controller, not the environment
+    (Ray workers get the raylet's environment, fixed at ray.init)."""
+
+    def __init__(self, flag: str, driver_pid: int) -> None:
+        super().__init__()
+        self.flag, self.driver_pid = flag, driver_pid
+
+    def act(self, observations, generators=None):
+        if self.flag and os.getpid() != self.driver_pid:
+            try:
+                os.unlink(self.flag)  # only one worker wins the unlink: it dies, the retry runs clean
+            except FileNotFoundError:
+                pass
+            else:
+                os._exit(1)
+        return super().act(observations, generators)

@@ -58,3 +58,23 @@ def test_unreachable_address_is_one_line(tmp_path):
 def test_address_without_ray_backend():
     assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--address", "auto"), 2,
                           "expected --address only with --backend ray")
+
+
+@pytest.mark.slow
+def test_a_lost_ray_worker_is_rerun(tmp_path, local_ray):
+    import os
+
+    from clearance.policies.base import LoadedController
+    from tests.hardening.crashing_controllers import DiesOnceInRayWorker
+
+    flag = tmp_path / "die-once"
+    flag.write_text("1")
+    d = get_domain()
+    dying = LoadedController(DiesOnceInRayWorker(str(flag), os.getpid()), "tuned-heuristic", "1" * 64, "x", "builtin")
+    calm = LoadedController(DiesOnceInRayWorker("", os.getpid()), "tuned-heuristic", "1" * 64, "x", "builtin")
+    base = dict(domain=d, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
+                rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True)
+    run_campaign(CampaignSettings(controller=dying, backend=local_ray, ledger=tmp_path / "ray.sqlite", **base))
+    assert not flag.exists(), "the fault was never triggered"
+    run_campaign(CampaignSettings(controller=calm, workers=1, ledger=tmp_path / "local.sqlite", **base))
+    assert rows(tmp_path / "ray.sqlite") == rows(tmp_path / "local.sqlite")
