@@ -40,6 +40,7 @@ def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequen
     ax.set_ylim(-0.02, 1.02)
     if log:
         ax.set_yscale("symlog", linthresh=1e-3)
+        ax.set_ylim(0.0, 1.05)
     ax.set_xlabel("rollouts n")
     ax.set_ylabel(f"approval probability q_n = P(p ≥ {rule.p0:g} | D_n)")
     ax.legend(fontsize=7, ncol=2, loc="best")
