@@ -7,11 +7,10 @@ a crash at step k, a NaN observation, an exception from step or start.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
+from clearance.conditions import ConditionDistribution, ParameterRange, Uniform
 from clearance.domains.base import EpisodeOutcome
 from clearance.safety import Constraint, SafetySpec
 

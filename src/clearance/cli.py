@@ -491,7 +491,7 @@ def _check_ledger_target(args: argparse.Namespace) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from clearance.validate import CampaignSettings, run_campaign
+    from clearance.validate import CampaignSettings
 
     rule = bayes_rule_from_args(args)
     _check_ledger_target(args)
@@ -649,11 +649,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
+    import importlib.util
+
+    if importlib.util.find_spec("stable_baselines3") is None:
         raise InvalidInputError(expected("stable-baselines3 installed (pip install 'clearance[train]')",
-                                         "not installed")) from None
+                                         "not installed"))
     manifest = train(cfg, show_progress=not args.json)
     run = manifest["runs"][cfg.algo]
     payload = {"out": str(cfg.out), "algo": cfg.algo, "checkpoints": run.get("checkpoints", []),
@@ -944,13 +944,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_json_option(p)
     p.set_defaults(func=cmd_demo)
 
-    for register in _EXTRA_COMMANDS:
-        register(sub)
     return parser
-
-
-#: Later layers add their commands here (kept as a list so the parser builds lazily).
-_EXTRA_COMMANDS: list[Callable[[Any], None]] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

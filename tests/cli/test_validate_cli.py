@@ -1,7 +1,4 @@
 import hashlib
-import json
-
-import pytest
 
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 

@@ -1,10 +1,7 @@
-import re
-
 import numpy as np
 import pytest
 
 from clearance.domains import Domain, get_domain, list_domains, load_conditions
-from clearance.errors import InvalidInputError
 from clearance.rollout import RolloutTask, run_inline
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 

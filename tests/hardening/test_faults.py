@@ -4,14 +4,12 @@ import random
 import signal
 import sqlite3
 import subprocess
-import sys
 import time
 import zipfile
 from pathlib import Path
 
 import pytest
 
-from clearance.errors import LedgerError
 from clearance.evidence import Ledger
 from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli, run_json
 

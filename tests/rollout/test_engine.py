@@ -3,7 +3,7 @@ import pytest
 
 from clearance.domains import load_conditions
 from clearance.rollout import LocalBackend, RolloutTask, rollout_seeds, run_inline
-from tests.fakes import CenteringController, FakeDomain, FaultPlan, FaultyController, ZeroController, env_seed_of
+from tests.fakes import CenteringController, FakeDomain, FaultPlan, FaultyController, env_seed_of
 
 
 def make_task(plan=None, controller=None, seed=11, batch=4):

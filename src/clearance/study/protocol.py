@@ -21,8 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from clearance.domains import get_domain, load_conditions
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
