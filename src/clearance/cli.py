@@ -208,7 +208,9 @@ def fmt_prob(x: float, complement: float | None = None) -> str:
         return f"{x:.4g}"
     eps = complement if complement is not None else 1.0 - x
     if eps < 1e-4:
-        return f"1 − {eps:.3g}" if eps > 0 else "1 − <1e-16"
+        if eps > 0:
+            return f"1 − {eps:.3g}"
+        return "1" if x == 1.0 and complement is None else "1 − <1e-300"
     return f"{x:.4f}"
 
 
