@@ -502,7 +502,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
-        domain_ref=args.domain, backend=make_backend(args),
+        domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
     )
     summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
     payload = summary.payload
@@ -864,6 +864,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local worker processes (default) or Ray tasks (the ray extra)")
     p.add_argument("--address", help="Ray cluster address: auto or HOST:PORT (default: start a local Ray)")
+    p.add_argument("--stall-timeout", type=_float, default=600.0,
+                   help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
     p.add_argument("--seed", type=_int, default=0, help="master seed of the campaign (default 0)")
     p.add_argument("--ledger", help="SQLite evidence ledger to write (default: keep evidence in memory only)")
     p.add_argument("--resume", action="store_true", help="continue the ledger's last (or --campaign) campaign")

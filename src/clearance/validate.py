@@ -49,6 +49,8 @@ class CampaignSettings:
     backend: Any = None  # None: LocalBackend(workers)
     #: How to load the domain again (replay): a built-in name or module:factory.
     domain_ref: str | None = None
+    #: Seconds without any finished rollout before the campaign stops as stuck (local workers).
+    stall_timeout: float = 600.0
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -56,6 +58,8 @@ class CampaignSettings:
             raise InvalidInputError(expected(f"on-error among {list(ON_ERROR)}", self.on_error))
         if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) < 1):
             raise InvalidInputError(expected("workers ≥ 1", self.workers))
+        if not self.stall_timeout > 0:
+            raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
         if int(self.batch_size) < 1:
             raise InvalidInputError(expected("batch size ≥ 1", self.batch_size))
         if self.resume and self.ledger is None:
@@ -157,7 +161,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
     if not state.done and aborted is None and todo:
         task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
                            spec=s.spec, master_seed=s.master_seed, batch_size=s.batch_size)
-        backend = s.backend or LocalBackend(s.workers)
+        backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
         stop = False
         try:
             for result in backend.run(task, todo, lambda: stop):

@@ -112,6 +112,7 @@ def cases(w):
         ([*v, "--ledger", L, "--resume", "--campaign", "42"], "campaign 42"),
         ([*v, "--workers", "0"], "0"),
         ([*v, "--seed", "-3"], "-3"),
+        ([*v, "--stall-timeout", "0"], "0"),
         # report, replay, ledger, study, train, export
         (["report", str(w["text"]), "--out", str(w["text"]) + ".html"], str(w["text"])),
         (["report", L, "--campaign", "9", "--out", str(w["text"]) + ".html"], "9"),

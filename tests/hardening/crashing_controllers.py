@@ -38,3 +38,15 @@ class DiesOnceInRayWorker(TunedHeuristicController):
             else:
                 os._exit(1)
         return super().act(observations, generators)
+
+
+class HangsInWorker(TunedHeuristicController):
+    """Never returns once the lander is low (a hung controller), in worker processes only."""
+
+    def act(self, observations, generators=None):
+        import time
+
+        if os.getpid() != int(os.environ.get("CLEARANCE_TEST_PARENT", "0")) and np.any(
+                np.asarray(observations)[:, 1] < 0.5):
+            time.sleep(3600)
+        return super().act(observations, generators)

@@ -225,3 +225,15 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().split()[2]
     except OSError:
         return "gone"
+
+
+def test_a_hung_worker_stops_the_campaign_instead_of_hanging_it(tmp_path):
+    path = tmp_path / "h.sqlite"
+    t0 = time.time()
+    proc = run_cli("validate", "--controller", "tests.hardening.crashing_controllers:HangsInWorker", "--fixed",
+                   "--max-rollouts", "20", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path),
+                   "--stall-timeout", "3", env={"CLEARANCE_TEST_PARENT": "-1"}, timeout=120)
+    assert_one_line_error(proc, 4, "no rollout finished for", "--resume")
+    assert time.time() - t0 < 60
+    with Ledger(path, create=False, readonly=True) as led:
+        assert led.campaign().status == "failed"

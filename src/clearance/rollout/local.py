@@ -82,9 +82,12 @@ class LocalBackend:
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, chunk_size: int = 4) -> None:
+    def __init__(self, workers: int | None = None, chunk_size: int = 4, stall_timeout: float = 600.0) -> None:
         self.workers = workers or default_workers()
         self.chunk_size = chunk_size
+        #: No rollout finishing for this long means a worker is stuck (a hung controller or
+        #: environment): the campaign stops with exit 4 instead of hanging a deployment gate.
+        self.stall_timeout = stall_timeout
 
     def run(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
             ) -> Iterator[RolloutResult]:
@@ -115,6 +118,7 @@ class LocalBackend:
             p.start()
         running = set(range(n))
         failure: str | None = None
+        last_message = time.monotonic()
         try:
             while running:
                 if should_stop() and not stop.is_set():
@@ -129,7 +133,17 @@ class LocalBackend:
                             if results.empty():
                                 running.discard(w)
                                 failure = failure or f"worker {w} died (exit code {procs[w].exitcode})"
+                    silent = time.monotonic() - last_message
+                    if silent > self.stall_timeout:
+                        failure = failure or (f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung "
+                                              "controller or environment?)")
+                        break  # the workers are terminated below
+                    if stop.is_set() and silent > 10.0:
+                        break  # told to stop and still busy: a stuck worker will not answer
+                    if failure and not stop.is_set():
+                        stop.set()
                     continue
+                last_message = time.monotonic()
                 if kind == _RESULT:
                     yield payload
                 elif kind == _DONE:
