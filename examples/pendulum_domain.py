@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
-from clearance.domains import EpisodeOutcome
+from clearance.domains import EpisodeOutcome, resolve_with_base
 from clearance.safety import Constraint, SafetySpec
 
 STEPS = 200
@@ -97,7 +97,8 @@ class PendulumDomain:
                 "max_torque": ParameterRange(0.1, 10.0), "disturbance": ParameterRange(0.0, 2.0)}
 
     def resolve_conditions(self, dist):
-        return dist.validate(self.parameter_ranges(), defaults=self.presets()["nominal"].marginals)
+        # A conditions file may say `base = "windy"`; missing parameters come from that preset.
+        return resolve_with_base(dist, self.presets(), self.parameter_ranges())
 
     def default_spec(self):
         return SafetySpec("upright", (Constraint("upright", "hold_theta", "max", 0.2),

@@ -11,7 +11,8 @@ from clearance.domains.base import (
     list_domains,
     load_conditions,
     register_domain,
+    resolve_with_base,
 )
 
 __all__ = ["Domain", "EpisodeOutcome", "EpisodeSimulator", "get_domain", "list_domains", "load_conditions",
-           "register_domain"]
+           "register_domain", "resolve_with_base"]

@@ -58,6 +58,16 @@ class Domain(Protocol):
     def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]: ...
 
 
+def resolve_with_base(dist: ConditionDistribution, presets: Mapping[str, ConditionDistribution],
+                      ranges: Mapping[str, ParameterRange], default_base: str = "nominal") -> ConditionDistribution:
+    """Fill ``dist`` from its base preset (``base = "…"`` in a file, else ``default_base``) and check
+    every parameter against the domain's ranges: what most domains' ``resolve_conditions`` needs."""
+    base = dist.base or default_base
+    if base not in presets:
+        raise ConfigError(expected(f"base among {sorted(presets)}", base))
+    return dist.validate(ranges, defaults=presets[base].marginals)
+
+
 def load_conditions(domain: Domain, name_or_path: str) -> ConditionDistribution:
     """A preset of ``domain`` by name, or a TOML file resolved against the domain's presets."""
     from pathlib import Path

@@ -298,21 +298,17 @@ class Ledger:
         if row is None:
             what = "a campaign to resume" if campaign_id is None else f"campaign {campaign_id} to resume"
             raise LedgerError(expected(f"{what} in {self.path}", "none"))
-        for label, column in IDENTITY.items():
-            want = identity[column]
-            have = row[column]
-            if column.endswith("_json"):
-                want = canonical_json(want)
-            if have != want:
-                raise LedgerError(expected(f"the same {label} as campaign {row['id']} to resume it",
-                                           f"a different one ({_short(want)} vs {_short(have)})"))
+        difference = _first_difference(row, identity)
+        if difference is not None:
+            label, want, have = difference
+            raise LedgerError(expected(f"the same {label} as campaign {row['id']} to resume it",
+                                       f"a different one ({_short(want)} vs {_short(have)})"))
         return self._campaign(row)
 
     def find_matching(self, identity: Mapping[str, Any]) -> Campaign | None:
         """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies)."""
         for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC"):
-            if all((row[col] == (canonical_json(identity[col]) if col.endswith("_json") else identity[col]))
-                   for col in IDENTITY.values()):
+            if _first_difference(row, identity) is None:
                 return self._campaign(row)
         return None
 
@@ -358,6 +354,15 @@ class Ledger:
 
     def count(self, campaign_id: int) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchone()[0])
+
+
+def _first_difference(row: sqlite3.Row, identity: Mapping[str, Any]) -> tuple[str, Any, Any] | None:
+    """(label, wanted, stored) for the first part of a campaign's identity that differs, or None."""
+    for label, column in IDENTITY.items():
+        want = canonical_json(identity[column]) if column.endswith("_json") else identity[column]
+        if row[column] != want:
+            return label, want, row[column]
+    return None
 
 
 def _short(text: object, n: int = 60) -> str:

@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
-from clearance.domains.base import EpisodeOutcome
-from clearance.errors import ConfigError, expected
+from clearance.domains.base import EpisodeOutcome, resolve_with_base
 from clearance.safety import Constraint, SafetySpec
 
 MAX_STEPS = 500
@@ -157,10 +156,7 @@ class CartPoleDomain:
         return RANGES
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
-        base = dist.base or "nominal"
-        if base not in PRESETS:
-            raise ConfigError(expected(f"base among {sorted(PRESETS)}", base))
-        return dist.validate(RANGES, defaults=PRESETS[base].marginals)
+        return resolve_with_base(dist, PRESETS, RANGES)
 
     def default_spec(self) -> SafetySpec:
         return SPEC

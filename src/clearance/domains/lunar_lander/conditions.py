@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
+from clearance.domains.base import resolve_with_base
 from clearance.errors import ConfigError, expected
 
 INITIAL_STATE_KEYS = ("x0", "y0", "vx0", "vz0", "theta0", "omega0")
@@ -90,11 +91,7 @@ PRESETS: dict[str, ConditionDistribution] = {
 
 def resolve_conditions(dist: ConditionDistribution) -> ConditionDistribution:
     """Fill a (file) distribution from its base preset (default ``nominal``) and check it."""
-    base_name = dist.base or "nominal"
-    if base_name not in PRESETS:
-        raise ConfigError(expected(f"base among {sorted(PRESETS)}", base_name))
-    resolved = dist.validate(PARAMETER_RANGES, defaults=PRESETS[base_name].marginals)
-    marginals = dict(resolved.marginals)
+    marginals = dict(resolve_with_base(dist, PRESETS, PARAMETER_RANGES).marginals)
     initial = marginals["initial_state"]
     given = [k for k in INITIAL_STATE_KEYS if k in marginals]
     if initial.sample(None) is True:  # Fixed: sampling needs no generator
