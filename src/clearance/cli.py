@@ -637,7 +637,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from clearance.train.steps import parse_steps
+    from clearance.train.steps import parse_overrides, parse_steps
 
     timesteps = parse_steps(args.timesteps, "--timesteps")
     every = parse_steps(args.checkpoint_every, "--checkpoint-every")
@@ -647,7 +647,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise InvalidInputError(expected("the train extra (pip install 'clearance[train]')", str(exc))) from None
     cfg = TrainConfig(algo=args.algo, timesteps=timesteps, checkpoint_every=every, conditions=args.conditions,
                       seed=args.seed, out=Path(args.out), n_envs=args.n_envs, resume=args.resume,
-                      threads=args.threads)
+                      threads=args.threads, objective=args.objective,
+                      hyperparameters=parse_overrides(args.hp or []))
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
@@ -657,7 +658,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise InvalidInputError(expected("stable-baselines3 installed (pip install 'clearance[train]')",
                                          "not installed"))
     manifest = train(cfg, show_progress=not args.json)
-    run = manifest["runs"][cfg.algo]
+    run = manifest["runs"][cfg.run]
     payload = {"out": str(cfg.out), "algo": cfg.algo, "checkpoints": run.get("checkpoints", []),
                "settings": run["settings"]}
     emit(args, payload, lambda: console().print(
@@ -903,6 +904,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--n-envs", type=_int, help="parallel environments (default: 16 for PPO, 4 for SAC)")
     p.add_argument("--threads", type=_int, default=1, help="torch threads (default 1)")
+    p.add_argument("--objective", choices=["reward", "spec", "lagrangian"], default="reward",
+                   help="reward: the domain's reward (the reward zoo); spec: plus shaping from the safety spec "
+                        "(the safe zoo, safe-ALGO-…); lagrangian: spec plus learned per-constraint multipliers")
+    p.add_argument("--hp", action="append", metavar="KEY=VALUE",
+                   help="override one hyperparameter (repeatable), e.g. --hp ent_coef=0.001 --hp net_arch=[128,128]")
     add_json_option(p)
     p.set_defaults(func=cmd_train)
 

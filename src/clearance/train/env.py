@@ -18,13 +18,14 @@ import numpy as np
 from clearance.conditions import ConditionDistribution
 from clearance.rollout.seeds import TRAINING_STREAM
 from clearance.safety import SafetySpec
+from clearance.train.objectives import SpecShaping
 
 
 class TestbedEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, domain: Any, conditions: ConditionDistribution, spec: SafetySpec, seed: int, rank: int,
-                 resume_step: int = 0) -> None:
+                 resume_step: int = 0, shaping: SpecShaping | None = None) -> None:
         super().__init__()
         self.sim = domain.make_simulator()
         base = self.sim.env
@@ -34,6 +35,7 @@ class TestbedEnv(gym.Env):
         self.spec = spec
         self._rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TRAINING_STREAM, rank, resume_step)))
         self._t0 = time.perf_counter()
+        self.shaping = shaping
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -41,6 +43,8 @@ class TestbedEnv(gym.Env):
         env_seed = int(self._rng.integers(0, 2**32))
         noise_rng = np.random.default_rng(self._rng.integers(0, 2**63))
         obs = self.sim.start(zeta, env_seed, noise_rng)
+        if self.shaping is not None:
+            self.shaping.reset(self.sim)
         self._t0 = time.perf_counter()
         return np.asarray(obs, dtype=np.float32), {}
 
@@ -48,6 +52,8 @@ class TestbedEnv(gym.Env):
         before = self.sim.reward
         obs, done = self.sim.step(np.asarray(action, dtype=np.float64))
         reward = self.sim.reward - before
+        if self.shaping is not None:
+            reward += self.shaping.step(self.sim, done)
         info: dict[str, Any] = {}
         terminated = truncated = False
         if done:

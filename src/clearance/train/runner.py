@@ -21,14 +21,16 @@ import os
 import platform
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.train.objectives import Multipliers, ShapingParameters, SpecShaping, check_objective
 from clearance.train.steps import format_steps
 
 MANIFEST = "manifest.json"
+RUN_PREFIX = {"spec": "safe", "lagrangian": "lagrangian"}
 
 #: PPO: the well-known LunarLanderContinuous settings (RL Baselines3 Zoo).
 PPO_HYPERPARAMETERS: dict[str, Any] = {
@@ -59,6 +61,8 @@ class TrainConfig:
     threads: int = 1
     snapshot_every: int = 250_000
     hyperparameters: dict[str, Any] = field(default_factory=dict)
+    objective: str = "reward"
+    shaping: ShapingParameters = field(default_factory=ShapingParameters)
 
     def __post_init__(self) -> None:
         if self.algo not in HYPERPARAMETERS:
@@ -71,21 +75,43 @@ class TrainConfig:
         self.n_envs = self.n_envs or DEFAULT_N_ENVS[self.algo]
         if self.n_envs < 1:
             raise InvalidInputError(expected("n-envs ≥ 1", self.n_envs))
+        unknown = sorted(set(self.hyperparameters) - set(HYPERPARAMETERS[self.algo]))
+        if unknown:
+            raise InvalidInputError(expected(f"{self.algo} hyperparameters among {sorted(HYPERPARAMETERS[self.algo])}",
+                                             unknown[0]))
         self.hyperparameters = {**HYPERPARAMETERS[self.algo], **self.hyperparameters}
         self.out = Path(self.out)
+        check_objective(self.objective)
+        # Potential-based shaping keeps the optimal policies only with the algorithm's own γ.
+        self.shaping = replace(self.shaping, gamma=float(self.hyperparameters["gamma"]))
+
+    @property
+    def run(self) -> str:
+        """The run's key in the manifest and its checkpoints' prefix: ``ppo`` for the reward
+        zoo, ``safe-ppo`` / ``lagrangian-ppo`` for the safety-aware ones."""
+        return self.algo if self.objective == "reward" else f"{RUN_PREFIX[self.objective]}-{self.algo}"
 
     def settings(self) -> dict[str, Any]:
         """What must match for a resume (timesteps may grow)."""
-        return {"algo": self.algo, "checkpoint_every": self.checkpoint_every, "conditions": self.conditions,
-                "seed": self.seed, "n_envs": self.n_envs, "hyperparameters": self.hyperparameters}
+        settings = {"algo": self.algo, "checkpoint_every": self.checkpoint_every, "conditions": self.conditions,
+                    "seed": self.seed, "n_envs": self.n_envs, "hyperparameters": self.hyperparameters}
+        if self.objective != "reward":  # the reward zoo's manifest stays as it was written
+            settings["objective"] = self.objective
+            settings["shaping"] = self.shaping.describe()
+        return settings
 
 
-def checkpoint_name(algo: str, steps: int) -> str:
-    return f"{algo.upper()}-{format_steps(steps)}"
+def checkpoint_name(run: str, steps: int) -> str:
+    """``PPO-1M`` for the reward zoo, ``SAFE-PPO-1M`` for the safe zoo."""
+    return f"{run.upper()}-{format_steps(steps)}"
 
 
-def checkpoint_dir(algo: str, steps: int) -> str:
-    return f"{algo}-{format_steps(steps)}"
+def checkpoint_dir(run: str, steps: int) -> str:
+    return f"{run}-{format_steps(steps)}"
+
+
+def _run_of(controller: dict[str, Any]) -> str:
+    return controller.get("run", controller["algo"])
 
 
 def read_manifest(out: Path) -> dict[str, Any]:
@@ -115,9 +141,9 @@ def write_manifest(out: Path, manifest: dict[str, Any], algo: str | None = None)
         if algo is not None:
             on_disk = read_manifest(out)
             on_disk["runs"][algo] = manifest["runs"][algo]
-            mine = [c for c in manifest.get("controllers", []) if c["algo"] == algo]
-            others = [c for c in on_disk.get("controllers", []) if c["algo"] != algo]
-            on_disk["controllers"] = sorted(others + mine, key=lambda c: (c["algo"], c["timesteps"]))
+            mine = [c for c in manifest.get("controllers", []) if _run_of(c) == algo]
+            others = [c for c in on_disk.get("controllers", []) if _run_of(c) != algo]
+            on_disk["controllers"] = sorted(others + mine, key=lambda c: (_run_of(c), c["timesteps"]))
             manifest = on_disk
         tmp = out / (MANIFEST + f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
@@ -126,22 +152,22 @@ def write_manifest(out: Path, manifest: dict[str, Any], algo: str | None = None)
 
 def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] | None:
     """The existing run of this algorithm, if resuming; refuse anything that would overwrite."""
-    run = manifest["runs"].get(cfg.algo)
+    run = manifest["runs"].get(cfg.run)
     if run is None:
         if cfg.resume:
-            raise InvalidInputError(expected(f"a {cfg.algo} run in {cfg.out} to resume", "none"))
-        clash = [p for p in cfg.out.glob(f"{cfg.algo}-*") if p.exists()]
+            raise InvalidInputError(expected(f"a {cfg.run} run in {cfg.out} to resume", "none"))
+        clash = [p for p in cfg.out.glob(f"{cfg.run}-*") if p.exists()]
         if clash:
-            raise InvalidInputError(expected(f"an output directory without {cfg.algo} checkpoints of another run",
+            raise InvalidInputError(expected(f"an output directory without {cfg.run} checkpoints of another run",
                                              str(clash[0])))
         return None
     if not cfg.resume:
-        raise InvalidInputError(expected(f"--resume to continue the {cfg.algo} run in {cfg.out} (or another --out)",
+        raise InvalidInputError(expected(f"--resume to continue the {cfg.run} run in {cfg.out} (or another --out)",
                                          "an existing run"))
     for key, want in cfg.settings().items():
         have = run["settings"].get(key)
         if json.dumps(have, sort_keys=True) != json.dumps(want, sort_keys=True):
-            raise InvalidInputError(expected(f"the same {key} as the {cfg.algo} run being resumed ({have!r})", want))
+            raise InvalidInputError(expected(f"the same {key} as the {cfg.run} run being resumed ({have!r})", want))
     return run
 
 
@@ -174,18 +200,24 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     domain = get_domain("lunar-lander")
     conditions = load_conditions(domain, cfg.conditions)
     spec = domain.default_spec()
-    run_dir = cfg.out / ".runs" / cfg.algo
+    run_dir = cfg.out / ".runs" / cfg.run
     run_dir.mkdir(parents=True, exist_ok=True)
     algo_cls = PPO if cfg.algo == "ppo" else SAC
     hp = dict(cfg.hyperparameters)
 
     start_from, start_steps, buffer_path = _resume_point(cfg, existing, run_dir)
 
+    multipliers = _multipliers(cfg, spec, existing, run_dir)
+
     def make_vec(resume_step: int):
         from clearance.train.env import TestbedEnv
 
-        fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, resume_step) for r in range(cfg.n_envs)]
-        return DummyVecEnv(fns)
+        def shaping():
+            return None if cfg.objective == "reward" else SpecShaping(spec, cfg.shaping, multipliers)
+
+        fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, resume_step, shaping())
+               for r in range(cfg.n_envs)]
+        return DummyVecEnv(fns)  # one process: the envs share the multipliers object
 
     vec = make_vec(start_steps)
     if start_from is not None:
@@ -194,7 +226,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
             if buffer_path is not None and buffer_path.exists():
                 model.load_replay_buffer(str(buffer_path))
             else:
-                _note(manifest, cfg.algo, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
+                _note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
     else:
         model = _new_model(algo_cls, cfg, hp, vec)
     run = existing or {"settings": cfg.settings(), "notes": [], "wall_seconds": 0.0}
@@ -202,17 +234,17 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     run["timesteps"] = cfg.timesteps
     run["seed_stream"] = ("training environments draw from SeedSequence(seed, spawn_key=(2**31 + 7, rank, "
                           "resume_step)); validation rollout i uses spawn_key=(i,), i < 2**31: disjoint")
-    manifest["runs"][cfg.algo] = run
-    write_manifest(cfg.out, manifest, cfg.algo)
+    manifest["runs"][cfg.run] = run
+    write_manifest(cfg.out, manifest, cfg.run)
 
-    tracker = _Tracker()
+    tracker = _Tracker(multipliers)
     callback = _make_callback(tracker, cfg, run_dir, model)
     t0 = time.perf_counter()
     every = cfg.checkpoint_every
     progress = _progress(show_progress, cfg, model.num_timesteps)
     try:
         with progress as bar:
-            task = bar.add_task(cfg.algo, total=cfg.timesteps, completed=model.num_timesteps, info="")
+            task = bar.add_task(cfg.run, total=cfg.timesteps, completed=model.num_timesteps, info="")
             tracker.on_update = lambda steps: bar.update(task, completed=min(steps, cfg.timesteps),
                                                          info=tracker.describe())
             while model.num_timesteps < cfg.timesteps:
@@ -226,7 +258,7 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
                     entry = _save_checkpoint(cfg, model, target, tracker, fps, manifest)
                     run["wall_seconds"] = run.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
                     t0 = time.perf_counter()
-                    write_manifest(cfg.out, manifest, cfg.algo)
+                    write_manifest(cfg.out, manifest, cfg.run)
                     bar.console.print(f"checkpoint {entry['name']} at {entry['timesteps']} steps "
                                       f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})")
     finally:
@@ -255,7 +287,7 @@ def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Pa
         if zip_path.exists():
             candidates.append((int(ck["timesteps"]), zip_path, None))
     if not candidates:
-        raise RuntimeFailure(expected(f"a checkpoint or snapshot of the {cfg.algo} run to resume from", "none"))
+        raise RuntimeFailure(expected(f"a checkpoint or snapshot of the {cfg.run} run to resume from", "none"))
     steps, path, buf = max(candidates, key=lambda c: c[0])
     return path, steps, buf
 
@@ -270,8 +302,42 @@ def _new_model(algo_cls, cfg: TrainConfig, hp: dict[str, Any], vec):
                     policy_kwargs={"net_arch": net_arch, "activation_fn": act}, **hp)
 
 
+def _multipliers(cfg: TrainConfig, spec, existing: dict[str, Any] | None, run_dir: Path) -> Multipliers | None:
+    """The Lagrange multipliers of a lagrangian run, restored from the newest snapshot on resume."""
+    if cfg.objective != "lagrangian":
+        return None
+    multipliers = Multipliers(spec, cfg.shaping)
+    saved: dict[str, float] = {}
+    if existing is not None:
+        state = run_dir / "latest.json"
+        ckpts = existing.get("checkpoints", [])
+        candidates = [(int(c["timesteps"]), c.get("multipliers") or {}) for c in ckpts]
+        if state.exists():
+            try:
+                data = json.loads(state.read_text())
+                candidates.append((int(data["num_timesteps"]), data.get("multipliers") or {}))
+            except (ValueError, KeyError, json.JSONDecodeError):
+                pass
+        if candidates:
+            saved = max(candidates, key=lambda c: c[0])[1]
+    for name, value in saved.items():
+        if name in multipliers.values:
+            multipliers.values[name] = float(value)
+    return multipliers
+
+
+def _objective_fields(cfg: TrainConfig, tracker: _Tracker) -> dict[str, Any]:
+    if cfg.objective == "reward":
+        return {}
+    fields: dict[str, Any] = {"objective": cfg.objective, "shaping": cfg.shaping.describe()}
+    if tracker.multipliers is not None:
+        fields["multipliers"] = tracker.multipliers.describe()
+    return fields
+
+
 class _Tracker:
-    def __init__(self) -> None:
+    def __init__(self, multipliers: Multipliers | None = None) -> None:
+        self.multipliers = multipliers
         self.rewards: deque[float] = deque(maxlen=100)
         self.safe: deque[bool] = deque(maxlen=100)
         self.t0 = time.perf_counter()
@@ -291,7 +357,10 @@ class _Tracker:
         return round(sum(self.safe) / len(self.safe), 3) if self.safe else None
 
     def describe(self) -> str:
-        return f"{self.fps():.0f} steps/s  reward {self.mean_reward()}  safe {self.safe_rate()}"
+        text = f"{self.fps():.0f} steps/s  reward {self.mean_reward()}  safe {self.safe_rate()}"
+        if self.multipliers is not None:
+            text += "  λ " + " ".join(f"{k}={v:.2f}" for k, v in self.multipliers.values.items())
+        return text
 
 
 def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
@@ -318,13 +387,17 @@ def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
                 tracker.on_update(n)
             if n - self._last_snapshot >= cfg.snapshot_every:
                 self._last_snapshot = n
-                _snapshot(self.model, run_dir, cfg.algo)
+                _snapshot(self.model, run_dir, cfg.algo, tracker.multipliers)
             return True
+
+        def _on_rollout_end(self) -> None:
+            if tracker.multipliers is not None:
+                tracker.multipliers.update()
 
     return Callback()
 
 
-def _snapshot(model, run_dir: Path, algo: str) -> None:
+def _snapshot(model, run_dir: Path, algo: str, multipliers: Multipliers | None = None) -> None:
     # Write then rename: a kill mid-write leaves the previous snapshot intact.
     tmp = run_dir / "latest.tmp.zip"
     model.save(str(tmp))
@@ -333,7 +406,10 @@ def _snapshot(model, run_dir: Path, algo: str) -> None:
         model.save_replay_buffer(str(buf_tmp))
         os.replace(buf_tmp, run_dir / "latest_replay_buffer.pkl")
     os.replace(tmp, run_dir / "latest.zip")
-    (run_dir / "latest.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
+    state: dict[str, Any] = {"num_timesteps": int(model.num_timesteps)}
+    if multipliers is not None:
+        state["multipliers"] = multipliers.describe()
+    (run_dir / "latest.json").write_text(json.dumps(state))
 
 
 def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, fps: float,
@@ -342,8 +418,8 @@ def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, f
     from clearance.policies.mlp import exported_files
     from clearance.policies.sb3 import read_sb3_zip
 
-    name = checkpoint_name(cfg.algo, nominal)
-    dname = checkpoint_dir(cfg.algo, nominal)
+    name = checkpoint_name(cfg.run, nominal)
+    dname = checkpoint_dir(cfg.run, nominal)
     zip_path = cfg.out / f"{dname}.zip"
     tmp = cfg.out / f".{dname}.tmp.zip"
     model.save(str(tmp))
@@ -367,16 +443,17 @@ def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, f
         "fps": round(fps, 1),
         "training_reward": tracker.mean_reward(),
         "training_safe_rate": tracker.safe_rate(),
+        **_objective_fields(cfg, tracker),
         "saved_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "sha256": {str(f.relative_to(cfg.out)): sha256_file(f) for f in files},
         "versions": library_versions(),
     }
-    run = manifest["runs"][cfg.algo]
+    run = manifest["runs"][cfg.run]
     run.setdefault("checkpoints", [])
     run["checkpoints"] = [c for c in run["checkpoints"] if c["name"] != name] + [entry]
     manifest["controllers"] = [c for c in manifest.get("controllers", []) if c["name"] != name] + [
-        {"name": name, "dir": dname, "algo": cfg.algo, "timesteps": entry["timesteps"]}]
-    manifest["controllers"].sort(key=lambda c: (c["algo"], c["timesteps"]))
+        {"name": name, "dir": dname, "algo": cfg.algo, "run": cfg.run, "timesteps": entry["timesteps"]}]
+    manifest["controllers"].sort(key=lambda c: (_run_of(c), c["timesteps"]))
     return entry
 
 
@@ -415,10 +492,10 @@ def _progress(show: bool, cfg: TrainConfig, start: int):
     if not show:
         return _NullProgress()
     if not sys.stderr.isatty():
-        return _LogProgress(cfg.algo, cfg.timesteps)
+        return _LogProgress(cfg.run, cfg.timesteps)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    return Progress(TextColumn(f"[bold]{cfg.algo}[/]"), BarColumn(), MofNCompleteColumn(),
+    return Progress(TextColumn(f"[bold]{cfg.run}[/]"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("{task.fields[info]}"), TimeRemainingColumn())
 
 

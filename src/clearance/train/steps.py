@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from typing import Any
 
 from clearance.errors import InvalidInputError, expected
 
@@ -33,3 +35,21 @@ def format_steps(n: int) -> str:
             v = n / size
             return f"{v:g}{unit}"
     return str(n)
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` hyperparameter overrides; VALUE is JSON where it parses, else a string.
+
+    >>> parse_overrides(["ent_coef=0.001", "net_arch=[128, 128]", "activation=relu"])
+    {'ent_coef': 0.001, 'net_arch': [128, 128], 'activation': 'relu'}
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InvalidInputError(expected("a hyperparameter override KEY=VALUE", item))
+        try:
+            out[key.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key.strip()] = value
+    return out

@@ -118,6 +118,25 @@ class LunarLanderSimulator:
             extra={"touchdown_step": self.touchdown_step},
         )
 
+    def partial_record(self) -> dict[str, float]:
+        """The outcome quantities already fixed during the episode (for training shaping):
+        the kinematic ones from touchdown on, the contact fractions once their window closed."""
+        if self.touchdown_state is None:
+            return {}
+        s = self.touchdown_state
+        known = {"x": float(s[0]), "y": float(s[1]), "vx": float(s[2]), "vz": float(s[3]),
+                 "theta": float(s[4]), "omega": float(s[5])}
+        if len(self._contacts) >= CONTACT_WINDOW:
+            known["c_left"], known["c_right"] = self._contact_fractions()
+        return known
+
+    def shaping_state(self) -> tuple[dict[str, float], float]:
+        """The touchdown quantities as they are now (true state) and a proximity weight in
+        [0, 1] that grows as the lander nears the pad, for potential-based training shaping."""
+        o = self._last_obs
+        values = {"x": float(o[0]), "vx": float(o[2]), "vz": float(o[3]), "theta": float(o[4])}
+        return values, 1.0 / (1.0 + 4.0 * max(float(o[1]), 0.0))
+
     def render(self) -> np.ndarray | None:
         return self.env.render()
 
