@@ -518,7 +518,9 @@ def make_backend(args: argparse.Namespace):
         from clearance.rollout.ray_backend import RayBackend, import_ray
 
         import_ray()  # a clear error before any work when the extra is missing
-        return RayBackend(address=args.address, num_cpus=args.workers)
+        backend = RayBackend(address=args.address, num_cpus=args.workers)
+        backend.preflight()  # an unreachable or missing cluster is refused before any work
+        return backend
     if getattr(args, "address", None):
         raise InvalidInputError(expected("--address only with --backend ray", args.address))
     return None
@@ -864,7 +866,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=_int, default=16, help="environments stepped together per worker")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local worker processes (default) or Ray tasks (the ray extra)")
-    p.add_argument("--address", help="Ray cluster address: auto or HOST:PORT (default: start a local Ray)")
+    p.add_argument("--address", help="Ray to use: local (a private instance), auto (the cluster `ray start` recorded) "
+                                     "or HOST:PORT; default RAY_ADDRESS, else local")
     p.add_argument("--stall-timeout", type=_float, default=600.0,
                    help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
     p.add_argument("--seed", type=_int, default=0, help="master seed of the campaign (default 0)")
@@ -923,7 +926,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baseline", nargs="*", default=["tuned-heuristic"],
                    help="built-in controllers studied beside the zoo (default: tuned-heuristic; none: --baseline)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")
-    p.add_argument("--address", help="Ray cluster address (with --backend ray)")
+    p.add_argument("--address", help="Ray to use (with --backend ray): local, auto or HOST:PORT; default RAY_ADDRESS, "
+                                     "else local")
     add_rule_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_study)

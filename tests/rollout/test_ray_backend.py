@@ -14,7 +14,7 @@ ray = pytest.importorskip("ray")
 def local_ray():
     from clearance.rollout.ray_backend import RayBackend
 
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
     yield RayBackend(chunk_size=4)
     ray.shutdown()
 
@@ -78,3 +78,68 @@ def test_a_lost_ray_worker_is_rerun(tmp_path, local_ray):
     assert not flag.exists(), "the fault was never triggered"
     run_campaign(CampaignSettings(controller=calm, workers=1, ledger=tmp_path / "local.sqlite", **base))
     assert rows(tmp_path / "ray.sqlite") == rows(tmp_path / "local.sqlite")
+
+
+@pytest.fixture
+def stale_cluster(monkeypatch):
+    """A ``ray_current_cluster`` file naming a head that died without ``ray stop``: a closed port.
+
+    A short directory under /tmp, not tmp_path: Ray's session sockets must fit AF_UNIX's 107 bytes.
+    """
+    import shutil
+    import socket
+    import tempfile
+    from pathlib import Path
+
+    root = Path(tempfile.mkdtemp(prefix="rt", dir="/tmp"))
+    with socket.socket() as s:  # bind then close: nothing listens on this port afterwards
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    (root / "ray").mkdir()
+    (root / "ray" / "ray_current_cluster").write_text(f"127.0.0.1:{port}\n")
+    monkeypatch.setenv("RAY_TMPDIR", str(root))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    yield root, f"127.0.0.1:{port}"
+    shutil.rmtree(root, ignore_errors=True)
+
+
+def test_address_resolution_order(stale_cluster, monkeypatch):
+    from clearance.rollout.ray_backend import resolve_address
+
+    root, stale = stale_cluster
+    assert resolve_address(None) == ("local", "default")  # never the stale file
+    address, source = resolve_address("auto")
+    assert address == stale and "--address auto" in source and str(root) in source
+    monkeypatch.setenv("RAY_ADDRESS", "10.1.2.3:6379")
+    assert resolve_address(None) == ("10.1.2.3:6379", "RAY_ADDRESS")
+    assert resolve_address("127.0.0.1:7000") == ("127.0.0.1:7000", "--address")
+    monkeypatch.setenv("RAY_ADDRESS", "auto")
+    assert resolve_address(None)[0] == stale
+
+
+def test_auto_without_a_cluster_file_is_refused(monkeypatch, tmp_path):
+    from clearance.errors import InvalidInputError
+    from clearance.rollout.ray_backend import resolve_address
+
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))
+    with pytest.raises(InvalidInputError, match="expected a running Ray cluster for --address auto"):
+        resolve_address("auto")
+
+
+@pytest.mark.slow
+def test_stale_cluster_file_starts_a_private_ray_and_auto_is_refused_at_once(stale_cluster):
+    import os
+    import time
+
+    root, stale = stale_cluster
+    env = {"RAY_TMPDIR": str(root)}
+    base = ("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--fixed", "--max-rollouts", "8",
+            "--min-rollouts", "8", "--workers", "1", "--quiet")
+    t0 = time.monotonic()
+    proc = run_cli(*base, "--address", "auto", timeout=60, env=env)
+    assert_one_line_error(proc, 2, f"a reachable Ray cluster at {stale}", "--address auto", "ray_current_cluster")
+    assert time.monotonic() - t0 < 30
+    environ = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    proc = run_cli(*base, timeout=240, env={**environ, **env})
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert "Traceback" not in proc.stderr

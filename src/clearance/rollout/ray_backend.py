@@ -14,7 +14,9 @@ Ray is an optional extra (``pip install 'clearance[ray]'``), imported only here,
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
@@ -31,18 +33,54 @@ def import_ray():
     return ray
 
 
-def _check_reachable(address: str, timeout: float = 3.0) -> None:
+def cluster_file() -> Path:
+    """Where ``ray start`` records the last cluster it started (``ray.init`` reads it for
+    ``address=None`` and ``"auto"``): ``$RAY_TMPDIR/ray``, else ``$TMPDIR/ray``, else ``/tmp/ray``."""
+    root = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    return Path(root) / "ray" / "ray_current_cluster"
+
+
+def resolve_address(flag: str | None) -> tuple[str, str]:
+    """Which Ray to use, and where that choice came from, without asking Ray.
+
+    ``--address`` wins, then ``RAY_ADDRESS``; with neither, ``"local"``: a private local
+    instance, never a cluster that a stale ``ray_current_cluster`` file names. ``auto``
+    means the cluster in that file (refused when there is none).
+
+    >>> resolve_address("10.0.0.5:6379")
+    ('10.0.0.5:6379', '--address')
+    """
+    if flag:
+        address, source = flag, "--address"
+    elif os.environ.get("RAY_ADDRESS"):
+        address, source = os.environ["RAY_ADDRESS"], "RAY_ADDRESS"
+    else:
+        return "local", "default"
+    if address == "auto":
+        path = cluster_file()
+        try:
+            recorded = path.read_text().strip()
+        except OSError:
+            recorded = ""
+        if not recorded:
+            raise InvalidInputError(expected(f"a running Ray cluster for {source} auto (recorded in {path})",
+                                             "no cluster file"))
+        return recorded, f"{source} auto, from {path}"
+    return address, source
+
+
+def _check_reachable(address: str, source: str, timeout: float = 3.0) -> None:
     """Refuse an unreachable HOST:PORT at once (ray.init would retry for minutes)."""
     import socket
 
     host, sep, port = address.removeprefix("ray://").rpartition(":")
     if not sep or not host or not port.isdigit():
-        raise InvalidInputError(expected("--address auto or HOST:PORT", address))
+        raise InvalidInputError(expected(f"local, auto or HOST:PORT as the Ray address ({source})", address))
     try:
-        with socket.create_connection((host, int(port)), timeout=timeout):
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
             pass
     except OSError as exc:
-        raise InvalidInputError(expected(f"a reachable Ray cluster at {address}",
+        raise InvalidInputError(expected(f"a reachable Ray cluster at {address} ({source})",
                                          f"{exc.__class__.__name__}: {exc}")) from None
 
 
@@ -61,27 +99,31 @@ class RayBackend:
         self.num_cpus = num_cpus
         self.max_retries = max_retries
 
-    def connect(self):
-        import os
+    def preflight(self) -> None:
+        """Resolve the address and check a join is reachable, before any work is done."""
+        address, source = resolve_address(self.address)
+        if address != "local":
+            _check_reachable(address, source)
 
+    def connect(self):
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no network calls home from a CI box
         os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")
         ray = import_ray()
         if ray.is_initialized():
             return ray
-        if self.address and self.address != "auto":
-            _check_reachable(self.address)
+        address, source = resolve_address(self.address)
         kwargs: dict[str, Any] = {"ignore_reinit_error": True, "include_dashboard": False, "logging_level": "ERROR",
-                                  "log_to_driver": False}
-        if self.address:
-            kwargs["address"] = self.address
-        elif self.num_cpus:
-            kwargs["num_cpus"] = self.num_cpus
+                                  "log_to_driver": False, "address": address}
+        if address == "local":
+            if self.num_cpus:
+                kwargs["num_cpus"] = self.num_cpus
+        else:
+            _check_reachable(address, source)
         try:
             ray.init(**kwargs)
         except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError …
-            where = self.address or "a local Ray instance"
-            raise InvalidInputError(expected(f"a reachable Ray cluster at {where}",
+            where = "a private local Ray instance" if address == "local" else f"a reachable Ray cluster at {address}"
+            raise InvalidInputError(expected(f"{where} ({source})",
                                              f"{exc.__class__.__name__}: {str(exc).splitlines()[0][:160]}")) from None
         return ray
 
