@@ -122,49 +122,103 @@ def read_text_file(path: str, what: str) -> str:
 # Shared options
 
 
+#: The paper's tab:validation_parameters: what an option left out means.
+RULE_DEFAULTS = {"p0": 0.95, "tau_accept": 0.95, "tau_reject": 0.05, "min_rollouts": 30, "max_rollouts": 100,
+                 "prior_alpha": 1.0, "prior_beta": 1.0}
+
+
 def add_rule_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("decision rule (defaults: the paper's tab:validation_parameters)")
-    g.add_argument("--p0", type=_float, default=0.95, help="required capability p0 (default 0.95)")
-    g.add_argument("--tau-accept", type=_float, default=0.95, help="approve when q_n ≥ τ_A (default 0.95)")
-    g.add_argument("--tau-reject", type=_float, default=0.05, help="reject when q_n ≤ τ_R (default 0.05)")
-    g.add_argument("--min-rollouts", type=_int, default=30, help="N_min: no decision before (default 30)")
-    g.add_argument("--max-rollouts", type=_int, default=100, help="N_max: horizon (default 100)")
-    g.add_argument("--prior-alpha", type=_float, default=1.0, help="Beta prior α0 (default 1)")
-    g.add_argument("--prior-beta", type=_float, default=1.0, help="Beta prior β0 (default 1)")
+    g.add_argument("--rule-file", help="a rule TOML (as `clearance design --out` writes); "
+                                       "replaces the options below")
+    g.add_argument("--p0", type=_float, help="required capability p0 (default 0.95)")
+    g.add_argument("--tau-accept", type=_float, help="approve when q_n ≥ τ_A (default 0.95)")
+    g.add_argument("--tau-reject", type=_float, help="reject when q_n ≤ τ_R (default 0.05)")
+    g.add_argument("--min-rollouts", type=_int, help="N_min: no decision before (default 30)")
+    g.add_argument("--max-rollouts", type=_int, help="N_max: horizon (default 100)")
+    g.add_argument("--prior-alpha", type=_float, help="Beta prior α0 (default 1)")
+    g.add_argument("--prior-beta", type=_float, help="Beta prior β0 (default 1)")
 
 
 def add_json_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
+def rule_option(args: argparse.Namespace, key: str) -> Any:
+    """A rule option as given, else the paper's default."""
+    value = getattr(args, key, None)
+    return RULE_DEFAULTS[key] if value is None else value
+
+
+def _given_rule_options(args: argparse.Namespace) -> list[str]:
+    return [f"--{k.replace('_', '-')}" for k in RULE_DEFAULTS if getattr(args, k, None) is not None]
+
+
+def rule_file_rule(args: argparse.Namespace):
+    """The rule of ``--rule-file``, or None; refuses rule options given beside it."""
+    path = getattr(args, "rule_file", None)
+    if path is None:
+        return None
+    given = _given_rule_options(args)
+    if given:
+        raise InvalidInputError(expected(f"either --rule-file or {given[0]}", "both"))
+    from clearance.rulefile import load_rule_file
+
+    return load_rule_file(path)[0]
+
+
 def bayes_rule_from_args(args: argparse.Namespace):
     from clearance.stats import BayesianRule, BetaPrior
 
+    from_file = rule_file_rule(args)
+    if from_file is not None:
+        if not isinstance(from_file, BayesianRule):
+            raise InvalidInputError(expected("a bayes rule file for this command", from_file.name))
+        return from_file
     return BayesianRule(
-        p0=args.p0,
-        tau_accept=args.tau_accept,
-        tau_reject=args.tau_reject,
-        prior=BetaPrior(args.prior_alpha, args.prior_beta),
-        min_rollouts=args.min_rollouts,
-        max_rollouts=args.max_rollouts,
+        p0=rule_option(args, "p0"),
+        tau_accept=rule_option(args, "tau_accept"),
+        tau_reject=rule_option(args, "tau_reject"),
+        prior=BetaPrior(rule_option(args, "prior_alpha"), rule_option(args, "prior_beta")),
+        min_rollouts=rule_option(args, "min_rollouts"),
+        max_rollouts=rule_option(args, "max_rollouts"),
     )
 
 
 def rule_from_args(args: argparse.Namespace):
+    """The rule ``--rule NAME`` with only the options that rule uses (the others are not checked
+    against it: ``--rule sprt --max-rollouts 10`` does not meet the Bayesian N_min of 30)."""
     from clearance.stats import ClopperPearsonRule, EmpiricalRule, SPRTRule, SuccessRunRule
 
     name = getattr(args, "rule", "bayes")
-    bayes = bayes_rule_from_args(args)  # validates the shared options in every case
+    from_file = rule_file_rule(args)
+    if from_file is not None:
+        return from_file
     if name == "bayes":
-        return bayes
+        return bayes_rule_from_args(args)
+    p0, n_max = rule_option(args, "p0"), rule_option(args, "max_rollouts")
+    unused = [o for o in _given_rule_options(args) if o not in RULE_OPTIONS_USED[name]]
+    if unused:
+        raise InvalidInputError(expected(f"options the {name} rule uses ({', '.join(RULE_OPTIONS_USED[name])})",
+                                         unused[0]))
     if name == "empirical":
-        return EmpiricalRule(p0=args.p0, rollouts=args.max_rollouts)
+        return EmpiricalRule(p0=p0, rollouts=n_max)
     if name == "clopper-pearson":
-        return ClopperPearsonRule(p0=args.p0, confidence=args.confidence, rollouts=args.max_rollouts)
+        return ClopperPearsonRule(p0=p0, confidence=args.confidence, rollouts=n_max)
     if name == "success-run":
-        return SuccessRunRule(reliability=args.p0, confidence=args.confidence)
-    return SPRTRule(p0=args.p0, p1=args.sprt_p1, alpha=args.sprt_alpha, beta=args.sprt_beta,
-                    min_rollouts=1, max_rollouts=args.max_rollouts)
+        return SuccessRunRule(reliability=p0, confidence=args.confidence)
+    return SPRTRule(p0=p0, p1=args.sprt_p1, alpha=args.sprt_alpha, beta=args.sprt_beta,
+                    min_rollouts=getattr(args, "min_rollouts", None) or 1, max_rollouts=n_max)
+
+
+#: Which shared rule options each comparator reads. --max-rollouts is the common horizon that
+#: savings are measured against, so every rule accepts it.
+RULE_OPTIONS_USED = {
+    "empirical": ("--p0", "--max-rollouts"),
+    "clopper-pearson": ("--p0", "--max-rollouts"),
+    "success-run": ("--p0", "--max-rollouts"),
+    "sprt": ("--p0", "--min-rollouts", "--max-rollouts"),
+}
 
 
 # ---------------------------------------------------------------------------
@@ -188,6 +242,13 @@ def _json_default(obj: object) -> object:
     if isinstance(obj, Path):
         return str(obj)
     raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def escape(text: str) -> str:
+    """User text (names, paths, reprs) printed through rich without being read as markup."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(str(text))
 
 
 def console():
@@ -223,7 +284,6 @@ def decision_style(decision: str) -> str:
 
 
 def cmd_posterior(args: argparse.Namespace) -> int:
-    from clearance.stats import BetaPrior
     from clearance.stats._checks import check_counts
 
     s, n = check_counts(args.successes, args.trials)
@@ -231,7 +291,7 @@ def cmd_posterior(args: argparse.Namespace) -> int:
     # The posterior judges the evidence as it stands, so more than N_max trials is allowed.
     if n > rule.max_rollouts:
         rule = rule.with_max_rollouts(n)
-    post = BetaPrior(args.prior_alpha, args.prior_beta).update(s, n)
+    post = rule.prior.update(s, n)
     lo, hi = post.credible_interval(0.95)
     decision = rule.decide(s, n).value
     payload = {
@@ -319,34 +379,66 @@ def _p_values(args: argparse.Namespace) -> list[float]:
     return list(args.p)
 
 
+def false_approval_summary(rule) -> dict[str, Any]:
+    """The frequentist false-approval rate at p0 and at p0 − 0.01, beside the rule's τ_A.
+
+    τ_A bounds the posterior risk when the rule approves, not how often an unfit controller
+    is approved; the two are reported side by side so nobody reads one as the other.
+    """
+    from clearance.stats import operating_characteristics
+
+    p0 = rule.p0
+    below = max(p0 - 0.01, 0.0)
+    oc = operating_characteristics(rule, [p0, below])
+    out: dict[str, Any] = {"p0": p0, "at_p0": float(oc.approve[0]), "at_p0_minus_0.01": float(oc.approve[1])}
+    tau = getattr(rule, "tau_accept", None)
+    if tau is not None:
+        out["tau_accept"] = tau
+        out["exceeds_one_minus_tau_accept"] = bool(oc.approve[0] > 1.0 - tau)
+    return out
+
+
+def false_approval_sentence(fa: dict[str, Any]) -> str:
+    text = (f"false-approval rate P(approve | p = {fa['p0']:g}) = {fmt_prob(fa['at_p0'])} "
+            f"(at p = {fa['p0'] - 0.01:g}: {fmt_prob(fa['at_p0_minus_0.01'])})")
+    if fa.get("exceeds_one_minus_tau_accept"):
+        text += (f". It exceeds 1 − τ_A = {1 - fa['tau_accept']:.3g}: τ_A bounds the posterior risk at approval, "
+                 "not the frequency of approving an unfit controller (clearance design calibrates one).")
+    return text
+
+
 def cmd_oc(args: argparse.Namespace) -> int:
     from clearance.stats import false_approval_rate, operating_characteristics
 
     rule = rule_from_args(args)
     oc = operating_characteristics(rule, _p_values(args))
     far = false_approval_rate(rule)
+    fa = false_approval_summary(rule)
+    # Savings are against the common horizon (--max-rollouts), so rules compare on equal terms.
+    horizon = rule_option(args, "max_rollouts") if rule.name in ("success-run",) else rule.max_rollouts
     rows = []
     for k, (p, a, r, u, e) in enumerate(zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)):
         row = {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u),
-               "expected_rollouts": float(e), "saving": 1.0 - float(e) / rule.max_rollouts}
+               "expected_rollouts": float(e), "saving": 1.0 - float(e) / horizon}
         if args.stopping_time:
             # The law of the stopping time N_π: P(N_π = n) for n = 1 … N_max.
             row["stopping_time_pmf"] = [float(x) for x in oc.stopping_time_pmf[k, 1:]]
         rows.append(row)
-    payload = {"rule": rule.describe(), "false_approval_rate": far, "rows": rows}
+    payload = {"rule": rule.describe(), "false_approval_rate": far, "false_approval": fa,
+               "saving_horizon": horizon, "rows": rows}
 
     def table() -> None:
         from rich.table import Table
 
-        t = Table(title=f"Exact operating characteristics — {rule!r}")
-        for col in ("p", "P(approve)", "P(reject)", "P(undecided)", "E[N]"):
+        t = Table(title=f"Exact operating characteristics — {escape(repr(rule))}")
+        for col in ("p", "P(approve)", "P(reject)", "P(undecided)", "E[N]", "saving"):
             t.add_column(col, justify="right")
         for row in rows:
             t.add_row(f"{row['p']:.4f}", fmt_prob(row["approve"]), fmt_prob(row["reject"]),
-                      fmt_prob(row["undecided"]), f"{row['expected_rollouts']:.1f}")
+                      fmt_prob(row["undecided"]), f"{row['expected_rollouts']:.1f}", f"{row['saving']:.1%}")
         c = console()
         c.print(t)
-        c.print(f"frequentist false-approval rate sup_(p<p0) P(approve | p) = {far:.4f}")
+        c.print(false_approval_sentence(fa))
 
     emit(args, payload, table)
     return 0
@@ -457,6 +549,108 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_design(args: argparse.Namespace) -> int:
+    from clearance.rulefile import rule_file_text, write_rule_file
+    from clearance.stats import BayesianRule, BetaPrior, operating_characteristics
+    from clearance.stats.design import DesignRequirements, design_rule
+
+    if args.out is not None:
+        _check_new_output(Path(args.out), args.force, "rule file")  # before the search, not after
+    req = DesignRequirements(p0=args.p0, alpha=args.alpha, p1=args.p1, power=args.power,
+                             max_budget=args.max_budget, objective=args.objective,
+                             prior=BetaPrior(args.prior_alpha, args.prior_beta), search_prior=args.search_prior)
+    result = design_rule(req)
+    d = result.design
+    rule = d.rule
+    grid = sorted({req.p0 - 0.02, req.p0 - 0.01, req.p0, (req.p0 + req.p1) / 2, req.p1, min(req.p1 + 0.005, 0.9999)})
+    grid = [p for p in grid if 0.0 < p < 1.0]
+    paper = BayesianRule(p0=req.p0)
+    oc, paper_oc = operating_characteristics(rule, grid), operating_characteristics(paper, [req.p0, req.p1])
+    fixed = result.fixed_n
+    payload: dict[str, Any] = {
+        "feasible": result.feasible,
+        "requirements": {"p0": req.p0, "alpha": req.alpha, "p1": req.p1, "power": req.power,
+                         "max_budget": req.max_budget, "objective": req.objective},
+        "rule": {k: v for k, v in rule.parameters().items() if k != "p0"},
+        "false_approval_rate": d.false_approval_rate,
+        "power": d.power,
+        "expected_rollouts": {"p0": d.expected_rollouts_p0, "p1": d.expected_rollouts_p1},
+        "operating_characteristics": [
+            {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u), "expected_rollouts": float(e)}
+            for p, a, r, u, e in zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)],
+        "paper_rule": {"rule": paper.parameters(), "false_approval_rate": float(paper_oc.approve[0]),
+                       "power": float(paper_oc.approve[1]),
+                       "expected_rollouts": {"p0": float(paper_oc.expected_rollouts[0]),
+                                             "p1": float(paper_oc.expected_rollouts[1])}},
+        "fixed_n_equivalent": (None if fixed is None else
+                               {"rollouts": fixed.rollouts, "max_failures": fixed.max_failures,
+                                "false_approval_rate": fixed.false_approval_rate, "power": fixed.power}),
+        "searched": result.searched(),
+    }
+    if args.out is not None:
+        design_record = {"by": f"clearance {__version__} design", **payload["requirements"],
+                         "feasible": result.feasible, "false_approval_rate": d.false_approval_rate,
+                         "power_achieved": d.power, "expected_rollouts_p0": d.expected_rollouts_p0,
+                         "expected_rollouts_p1": d.expected_rollouts_p1}
+        comment = (f"Designed by clearance design: false approval ≤ {req.alpha:g} at p0 = {req.p0:g}, "
+                   f"power ≥ {req.power:g} at p1 = {req.p1:g}" if result.feasible else
+                   "clearance design: no rule in the budget met the requirements; this is the closest one")
+        write_rule_file(args.out, rule_file_text(rule, design_record, comment), force=args.force)
+        payload["out"] = args.out
+    emit(args, payload, lambda: print_design(payload, req))
+    return 0 if result.feasible else EXIT_CONTINUE
+
+
+def print_design(p: dict[str, Any], req) -> None:
+    from rich.table import Table
+
+    c = console()
+    r = p["rule"]
+    head = "Design" if p["feasible"] else "[bold yellow]No design in the budget meets the requirements[/]; closest"
+    c.print(f"{head}: τ_A = {r['tau_accept']:.6g}, τ_R = {r['tau_reject']:.4g}, N_min = {r['min_rollouts']}, "
+            f"N_max = {r['max_rollouts']}, prior Beta({r['prior_alpha']:g}, {r['prior_beta']:g})")
+    c.print(f"false-approval rate sup_(p ≤ {req.p0:g}) P(approve | p) = {fmt_prob(p['false_approval_rate'])} "
+            f"(required ≤ {req.alpha:g}); power P(approve | {req.p1:g}) = {fmt_prob(p['power'])} "
+            f"(required ≥ {req.power:g})")
+    t = Table(title="Exact operating characteristics of the design")
+    for col in ("p", "P(approve)", "P(reject)", "P(undecided)", "E[N]"):
+        t.add_column(col, justify="right")
+    for row in p["operating_characteristics"]:
+        t.add_row(f"{row['p']:.4f}", fmt_prob(row["approve"]), fmt_prob(row["reject"]), fmt_prob(row["undecided"]),
+                  f"{row['expected_rollouts']:.1f}")
+    c.print(t)
+    cmp = Table(title="Compared")
+    for col in ("rule", "false approval", "power", f"E[N | {req.p0:g}]", f"E[N | {req.p1:g}]", "N_max"):
+        cmp.add_column(col, justify="right")
+    e = p["expected_rollouts"]
+    cmp.add_row("this design", fmt_prob(p["false_approval_rate"]), fmt_prob(p["power"]), f"{e['p0']:.1f}",
+                f"{e['p1']:.1f}", str(r["max_rollouts"]))
+    pr = p["paper_rule"]
+    cmp.add_row("paper's rule", fmt_prob(pr["false_approval_rate"]), fmt_prob(pr["power"]),
+                f"{pr['expected_rollouts']['p0']:.1f}", f"{pr['expected_rollouts']['p1']:.1f}",
+                str(pr["rule"]["max_rollouts"]))
+    f = p["fixed_n_equivalent"]
+    if f is not None:
+        cmp.add_row(f"fixed N = {f['rollouts']}, ≤ {f['max_failures']} fail", fmt_prob(f["false_approval_rate"]),
+                    fmt_prob(f["power"]), str(f["rollouts"]), str(f["rollouts"]), str(f["rollouts"]))
+    c.print(cmp)
+    sr = p["searched"]
+    c.print(f"searched {sr['candidate_rules']:,} rules ({sr['distinct_lattices']:,} distinct lattices) "
+            f"in {sr['seconds']:.1f} s" + (f"; written to {escape(p['out'])}" if "out" in p else ""))
+
+
+def _check_new_output(path: Path, force: bool, what: str) -> None:
+    """An output path is checked before any work: its directory exists, and an existing file
+    is replaced only with --force (and never when it is a ledger)."""
+    if path.is_dir():
+        raise InvalidInputError(expected(f"a file path for the {what}", f"the directory {path}"))
+    if not path.parent.is_dir():
+        raise InvalidInputError(expected(f"an existing directory for the {what}", str(path.parent)))
+    if path.exists() and not force:
+        raise InvalidInputError(expected(f"a new file for the {what} (or --force to replace {path})",
+                                         "an existing file"))
+
+
 # ---------------------------------------------------------------------------
 # Validation
 
@@ -496,6 +690,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from clearance.validate import CampaignSettings
 
     rule = bayes_rule_from_args(args)
+    calibration = None
+    if args.calibrate_alpha is not None:
+        rule, calibration = calibrate(rule, args.calibrate_alpha)
     _check_ledger_target(args)
     domain, conditions, spec, controller = _load_campaign_inputs(args)
     settings = CampaignSettings(
@@ -506,10 +703,24 @@ def cmd_validate(args: argparse.Namespace) -> int:
     )
     summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
     payload = summary.payload
+    if calibration is not None:
+        payload["calibration"] = calibration
     if not args.trajectory:
         payload = {k: v for k, v in payload.items() if k not in ("trajectory", "seeds")}
     emit(args, payload, lambda: print_validation(summary.payload))
     return DECISION_EXIT[summary.decision]
+
+
+def calibrate(rule, alpha: float):
+    """``--calibrate-alpha``: the smallest τ_A whose exact false-approval rate is ≤ alpha."""
+    from clearance.stats import false_approval_rate
+    from clearance.stats.design import calibrate_tau_accept
+
+    calibrated = calibrate_tau_accept(rule, alpha)
+    return calibrated, {"alpha": alpha, "given_tau_accept": rule.tau_accept,
+                        "given_false_approval_rate": false_approval_rate(rule),
+                        "tau_accept": calibrated.tau_accept,
+                        "false_approval_rate": false_approval_rate(calibrated)}
 
 
 def make_backend(args: argparse.Namespace):
@@ -558,8 +769,12 @@ def print_validation(p: dict[str, Any]) -> None:
     c = console()
     d = p["decision"]
     mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
-    c.print(f"[{decision_style(d)}]{d.upper()}[/]  {p['controller']['name']} under {p['conditions']} "
+    label = "INCONCLUSIVE (continue)" if p.get("inconclusive") else d.upper()
+    c.print(f"[{decision_style(d)}]{label}[/]  {escape(p['controller']['name'])} under {escape(p['conditions'])} "
             f"({mode}, N_π = {p['stopping_time']}, seed {p['master_seed']})")
+    if p.get("inconclusive"):
+        c.print(f"N_max = {p['rule']['max_rollouts']} was reached without a decision: the evidence neither approves "
+                "nor rejects; more rollouts or a designed rule (clearance design) can settle it.")
     t = Table(show_header=False, box=None)
     t.add_row("evidence", f"n = {p['trials']}, S = {p['successes']}, F = {p['failures']}, "
                           f"prior Beta({p['rule']['prior_alpha']:g}, {p['rule']['prior_beta']:g})")
@@ -571,6 +786,11 @@ def print_validation(p: dict[str, Any]) -> None:
     t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
     t.add_row("thresholds", f"τ_A = {p['rule']['tau_accept']:g}, τ_R = {p['rule']['tau_reject']:g}, "
                             f"N_min = {p['rule']['min_rollouts']}, N_max = {p['rule']['max_rollouts']}")
+    if "calibration" in p:
+        cal = p["calibration"]
+        t.add_row("calibrated τ_A", f"{cal['tau_accept']:.6g} (false-approval rate {fmt_prob(cal['false_approval_rate'])}"
+                                    f" ≤ {cal['alpha']:g}); given τ_A {cal['given_tau_accept']:g} had "
+                                    f"{fmt_prob(cal['given_false_approval_rate'])}")
     if "sequential_decision" in p:
         t.add_row("sequential rule on the same outcomes",
                   f"{p['sequential_decision']} at n = {p['sequential_stopping_time']}")
@@ -852,6 +1072,24 @@ def build_parser() -> argparse.ArgumentParser:
     add_json_option(p)
     p.set_defaults(func=cmd_plan)
 
+    p = sub.add_parser("design", help="the fewest rollouts that guarantee a false-approval rate (exact search)")
+    p.add_argument("--p0", type=_float, default=0.95, help="required capability p0 (default 0.95)")
+    p.add_argument("--alpha", type=_float, default=0.05,
+                   help="guarantee sup_(p ≤ p0) P(approve | p) ≤ alpha (default 0.05)")
+    p.add_argument("--p1", type=_float, default=0.99, help="a capability that should be approved (default 0.99)")
+    p.add_argument("--power", type=_float, default=0.8, help="P(approve | p1) ≥ power (default 0.8)")
+    p.add_argument("--max-budget", type=_int, default=1000, help="largest N_max searched (default 1000)")
+    p.add_argument("--objective", choices=["en-p1", "en-p0", "max-n"], default="en-p1",
+                   help="minimise E[N | p1] (default), E[N | p0] or N_max")
+    p.add_argument("--prior-alpha", type=_float, default=1.0, help="Beta prior α0 (default 1)")
+    p.add_argument("--prior-beta", type=_float, default=1.0, help="Beta prior β0 (default 1)")
+    p.add_argument("--search-prior", action="store_true",
+                   help="also search the prior among Beta(1,1), Beta(.5,.5), Beta(2,1), Beta(1,2)")
+    p.add_argument("--out", help="write the rule to this TOML file (use it with --rule-file)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    add_json_option(p)
+    p.set_defaults(func=cmd_design)
+
     p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
     p.add_argument("--controller", required=True,
                    help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, sb3:PATH.zip "
@@ -861,6 +1099,8 @@ def build_parser() -> argparse.ArgumentParser:
                                         "paper for lunar-lander: nominal | paper | stress)")
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
     add_rule_options(p)
+    p.add_argument("--calibrate-alpha", type=_float, metavar="ALPHA",
+                   help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
     p.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=_int, default=16, help="environments stepped together per worker")

@@ -269,6 +269,8 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
     lo, hi = post.credible_interval(0.95)
     payload: dict[str, Any] = {
         "decision": decision,
+        # Undecided at the horizon: labelled so nobody reads "continue" as "not yet run".
+        "inconclusive": decision == "continue" and n_used == rule.max_rollouts,
         "stopping_time": stopping_time,
         "trials": n_used,
         "successes": successes,

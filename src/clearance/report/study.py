@@ -157,6 +157,13 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     table("operating_characteristics", oc_rows, "Exact operating characteristics of the rules on the same evidence")
     figure("operating_characteristics", figures.oc_curves(grid, curves, p0))
 
+    # -- a designed rule beside the paper's ------------------------------------------------------
+    design_rows, design_oc_rows, design_curves = designed_rule_comparison(evidence, rule, grid)
+    table("designed_rule", design_rows, "The paper's rule and a designed rule (false approval ≤ 0.05, power ≥ 0.8 at "
+          "0.99) on the same outcomes: each checkpoint's reference campaign, in order")
+    table("designed_rule_oc", design_oc_rows, "Exact operating characteristics: paper's rule vs designed rule")
+    figure("designed_rule_oc", figures.oc_curves(grid, design_curves, p0))
+
     # -- failure attribution -------------------------------------------------------------------
     fa_rows = []
     for ev in evidence:
@@ -224,6 +231,31 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     (out / "index.html").write_text(_index_html(cfg, written, readme))
     return {"controllers": [ev.entry.name for ev in evidence], "strongest": best.entry.name, **written,
             "sequential_outcomes": seq_rows, "summary": summary_rows, "ranking": rank_rows}
+
+
+def designed_rule_comparison(evidence, rule: BayesianRule, grid: np.ndarray):
+    """The paper's rule against ``clearance design``'s rule for the same p0 and prior
+    (α 0.05, power 0.8 at 0.99): decisions on the same outcome streams, exact OC rows, curves."""
+    from clearance.stats import DesignRequirements, design_rule, run_sequential
+
+    designed = design_rule(DesignRequirements(p0=rule.p0, prior=rule.prior)).design.rule
+    rows = []
+    for ev in evidence:
+        outcomes = [int(r.safe) for r in ev.reference_results]
+        a, b = run_sequential(rule, outcomes[:rule.max_rollouts]), run_sequential(designed, outcomes[:designed.max_rollouts])
+        rows.append({"controller": ev.entry.name, "paper rule": a.decision.value, "paper N_π": a.stopping_time,
+                     "designed rule": b.decision.value, "designed N_π": b.stopping_time})
+    oc_rows, curves = [], {}
+    for label, r in (("paper's rule", rule), (f"designed: τ_A {designed.tau_accept:.4g}, τ_R {designed.tau_reject:g}, "
+                                              f"N {designed.min_rollouts}–{designed.max_rollouts}", designed)):
+        curves[label] = operating_characteristics(r, grid).approve
+        at = operating_characteristics(r, [0.90, 0.93, 0.95, 0.97, 0.99])
+        row: dict[str, Any] = {"rule": label, "false-approval rate": false_approval_rate(r)}
+        for p, ap, n in zip(at.p, at.approve, at.expected_rollouts):
+            row[f"P(approve|{p:g})"] = float(ap)
+            row[f"E[N]|{p:g}"] = float(n)
+        oc_rows.append(row)
+    return rows, oc_rows, curves
 
 
 def _reweighting_rows(best, conditions, domain) -> list[dict[str, Any]]:

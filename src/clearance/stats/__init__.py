@@ -5,6 +5,15 @@ checks that importing it loads neither gymnasium nor torch.
 """
 
 from clearance.stats.boundary import ApprovalBoundary, approval_boundary
+from clearance.stats.design import (
+    Design,
+    DesignRequirements,
+    DesignResult,
+    FixedNTest,
+    calibrate_tau_accept,
+    design_rule,
+    fixed_n_test,
+)
 from clearance.stats.operating import (
     OperatingCharacteristics,
     false_approval_rate,
@@ -14,8 +23,10 @@ from clearance.stats.operating import (
 from clearance.stats.planning import CampaignPlan, plan_campaign, smallest_max_rollouts
 from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk
 from clearance.stats.predictive import PredictiveProbability, predictive_probability
+from clearance.stats.ranking import probability_best
 from clearance.stats.rules import (
     RULE_NAMES,
+    RULES,
     BayesianRule,
     ClopperPearsonRule,
     Decision,
@@ -24,10 +35,13 @@ from clearance.stats.rules import (
     SPRTRule,
     SuccessRunRule,
     Thresholds,
+    rule_from_description,
+    success_run_length,
 )
 from clearance.stats.sequential import SequentialResult, SequentialStep, run_sequential
 
 __all__ = [
+    "RULES",
     "RULE_NAMES",
     "ApprovalBoundary",
     "BayesianRule",
@@ -36,7 +50,11 @@ __all__ = [
     "ClopperPearsonRule",
     "Decision",
     "DecisionRule",
+    "Design",
+    "DesignRequirements",
+    "DesignResult",
     "EmpiricalRule",
+    "FixedNTest",
     "OperatingCharacteristics",
     "Posterior",
     "PredictiveProbability",
@@ -47,12 +65,18 @@ __all__ = [
     "Thresholds",
     "approval_boundary",
     "approval_probability",
+    "calibrate_tau_accept",
+    "design_rule",
     "false_approval_rate",
     "false_approval_risk",
+    "fixed_n_test",
     "monte_carlo_operating_characteristics",
     "operating_characteristics",
     "plan_campaign",
     "predictive_probability",
+    "probability_best",
+    "rule_from_description",
     "run_sequential",
     "smallest_max_rollouts",
+    "success_run_length",
 ]

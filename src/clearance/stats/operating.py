@@ -48,37 +48,71 @@ def check_probabilities(p: object, name: str = "p") -> np.ndarray:
     return arr
 
 
+def propagate(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, start: int = 0
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The forward programme for C monotone rules and P capabilities at once.
+
+    Args:
+        approve_min, reject_max: shape (C, N + 1), each row a rule's lattice (``Thresholds``).
+        p: shape (P,), true capabilities.
+        start: the rules decide nothing at n ≤ ``start``, so S_start ~ Binomial(start, p)
+            starts the programme there (the paper's rule before N_min).
+
+    Returns:
+        ``approve_pmf``, ``reject_pmf``, shape (C, P, N + 1): P(stop at n with that decision);
+        ``undecided``, shape (C, P): the mass still continuing at N.
+
+    The continuing mass lives on one band of S shared by the C rules (their union), so a
+    step costs O(C · P · band width) and the whole pass O(N · C · P · width).
+    """
+    from scipy import stats
+
+    n_rules, big_n = approve_min.shape[0], approve_min.shape[1] - 1
+    if start > 0:
+        cont = np.broadcast_to(stats.binom.pmf(np.arange(start + 1), start, p[:, None]),
+                               (n_rules, p.size, start + 1)).copy()
+    else:
+        cont = np.ones((n_rules, p.size, 1))
+    pc, qc = p[None, :, None], 1.0 - p[None, :, None]
+    approve_pmf = np.zeros((n_rules, p.size, big_n + 1))
+    reject_pmf = np.zeros((n_rules, p.size, big_n + 1))
+    lo = 0
+    # Python ints of the band edges, read once (numpy scalars cost a microsecond per use).
+    band_lo, band_hi = (reject_max.min(axis=0) + 1).tolist(), (approve_min.max(axis=0) - 1).tolist()
+    for n in range(start + 1, big_n + 1):
+        width = cont.shape[2]
+        new = np.empty((n_rules, p.size, width + 1))
+        new[:, :, :width] = cont * qc
+        new[:, :, width] = 0.0
+        new[:, :, 1:] += cont * pc
+        if n_rules == 1:  # one rule: its band edges are slices (the common, fastest case)
+            cut_a = min(max(band_hi[n] + 1 - lo, 0), width + 1)
+            cut_r = min(max(band_lo[n] - lo, 0), width + 1)
+            approve_pmf[0, :, n] = new[0, :, cut_a:].sum(axis=1)
+            reject_pmf[0, :, n] = new[0, :, :cut_r].sum(axis=1)
+        else:
+            a, r = approve_min[:, n], reject_max[:, n]
+            s = lo + np.arange(width + 1)
+            approving = s[None, :] >= a[:, None]
+            rejecting = s[None, :] <= r[:, None]
+            approve_pmf[:, :, n] = np.einsum("cpw,cw->cp", new, approving)
+            reject_pmf[:, :, n] = np.einsum("cpw,cw->cp", new, rejecting)
+            new *= ~(approving | rejecting)[:, None, :]
+        keep_lo, keep_hi = max(lo, band_lo[n]), min(lo + width, band_hi[n])
+        if keep_lo > keep_hi:
+            return approve_pmf, reject_pmf, np.zeros((n_rules, p.size))
+        cont = new[:, :, keep_lo - lo: keep_hi - lo + 1]
+        lo = keep_lo
+    return approve_pmf, reject_pmf, cont.sum(axis=2)
+
+
 def operating_characteristics(rule: DecisionRule, p: object) -> OperatingCharacteristics:
     """Exact P(approve | p), P(reject | p), P(undecided | p), E[N_π | p] and the law of N_π."""
     p = check_probabilities(p)
     th = rule.thresholds()
     big_n = rule.max_rollouts
-    pc = p[:, None]
-    qc = 1.0 - pc
-    # Continuing mass: cont[:, k] = P(not stopped, S_n = lo + k).
-    cont = np.ones((p.size, 1))
-    lo = 0
-    approve_pmf = np.zeros((p.size, big_n + 1))
-    reject_pmf = np.zeros((p.size, big_n + 1))
-    for n in range(1, big_n + 1):
-        width = cont.shape[1]
-        new = np.empty((p.size, width + 1))
-        new[:, :width] = cont * qc
-        new[:, width] = 0.0
-        new[:, 1:] += cont * pc
-        hi = lo + width  # new covers S = lo … hi
-        a, r = int(th.approve_min[n]), int(th.reject_max[n])
-        if a <= hi:
-            approve_pmf[:, n] = new[:, max(a, lo) - lo:].sum(axis=1)
-        if r >= lo:
-            reject_pmf[:, n] = new[:, : min(r, hi) - lo + 1].sum(axis=1)
-        keep_lo, keep_hi = max(lo, r + 1), min(hi, a - 1)
-        if keep_lo > keep_hi:
-            cont = np.zeros((p.size, 0))
-            break
-        cont = new[:, keep_lo - lo: keep_hi - lo + 1]
-        lo = keep_lo
-    undecided = cont.sum(axis=1)
+    approve_pmf, reject_pmf, undecided = (
+        x[0] for x in propagate(th.approve_min[None, :], th.reject_max[None, :], p))
     approve = approve_pmf.sum(axis=1)
     reject = reject_pmf.sum(axis=1)
     stop_pmf = approve_pmf + reject_pmf

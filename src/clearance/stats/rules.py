@@ -102,6 +102,14 @@ class DecisionRule(ABC):
     def describe(self) -> dict[str, Any]:
         return {"rule": self.name, **self.parameters()}
 
+    @classmethod
+    def from_parameters(cls, params: dict[str, Any]) -> DecisionRule:
+        """The rule whose ``parameters()`` are ``params`` (a rule file, a ledger's rule)."""
+        try:
+            return cls(**params)
+        except TypeError:
+            raise InvalidInputError(expected(f"the {cls.name} rule's parameters", sorted(params))) from None
+
     # Rules are values: equal parameters, equal rules (used for caching and resume checks).
     def __eq__(self, other: object) -> bool:
         return type(other) is type(self) and other.describe() == self.describe()  # type: ignore[attr-defined]
@@ -213,6 +221,15 @@ class BayesianRule(DecisionRule):
             "max_rollouts": self.max_rollouts,
         }
 
+    @classmethod
+    def from_parameters(cls, params: dict[str, Any]) -> BayesianRule:
+        params = dict(params)
+        prior = BetaPrior(params.pop("prior_alpha", 1.0), params.pop("prior_beta", 1.0))
+        try:
+            return cls(prior=prior, **params)
+        except TypeError:
+            raise InvalidInputError(expected("the bayes rule's parameters", sorted(params))) from None
+
     def with_max_rollouts(self, max_rollouts: int) -> BayesianRule:
         return BayesianRule(self.p0, self.tau_accept, self.tau_reject, self.prior,
                             min(self.min_rollouts, max_rollouts), max_rollouts)
@@ -286,6 +303,30 @@ class ClopperPearsonRule(_FixedNRule):
         return {"p0": self.p0, "confidence": self.confidence, "rollouts": self.max_rollouts}
 
 
+def success_run_length(reliability: float, confidence: float) -> int:
+    """The smallest n with R^n ≤ 1 − C, decided in exact rational arithmetic near the boundary.
+
+    The logarithm gives n to within one; where R^n and 1 − C are too close for floats to
+    tell, the binary values of R and C are compared exactly, so the demonstrated confidence
+    is never rounded down (R = 0.5, C = 0.75 → 2: 0.5² = 0.25 exactly).
+
+    >>> success_run_length(0.95, 0.95), success_run_length(0.5, 0.75), success_run_length(0.9, 0.9)
+    (59, 2, 22)
+    """
+    from fractions import Fraction
+
+    estimate = math.log1p(-confidence) / math.log(reliability)
+    n = max(1, math.ceil(estimate))
+    if abs(estimate - round(estimate)) < 1e-6:  # floats cannot settle it: exact rationals
+        r, miss = Fraction(reliability), 1 - Fraction(confidence)
+        n = max(1, round(estimate))
+        while n > 1 and r ** (n - 1) <= miss:
+            n -= 1
+        while r ** n > miss:
+            n += 1
+    return n
+
+
 class SuccessRunRule(DecisionRule):
     """Zero-failure demonstration: n = ⌈ln(1−C) / ln R⌉ safe rollouts in a row.
 
@@ -301,8 +342,7 @@ class SuccessRunRule(DecisionRule):
     def __init__(self, reliability: float = 0.95, confidence: float = 0.95) -> None:
         self.p0 = check_open_unit("reliability", reliability)
         self.confidence = check_open_unit("confidence", confidence)
-        # A tiny tolerance keeps exact cases (e.g. R = 0.5, C = 0.75 → 2) from rounding up.
-        self.max_rollouts = max(1, math.ceil(math.log1p(-self.confidence) / math.log(self.p0) - 1e-9))
+        self.max_rollouts = success_run_length(self.p0, self.confidence)
         self.min_rollouts = 1
 
     def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
@@ -320,6 +360,16 @@ class SuccessRunRule(DecisionRule):
 
     def parameters(self) -> dict[str, Any]:
         return {"reliability": self.p0, "confidence": self.confidence, "rollouts": self.max_rollouts}
+
+    @classmethod
+    def from_parameters(cls, params: dict[str, Any]) -> SuccessRunRule:
+        params = dict(params)
+        rollouts = params.pop("rollouts", None)
+        rule = super().from_parameters(params)
+        if rollouts is not None and rollouts != rule.max_rollouts:
+            raise InvalidInputError(expected(f"rollouts = {rule.max_rollouts} for this reliability and confidence",
+                                             rollouts))
+        return rule  # type: ignore[return-value]
 
 
 class SPRTRule(DecisionRule):
@@ -373,4 +423,20 @@ class SPRTRule(DecisionRule):
                 "min_rollouts": self.min_rollouts, "max_rollouts": self.max_rollouts}
 
 
-RULE_NAMES = ("bayes", "empirical", "clopper-pearson", "success-run", "sprt")
+#: The rule registry: name → class (its ``from_parameters`` rebuilds a described rule).
+RULES: dict[str, type[DecisionRule]] = {
+    cls.name: cls for cls in (BayesianRule, EmpiricalRule, ClopperPearsonRule, SuccessRunRule, SPRTRule)}
+RULE_NAMES = tuple(RULES)
+
+
+def rule_from_description(description: dict[str, Any]) -> DecisionRule:
+    """The rule of ``rule.describe()`` (``{"rule": name, **parameters}``).
+
+    >>> rule_from_description(BayesianRule().describe()) == BayesianRule()
+    True
+    """
+    params = dict(description)
+    name = params.pop("rule", "bayes")
+    if name not in RULES:
+        raise InvalidInputError(expected(f"a rule among {list(RULES)}", name))
+    return RULES[name].from_parameters(params)
