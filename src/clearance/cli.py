@@ -859,6 +859,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from clearance.train.objectives import shaping_parameters
     from clearance.train.steps import parse_overrides, parse_steps
 
     timesteps = parse_steps(args.timesteps, "--timesteps")
@@ -870,7 +871,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(algo=args.algo, timesteps=timesteps, checkpoint_every=every, conditions=args.conditions,
                       seed=args.seed, out=Path(args.out), n_envs=args.n_envs, resume=args.resume,
                       threads=args.threads, objective=args.objective,
-                      hyperparameters=parse_overrides(args.hp or []))
+                      hyperparameters=parse_overrides(args.hp or []),
+                      shaping=shaping_parameters(parse_overrides(args.shaping or [])))
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
@@ -1150,6 +1152,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", choices=["reward", "spec", "lagrangian"], default="reward",
                    help="reward: the domain's reward (the reward zoo); spec: plus shaping from the safety spec "
                         "(the safe zoo, safe-ALGO-…); lagrangian: spec plus learned per-constraint multipliers")
+    p.add_argument("--shaping", action="append", metavar="KEY=VALUE",
+                   help="override one shaping parameter of --objective spec/lagrangian (repeatable), e.g. "
+                        "--shaping safe_bonus=200 --shaping multiplier_lr=0.2")
     p.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="override one hyperparameter (repeatable), e.g. --hp ent_coef=0.001 --hp net_arch=[128,128]")
     add_json_option(p)

@@ -93,12 +93,13 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
         a, b = getattr(recorded, field), getattr(replayed, field)
         if a != b:
             mismatches.append(f"{field}: recorded {a!r}, replayed {b!r}")
-    if not np.isclose(recorded.reward, replayed.reward, rtol=0, atol=1e-9):
+    # Evidence is bitwise reproducible (DESIGN, Trust): compare exactly, no tolerance.
+    if recorded.reward != replayed.reward:
         mismatches.append(f"reward: recorded {recorded.reward!r}, replayed {replayed.reward!r}")
     for k, v in recorded.record.items():
         w = replayed.record.get(k)
-        if (v is None) != (w is None) or (v is not None and not np.isclose(v, w, rtol=0, atol=1e-9)):
-            mismatches.append(f"touchdown {k}: recorded {v!r}, replayed {w!r}")
+        if v != w:
+            mismatches.append(f"record {k}: recorded {v!r}, replayed {w!r}")
     close = getattr(sim.sim, "close", None)
     if close is not None:
         close()

@@ -121,3 +121,43 @@ def test_exported_format_errors(tmp_path, tiny_models):
     (tmp_path / "q" / "policy.json").write_text("{}")
     with pytest.raises(ControllerLoadError, match="without policy.npz"):
         load_controller(str(tmp_path / "q"), get_domain())
+
+
+def test_mlp_rows_are_bitwise_independent_of_their_batch():
+    """The evidence guarantee for neural controllers: a row's action never depends on which
+    other rows share its batch, nor on how many (BLAS would change kernels by shape)."""
+    from clearance.policies.mlp import MLPPolicy
+
+    rng = np.random.default_rng(3)
+    for sizes in ([8, 64, 64, 2], [8, 400, 300, 2]):
+        layers = [(rng.normal(size=(o, i)).astype(np.float32), rng.normal(size=o).astype(np.float32), "tanh")
+                  for i, o in zip(sizes[:-1], sizes[1:])]
+        policy = MLPPolicy(layers, "clip", np.full(2, -1.0), np.full(2, 1.0))
+        obs = rng.normal(size=(33, 8)).astype(np.float32)
+        full = policy.act(obs)
+        for start, stop in ((0, 1), (5, 21), (17, 33), (0, 16), (3, 4)):
+            assert np.array_equal(policy.act(obs[start:stop]), full[start:stop])
+        shuffled = rng.permutation(33)
+        assert np.array_equal(policy.act(obs[shuffled]), full[shuffled])
+
+
+@pytest.mark.parametrize("bad", [
+    {"weight": np.array([["a", "b"]] * 2)},
+    {"weight": np.ones((2, 8)) * (1 + 1j)},
+    {"weight": np.full((2, 8), np.nan)},
+])
+def test_mlp_refuses_non_real_weights(bad):
+    from clearance.errors import ControllerLoadError
+    from clearance.policies.mlp import MLPPolicy
+
+    with pytest.raises(ControllerLoadError, match="expected finite real numbers in layer 0 weight"):
+        MLPPolicy([(bad["weight"], np.zeros(2), "tanh")], "clip", np.full(2, -1.0), np.full(2, 1.0))
+
+
+@pytest.mark.parametrize(("low", "high"), [([1.0, 1.0], [-1.0, -1.0]), (["a", "b"], [1, 1]), ([np.inf, 0], [1, 1])])
+def test_mlp_refuses_bad_action_bounds(low, high):
+    from clearance.errors import ControllerLoadError
+    from clearance.policies.mlp import MLPPolicy
+
+    with pytest.raises(ControllerLoadError, match="expected"):
+        MLPPolicy([(np.ones((2, 8)), np.zeros(2), "tanh")], "clip", low, high)

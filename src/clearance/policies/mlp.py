@@ -36,7 +36,15 @@ ACTIVATIONS = {
 
 
 class MLPPolicy:
-    """A deterministic MLP controller in numpy (float32, one matmul per layer)."""
+    """A deterministic MLP controller in numpy whose every row is bitwise independent of its batch.
+
+    BLAS picks its matmul kernel (and so its summation order) by the shape of the batch, so
+    ``x @ W`` gives a row different last bits in a batch of 16 than alone — and the dynamics
+    amplify them into different rollouts. Each layer is therefore ``np.einsum`` in float64,
+    numpy's own sum-of-products loop, which reduces every output element in the same order
+    whatever the number of rows: rollout i's evidence is the same with 1 or 2 workers, batch
+    size 1 or 16, on Ray, and in replay/audit.
+    """
 
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, str]], output: str,
                  action_low: np.ndarray, action_high: np.ndarray, name: str = "mlp",
@@ -52,24 +60,36 @@ class MLPPolicy:
                 raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATIONS)}", act))
         if output not in ("clip", "tanh_scale"):
             raise ControllerLoadError(expected("output clip or tanh_scale", output))
-        # Pre-transposed float32 weights: obs @ W.T without a per-call transpose.
-        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float32), b.astype(np.float32), ACTIVATIONS[a])
+        for i, (w, b, _) in enumerate(layers):
+            for label, arr in (("weight", w), ("bias", b)):
+                if not np.issubdtype(np.asarray(arr).dtype, np.floating) or not np.all(np.isfinite(arr)):
+                    raise ControllerLoadError(expected(f"finite real numbers in layer {i} {label}",
+                                                       str(np.asarray(arr).dtype)))
+        # Pre-transposed float64 weights (in, out): einsum without a per-call transpose.
+        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), ACTIVATIONS[a])
                         for w, b, a in layers]
         self._raw = layers
         self.output = output
-        self.action_low = np.asarray(action_low, dtype=np.float32)
-        self.action_high = np.asarray(action_high, dtype=np.float32)
+        try:
+            self.action_low = np.asarray(action_low, dtype=np.float64)
+            self.action_high = np.asarray(action_high, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ControllerLoadError(expected("numbers for action_low and action_high", action_low)) from None
         self.observation_dim = layers[0][0].shape[1]
         self.action_dim = layers[-1][0].shape[0]
         if self.action_low.shape != (self.action_dim,) or self.action_high.shape != (self.action_dim,):
             raise ControllerLoadError(expected(f"action bounds of length {self.action_dim}", self.action_low.shape))
+        if not (np.all(np.isfinite(self.action_low)) and np.all(np.isfinite(self.action_high))
+                and np.all(self.action_low <= self.action_high)):
+            raise ControllerLoadError(expected("finite action bounds with action_low ≤ action_high",
+                                               f"{self.action_low.tolist()} / {self.action_high.tolist()}"))
         self.name = name
         self.source = source or {}
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        x = np.asarray(observations, dtype=np.float32)
+        x = np.asarray(observations, dtype=np.float64)
         for w_t, b, f in self._layers:
-            x = f(x @ w_t + b)
+            x = f(np.einsum("bi,io->bo", x, w_t) + b)
         if self.output == "clip":
             return np.clip(x, self.action_low, self.action_high)
         x = np.tanh(x)

@@ -164,3 +164,14 @@ def check_objective(name: str) -> str:
     if name not in OBJECTIVES:
         raise InvalidInputError(expected(f"an objective among {list(OBJECTIVES)}", name))
     return name
+
+
+def shaping_parameters(overrides: dict[str, Any]) -> ShapingParameters:
+    """The default shaping with ``overrides`` (from ``--shaping KEY=VALUE``), checked."""
+    known = ShapingParameters().describe()
+    for key, value in overrides.items():
+        if key not in known:
+            raise InvalidInputError(expected(f"a shaping parameter among {sorted(known)}", key))
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InvalidInputError(expected(f"a finite number for shaping {key}", value))
+    return ShapingParameters(**{**known, **overrides})

@@ -1,0 +1,51 @@
+"""Evidence is bitwise reproducible for neural controllers too (DESIGN, Trust; issue 11 item 5):
+rollout i's row is identical with 1 or 2 workers, batch size 1 or 16, and in replay."""
+
+from pathlib import Path
+
+import pytest
+
+from clearance.domains import get_domain, load_conditions
+from clearance.evidence import Ledger
+from clearance.policies import load_controller
+from clearance.replay import replay_rollout
+from clearance.stats import BayesianRule
+from clearance.validate import CampaignSettings, run_campaign
+
+REPO = Path(__file__).resolve().parents[1]
+PPO = REPO / "models" / "ppo-4M"
+
+
+def rows(path):
+    with Ledger(path, create=False, readonly=True) as led:
+        return [(r.index, r.seed, r.safe, r.reward, r.length, r.end_reason, r.conditions, r.record, r.flags)
+                for r in led.rollouts(led.campaign().id)]
+
+
+@pytest.fixture(scope="module")
+def ledgers(tmp_path_factory):
+    if not PPO.exists():
+        pytest.skip("the zoo's PPO-4M is not committed")
+    tmp = tmp_path_factory.mktemp("bitwise")
+    d = get_domain()
+    out = {}
+    for label, workers, batch in (("w1b16", 1, 16), ("w2b16", 2, 16), ("w1b1", 1, 1)):
+        s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
+                             spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40),
+                             master_seed=5, fixed=True, workers=workers, batch_size=batch, ledger=tmp / f"{label}.sqlite")
+        run_campaign(s)
+        out[label] = tmp / f"{label}.sqlite"
+    return out
+
+
+def test_ppo_rows_identical_across_workers_and_batch_sizes(ledgers):
+    reference = rows(ledgers["w1b16"])
+    assert len(reference) == 40
+    assert rows(ledgers["w2b16"]) == reference
+    assert rows(ledgers["w1b1"]) == reference
+
+
+@pytest.mark.parametrize("index", [0, 13, 39])
+def test_replay_of_a_batched_row_matches_bitwise(ledgers, index):
+    replay = replay_rollout(ledgers["w2b16"], index, every=1000)
+    assert replay.matches, replay.mismatches
