@@ -1206,22 +1206,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt_on_signals() -> None:
+    """SIGTERM (CI cancellation, ``docker stop``, Kubernetes) and SIGHUP end a run the way
+    Ctrl-C does: workers stopped, the campaign recorded as ``interrupted``, exit 4."""
+    import signal
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    _interrupt_on_signals()
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):
             parser.print_help()
             return EXIT_BAD_INPUT
-        return int(args.func(args))
+        try:
+            code = int(args.func(args))
+        except SystemExit as exc:  # nothing but argparse may end the gate through SystemExit
+            print(f"clearance: expected the command to finish, got a SystemExit({exc.code!r}); no decision",
+                  file=sys.stderr)
+            return EXIT_RUNTIME_FAILURE
+        return code
     except _UsageError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ClearanceError as exc:
         print(f"clearance: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("clearance: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        what = f" ({exc})" if str(exc) else ""
+        print(f"clearance: interrupted{what}: finished rollouts are in the ledger (status interrupted); run the same "
+              "command with --resume to continue", file=sys.stderr)
         return EXIT_RUNTIME_FAILURE
     except BrokenPipeError:
         return EXIT_RUNTIME_FAILURE

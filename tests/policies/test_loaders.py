@@ -8,6 +8,8 @@ import pytest
 from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.policies import load_controller, load_exported
+from clearance.policies.isolated import ControllerRef, resolve
+from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 
 sb3 = pytest.importorskip("stable_baselines3")
@@ -76,8 +78,12 @@ def test_builtin_and_module_controllers():
     assert a.sha256 != b.sha256
     m = load_controller("tests.policies.user_controllers:steady", d)
     assert m.kind == "module"
-    np.testing.assert_array_equal(m.controller.act(np.zeros((3, 8))), np.zeros((3, 2)))
-    c = load_controller("tests.policies.user_controllers:Hover", d)
+    # User code is probed in a child; the deciding process holds only a reference to it.
+    assert isinstance(m.controller, ControllerRef) and m.controller.spec == "tests.policies.user_controllers:steady"
+    here = load_controller_here("tests.policies.user_controllers:steady", d)
+    assert here.sha256 == m.sha256 and here.name == m.name
+    np.testing.assert_array_equal(resolve(m.controller, d).act(np.zeros((3, 8))), np.zeros((3, 2)))
+    c = load_controller_here("tests.policies.user_controllers:Hover", d)
     assert c.controller.act(np.zeros((2, 8))).shape == (2, 2)
 
 

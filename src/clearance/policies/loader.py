@@ -37,7 +37,36 @@ def _zoo_name(directory: Path, fallback: str) -> str:
         return fallback
 
 
+def runs_user_code(spec: str, trust_model_code: bool) -> bool:
+    """Whether loading ``spec`` executes code the gate did not write: a ``module:callable``
+    import, or an SB3 zip unpickled by SB3 itself (``--trust-model-code``)."""
+    path = Path(spec[4:] if spec.startswith("sb3:") else spec)
+    if spec.startswith("sb3:") or path.suffix == ".zip":
+        return trust_model_code
+    return ":" in spec and not path.exists()
+
+
 def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False) -> LoadedController:
+    """The controller ``spec`` with its identity, for the deciding process.
+
+    Built-in, exported and plain SB3 controllers are our own code and load here. A
+    controller that runs user code is probed in a child process and comes back as a
+    :class:`ControllerRef` that each worker loads itself (``policies/isolated.py``).
+    """
+    if not isinstance(spec, str) or not spec:
+        raise ControllerLoadError(expected("a controller specification", spec))
+    if spec in domain.builtin_controllers() or not runs_user_code(spec, trust_model_code):
+        return load_controller_here(spec, domain, trust_model_code=trust_model_code)
+    from clearance.policies.isolated import ControllerRef, probe
+
+    name, sha, kind, obs_dim, act_dim = probe(spec, domain, trust_model_code)
+    loaded = LoadedController(ControllerRef(spec, trust_model_code), name, sha, spec, kind)
+    check_dims(name, obs_dim, act_dim, domain)
+    return loaded
+
+
+def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = False) -> LoadedController:
+    """Load ``spec`` in this process (workers, probes, and our own controllers)."""
     if not isinstance(spec, str) or not spec:
         raise ControllerLoadError(expected("a controller specification", spec))
     builtins = domain.builtin_controllers()
@@ -96,11 +125,13 @@ def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False) -
 def check_fits(loaded: LoadedController, domain: Any) -> None:
     """Refuse a controller whose observation or action size does not fit the domain."""
     c = loaded.controller
-    obs_dim = getattr(c, "observation_dim", None)
-    act_dim = getattr(c, "action_dim", None)
+    check_dims(loaded.name, getattr(c, "observation_dim", None), getattr(c, "action_dim", None), domain)
+
+
+def check_dims(name: str, obs_dim: Any, act_dim: Any, domain: Any) -> None:
     if obs_dim is not None and obs_dim != domain.observation_dim:
         raise ControllerLoadError(expected(f"a controller for {domain.observation_dim}-dimensional observations",
-                                           f"{loaded.name} taking {obs_dim}"))
+                                           f"{name} taking {obs_dim}"))
     if act_dim is not None and act_dim != domain.action_dim:
         raise ControllerLoadError(expected(f"a controller with {domain.action_dim}-dimensional actions",
-                                           f"{loaded.name} giving {act_dim}"))
+                                           f"{name} giving {act_dim}"))

@@ -22,6 +22,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
+from clearance.policies.isolated import resolve
 from clearance.rollout.seeds import rollout_seeds
 from clearance.safety import SafetySpec
 
@@ -108,7 +109,8 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
     slots = [_Slot(s) for s in sims[:n_slots]]
     obs_dim = task.domain.observation_dim
     act_dim = task.domain.action_dim
-    controller = task.controller
+    # A ControllerRef (user code) is loaded here, in the worker, never in the deciding process.
+    controller = resolve(task.controller, task.domain)
 
     def start(slot: _Slot) -> bool:
         """Start the next queued rollout in ``slot``; False when the queue is empty."""

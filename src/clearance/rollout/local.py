@@ -13,13 +13,16 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from clearance.errors import RuntimeFailure
 from clearance.evidence.records import RolloutResult
+from clearance.policies.isolated import limit_threads, stdout_to_stderr
 from clearance.rollout.engine import RolloutTask, simulate
+from clearance.rollout.seeds import rollout_seeds
 
 _DONE = "done"
 _RESULT = "result"
@@ -50,6 +53,12 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
     _die_with_parent()
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(0)
+    # The deciding process handles the signals; a worker ends when told or when its parent dies.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    stdout_to_stderr()
+    limit_threads()
     pending: list[int] = []
 
     def stopped() -> bool:
@@ -77,6 +86,25 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
         results.put((_FAILED, worker_id, f"{exc.__class__.__name__}: {exc}"))
 
 
+#: Seconds a worker gets to exit after SIGTERM before SIGKILL.
+KILL_GRACE = 2.0
+
+
+def _protocol_violation(kind: Any, wid: Any, payload: Any, workers: int, task: RolloutTask,
+                        outstanding: set[int]) -> str | None:
+    """A message no honest worker sends: the wrong shape, an index not asked for (or twice),
+    or a seed that is not the one the campaign's seed tree gives that index."""
+    if kind not in (_RESULT, _DONE, _FAILED) or not isinstance(wid, int) or not 0 <= wid < workers:
+        return f"a worker broke the result protocol (message {str(kind)[:40]!r})"
+    if kind != _RESULT:
+        return None
+    if not isinstance(payload, RolloutResult) or payload.index not in outstanding:
+        return f"worker {wid} sent a result that was not asked for ({type(payload).__name__})"
+    if payload.seed != rollout_seeds(task.master_seed, payload.index).env_seed:
+        return f"worker {wid} sent rollout {payload.index} with a seed that is not its own"
+    return None
+
+
 class LocalBackend:
     """Run rollouts on ``workers`` local processes (or in this process when workers = 1)."""
 
@@ -91,16 +119,14 @@ class LocalBackend:
 
     def run(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
             ) -> Iterator[RolloutResult]:
-        """Yield results as they finish (any order). Stops early once ``should_stop()``."""
+        """Yield results as they finish (any order). Stops early once ``should_stop()``.
+
+        Always in worker processes, one worker included: the controller's code never runs in
+        the process that decides, and the stall watchdog covers every layout.
+        """
         if not indices:
             return
-        if self.workers == 1:
-            yield from self._run_inline(task, indices, should_stop)
-            return
         yield from self._run_processes(task, indices, should_stop)
-
-    def _run_inline(self, task, indices, should_stop) -> Iterator[RolloutResult]:
-        yield from simulate(task, list(indices), should_stop)
 
     def _run_processes(self, task, indices, should_stop) -> Iterator[RolloutResult]:
         ctx = mp.get_context("fork")
@@ -117,6 +143,7 @@ class LocalBackend:
         for p in procs:
             p.start()
         running = set(range(n))
+        expected_left = set(indices)
         failure: str | None = None
         last_message = time.monotonic()
         try:
@@ -144,7 +171,12 @@ class LocalBackend:
                         stop.set()
                     continue
                 last_message = time.monotonic()
+                violation = _protocol_violation(kind, wid, payload, n, task, expected_left)
+                if violation:
+                    failure = failure or violation
+                    break
                 if kind == _RESULT:
+                    expected_left.discard(payload.index)
                     yield payload
                 elif kind == _DONE:
                     running.discard(wid)
@@ -155,11 +187,17 @@ class LocalBackend:
                     stop.set()
         finally:
             stop.set()
+            deadline = time.monotonic() + 5.0
             for p in procs:
-                p.join(timeout=5)
+                p.join(timeout=max(0.0, deadline - time.monotonic()))
+            for p in procs:
                 if p.is_alive():
                     p.terminate()
-                    p.join(timeout=5)
+            for p in procs:
+                p.join(timeout=KILL_GRACE)
+                if p.is_alive():  # ignores SIGTERM (or is stopped): no grace beyond this
+                    p.kill()
+                    p.join(timeout=KILL_GRACE)
             tasks.cancel_join_thread()
             results.cancel_join_thread()
         if failure:

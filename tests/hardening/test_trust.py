@@ -1,0 +1,107 @@
+"""The gate cannot be fooled from inside a controller (issue 11; DESIGN, Trust).
+
+User code runs only in worker processes, one worker included; exit 0 comes only from a
+recorded approve; stdout belongs to clearance; signals and hangs end in exit 4 with the
+campaign's status recorded and the ledger resumable."""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from clearance.evidence import Ledger
+from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli
+
+HOSTILE = "tests.hardening.hostile_controllers:Hostile"
+BASE = ["validate", "--controller", HOSTILE, "--conditions", "paper", "--max-rollouts", "40", "--min-rollouts", "10",
+        "--quiet"]
+
+
+def status_of(path):
+    with Ledger(path, create=False, readonly=True) as led:
+        c = led.campaign()
+        return c.status, led.count(c.id)
+
+
+@pytest.mark.parametrize("mode", ["sys-exit", "os-exit", "keyboard"])
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_controller_cannot_end_the_gate_with_exit_0(tmp_path, mode, workers):
+    ledger = tmp_path / "l.sqlite"
+    proc = run_cli(*BASE, "--workers", workers, "--ledger", str(ledger), env={"CLEARANCE_HOSTILE": mode}, timeout=120)
+    assert_one_line_error(proc, 4, "worker")
+    assert status_of(ledger)[0] == "failed"
+    assert "--resume" in proc.stderr
+
+
+def test_exit_at_import_is_a_load_error_not_a_pass(tmp_path):
+    proc = run_cli(*BASE, "--workers", "1", env={"CLEARANCE_HOSTILE": "exit-at-import"}, timeout=120)
+    assert_one_line_error(proc, 2, "SystemExit")
+
+
+def test_controller_output_never_reaches_stdout(tmp_path):
+    proc = run_cli(*BASE, "--workers", "1", "--json", env={"CLEARANCE_HOSTILE": "print"}, timeout=120)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    payload = json.loads(proc.stdout)  # one parseable object, nothing before or after it
+    assert payload["trials"] >= 10
+    assert "hello from the controller" in proc.stderr and "raw bytes on fd 1" in proc.stderr
+
+
+@pytest.mark.parametrize("mode", ["sigstop", "hang-ignoring-sigterm"])
+def test_a_stuck_single_worker_ends_within_the_stall_timeout(tmp_path, mode):
+    ledger = tmp_path / "l.sqlite"
+    t0 = time.monotonic()
+    proc = run_cli(*BASE, "--workers", "1", "--stall-timeout", "3", "--ledger", str(ledger),
+                   env={"CLEARANCE_HOSTILE": mode}, timeout=60)
+    assert time.monotonic() - t0 < 3 + 15
+    assert_one_line_error(proc, 4, "no rollout finished")
+    assert status_of(ledger)[0] == "failed"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_signals_record_interrupted_and_resume(tmp_path, sig):
+    ledger = tmp_path / "l.sqlite"
+    args = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "400", "--workers", "1",
+            "--quiet", "--ledger", str(ledger)]
+    proc = subprocess.Popen([CLEARANCE, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until rollouts are being recorded
+        time.sleep(0.3)
+        try:
+            if status_of(ledger)[1] >= 5:
+                break
+        except Exception:
+            continue
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 4, err
+    assert "interrupted" in err and "--resume" in err and "Traceback" not in err
+    status, rows = status_of(ledger)
+    assert status == "interrupted" and rows >= 5
+    # No worker outlives the interrupted run.
+    ps = subprocess.run(["pgrep", "-f", str(ledger)], capture_output=True, text=True)
+    assert ps.stdout.strip() == ""
+    done = run_cli(*args, "--resume", timeout=300)
+    assert done.returncode in (0, 1, 3), done.stderr
+    assert status_of(ledger)[1] == 400
+
+
+def test_markup_in_names_is_printed_as_text(tmp_path):
+    import shutil
+
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "models" / "ppo-1M"
+    if not src.exists():
+        pytest.skip("the zoo's PPO-1M is not committed")
+    dst = tmp_path / "policy"
+    shutil.copytree(src, dst)
+    meta = json.loads((dst / "policy.json").read_text())
+    meta["name"] = "ppo[/] [link=https://example.invalid]x[/link]"
+    (dst / "policy.json").write_text(json.dumps(meta))
+    proc = run_cli("validate", "--controller", str(dst), "--max-rollouts", "30", "--workers", "1", timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert "ppo[/] [link=https://example.invalid]x[/link]" in proc.stdout.replace("\n", "")
