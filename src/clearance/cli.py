@@ -921,6 +921,30 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_audit(args: argparse.Namespace) -> int:
+    from clearance.audit import DEFAULT_SAMPLE, audit_ledger
+
+    sample = None if args.all else (args.sample if args.sample is not None else DEFAULT_SAMPLE)
+    result = audit_ledger(args.ledger, campaign_id=args.campaign, sample=sample, seed=args.seed,
+                          workers=args.workers, trust_model_code=args.trust_model_code)
+    payload = {"ledger": args.ledger, "campaign_id": result.campaign_id, "checked": result.checked,
+               "clean": result.clean, "mismatches": result.mismatches}
+
+    def table() -> None:
+        c = console()
+        if result.clean:
+            c.print(f"[bold green]AUDIT CLEAN[/]  {len(result.checked)} rows of campaign {result.campaign_id} "
+                    "re-simulated from their seeds: every field identical")
+        else:
+            c.print(f"[bold red]AUDIT FAILED[/]  {len(result.mismatches)} differences in {len(result.checked)} "
+                    f"re-simulated rows of campaign {result.campaign_id}:")
+            for m in result.mismatches[:50]:
+                c.print("  " + escape(m))
+
+    emit(args, payload, table)
+    return 0 if result.clean else EXIT_RUNTIME_FAILURE
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from clearance.replay import replay_rollout, save_gif
 
@@ -1183,6 +1207,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="report.html")
     add_json_option(p)
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("audit", help="re-simulate recorded rollouts from their seeds and compare every field bitwise")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=_int, help="campaign id (default: the last)")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--sample", type=_int, help="rows drawn at random (default 20)")
+    how.add_argument("--all", action="store_true", help="every row")
+    p.add_argument("--seed", type=_int, help="seed of the row draw (default: fresh OS entropy)")
+    p.add_argument("--workers", type=_int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--trust-model-code", action="store_true", help="as the campaign was run")
+    add_json_option(p)
+    p.set_defaults(func=cmd_audit)
 
     p = sub.add_parser("replay", help="re-run one rollout from its seed, check it, save an animation")
     p.add_argument("ledger")

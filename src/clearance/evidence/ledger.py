@@ -21,7 +21,10 @@ from clearance.errors import LedgerError, expected
 from clearance.evidence.records import RolloutResult
 
 FORMAT = "clearance-ledger"
-SCHEMA_VERSION = 1
+#: 2: every rollout row carries ``seq`` (arrival order) and ``digest``, a SHA-256 chain over
+#: the campaign's identity and each row's content; the campaign row carries ``digest``
+#: (its identity) and ``seal`` (its status and decision, bound to the chain's head).
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -43,7 +46,15 @@ CREATE TABLE IF NOT EXISTS campaigns (
     status TEXT NOT NULL,
     decision TEXT,
     stopping_time INTEGER,
-    summary_json TEXT
+    summary_json TEXT,
+    digest TEXT,
+    seal TEXT
+);
+CREATE TABLE IF NOT EXISTS audits (
+    campaign_id INTEGER NOT NULL REFERENCES campaigns(id),
+    at TEXT NOT NULL,
+    checked_json TEXT NOT NULL,
+    mismatches_json TEXT NOT NULL
 );
 CREATE TABLE IF NOT EXISTS rollouts (
     campaign_id INTEGER NOT NULL REFERENCES campaigns(id),
@@ -59,6 +70,8 @@ CREATE TABLE IF NOT EXISTS rollouts (
     wall_seconds REAL NOT NULL,
     error TEXT,
     extra_json TEXT,
+    seq INTEGER,
+    digest TEXT,
     PRIMARY KEY (campaign_id, idx)
 ) WITHOUT ROWID;
 """
@@ -132,6 +145,7 @@ class Ledger:
             self.path = Path(":memory:")
             self.conn = sqlite3.connect(":memory:", isolation_level=None)
             self.conn.row_factory = sqlite3.Row
+            self.readonly = False
             self._initialize()
             return
         self.path = Path(path)
@@ -146,6 +160,7 @@ class Ledger:
             self._check_header()
         elif not self.path.parent.exists():
             raise LedgerError(expected("a ledger path in an existing directory", str(self.path)))
+        self.readonly = readonly
         self._lock = None if readonly else self._acquire_write_lock()
         try:
             uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
@@ -214,6 +229,9 @@ class Ledger:
         if head != b"SQLite format 3\x00":
             raise LedgerError(expected("a clearance ledger (SQLite file)", f"{self.path} (not SQLite)"))
 
+    schema_version: int | None = SCHEMA_VERSION
+    _heads: dict[int, tuple[int, str]]
+
     def _initialize(self) -> None:
         try:
             with self.conn:
@@ -231,11 +249,19 @@ class Ledger:
         if row is None or row[0] != FORMAT:
             raise LedgerError(expected("a clearance ledger", f"{self.path} (an SQLite file of another kind)"))
         version = self.conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-        if version is None or int(version[0]) != SCHEMA_VERSION:
-            raise LedgerError(expected(f"ledger schema version {SCHEMA_VERSION}", version[0] if version else None))
+        try:
+            self.schema_version = int(version[0]) if version else None
+        except ValueError:
+            self.schema_version = None
+        if self.schema_version not in (1, SCHEMA_VERSION):
+            raise LedgerError(expected(f"ledger schema version 1 or {SCHEMA_VERSION}", version[0] if version else None))
         check = self.conn.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             raise LedgerError(expected("an intact ledger", f"{self.path} (integrity check: {check})"))
+        for c in self.campaigns():
+            verify_campaign(self, c)
+        if self.schema_version == 1 and not self.readonly:
+            migrate_to_chain(self)
 
     def close(self) -> None:
         self.conn.close()
@@ -260,7 +286,12 @@ class Ledger:
              canonical_json(spec), canonical_json(conditions), canonical_json(rule), mode, int(master_seed),
              on_error, canonical_json(versions)),
         )
-        return int(cur.lastrowid)
+        cid = int(cur.lastrowid)
+        row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (cid,)).fetchone()
+        digest = campaign_digest(row)
+        self.conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?",
+                          (digest, f"0:{seal_digest(digest, digest, 'running', None, None, None)}", cid))
+        return cid
 
     def campaign(self, campaign_id: int | None = None) -> Campaign:
         """A campaign by id, or the most recent one."""
@@ -314,22 +345,41 @@ class Ledger:
 
     def set_status(self, campaign_id: int, status: str, *, decision: str | None = None,
                    stopping_time: int | None = None, summary: Mapping[str, Any] | None = None) -> None:
+        summary_json = canonical_json(summary) if summary is not None else None
+        base = self.conn.execute("SELECT digest FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()[0]
+        n, head = self._head(campaign_id)
         self.conn.execute(
-            "UPDATE campaigns SET status = ?, decision = ?, stopping_time = ?, summary_json = ?, updated_at = ? "
-            "WHERE id = ?",
-            (status, decision, stopping_time, canonical_json(summary) if summary is not None else None, _now(),
-             campaign_id),
+            "UPDATE campaigns SET status = ?, decision = ?, stopping_time = ?, summary_json = ?, updated_at = ?, "
+            "seal = ? WHERE id = ?",
+            (status, decision, stopping_time, summary_json, _now(),
+             f"{n}:{seal_digest(base, head, status, decision, stopping_time, summary_json)}", campaign_id),
         )
+
+    def _head(self, campaign_id: int) -> tuple[int, str]:
+        """(next seq, digest of the last row) of a campaign's chain (the campaign digest if empty)."""
+        heads = self.__dict__.setdefault("_heads", {})
+        if campaign_id not in heads:
+            row = self.conn.execute("SELECT seq, digest FROM rollouts WHERE campaign_id = ? ORDER BY seq DESC LIMIT 1",
+                                    (campaign_id,)).fetchone()
+            if row is None or row["seq"] is None:
+                base = self.conn.execute("SELECT digest FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
+                heads[campaign_id] = (0, base[0] if base else "")
+            else:
+                heads[campaign_id] = (int(row["seq"]) + 1, row["digest"])
+        return heads[campaign_id]
 
     # -- rollouts -----------------------------------------------------------------
     def add_rollout(self, campaign_id: int, r: RolloutResult) -> None:
-        """Store one rollout and commit it (autocommit: each statement is its own transaction)."""
-        self.conn.execute(
-            "INSERT INTO rollouts VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (campaign_id, r.index, r.seed, int(r.safe), r.reward, r.length, r.end_reason,
-             canonical_json(r.conditions), canonical_json(r.record), canonical_json(r.flags), r.wall_seconds,
-             r.error, canonical_json(r.extra) if r.extra else None),
-        )
+        """Store one rollout and commit it (autocommit: each statement is its own transaction),
+        chained to the previous row of its campaign."""
+        values = (campaign_id, r.index, r.seed, int(r.safe), r.reward, r.length, r.end_reason,
+                  canonical_json(r.conditions), canonical_json(r.record), canonical_json(r.flags), r.wall_seconds,
+                  r.error, canonical_json(r.extra) if r.extra else None)
+        seq, head = self._head(campaign_id)
+        digest = row_digest(head, values[1:])
+        self.conn.execute("INSERT INTO rollouts VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                          (*values, seq, digest))
+        self._heads[campaign_id] = (seq + 1, digest)
 
     def add_rollouts(self, campaign_id: int, results: Iterable[RolloutResult]) -> None:
         """Many rollouts in one transaction (bulk import, benchmarks)."""
@@ -352,6 +402,24 @@ class Ledger:
                 extra=json.loads(row["extra_json"]) if row["extra_json"] else {},
             )
 
+    def add_audit(self, campaign_id: int, checked: list[int], mismatches: list[str]) -> None:
+        """Record an audit (``clearance audit``): which rows were re-simulated, what differed."""
+        self.conn.execute("CREATE TABLE IF NOT EXISTS audits (campaign_id INTEGER NOT NULL, at TEXT NOT NULL, "
+                          "checked_json TEXT NOT NULL, mismatches_json TEXT NOT NULL)")
+        self.conn.execute("INSERT INTO audits VALUES (?, ?, ?, ?)",
+                          (campaign_id, _now(), canonical_json(checked), canonical_json(mismatches)))
+
+    def last_audit(self, campaign_id: int) -> dict[str, Any] | None:
+        try:
+            row = self.conn.execute("SELECT * FROM audits WHERE campaign_id = ? ORDER BY rowid DESC LIMIT 1",
+                                    (campaign_id,)).fetchone()
+        except sqlite3.OperationalError:  # a ledger that was never audited (schema 1)
+            return None
+        if row is None:
+            return None
+        return {"at": row["at"], "checked": json.loads(row["checked_json"]),
+                "mismatches": json.loads(row["mismatches_json"])}
+
     def count(self, campaign_id: int) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchone()[0])
 
@@ -368,3 +436,105 @@ def _first_difference(row: sqlite3.Row, identity: Mapping[str, Any]) -> tuple[st
 def _short(text: object, n: int = 60) -> str:
     s = str(text)
     return s if len(s) <= n else s[: n - 1] + "…"
+
+
+# -- the digest chain (schema 2) ------------------------------------------------------
+#: The columns of a rollout row its digest covers, in order.
+ROW_COLUMNS = ("idx", "seed", "safe", "reward", "length", "end_reason", "conditions_json", "touchdown_json",
+               "flags_json", "wall_seconds", "error", "extra_json")
+#: The columns of a campaign row its digest covers (its identity; status has the seal).
+CAMPAIGN_COLUMNS = ("id", "created_at", "domain", "controller_name", "controller_sha256", "controller_json",
+                    "spec_json", "conditions_json", "rule_json", "mode", "master_seed", "on_error", "versions_json")
+
+
+def _sha(*parts: Any) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(parts, separators=(",", ":"), default=repr).encode()).hexdigest()
+
+
+def campaign_digest(row: Any) -> str:
+    return _sha("campaign", *(row[c] for c in CAMPAIGN_COLUMNS))
+
+
+def row_digest(previous: str, values: tuple) -> str:
+    """SHA-256 of the previous row's digest and this row's content (floats by repr: exact)."""
+    return _sha(previous, *(repr(v) if isinstance(v, float) else v for v in values))
+
+
+def seal_digest(base: str, head: str, status: str, decision: str | None, stopping_time: int | None,
+                summary_json: str | None) -> str:
+    return _sha("seal", base, head, status, decision, stopping_time, summary_json)
+
+
+def _bad(ledger: Ledger, campaign_id: int, what: str) -> LedgerError:
+    return LedgerError(expected(f"an untampered ledger ({ledger.path}, campaign {campaign_id})", what))
+
+
+def verify_campaign(ledger: Ledger, c: Campaign) -> None:
+    """Check a campaign's chain, seal and row invariants; refuse naming the first bad row.
+
+    Invariants: safe = all(flags); 0 ≤ idx < N_max of its rule; every JSON column parses;
+    with schema 2, each row's digest chains the previous one from the campaign's digest,
+    and the seal binds status, decision and summary to the chain's head. (That each seed
+    is the one the seed tree gives its index is checked where the seed tree is known:
+    ``clearance.validate`` on resume, and ``clearance audit``.)
+    """
+    conn = ledger.conn
+    crow = conn.execute("SELECT * FROM campaigns WHERE id = ?", (c.id,)).fetchone()
+    chained = ledger.schema_version == SCHEMA_VERSION
+    if chained and crow["digest"] != campaign_digest(crow):
+        raise _bad(ledger, c.id, "a campaign row whose identity was changed after it was written")
+    n_max = c.rule.get("max_rollouts") if isinstance(c.rule, dict) else None
+    head = crow["digest"] if chained else ""
+    sealed_at, _, seal = ((crow["seal"] or "") if chained else "").partition(":")
+    heads = {0: head}  # the chain's head after k rows, for the seal
+    order = "seq" if chained else "idx"
+    for k, row in enumerate(conn.execute(f"SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
+        where = f"row {row['idx']}"
+        try:
+            flags = json.loads(row["flags_json"])
+            for col in ("conditions_json", "touchdown_json"):
+                json.loads(row[col])
+            if row["extra_json"]:
+                json.loads(row["extra_json"])
+        except (TypeError, ValueError):
+            raise _bad(ledger, c.id, f"{where} with invalid JSON") from None
+        if not isinstance(flags, dict) or bool(row["safe"]) != all(bool(v) for v in flags.values()):
+            raise _bad(ledger, c.id, f"{where} whose safe flag is not all of its constraint flags")
+        if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
+            raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")
+        if chained:
+            if row["seq"] != k or row["digest"] != row_digest(head, tuple(row[col] for col in ROW_COLUMNS)):
+                raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
+            head = row["digest"]
+            heads[k + 1] = head
+    if chained:
+        # Rows may follow the seal (status "running" is sealed at creation); the seal binds the
+        # status and decision to the chain as it was when they were recorded.
+        at = int(sealed_at) if sealed_at.isdigit() else -1
+        if at not in heads or seal != seal_digest(crow["digest"], heads[at], crow["status"], crow["decision"],
+                                                  crow["stopping_time"], crow["summary_json"]):
+            raise _bad(ledger, c.id, "a status, decision or summary changed after it was recorded")
+
+
+def migrate_to_chain(ledger: Ledger) -> None:
+    """Schema 1 → 2, after ``verify_campaign`` passed on the old rows: add the columns, then
+    chain every campaign's rows in index order (their arrival order was not recorded)."""
+    conn = ledger.conn
+    with conn:
+        conn.execute("BEGIN IMMEDIATE")
+        for table, col in (("campaigns", "digest"), ("campaigns", "seal"), ("rollouts", "seq"),
+                           ("rollouts", "digest")):
+            conn.execute(f"ALTER TABLE {table} ADD COLUMN {col} {'INTEGER' if col == 'seq' else 'TEXT'}")
+        for crow in conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall():
+            head = base = campaign_digest(crow)
+            rows = conn.execute("SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY idx", (crow["id"],)).fetchall()
+            for k, row in enumerate(rows):
+                head = row_digest(head, tuple(row[col] for col in ROW_COLUMNS))
+                conn.execute("UPDATE rollouts SET seq = ?, digest = ? WHERE campaign_id = ? AND idx = ?",
+                             (k, head, crow["id"], row["idx"]))
+            seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
+            conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?", (base, f"{len(rows)}:{seal}", crow["id"]))
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
+    ledger.schema_version = SCHEMA_VERSION

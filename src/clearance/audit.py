@@ -1,0 +1,93 @@
+"""``clearance audit``: re-simulate recorded rollouts from their seeds and compare bitwise.
+
+The digest chain shows a ledger was not edited after it was written; it cannot show that
+what was written is true — a forger who recomputes the chain passes it. The audit can:
+evidence is bitwise reproducible (rollout i is a pure function of the controller, the spec,
+the distribution, the master seed and i), so re-running a row with the recorded controller
+(after checking its hash) must give the same seed, ζ, record, flags, safe, reward, length
+and end reason to the last bit. A forged but self-consistent row cannot survive it.
+
+Rows are drawn with fresh OS entropy unless ``--seed`` is given, so nobody can know in
+advance which rows an audit will check. The re-simulation runs in worker processes, like
+any campaign: the recorded controller's code never runs in the auditing process.
+"""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from clearance.domains import get_domain
+from clearance.conditions import parse_distribution
+from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.records import RolloutResult
+from clearance.policies import load_controller
+from clearance.rollout.engine import RolloutTask
+from clearance.rollout.local import LocalBackend
+from clearance.safety.spec import parse_spec
+from clearance.validate import check_seeds
+
+#: The fields of a row an audit compares (wall time is the only one that may differ).
+FIELDS = ("seed", "conditions", "record", "flags", "safe", "reward", "length", "end_reason", "error")
+DEFAULT_SAMPLE = 20
+
+
+@dataclass(frozen=True)
+class AuditResult:
+    campaign_id: int
+    checked: list[int]
+    mismatches: list[str]
+
+    @property
+    def clean(self) -> bool:
+        return not self.mismatches
+
+
+def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: int | None = DEFAULT_SAMPLE,
+                 seed: int | None = None, workers: int | None = None, trust_model_code: bool = False) -> AuditResult:
+    """Re-simulate ``sample`` random rows (all with ``sample=None``) and record the audit."""
+    with Ledger(path, create=False) as ledger:
+        campaign = ledger.campaign(campaign_id)
+        recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
+        check_seeds(ledger, campaign.id, campaign.master_seed, recorded.values())
+        indices = sorted(recorded)
+        if sample is not None:
+            if sample < 1:
+                raise InvalidInputError(expected("--sample ≥ 1", sample))
+            rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
+            indices = sorted(rng.choice(indices, size=min(sample, len(indices)), replace=False).tolist())
+        domain = get_domain(campaign.domain)
+        controller = load_controller(campaign.controller["spec"], domain, trust_model_code=trust_model_code)
+        if controller.sha256 != campaign.controller["sha256"]:
+            raise LedgerError(expected(f"the controller campaign {campaign.id} ran (sha256 "
+                                       f"{campaign.controller['sha256'][:12]}…)",
+                                       f"{campaign.controller['spec']} with sha256 {controller.sha256[:12]}…"))
+        task = RolloutTask(domain=domain, controller=controller.controller,
+                           conditions=parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"]),
+                           spec=parse_spec(campaign.spec["name"], campaign.spec["constraints"]),
+                           master_seed=campaign.master_seed)
+        replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
+        mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
+        ledger.add_audit(campaign.id, indices, mismatches)
+    return AuditResult(campaign.id, indices, mismatches)
+
+
+def compare(recorded: RolloutResult, replayed: RolloutResult | None) -> list[str]:
+    """Every field that differs, exactly (floats compared bitwise)."""
+    if replayed is None:
+        return [f"row {recorded.index}: not re-simulated"]
+    out = []
+    for field in FIELDS:
+        a, b = getattr(recorded, field), getattr(replayed, field)
+        if a != b:
+            out.append(f"row {recorded.index} {field}: recorded {_short(a)}, re-simulated {_short(b)}")
+    return out
+
+
+def _short(value: object, n: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= n else text[: n - 1] + "…"

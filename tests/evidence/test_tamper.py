@@ -1,0 +1,137 @@
+"""A hand edit cannot turn a reject into an approve (issue 11 items 3–4): the digest chain
+refuses edited rows and campaign fields on every read, and `clearance audit` re-simulates
+rows, which a forged but self-consistent ledger cannot survive."""
+
+import json
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from clearance.evidence.ledger import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
+from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+
+REPO = Path(__file__).resolve().parents[2]
+ARGS = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "40", "--min-rollouts", "30",
+        "--seed", "4", "--workers", "1", "--quiet"]
+
+
+@pytest.fixture
+def rejected(tmp_path):
+    """A decided campaign with failures (the tuned heuristic fails a few of 40 under paper)."""
+    ledger = tmp_path / "l.sqlite"
+    code, out = run_json(*ARGS, "--ledger", str(ledger))
+    assert out["failures"] >= 1, out
+    return ledger, out
+
+
+def edit(ledger, sql, *params):
+    with sqlite3.connect(ledger) as conn:
+        conn.execute(sql, params)
+
+
+def first_failure(ledger):
+    with sqlite3.connect(ledger) as conn:
+        return conn.execute("SELECT idx FROM rollouts WHERE safe = 0 ORDER BY idx LIMIT 1").fetchone()[0]
+
+
+def reads(ledger):
+    return [run_cli("ledger", str(ledger)), run_cli("report", str(ledger), "--out", str(ledger) + ".html"),
+            run_cli("replay", str(ledger), "--index", "0"), run_cli(*ARGS, "--ledger", str(ledger), "--resume"),
+            run_cli("audit", str(ledger))]
+
+
+def test_an_honest_ledger_audits_clean(rejected):
+    ledger, _ = rejected
+    code, out = run_json("audit", str(ledger), "--all")
+    assert code == 0 and out["clean"] and len(out["checked"]) == 40
+
+
+def test_flipping_safe_is_refused_everywhere_naming_the_row(rejected):
+    ledger, _ = rejected
+    bad = first_failure(ledger)
+    edit(ledger, "UPDATE rollouts SET safe = 1 WHERE idx = ?", bad)
+    for proc in reads(ledger):
+        assert_one_line_error(proc, 2, f"row {bad}", "untampered ledger")
+
+
+def test_consistent_flags_still_break_the_chain(rejected):
+    ledger, _ = rejected
+    bad = first_failure(ledger)
+    with sqlite3.connect(ledger) as conn:
+        flags = json.loads(conn.execute("SELECT flags_json FROM rollouts WHERE idx = ?", (bad,)).fetchone()[0])
+        conn.execute("UPDATE rollouts SET safe = 1, flags_json = ? WHERE idx = ?",
+                     (json.dumps(dict.fromkeys(flags, True), sort_keys=True, separators=(",", ":")), bad))
+    assert_one_line_error(run_cli(*ARGS, "--ledger", str(ledger), "--resume"), 2, f"row {bad}", "changed")
+
+
+@pytest.mark.parametrize(("column", "value"), [("master_seed", 5), ("controller_sha256", "0" * 64),
+                                               ("decision", "approve"), ("summary_json", "{}")])
+def test_campaign_edits_are_refused(rejected, column, value):
+    ledger, _ = rejected
+    edit(ledger, f"UPDATE campaigns SET {column} = ?", value)
+    assert_one_line_error(run_cli("ledger", str(ledger)), 2, "untampered ledger")
+
+
+def forge_consistently(ledger):
+    """What a forger who read our code does: flip every failure to a pass and recompute the
+    whole chain and seal. Only re-simulation can tell."""
+    conn = sqlite3.connect(ledger)
+    conn.row_factory = sqlite3.Row
+    with conn:
+        for row in conn.execute("SELECT idx, flags_json FROM rollouts WHERE safe = 0").fetchall():
+            flags = dict.fromkeys(json.loads(row["flags_json"]), True)
+            conn.execute("UPDATE rollouts SET safe = 1, end_reason = 'rest', flags_json = ? WHERE idx = ?",
+                         (json.dumps(flags, sort_keys=True, separators=(",", ":")), row["idx"]))
+        crow = conn.execute("SELECT * FROM campaigns").fetchone()
+        head = crow["digest"]
+        for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
+            head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
+            conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
+        n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
+        seal = seal_digest(crow["digest"], head, crow["status"], "approve", crow["stopping_time"], crow["summary_json"])
+        conn.execute("UPDATE campaigns SET decision = 'approve', seal = ?", (f"{n}:{seal}",))
+    conn.close()
+
+
+def test_a_forged_consistent_ledger_passes_the_chain_but_not_the_audit(rejected):
+    ledger, _ = rejected
+    forge_consistently(ledger)
+    assert run_cli("ledger", str(ledger)).returncode == 0  # self-consistent: the chain cannot tell
+    code, out = run_json("audit", str(ledger), "--all")
+    assert code == 4 and not out["clean"]
+    assert any("safe: recorded True, re-simulated False" in m for m in out["mismatches"])
+
+
+def test_a_schema_1_ledger_is_verified_then_chained(rejected):
+    ledger, _ = rejected
+    with sqlite3.connect(ledger) as conn:  # what a ledger of clearance 0.1 (schema 1) holds
+        for table, col in (("campaigns", "digest"), ("campaigns", "seal"), ("rollouts", "seq"),
+                           ("rollouts", "digest")):
+            conn.execute(f"ALTER TABLE {table} DROP COLUMN {col}")
+        conn.execute("DROP TABLE audits")
+        conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+    assert run_cli("ledger", str(ledger)).returncode == 0  # read-only: verified, not migrated
+    code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: migrates, then audits
+    assert code == 0 and out["clean"]
+    with sqlite3.connect(ledger) as conn:
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
+        assert conn.execute("SELECT COUNT(*) FROM rollouts WHERE digest IS NULL").fetchone()[0] == 0
+    edit(ledger, "UPDATE rollouts SET reward = reward + 1 WHERE idx = 3")
+    assert_one_line_error(run_cli("ledger", str(ledger)), 2, "row 3")
+
+
+def test_audit_refuses_a_changed_controller(tmp_path):
+    import shutil
+
+    src = REPO / "models" / "ppo-1M"
+    if not src.exists():
+        pytest.skip("the zoo's PPO-1M is not committed")
+    policy = tmp_path / "policy"
+    shutil.copytree(src, policy)
+    ledger = tmp_path / "p.sqlite"
+    run_cli("validate", "--controller", str(policy), "--max-rollouts", "30", "--workers", "1", "--ledger", str(ledger))
+    meta = json.loads((policy / "policy.json").read_text())
+    meta["name"] = "swapped"
+    (policy / "policy.json").write_text(json.dumps(meta))
+    assert_one_line_error(run_cli("audit", str(ledger)), 2, "the controller campaign 1 ran")
