@@ -18,6 +18,8 @@ def read_toml(path: str | Path, what: str, allowed_keys: set[str]) -> dict[str, 
         raise ConfigError(expected(f"a readable {what} file", f"{path} ({exc.__class__.__name__})")) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(expected(f"a valid TOML {what} file", f"{path}: {exc}")) from None
+    except RecursionError:
+        raise ConfigError(expected(f"a {what} file nested a reasonable depth", str(path))) from None
     unknown = sorted(set(data) - allowed_keys)
     if unknown:
         raise ConfigError(expected(f"only the keys {', '.join(sorted(allowed_keys))} in a {what} file", unknown[0]))

@@ -639,6 +639,25 @@ def print_design(p: dict[str, Any], req) -> None:
             f"in {sr['seconds']:.1f} s" + (f"; written to {escape(p['out'])}" if "out" in p else ""))
 
 
+def check_output_beside_ledger(out: Path, ledger: Path, force: bool, what: str) -> None:
+    """An output never lands on evidence: not the ledger (nor its -wal/-shm/.lock), and not
+    an existing file without --force; checked before any work."""
+    real = ledger.resolve()
+    if out.resolve() in {real, *(real.with_name(real.name + s) for s in ("-wal", "-shm", ".lock"))}:
+        raise InvalidInputError(expected(f"a {what} path other than the ledger", str(out)))
+    if out.exists() and out.is_file() and _is_ledger(out):
+        raise InvalidInputError(expected(f"a {what} path that is not a ledger", str(out)))
+    _check_new_output(out, force, what)
+
+
+def _is_ledger(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(16) == b"SQLite format 3\x00"
+    except OSError:
+        return False
+
+
 def _check_new_output(path: Path, force: bool, what: str) -> None:
     """An output path is checked before any work: its directory exists, and an existing file
     is replaced only with --force (and never when it is a ledger)."""
@@ -829,6 +848,8 @@ def cmd_ledger(args: argparse.Namespace) -> int:
     path = Path(args.ledger)
     if not path.is_file():
         raise InvalidInputError(expected("an existing ledger file", str(path)))
+    if args.export:
+        check_output_beside_ledger(Path(args.export), path, args.force, "export")
     with Ledger(path, create=False, readonly=True) as ledger:
         campaigns = ledger.campaigns()
         if args.export:
@@ -872,7 +893,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                       seed=args.seed, out=Path(args.out), n_envs=args.n_envs, resume=args.resume,
                       threads=args.threads, objective=args.objective,
                       hyperparameters=parse_overrides(args.hp or []),
-                      shaping=shaping_parameters(parse_overrides(args.shaping or [])))
+                      shaping=shaping_parameters(parse_overrides(args.shaping or [])),
+                      warm_start=args.warm_start, run_name=args.run_name)
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
@@ -916,6 +938,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     ledger = Path(args.ledger)
     if not ledger.is_file():
         raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
     out = write_report(ledger, args.out, args.campaign)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
     return 0
@@ -953,6 +976,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise InvalidInputError(expected("an existing ledger file", str(ledger)))
     if args.index < 0:
         raise InvalidInputError(expected("a rollout index ≥ 0", args.index))
+    if args.out:
+        check_output_beside_ledger(Path(args.out), ledger, args.force, "animation")
     rep = replay_rollout(ledger, args.index, args.campaign, every=args.every,
                          trust_model_code=args.trust_model_code)
     out = save_gif(rep.frames, args.out) if args.out else None
@@ -1160,6 +1185,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("ledger")
     p.add_argument("--campaign", type=_int, help="campaign id (default: the last)")
     p.add_argument("--export", help="write the campaign's rollouts to OUT.csv or OUT.json")
+    p.add_argument("--force", action="store_true", help="replace an existing --export file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_ledger)
 
@@ -1176,6 +1202,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objective", choices=["reward", "spec", "lagrangian"], default="reward",
                    help="reward: the domain's reward (the reward zoo); spec: plus shaping from the safety spec "
                         "(the safe zoo, safe-ALGO-…); lagrangian: spec plus learned per-constraint multipliers")
+    p.add_argument("--warm-start", metavar="CONTROLLER",
+                   help="behaviour-clone this built-in controller (with DAgger) before RL, e.g. tuned-heuristic")
+    p.add_argument("--run-name", help="the run's name in the manifest and its checkpoints' prefix "
+                                      "(default: ppo, safe-ppo, lagrangian-ppo by objective)")
     p.add_argument("--shaping", action="append", metavar="KEY=VALUE",
                    help="override one shaping parameter of --objective spec/lagrangian (repeatable), e.g. "
                         "--shaping safe_bonus=200 --shaping multiplier_lr=0.2")
@@ -1205,6 +1235,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("ledger")
     p.add_argument("--campaign", type=_int, help="campaign id (default: the last)")
     p.add_argument("--out", required=True, help="report.html")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_report)
 
@@ -1225,6 +1256,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--index", type=_int, required=True)
     p.add_argument("--campaign", type=_int)
     p.add_argument("--out", help="rollout.gif")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     p.add_argument("--every", type=_int, default=2, help="keep a frame every N steps (default 2)")
     p.add_argument("--trust-model-code", action="store_true")
     add_json_option(p)

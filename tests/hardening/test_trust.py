@@ -67,14 +67,14 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
             "--quiet", "--ledger", str(ledger)]
     proc = subprocess.Popen([CLEARANCE, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # wait until rollouts are being recorded
+    deadline, recording = time.monotonic() + 180, False
+    while time.monotonic() < deadline and not recording:  # wait until rollouts are being recorded
         time.sleep(0.3)
         try:
-            if status_of(ledger)[1] >= 5:
-                break
-        except Exception:
+            recording = status_of(ledger)[1] >= 5
+        except Exception:  # not created yet
             continue
+    assert recording, "the campaign never started recording"
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 4, err

@@ -148,8 +148,12 @@ class Ledger:
             self.readonly = False
             self._initialize()
             return
-        self.path = Path(path)
+        given = Path(path)
+        # Locks and checks act on the real file: a symlink to a ledger is that ledger.
+        self.path = given.resolve() if given.is_symlink() else given
         exists = self.path.exists()
+        if exists and not (self.path.is_file() or self.path.is_dir()):
+            raise LedgerError(expected("a regular file as the ledger", f"{given} (a FIFO, device or socket)"))
         if not exists and not create:
             raise LedgerError(expected("an existing ledger file", str(self.path)))
         if exists and self.path.is_dir():
@@ -195,8 +199,9 @@ class Ledger:
         """
         import fcntl
 
-        lock_path = self.path.with_name(self.path.name + ".lock")
-        key = str(lock_path.resolve())
+        real = self.path.resolve()
+        lock_path = real.with_name(real.name + ".lock")
+        key = str(lock_path)
         if key in _HELD:
             raise LedgerError(expected("a ledger no other writer has open", f"{self.path} (open in this process)"))
         try:
@@ -246,6 +251,11 @@ class Ledger:
             row = self.conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
         except sqlite3.DatabaseError:
             row = None
+        if row is None and not self.readonly and self._holds_nothing():
+            # A creation that was interrupted (a signal, a full disk) before the schema was
+            # committed left an SQLite file with no tables: no evidence in it, start afresh.
+            self._initialize()
+            return
         if row is None or row[0] != FORMAT:
             raise LedgerError(expected("a clearance ledger", f"{self.path} (an SQLite file of another kind)"))
         version = self.conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
@@ -262,6 +272,12 @@ class Ledger:
             verify_campaign(self, c)
         if self.schema_version == 1 and not self.readonly:
             migrate_to_chain(self)
+
+    def _holds_nothing(self) -> bool:
+        try:
+            return self.conn.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0] == 0
+        except sqlite3.DatabaseError:
+            return False
 
     def close(self) -> None:
         self.conn.close()

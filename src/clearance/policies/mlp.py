@@ -129,6 +129,8 @@ def load_exported(directory: str | Path) -> MLPPolicy:
         raise ControllerLoadError(expected("a readable policy.json", f"{js} ({exc.__class__.__name__})")) from None
     except json.JSONDecodeError as exc:
         raise ControllerLoadError(expected("valid JSON in policy.json", f"{js}: {exc.msg}")) from None
+    except RecursionError:
+        raise ControllerLoadError(expected("policy.json nested a reasonable depth", str(js))) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ControllerLoadError(expected(f"policy.json of format {FORMAT!r}", meta.get("format") if isinstance(meta, dict) else meta))
     try:

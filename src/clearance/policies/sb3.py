@@ -56,6 +56,11 @@ def _sequential_layers(state: dict[str, np.ndarray], prefix: str) -> list[tuple[
     return [(state[f"{prefix}.{i}.weight"], state[f"{prefix}.{i}.bias"]) for i in idx]
 
 
+#: Inflated size limits of an SB3 zip's members (a zip bomb is refused before it is read).
+MAX_DATA_BYTES = 64 << 20
+MAX_WEIGHTS_BYTES = 1 << 30
+
+
 def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
     """A numpy MLPPolicy from a SB3 zip, without unpickling anything."""
     path = Path(path)
@@ -69,9 +74,16 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
         names = set(zf.namelist())
         if not {"data", "policy.pth"} <= names:
             raise ControllerLoadError(expected("a SB3 zip with data and policy.pth", f"{path} holding {sorted(names)[:4]}"))
+        for member, limit in (("data", MAX_DATA_BYTES), ("policy.pth", MAX_WEIGHTS_BYTES)):
+            size = zf.getinfo(member).file_size  # as declared; checked before anything is inflated
+            if size > limit:
+                raise ControllerLoadError(expected(f"a SB3 zip whose {member} inflates to ≤ {limit >> 20} MiB",
+                                                   f"{size >> 20} MiB in {path}"))
         try:
             data = json.loads(zf.read("data"))
             raw = zf.read("policy.pth")
+        except RecursionError:
+            raise ControllerLoadError(expected("SB3 zip data nested a reasonable depth", f"{path}")) from None
         except (json.JSONDecodeError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError) as exc:
             raise ControllerLoadError(expected("a readable SB3 zip", f"{path} ({exc.__class__.__name__})")) from None
         version = zf.read("_stable_baselines3_version").decode(errors="replace") if "_stable_baselines3_version" in names else "?"

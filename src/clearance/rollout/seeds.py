@@ -34,8 +34,9 @@ class RolloutSeeds:
 
 
 def check_master_seed(seed: object) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
-        raise InvalidInputError(expected("a master seed: an integer ≥ 0", seed))
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**63:
+        # The ledger stores it as SQLite's 64-bit signed INTEGER.
+        raise InvalidInputError(expected("a master seed: an integer in [0, 2**63)", seed))
     return int(seed)
 
 

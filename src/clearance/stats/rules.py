@@ -156,8 +156,15 @@ def _thresholds(rule: DecisionRule) -> Thresholds:
     return Thresholds(approve_min=approve_min, reject_max=reject_max)
 
 
+#: The largest horizon a rule accepts: the exact programmes are O(N_max · band) and answer in
+#: about a second at 10⁴; 10⁵ bounds any command's time to minutes, not hours.
+MAX_HORIZON = 100_000
+
+
 def _check_horizon(min_rollouts: object, max_rollouts: object) -> tuple[int, int]:
     n_max = check_count("max rollouts", max_rollouts, minimum=1)
+    if n_max > MAX_HORIZON:
+        raise InvalidInputError(expected(f"max rollouts ≤ {MAX_HORIZON}", n_max))
     n_min = check_count("min rollouts", min_rollouts, minimum=1)
     if n_min > n_max:
         raise InvalidInputError(expected(f"min rollouts ≤ max rollouts = {n_max}", n_min))
@@ -241,6 +248,8 @@ class _FixedNRule(DecisionRule):
     def __init__(self, p0: float, rollouts: int) -> None:
         self.p0 = check_open_unit("p0", p0)
         n = check_count("rollouts", rollouts, minimum=1)
+        if n > MAX_HORIZON:
+            raise InvalidInputError(expected(f"rollouts ≤ {MAX_HORIZON}", n))
         self.min_rollouts = self.max_rollouts = n
 
     @abstractmethod
@@ -342,6 +351,9 @@ class SuccessRunRule(DecisionRule):
     def __init__(self, reliability: float = 0.95, confidence: float = 0.95) -> None:
         self.p0 = check_open_unit("reliability", reliability)
         self.confidence = check_open_unit("confidence", confidence)
+        if math.log1p(-self.confidence) / math.log(self.p0) > MAX_HORIZON:
+            raise InvalidInputError(expected(f"a success run of ≤ {MAX_HORIZON} rollouts",
+                                             f"reliability {self.p0:g} at confidence {self.confidence:g}"))
         self.max_rollouts = success_run_length(self.p0, self.confidence)
         self.min_rollouts = 1
 

@@ -63,6 +63,10 @@ class TrainConfig:
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     objective: str = "reward"
     shaping: ShapingParameters = field(default_factory=ShapingParameters)
+    #: A built-in controller of the domain to behaviour-clone (with DAgger) before RL.
+    warm_start: str | None = None
+    #: The run's name (manifest key and checkpoint prefix); default from the objective.
+    run_name: str | None = None
 
     def __post_init__(self) -> None:
         if self.algo not in HYPERPARAMETERS:
@@ -89,6 +93,8 @@ class TrainConfig:
     def run(self) -> str:
         """The run's key in the manifest and its checkpoints' prefix: ``ppo`` for the reward
         zoo, ``safe-ppo`` / ``lagrangian-ppo`` for the safety-aware ones."""
+        if self.run_name:
+            return self.run_name
         return self.algo if self.objective == "reward" else f"{RUN_PREFIX[self.objective]}-{self.algo}"
 
     def settings(self) -> dict[str, Any]:
@@ -98,6 +104,8 @@ class TrainConfig:
         if self.objective != "reward":  # the reward zoo's manifest stays as it was written
             settings["objective"] = self.objective
             settings["shaping"] = self.shaping.describe()
+        if self.warm_start:
+            settings["warm_start"] = self.warm_start
         return settings
 
 
@@ -230,6 +238,8 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     else:
         model = _new_model(algo_cls, cfg, hp, vec)
     run = existing or {"settings": cfg.settings(), "notes": [], "wall_seconds": 0.0}
+    if start_from is None and cfg.warm_start:
+        run["warm_start"] = _warm_start(cfg, model, domain, conditions, spec)
     run["settings"] = cfg.settings()
     run["timesteps"] = cfg.timesteps
     run["seed_stream"] = ("training environments draw from SeedSequence(seed, spawn_key=(2**31 + 7, rank, "
@@ -264,6 +274,23 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     finally:
         vec.close()
     return manifest
+
+
+def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, Any]:
+    from clearance.train.env import TestbedEnv
+    from clearance.train.warmstart import WarmStart, behaviour_clone
+
+    builtins = domain.builtin_controllers()
+    if cfg.warm_start not in builtins:
+        raise InvalidInputError(expected(f"a warm-start controller among {sorted(builtins)}", cfg.warm_start))
+    if cfg.algo != "ppo":
+        raise InvalidInputError(expected("--warm-start with --algo ppo", cfg.algo))
+
+    def make_env(rank: int):
+        return TestbedEnv(domain, conditions, spec, cfg.seed, rank)
+
+    return behaviour_clone(model, make_env, builtins[cfg.warm_start](), WarmStart(cfg.warm_start),
+                           log=lambda m: print(m, flush=True))
 
 
 def _note(manifest: dict[str, Any], algo: str, text: str) -> None:
