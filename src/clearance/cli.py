@@ -94,9 +94,10 @@ def parse_p_grid(text: str) -> list[float]:
         raise InvalidInputError(expected("a p-grid with START ≤ STOP and STEP > 0", text))
     if start < 0 or stop > 1:
         raise InvalidInputError(expected("a p-grid inside [0, 1]", text))
-    count = int(math.floor((stop - start) / step + 1e-9)) + 1
-    if count > 100_000:
+    span = (stop - start) / step
+    if not math.isfinite(span) or span >= 100_000:
         raise InvalidInputError(expected("a p-grid of at most 100000 points", text))
+    count = int(math.floor(span + 1e-9)) + 1
     return [min(stop, start + k * step) for k in range(count)]
 
 
@@ -708,6 +709,8 @@ def _check_ledger_target(args: argparse.Namespace) -> None:
 def cmd_validate(args: argparse.Namespace) -> int:
     from clearance.validate import CampaignSettings
 
+    if args.campaign is not None and not args.resume:
+        raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
     rule = bayes_rule_from_args(args)
     calibration = None
     if args.calibrate_alpha is not None:

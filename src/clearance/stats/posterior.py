@@ -12,11 +12,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
+from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import (
     check_counts,
     check_open_unit,
     check_positive_finite,
 )
+
+
+#: The largest prior pseudo-count accepted.
+MAX_PRIOR_WEIGHT = 1e9
 
 
 @dataclass(frozen=True)
@@ -31,8 +36,11 @@ class BetaPrior:
     beta: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "alpha", check_positive_finite("prior alpha", self.alpha))
-        object.__setattr__(self, "beta", check_positive_finite("prior beta", self.beta))
+        for name in ("alpha", "beta"):
+            value = check_positive_finite(f"prior {name}", getattr(self, name))
+            if value > MAX_PRIOR_WEIGHT:  # a prior worth more than 10⁹ rollouts is no prior: it overflows
+                raise InvalidInputError(expected(f"prior {name} ≤ {MAX_PRIOR_WEIGHT:g}", value))
+            object.__setattr__(self, name, value)
 
     def update(self, successes: int, trials: int) -> Posterior:
         """Conjugate update after S successes in n trials (eq:beta_posterior)."""
