@@ -9,6 +9,7 @@ in the ledger and never change the decision. A rollout that errored counts as un
 from __future__ import annotations
 
 import platform
+import sqlite3
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -186,6 +187,15 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
         except KeyboardInterrupt:
             ledger.set_status(cid, "interrupted")
             raise
+        except sqlite3.OperationalError as exc:
+            if "full" not in str(exc):
+                raise
+            try:
+                ledger.set_status(cid, "failed")
+            except sqlite3.OperationalError:
+                pass  # the status stays "running"; the rows written so far are intact
+            raise RuntimeFailure(f"disk full at row {len(known) + new_rows}: free space and run the same command "
+                                 "with --resume") from None
         except RuntimeFailure:
             ledger.set_status(cid, "failed")
             raise

@@ -135,3 +135,52 @@ def test_audit_refuses_a_changed_controller(tmp_path):
     meta["name"] = "swapped"
     (policy / "policy.json").write_text(json.dumps(meta))
     assert_one_line_error(run_cli("audit", str(ledger)), 2, "the controller campaign 1 ran")
+
+
+def test_disk_full_mid_campaign_is_exit_4_with_a_resume_hint(tmp_path, monkeypatch):
+    from clearance.domains import get_domain, load_conditions
+    from clearance.errors import RuntimeFailure
+    from clearance.evidence import Ledger
+    from clearance.policies import load_controller
+    from clearance.stats import BayesianRule
+    from clearance.validate import CampaignSettings, run_campaign
+
+    real_add = Ledger.add_rollout
+    calls = {"n": 0}
+
+    def filling_disk(self, cid, r):  # what SQLite raises once the disk is full
+        calls["n"] += 1
+        if calls["n"] > 7:
+            raise sqlite3.OperationalError("database or disk is full")
+        real_add(self, cid, r)
+
+    monkeypatch.setattr(Ledger, "add_rollout", filling_disk)
+    d = get_domain()
+    s = CampaignSettings(domain=d, controller=load_controller("tuned-heuristic", d),
+                         conditions=load_conditions(d, "paper"), spec=d.default_spec(),
+                         rule=BayesianRule(min_rollouts=10, max_rollouts=20), fixed=True, workers=1,
+                         ledger=tmp_path / "l.sqlite")
+    with pytest.raises(RuntimeFailure, match=r"disk full at row 7: free space and run the same command with --resume"):
+        run_campaign(s)
+    monkeypatch.setattr(Ledger, "add_rollout", real_add)
+    with Ledger(tmp_path / "l.sqlite", create=False, readonly=True) as led:
+        assert led.campaign().status == "failed" and led.count(1) == 7
+    s.resume = True
+    assert run_campaign(s).payload["trials"] == 20
+
+
+def test_a_ledger_on_a_read_only_medium_is_read_as_immutable(tmp_path, monkeypatch):
+    import clearance.evidence.ledger as ledger_mod
+    from clearance.evidence import Ledger
+
+    path = tmp_path / "l.sqlite"
+    code, _ = run_json(*ARGS, "--ledger", str(path))
+    assert not (tmp_path / "l.sqlite-shm").exists()
+    monkeypatch.setattr(ledger_mod.os, "access", lambda p, mode: False)  # root writes anywhere: pretend
+    opened = []
+    real_connect = sqlite3.connect
+    monkeypatch.setattr(ledger_mod.sqlite3, "connect",
+                        lambda target, *a, **kw: opened.append(target) or real_connect(target, *a, **kw))
+    with Ledger(path, create=False, readonly=True) as led:
+        assert led.count(1) == 40
+    assert opened and "immutable=1" in opened[0]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import os
 import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -168,6 +169,10 @@ class Ledger:
         self._lock = None if readonly else self._acquire_write_lock()
         try:
             uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
+            if readonly and not os.access(self.path.parent, os.W_OK):
+                # A read-only medium: SQLite cannot make the -shm it wants for WAL; nothing
+                # can change the file there, so it may be read as immutable.
+                uri += "&immutable=1"
             self.conn = sqlite3.connect(uri, uri=True, timeout=5.0, isolation_level=None)
             self.conn.row_factory = sqlite3.Row
             if not readonly:

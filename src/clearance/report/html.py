@@ -68,6 +68,15 @@ def rule_of(campaign: Campaign) -> BayesianRule:
                         r["min_rollouts"], r["max_rollouts"])
 
 
+def _audit_text(audit: dict | None) -> str:
+    if audit is None:
+        return "never audited: run clearance audit LEDGER"
+    n, bad = len(audit["checked"]), audit["mismatches"]
+    if not bad:
+        return f"{audit['at']}: {n} rows re-simulated from their seeds, every field identical"
+    return f"{audit['at']}: FAILED, {len(bad)} differences in {n} re-simulated rows (first: {bad[0]})"
+
+
 def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
     campaign = ledger.campaign(campaign_id)
     results = list(ledger.rollouts(campaign.id))
@@ -111,6 +120,7 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
         {"quantity": "domain / conditions / spec", "value": f"{campaign.domain} / "
                                                            f"{campaign.conditions.get('name')} / {campaign.spec.get('name')}"},
         {"quantity": "software", "value": ", ".join(f"{k} {v}" for k, v in campaign.versions.items())},
+        {"quantity": "last audit (clearance audit)", "value": _audit_text(ledger.last_audit(campaign.id))},
     ]
     parts.append("<h2>Evidence</h2>" + _table(evidence))
 
