@@ -35,6 +35,7 @@ from clearance.errors import (
     EXIT_RUNTIME_FAILURE,
     ClearanceError,
     InvalidInputError,
+    RuntimeFailure,
     expected,
 )
 
@@ -711,6 +712,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     if args.campaign is not None and not args.resume:
         raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
+    if args.json_out:
+        _check_new_output(Path(args.json_out), True, "--json-out file")
+        if args.ledger and Path(args.json_out).resolve() == Path(args.ledger).resolve():
+            raise InvalidInputError(expected("a --json-out path other than the ledger", args.json_out))
     rule = bayes_rule_from_args(args)
     calibration = None
     if args.calibrate_alpha is not None:
@@ -729,8 +734,26 @@ def cmd_validate(args: argparse.Namespace) -> int:
         payload["calibration"] = calibration
     if not args.trajectory:
         payload = {k: v for k, v in payload.items() if k not in ("trajectory", "seeds")}
+    if args.json_out:
+        write_json_atomically(Path(args.json_out), payload)
     emit(args, payload, lambda: print_validation(summary.payload))
     return DECISION_EXIT[summary.decision]
+
+
+def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:
+    """``--json-out``: the verdict object written whole or not at all (write, fsync, rename)."""
+    import os
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(payload, indent=2, default=_json_default) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise RuntimeFailure(expected(f"a writable --json-out {path}", exc.__class__.__name__)) from None
 
 
 def calibrate(rule, alpha: float):
@@ -1153,6 +1176,7 @@ def build_parser() -> argparse.ArgumentParser:
                                         "paper for lunar-lander: nominal | paper | stress)")
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
     add_rule_options(p)
+    p.add_argument("--json-out", metavar="FILE", help="also write the --json object to FILE (atomically)")
     p.add_argument("--calibrate-alpha", type=_float, metavar="ALPHA",
                    help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")

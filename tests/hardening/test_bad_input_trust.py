@@ -98,3 +98,23 @@ def test_a_fifo_is_not_a_ledger(tmp_path):
     os.mkfifo(fifo)
     assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(fifo),
                                   timeout=30), 2, "FIFO")
+
+
+@pytest.mark.parametrize(("table", "column", "value"), [("campaigns", "rule_json", "{bad"),
+                                                        ("rollouts", "flags_json", "[unclosed")])
+def test_invalid_json_in_a_ledger_is_one_line(ledger, table, column, value):
+    import sqlite3
+
+    with sqlite3.connect(ledger) as conn:
+        conn.execute(f"UPDATE {table} SET {column} = ?", (value,))
+    for args in (["ledger", str(ledger)], ["report", str(ledger), "--out", str(ledger) + ".html"]):
+        assert_one_line_error(run_cli(*args), 2, "untampered ledger")
+
+
+def test_json_out_is_the_verdict_written_whole(tmp_path):
+    out = tmp_path / "verdict.json"
+    proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json", "--json-out", str(out))
+    assert json.loads(out.read_text()) == json.loads(proc.stdout)
+    assert not list(tmp_path.glob(".*.tmp"))
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
+                                  str(tmp_path / "missing" / "v.json")), 2, "an existing directory")

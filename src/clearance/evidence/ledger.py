@@ -332,6 +332,14 @@ class Ledger:
 
     @staticmethod
     def _campaign(row: sqlite3.Row) -> Campaign:
+        try:
+            return Ledger._parse_campaign(row)
+        except (TypeError, ValueError, RecursionError):
+            raise LedgerError(expected(f"an untampered ledger (campaign {row['id']})",
+                                       "a campaign row with invalid JSON")) from None
+
+    @staticmethod
+    def _parse_campaign(row: sqlite3.Row) -> Campaign:
         return Campaign(
             id=row["id"], domain=row["domain"], controller=json.loads(row["controller_json"]),
             spec=json.loads(row["spec_json"]), conditions=json.loads(row["conditions_json"]),
