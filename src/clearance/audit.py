@@ -29,7 +29,7 @@ from clearance.policies import load_controller
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
 from clearance.safety.spec import parse_spec
-from clearance.validate import check_seeds
+from clearance.rollout.seeds import check_seeds
 
 #: The fields of a row an audit compares (wall time is the only one that may differ).
 FIELDS = ("seed", "conditions", "record", "flags", "safe", "reward", "length", "end_reason", "error")
@@ -53,7 +53,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
     with Ledger(path, create=False) as ledger:
         campaign = ledger.campaign(campaign_id)
         recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
-        check_seeds(ledger, campaign.id, campaign.master_seed, recorded.values())
+        check_seeds(f"{ledger.path}, campaign {campaign.id}", campaign.master_seed, recorded.values())
         indices = sorted(recorded)
         if sample is not None:
             if sample < 1:

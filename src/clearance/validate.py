@@ -25,7 +25,7 @@ from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import check_master_seed
+from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import BayesianRule, Decision, run_sequential
 
@@ -145,7 +145,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
                                        s.on_error))
         cid = campaign.id
         known = {r.index: r for r in ledger.rollouts(cid)}
-        check_seeds(ledger, cid, s.master_seed, known.values())
+        check_seeds(f"{ledger.path}, campaign {cid}", s.master_seed, known.values())
     else:
         cid = ledger.create_campaign(
             domain=s.domain_ref, controller=s.controller.describe(), spec=s.spec.describe(),
@@ -217,16 +217,6 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
                       decision=payload["decision"], stopping_time=payload["stopping_time"],
                       summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
     return CampaignSummary(payload, results)
-
-
-def check_seeds(ledger: Ledger, campaign_id: int, master_seed: int, rows) -> None:
-    """Every stored row's seed is the one the campaign's seed tree gives its index."""
-    from clearance.rollout.seeds import rollout_seeds
-
-    for r in sorted(rows, key=lambda r: r.index):
-        if r.seed != rollout_seeds(master_seed, r.index).env_seed:
-            raise LedgerError(expected(f"an untampered ledger ({ledger.path}, campaign {campaign_id})",
-                                       f"row {r.index} whose seed is not the one its index and master seed give"))
 
 
 def ledger_path_is_memory(ledger: Ledger) -> bool:

@@ -125,6 +125,22 @@ def training_progression(timesteps: Sequence[float], reward: Sequence[float], su
     return ax
 
 
+def capability_by_run(runs: Mapping[str, Sequence[tuple[float, float]]], p0: float, ax=None):
+    """Capability (reference posterior mean) against training timesteps, one line per run."""
+    ax = _ax(ax)
+    for i, (run, points) in enumerate(runs.items()):
+        t, c = zip(*sorted(points))
+        ax.plot(np.asarray(t) / 1e6, c, marker="o", color=COLORS[i % len(COLORS)], label=run)
+    ax.axhline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("training timesteps (millions)")
+    ax.set_ylabel("capability (reference posterior mean)")
+    ax.set_title("Training progression: reward zoo vs safety-aware training")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
 def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax=None):
     """P(approve | p) for several rules; p shape (P,), each curve shape (P,)."""
     ax = _ax(ax)

@@ -127,13 +127,24 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     figure("posterior_evolution", figures.approval_trajectories(traj, rule))
     # The rejected checkpoints' q_n lives near 0: a symmetric-log axis shows them apart.
     figure("posterior_evolution_log", figures.approval_trajectories(traj, rule, log=True))
-    ppo = [ev for ev in evidence if ev.entry.algo == "ppo"] or [ev for ev in evidence if ev.entry.algo != "baseline"]
+    ppo = ([ev for ev in evidence if ev.entry.reward_zoo and ev.entry.algo == "ppo"]
+           or [ev for ev in evidence if ev.entry.algo != "baseline"])
     figure("reward_vs_safety", figures.reward_vs_safety({ev.entry.name: [r.reward for r in ev.fixed_results] for ev in ppo},
                                                         {ev.entry.name: [r.safe for r in ev.fixed_results] for ev in ppo}))
     figure("approval_boundary", figures.approval_boundary_plot(rule, rule.max_rollouts))
     figure("training_progression", figures.training_progression(
         [ev.entry.timesteps for ev in ppo], [ev.fixed["mean_reward"] for ev in ppo],
         [ev.fixed["empirical_success_rate"] for ev in ppo], [ev.fixed["approval_probability"] for ev in ppo]))
+
+    zoo_rows = zoo_comparison_rows(evidence)
+    if len({r["run"] for r in zoo_rows}) > 1:
+        table("zoo_comparison", zoo_rows, "Reward zoo vs safety-aware zoos per training budget: reward, capability "
+              "(reference campaign), sequential decision and stopping time")
+        runs = {}
+        for ev in evidence:
+            if ev.entry.algo != "baseline":
+                runs.setdefault(ev.entry.run, []).append((ev.entry.timesteps, ev.reference["posterior_mean"]))
+        figure("training_progression_zoos", figures.capability_by_run(runs, p0))
 
     # -- operating characteristics of the rule and its comparators ----------------------------
     rules = {
@@ -211,8 +222,12 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     b = np.array([ev.reference["posterior_beta"] for ev in evidence])
     pbest = probability_best(a, b)
     rank_rows = sorted(({"controller": ev.entry.name, "reference S/n": f"{ev.reference['successes']}/{ev.reference['trials']}",
+                         "posterior mean": ev.reference["posterior_mean"],
                          "P(p ≥ p0)": ev.reference["approval_probability"], "P(best)": float(pb)}
-                        for ev, pb in zip(evidence, pbest)), key=lambda r: -r["P(best)"])
+                        for ev, pb in zip(evidence, pbest)),
+                       # Ties in P(best) and P(p ≥ p0) (both ≈ 0 for weak checkpoints) fall back to the
+                       # posterior mean, so 88/1000 ranks above 30/1000.
+                       key=lambda r: (-r["P(best)"], -r["P(p ≥ p0)"], -r["posterior mean"]))
     table("ranking", rank_rows, "Ranking across checkpoints (reference evidence)")
 
     # -- per-controller reports ----------------------------------------------------------------
@@ -231,6 +246,53 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     (out / "index.html").write_text(_index_html(cfg, written, readme))
     return {"controllers": [ev.entry.name for ev in evidence], "strongest": best.entry.name, **written,
             "sequential_outcomes": seq_rows, "summary": summary_rows, "ranking": rank_rows}
+
+
+def safe_zoo_lines(evidence, p0: float) -> list[str]:
+    """What the safety-aware runs show, with numbers: per run the capability range, the
+    decisions, Spearman's ρ of capability against budget; the strongest checkpoint overall."""
+    from scipy.stats import spearmanr
+
+    lines = []
+    runs: dict[str, list] = {}
+    for ev in evidence:
+        if ev.entry.algo != "baseline" and not ev.entry.reward_zoo:
+            runs.setdefault(ev.entry.run, []).append(ev)
+    for run, evs in runs.items():
+        evs.sort(key=lambda ev: ev.entry.timesteps)
+        caps = [ev.reference["posterior_mean"] for ev in evs]
+        rho = spearmanr([ev.entry.timesteps for ev in evs], caps).statistic if len(evs) > 2 else float("nan")
+        decisions = ", ".join(f"{ev.entry.name} {ev.sequential['decision']} at {ev.sequential['stopping_time']}"
+                              for ev in evs)
+        lines.append(f"- Run `{run}` ({len(evs)} checkpoints): capability {min(caps):.3f}–{max(caps):.3f} "
+                     f"(first {caps[0]:.3f}, last {caps[-1]:.3f}; Spearman ρ against budget {rho:.2f}); "
+                     f"below 0.8: {sum(c < 0.8 for c in caps)}, in [0.88, 0.97): "
+                     f"{sum(0.88 <= c < 0.97 for c in caps)}, ≥ 0.97: {sum(c >= 0.97 for c in caps)}. "
+                     f"Sequential: {decisions}.")
+    safe = [ev for evs in runs.values() for ev in evs]
+    if safe:
+        best = max(safe, key=lambda ev: ev.reference["posterior_mean"])
+        lo, hi = best.reference["credible_interval"]
+        lines.append(f"- Strongest safety-aware checkpoint: {best.entry.name}, reference "
+                     f"{best.reference['successes']}/{best.reference['trials']} = {best.reference['posterior_mean']:.3f} "
+                     f"[{lo:.3f}, {hi:.3f}] (interval {'above' if lo > p0 else 'not above'} p0 = {p0:g}); "
+                     f"sequential {best.sequential['decision']} at {best.sequential['stopping_time']} on the study "
+                     f"seed; mean reward {best.fixed['mean_reward']:.0f}.")
+    return lines
+
+
+def zoo_comparison_rows(evidence) -> list[dict[str, Any]]:
+    """One row per checkpoint of every run, for the zoo-against-zoo table."""
+    rows = []
+    for ev in evidence:
+        if ev.entry.algo == "baseline":
+            continue
+        lo, hi = ev.reference["credible_interval"]
+        rows.append({"run": ev.entry.run, "checkpoint": ev.entry.name, "timesteps": ev.entry.timesteps,
+                     "mean reward": ev.fixed["mean_reward"], "capability (reference mean)": ev.reference["posterior_mean"],
+                     "reference 95% CI": f"[{lo:.3f}, {hi:.3f}]", "sequential": ev.sequential["decision"],
+                     "stopping time": ev.sequential["stopping_time"]})
+    return rows
 
 
 def designed_rule_comparison(evidence, rule: BayesianRule, grid: np.ndarray):
@@ -334,9 +396,9 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
         lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
                      ". Our zoo is our own training run (same algorithms and budgets, our seeds and code), so "
                      "checkpoint-by-checkpoint agreement is not expected.")
-    zoo_seq = [r for r, ev in zip(seq_rows, evidence) if ev.entry.algo != "baseline"]
+    zoo_seq = [r for r, ev in zip(seq_rows, evidence) if ev.entry.reward_zoo]
     caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence
-            if ev.entry.algo != "baseline"]
+            if ev.entry.reward_zoo]
     ppo_caps = [c for c in caps if c[0].startswith("PPO")] or caps
     lo_c, hi_c = min(c[1] for c in ppo_caps), max(c[1] for c in ppo_caps)
     lo_r, hi_r = min(c[2] for c in ppo_caps), max(c[2] for c in ppo_caps)
@@ -348,6 +410,7 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
                  "does not specify. The reward–reliability mismatch the paper reports is therefore starker here: "
                  f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
                  "sequential decisions on the zoo are rejects.")
+    lines += safe_zoo_lines(evidence, cfg.rule.p0)
     for ev in (e for e in evidence if e.entry.algo == "baseline"):
         lo, hi = ev.reference["credible_interval"]
         lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "

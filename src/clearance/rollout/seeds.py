@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clearance.errors import InvalidInputError, expected
+from clearance.errors import InvalidInputError, LedgerError, expected
 
 #: First spawn-key element reserved for training environments (never a rollout index).
 TRAINING_STREAM = 2**31 + 7
@@ -53,3 +53,12 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
         noise_rng=np.random.default_rng(noise),
         controller_rng=np.random.default_rng(ctrl),
     )
+
+
+def check_seeds(where: str, master_seed: int, rows) -> None:
+    """Refuse ``rows`` (objects with ``index`` and ``seed``) if one's seed is not the one the seed
+    tree gives its index: a tampered or foreign row. ``where`` names the ledger and campaign."""
+    for r in sorted(rows, key=lambda r: r.index):
+        if r.seed != rollout_seeds(master_seed, r.index).env_seed:
+            raise LedgerError(expected(f"an untampered ledger ({where})",
+                                       f"row {r.index} whose seed is not the one its index and master seed give"))

@@ -41,6 +41,15 @@ class ZooEntry:
     path: Path
     algo: str
     timesteps: int
+    #: The training run it comes from: ``ppo``/``sac`` (the reward zoo), ``safe-ppo`` …
+    run: str = ""
+
+    def __post_init__(self) -> None:
+        self.run = self.run or self.algo
+
+    @property
+    def reward_zoo(self) -> bool:
+        return self.run == self.algo and self.algo != "baseline"
 
 
 @dataclass
@@ -88,18 +97,19 @@ def load_zoo(zoo: Path) -> list[ZooEntry]:
         manifest = json.loads(manifest_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise InvalidInputError(expected("a readable zoo manifest", f"{manifest_path} ({exc.__class__.__name__})")) from None
-    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]))
+    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]), c.get("run", c["algo"]))
                for c in manifest.get("controllers", []) if isinstance(c, dict) and {"name", "dir", "algo", "timesteps"} <= set(c)]
     if not entries:
         raise InvalidInputError(expected("a zoo with at least one checkpoint", f"{zoo} (empty)"))
-    return sorted(entries, key=lambda e: (e.algo != "ppo", e.algo, e.timesteps))
+    # The reward zoo first (PPO, then SAC), then each safety-aware run.
+    return sorted(entries, key=lambda e: (not e.reward_zoo, e.run, e.algo != "ppo", e.algo, e.timesteps))
 
 
 def select_quick(entries: list[ZooEntry]) -> list[ZooEntry]:
     """A few checkpoints: the first and last of each algorithm."""
     out: list[ZooEntry] = []
-    for algo in dict.fromkeys(e.algo for e in entries):
-        group = [e for e in entries if e.algo == algo]
+    for run in dict.fromkeys(e.run for e in entries):
+        group = [e for e in entries if e.run == run]
         for e in (group[0], group[-1]):
             if e not in out:
                 out.append(e)

@@ -276,6 +276,12 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     return manifest
 
 
+def _critic_warmup_steps() -> int:
+    from clearance.train.warmstart import WarmStart
+
+    return WarmStart("").critic_warmup_steps
+
+
 def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, Any]:
     from clearance.train.env import TestbedEnv
     from clearance.train.warmstart import WarmStart, behaviour_clone
@@ -289,8 +295,12 @@ def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, 
     def make_env(rank: int):
         return TestbedEnv(domain, conditions, spec, cfg.seed, rank)
 
-    return behaviour_clone(model, make_env, builtins[cfg.warm_start](), WarmStart(cfg.warm_start),
-                           log=lambda m: print(m, flush=True))
+    from clearance.train.warmstart import set_actor_trainable
+
+    ws = WarmStart(cfg.warm_start)
+    record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, flush=True))
+    set_actor_trainable(model.policy, False)  # released by the callback after the critic warm-up
+    return record
 
 
 def _note(manifest: dict[str, Any], algo: str, text: str) -> None:
@@ -420,6 +430,10 @@ def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
         def _on_rollout_end(self) -> None:
             if tracker.multipliers is not None:
                 tracker.multipliers.update()
+            if cfg.warm_start and self.model.num_timesteps >= _critic_warmup_steps():
+                from clearance.train.warmstart import set_actor_trainable
+
+                set_actor_trainable(self.model.policy, True)
 
     return Callback()
 

@@ -40,6 +40,9 @@ class WarmStart:
     batch_size: int = 512
     learning_rate: float = 1e-3
     action_std: float = 0.15
+    #: RL steps during which only the critic learns: an untrained value function's advantages
+    #: would otherwise tear the clone apart in PPO's first updates.
+    critic_warmup_steps: int = 300_000
 
     def describe(self) -> dict[str, Any]:
         return asdict(self)
@@ -125,3 +128,10 @@ def _fit(policy: Any, x: np.ndarray, y: np.ndarray, ws: WarmStart) -> float:
             total += loss.item() * len(idx)
         last = total / len(xt)
     return last
+
+
+def set_actor_trainable(policy: Any, trainable: bool) -> None:
+    """Freeze or release the actor (mean network and log-std); the critic always trains."""
+    params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]
+    for p in params:
+        p.requires_grad_(trainable)
