@@ -115,6 +115,19 @@ def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> t
     return p["steps"] / wall, p["steps"] / p["rollouts_computed"]
 
 
+def record_actions(model: Path, rollouts: int, make_recorder) -> None:
+    """The recording pass, in this process (campaign workers would keep the table to themselves):
+    the same rollouts, seeds and batch layout as the timed arms."""
+    from clearance.domains import get_domain, load_conditions
+    from clearance.policies import load_controller
+    from clearance.rollout.engine import RolloutTask, run_inline
+
+    d = get_domain()
+    recorder = make_recorder(load_controller(f"sb3:{model}", d).controller)
+    task = RolloutTask(d, recorder, load_conditions(d, "nominal"), d.default_spec(), master_seed=0, batch_size=16)
+    run_inline(task, range(rollouts))
+
+
 def run_evaluate_policy(model_path: Path, episodes: int) -> tuple[float, float]:
     import gymnasium as gym
     import torch
@@ -149,7 +162,7 @@ def main() -> None:
         recorder.append(RecordingController(inner))
         return recorder[0]
 
-    run_validate(model, args.rollouts, 1, make_recorder)
+    record_actions(model, args.rollouts, make_recorder)
     replay = ReplayController(recorder[0].table)
     arms = {"validate --fixed": [], "evaluate_policy (1 env)": [], "env-bound limit": [],
             "env-bound, constant action": []}
