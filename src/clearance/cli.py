@@ -920,7 +920,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                       threads=args.threads, objective=args.objective,
                       hyperparameters=parse_overrides(args.hp or []),
                       shaping=shaping_parameters(parse_overrides(args.shaping or [])),
-                      warm_start=args.warm_start, run_name=args.run_name)
+                      warm_start=args.warm_start, run_name=args.run_name,
+                      warm_start_options=parse_overrides(args.warm_start_option or []))
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)  # bad conditions fail before any work
@@ -1053,21 +1054,32 @@ def cmd_domains(args: argparse.Namespace) -> int:
     return 0
 
 
-def strongest_zoo_checkpoint(zoo: Path = Path("models"), study: Path = Path("study")) -> Path | None:
+def strongest_zoo_checkpoint(zoo: Path = Path("models"), study: Path = Path("study"), *,
+                             safe: bool | None = None) -> Path | None:
     """The zoo's strongest checkpoint: the study's (highest reference capability) if a study
-    was run, else the highest safe-landing rate seen during training."""
+    was run, else the highest safe-landing rate seen during training. ``safe`` picks among the
+    safety-aware runs (True), the reward zoo (False) or all (None)."""
     try:
         manifest = json.loads((zoo / "manifest.json").read_text())
     except (OSError, ValueError):
         return None
-    entries = {c["name"]: c for c in manifest.get("controllers", [])}
+
+    def wanted(c: dict) -> bool:
+        reward_zoo = c.get("run", c["algo"]) == c["algo"]
+        return safe is None or reward_zoo != safe
+
+    entries = {c["name"]: c for c in manifest.get("controllers", []) if wanted(c)}
     if not entries:
         return None
     try:
-        best = json.loads((study / "study.json").read_text())["strongest"]
-        if best in entries and (zoo / entries[best]["dir"]).is_dir():
+        summary = json.loads((study / "study.json").read_text())
+        ranked = [summary["strongest"]] if safe is None else list(summary.get("strongest_by_run", {}).values())
+        known = [n for n in ranked if n in entries and (zoo / entries[n]["dir"]).is_dir()]
+        if known:
+            caps = {r["controller"]: r.get("posterior mean", 0.0) for r in summary.get("ranking", [])}
+            best = max(known, key=lambda n: caps.get(n, 0.0))
             return zoo / entries[best]["dir"]
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, TypeError):
         pass
     rates = {ck["name"]: ck.get("training_safe_rate") or 0.0
              for run in manifest.get("runs", {}).values() for ck in run.get("checkpoints", [])}
@@ -1077,15 +1089,31 @@ def strongest_zoo_checkpoint(zoo: Path = Path("models"), study: Path = Path("stu
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on built-in defaults: validate the strongest zoo checkpoint under `paper`."""
-    best = strongest_zoo_checkpoint()
-    controller = str(best) if best is not None else "tuned-heuristic"
-    argv = ["validate", "--controller", controller, "--conditions", "paper", "--seed", "0"]
-    parsed = build_parser().parse_args(argv + (["--json"] if args.json else []))
-    code = cmd_validate(parsed)
-    if not args.json:
-        console().print("\nReward and empirical success are not deployment readiness: the decision above comes "
-                        "from q = P(p ≥ p0 | evidence), not from p̂.")
+    """The main job on built-in defaults: the strongest reward-zoo checkpoint (high reward) and the
+    strongest safety-aware checkpoint validated side by side under `paper`."""
+    picks = [("reward zoo", strongest_zoo_checkpoint(safe=False)), ("safe zoo", strongest_zoo_checkpoint(safe=True))]
+    picks = [(label, path) for label, path in picks if path is not None] or [("built-in", None)]
+    import contextlib
+    import io
+
+    verdicts, code = [], EXIT_CONTINUE
+    for label, path in picks:
+        argv = ["validate", "--controller", str(path) if path else "tuned-heuristic", "--conditions", "paper",
+                "--seed", "0"] + (["--json"] if args.json else [])
+        parsed = build_parser().parse_args(argv)
+        if args.json:  # one JSON object for the whole demo
+            buffer = io.StringIO()
+            with contextlib.redirect_stdout(buffer):
+                code = cmd_validate(parsed)
+            verdicts.append({"zoo": label, **json.loads(buffer.getvalue())})
+        else:
+            console().print(f"[bold]{label}[/]: {escape(path or 'tuned-heuristic')}")
+            code = cmd_validate(parsed)
+    if args.json:
+        sys.stdout.write(json.dumps({"demo": verdicts}, indent=2, default=_json_default) + "\n")
+    else:
+        console().print("\nReward and empirical success are not deployment readiness: each decision above comes "
+                        "from q = P(p ≥ p0 | evidence), not from the reward or p̂.")
     return code
 
 
@@ -1231,6 +1259,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(the safe zoo, safe-ALGO-…); lagrangian: spec plus learned per-constraint multipliers")
     p.add_argument("--warm-start", metavar="CONTROLLER",
                    help="behaviour-clone this built-in controller (with DAgger) before RL, e.g. tuned-heuristic")
+    p.add_argument("--warm-start-option", action="append", metavar="KEY=VALUE",
+                   help="override one warm-start setting, e.g. action_std=0.05 or critic_warmup_steps=500000")
     p.add_argument("--run-name", help="the run's name in the manifest and its checkpoints' prefix "
                                       "(default: ppo, safe-ppo, lagrangian-ppo by objective)")
     p.add_argument("--shaping", action="append", metavar="KEY=VALUE",

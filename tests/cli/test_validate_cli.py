@@ -104,8 +104,12 @@ def test_bad_validate_inputs(tmp_path):
     assert notledger.read_text() == "precious"
 
 
-def test_demo_is_a_validation():
+def test_demo_is_a_validation_of_both_zoos():
     code, out = run_json("demo")
-    assert out["conditions"] == "paper"
-    assert out["controller"]["kind"] in ("exported", "builtin")
-    assert code == {"approve": 0, "reject": 1, "continue": 3}[out["decision"]]
+    verdicts = out["demo"]
+    assert [v["zoo"] for v in verdicts] in (["reward zoo", "safe zoo"], ["reward zoo"], ["built-in"])
+    for v in verdicts:
+        assert v["conditions"] == "paper"
+        assert v["controller"]["kind"] in ("exported", "builtin")
+    # The demo's exit code is the last (the safe zoo's) decision.
+    assert code == {"approve": 0, "reject": 1, "continue": 3}[verdicts[-1]["decision"]]

@@ -244,7 +244,15 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     readme = _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows)
     (out / "README.md").write_text(readme)
     (out / "index.html").write_text(_index_html(cfg, written, readme))
-    return {"controllers": [ev.entry.name for ev in evidence], "strongest": best.entry.name, **written,
+    by_run: dict[str, Any] = {}
+    for ev in evidence:
+        if ev.entry.algo == "baseline":
+            continue
+        kept = by_run.get(ev.entry.run)
+        if kept is None or ev.reference["posterior_mean"] > kept.reference["posterior_mean"]:
+            by_run[ev.entry.run] = ev
+    return {"controllers": [ev.entry.name for ev in evidence], "strongest": best.entry.name,
+            "strongest_by_run": {run: ev.entry.name for run, ev in by_run.items()}, **written,
             "sequential_outcomes": seq_rows, "summary": summary_rows, "ranking": rank_rows}
 
 

@@ -65,6 +65,8 @@ class TrainConfig:
     shaping: ShapingParameters = field(default_factory=ShapingParameters)
     #: A built-in controller of the domain to behaviour-clone (with DAgger) before RL.
     warm_start: str | None = None
+    #: Overrides of the warm start's fields (``WarmStart``), e.g. action_std.
+    warm_start_options: dict[str, Any] = field(default_factory=dict)
     #: The run's name (manifest key and checkpoint prefix); default from the objective.
     run_name: str | None = None
 
@@ -106,6 +108,8 @@ class TrainConfig:
             settings["shaping"] = self.shaping.describe()
         if self.warm_start:
             settings["warm_start"] = self.warm_start
+            if self.warm_start_options:
+                settings["warm_start_options"] = self.warm_start_options
         return settings
 
 
@@ -276,10 +280,10 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
     return manifest
 
 
-def _critic_warmup_steps() -> int:
+def _critic_warmup_steps(cfg: TrainConfig) -> int:
     from clearance.train.warmstart import WarmStart
 
-    return WarmStart("").critic_warmup_steps
+    return int(cfg.warm_start_options.get("critic_warmup_steps", WarmStart("").critic_warmup_steps))
 
 
 def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, Any]:
@@ -297,7 +301,12 @@ def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, 
 
     from clearance.train.warmstart import set_actor_trainable
 
-    ws = WarmStart(cfg.warm_start)
+    known = WarmStart(cfg.warm_start).describe()
+    unknown = sorted(set(cfg.warm_start_options) - set(known) - {"demonstrator"})
+    if unknown:
+        raise InvalidInputError(expected(f"a warm-start option among {sorted(set(known) - {'demonstrator'})}",
+                                         unknown[0]))
+    ws = WarmStart(**{**known, **cfg.warm_start_options})
     record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, flush=True))
     set_actor_trainable(model.policy, False)  # released by the callback after the critic warm-up
     return record
@@ -430,7 +439,7 @@ def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
         def _on_rollout_end(self) -> None:
             if tracker.multipliers is not None:
                 tracker.multipliers.update()
-            if cfg.warm_start and self.model.num_timesteps >= _critic_warmup_steps():
+            if cfg.warm_start and self.model.num_timesteps >= _critic_warmup_steps(cfg):
                 from clearance.train.warmstart import set_actor_trainable
 
                 set_actor_trainable(self.model.policy, True)
