@@ -774,7 +774,8 @@ def make_backend(args: argparse.Namespace):
         from clearance.rollout.ray_backend import RayBackend, import_ray
 
         import_ray()  # a clear error before any work when the extra is missing
-        backend = RayBackend(address=args.address, num_cpus=args.workers)
+        backend = RayBackend(address=args.address, num_cpus=args.workers,
+                             stall_timeout=getattr(args, "stall_timeout", None) or 600.0)
         backend.preflight()  # an unreachable or missing cluster is refused before any work
         return backend
     if getattr(args, "address", None):

@@ -50,3 +50,20 @@ class HangsInWorker(TunedHeuristicController):
                 np.asarray(observations)[:, 1] < 0.5):
             time.sleep(3600)
         return super().act(observations, generators)
+
+
+class HangsInRayWorker(TunedHeuristicController):
+    """Hangs (ignoring SIGTERM) the first time it acts outside the driver: a stuck Ray worker."""
+
+    def __init__(self, driver_pid: int) -> None:
+        super().__init__()
+        self.driver_pid = driver_pid
+
+    def act(self, observations, generators=None):
+        if os.getpid() != self.driver_pid:
+            import signal
+            import time
+
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            time.sleep(3600)
+        return super().act(observations, generators)

@@ -143,3 +143,24 @@ def test_stale_cluster_file_starts_a_private_ray_and_auto_is_refused_at_once(sta
     proc = run_cli(*base, timeout=240, env={**environ, **env})
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_stall_timeout_applies_on_ray(tmp_path, local_ray):
+    import os
+    import time
+
+    from clearance.errors import RuntimeFailure
+    from clearance.policies.base import LoadedController
+    from clearance.rollout.ray_backend import RayBackend
+    from tests.hardening.crashing_controllers import HangsInRayWorker
+
+    d = get_domain()
+    stuck = LoadedController(HangsInRayWorker(os.getpid()), "stuck", "2" * 64, "x", "builtin")
+    s = CampaignSettings(domain=d, controller=stuck, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
+                         rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True,
+                         backend=RayBackend(chunk_size=4, stall_timeout=3), ledger=tmp_path / "stuck.sqlite")
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeFailure, match="no chunk finished for 3 s"):
+        run_campaign(s)
+    assert time.monotonic() - t0 < 30

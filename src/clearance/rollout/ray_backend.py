@@ -15,6 +15,7 @@ Ray is an optional extra (``pip install 'clearance[ray]'``), imported only here,
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -92,8 +93,10 @@ class RayBackend:
     name = "ray"
 
     def __init__(self, address: str | None = None, chunk_size: int = 16, max_in_flight: int | None = None,
-                 num_cpus: int | None = None, max_retries: int = 3) -> None:
+                 num_cpus: int | None = None, max_retries: int = 3, stall_timeout: float = 600.0) -> None:
         self.address = address
+        #: No chunk finishing for this long stops the campaign (exit 4), as on the local backend.
+        self.stall_timeout = stall_timeout
         self.chunk_size = chunk_size
         self.max_in_flight = max_in_flight
         self.num_cpus = num_cpus
@@ -139,6 +142,7 @@ class RayBackend:
         limit = self.max_in_flight or max(2, 2 * cpus)
         pending: dict[Any, int] = {}
         next_chunk = 0
+        last_result = time.monotonic()
         try:
             while next_chunk < len(chunks) or pending:
                 while next_chunk < len(chunks) and len(pending) < limit and not should_stop():
@@ -147,6 +151,12 @@ class RayBackend:
                 if not pending:
                     break
                 done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+                if done:
+                    last_result = time.monotonic()
+                elif time.monotonic() - last_result > self.stall_timeout:
+                    raise RuntimeFailure(f"expected the Ray tasks to finish, got no chunk finished for "
+                                         f"{self.stall_timeout:g} s (a stuck worker?); finished rollouts are in the "
+                                         "ledger, continue with --resume")
                 for ref in done:
                     pending.pop(ref)
                     try:
