@@ -289,6 +289,30 @@ def safe_zoo_lines(evidence, p0: float) -> list[str]:
     return lines
 
 
+def training_run_lines(zoo: Path) -> list[str]:
+    """What each training run was (objective, warm start, the hyperparameters that differ from
+    the zoo's) and its notes, from the manifest: the attempts that failed are results too."""
+    try:
+        manifest = json.loads((Path(zoo) / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return []
+    lines = ["", "## Training runs (from the zoo manifest)", ""]
+    for name, run in manifest.get("runs", {}).items():
+        st = run.get("settings", {})
+        hp = st.get("hyperparameters", {})
+        what = [f"objective `{st.get('objective', 'reward')}`", f"{st.get('algo', '?')}",
+                f"{len(run.get('checkpoints', []))} checkpoints of {run.get('timesteps', '?')} steps planned"]
+        if st.get("warm_start"):
+            what.append(f"warm start: behaviour cloning + DAgger from `{st['warm_start']}`"
+                        + (f" ({st['warm_start_options']})" if st.get("warm_start_options") else ""))
+        if hp:
+            what.append(f"ent_coef {hp.get('ent_coef')}, learning rate {hp.get('learning_rate')}")
+        lines.append(f"- `{name}`: " + "; ".join(str(w) for w in what) + ".")
+        for note in run.get("notes", []):
+            lines.append(f"  - {note}")
+    return lines
+
+
 def zoo_comparison_rows(evidence) -> list[dict[str, Any]]:
     """One row per checkpoint of every run, for the zoo-against-zoo table."""
     rows = []
@@ -419,6 +443,7 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
                  f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
                  "sequential decisions on the zoo are rejects.")
     lines += safe_zoo_lines(evidence, cfg.rule.p0)
+    lines += training_run_lines(cfg.zoo)
     for ev in (e for e in evidence if e.entry.algo == "baseline"):
         lo, hi = ev.reference["credible_interval"]
         lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "
