@@ -49,3 +49,19 @@ def test_ppo_rows_identical_across_workers_and_batch_sizes(ledgers):
 def test_replay_of_a_batched_row_matches_bitwise(ledgers, index):
     replay = replay_rollout(ledgers["w2b16"], index, every=1000)
     assert replay.matches, replay.mismatches
+
+
+@pytest.mark.slow
+def test_ppo_rows_on_ray_equal_the_local_ones(ledgers, tmp_path):
+    ray = pytest.importorskip("ray")
+    from clearance.rollout.ray_backend import RayBackend
+
+    d = get_domain()
+    s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
+                         spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40), master_seed=5,
+                         fixed=True, backend=RayBackend(chunk_size=7, num_cpus=2), ledger=tmp_path / "ray.sqlite")
+    try:
+        run_campaign(s)
+    finally:
+        ray.shutdown()
+    assert rows(tmp_path / "ray.sqlite") == rows(ledgers["w1b16"])

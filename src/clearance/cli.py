@@ -670,6 +670,17 @@ def _check_new_output(path: Path, force: bool, what: str) -> None:
     if path.exists() and not force:
         raise InvalidInputError(expected(f"a new file for the {what} (or --force to replace {path})",
                                          "an existing file"))
+    import os
+
+    writable = os.access(path, os.W_OK) if path.exists() else os.access(path.parent, os.W_OK | os.X_OK)
+    if writable and not path.exists():
+        try:  # /proc and friends pass access(); only a real create tells, before any work
+            path.touch(exist_ok=False)
+            path.unlink()
+        except OSError:
+            writable = False
+    if not writable:
+        raise InvalidInputError(expected(f"a writable path for the {what}", str(path)))
 
 
 # ---------------------------------------------------------------------------

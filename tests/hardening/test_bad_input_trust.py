@@ -76,6 +76,8 @@ def test_outputs_never_overwrite_evidence(ledger, tmp_path):
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
                           "an existing directory")
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")
+    assert_one_line_error(run_cli("report", str(ledger), "--out", "/proc/clearance-report.html"), 2,
+                          "a writable path")
 
 
 def test_a_second_writer_through_a_symlink_is_refused(ledger, tmp_path):
