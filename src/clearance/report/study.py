@@ -241,7 +241,8 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
             written["reports"].append(name)
         _ = ledger
 
-    readme = _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows)
+    readme = _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows,
+                     zoo_rows, design_rows, design_oc_rows)
     (out / "README.md").write_text(readme)
     (out / "index.html").write_text(_index_html(cfg, written, readme))
     by_run: dict[str, Any] = {}
@@ -395,7 +396,8 @@ def _uncovered(source, target) -> tuple[str, ...]:
     return tuple(sorted(out))
 
 
-def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows) -> str:
+def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows,
+            zoo_rows=(), design_rows=(), design_oc_rows=()) -> str:
     matched, differed = [], []
     for row in seq_rows:
         if row["paper decision"] is None:
@@ -443,7 +445,6 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
                  f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
                  "sequential decisions on the zoo are rejects.")
     lines += safe_zoo_lines(evidence, cfg.rule.p0)
-    lines += training_run_lines(cfg.zoo)
     for ev in (e for e in evidence if e.entry.algo == "baseline"):
         lo, hi = ev.reference["credible_interval"]
         lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "
@@ -458,8 +459,21 @@ def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows,
         lines.append("- Constraints are dependent (the paper's point): the joint safe rate differs from the product of "
                      "the marginal pass rates for " + ", ".join(f"{r['controller']} ({r['joint safe rate']:.3f} vs "
                                                                  f"{r['product of marginals']:.3f})" for r in joint_gap[:4]) + ".")
+    if design_rows and design_oc_rows:
+        paper_oc, designed_oc = design_oc_rows[0], design_oc_rows[1]
+        count = lambda key, d: sum(r[key] == d for r in design_rows)  # noqa: E731
+        lines.append(
+            f"- Designed rule ({designed_oc['rule']}; `clearance design`, α 0.05, power 0.8 at 0.99): exact false "
+            f"approval {designed_oc['false-approval rate']:.4f} vs the paper rule's {paper_oc['false-approval rate']:.4f}; "
+            f"E[N | 0.99] {designed_oc['E[N]|0.99']:.1f} vs {paper_oc['E[N]|0.99']:.1f}. On each checkpoint's reference "
+            f"outcome stream it approves {count('designed rule', 'approve')}, rejects {count('designed rule', 'reject')} "
+            f"and leaves {count('designed rule', 'continue')} undecided (paper rule: {count('paper rule', 'approve')} / "
+            f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')}).")
+    lines += training_run_lines(cfg.zoo)
     lines += ["", "## Tables", ""]
-    for name, rows in (("Sequential outcomes", seq_rows), ("Empirical vs Bayesian vs reference", summary_rows),
+    for name, rows in (("Sequential outcomes", seq_rows), ("Reward zoo vs safety-aware runs", zoo_rows),
+                       ("Designed rule vs paper's rule", design_rows), ("Designed rule: exact OC", design_oc_rows),
+                       ("Empirical vs Bayesian vs reference", summary_rows),
                        ("Ranking", rank_rows), ("Distribution shift", shift_rows), ("Re-weighting", rw_rows)):
         lines += [f"### {name}", "", markdown(rows) if rows else "none\n"]
     lines += ["Figures are in `figures/` (PNG and SVG), tables in `tables/` (Markdown, CSV, LaTeX), one HTML report "
