@@ -167,3 +167,21 @@ def test_mlp_refuses_bad_action_bounds(low, high):
 
     with pytest.raises(ControllerLoadError, match="expected"):
         MLPPolicy([(np.ones((2, 8)), np.zeros(2), "tanh")], "clip", low, high)
+
+
+@pytest.mark.slow
+def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
+    """Issue 12 item 5: workers never inherit a started torch pool (the parent never loads user
+    code) and each uses one thread."""
+    import time
+
+    from tests.cli.helpers import run_json
+
+    threads = tmp_path / "threads.txt"
+    t0 = time.monotonic()
+    code, out = run_json("validate", "--controller", "tests.policies.torch_controllers:TorchActor", "--fixed",
+                         "--max-rollouts", "24", "--min-rollouts", "10", "--workers", "2", "--stall-timeout", "60",
+                         env={"CLEARANCE_TEST_THREADS_FILE": str(threads)}, timeout=180)
+    assert code in (0, 1, 3) and out["rollouts_computed"] == 24
+    assert time.monotonic() - t0 < 120
+    assert set(threads.read_text().split()) == {"1"}
