@@ -1352,7 +1352,9 @@ def _interrupt_on_signals() -> None:
         raise KeyboardInterrupt(signal.Signals(signum).name)
 
     for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, handler)
+        # A signal ignored by whoever started us stays ignored (`nohup` ignores SIGHUP on purpose).
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, handler)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -65,8 +65,12 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
     ledger = tmp_path / "l.sqlite"
     args = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "400", "--workers", "1",
             "--quiet", "--ledger", str(ledger)]
+    def default_signals():  # as a terminal or CI starts it: a background `make test` ignores SIGINT
+        for s in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM):
+            signal.signal(s, signal.SIG_DFL)
+
     proc = subprocess.Popen([CLEARANCE, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+                            env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, preexec_fn=default_signals)
     deadline, recording = time.monotonic() + 180, False
     while time.monotonic() < deadline and not recording:  # wait until rollouts are being recorded
         time.sleep(0.3)
@@ -105,3 +109,25 @@ def test_markup_in_names_is_printed_as_text(tmp_path):
     proc = run_cli("validate", "--controller", str(dst), "--max-rollouts", "30", "--workers", "1", timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert "ppo[/] [link=https://example.invalid]x[/link]" in proc.stdout.replace("\n", "")
+
+
+def test_an_ignored_sighup_stays_ignored(tmp_path):
+    """`nohup clearance validate … &` must survive the terminal closing."""
+    ledger = tmp_path / "l.sqlite"
+    args = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "60", "--workers", "1",
+            "--quiet", "--ledger", str(ledger)]
+    proc = subprocess.Popen([CLEARANCE, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "SDL_VIDEODRIVER": "dummy"},
+                            preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        time.sleep(0.3)
+        try:
+            if status_of(ledger)[1] >= 3:
+                break
+        except Exception:
+            continue
+    proc.send_signal(signal.SIGHUP)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode in (0, 1, 3), err
+    assert status_of(ledger) == ("decided", 60) or status_of(ledger)[0] == "undecided"
