@@ -242,6 +242,17 @@ class Ledger:
     schema_version: int | None = SCHEMA_VERSION
     _heads: dict[int, tuple[int, str]]
 
+    def verify(self, campaign_id: int) -> None:
+        """Check a campaign's chain, seal and invariants once per open (``verify_campaign``):
+        every read of a campaign's data goes through here, so a big ledger costs only the
+        campaigns a command touches."""
+        done = self.__dict__.setdefault("_verified", set())
+        if campaign_id not in done:
+            row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
+            if row is not None:
+                verify_campaign(self, self._campaign(row))
+            done.add(campaign_id)
+
     def _initialize(self) -> None:
         try:
             with self.conn:
@@ -273,9 +284,9 @@ class Ledger:
         check = self.conn.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             raise LedgerError(expected("an intact ledger", f"{self.path} (integrity check: {check})"))
-        for c in self.campaigns():
-            verify_campaign(self, c)
         if self.schema_version == 1 and not self.readonly:
+            for c in self.campaigns():  # every old row is checked before it is chained
+                self.verify(c.id)
             migrate_to_chain(self)
 
     def _holds_nothing(self) -> bool:
@@ -325,10 +336,14 @@ class Ledger:
             if row is None:
                 ids = [r[0] for r in self.conn.execute("SELECT id FROM campaigns ORDER BY id")]
                 raise LedgerError(expected(f"a campaign id among {ids}", campaign_id))
+        self.verify(row["id"])
         return self._campaign(row)
 
     def campaigns(self) -> list[Campaign]:
-        return [self._campaign(r) for r in self.conn.execute("SELECT * FROM campaigns ORDER BY id")]
+        rows = self.conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall()
+        for r in rows:
+            self.verify(r["id"])
+        return [self._campaign(r) for r in rows]
 
     @staticmethod
     def _campaign(row: sqlite3.Row) -> Campaign:
@@ -358,6 +373,7 @@ class Ledger:
         if row is None:
             what = "a campaign to resume" if campaign_id is None else f"campaign {campaign_id} to resume"
             raise LedgerError(expected(f"{what} in {self.path}", "none"))
+        self.verify(row["id"])
         difference = _first_difference(row, identity)
         if difference is not None:
             label, want, have = difference
@@ -367,8 +383,9 @@ class Ledger:
 
     def find_matching(self, identity: Mapping[str, Any]) -> Campaign | None:
         """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies)."""
-        for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC"):
+        for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC").fetchall():
             if _first_difference(row, identity) is None:
+                self.verify(row["id"])
                 return self._campaign(row)
         return None
 
@@ -422,6 +439,7 @@ class Ledger:
 
     def rollouts(self, campaign_id: int) -> Iterator[RolloutResult]:
         """The campaign's rollouts in index order."""
+        self.verify(campaign_id)
         for row in self.conn.execute("SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY idx", (campaign_id,)):
             yield RolloutResult(
                 index=row["idx"], seed=row["seed"], conditions=json.loads(row["conditions_json"]),
