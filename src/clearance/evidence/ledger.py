@@ -505,8 +505,15 @@ def campaign_digest(row: Any) -> str:
 
 
 def row_digest(previous: str, values: tuple) -> str:
-    """SHA-256 of the previous row's digest and this row's content (floats by repr: exact)."""
-    return _sha(previous, *(repr(v) if isinstance(v, float) else v for v in values))
+    """SHA-256 of the previous row's digest and this row's content.
+
+    Each value enters as its ``repr`` (exact for floats, quoted and escaped for strings, so no
+    two different rows share an encoding), joined by a unit separator: cheaper than JSON on
+    the write path, where every committed rollout pays it."""
+    import hashlib
+
+    text = "\x1f".join([previous, *map(repr, values)])
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def seal_digest(base: str, head: str, status: str, decision: str | None, stopping_time: int | None,
