@@ -1,5 +1,6 @@
 # Two commands on a fresh machine with Python 3.11 and make: `make demo`, `make test`.
-# Both create .venv and install the pinned dependencies on first use; `make test` also
+# Both create .venv and install the dependencies on first use, at the exact versions of
+# constraints.txt (pyproject.toml declares ranges, as a library does); `make test` also
 # installs Debian's chromium (for the browser test of the HTML reports) when missing.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -10,9 +11,9 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: demo test bench install browser clean
 
-$(STAMP): pyproject.toml Makefile
+$(STAMP): pyproject.toml constraints.txt Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray]"
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray]" -c constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -753,17 +753,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:
     """``--json-out``: the verdict object written whole or not at all (write, fsync, rename)."""
-    import os
+    from clearance._files import write_text_atomically
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(payload, indent=2, default=_json_default) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        write_text_atomically(path, json.dumps(payload, indent=2, default=_json_default) + "\n")
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise RuntimeFailure(expected(f"a writable --json-out {path}", exc.__class__.__name__)) from None
 
 

@@ -22,10 +22,10 @@ file is read with the same checks as the command-line options.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any
 
+from clearance._files import write_text_atomically
 from clearance._toml import read_toml
 from clearance.errors import ConfigError, expected
 from clearance.stats.rules import RULES, DecisionRule, rule_from_description
@@ -100,10 +100,7 @@ def write_rule_file(path: str | Path, text: str, force: bool = False) -> None:
         raise ConfigError(expected(f"a new file for the rule (or --force to replace {path})", "an existing file"))
     if not path.parent.is_dir():
         raise ConfigError(expected("an existing directory for the rule file", str(path.parent)))
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
+        write_text_atomically(path, text)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise ConfigError(expected(f"a writable rule file {path}", exc.__class__.__name__)) from None

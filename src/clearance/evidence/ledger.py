@@ -141,6 +141,9 @@ class Ledger:
     """A clearance ledger file. Use as a context manager."""
 
     def __init__(self, path: str | Path, *, create: bool = True, readonly: bool = False) -> None:
+        #: Per campaign: (next seq, digest of the last row), and the campaigns verified this open.
+        self._heads: dict[int, tuple[int, str]] = {}
+        self._verified: set[int] = set()
         if str(path) == ":memory:":
             # Evidence kept for this process only (validate without --ledger).
             self.path = Path(":memory:")
@@ -240,18 +243,16 @@ class Ledger:
             raise LedgerError(expected("a clearance ledger (SQLite file)", f"{self.path} (not SQLite)"))
 
     schema_version: int | None = SCHEMA_VERSION
-    _heads: dict[int, tuple[int, str]]
 
     def verify(self, campaign_id: int) -> None:
         """Check a campaign's chain, seal and invariants once per open (``verify_campaign``):
         every read of a campaign's data goes through here, so a big ledger costs only the
         campaigns a command touches."""
-        done = self.__dict__.setdefault("_verified", set())
-        if campaign_id not in done:
+        if campaign_id not in self._verified:
             row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
             if row is not None:
                 verify_campaign(self, self._campaign(row))
-            done.add(campaign_id)
+            self._verified.add(campaign_id)
 
     def _initialize(self) -> None:
         try:
@@ -403,7 +404,7 @@ class Ledger:
 
     def _head(self, campaign_id: int) -> tuple[int, str]:
         """(next seq, digest of the last row) of a campaign's chain (the campaign digest if empty)."""
-        heads = self.__dict__.setdefault("_heads", {})
+        heads = self._heads
         if campaign_id not in heads:
             row = self.conn.execute("SELECT seq, digest FROM rollouts WHERE campaign_id = ? ORDER BY seq DESC LIMIT 1",
                                     (campaign_id,)).fetchone()

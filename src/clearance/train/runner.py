@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from clearance._files import write_text_atomically
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
 from clearance.train.objectives import Multipliers, ShapingParameters, SpecShaping, check_objective
 from clearance.train.steps import format_steps
@@ -157,9 +158,8 @@ def write_manifest(out: Path, manifest: dict[str, Any], algo: str | None = None)
             others = [c for c in on_disk.get("controllers", []) if _run_of(c) != algo]
             on_disk["controllers"] = sorted(others + mine, key=lambda c: (_run_of(c), c["timesteps"]))
             manifest = on_disk
-        tmp = out / (MANIFEST + f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
-        os.replace(tmp, out / MANIFEST)  # atomic: a kill never leaves half a manifest
+        # Atomic: a kill never leaves half a manifest.
+        write_text_atomically(out / MANIFEST, json.dumps(manifest, indent=2, sort_keys=False) + "\n")
 
 
 def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] | None:
