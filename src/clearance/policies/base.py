@@ -2,9 +2,17 @@
 
 In the spirit of Stable-Baselines3's evaluator, which accepts "anything with predict",
 a controller needs only ``act(observations, generators) -> actions`` with shapes
-(B, observation_dim) → (B, action_dim). Controllers are memoryless; a stochastic one
-draws only from ``generators[b]``, the rollout's own seeded stream, so a rollout's
-outcome does not depend on which other rollouts share its batch.
+(B, observation_dim) → (B, action_dim). A stochastic controller draws only from
+``generators[b]``, the rollout's own seeded stream, so a rollout's outcome does not depend
+on which other rollouts share its batch.
+
+A *stateful* controller (a recurrent policy, a frame stack, a PID with an integrator)
+also has ``reset(slots)``. The engine runs each rollout in a *slot* that it keeps for the
+rollout's whole life; it calls ``reset([slot])`` when a rollout starts there, and passes
+``act(observations, generators, slots=...)`` the slot of every row. Rows are reordered
+between steps as rollouts end; slots are not. State kept per slot therefore follows the
+rollout, and (if each row is computed on its own) a rollout's evidence is the same
+whatever shares its batch.
 """
 
 from __future__ import annotations
@@ -22,6 +30,21 @@ import numpy as np
 class Controller(Protocol):
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         """Actions for a batch of observations, shape (B, action_dim)."""
+
+
+@runtime_checkable
+class StatefulController(Protocol):
+    def reset(self, slots: Sequence[int]) -> None:
+        """Rollouts start in ``slots``: forget what those slots remembered."""
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None,
+            slots: Sequence[int] | None = None) -> np.ndarray:
+        """Actions for a batch of observations; row b belongs to the rollout in ``slots[b]``."""
+
+
+def is_stateful(controller: object) -> bool:
+    """Whether ``controller`` keeps per-rollout state (it has ``reset(slots)``)."""
+    return callable(getattr(controller, "reset", None))
 
 
 @dataclass

@@ -26,13 +26,38 @@ import numpy as np
 from clearance.errors import ControllerLoadError, expected
 
 FORMAT = "clearance-mlp"
+#: Element-wise (so row-independent) activations, as torch.nn defines them (LeakyReLU's
+#: default slope 0.01, GELU's exact erf form, Hardtanh's default ±1 unless a layer says
+#: ``hardtanh:LIMIT`` — SAC's gSDE clips its mean with ±clip_mean).
 ACTIVATIONS = {
     "tanh": np.tanh,
     "relu": lambda x: np.maximum(x, 0.0),
     "identity": lambda x: x,
     "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
     "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
+    "silu": lambda x: x / (1.0 + np.exp(-x)),
+    "gelu": lambda x: 0.5 * x * (1.0 + _erf(x / np.sqrt(2.0))),
 }
+
+
+def _erf(x: np.ndarray) -> np.ndarray:
+    from scipy.special import erf
+
+    return erf(x)
+
+
+def activation(name: object):
+    """The function of an activation name (``hardtanh:2.0`` carries its limit)."""
+    if isinstance(name, str) and name.startswith("hardtanh:"):
+        try:
+            limit = float(name.partition(":")[2])
+        except ValueError:
+            limit = float("nan")
+        if np.isfinite(limit) and limit > 0:
+            return lambda x: np.clip(x, -limit, limit)
+    if isinstance(name, str) and name in ACTIVATIONS:
+        return ACTIVATIONS[name]
+    raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATIONS)} or hardtanh:LIMIT", name))
 
 
 class MLPPolicy:
@@ -56,8 +81,7 @@ class MLPPolicy:
                 raise ControllerLoadError(expected(f"layer {i} weight (out, in) and bias (out,)", (w.shape, b.shape)))
             if i and w.shape[1] != layers[i - 1][0].shape[0]:
                 raise ControllerLoadError(expected(f"layer {i} input size {layers[i - 1][0].shape[0]}", w.shape[1]))
-            if act not in ACTIVATIONS:
-                raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATIONS)}", act))
+            activation(act)
         if output not in ("clip", "tanh_scale"):
             raise ControllerLoadError(expected("output clip or tanh_scale", output))
         for i, (w, b, _) in enumerate(layers):
@@ -66,7 +90,7 @@ class MLPPolicy:
                     raise ControllerLoadError(expected(f"finite real numbers in layer {i} {label}",
                                                        str(np.asarray(arr).dtype)))
         # Pre-transposed float64 weights (in, out): einsum without a per-call transpose.
-        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), ACTIVATIONS[a])
+        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), activation(a))
                         for w, b, a in layers]
         self._raw = layers
         self.output = output

@@ -2,21 +2,35 @@
 
 A SB3 zip carries cloudpickled objects in its ``data`` JSON; SB3's own loader unpickles
 them, which runs whatever code they contain. By default clearance never does: it reads
-the weights from ``policy.pth`` with ``torch.load(weights_only=True)`` and the
-architecture from the zip's readable JSON fields and the tensor shapes. Only
+the weights from ``policy.pth`` with ``torch.load(weights_only=True)``, the architecture
+from the tensor names and shapes, and the rest from the zip's readable JSON fields (class
+references are read as names only, ``safe_pickle.class_name``). Only
 ``trust_model_code=True`` hands the file to SB3's loader.
 
-Supported: PPO and A2C (Gaussian MLP, deterministic action = clipped mean), SAC (squashed
-Gaussian, tanh of the mean) and TD3 (deterministic tanh actor), with MlpPolicy.
+Read (SB3 1.x and 2.x layouts, gym and gymnasium space names), each checked against SB3's
+``predict(deterministic=True)`` by a round-trip test:
+
+- PPO, A2C, TRPO (``ActorCriticPolicy``; shared layers of SB3 1.x; gSDE, ``squash_output``):
+  the mean action, clipped to the bounds (tanh and rescaled when squashed);
+- SAC, TQC (squashed Gaussian; gSDE's ``Hardtanh(clip_mean)``): tanh of the mean, rescaled;
+- TD3, DDPG (deterministic tanh actor), ARS (linear or MLP, ``squash_output``);
+- RecurrentPPO (``MlpLstmPolicy``): an LSTM whose state follows the rollout;
+- activations ReLU, Tanh, ELU, LeakyReLU, SiLU, GELU from ``policy_kwargs``.
+
+Refused with a message naming what is not supported (never guessed): discrete or other
+non-Box actions, image or dict observations, custom feature extractors, unknown
+activations, weights that match no family above.
 """
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 import re
 import warnings
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +38,11 @@ import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies.mlp import MLPPolicy
+from clearance.policies.safe_pickle import class_name
 
-_ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}
+#: torch.nn class names → our activation names.
+ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "SiLU": "silu",
+                    "GELU": "gelu"}
 
 
 def _import_torch():
@@ -51,9 +68,11 @@ def _parse_floats(text: object, n: int) -> np.ndarray:
 
 
 def _sequential_layers(state: dict[str, np.ndarray], prefix: str) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Linear layers ``prefix.K.weight`` of an nn.Sequential, in order of K."""
+    """Linear layers ``prefix.K.weight`` of an nn.Sequential, in order of K (a layer without
+    bias, as ARS's linear policy, gets zeros)."""
     idx = sorted({int(m.group(1)) for k in state if (m := re.fullmatch(re.escape(prefix) + r"\.(\d+)\.weight", k))})
-    return [(state[f"{prefix}.{i}.weight"], state[f"{prefix}.{i}.bias"]) for i in idx]
+    return [(state[f"{prefix}.{i}.weight"], state.get(f"{prefix}.{i}.bias", np.zeros(state[f"{prefix}.{i}.weight"].shape[0])))
+            for i in idx]
 
 
 #: Inflated size limits of an SB3 zip's members (a zip bomb is refused before it is read).
@@ -61,8 +80,49 @@ MAX_DATA_BYTES = 64 << 20
 MAX_WEIGHTS_BYTES = 1 << 30
 
 
-def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
-    """A numpy MLPPolicy from a SB3 zip, without unpickling anything."""
+@dataclass
+class SB3Zip:
+    """What a SB3 zip says, read without unpickling: its JSON fields and its weights."""
+
+    path: Path
+    data: dict[str, Any]
+    state: dict[str, np.ndarray]
+    version: str
+
+    @property
+    def policy_kwargs(self) -> dict[str, Any]:
+        kwargs = self.data.get("policy_kwargs")
+        return kwargs if isinstance(kwargs, dict) else {}
+
+    @property
+    def policy_class(self) -> str:
+        """``module.Class`` of the policy, from the pickled class reference read as a name."""
+        field = self.data.get("policy_class")
+        if not isinstance(field, dict):
+            return ""
+        try:
+            name = class_name(base64.b64decode(str(field.get(":serialized:", "")), validate=False))
+        except (ValueError, TypeError):
+            name = None
+        return name or str(field.get("__module__", ""))
+
+    def space(self, key: str) -> tuple[str, list[int] | None, dict[str, Any]]:
+        """(class name, shape, fields) of ``observation_space`` or ``action_space``: SB3 2.x
+        writes ``_shape``, 1.x ``shape`` (as a list or as text); gym or gymnasium classes."""
+        space = self.data.get(key)
+        if not isinstance(space, dict):
+            raise ControllerLoadError(expected(f"an {key} in the SB3 zip", type(space).__name__))
+        kind = re.sub(r"^<class '(?:gymnasium|gym)\.spaces\.[a-z_]+\.(\w+)'>$", r"\1", str(space.get(":type:", "")))
+        shape = space.get("_shape", space.get("shape"))
+        if isinstance(shape, str):
+            shape = [int(v) for v in re.findall(r"\d+", shape)]
+        if not (isinstance(shape, list) and all(isinstance(v, int) for v in shape)):
+            shape = None
+        return kind, shape, space
+
+
+def open_sb3_zip(path: str | Path) -> SB3Zip:
+    """The JSON fields and weights of a SB3 zip (bounded sizes; ``weights_only`` torch load)."""
     path = Path(path)
     try:
         zf = zipfile.ZipFile(path)
@@ -87,6 +147,8 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
         except (json.JSONDecodeError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError) as exc:
             raise ControllerLoadError(expected("a readable SB3 zip", f"{path} ({exc.__class__.__name__})")) from None
         version = zf.read("_stable_baselines3_version").decode(errors="replace") if "_stable_baselines3_version" in names else "?"
+    if not isinstance(data, dict):
+        raise ControllerLoadError(expected("a JSON object in the SB3 zip's data", type(data).__name__))
     torch = _import_torch()
     try:
         with warnings.catch_warnings():  # torch warns about pickle protocols; the error below says enough
@@ -97,58 +159,186 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> MLPPolicy:
                                            f"{path} ({exc.__class__.__name__})")) from None
     if not isinstance(state_t, dict):
         raise ControllerLoadError(expected("a state dict in policy.pth", type(state_t).__name__))
-    state = {k: v.detach().cpu().numpy() for k, v in state_t.items() if hasattr(v, "detach")}
-    kwargs = data.get("policy_kwargs", {}) if isinstance(data, dict) else {}
-    if isinstance(kwargs, dict) and kwargs.get("use_sde"):
-        raise ControllerLoadError(expected("a policy without gSDE", "use_sde = true"))
-    act_text = str(kwargs.get("activation_fn", "")) if isinstance(kwargs, dict) else ""
-    activation = next((v for k, v in _ACTIVATION_NAMES.items() if re.search(rf"\.{k}'", act_text)), None)
-    space = data.get("action_space", {})
-    shape = space.get("_shape") if isinstance(space, dict) else None
-    if not shape or len(shape) != 1:
-        raise ControllerLoadError(expected("a 1-D Box action space in the SB3 zip", shape))
-    n_act = int(shape[0])
-    low, high = _parse_floats(space.get("low"), n_act), _parse_floats(space.get("high"), n_act)
-    module = str((data.get("policy_class") or {}).get("__module__", ""))
-    source: dict[str, Any] = {"sb3_zip": path.name, "sb3_version": version, "policy_module": module}
+    state = {k: v.detach().cpu().double().numpy() for k, v in state_t.items() if hasattr(v, "detach")}
+    return SB3Zip(path, data, state, version.strip())
 
-    if "action_net.weight" in state:  # PPO / A2C ActorCriticPolicy
-        hidden = _sequential_layers(state, "mlp_extractor.policy_net")
-        act = activation or "tanh"  # ActorCriticPolicy's default
-        layers = [(w, b, act) for w, b in hidden] + [(state["action_net.weight"], state["action_net.bias"], "identity")]
-        output, source["algorithm"] = "clip", "ppo/a2c"
-    elif "actor.mu.weight" in state:  # SAC
-        hidden = _sequential_layers(state, "actor.latent_pi")
-        act = activation or "relu"
-        layers = [(w, b, act) for w, b in hidden] + [(state["actor.mu.weight"], state["actor.mu.bias"], "identity")]
-        output, source["algorithm"] = "tanh_scale", "sac"
-    elif "actor.mu.0.weight" in state:  # TD3: Sequential ending in Tanh
-        seq = _sequential_layers(state, "actor.mu")
-        act = activation or "relu"
+
+def _activation(z: SB3Zip, default: str) -> str:
+    text = z.policy_kwargs.get("activation_fn")
+    if text is None:
+        return default
+    m = re.search(r"\.(\w+)'>$", str(text))
+    if not m or m.group(1) not in ACTIVATION_NAMES:
+        raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATION_NAMES)} in policy_kwargs",
+                                           str(text)))
+    return ACTIVATION_NAMES[m.group(1)]
+
+
+def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
+    """Check the spaces and extractors; return (action size, low, high)."""
+    obs_kind, obs_shape, _ = z.space("observation_space")
+    if obs_kind != "Box":
+        raise ControllerLoadError(expected("a Box observation space (a vector)", f"{obs_kind or '?'} observations "
+                                           f"in {z.path.name} (dict and discrete observations are not supported)"))
+    if not obs_shape or len(obs_shape) != 1:
+        raise ControllerLoadError(expected("vector observations (a 1-D Box)", f"observations of shape {obs_shape} "
+                                           f"in {z.path.name} (image observations are not supported)"))
+    act_kind, act_shape, space = z.space("action_space")
+    if act_kind != "Box":
+        raise ControllerLoadError(expected("continuous actions (a Box action space)",
+                                           f"{act_kind or '?'} actions in {z.path.name} (discrete policies are not supported)"))
+    if not act_shape or len(act_shape) != 1:
+        raise ControllerLoadError(expected("a 1-D Box action space in the SB3 zip", act_shape))
+    extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_)?features_extractor\.", k))
+    if extractor:
+        raise ControllerLoadError(expected("a policy with SB3's flatten feature extractor",
+                                           f"a custom feature extractor with weights ({extractor[0]}) in {z.path.name}"))
+    n_act = int(act_shape[0])
+    return n_act, _parse_floats(space.get("low"), n_act), _parse_floats(space.get("high"), n_act)
+
+
+def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
+    """Our numpy controller of a SB3 zip (an MLPPolicy, or an LSTMPolicy), without unpickling."""
+    z = open_sb3_zip(path)
+    n_act, low, high = _refuse_unsupported(z)
+    cls, kwargs, st = z.policy_class, z.policy_kwargs, z.state
+    source: dict[str, Any] = {"sb3_zip": z.path.name, "sb3_version": z.version, "policy_class": cls}
+    label = name or z.path.stem
+    squash = bool(kwargs.get("squash_output", False))
+    if "lstm_actor.weight_ih_l0" in st:
+        return _recurrent(z, label, source, low, high)
+    if "action_net.weight" in st and any(k.startswith("mlp_extractor.") for k in st):  # PPO, A2C, TRPO
+        act = _activation(z, "tanh")
+        hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
+        layers = [(w, b, act) for w, b in hidden] + [(st["action_net.weight"], st["action_net.bias"], "identity")]
+        output, source["algorithm"] = ("tanh_scale" if squash else "clip"), "ppo/a2c/trpo"
+    elif "action_net.0.weight" in st:  # ARS: Sequential(Linear, act, …, Linear[, Tanh])
+        act = _activation(z, "relu")
+        seq = _sequential_layers(st, "action_net")
+        # ARSPolicy squashes by default, ARSLinearPolicy does not.
+        squash = bool(kwargs.get("squash_output", not cls.endswith("ARSLinearPolicy")))
         layers = [(w, b, act) for w, b in seq[:-1]] + [(seq[-1][0], seq[-1][1], "identity")]
-        output, source["algorithm"] = "tanh_scale", "td3"
+        output, source["algorithm"] = ("tanh_scale" if squash else "clip"), "ars"
+    elif "actor.latent_pi.0.weight" in st or "actor.mu.weight" in st:  # SAC, TQC
+        act = _activation(z, "relu")
+        hidden = _sequential_layers(st, "actor.latent_pi")
+        if "actor.mu.weight" in st:
+            mu = [(st["actor.mu.weight"], st["actor.mu.bias"], "identity")]
+        else:  # gSDE: mu = Sequential(Linear, Hardtanh(−clip_mean, clip_mean))
+            clip_mean = float(kwargs.get("clip_mean", 2.0))
+            (w, b), = _sequential_layers(st, "actor.mu")
+            mu = [(w, b, f"hardtanh:{clip_mean}" if clip_mean > 0 else "identity")]
+        layers = [(w, b, act) for w, b in hidden] + mu
+        output, source["algorithm"] = "tanh_scale", "sac/tqc"
+    elif "actor.mu.0.weight" in st:  # TD3, DDPG: Sequential ending in Tanh
+        act = _activation(z, "relu")
+        seq = _sequential_layers(st, "actor.mu")
+        layers = [(w, b, act) for w, b in seq[:-1]] + [(seq[-1][0], seq[-1][1], "identity")]
+        output, source["algorithm"] = "tanh_scale", "td3/ddpg"
     else:
-        raise ControllerLoadError(expected("a PPO, A2C, SAC or TD3 MlpPolicy", f"weights {sorted(state)[:3]}"))
-    return MLPPolicy(layers, output, low, high, name=name or path.stem, source=source)
+        raise ControllerLoadError(expected("a PPO, A2C, TRPO, SAC, TQC, TD3, DDPG, ARS or RecurrentPPO MlpPolicy",
+                                           f"{cls or 'an unknown policy'} with weights {sorted(st)[:3]}"))
+    return MLPPolicy(layers, output, low, high, name=label, source=source)
+
+
+def _recurrent(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, high: np.ndarray) -> Any:
+    from clearance.policies.recurrent import LSTMPolicy
+
+    st = z.state
+    lstm = []
+    while f"lstm_actor.weight_ih_l{len(lstm)}" in st:
+        k = len(lstm)
+        lstm.append((st[f"lstm_actor.weight_ih_l{k}"], st[f"lstm_actor.weight_hh_l{k}"],
+                     st[f"lstm_actor.bias_ih_l{k}"], st[f"lstm_actor.bias_hh_l{k}"]))
+    act = _activation(z, "tanh")
+    hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
+    layers = [(w, b, act) for w, b in hidden] + [(st["action_net.weight"], st["action_net.bias"], "identity")]
+    squash = bool(z.policy_kwargs.get("squash_output", False))
+    head = MLPPolicy(layers, "tanh_scale" if squash else "clip", low, high, name=label)
+    source["algorithm"] = "recurrent-ppo"
+    return LSTMPolicy(lstm, head, name=label, source=source)
+
+
+#: The algorithm class SB3 (or sb3-contrib) loads a zip with, by its policy class and fields.
+def _algorithm_class(z: SB3Zip) -> Any:
+    cls = z.policy_class
+    try:
+        if cls.startswith("sb3_contrib."):
+            import sb3_contrib as contrib
+
+            for key, algo in ((".recurrent.", "RecurrentPPO"), (".tqc.", "TQC"), (".ars.", "ARS"),
+                              (".qrdqn.", "QRDQN"), (".crossq.", "CrossQ")):
+                if key in cls:
+                    return getattr(contrib, algo)
+            if "cg_max_steps" in z.data:
+                return contrib.TRPO
+        import stable_baselines3 as sb3
+    except ImportError as exc:
+        raise ControllerLoadError(expected(f"the library that saved {z.path.name} installed for --trust-model-code",
+                                           f"no module {exc.name}")) from None
+    if ".sac." in cls:
+        return sb3.SAC
+    if ".td3." in cls:
+        return sb3.DDPG if "ddpg" in z.path.name.lower() else sb3.TD3
+    if "cg_max_steps" in z.data:
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise ControllerLoadError(expected("sb3-contrib installed to load a TRPO zip with --trust-model-code",
+                                               "no module sb3_contrib")) from None
+        return sb3_contrib.TRPO
+    return sb3.PPO if "clip_range" in z.data else sb3.A2C
 
 
 class TrustedSB3Controller:
-    """SB3's own loader and ``predict(deterministic=True)`` (runs the zip's pickled code)."""
+    """SB3's own loader and ``predict(deterministic=True)`` (runs the zip's pickled code).
 
-    def __init__(self, path: str | Path) -> None:
-        _import_torch()
-        from stable_baselines3 import A2C, PPO, SAC, TD3
+    The algorithm class comes from the zip's policy class (sb3-contrib's when it saved it);
+    the spaces are passed as ``custom_objects`` so a gym-era zip loads without gym. A
+    recurrent policy keeps SB3's LSTM state per slot and passes its episode starts.
+    """
 
-        with zipfile.ZipFile(path) as zf:
-            module = str(json.loads(zf.read("data")).get("policy_class", {}).get("__module__", ""))
-        algo = SAC if ".sac." in module else TD3 if ".td3." in module else PPO
+    def __init__(self, path: str | Path, domain: Any = None) -> None:
+        z = open_sb3_zip(path)
+        n_act, low, high = _refuse_unsupported(z)
+        algo = _algorithm_class(z)
+        custom: dict[str, Any] = {"lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
+                                  "delta_std_schedule": lambda _: 0.0}
+        if domain is not None:
+            custom["observation_space"], custom["action_space"] = _domain_spaces(domain, low, high)
         try:
-            self.model = algo.load(str(path), device="cpu")
-        except Exception:
-            self.model = A2C.load(str(path), device="cpu")
+            self.model = algo.load(str(path), device="cpu", custom_objects=custom)
+        except Exception as exc:  # noqa: BLE001 - SB3 raises anything a pickle can
+            raise ControllerLoadError(expected(f"a zip that {algo.__name__}.load reads",
+                                               f"{z.path.name} ({exc.__class__.__name__}: {str(exc)[:200]})")) from None
         self.observation_dim = int(self.model.observation_space.shape[0])
         self.action_dim = int(self.model.action_space.shape[0])
+        self._recurrent = algo.__name__ == "RecurrentPPO"
+        self._states: dict[int, Any] = {}
+        if self._recurrent:
+            self.reset = self._reset
 
-    def act(self, observations: np.ndarray, generators=None) -> np.ndarray:
-        actions, _ = self.model.predict(np.asarray(observations, dtype=np.float32), deterministic=True)
-        return np.asarray(actions)
+    def _reset(self, slots) -> None:
+        for s in slots:
+            self._states[s] = None
+
+    def act(self, observations: np.ndarray, generators=None, slots=None) -> np.ndarray:
+        obs = np.asarray(observations, dtype=np.float32)
+        if not self._recurrent:
+            actions, _ = self.model.predict(obs, deterministic=True)
+            return np.asarray(actions)
+        out = []
+        for b, s in enumerate(slots if slots is not None else range(len(obs))):
+            state = self._states.get(s)
+            action, self._states[s] = self.model.predict(obs[b:b + 1], state=state, deterministic=True,
+                                                         episode_start=np.array([state is None]))
+            out.append(np.asarray(action)[0])
+        return np.asarray(out)
+
+
+def _domain_spaces(domain: Any, low: np.ndarray, high: np.ndarray) -> tuple[Any, Any]:
+    from gymnasium import spaces
+
+    inf = np.full(domain.observation_dim, np.inf, dtype=np.float32)
+    return (spaces.Box(-inf, inf, dtype=np.float32),
+            spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))

@@ -22,6 +22,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
+from clearance.policies.base import is_stateful
 from clearance.policies.isolated import resolve
 from clearance.rollout.seeds import rollout_seeds
 from clearance.safety import SafetySpec
@@ -41,10 +42,11 @@ class RolloutTask:
 
 
 class _Slot:
-    __slots__ = ("sim", "index", "seeds", "conditions", "t0", "obs")
+    __slots__ = ("sim", "id", "index", "seeds", "conditions", "t0", "obs")
 
-    def __init__(self, sim: Any) -> None:
+    def __init__(self, sim: Any, slot_id: int) -> None:
         self.sim = sim
+        self.id = slot_id  # fixed for the slot's life: a stateful controller keys its state by it
         self.index = -1
 
 
@@ -106,11 +108,12 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
     sims = simulators if simulators is not None else []
     while len(sims) < n_slots:
         sims.append(task.domain.make_simulator())
-    slots = [_Slot(s) for s in sims[:n_slots]]
+    slots = [_Slot(s, k) for k, s in enumerate(sims[:n_slots])]
     obs_dim = task.domain.observation_dim
     act_dim = task.domain.action_dim
     # A ControllerRef (user code) is loaded here, in the worker, never in the deciding process.
     controller = resolve(task.controller, task.domain)
+    stateful = is_stateful(controller)
 
     def start(slot: _Slot) -> bool:
         """Start the next queued rollout in ``slot``; False when the queue is empty."""
@@ -125,9 +128,15 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
                 if obs.shape != (obs_dim,) or not np.all(np.isfinite(obs)):
                     raise ValueError(f"environment returned a bad observation {obs!r}")
                 slot.obs = obs
-                return True
             except Exception as exc:  # the rollout is recorded, never dropped
                 emit(_error_result(task, slot, _describe_exception(exc)))
+                continue
+            try:
+                if stateful:
+                    controller.reset([slot.id])
+                return True
+            except Exception as exc:
+                emit(_error_result(task, slot, "controller reset raised " + _describe_exception(exc)))
         slot.index = -1
         return False
 
@@ -162,7 +171,8 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             out.clear()
             continue
         gens = [slot.seeds.controller_rng for slot in active]
-        actions, failures = _act(controller, batch[:n], gens, act_dim)
+        ids = [slot.id for slot in active] if stateful else None
+        actions, failures = _act(controller, batch[:n], gens, act_dim, ids)
         still: list[_Slot] = []
         for j, slot in enumerate(active):
             failure = failures.get(j)
@@ -187,22 +197,33 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             out.clear()
 
 
-def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int) -> tuple[np.ndarray, dict[int, str]]:
-    """One batched controller call; on failure, find the offending rows one by one."""
+def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
+         ids: list[int] | None = None) -> tuple[np.ndarray, dict[int, str]]:
+    """One batched controller call; on failure, find the offending rows one by one.
+
+    ``ids`` (stateful controllers only) are the rows' slots, passed as ``slots=``.
+    """
     failures: dict[int, str] = {}
+
+    def call(rows: slice) -> Any:
+        if ids is None:
+            return controller.act(obs[rows], gens[rows])
+        return controller.act(obs[rows], gens[rows], slots=ids[rows])
+
     try:
-        actions = np.asarray(controller.act(obs, gens), dtype=np.float64)
+        actions = np.asarray(call(slice(None)), dtype=np.float64)
         if actions.shape == (len(obs), act_dim) and np.all(np.isfinite(actions)):
             return actions, failures
     except Exception:
         pass
     # Slow path, only on a fault: call row by row to attribute it to the right rollouts. (A
     # stochastic controller draws again for the healthy rows here, so their outcomes depend on
-    # the faulty batch-mate: acceptable, since the campaign's evidence already holds an error.)
+    # the faulty batch-mate, and a stateful one advances twice: acceptable, since the campaign's
+    # evidence already holds an error.)
     actions = np.zeros((len(obs), act_dim))
     for j in range(len(obs)):
         try:
-            a = np.asarray(controller.act(obs[j:j + 1], gens[j:j + 1]), dtype=np.float64)
+            a = np.asarray(call(slice(j, j + 1)), dtype=np.float64)
         except Exception as exc:
             failures[j] = "controller raised " + _describe_exception(exc)
             continue
