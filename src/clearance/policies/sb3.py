@@ -211,7 +211,7 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
         act = _activation(z, "tanh")
         hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
         layers = [(w, b, act) for w, b in hidden] + [(st["action_net.weight"], st["action_net.bias"], "identity")]
-        output, source["algorithm"] = ("tanh_scale" if squash else "clip"), "ppo/a2c/trpo"
+        output, source["algorithm"] = ("tanh_scale" if squash else "clip"), ("trpo" if "cg_max_steps" in z.data else "ppo/a2c")
     elif "action_net.0.weight" in st:  # ARS: Sequential(Linear, act, …, Linear[, Tanh])
         act = _activation(z, "relu")
         seq = _sequential_layers(st, "action_net")
@@ -229,12 +229,12 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
             (w, b), = _sequential_layers(st, "actor.mu")
             mu = [(w, b, f"hardtanh:{clip_mean}" if clip_mean > 0 else "identity")]
         layers = [(w, b, act) for w, b in hidden] + mu
-        output, source["algorithm"] = "tanh_scale", "sac/tqc"
+        output, source["algorithm"] = "tanh_scale", ("tqc" if ".tqc." in cls else "sac")
     elif "actor.mu.0.weight" in st:  # TD3, DDPG: Sequential ending in Tanh
         act = _activation(z, "relu")
         seq = _sequential_layers(st, "actor.mu")
         layers = [(w, b, act) for w, b in seq[:-1]] + [(seq[-1][0], seq[-1][1], "identity")]
-        output, source["algorithm"] = "tanh_scale", "td3/ddpg"
+        output, source["algorithm"] = "tanh_scale", "td3"  # DDPG is TD3's policy class
     else:
         raise ControllerLoadError(expected("a PPO, A2C, TRPO, SAC, TQC, TD3, DDPG, ARS or RecurrentPPO MlpPolicy",
                                            f"{cls or 'an unknown policy'} with weights {sorted(st)[:3]}"))
