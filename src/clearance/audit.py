@@ -22,10 +22,10 @@ import numpy as np
 
 from clearance.domains import get_domain
 from clearance.conditions import parse_distribution
-from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
-from clearance.policies import load_controller
+from clearance.policies.loader import load_recorded_controller
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
 from clearance.safety.spec import parse_spec
@@ -61,11 +61,8 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
             rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
             indices = sorted(rng.choice(indices, size=min(sample, len(indices)), replace=False).tolist())
         domain = get_domain(campaign.domain)
-        controller = load_controller(campaign.controller["spec"], domain, trust_model_code=trust_model_code)
-        if controller.sha256 != campaign.controller["sha256"]:
-            raise LedgerError(expected(f"the controller campaign {campaign.id} ran (sha256 "
-                                       f"{campaign.controller['sha256'][:12]}…)",
-                                       f"{campaign.controller['spec']} with sha256 {controller.sha256[:12]}…"))
+        controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code,
+                                              what=f"campaign {campaign.id}")
         task = RolloutTask(domain=domain, controller=controller.controller,
                            conditions=parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"]),
                            spec=parse_spec(campaign.spec["name"], campaign.spec["constraints"]),

@@ -697,7 +697,8 @@ def _load_campaign_inputs(args: argparse.Namespace):
     conditions = load_conditions(domain, chosen)
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
     spec.check_quantities(domain.outcome_quantities)
-    controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code)
+    controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code,
+                                 vecnormalize=getattr(args, "vecnormalize", None))
     return domain, conditions, spec, controller
 
 
@@ -1203,8 +1204,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
     p.add_argument("--controller", required=True,
-                   help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, sb3:PATH.zip "
-                        "or module:callable")
+                   help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, RL Zoo run folder, "
+                        "sb3:PATH.zip, onnx:PATH.onnx or module:callable")
     p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
     p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
                                         "paper for lunar-lander: nominal | paper | stress)")
@@ -1230,6 +1231,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
     p.add_argument("--trust-model-code", action="store_true",
                    help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
+    p.add_argument("--vecnormalize", metavar="FILE",
+                   help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_json_option(p)

@@ -15,10 +15,10 @@ import numpy as np
 
 from clearance.conditions import parse_distribution
 from clearance.domains import get_domain
-from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
-from clearance.policies import load_controller
+from clearance.policies.loader import load_recorded_controller
 from clearance.rollout.engine import RolloutTask, simulate
 from clearance.safety import parse_spec
 
@@ -78,10 +78,7 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
             span = f"0…{indices[-1]}" if indices else "none"
             raise InvalidInputError(expected(f"a rollout index of campaign {campaign.id} ({span})", index))
     domain = get_domain(campaign.domain)
-    controller = load_controller(campaign.controller["spec"], domain, trust_model_code=trust_model_code)
-    if controller.sha256 != campaign.controller["sha256"]:
-        raise LedgerError(expected(f"the controller the campaign ran (sha256 {campaign.controller['sha256'][:12]}…)",
-                                   f"{campaign.controller['spec']} with sha256 {controller.sha256[:12]}…"))
+    controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code)
     conditions = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
     spec = parse_spec(campaign.spec["name"], campaign.spec["constraints"])
     task = RolloutTask(domain=domain, controller=controller.controller, conditions=conditions, spec=spec,

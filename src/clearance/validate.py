@@ -19,7 +19,7 @@ from typing import Any
 
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
-from clearance.errors import ConfigError, InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.errors import ConfigError, ControllerLoadError, InvalidInputError, LedgerError, RuntimeFailure, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
@@ -125,6 +125,27 @@ def identity_of(s: CampaignSettings) -> dict[str, Any]:
     }
 
 
+#: So many rollouts in a row whose every controller call failed is a configuration mistake
+#: (an SB3 model without ``predict``'s shape, a missing dependency), exit 2 — not a reject.
+EVERY_CALL_FAILED = 8
+
+
+def _controller_failed(result: RolloutResult) -> bool:
+    """The rollout ended because the controller raised or gave an unusable action at its first step."""
+    error = result.error or ""
+    return result.errored and result.length == 0 and error.startswith("controller ")
+
+
+def _check_resumable_identity(controller: Any) -> None:
+    """A module adapter's identity is its source file unless it declares the files it reads:
+    resuming it could finish a campaign on another model's evidence, so it is refused."""
+    if getattr(controller, "kind", None) == "module" and controller.options.get("identity") != "declared":
+        raise ControllerLoadError(expected(
+            f"a module:callable controller that declares its identity to --resume (module attribute "
+            f"CLEARANCE_IDENTITY = ['policy.onnx', …] or a digest string)",
+            f"{controller.spec} declaring none (its identity is its source file only)"))
+
+
 def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | None = None) -> CampaignSummary:
     t_start = time.perf_counter()
     ledger_path = str(s.ledger) if s.ledger is not None else ":memory:"
@@ -139,6 +160,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
     rule = s.rule
     n_max = rule.max_rollouts
     if s.resume:
+        _check_resumable_identity(s.controller)
         campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
         if campaign.on_error != s.on_error:
             raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
@@ -156,7 +178,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
     state = _OrderedEvidence(rule, s.fixed, known)
     aborted: RolloutResult | None = next((r for r in known.values() if r.errored), None) if s.on_error == "abort" else None
     steps_computed = 0
-    new_rows = 0
+    new_rows = failing = 0
     if progress:
         progress(state.progress(len(known)))
     todo = [i for i in range(n_max) if i not in known]
@@ -175,6 +197,12 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
                                                f"a {s.domain.name} record with {sorted(result.record)}"))
                 ledger.add_rollout(cid, result)
                 new_rows += 1
+                failing = failing + 1 if failing == new_rows - 1 and _controller_failed(result) else failing
+                if failing == new_rows and failing >= min(EVERY_CALL_FAILED, len(todo)):
+                    ledger.set_status(cid, "failed")
+                    raise ControllerLoadError(expected("a controller that acts",
+                                                       f"the controller failed on every call of its first {failing} "
+                                                       f"rollouts: {result.error}"))
                 steps_computed += result.length
                 if s.on_error == "abort" and result.errored:
                     aborted = aborted or result

@@ -12,6 +12,9 @@ FLAG = os.environ.get("CLEARANCE_TEST_DIE_FLAG", "")
 class DiesInWorker(TunedHeuristicController):
     """Kills its worker process (os._exit, as a segfault would) while the flag file exists."""
 
+    #: Its behaviour is its code: declared so that --resume accepts it.
+    clearance_identity = "the tuned heuristic, code only"
+
     def act(self, observations, generators=None):
         if FLAG and os.path.exists(FLAG) and os.getpid() != int(os.environ.get("CLEARANCE_TEST_PARENT", "0")):
             if np.any(np.asarray(observations)[:, 1] < 0.5):

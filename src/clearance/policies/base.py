@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -55,10 +55,12 @@ class LoadedController:
     name: str
     sha256: str
     spec: str
-    kind: str  # builtin | exported | sb3 | module
+    kind: str  # builtin | exported | sb3 | onnx | module
+    #: How it was loaded, beyond the spec (``vecnormalize`` file, ``frame_stack``, ``identity``…).
+    options: dict[str, str] = field(default_factory=dict)
 
     def describe(self) -> dict[str, str]:
-        return {"name": self.name, "sha256": self.sha256, "spec": self.spec, "kind": self.kind}
+        return {"name": self.name, "sha256": self.sha256, "spec": self.spec, "kind": self.kind, **self.options}
 
 
 def sha256_file(path: str | Path) -> str:

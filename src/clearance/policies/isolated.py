@@ -33,20 +33,22 @@ class ControllerRef:
 
     spec: str
     trust_model_code: bool = False
+    vecnormalize: str | None = None
 
 
-_CACHE: dict[tuple[str, bool], Any] = {}
+_CACHE: dict[tuple[str, bool, str | None], Any] = {}
 
 
 def resolve(controller: Any, domain: Any) -> Any:
     """The controller object of ``controller`` (a ref is loaded once per process)."""
     if not isinstance(controller, ControllerRef):
         return controller
-    key = (controller.spec, controller.trust_model_code)
+    key = (controller.spec, controller.trust_model_code, controller.vecnormalize)
     if key not in _CACHE:
         from clearance.policies.loader import load_controller_here
 
-        _CACHE[key] = load_controller_here(controller.spec, domain, trust_model_code=controller.trust_model_code)
+        _CACHE[key] = load_controller_here(controller.spec, domain, trust_model_code=controller.trust_model_code,
+                                           vecnormalize=controller.vecnormalize)
     return _CACHE[key].controller
 
 
@@ -71,16 +73,16 @@ def limit_threads() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _probe_main(spec: str, domain: Any, trust: bool, conn: Any) -> None:
+def _probe_main(spec: str, domain: Any, trust: bool, vecnormalize: str | None, conn: Any) -> None:
     stdout_to_stderr()
     limit_threads()
     try:
         from clearance.policies.loader import load_controller_here
 
-        loaded = load_controller_here(spec, domain, trust_model_code=trust)
+        loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize)
         c = loaded.controller
         conn.send(("ok", loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
-                   getattr(c, "action_dim", None)))
+                   getattr(c, "action_dim", None), dict(loaded.options)))
     except ClearanceError as exc:
         conn.send(("error", type(exc).__name__, str(exc)))
     except BaseException as exc:  # noqa: BLE001 - anything user code raises, SystemExit included
@@ -91,11 +93,12 @@ def _probe_main(spec: str, domain: Any, trust: bool, conn: Any) -> None:
         os._exit(0)
 
 
-def probe(spec: str, domain: Any, trust_model_code: bool) -> tuple[str, str, str, int | None, int | None]:
-    """Load ``spec`` in a forked child; return (name, sha256, kind, observation_dim, action_dim)."""
+def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None
+          ) -> tuple[str, str, str, int | None, int | None, dict[str, str]]:
+    """Load ``spec`` in a forked child; return (name, sha256, kind, observation_dim, action_dim, options)."""
     ctx = mp.get_context("fork")
     parent_end, child_end = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_probe_main, args=(spec, domain, trust_model_code, child_end), daemon=True)
+    proc = ctx.Process(target=_probe_main, args=(spec, domain, trust_model_code, vecnormalize, child_end), daemon=True)
     proc.start()
     child_end.close()
     try:
@@ -119,5 +122,5 @@ def probe(spec: str, domain: Any, trust_model_code: bool) -> tuple[str, str, str
 
         cls = getattr(errors, message[1], ControllerLoadError)
         raise cls(message[2])
-    _, name, sha, kind, obs_dim, act_dim = message
-    return name, sha, kind, obs_dim, act_dim
+    _, name, sha, kind, obs_dim, act_dim, options = message
+    return name, sha, kind, obs_dim, act_dim, options

@@ -1,9 +1,17 @@
 """Resolve a controller specification to a loaded controller with its identity.
 
 Specifications: a built-in name of the domain (``tuned-heuristic``); a directory in the
-exported format (``models/ppo-7M``); ``sb3:PATH.zip`` (or a path ending in .zip);
-``module:callable`` (a Controller, a class or factory returning one, or a plain function
-``f(observations) -> actions``).
+exported format (``models/ppo-7M``); an RL Zoo run folder (``logs/ppo/<Env>_1``);
+``sb3:PATH.zip`` (or a path ending in .zip; its ``vecnormalize.pkl`` and config.yml are
+found where RL Zoo puts them); ``onnx:FILE`` (or a path ending in .onnx);
+``module:callable`` (a Controller, a class or factory returning one, an object with
+SB3's ``predict(obs, deterministic=True)``, or a plain function ``f(observations) -> actions``).
+
+The identity (SHA-256) covers every file the controller is built from. A
+``module:callable`` adapter that reads files of its own declares them (module attribute
+``CLEARANCE_IDENTITY`` or controller attribute ``clearance_identity``: a list of paths, or
+a digest string); otherwise its identity is its source file only, and ``--resume``
+refuses it.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
 from clearance._imports import import_attribute
+from clearance.policies import checkpoint
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported
 
@@ -29,6 +38,33 @@ class _FunctionController:
         return self._fn(observations)
 
 
+class PredictController:
+    """Anything with SB3's ``predict(observation, deterministic=True) -> (actions, state)``:
+    an SB3 model in memory, an imitation policy, an RL Zoo wrapper."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        space = getattr(model, "observation_space", None)
+        shape = getattr(space, "shape", None)
+        self.observation_dim = int(shape[0]) if shape and len(shape) == 1 else None
+        aspace = getattr(model, "action_space", None)
+        ashape = getattr(aspace, "shape", None)
+        self.action_dim = int(ashape[0]) if ashape and len(ashape) == 1 else None
+
+    def act(self, observations: np.ndarray, generators=None) -> np.ndarray:
+        out = self.model.predict(np.asarray(observations, dtype=np.float32), deterministic=True)
+        return np.asarray(out[0] if isinstance(out, tuple) else out)
+
+
+def as_controller(obj: Any) -> Any | None:
+    """``obj`` as a controller: itself with ``act``, a PredictController with ``predict``, else None."""
+    if callable(getattr(obj, "act", None)):
+        return obj
+    if callable(getattr(obj, "predict", None)):
+        return PredictController(obj)
+    return None
+
+
 def _zoo_name(directory: Path, fallback: str) -> str:
     try:
         meta = json.loads((directory / "policy.json").read_text())
@@ -37,35 +73,49 @@ def _zoo_name(directory: Path, fallback: str) -> str:
         return fallback
 
 
+def _prefixed(spec: str, prefix: str, suffix: str) -> Path | None:
+    """The path of ``prefix:PATH`` or of a bare path ending in ``suffix``; else None."""
+    if spec.startswith(prefix + ":"):
+        return Path(spec[len(prefix) + 1:])
+    return Path(spec) if spec.endswith(suffix) else None
+
+
 def runs_user_code(spec: str, trust_model_code: bool) -> bool:
     """Whether loading ``spec`` executes code the gate did not write: a ``module:callable``
-    import, or an SB3 zip unpickled by SB3 itself (``--trust-model-code``)."""
-    path = Path(spec[4:] if spec.startswith("sb3:") else spec)
-    if spec.startswith("sb3:") or path.suffix == ".zip":
+    import, an SB3 checkpoint unpickled by SB3 itself (``--trust-model-code``), or an ONNX
+    model (onnxruntime parses and runs the graph: a native library on an untrusted file)."""
+    if _prefixed(spec, "onnx", ".onnx") is not None:
+        return True
+    path = _prefixed(spec, "sb3", ".zip") or Path(spec)
+    if _prefixed(spec, "sb3", ".zip") is not None or (path.is_dir() and not (path / "policy.json").exists()):
         return trust_model_code
     return ":" in spec and not path.exists()
 
 
-def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False) -> LoadedController:
+def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False,
+                    vecnormalize: str | None = None) -> LoadedController:
     """The controller ``spec`` with its identity, for the deciding process.
 
     Built-in, exported and plain SB3 controllers are our own code and load here. A
     controller that runs user code is probed in a child process and comes back as a
     :class:`ControllerRef` that each worker loads itself (``policies/isolated.py``).
+    ``vecnormalize`` names a statistics file for an SB3 zip (else it is found where RL Zoo
+    puts it).
     """
     if not isinstance(spec, str) or not spec:
         raise ControllerLoadError(expected("a controller specification", spec))
     if spec in domain.builtin_controllers() or not runs_user_code(spec, trust_model_code):
-        return load_controller_here(spec, domain, trust_model_code=trust_model_code)
+        return load_controller_here(spec, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
     from clearance.policies.isolated import ControllerRef, probe
 
-    name, sha, kind, obs_dim, act_dim = probe(spec, domain, trust_model_code)
-    loaded = LoadedController(ControllerRef(spec, trust_model_code), name, sha, spec, kind)
+    name, sha, kind, obs_dim, act_dim, options = probe(spec, domain, trust_model_code, vecnormalize)
+    loaded = LoadedController(ControllerRef(spec, trust_model_code, vecnormalize), name, sha, spec, kind, options)
     check_dims(name, obs_dim, act_dim, domain)
     return loaded
 
 
-def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = False) -> LoadedController:
+def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = False,
+                         vecnormalize: str | None = None) -> LoadedController:
     """Load ``spec`` in this process (workers, probes, and our own controllers)."""
     if not isinstance(spec, str) or not spec:
         raise ControllerLoadError(expected("a controller specification", spec))
@@ -75,50 +125,108 @@ def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = Fal
         source = inspect.getsource(factory) if inspect.isclass(factory) else repr(factory)
         # The identity of a built-in is its code: a changed heuristic is another controller.
         return LoadedController(factory(), spec, sha256_text(source), spec, "builtin")
-    path_text = spec[4:] if spec.startswith("sb3:") else spec
-    path = Path(path_text)
-    if spec.startswith("sb3:") or path.suffix == ".zip":
-        if not path.is_file():
-            raise ControllerLoadError(expected("an existing SB3 model file", str(path)))
-        if trust_model_code:
-            from clearance.policies.sb3 import TrustedSB3Controller
+    zip_path, onnx_path, path = _prefixed(spec, "sb3", ".zip"), _prefixed(spec, "onnx", ".onnx"), Path(spec)
+    if vecnormalize is not None and zip_path is None:
+        raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", spec))
+    if zip_path is not None:
+        if not zip_path.is_file():
+            raise ControllerLoadError(expected("an existing SB3 model file", str(zip_path)))
+        loaded = _load_checkpoint(spec, checkpoint.from_zip(zip_path, Path(vecnormalize) if vecnormalize else None),
+                                  trust_model_code, domain, zip_path.stem)
+        if vecnormalize:
+            loaded.options["vecnormalize"] = vecnormalize
+    elif onnx_path is not None:
+        from clearance.policies.onnx import OnnxController
 
-            controller: Any = TrustedSB3Controller(path)
-        else:
-            from clearance.policies.sb3 import read_sb3_zip
-
-            controller = read_sb3_zip(path)
-        loaded = LoadedController(controller, path.stem, sha256_file(path), spec, "sb3")
+        if not onnx_path.is_file():
+            raise ControllerLoadError(expected("an existing ONNX model file", str(onnx_path)))
+        loaded = LoadedController(OnnxController(onnx_path, domain), onnx_path.stem, sha256_file(onnx_path), spec, "onnx")
+    elif path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
+        loaded = _load_checkpoint(spec, checkpoint.from_run_folder(path), trust_model_code, domain, path.name)
     elif path.is_dir():
         files = exported_files(path)
         missing = [f.name for f in files if not f.is_file()]
         if missing:
-            raise ControllerLoadError(expected("an exported policy directory with policy.json and policy.npz",
-                                               f"{path} without {missing[0]}"))
+            raise ControllerLoadError(expected("an exported policy directory (policy.json and policy.npz) or an RL Zoo "
+                                               "run folder (<Env>.zip and <Env>/config.yml)", f"{path} without {missing[0]}"))
         controller = load_exported(path)
         loaded = LoadedController(controller, _zoo_name(path, path.name), sha256_files(files), spec, "exported")
     elif ":" in spec and not path.exists():
-        module, obj = import_attribute(spec, "controller", ControllerLoadError)
-        attr = spec.partition(":")[2]
-        if hasattr(obj, "act"):
-            controller = obj() if inspect.isclass(obj) else obj
-        elif callable(obj):
-            try:
-                params = inspect.signature(obj).parameters
-            except (TypeError, ValueError):
-                params = {}
-            made = obj() if len(params) == 0 else None
-            controller = made if made is not None and hasattr(made, "act") else _FunctionController(obj)
-        else:
-            raise ControllerLoadError(expected(f"a controller or callable at {spec}", type(obj).__name__))
-        file = getattr(module, "__file__", None)
-        digest = sha256_file(file) if file else sha256_text(spec)
-        loaded = LoadedController(controller, attr, digest, spec, "module")
+        loaded = _load_module(spec)
     else:
         raise ControllerLoadError(expected(
-            f"a built-in controller among {sorted(builtins)}, an exported policy directory, sb3:PATH.zip or module:callable",
-            spec))
+            f"a built-in controller among {sorted(builtins)}, an exported policy directory, an RL Zoo run folder, "
+            "sb3:PATH.zip, onnx:PATH.onnx or module:callable", spec))
     check_fits(loaded, domain)
+    return loaded
+
+
+def _load_checkpoint(spec: str, ck: checkpoint.Checkpoint, trust: bool, domain: Any, name: str) -> LoadedController:
+    controller = checkpoint.build_controller(ck, trust_model_code=trust, domain=domain)
+    loaded = LoadedController(controller, name, sha256_files(ck.files), spec, "sb3")
+    if ck.statistics is not None:
+        loaded.options["statistics"] = ck.statistics.name
+    if ck.frame_stack:
+        loaded.options["frame_stack"] = str(ck.frame_stack)
+    if ck.env_id:
+        loaded.options["env_id"] = ck.env_id
+    return loaded
+
+
+def _load_module(spec: str) -> LoadedController:
+    module, obj = import_attribute(spec, "controller", ControllerLoadError)
+    attr = spec.partition(":")[2]
+    if inspect.isclass(obj):
+        controller = as_controller(obj()) if hasattr(obj, "act") or hasattr(obj, "predict") else None
+    else:
+        controller = as_controller(obj)
+    if controller is None and callable(obj):
+        try:
+            params = inspect.signature(obj).parameters
+        except (TypeError, ValueError):
+            params = {}
+        made = obj() if len(params) == 0 else None
+        controller = as_controller(made) if made is not None else None
+        controller = controller or _FunctionController(obj)
+    if controller is None:
+        raise ControllerLoadError(expected(f"a controller or callable at {spec}", type(obj).__name__))
+    file = getattr(module, "__file__", None)
+    digest = sha256_file(file) if file else sha256_text(spec)
+    declared = getattr(controller, "clearance_identity", None) or getattr(module, "CLEARANCE_IDENTITY", None)
+    options: dict[str, str] = {}
+    if declared is not None:
+        digest = _declared_identity(digest, declared, Path(file).parent if file else Path.cwd(), spec)
+        options["identity"] = "declared"
+    return LoadedController(controller, attr, digest, spec, "module", options)
+
+
+def _declared_identity(source_digest: str, declared: Any, base: Path, spec: str) -> str:
+    """The adapter's source digest combined with the files (or the digest) it declares."""
+    if callable(declared):
+        declared = declared()
+    if isinstance(declared, str) and declared:
+        return sha256_text(source_digest + ":" + declared)
+    if isinstance(declared, (list, tuple)) and declared and all(isinstance(p, (str, Path)) for p in declared):
+        paths = [p if Path(p).is_absolute() else base / p for p in map(Path, declared)]
+        missing = [str(p) for p in paths if not p.is_file()]
+        if missing:
+            raise ControllerLoadError(expected(f"the files {spec} declares in its identity", f"{missing[0]} missing"))
+        return sha256_text(source_digest + ":" + sha256_files(paths))
+    raise ControllerLoadError(expected("CLEARANCE_IDENTITY / clearance_identity: a list of file paths or a digest "
+                                       "string", repr(declared)[:80]))
+
+
+def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_model_code: bool = False,
+                             what: str = "the campaign") -> LoadedController:
+    """The controller a campaign recorded (its spec and load options), refused unless its
+    identity is still the recorded SHA-256 (replay, audit)."""
+    from clearance.errors import LedgerError
+
+    loaded = load_controller(recorded["spec"], domain, trust_model_code=trust_model_code,
+                             vecnormalize=recorded.get("vecnormalize"))
+    if loaded.sha256 != recorded["sha256"]:
+        raise LedgerError(expected(f"the controller {what} ran (sha256 {recorded['sha256'][:12]}…)",
+                                   f"{recorded['spec']} with sha256 {loaded.sha256[:12]}…"))
     return loaded
 
 

@@ -1,0 +1,189 @@
+"""An SB3 checkpoint with what it was trained behind: the zip, its statistics, RL Zoo's config.
+
+RL Baselines3 Zoo saves a run as ``logs/<algo>/<Env>_<n>/``::
+
+    <Env>.zip               the final model (best_model.zip beside it with an eval callback)
+    <Env>/config.yml        the hyperparameters (normalize, frame_stack, policy_kwargs …)
+    <Env>/args.yml          the command line (env, algo, seed …)
+    <Env>/vecnormalize.pkl  VecNormalize's statistics, when normalize is on
+
+A policy trained behind ``VecNormalize`` is another controller on raw observations, so a
+checkpoint whose statistics exist but cannot be used is refused (exit 2) — never
+validated raw. Everything read is part of the controller's identity.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import ControllerLoadError, expected
+
+STATISTICS = "vecnormalize.pkl"
+CONFIG = "config.yml"
+ARGS = "args.yml"
+MAX_CONFIG_BYTES = 1 << 20
+
+
+@dataclass
+class Checkpoint:
+    """The files of one SB3 checkpoint and the settings they give."""
+
+    zip: Path
+    statistics: Path | None = None
+    config: Path | None = None
+    args: Path | None = None
+    env_id: str | None = None
+    normalize: bool = False
+    frame_stack: int = 0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def files(self) -> list[Path]:
+        """Every file the controller is built from, in a fixed order (its identity)."""
+        return [p for p in (self.zip, self.statistics, self.config, self.args) if p is not None]
+
+
+def _yaml_loader() -> Any:
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        """yaml's safe loader plus RL Zoo's ``!!python/object/apply:collections.OrderedDict``."""
+
+    def ordered(loader: Any, node: Any) -> dict[str, Any]:
+        (pairs,) = loader.construct_sequence(node, deep=True)
+        return {str(k): v for k, v in pairs}
+
+    Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered)
+    return Loader
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """A config.yml / args.yml as RL Zoo writes them (safe: no other Python tags)."""
+    import yaml
+
+    try:
+        if path.stat().st_size > MAX_CONFIG_BYTES:
+            raise ControllerLoadError(expected(f"a {path.name} of ≤ 1 MiB", str(path)))
+        value = yaml.load(path.read_text(encoding="utf-8"), Loader=_yaml_loader())  # noqa: S506 - safe subclass
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, ValueError, TypeError) as exc:
+        raise ControllerLoadError(expected(f"a readable RL Zoo {path.name}",
+                                           f"{path} ({exc.__class__.__name__}: {str(exc)[:120]})")) from None
+    if not isinstance(value, dict):
+        raise ControllerLoadError(expected(f"a mapping in {path}", type(value).__name__))
+    return value
+
+
+def _normalize_obs(value: Any, where: Path) -> bool:
+    """Whether config.yml's ``normalize`` normalizes observations: a bool, or RL Zoo's
+    ``"dict(norm_obs=True, norm_reward=False)"`` / ``"{'norm_obs': …}"`` text."""
+    if value is None or isinstance(value, bool):
+        return bool(value)
+    if isinstance(value, str):
+        text = value.strip()
+        if text.startswith("dict(") and text.endswith(")"):
+            text = "{" + ",".join(f"'{k.strip()}':{v}" for k, _, v in
+                                  (part.partition("=") for part in text[5:-1].split(",") if part.strip())) + "}"
+        try:
+            parsed = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}")) from None
+        if isinstance(parsed, dict):
+            return bool(parsed.get("norm_obs", True))
+        return bool(parsed)
+    raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}"))
+
+
+def is_zoo_run(directory: Path) -> bool:
+    """A directory laid out as an RL Zoo run (a zip beside a folder holding config.yml)."""
+    return directory.is_dir() and any(p.suffix == ".zip" for p in directory.iterdir()) and \
+        any((d / CONFIG).is_file() for d in directory.iterdir() if d.is_dir())
+
+
+def _settings_folder(directory: Path, stem: str) -> Path | None:
+    """``<Env>/`` beside the zip: the one named as the zip, else the single one with config.yml."""
+    if stem and (directory / stem).is_dir():
+        return directory / stem
+    found = [d for d in sorted(directory.iterdir()) if d.is_dir() and ((d / CONFIG).is_file() or (d / STATISTICS).is_file())]
+    return found[0] if len(found) == 1 else None
+
+
+def from_zip(zip_path: Path, statistics: Path | None = None) -> Checkpoint:
+    """The checkpoint of ``zip_path``: statistics and config where RL Zoo puts them (or ``statistics``)."""
+    directory = zip_path.parent
+    folder = _settings_folder(directory, zip_path.stem)
+    ck = Checkpoint(zip=zip_path)
+    if folder is not None and (folder / CONFIG).is_file():
+        ck.config = folder / CONFIG
+        ck.settings = read_yaml(ck.config)
+        ck.normalize = _normalize_obs(ck.settings.get("normalize"), ck.config)
+        ck.frame_stack = _frame_stack(ck.settings.get("frame_stack"), ck.config)
+        if (folder / ARGS).is_file():
+            ck.args = folder / ARGS
+            env = read_yaml(ck.args).get("env")
+            ck.env_id = str(env) if env is not None else None
+    if statistics is not None:
+        if not statistics.is_file():
+            raise ControllerLoadError(expected("an existing --vecnormalize file", str(statistics)))
+        ck.statistics = statistics
+    else:
+        candidates = [p for p in ((folder / STATISTICS) if folder else None, directory / STATISTICS) if p is not None]
+        ck.statistics = next((p for p in candidates if p.is_file()), None)
+    if ck.normalize and ck.statistics is None:
+        raise ControllerLoadError(expected(f"{STATISTICS} beside a checkpoint trained with normalize (in {ck.config})",
+                                           "no statistics file: the policy would be validated on raw observations"))
+    return ck
+
+
+def _frame_stack(value: Any, where: Path) -> int:
+    if value in (None, False, 0, 1):
+        return 0
+    if isinstance(value, int) and not isinstance(value, bool) and 1 < value <= 64:
+        return value
+    raise ControllerLoadError(expected("frame_stack: an integer from 2 to 64", f"{value!r} in {where}"))
+
+
+def from_run_folder(directory: Path) -> Checkpoint:
+    """The checkpoint of an RL Zoo run folder: ``<Env>.zip`` (the final model), else best_model.zip."""
+    folder = _settings_folder(directory, "")
+    zips = sorted(p for p in directory.iterdir() if p.suffix == ".zip")
+    named = [p for p in zips if folder is not None and p.stem == folder.name]
+    best = [p for p in zips if p.name == "best_model.zip"]
+    chosen = (named or best or (zips if len(zips) == 1 else [None]))[0]
+    if chosen is None:
+        raise ControllerLoadError(expected("an RL Zoo run folder with <Env>.zip or best_model.zip",
+                                           f"{directory} holding {[p.name for p in zips][:4]}"))
+    return from_zip(chosen)
+
+
+def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> Any:
+    """The controller of ``ck``: the policy behind its frame stack and observation statistics."""
+    from clearance.policies.wrappers import FrameStack, NormalizeObservations
+
+    if trust_model_code:
+        from clearance.policies.sb3 import TrustedSB3Controller
+
+        policy: Any = TrustedSB3Controller(ck.zip, domain)
+    else:
+        from clearance.policies.sb3 import read_sb3_zip
+
+        policy = read_sb3_zip(ck.zip)
+    frame_dim = getattr(policy, "observation_dim", None)
+    if ck.frame_stack:
+        if frame_dim is None or frame_dim % ck.frame_stack:
+            raise ControllerLoadError(expected(f"a policy taking frame_stack × frame observations ({ck.frame_stack} × …)",
+                                               f"{frame_dim}"))
+        frame_dim //= ck.frame_stack
+        policy = FrameStack(policy, ck.frame_stack, frame_dim)
+    if ck.statistics is not None:
+        from clearance.policies.vecnormalize import read_statistics
+
+        stats = read_statistics(ck.statistics, trust_model_code=trust_model_code)
+        if stats.norm_obs:
+            if frame_dim is not None and stats.mean.shape[0] != frame_dim:
+                raise ControllerLoadError(expected(f"statistics of the policy's {frame_dim}-dimensional observations",
+                                                   f"{stats.mean.shape[0]} in {ck.statistics}"))
+            policy = NormalizeObservations(policy, stats.mean, stats.var, stats.epsilon, stats.clip_obs)
+    return policy
