@@ -12,6 +12,11 @@ Three arms, in one run, on the same SB3 PPO checkpoint under ``nominal``:
    (bytes → action), the timed pass looks each row up in a dict (~1 µs a row, about what
    the numpy MLP costs on a batch of 16). A constant-action arm is printed too.
 
+Two more arms (issue 12): a [400, 300] ReLU actor (a TD3/DDPG-sized MLP, seeded random
+weights, evaluated by our numpy forward with one BLAS thread per worker) against the
+built-in random controller, in the same layout: the goal is ≥ 0.7× the random
+controller's steps/s.
+
 Steps/s is environment steps per wall-clock second; the mean episode length of each arm is
 printed beside it (equal for arms 1 and 3 by construction).
 
@@ -76,6 +81,23 @@ class ReplayController:
                 a = (0.0, 0.0)
             out[j] = a
         return out
+
+
+def wide_policy():
+    """A [400, 300] ReLU actor with tanh output (the shape of SB3's TD3/DDPG zoo policies)."""
+    from clearance.policies.mlp import MLPPolicy
+
+    rng = np.random.default_rng(0)
+    sizes = [8, 400, 300, 2]
+    layers = [(rng.normal(0, 1 / np.sqrt(i), (o, i)), np.zeros(o), "relu" if k < 2 else "identity")
+              for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:]))]
+    return MLPPolicy(layers, "tanh_scale", -np.ones(2), np.ones(2), name="mlp-400-300")
+
+
+def random_controller():
+    from clearance.domains import get_domain
+
+    return get_domain().builtin_controllers()["random"]()
 
 
 def find_model(path: str | None) -> Path:
@@ -165,7 +187,8 @@ def main() -> None:
     record_actions(model, args.rollouts, make_recorder)
     replay = ReplayController(recorder[0].table)
     arms = {"validate --fixed": [], "evaluate_policy (1 env)": [], "env-bound limit": [],
-            "env-bound, constant action": []}
+            "env-bound, constant action": [], "[400, 300] MLP": [], "random controller": []}
+    wide = wide_policy()
     lengths = {k: [] for k in arms}
     for _ in range(args.repeats):
         for name, fn in (
@@ -174,6 +197,8 @@ def main() -> None:
             ("env-bound limit", lambda: run_validate(model, args.rollouts, args.workers, replay)),
             ("env-bound, constant action", lambda: run_validate(model, args.rollouts, args.workers,
                                                                 ConstantController())),
+            ("[400, 300] MLP", lambda: run_validate(model, args.rollouts, args.workers, wide)),
+            ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller())),
         ):
             rate, length = fn()
             arms[name].append(rate)
@@ -188,6 +213,7 @@ def main() -> None:
     print(f"validate / constant action  = {med['validate --fixed'] / med['env-bound, constant action']:.2f}x   "
           "(other episodes: shorter, more resets)")
     print(f"validate / evaluate_policy  = {r_eval:.1f}x   (goal ≥ 6)")
+    print(f"[400, 300] MLP / random     = {med['[400, 300] MLP'] / med['random controller']:.2f}x   (goal ≥ 0.7)")
 
 
 if __name__ == "__main__":
