@@ -120,7 +120,7 @@ def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> t
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
     from clearance.stats import BayesianRule
-    from clearance.validate import CampaignSettings, run_campaign
+    from clearance.campaign import CampaignSettings, run_campaign
 
     d = get_domain()
     loaded = load_controller(f"sb3:{model}", d)

@@ -13,7 +13,7 @@ RANK = {
     "policies": 4,
     "rollout": 5,
     "train": 6,
-    "validate": 7, "replay": 7, "audit": 7,
+    "campaign": 7, "replay": 7, "audit": 7,
     "study": 8,
     "report": 9,
     "cli": 10, "__main__": 11,

@@ -11,7 +11,7 @@ from clearance.errors import LedgerError, RuntimeFailure
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
-from clearance.validate import CampaignSettings, run_campaign
+from clearance.campaign import CampaignSettings, run_campaign
 from tests.cli.helpers import CLEARANCE
 from tests.fakes import FakeDomain, FaultPlan, env_seed_of
 

@@ -720,7 +720,7 @@ def _check_ledger_target(args: argparse.Namespace) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from clearance.validate import CampaignSettings
+    from clearance.campaign import CampaignSettings
 
     if args.campaign is not None and not args.resume:
         raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
@@ -790,7 +790,7 @@ def make_backend(args: argparse.Namespace):
 
 
 def _run_with_progress(settings, *, quiet: bool, label: str):
-    from clearance.validate import run_campaign
+    from clearance.campaign import run_campaign
 
     if quiet or not sys.stderr.isatty():
         return run_campaign(settings)
@@ -1034,14 +1034,20 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_domains(args: argparse.Namespace) -> int:
-    from clearance.domains import get_domain, list_domains
+    from clearance.domains import check_domain, get_domain, list_domains
+    from clearance.domains.registry import entry_point_domains
 
     names = list_domains() + ([args.domain] if args.domain and args.domain not in list_domains() else [])
+    plugins = entry_point_domains()
     rows = []
     for name in names:
         d = get_domain(name)
+        if args.check:
+            check_domain(d)
         doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
-        rows.append({"name": name, "description": doc[0] if doc else "", "presets": sorted(d.presets()),
+        source = f"entry point {plugins[name].value}" if name in plugins else ("module" if ":" in name else "built-in")
+        rows.append({"name": name, "source": source, "checked": bool(args.check),
+                     "description": doc[0] if doc else "", "presets": sorted(d.presets()),
                      "outcome_quantities": list(d.outcome_quantities),
                      "controllers": sorted(d.builtin_controllers()),
                      "spec": [c.text() for c in d.default_spec().constraints],
@@ -1051,10 +1057,11 @@ def cmd_domains(args: argparse.Namespace) -> int:
         from rich.table import Table
 
         t = Table(title="domains (use --domain NAME or --domain module:factory)")
-        for col in ("domain", "presets", "controllers", "default spec (all must hold)"):
+        for col in ("domain", "from", "presets", "controllers", "default spec (all must hold)"):
             t.add_column(col)
         for r in rows:
-            t.add_row(r["name"], ", ".join(r["presets"]), ", ".join(r["controllers"]), "; ".join(r["spec"]))
+            t.add_row(r["name"] + (" ✓" if r["checked"] else ""), r["source"], ", ".join(r["presets"]),
+                      ", ".join(r["controllers"]), "; ".join(r["spec"]))
         console().print(t)
 
     emit(args, {"domains": rows}, table)
@@ -1330,6 +1337,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("domains", help="list the domains, their presets, controllers and default specs")
     p.add_argument("--domain", help="also describe this module:factory domain")
+    p.add_argument("--check", action="store_true",
+                   help="check each domain against the protocol (check_domain: presets, controllers, "
+                        "a short episode per preset, twice with the same seeds)")
     add_json_option(p)
     p.set_defaults(func=cmd_domains)
 

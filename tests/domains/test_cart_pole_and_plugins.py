@@ -75,3 +75,76 @@ def test_bad_domains(tmp_path):
     assert_one_line_error(run_cli("validate", "--domain", "tests.domains.bad_domains:forgetful", "--controller",
                                   "zero", "--max-rollouts", "5", "--min-rollouts", "5", "--quiet"), 2,
                           "expected outcome records holding 'x'")
+
+
+# -- domains from other packages, and check_domain -------------------------------------
+
+import os as _os  # noqa: E402
+from pathlib import Path as _Path  # noqa: E402
+
+import pytest as _pytest  # noqa: E402
+
+from clearance.domains import check_domain as _check_domain  # noqa: E402
+from clearance.domains.check import DomainCheckError as _DomainCheckError  # noqa: E402
+from tests.cli.helpers import run_cli as _run_cli  # noqa: E402
+
+_REPO = _Path(__file__).resolve().parents[2]
+
+
+def _plugin_path(tmp_path) -> dict:
+    """An installed distribution declaring a domain entry point, as pip would leave it."""
+    info = tmp_path / "pendulum_plugin-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: pendulum-plugin\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[clearance.domains]\npendulum = examples.pendulum_domain:make_domain\n")
+    return {"PYTHONPATH": f"{tmp_path}{_os.pathsep}{_REPO}"}
+
+
+def test_an_entry_point_domain_is_listed_checked_and_validated(tmp_path):
+    env = _plugin_path(tmp_path)
+    listed = _run_cli("domains", "--check", "--json", env=env)
+    assert listed.returncode == 0, listed.stderr
+    rows = {d["name"]: d for d in __import__("json").loads(listed.stdout)["domains"]}
+    assert rows["pendulum"]["source"] == "entry point examples.pendulum_domain:make_domain"
+    assert rows["pendulum"]["checked"] and rows["lunar-lander"]["checked"]
+    run = _run_cli("validate", "--domain", "pendulum", "--controller", "energy-pd", "--max-rollouts", "40",
+                   "--json", env=env)
+    assert run.returncode in (0, 1, 3), run.stderr
+    assert __import__("json").loads(run.stdout)["domain"] == "pendulum"
+
+
+def test_check_domain_accepts_the_built_ins_and_the_example():
+    from examples.pendulum_domain import make_domain
+
+    for d in (get_domain("lunar-lander"), get_domain("cart-pole"), make_domain()):
+        _check_domain(d)
+
+
+def test_check_domain_names_what_a_broken_plugin_gets_wrong():
+    from examples.pendulum_domain import make_domain
+
+    class WrongShape:
+        def __init__(self):
+            self.inner = make_domain()
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        name, observation_dim = "wrong", 5
+        action_dim, outcome_quantities = 1, make_domain().outcome_quantities
+
+        def presets(self): return self.inner.presets()
+        def parameter_ranges(self): return self.inner.parameter_ranges()
+        def resolve_conditions(self, d): return self.inner.resolve_conditions(d)
+        def default_spec(self): return self.inner.default_spec()
+        def make_simulator(self, render_mode=None): return self.inner.make_simulator(render_mode)
+        def builtin_controllers(self): return self.inner.builtin_controllers()
+
+    with _pytest.raises(_DomainCheckError, match=r"observations of shape \(5,\)"):
+        _check_domain(WrongShape())
+
+    class NotADomain:
+        name = "x"
+
+    with _pytest.raises(_DomainCheckError, match="without"):
+        _check_domain(NotADomain())

@@ -143,7 +143,7 @@ def test_disk_full_mid_campaign_is_exit_4_with_a_resume_hint(tmp_path, monkeypat
     from clearance.evidence import Ledger
     from clearance.policies import load_controller
     from clearance.stats import BayesianRule
-    from clearance.validate import CampaignSettings, run_campaign
+    from clearance.campaign import CampaignSettings, run_campaign
 
     real_add = Ledger.add_rollout
     calls = {"n": 0}

@@ -81,7 +81,7 @@ def test_report_escapes_user_strings(tmp_path):
     from clearance.policies.base import LoadedController
     from clearance.report.html import write_report
     from clearance.stats import BayesianRule
-    from clearance.validate import CampaignSettings, run_campaign
+    from clearance.campaign import CampaignSettings, run_campaign
     from clearance.domains.lunar_lander.heuristics import TunedHeuristicController
 
     d = get_domain()

@@ -1,4 +1,8 @@
-"""The domain protocol and the domain registry."""
+"""The domain protocol: what the engine, ledger and report may rely on (the registry is
+``domains/registry.py``; ``domains/check.py`` checks a plug-in against this protocol).
+
+Documented the way Gymnasium documents ``Env``: every attribute below is read by code
+outside the domain, and nothing else is."""
 
 from __future__ import annotations
 
@@ -8,9 +12,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from clearance._imports import import_attribute
 from clearance.conditions import ConditionDistribution, ParameterRange
-from clearance.errors import ConfigError, InvalidInputError, expected
+from clearance.errors import ConfigError, expected
 from clearance.safety import SafetySpec
 
 #: How an episode may end. ``no_touchdown``: the time limit came before any outcome event.
@@ -30,7 +33,18 @@ class EpisodeOutcome:
 
 @runtime_checkable
 class EpisodeSimulator(Protocol):
-    """One reusable environment slot of a worker: start an episode, step it, read the outcome."""
+    """One reusable environment slot of a worker: start an episode, step it, read the outcome.
+
+    Attributes read by the engine (duck-typed, not part of the structural check):
+
+    - ``steps`` (int): steps taken in the current episode (the error record's length);
+    - ``reward`` (float): reward accumulated so far (the error record's reward);
+    - ``render()`` → an RGB array, only with ``make_simulator(render_mode="rgb_array")`` (replay GIFs);
+    - ``close()``, optional: called when a worker retires the slot.
+
+    ``start`` may be called again after an episode ended (slots are reused). Every random
+    draw comes from ``env_seed`` and ``noise_rng``, never a global generator.
+    """
 
     def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
         """Reset for operating condition ζ; return the observation the controller sees."""
@@ -44,6 +58,21 @@ class EpisodeSimulator(Protocol):
 
 @runtime_checkable
 class Domain(Protocol):
+    """Everything environment-specific. The engine, ledger, rules and report see only this.
+
+    - ``name``: how the ledger records it (and ``--domain`` finds it, for a registered one);
+    - ``observation_dim`` / ``action_dim``: the controller's input and output sizes;
+    - ``outcome_quantities``: the keys of :attr:`EpisodeOutcome.record` a safety spec may name;
+    - ``presets()``: named operating-condition distributions (``--conditions NAME``);
+    - ``parameter_ranges()``: every condition parameter with its admissible range (TOML files
+      are checked against it);
+    - ``resolve_conditions(dist)``: fill a distribution from its base preset and check it;
+    - ``default_spec()``: the safety spec used without ``--spec``;
+    - ``make_simulator(render_mode)``: a fresh :class:`EpisodeSimulator` slot;
+    - ``builtin_controllers()``: name → zero-argument factory of a controller;
+    - ``default_conditions`` (optional attribute): the preset used without ``--conditions``.
+    """
+
     name: str
     observation_dim: int
     action_dim: int
@@ -81,40 +110,3 @@ def load_conditions(domain: Domain, name_or_path: str) -> ConditionDistribution:
     if path.suffix != ".toml" and not path.exists():
         raise ConfigError(expected(f"conditions among {sorted(presets)} or a .toml file", name_or_path))
     return domain.resolve_conditions(load_distribution_toml(path))
-
-
-def _lunar_lander() -> Domain:
-    from clearance.domains.lunar_lander import LunarLanderDomain
-
-    return LunarLanderDomain()
-
-
-def _cart_pole() -> Domain:
-    from clearance.domains.cart_pole import CartPoleDomain
-
-    return CartPoleDomain()
-
-
-_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole}
-
-
-def register_domain(name: str, factory: Callable[[], Domain]) -> None:
-    _BUILTIN[name] = factory
-
-
-def list_domains() -> list[str]:
-    return sorted(_BUILTIN)
-
-
-def get_domain(spec: str = "lunar-lander") -> Domain:
-    """A built-in domain by name, or ``module:factory`` for a user's own."""
-    if spec in _BUILTIN:
-        domain = _BUILTIN[spec]()
-    elif ":" in spec:
-        _, factory = import_attribute(spec, "domain")
-        domain = factory()
-    else:
-        raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
-    if not isinstance(domain, Domain):
-        raise ConfigError(expected("a factory returning the Domain protocol", type(domain).__name__))
-    return domain

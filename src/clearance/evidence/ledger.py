@@ -533,7 +533,7 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
     with schema 2, each row's digest chains the previous one from the campaign's digest,
     and the seal binds status, decision and summary to the chain's head. (That each seed
     is the one the seed tree gives its index is checked where the seed tree is known:
-    ``clearance.validate`` on resume, and ``clearance audit``.)
+    ``clearance.campaign`` on resume, and ``clearance audit``.)
     """
     conn = ledger.conn
     crow = conn.execute("SELECT * FROM campaigns WHERE id = ?", (c.id,)).fetchone()

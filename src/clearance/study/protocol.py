@@ -28,7 +28,7 @@ from clearance.evidence.records import RolloutResult
 from clearance.policies import load_controller
 from clearance.policies.base import LoadedController
 from clearance.stats import BayesianRule
-from clearance.validate import CampaignSettings, identity_of, run_campaign
+from clearance.campaign import CampaignSettings, identity_of, run_campaign
 
 #: Offsets of the master seeds of the reference and shift campaigns from the study seed.
 REFERENCE_SEED_OFFSET = 1_000_003

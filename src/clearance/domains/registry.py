@@ -1,0 +1,80 @@
+"""Finding domains: the built-ins, ``register_domain``, packages' entry points, ``module:factory``.
+
+A package provides a domain by declaring an entry point in the ``clearance.domains``
+group whose value is a zero-argument factory returning a :class:`Domain`::
+
+    [project.entry-points."clearance.domains"]
+    pendulum = "my_package.pendulum:make_domain"
+
+``clearance domains`` then lists it and ``--domain pendulum`` finds it. Entry points are
+read when a name is looked up, not at import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from importlib import metadata
+
+from clearance._imports import import_attribute
+from clearance.domains.base import Domain
+from clearance.errors import ConfigError, InvalidInputError, expected
+
+ENTRY_POINT_GROUP = "clearance.domains"
+
+
+def _lunar_lander() -> Domain:
+    from clearance.domains.lunar_lander import LunarLanderDomain
+
+    return LunarLanderDomain()
+
+
+def _cart_pole() -> Domain:
+    from clearance.domains.cart_pole import CartPoleDomain
+
+    return CartPoleDomain()
+
+
+_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole}
+
+
+def register_domain(name: str, factory: Callable[[], Domain]) -> None:
+    """Make ``factory`` findable as ``name`` in this process (tests, notebooks)."""
+    _BUILTIN[name] = factory
+
+
+def entry_point_domains() -> dict[str, metadata.EntryPoint]:
+    """Domains other installed packages declare (group ``clearance.domains``)."""
+    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def list_domains() -> list[str]:
+    """Every domain name ``get_domain`` finds: built-ins, registered, from entry points."""
+    return sorted(set(_BUILTIN) | set(entry_point_domains()))
+
+
+def _factory(spec: str) -> Callable[[], object]:
+    if spec in _BUILTIN:
+        return _BUILTIN[spec]
+    plugins = entry_point_domains()
+    if spec in plugins:
+        try:
+            return plugins[spec].load()
+        except Exception as exc:  # noqa: BLE001 - a plug-in's import can raise anything
+            raise ConfigError(expected(f"the entry point {plugins[spec].value} of domain {spec} to import",
+                                       f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
+    if ":" in spec:
+        return import_attribute(spec, "domain")[1]
+    raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
+
+
+def get_domain(spec: str = "lunar-lander") -> Domain:
+    """A domain by name (built-in, registered or an entry point), or ``module:factory``."""
+    factory = _factory(spec)
+    try:
+        domain = factory()
+    except Exception as exc:  # noqa: BLE001 - a plug-in's factory can raise anything
+        raise ConfigError(expected(f"the factory of domain {spec} to return a domain",
+                                   f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
+    if not isinstance(domain, Domain):
+        raise ConfigError(expected("a factory returning the Domain protocol", type(domain).__name__))
+    return domain
