@@ -6,7 +6,7 @@ import pathlib
 import clearance
 
 RANK = {
-    "errors": 0, "_imports": 0, "_toml": 0, "_files": 0, "__init__": 0,
+    "errors": 0, "_imports": 0, "_toml": 0, "_files": 0,
     "stats": 1, "safety": 1, "conditions": 1,
     "evidence": 2, "rulefile": 2,
     "domains": 3,
@@ -14,9 +14,12 @@ RANK = {
     "rollout": 5,
     "train": 6,
     "campaign": 7, "replay": 7, "audit": 7,
-    "study": 8,
+    "study": 8, "api": 8, "integrations": 9,
     "report": 9,
     "cli": 10, "__main__": 11,
+    # The package facade re-exports the API lazily (PEP 562); layers import only errors and
+    # __version__ from it, which the check below ignores (``from clearance import …``).
+    "__init__": 11,
 }
 ROOT = pathlib.Path(clearance.__file__).parent
 

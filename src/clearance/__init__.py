@@ -1,13 +1,59 @@
 """clearance: Bayesian deployment approval of learned controllers from finite rollouts.
 
 Importing the package is cheap: the statistics core needs only numpy and scipy, and
-nothing here imports gymnasium or torch.
+nothing here imports gymnasium or torch until it is used. The public API::
+
+    clearance.validate(controller, conditions="paper", ...) -> clearance.Verdict
+    clearance.posterior(successes, trials, prior=(1, 1))   -> clearance.Posterior
+    clearance.approval_probability(successes, trials, p0)
+    clearance.operating_characteristics(rule, p)
+    clearance.design_rule(clearance.DesignRequirements(...))
+    clearance.BayesianRule, clearance.BetaPrior, clearance.Decision
+
+Errors are :class:`ClearanceError` subclasses; each maps to one CLI exit code.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 __version__ = "0.1.0"
 
-from clearance.errors import ClearanceError, InvalidInputError
+from clearance.errors import (
+    ClearanceError,
+    ConfigError,
+    ControllerLoadError,
+    InvalidInputError,
+    LedgerError,
+    RuntimeFailure,
+)
 
-__all__ = ["ClearanceError", "InvalidInputError", "__version__"]
+#: name → module of the names exported lazily (importing them loads their layer only then).
+_LAZY = {
+    "validate": "clearance.api", "Verdict": "clearance.api",
+    "posterior": "clearance.stats.posterior", "approval_probability": "clearance.stats.posterior",
+    "false_approval_risk": "clearance.stats.posterior", "BetaPrior": "clearance.stats.posterior",
+    "Posterior": "clearance.stats.posterior",
+    "BayesianRule": "clearance.stats.rules", "Decision": "clearance.stats.rules",
+    "operating_characteristics": "clearance.stats.operating", "false_approval_rate": "clearance.stats.operating",
+    "design_rule": "clearance.stats.design", "DesignRequirements": "clearance.stats.design",
+    "predictive_probability": "clearance.stats.predictive", "probability_best": "clearance.stats.ranking",
+    "plan_campaign": "clearance.stats.planning",
+}
+
+__all__ = ["ClearanceError", "ConfigError", "ControllerLoadError", "InvalidInputError", "LedgerError",
+           "RuntimeFailure", "__version__", *sorted(_LAZY)]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'clearance' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -720,6 +720,7 @@ def _check_ledger_target(args: argparse.Namespace) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from clearance.api import Verdict
     from clearance.campaign import CampaignSettings
 
     if args.campaign is not None and not args.resume:
@@ -741,15 +742,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
     )
     summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
-    payload = summary.payload
     if calibration is not None:
-        payload["calibration"] = calibration
-    if not args.trajectory:
-        payload = {k: v for k, v in payload.items() if k not in ("trajectory", "seeds")}
+        summary.payload["calibration"] = calibration
+    verdict = Verdict.from_summary(summary, rule)
+    payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), payload)
     emit(args, payload, lambda: print_validation(summary.payload))
-    return DECISION_EXIT[summary.decision]
+    return DECISION_EXIT[verdict.decision]
 
 
 def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:

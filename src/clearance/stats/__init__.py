@@ -21,7 +21,7 @@ from clearance.stats.operating import (
     operating_characteristics,
 )
 from clearance.stats.planning import CampaignPlan, plan_campaign, smallest_max_rollouts
-from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk
+from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk, posterior
 from clearance.stats.predictive import PredictiveProbability, predictive_probability
 from clearance.stats.ranking import probability_best
 from clearance.stats.rules import (
@@ -58,6 +58,7 @@ __all__ = [
     "OperatingCharacteristics",
     "Posterior",
     "PredictiveProbability",
+    "posterior",
     "SPRTRule",
     "SequentialResult",
     "SequentialStep",

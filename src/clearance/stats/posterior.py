@@ -110,6 +110,31 @@ class Posterior:
         return np.exp(logpdf)
 
 
+def posterior(successes: int, trials: int, prior: BetaPrior | tuple[float, float] | None = None) -> Posterior:
+    """The Beta posterior of the capability after ``successes`` safe of ``trials`` rollouts (eq:beta_posterior).
+
+    Args:
+        successes: S, the number of safe rollouts.
+        trials: n, the number of rollouts.
+        prior: a BetaPrior, an (α0, β0) pair, or None for the uniform Beta(1, 1).
+
+    Returns:
+        Posterior Beta(α0 + S, β0 + n − S).
+
+    Raises:
+        InvalidInputError: counts that are not 0 ≤ S ≤ n, or a prior that is not positive.
+
+    >>> round(posterior(98, 100).approval_probability(0.95), 4)
+    0.8858
+    """
+    s, n = check_counts(successes, trials)
+    if prior is None:
+        prior = BetaPrior()
+    elif not isinstance(prior, BetaPrior):
+        prior = BetaPrior(*prior)
+    return prior.update(s, n)
+
+
 def approval_probability(
     successes: int, trials: int, p0: float, prior: BetaPrior | None = None
 ) -> float:

@@ -1,0 +1,275 @@
+"""The Python API: one call validates a controller and returns a :class:`Verdict`.
+
+>>> import clearance
+>>> verdict = clearance.validate("tuned-heuristic", conditions="nominal", max_rollouts=40)  # doctest: +SKIP
+>>> verdict.decision, verdict.successes, verdict.trials                                      # doctest: +SKIP
+('continue', 40, 40)
+>>> verdict.inconclusive, round(verdict.approval_probability, 4)                            # doctest: +SKIP
+(True, 0.8779)
+
+``clearance validate --json`` prints ``Verdict.to_dict()`` of the same arguments: the CLI
+builds its campaign through the same settings and serializes through this class.
+"""
+
+from __future__ import annotations
+
+import inspect
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from clearance.campaign import CampaignSettings, CampaignSummary, Progress, run_campaign
+from clearance.conditions import ConditionDistribution
+from clearance.domains import Domain, get_domain, load_conditions
+from clearance.errors import ControllerLoadError, InvalidInputError, expected
+from clearance.evidence.records import RolloutResult
+from clearance.policies.base import LoadedController, sha256_text
+from clearance.policies.loader import as_controller, load_controller
+from clearance.safety import SafetySpec, load_spec_toml
+from clearance.stats import BayesianRule, BetaPrior, Posterior
+
+#: Keys of the JSON verdict left out unless asked for (they grow with the campaign).
+PER_ROLLOUT_KEYS = ("trajectory", "seeds")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The outcome of a validation campaign.
+
+    Attributes:
+        decision: ``"approve"``, ``"reject"`` or ``"continue"`` (undecided at N_max: ``inconclusive``).
+        successes, trials: S and n of the evidence the decision used.
+        approval_probability: q_n = P(p ≥ p0 | evidence) (eq:approval_probability).
+        false_approval_risk: 1 − q_n.
+        posterior: the Beta posterior of the capability p.
+        stopping_time: N_π, the rollout at which the rule stopped (N_max if it never did).
+        trajectory: q_n for n = 1 … N_π, as ``{"n", "successes", "approval_probability"}`` rows.
+        constraint_pass_rates: per safety constraint, the fraction of rollouts it held in.
+        rollouts: every rollout computed, in index order (also those after N_π).
+    """
+
+    decision: str
+    successes: int
+    trials: int
+    approval_probability: float
+    false_approval_risk: float
+    posterior: Posterior
+    stopping_time: int | None
+    inconclusive: bool
+    trajectory: list[dict[str, Any]]
+    constraint_pass_rates: dict[str, float | None]
+    rollouts: list[RolloutResult] = field(repr=False)
+    _payload: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    @classmethod
+    def from_summary(cls, summary: CampaignSummary, rule: BayesianRule) -> Verdict:
+        p = summary.payload
+        return cls(decision=p["decision"], successes=p["successes"], trials=p["trials"],
+                   approval_probability=p["approval_probability"], false_approval_risk=p["false_approval_risk"],
+                   posterior=rule.prior.update(p["successes"], p["trials"]), stopping_time=p["stopping_time"],
+                   inconclusive=p["inconclusive"], trajectory=list(p["trajectory"]),
+                   constraint_pass_rates=dict(p["constraint_pass_rates"]), rollouts=list(summary.results),
+                   _payload=p)
+
+    @property
+    def approved(self) -> bool:
+        return self.decision == "approve"
+
+    def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
+        """The JSON object ``clearance validate --json`` prints (``--trajectory``: with q_n per n and the seeds)."""
+        return {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
+
+
+def _domain(domain: str | Domain) -> tuple[Domain, str]:
+    if isinstance(domain, str):
+        return get_domain(domain), domain
+    if isinstance(domain, Domain):
+        return domain, domain.name
+    raise InvalidInputError(expected("a domain name, module:factory or a Domain object", type(domain).__name__))
+
+
+def _conditions(domain: Domain, conditions: str | ConditionDistribution | None) -> ConditionDistribution:
+    if isinstance(conditions, ConditionDistribution):
+        return domain.resolve_conditions(conditions)
+    chosen = conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
+    return load_conditions(domain, str(chosen))
+
+
+def _spec(domain: Domain, spec: str | Path | SafetySpec | None) -> SafetySpec:
+    if spec is None:
+        return domain.default_spec()
+    return spec if isinstance(spec, SafetySpec) else load_spec_toml(spec)
+
+
+def _rule(rule: str | Path | BayesianRule | None, min_rollouts: int | None, max_rollouts: int | None) -> BayesianRule:
+    if isinstance(rule, (str, Path)):
+        from clearance.rulefile import load_rule_file
+
+        rule = load_rule_file(rule)[0]
+    if rule is not None and not isinstance(rule, BayesianRule):
+        raise InvalidInputError(expected("a BayesianRule (or a bayes rule file) for a validation campaign",
+                                         type(rule).__name__))
+    base = rule or BayesianRule()
+    if min_rollouts is None and max_rollouts is None:
+        return base
+    return BayesianRule(p0=base.p0, tau_accept=base.tau_accept, tau_reject=base.tau_reject,
+                        prior=BetaPrior(base.prior.alpha, base.prior.beta),
+                        min_rollouts=base.min_rollouts if min_rollouts is None else min_rollouts,
+                        max_rollouts=base.max_rollouts if max_rollouts is None else max_rollouts)
+
+
+def controller_from_object(obj: Any, domain: Domain) -> LoadedController:
+    """A controller given as a Python object, with an identity computed from what it is.
+
+    An SB3 model (``.policy`` and ``.save``) is exported to our numpy format on the fly and
+    hashed from its weights: its evidence is then bitwise the same as from its zip. A
+    Controller, an object with ``predict``, or a function is used as it is, identified by
+    its class's source code (declare ``clearance_identity`` to cover the files it reads).
+    """
+    if hasattr(obj, "policy") and callable(getattr(obj, "save", None)) and hasattr(obj, "observation_space"):
+        from clearance.policies.sb3 import read_sb3_zip
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "model.zip"
+            obj.save(path)
+            policy = read_sb3_zip(path, name=type(obj).__name__)
+        return LoadedController(policy, type(obj).__name__, policy_digest(policy), f"<{type(obj).__name__} in memory>",
+                                "sb3-memory")
+    controller = as_controller(obj)
+    if controller is None and callable(obj):
+        from clearance.policies.loader import _FunctionController
+
+        controller = _FunctionController(obj)
+    if controller is None:
+        raise ControllerLoadError(expected("a Controller, an object with predict(obs, deterministic=True), a function "
+                                           "or a controller specification", type(obj).__name__))
+    source_of = obj if inspect.isfunction(obj) else type(obj)
+    try:
+        source = inspect.getsource(source_of)
+    except (OSError, TypeError):
+        source = repr(source_of)
+    name = getattr(obj, "name", None) or getattr(source_of, "__name__", type(obj).__name__)
+    options = {"identity": "declared"} if getattr(obj, "clearance_identity", None) is not None else {}
+    digest = sha256_text(source + str(getattr(obj, "clearance_identity", "")))
+    return LoadedController(controller, str(name), digest, f"<{source_of.__qualname__} in memory>", "object", options)
+
+
+def policy_digest(policy: Any) -> str:
+    """SHA-256 of an MLP's arrays and output mapping: the identity of weights, wherever they came from."""
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.sha256()
+    for w, b, act in policy._raw:
+        h.update(np.ascontiguousarray(w, np.float32).tobytes() + np.ascontiguousarray(b, np.float32).tobytes())
+        h.update(act.encode())
+    h.update(policy.output.encode() + policy.action_low.tobytes() + policy.action_high.tobytes())
+    return h.hexdigest()
+
+
+def _loaded(controller: Any, domain: Domain, trust_model_code: bool, vecnormalize: str | None) -> LoadedController:
+    if isinstance(controller, LoadedController):
+        return controller
+    if isinstance(controller, (str, Path)):
+        return load_controller(str(controller), domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
+    return controller_from_object(controller, domain)
+
+
+def _backend(backend: Any, workers: int | None, stall_timeout: float) -> Any:
+    if backend in (None, "local"):
+        return None
+    if backend == "ray":
+        from clearance.rollout.ray_backend import RayBackend, import_ray
+
+        import_ray()
+        ray = RayBackend(num_cpus=workers, stall_timeout=stall_timeout)
+        ray.preflight()
+        return ray
+    if callable(getattr(backend, "run", None)):
+        return backend
+    raise InvalidInputError(expected("backend 'local', 'ray' or an object with run(task, indices, should_stop)",
+                                     repr(backend)[:60]))
+
+
+def settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+             spec: Any = None, rule: Any = None, seed: int = 0, fixed: bool = False,
+             max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
+             resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int = 16,
+             on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
+             trust_model_code: bool = False, vecnormalize: str | None = None) -> CampaignSettings:
+    """The campaign :func:`validate` runs (the CLI builds its own through the same pieces)."""
+    d, domain_ref = _domain(domain)
+    dist = _conditions(d, conditions)
+    safety = _spec(d, spec)
+    safety.check_quantities(d.outcome_quantities)
+    chosen_rule = _rule(rule, min_rollouts, max_rollouts)
+    loaded = _loaded(controller, d, trust_model_code, vecnormalize)
+    return CampaignSettings(domain=d, controller=loaded, conditions=dist, spec=safety, rule=chosen_rule,
+                            master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size, on_error=on_error,
+                            ledger=ledger, resume=resume, campaign_id=campaign_id, domain_ref=domain_ref,
+                            backend=_backend(backend, workers, stall_timeout), stall_timeout=stall_timeout)
+
+
+def _stderr_progress() -> Callable[[Progress], None]:
+    import sys
+
+    def show(p: Progress) -> None:
+        q = f"{p.approval_probability:.4f}" if p.n else "—"
+        print(f"\rn {p.n}/{p.max_rollouts}  S {p.successes}  F {p.failures}  q {q}  {p.decision}",
+              end="", file=sys.stderr, flush=True)
+
+    return show
+
+
+def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+             spec: Any = None, rule: Any = None, seed: int = 0, fixed: bool = False,
+             max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
+             resume: bool = False, workers: int | None = None, backend: Any = "local",
+             progress: bool | Callable[[Progress], None] = False, **options: Any) -> Verdict:
+    """Validate ``controller`` by rollouts under ``conditions`` and decide (sec:sequential).
+
+    Args:
+        controller: a specification as on the CLI (``"models/ppo-7M"``, ``"sb3:run.zip"``, an
+            RL Zoo folder, ``"onnx:policy.onnx"``, ``"pkg.mod:factory"``, a built-in name), a
+            Controller object, a function ``f(observations) -> actions``, or any object with
+            ``predict(obs, deterministic=True)`` (an SB3 model in memory is exported to the numpy
+            format on the fly and hashed from its weights).
+        domain: a domain name, ``module:factory``, or a Domain object.
+        conditions: a preset name, a TOML file, or a ConditionDistribution.
+        spec: None (the domain's default safety spec), a TOML file, or a SafetySpec.
+        rule: None (the paper's rule), a BayesianRule, or a rule file from ``clearance design``.
+        seed: the campaign's master seed; rollout i draws from SeedSequence(seed, spawn_key=(i,)).
+        fixed: run all N_max rollouts and decide once (else stop at the sequential stopping time).
+        max_rollouts, min_rollouts: override the rule's N_max and N_min.
+        ledger: an SQLite evidence ledger to write (None: in memory only).
+        resume: continue the ledger's last campaign of this controller and settings.
+        workers: worker processes (default: all cores).
+        backend: ``"local"``, ``"ray"``, or a backend object with ``run(task, indices, should_stop)``.
+        progress: True for a progress line on stderr, or a callable receiving each Progress.
+        **options: ``batch_size``, ``on_error``, ``campaign_id``, ``stall_timeout``,
+            ``trust_model_code``, ``vecnormalize`` (as the CLI options of those names).
+
+    Returns:
+        The :class:`Verdict`.
+
+    Raises:
+        ControllerLoadError, ConfigError, InvalidInputError: bad input (the CLI's exit 2).
+        LedgerError: a ledger that cannot be written or resumed.
+        RuntimeFailure: workers that died or stalled (the CLI's exit 4; resume continues).
+    """
+    s = settings(controller, domain=domain, conditions=conditions, spec=spec, rule=rule, seed=seed, fixed=fixed,
+                 max_rollouts=max_rollouts, min_rollouts=min_rollouts, ledger=ledger, resume=resume,
+                 workers=workers, backend=backend, **options)
+    callback = _stderr_progress() if progress is True else (progress or None)
+    summary = run_campaign(s, callback)
+    if progress is True:
+        import sys
+
+        print(file=sys.stderr)
+    return Verdict.from_summary(summary, s.rule)
+
+
+__all__: Sequence[str] = ["Verdict", "validate", "settings", "controller_from_object"]

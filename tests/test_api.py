@@ -1,0 +1,105 @@
+"""The Python API: clearance.validate, Verdict, the SB3 callback, the README script."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import clearance
+from clearance.errors import ClearanceError
+from tests.cli.helpers import run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+VOLATILE = {"wall_seconds", "rollouts_computed_now", "steps"}
+
+
+def test_the_readme_script_validates_an_sb3_model_from_memory():
+    pytest.importorskip("stable_baselines3")
+    text = (ROOT / "README.md").read_text()
+    script = re.search(r"<!-- python-api-example[^>]*-->\s*```python\n(.*?)```", text, re.S).group(1)
+    assert len(script.strip().splitlines()) <= 10
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    decision, counts = proc.stdout.split()[:2]
+    assert decision in ("approve", "reject", "continue") and counts.endswith("/40")
+
+
+def test_to_dict_is_what_the_cli_prints_for_the_same_arguments():
+    verdict = clearance.validate("tuned-heuristic", conditions="nominal", max_rollouts=40, seed=3)
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "40",
+                   "--seed", "3", "--json")
+    cli = json.loads(proc.stdout)
+    ours = verdict.to_dict()
+    assert {k: v for k, v in ours.items() if k not in VOLATILE} == {k: v for k, v in cli.items() if k not in VOLATILE}
+    assert proc.returncode == {"approve": 0, "reject": 1, "continue": 3}[verdict.decision]
+    assert verdict.posterior.alpha == cli["posterior_alpha"] and verdict.trials == cli["trials"]
+    assert len(verdict.rollouts) == cli["rollouts_computed"]
+
+
+def test_an_sb3_model_in_memory_gives_the_evidence_of_its_zip():
+    sb3 = pytest.importorskip("stable_baselines3")
+    zip_path = ROOT / "models" / "bc-lowstd-ppo-500k.zip"
+    model = sb3.PPO.load(zip_path, device="cpu")
+    from_memory = clearance.validate(model, max_rollouts=20, min_rollouts=20, fixed=True, seed=9)
+    from_zip = clearance.validate(f"sb3:{zip_path}", max_rollouts=20, min_rollouts=20, fixed=True, seed=9)
+    rows = lambda v: [(r.index, r.safe, r.reward, r.length) for r in v.rollouts]  # noqa: E731
+    assert rows(from_memory) == rows(from_zip)
+    assert from_memory.to_dict()["controller"]["kind"] == "sb3-memory"
+
+
+def test_functions_and_predict_objects_are_controllers():
+    def hover(observations):
+        return np.tile([0.0, 0.0], (len(observations), 1))
+
+    class Predictor:
+        def predict(self, observation, deterministic=True):
+            return np.zeros((len(observation), 2)), None
+
+    for c in (hover, Predictor()):
+        v = clearance.validate(c, conditions="nominal", max_rollouts=40)
+        assert v.decision == "reject" and v.to_dict()["errored_rollouts"] == 0
+
+
+def test_bad_arguments_raise_clearance_errors():
+    with pytest.raises(ClearanceError, match="expected"):
+        clearance.validate(42)
+    with pytest.raises(ClearanceError, match="expected"):
+        clearance.validate("tuned-heuristic", conditions="no-such-preset")
+    with pytest.raises(ClearanceError, match="expected"):
+        clearance.validate("tuned-heuristic", rule="not-a-rule.toml")
+
+
+def test_the_package_exports_the_stats_entry_points_lazily():
+    code = ("import sys, clearance; p = clearance.posterior(98, 100); "
+            "print(round(p.approval_probability(0.95), 4), 'gymnasium' in sys.modules, 'torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["0.8858", "False", "False"]
+    for name in clearance.__all__:
+        assert getattr(clearance, name) is not None
+
+
+def test_the_callback_fills_its_history_and_sb3s_log_during_a_short_ppo_run(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    import csv
+
+    import gymnasium as gym
+    from stable_baselines3.common.logger import configure
+
+    from clearance.integrations.sb3 import ClearanceCallback
+
+    model = sb3.PPO("MlpPolicy", gym.make("LunarLander-v3", continuous=True), n_steps=128, batch_size=64,
+                    seed=0, device="cpu")
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    cb = ClearanceCallback(every=128, rollouts=10, conditions="nominal", seed=1, workers=1)
+    model.learn(384, callback=cb)
+    assert len(cb.history) >= 2 and all(v.trials == 10 for v in cb.history)
+    assert cb.timesteps == sorted(cb.timesteps)
+    with open(tmp_path / "progress.csv") as fh:
+        logged = [row["clearance/approval_probability"] for row in csv.DictReader(fh)]
+    assert any(logged), logged
