@@ -1,0 +1,289 @@
+"""What every command shares: exit codes, argument types, rule options, output, file checks."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import (
+    EXIT_APPROVE,
+    EXIT_CONTINUE,
+    EXIT_REJECT,
+    InvalidInputError,
+    RuntimeFailure,
+    expected,
+)
+
+
+DECISION_EXIT = {"approve": EXIT_APPROVE, "reject": EXIT_REJECT, "continue": EXIT_CONTINUE}
+
+
+def float_arg(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected("a number", text)) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(expected("a finite number", text))
+    return value
+
+
+def int_arg(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected("an integer", text)) from None
+
+
+def parse_p_grid(text: str) -> list[float]:
+    """``START:STOP:STEP`` (STOP included) → list of p in [0, 1]."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise InvalidInputError(expected("a p-grid START:STOP:STEP", text))
+    try:
+        start, stop, step = (float(x) for x in parts)
+    except ValueError:
+        raise InvalidInputError(expected("a p-grid START:STOP:STEP of numbers", text)) from None
+    if not all(math.isfinite(v) for v in (start, stop, step)) or step <= 0 or start > stop:
+        raise InvalidInputError(expected("a p-grid with START ≤ STOP and STEP > 0", text))
+    if start < 0 or stop > 1:
+        raise InvalidInputError(expected("a p-grid inside [0, 1]", text))
+    span = (stop - start) / step
+    if not math.isfinite(span) or span >= 100_000:
+        raise InvalidInputError(expected("a p-grid of at most 100000 points", text))
+    count = int(math.floor(span + 1e-9)) + 1
+    return [min(stop, start + k * step) for k in range(count)]
+
+
+def parse_outcomes(text: str, source: str = "outcomes") -> list[int]:
+    """A string of 0/1 characters (whitespace and commas ignored) → list of outcomes."""
+    cleaned = "".join(ch for ch in text if ch not in " \t\r\n,")
+    if not cleaned:
+        raise InvalidInputError(expected(f"{source} with at least one 0/1 outcome", text[:40]))
+    bad = next((ch for ch in cleaned if ch not in "01"), None)
+    if bad is not None:
+        raise InvalidInputError(expected(f"{source} made of 0 and 1 only", bad))
+    return [int(ch) for ch in cleaned]
+
+
+def read_text_file(path: str, what: str) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(expected(f"a readable {what}", f"{path} ({exc.__class__.__name__})")) from None
+
+
+#: The paper's tab:validation_parameters: what an option left out means.
+RULE_DEFAULTS = {"p0": 0.95, "tau_accept": 0.95, "tau_reject": 0.05, "min_rollouts": 30, "max_rollouts": 100,
+                 "prior_alpha": 1.0, "prior_beta": 1.0}
+
+
+def add_rule_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("decision rule (defaults: the paper's tab:validation_parameters)")
+    g.add_argument("--rule-file", help="a rule TOML (as `clearance design --out` writes); "
+                                       "replaces the options below")
+    g.add_argument("--p0", type=float_arg, help="required capability p0 (default 0.95)")
+    g.add_argument("--tau-accept", type=float_arg, help="approve when q_n ≥ τ_A (default 0.95)")
+    g.add_argument("--tau-reject", type=float_arg, help="reject when q_n ≤ τ_R (default 0.05)")
+    g.add_argument("--min-rollouts", type=int_arg, help="N_min: no decision before (default 30)")
+    g.add_argument("--max-rollouts", type=int_arg, help="N_max: horizon (default 100)")
+    g.add_argument("--prior-alpha", type=float_arg, help="Beta prior α0 (default 1)")
+    g.add_argument("--prior-beta", type=float_arg, help="Beta prior β0 (default 1)")
+
+
+def add_json_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def rule_option(args: argparse.Namespace, key: str) -> Any:
+    """A rule option as given, else the paper's default."""
+    value = getattr(args, key, None)
+    return RULE_DEFAULTS[key] if value is None else value
+
+
+def given_rule_options(args: argparse.Namespace) -> list[str]:
+    return [f"--{k.replace('_', '-')}" for k in RULE_DEFAULTS if getattr(args, k, None) is not None]
+
+
+def rule_file_rule(args: argparse.Namespace):
+    """The rule of ``--rule-file``, or None; refuses rule options given beside it."""
+    path = getattr(args, "rule_file", None)
+    if path is None:
+        return None
+    given = given_rule_options(args)
+    if given:
+        raise InvalidInputError(expected(f"either --rule-file or {given[0]}", "both"))
+    from clearance.rulefile import load_rule_file
+
+    return load_rule_file(path)[0]
+
+
+def bayes_rule_from_args(args: argparse.Namespace):
+    from clearance.stats import BayesianRule, BetaPrior
+
+    from_file = rule_file_rule(args)
+    if from_file is not None:
+        if not isinstance(from_file, BayesianRule):
+            raise InvalidInputError(expected("a bayes rule file for this command", from_file.name))
+        return from_file
+    return BayesianRule(
+        p0=rule_option(args, "p0"),
+        tau_accept=rule_option(args, "tau_accept"),
+        tau_reject=rule_option(args, "tau_reject"),
+        prior=BetaPrior(rule_option(args, "prior_alpha"), rule_option(args, "prior_beta")),
+        min_rollouts=rule_option(args, "min_rollouts"),
+        max_rollouts=rule_option(args, "max_rollouts"),
+    )
+
+
+def rule_from_args(args: argparse.Namespace):
+    """The rule ``--rule NAME`` with only the options that rule uses (the others are not checked
+    against it: ``--rule sprt --max-rollouts 10`` does not meet the Bayesian N_min of 30)."""
+    from clearance.stats import ClopperPearsonRule, EmpiricalRule, SPRTRule, SuccessRunRule
+
+    name = getattr(args, "rule", "bayes")
+    from_file = rule_file_rule(args)
+    if from_file is not None:
+        return from_file
+    if name == "bayes":
+        return bayes_rule_from_args(args)
+    p0, n_max = rule_option(args, "p0"), rule_option(args, "max_rollouts")
+    unused = [o for o in given_rule_options(args) if o not in RULE_OPTIONS_USED[name]]
+    if unused:
+        raise InvalidInputError(expected(f"options the {name} rule uses ({', '.join(RULE_OPTIONS_USED[name])})",
+                                         unused[0]))
+    if name == "empirical":
+        return EmpiricalRule(p0=p0, rollouts=n_max)
+    if name == "clopper-pearson":
+        return ClopperPearsonRule(p0=p0, confidence=args.confidence, rollouts=n_max)
+    if name == "success-run":
+        return SuccessRunRule(reliability=p0, confidence=args.confidence)
+    return SPRTRule(p0=p0, p1=args.sprt_p1, alpha=args.sprt_alpha, beta=args.sprt_beta,
+                    min_rollouts=getattr(args, "min_rollouts", None) or 1, max_rollouts=n_max)
+
+
+#: Which shared rule options each comparator reads. --max-rollouts is the common horizon that
+#: savings are measured against, so every rule accepts it.
+RULE_OPTIONS_USED = {
+    "empirical": ("--p0", "--max-rollouts"),
+    "clopper-pearson": ("--p0", "--max-rollouts"),
+    "success-run": ("--p0", "--max-rollouts"),
+    "sprt": ("--p0", "--min-rollouts", "--max-rollouts"),
+}
+
+
+def emit(args: argparse.Namespace, payload: dict[str, Any], table: Callable[[], None]) -> None:
+    if getattr(args, "json", False):
+        sys.stdout.write(json.dumps(payload, indent=2, default=json_default) + "\n")
+    else:
+        table()
+
+
+def json_default(obj: object) -> object:
+    import numpy as np
+
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
+def escape(text: str) -> str:
+    """User text (names, paths, reprs) printed through rich without being read as markup."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(str(text))
+
+
+def console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+def fmt_prob(x: float, complement: float | None = None) -> str:
+    """A probability for people: tiny values in scientific notation, values near 1 as 1 − ε.
+
+    ``complement`` is 1 − x computed directly (e.g. the risk beside q): near 1, x itself has
+    lost the digits that matter.
+    """
+    if x == 0.0:
+        return "0"
+    if x < 1e-4:
+        return f"{x:.4g}"
+    eps = complement if complement is not None else 1.0 - x
+    if eps < 1e-4:
+        if eps > 0:
+            return f"1 − {eps:.3g}"
+        return "1" if x == 1.0 and complement is None else "1 − <1e-300"
+    return f"{x:.4f}"
+
+
+def decision_style(decision: str) -> str:
+    return {"approve": "bold green", "reject": "bold red"}.get(decision, "bold yellow")
+
+
+def check_output_beside_ledger(out: Path, ledger: Path, force: bool, what: str) -> None:
+    """An output never lands on evidence: not the ledger (nor its -wal/-shm/.lock), and not
+    an existing file without --force; checked before any work."""
+    real = ledger.resolve()
+    if out.resolve() in {real, *(real.with_name(real.name + s) for s in ("-wal", "-shm", ".lock"))}:
+        raise InvalidInputError(expected(f"a {what} path other than the ledger", str(out)))
+    if out.exists() and out.is_file() and is_ledger(out):
+        raise InvalidInputError(expected(f"a {what} path that is not a ledger", str(out)))
+    check_new_output(out, force, what)
+
+
+def is_ledger(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(16) == b"SQLite format 3\x00"
+    except OSError:
+        return False
+
+
+def check_new_output(path: Path, force: bool, what: str) -> None:
+    """An output path is checked before any work: its directory exists, and an existing file
+    is replaced only with --force (and never when it is a ledger)."""
+    if path.is_dir():
+        raise InvalidInputError(expected(f"a file path for the {what}", f"the directory {path}"))
+    if not path.parent.is_dir():
+        raise InvalidInputError(expected(f"an existing directory for the {what}", str(path.parent)))
+    if path.exists() and not force:
+        raise InvalidInputError(expected(f"a new file for the {what} (or --force to replace {path})",
+                                         "an existing file"))
+    import os
+
+    writable = os.access(path, os.W_OK) if path.exists() else os.access(path.parent, os.W_OK | os.X_OK)
+    if writable and not path.exists():
+        try:  # /proc and friends pass access(); only a real create tells, before any work
+            path.touch(exist_ok=False)
+            path.unlink()
+        except OSError:
+            writable = False
+    if not writable:
+        raise InvalidInputError(expected(f"a writable path for the {what}", str(path)))
+
+
+def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:
+    """``--json-out``: the verdict object written whole or not at all (write, fsync, rename)."""
+    from clearance._files import write_text_atomically
+
+    try:
+        write_text_atomically(path, json.dumps(payload, indent=2, default=json_default) + "\n")
+    except OSError as exc:
+        raise RuntimeFailure(expected(f"a writable --json-out {path}", exc.__class__.__name__)) from None
+
+
+def console_err():
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False)

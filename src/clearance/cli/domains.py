@@ -1,0 +1,54 @@
+"""``clearance domains``: the domains clearance finds, optionally checked against the protocol."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from clearance.cli.common import add_json_option, console, emit
+
+
+def cmd_domains(args: argparse.Namespace) -> int:
+    from clearance.domains import check_domain, get_domain, list_domains
+    from clearance.domains.registry import entry_point_domains
+
+    names = list_domains() + ([args.domain] if args.domain and args.domain not in list_domains() else [])
+    plugins = entry_point_domains()
+    rows = []
+    for name in names:
+        d = get_domain(name)
+        if args.check:
+            check_domain(d)
+        doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
+        source = f"entry point {plugins[name].value}" if name in plugins else ("module" if ":" in name else "built-in")
+        rows.append({"name": name, "source": source, "checked": bool(args.check),
+                     "description": doc[0] if doc else "", "presets": sorted(d.presets()),
+                     "outcome_quantities": list(d.outcome_quantities),
+                     "controllers": sorted(d.builtin_controllers()),
+                     "spec": [c.text() for c in d.default_spec().constraints],
+                     "parameters": {k: r.description for k, r in d.parameter_ranges().items()}})
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title="domains (use --domain NAME or --domain module:factory)")
+        for col in ("domain", "from", "presets", "controllers", "default spec (all must hold)"):
+            t.add_column(col)
+        for r in rows:
+            t.add_row(r["name"] + (" ✓" if r["checked"] else ""), r["source"], ", ".join(r["presets"]),
+                      ", ".join(r["controllers"]), "; ".join(r["spec"]))
+        console().print(t)
+
+    emit(args, {"domains": rows}, table)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    p = sub.add_parser("domains", help="list the domains, their presets, controllers and default specs")
+    p.add_argument("--domain", help="also describe this module:factory domain")
+    p.add_argument("--check", action="store_true",
+                   help="check each domain against the protocol (check_domain: presets, controllers, "
+                        "a short episode per preset, twice with the same seeds)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_domains)

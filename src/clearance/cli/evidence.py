@@ -1,0 +1,157 @@
+"""Commands that read a ledger: ledger (list, export), report, audit, replay."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
+from clearance.cli.common import int_arg, add_json_option, check_output_beside_ledger, console, emit, escape
+
+
+def cmd_ledger(args: argparse.Namespace) -> int:
+    from clearance.evidence import Ledger, export_campaign
+
+    path = Path(args.ledger)
+    if not path.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(path)))
+    if args.export:
+        check_output_beside_ledger(Path(args.export), path, args.force, "export")
+    with Ledger(path, create=False, readonly=True) as ledger:
+        campaigns = ledger.campaigns()
+        if args.export:
+            campaign = ledger.campaign(args.campaign)
+            out = export_campaign(ledger, campaign.id, args.export)
+            payload: dict[str, Any] = {"exported": str(out), "campaign_id": campaign.id,
+                                       "rollouts": ledger.count(campaign.id)}
+            emit(args, payload, lambda: console().print(f"campaign {campaign.id}: {payload['rollouts']} rollouts → {out}"))
+            return 0
+        rows = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
+                 "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
+                 "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at}
+                for c in campaigns]
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=str(path))
+        for col in ("id", "controller", "conditions", "mode", "seed", "status", "decision", "N_π", "rollouts"):
+            t.add_column(col)
+        for r in rows:
+            t.add_row(str(r["id"]), r["controller"], str(r["conditions"]), r["mode"], str(r["seed"]), r["status"],
+                      str(r["decision"] or "—"), str(r["stopping_time"] or "—"), str(r["rollouts"]))
+        console().print(t)
+
+    emit(args, {"ledger": str(path), "campaigns": rows}, table)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from clearance.report.html import write_report
+
+    ledger = Path(args.ledger)
+    if not ledger.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
+    out = write_report(ledger, args.out, args.campaign)
+    emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
+    return 0
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    from clearance.audit import DEFAULT_SAMPLE, audit_ledger
+
+    sample = None if args.all else (args.sample if args.sample is not None else DEFAULT_SAMPLE)
+    result = audit_ledger(args.ledger, campaign_id=args.campaign, sample=sample, seed=args.seed,
+                          workers=args.workers, trust_model_code=args.trust_model_code)
+    payload = {"ledger": args.ledger, "campaign_id": result.campaign_id, "checked": result.checked,
+               "clean": result.clean, "mismatches": result.mismatches}
+
+    def table() -> None:
+        c = console()
+        if result.clean:
+            c.print(f"[bold green]AUDIT CLEAN[/]  {len(result.checked)} rows of campaign {result.campaign_id} "
+                    "re-simulated from their seeds: every field identical")
+        else:
+            c.print(f"[bold red]AUDIT FAILED[/]  {len(result.mismatches)} differences in {len(result.checked)} "
+                    f"re-simulated rows of campaign {result.campaign_id}:")
+            for m in result.mismatches[:50]:
+                c.print("  " + escape(m))
+
+    emit(args, payload, table)
+    return 0 if result.clean else EXIT_RUNTIME_FAILURE
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from clearance.replay import replay_rollout, save_gif
+
+    ledger = Path(args.ledger)
+    if not ledger.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    if args.index < 0:
+        raise InvalidInputError(expected("a rollout index ≥ 0", args.index))
+    if args.out:
+        check_output_beside_ledger(Path(args.out), ledger, args.force, "animation")
+    rep = replay_rollout(ledger, args.index, args.campaign, every=args.every,
+                         trust_model_code=args.trust_model_code)
+    out = save_gif(rep.frames, args.out) if args.out else None
+    payload = {"index": args.index, "seed": rep.recorded.seed, "matches": rep.matches, "mismatches": rep.mismatches,
+               "safe": rep.replayed.safe, "end_reason": rep.replayed.end_reason, "length": rep.replayed.length,
+               "frames": len(rep.frames), "out": str(out) if out else None}
+
+    def table() -> None:
+        c = console()
+        verdict = "[green]matches the ledger[/]" if rep.matches else "[red]DIFFERS from the ledger[/]"
+        c.print(f"rollout {args.index} (seed {rep.recorded.seed}): {rep.replayed.end_reason}, "
+                f"{'safe' if rep.replayed.safe else 'unsafe'}, {rep.replayed.length} steps — {verdict}")
+        for m in rep.mismatches:
+            c.print(f"  {m}")
+        if out:
+            c.print(f"animation ({len(rep.frames)} frames) → {out}")
+
+    emit(args, payload, table)
+    return 0 if rep.matches else EXIT_RUNTIME_FAILURE
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    p = sub.add_parser("ledger", help="list a ledger's campaigns, or export one to CSV / JSON")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
+    p.add_argument("--export", help="write the campaign's rollouts to OUT.csv or OUT.json")
+    p.add_argument("--force", action="store_true", help="replace an existing --export file (never a ledger)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_ledger)
+
+    p = sub.add_parser("report", help="one self-contained HTML report of a campaign")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
+    p.add_argument("--out", required=True, help="report.html")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("audit", help="re-simulate recorded rollouts from their seeds and compare every field bitwise")
+    p.add_argument("ledger")
+    p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--sample", type=int_arg, help="rows drawn at random (default 20)")
+    how.add_argument("--all", action="store_true", help="every row")
+    p.add_argument("--seed", type=int_arg, help="seed of the row draw (default: fresh OS entropy)")
+    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--trust-model-code", action="store_true", help="as the campaign was run")
+    add_json_option(p)
+    p.set_defaults(func=cmd_audit)
+
+    p = sub.add_parser("replay", help="re-run one rollout from its seed, check it, save an animation")
+    p.add_argument("ledger")
+    p.add_argument("--index", type=int_arg, required=True)
+    p.add_argument("--campaign", type=int_arg)
+    p.add_argument("--out", help="rollout.gif")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
+    p.add_argument("--every", type=int_arg, default=2, help="keep a frame every N steps (default 2)")
+    p.add_argument("--trust-model-code", action="store_true")
+    add_json_option(p)
+    p.set_defaults(func=cmd_replay)

@@ -1,0 +1,219 @@
+"""``clearance validate``: one campaign, its progress and its verdict."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from clearance.errors import InvalidInputError, expected
+from clearance.cli.common import (
+    DECISION_EXIT,
+    check_new_output,
+    float_arg,
+    int_arg,
+    add_json_option,
+    add_rule_options,
+    bayes_rule_from_args,
+    console,
+    console_err,
+    decision_style,
+    emit,
+    escape,
+    fmt_prob,
+    write_json_atomically,
+)
+
+
+def _load_campaign_inputs(args: argparse.Namespace):
+    from clearance.domains import get_domain, load_conditions
+    from clearance.policies import load_controller
+    from clearance.safety import load_spec_toml
+
+    domain = get_domain(args.domain)
+    chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
+    conditions = load_conditions(domain, chosen)
+    spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
+    spec.check_quantities(domain.outcome_quantities)
+    controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code,
+                                 vecnormalize=getattr(args, "vecnormalize", None))
+    return domain, conditions, spec, controller
+
+
+def _check_ledger_target(args: argparse.Namespace) -> None:
+    if args.ledger is None:
+        return
+    path = Path(args.ledger)
+    if path.exists() and path.is_dir():
+        raise InvalidInputError(expected("a ledger file path", f"{path} (a directory)"))
+    if not path.exists():
+        if args.resume:
+            raise InvalidInputError(expected("an existing ledger to resume", str(path)))
+        if not path.parent.exists():
+            raise InvalidInputError(expected("a ledger path in an existing directory", str(path)))
+        import os
+
+        if not os.access(path.parent, os.W_OK):
+            raise InvalidInputError(expected("a writable ledger directory", str(path.parent)))
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from clearance.api import Verdict
+    from clearance.campaign import CampaignSettings
+
+    if args.campaign is not None and not args.resume:
+        raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
+    if args.json_out:
+        check_new_output(Path(args.json_out), True, "--json-out file")
+        if args.ledger and Path(args.json_out).resolve() == Path(args.ledger).resolve():
+            raise InvalidInputError(expected("a --json-out path other than the ledger", args.json_out))
+    rule = bayes_rule_from_args(args)
+    calibration = None
+    if args.calibrate_alpha is not None:
+        rule, calibration = calibrate(rule, args.calibrate_alpha)
+    _check_ledger_target(args)
+    domain, conditions, spec, controller = _load_campaign_inputs(args)
+    settings = CampaignSettings(
+        domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
+        master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
+        on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
+        domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
+    )
+    summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
+    if calibration is not None:
+        summary.payload["calibration"] = calibration
+    verdict = Verdict.from_summary(summary, rule)
+    payload = verdict.to_dict(trajectory=args.trajectory)
+    if args.json_out:
+        write_json_atomically(Path(args.json_out), payload)
+    emit(args, payload, lambda: print_validation(summary.payload))
+    return DECISION_EXIT[verdict.decision]
+
+
+def calibrate(rule, alpha: float):
+    """``--calibrate-alpha``: the smallest τ_A whose exact false-approval rate is ≤ alpha."""
+    from clearance.stats import false_approval_rate
+    from clearance.stats.design import calibrate_tau_accept
+
+    calibrated = calibrate_tau_accept(rule, alpha)
+    return calibrated, {"alpha": alpha, "given_tau_accept": rule.tau_accept,
+                        "given_false_approval_rate": false_approval_rate(rule),
+                        "tau_accept": calibrated.tau_accept,
+                        "false_approval_rate": false_approval_rate(calibrated)}
+
+
+def make_backend(args: argparse.Namespace):
+    """``--backend local`` (default: worker processes here) or ``--backend ray [--address …]``."""
+    if getattr(args, "backend", "local") == "ray":
+        from clearance.rollout.ray_backend import RayBackend, import_ray
+
+        import_ray()  # a clear error before any work when the extra is missing
+        backend = RayBackend(address=args.address, num_cpus=args.workers,
+                             stall_timeout=getattr(args, "stall_timeout", None) or 600.0)
+        backend.preflight()  # an unreachable or missing cluster is refused before any work
+        return backend
+    if getattr(args, "address", None):
+        raise InvalidInputError(expected("--address only with --backend ray", args.address))
+    return None
+
+
+def _run_with_progress(settings, *, quiet: bool, label: str):
+    from clearance.campaign import run_campaign
+
+    if quiet or not sys.stderr.isatty():
+        return run_campaign(settings)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    columns = [TextColumn(f"[bold]{label}[/]"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
+    with Progress(*columns, console=console_err(), transient=False) as bar:
+        task = bar.add_task("validate", total=settings.rule.max_rollouts, info="")
+
+        def update(p) -> None:
+            q = "—" if p.n == 0 else fmt_prob(p.approval_probability)
+            bar.update(task, completed=p.n,
+                       info=f"S={p.successes} F={p.failures} q={q} {p.decision} (computed {p.computed})")
+
+        return run_campaign(settings, progress=update)
+
+
+def print_validation(p: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    c = console()
+    d = p["decision"]
+    mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
+    label = "INCONCLUSIVE (continue)" if p.get("inconclusive") else d.upper()
+    c.print(f"[{decision_style(d)}]{label}[/]  {escape(p['controller']['name'])} under {escape(p['conditions'])} "
+            f"({mode}, N_π = {p['stopping_time']}, seed {p['master_seed']})")
+    if p.get("inconclusive"):
+        c.print(f"N_max = {p['rule']['max_rollouts']} was reached without a decision: the evidence neither approves "
+                "nor rejects; more rollouts or a designed rule (clearance design) can settle it.")
+    t = Table(show_header=False, box=None)
+    t.add_row("evidence", f"n = {p['trials']}, S = {p['successes']}, F = {p['failures']}, "
+                          f"prior Beta({p['rule']['prior_alpha']:g}, {p['rule']['prior_beta']:g})")
+    t.add_row("empirical success p̂", f"{p['empirical_success_rate']:.3f} → empirical rule: {p['empirical_decision']}")
+    q, risk = p["approval_probability"], p["false_approval_risk"]
+    t.add_row(f"approval probability q = P(p ≥ {p['rule']['p0']:g})", fmt_prob(q, risk))
+    t.add_row("false-approval risk 1 − q", fmt_prob(risk, q))
+    lo, hi = p["credible_interval"]
+    t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
+    t.add_row("thresholds", f"τ_A = {p['rule']['tau_accept']:g}, τ_R = {p['rule']['tau_reject']:g}, "
+                            f"N_min = {p['rule']['min_rollouts']}, N_max = {p['rule']['max_rollouts']}")
+    if "calibration" in p:
+        cal = p["calibration"]
+        t.add_row("calibrated τ_A", f"{cal['tau_accept']:.6g} (false-approval rate {fmt_prob(cal['false_approval_rate'])}"
+                                    f" ≤ {cal['alpha']:g}); given τ_A {cal['given_tau_accept']:g} had "
+                                    f"{fmt_prob(cal['given_false_approval_rate'])}")
+    if "sequential_decision" in p:
+        t.add_row("sequential rule on the same outcomes",
+                  f"{p['sequential_decision']} at n = {p['sequential_stopping_time']}")
+    t.add_row("pass rate per constraint", ", ".join(f"{k} {v:.2f}" for k, v in p["constraint_pass_rates"].items()))
+    t.add_row("end reasons", ", ".join(f"{k} {v}" for k, v in p["end_reasons"].items()))
+    if p["errored_rollouts"]:
+        t.add_row("[red]errored rollouts[/]", str(p["errored_rollouts"]))
+    t.add_row("mean reward", f"{p['mean_reward']:.1f}")
+    t.add_row("rollouts computed", f"{p['rollouts_computed']} ({p['steps']} steps in {p['wall_seconds']:.1f} s)")
+    t.add_row("ledger", f"{p['ledger'] or '(not kept: no --ledger)'} campaign {p['campaign_id']}")
+    c.print(t)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
+    p.add_argument("--controller", required=True,
+                   help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, RL Zoo run folder, "
+                        "sb3:PATH.zip, onnx:PATH.onnx or module:callable")
+    p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
+    p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
+                                        "paper for lunar-lander: nominal | paper | stress)")
+    p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
+    add_rule_options(p)
+    p.add_argument("--json-out", metavar="FILE", help="also write the --json object to FILE (atomically)")
+    p.add_argument("--calibrate-alpha", type=float_arg, metavar="ALPHA",
+                   help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
+    p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
+    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--batch-size", type=int_arg, default=16, help="environments stepped together per worker")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks (the ray extra)")
+    p.add_argument("--address", help="Ray to use: local (a private instance), auto (the cluster `ray start` recorded) "
+                                     "or HOST:PORT; default RAY_ADDRESS, else local")
+    p.add_argument("--stall-timeout", type=float_arg, default=600.0,
+                   help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
+    p.add_argument("--seed", type=int_arg, default=0, help="master seed of the campaign (default 0)")
+    p.add_argument("--ledger", help="SQLite evidence ledger to write (default: keep evidence in memory only)")
+    p.add_argument("--resume", action="store_true", help="continue the ledger's last (or --campaign) campaign")
+    p.add_argument("--campaign", type=int_arg, help="campaign id to resume")
+    p.add_argument("--on-error", choices=["fail", "abort"], default="fail",
+                   help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
+    p.add_argument("--trust-model-code", action="store_true",
+                   help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
+    p.add_argument("--vecnormalize", metavar="FILE",
+                   help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
+    p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json_option(p)
+    p.set_defaults(func=cmd_validate)
