@@ -30,6 +30,7 @@ demo: $(STAMP)
 	[ $$code -ne 2 ] && [ $$code -ne 4 ]
 
 test: $(STAMP) browser
+	$(BIN)/python -m mypy
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

@@ -104,14 +104,15 @@ def _spec(domain: Domain, spec: str | Path | SafetySpec | None) -> SafetySpec:
 
 
 def _rule(rule: str | Path | BayesianRule | None, min_rollouts: int | None, max_rollouts: int | None) -> BayesianRule:
+    given: Any = rule
     if isinstance(rule, (str, Path)):
         from clearance.rulefile import load_rule_file
 
-        rule = load_rule_file(rule)[0]
-    if rule is not None and not isinstance(rule, BayesianRule):
+        given = load_rule_file(rule)[0]
+    if given is not None and not isinstance(given, BayesianRule):
         raise InvalidInputError(expected("a BayesianRule (or a bayes rule file) for a validation campaign",
-                                         type(rule).__name__))
-    base = rule or BayesianRule()
+                                         type(given).__name__))
+    base = given or BayesianRule()
     if min_rollouts is None and max_rollouts is None:
         return base
     return BayesianRule(p0=base.p0, tau_accept=base.tau_accept, tau_reject=base.tau_reject,

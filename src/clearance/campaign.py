@@ -170,7 +170,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
         check_seeds(f"{ledger.path}, campaign {cid}", s.master_seed, known.values())
     else:
         cid = ledger.create_campaign(
-            domain=s.domain_ref, controller=s.controller.describe(), spec=s.spec.describe(),
+            domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
             conditions=s.conditions.describe(), rule=rule.describe(), mode=s.mode, master_seed=s.master_seed,
             on_error=s.on_error, versions=software_versions())
         known = {}
@@ -295,6 +295,7 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
     post = rule.prior.update(successes, n_used)
     q = post.approval_probability(rule.p0)
     seq = run_sequential(rule, [int(r.safe) for r in used])
+    stopping_time: int | None
     if s.fixed:
         # The fixed-N decision: the same thresholds applied once, at N_max.
         decision = rule.decide(successes, n_used).value

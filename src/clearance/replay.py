@@ -39,7 +39,8 @@ class _RecordingSimulator:
     """Wraps a simulator built with render_mode="rgb_array" and keeps a frame every ``every`` steps."""
 
     def __init__(self, sim: Any, every: int) -> None:
-        self.sim, self.every, self.frames = sim, every, []
+        self.sim, self.every = sim, every
+        self.frames: list[Any] = []
 
     def _frame(self) -> None:
         render = getattr(self.sim, "render", None)  # optional in the simulator protocol

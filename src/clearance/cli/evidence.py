@@ -28,7 +28,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
                                        "rollouts": ledger.count(campaign.id)}
             emit(args, payload, lambda: console().print(f"campaign {campaign.id}: {payload['rollouts']} rollouts → {out}"))
             return 0
-        rows = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
+        rows: list[dict[str, Any]] = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
                  "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
                  "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at}
                 for c in campaigns]

@@ -193,7 +193,7 @@ def cmd_boundary(args: argparse.Namespace) -> int:
 
     rule = bayes_rule_from_args(args)
     b = approval_boundary(rule, args.trials)
-    rows = [
+    rows: list[dict[str, Any]] = [
         {"successes": int(s), "approval_probability": float(q), "decision": d.value}
         for s, q, d in zip(b.successes, b.statistic, b.decisions)
     ]

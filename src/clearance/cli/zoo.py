@@ -150,7 +150,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 code = cmd_validate(parsed)
             verdicts.append({"zoo": label, **json.loads(buffer.getvalue())})
         else:
-            console().print(f"[bold]{label}[/]: {escape(path or 'tuned-heuristic')}")
+            console().print(f"[bold]{label}[/]: {escape(str(path or 'tuned-heuristic'))}")
             code = cmd_validate(parsed)
     if args.json:
         sys.stdout.write(json.dumps({"demo": verdicts}, indent=2, default=json_default) + "\n")

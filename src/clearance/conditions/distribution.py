@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -129,7 +129,8 @@ def parse_marginal(name: str, spec: object) -> Marginal:
         return Fixed(_number(name, spec))
     if isinstance(spec, Mapping) and len(spec) == 1:
         (kind, args), = spec.items()
-        makers = {"uniform": Uniform, "normal": Normal, "loguniform": LogUniform}
+        makers: dict[str, Callable[[float, float], Marginal]] = {"uniform": Uniform, "normal": Normal,
+                                                                 "loguniform": LogUniform}
         if kind == "fixed":
             return parse_marginal(name, args)
         if kind in makers:

@@ -25,13 +25,13 @@ ENTRY_POINT_GROUP = "clearance.domains"
 def _lunar_lander() -> Domain:
     from clearance.domains.lunar_lander import LunarLanderDomain
 
-    return LunarLanderDomain()
+    return LunarLanderDomain()  # type: ignore[return-value]  # fixed-length tuple is a tuple[str, ...]
 
 
 def _cart_pole() -> Domain:
     from clearance.domains.cart_pole import CartPoleDomain
 
-    return CartPoleDomain()
+    return CartPoleDomain()  # type: ignore[return-value]  # as above
 
 
 _BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole}

@@ -319,7 +319,7 @@ class Ledger:
              canonical_json(spec), canonical_json(conditions), canonical_json(rule), mode, int(master_seed),
              on_error, canonical_json(versions)),
         )
-        cid = int(cur.lastrowid)
+        cid = int(cur.lastrowid or 0)  # an INSERT always sets it
         row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (cid,)).fetchone()
         digest = campaign_digest(row)
         self.conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?",

@@ -21,9 +21,12 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from clearance.policies.isolated import ControllerRef
 
 
 @runtime_checkable
@@ -51,7 +54,8 @@ def is_stateful(controller: object) -> bool:
 class LoadedController:
     """A controller with its identity, as stored with every campaign."""
 
-    controller: Controller
+    #: The controller, or (user code) a ``ControllerRef`` each worker loads itself.
+    controller: Controller | ControllerRef
     name: str
     sha256: str
     spec: str

@@ -129,7 +129,7 @@ def from_zip(zip_path: Path, statistics: Path | None = None) -> Checkpoint:
             raise ControllerLoadError(expected("an existing --vecnormalize file", str(statistics)))
         ck.statistics = statistics
     else:
-        candidates = [p for p in ((folder / STATISTICS) if folder else None, directory / STATISTICS) if p is not None]
+        candidates = ([folder / STATISTICS] if folder else []) + [directory / STATISTICS]
         ck.statistics = next((p for p in candidates if p.is_file()), None)
     if ck.normalize and ck.statistics is None:
         raise ControllerLoadError(expected(f"{STATISTICS} beside a checkpoint trained with normalize (in {ck.config})",
@@ -151,11 +151,11 @@ def from_run_folder(directory: Path) -> Checkpoint:
     zips = sorted(p for p in directory.iterdir() if p.suffix == ".zip")
     named = [p for p in zips if folder is not None and p.stem == folder.name]
     best = [p for p in zips if p.name == "best_model.zip"]
-    chosen = (named or best or (zips if len(zips) == 1 else [None]))[0]
-    if chosen is None:
+    options = named or best or (zips if len(zips) == 1 else [])
+    if not options:
         raise ControllerLoadError(expected("an RL Zoo run folder with <Env>.zip or best_model.zip",
                                            f"{directory} holding {[p.name for p in zips][:4]}"))
-    return from_zip(chosen)
+    return from_zip(options[0])
 
 
 def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> Any:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import inspect
 import json
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -181,6 +182,7 @@ def _load_module(spec: str) -> LoadedController:
     else:
         controller = as_controller(obj)
     if controller is None and callable(obj):
+        params: Mapping[str, Any]
         try:
             params = inspect.signature(obj).parameters
         except (TypeError, ValueError):

@@ -135,7 +135,7 @@ class MLPPolicy:
             "source": self.source,
         }
         npz, js = out / "policy.npz", out / "policy.json"
-        np.savez(npz, **arrays)
+        np.savez(npz, **arrays)  # type: ignore[arg-type]  # numpy's stub reads **arrays as its keywords
         js.write_text(json.dumps(meta, indent=2) + "\n")
         return [js, npz]
 

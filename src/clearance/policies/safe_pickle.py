@@ -89,7 +89,7 @@ def _numpy_global(module: str, name: str) -> Any:
     return getattr(np, name)
 
 
-def _frombuffer(buf: bytes, dtype: Any, shape: Any, order: str) -> np.ndarray:
+def _frombuffer(buf: bytes, dtype: Any, shape: Any, order: Any) -> np.ndarray:
     return np.frombuffer(buf, dtype=dtype).reshape(shape, order=order).copy()
 
 

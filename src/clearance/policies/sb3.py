@@ -245,7 +245,7 @@ def _recurrent(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, h
     from clearance.policies.recurrent import LSTMPolicy
 
     st = z.state
-    lstm = []
+    lstm: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     while f"lstm_actor.weight_ih_l{len(lstm)}" in st:
         k = len(lstm)
         lstm.append((st[f"lstm_actor.weight_ih_l{k}"], st[f"lstm_actor.weight_hh_l{k}"],

@@ -102,7 +102,7 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
 
     # Evidence
     ci = post.credible_interval(0.95)
-    evidence = [
+    evidence: list[dict[str, Any]] = [
         {"quantity": "rollouts used n", "value": len(used)}, {"quantity": "safe S", "value": s},
         {"quantity": "unsafe F", "value": len(used) - s},
         {"quantity": "empirical success p̂", "value": (s / len(used)) if used else None},
@@ -147,7 +147,7 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
 
     # Constraints and end reasons
     cons = list(used[0].flags) if used else []
-    rows = [{"constraint": c, "pass rate": np.mean([r.flags.get(c, False) for r in used]),
+    rows: list[dict[str, Any]] = [{"constraint": c, "pass rate": np.mean([r.flags.get(c, False) for r in used]),
              "failures": sum(not r.flags.get(c, False) for r in used)} for c in cons]
     spec_text = {c.get("name"): c for c in campaign.spec.get("constraints", [])}
     for r in rows:

@@ -140,7 +140,7 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
     if len({r["run"] for r in zoo_rows}) > 1:
         table("zoo_comparison", zoo_rows, "Reward zoo vs safety-aware zoos per training budget: reward, capability "
               "(reference campaign), sequential decision and stopping time")
-        runs = {}
+        runs: dict[str, list[Any]] = {}
         for ev in evidence:
             if ev.entry.algo != "baseline":
                 runs.setdefault(ev.entry.run, []).append((ev.entry.timesteps, ev.reference["posterior_mean"]))
@@ -398,7 +398,8 @@ def _uncovered(source, target) -> tuple[str, ...]:
 
 def _readme(cfg, evidence, summary_rows, seq_rows, oc_rows, fa_rows, shift_rows, rw_rows, rank_rows,
             zoo_rows=(), design_rows=(), design_oc_rows=()) -> str:
-    matched, differed = [], []
+    matched: list[str] = []
+    differed: list[str] = []
     for row in seq_rows:
         if row["paper decision"] is None:
             continue
@@ -513,6 +514,8 @@ def _boundary_sentence(rule: BayesianRule) -> str:
     b = approval_boundary(rule, n)
     a = b.min_successes_to_approve
     q_a = b.statistic[a] if a is not None else float("nan")
+    if a is None:
+        return f"- The approval boundary (fig:approval_boundary): at N = {n} no S approves."
     q_below = b.statistic[a - 1] if a else float("nan")
     empirical = int(np.ceil(rule.p0 * n - 1e-9))
     return (f"- The approval boundary (fig:approval_boundary): at N = {n} approval needs S ≥ {a} (q = {q_a:.4f}); "

@@ -24,7 +24,7 @@ from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import is_stateful
 from clearance.policies.isolated import resolve
-from clearance.rollout.seeds import rollout_seeds
+from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
 from clearance.safety import SafetySpec
 
 
@@ -43,6 +43,10 @@ class RolloutTask:
 
 class _Slot:
     __slots__ = ("sim", "id", "index", "seeds", "conditions", "t0", "obs")
+    seeds: RolloutSeeds
+    conditions: dict[str, Any]
+    t0: float
+    obs: np.ndarray
 
     def __init__(self, sim: Any, slot_id: int) -> None:
         self.sim = sim
@@ -156,7 +160,7 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             except ValueError:
                 bad[j] = f"environment returned an observation of shape {np.shape(slot.obs)}, expected ({obs_dim},)"
         n = len(active)
-        finite = np.isfinite(batch[:n]).all(axis=1)
+        finite = np.asarray(np.isfinite(batch[:n]).all(axis=1))
         if bad or not finite.all():
             keep = []
             for j, slot in enumerate(active):

@@ -16,9 +16,9 @@ def check_count(name: str, value: object, *, minimum: int = 0) -> int:
     """Return ``value`` as an ``int`` if it is an integral number ≥ ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InvalidInputError(expected(f"{name} to be an integer ≥ {minimum}", value))
-    if not math.isfinite(float(value)) or float(value) != int(value):
+    if not math.isfinite(float(value)) or float(value) != int(value):  # type: ignore[call-overload]
         raise InvalidInputError(expected(f"{name} to be an integer ≥ {minimum}", value))
-    ivalue = int(value)
+    ivalue = int(value)  # type: ignore[call-overload]  # exact for ints of any size
     if ivalue < minimum:
         raise InvalidInputError(expected(f"{name} to be an integer ≥ {minimum}", value))
     return ivalue

@@ -112,7 +112,7 @@ class DecisionRule(ABC):
 
     # Rules are values: equal parameters, equal rules (used for caching and resume checks).
     def __eq__(self, other: object) -> bool:
-        return type(other) is type(self) and other.describe() == self.describe()  # type: ignore[attr-defined]
+        return type(other) is type(self) and other.describe() == self.describe()
 
     def __hash__(self) -> int:
         return hash((type(self).__name__, tuple(sorted(self.describe().items(), key=str))))

@@ -97,7 +97,7 @@ def load_zoo(zoo: Path) -> list[ZooEntry]:
         manifest = json.loads(manifest_path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise InvalidInputError(expected("a readable zoo manifest", f"{manifest_path} ({exc.__class__.__name__})")) from None
-    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]), c.get("run", c["algo"]))
+    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]), str(c.get("run", c["algo"])))
                for c in manifest.get("controllers", []) if isinstance(c, dict) and {"name", "dir", "algo", "timesteps"} <= set(c)]
     if not entries:
         raise InvalidInputError(expected("a zoo with at least one checkpoint", f"{zoo} (empty)"))

@@ -32,7 +32,7 @@ class TestbedEnv(gym.Env):
         self.observation_space = base.observation_space
         self.action_space = base.action_space
         self.conditions = conditions
-        self.spec = spec
+        self.safety_spec = spec  # not ``spec``: gymnasium.Env.spec is the EnvSpec
         self._rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(TRAINING_STREAM, rank, resume_step)))
         self._t0 = time.perf_counter()
         self.shaping = shaping
@@ -60,7 +60,7 @@ class TestbedEnv(gym.Env):
             terminated = self.sim.end_reason in ("rest", "crash", "out_of_bounds")
             truncated = not terminated
             out = self.sim.outcome()
-            _, safe = self.spec.evaluate(out.record)
+            _, safe = self.safety_spec.evaluate(out.record)
             # The keys SB3's Monitor would add, so ep_info_buffer fills without a wrapper.
             info["episode"] = {"r": out.reward, "l": out.length, "t": time.perf_counter() - self._t0}
             info["safe"] = bool(safe)

@@ -89,7 +89,7 @@ class Multipliers:
     def __init__(self, spec: SafetySpec, params: ShapingParameters) -> None:
         self.params = params
         self.values = dict.fromkeys(spec.names, 0.0)
-        self._costs = {n: deque(maxlen=params.multiplier_window) for n in spec.names}
+        self._costs: dict[str, deque[float]] = {n: deque(maxlen=params.multiplier_window) for n in spec.names}
 
     def record(self, flags: dict[str, bool]) -> None:
         for name, ok in flags.items():

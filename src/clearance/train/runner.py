@@ -228,15 +228,15 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
             return None if cfg.objective == "reward" else SpecShaping(spec, cfg.shaping, multipliers)
 
         fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, resume_step, shaping())
-               for r in range(cfg.n_envs)]
-        return DummyVecEnv(fns)  # one process: the envs share the multipliers object
+               for r in range(int(cfg.n_envs or DEFAULT_N_ENVS[cfg.algo]))]
+        return DummyVecEnv(fns)  # type: ignore[arg-type]  # default-argument lambdas: callables of no argument  # one process: the envs share the multipliers object
 
     vec = make_vec(start_steps)
     if start_from is not None:
         model = algo_cls.load(str(start_from), env=vec, device="cpu")
         if cfg.algo == "sac":
             if buffer_path is not None and buffer_path.exists():
-                model.load_replay_buffer(str(buffer_path))
+                model.load_replay_buffer(str(buffer_path))  # type: ignore[union-attr]  # SAC here
             else:
                 _note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
     else:
@@ -301,7 +301,7 @@ def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, 
 
     from clearance.train.warmstart import set_actor_trainable
 
-    known = WarmStart(cfg.warm_start).describe()
+    known = WarmStart(str(cfg.warm_start)).describe()
     unknown = sorted(set(cfg.warm_start_options) - set(known) - {"demonstrator"})
     if unknown:
         raise InvalidInputError(expected(f"a warm-start option among {sorted(set(known) - {'demonstrator'})}",
@@ -319,7 +319,7 @@ def _note(manifest: dict[str, Any], algo: str, text: str) -> None:
 def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path):
     if existing is None:
         return None, 0, None
-    candidates = []
+    candidates: list[tuple[int, Path, Path | None]] = []
     latest = run_dir / "latest.zip"
     state = run_dir / "latest.json"
     if latest.exists() and state.exists():

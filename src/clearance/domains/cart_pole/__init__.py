@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
+from clearance.conditions.distribution import Marginal
 from clearance.domains.base import EpisodeOutcome, resolve_with_base
 from clearance.safety import Constraint, SafetySpec
 
@@ -35,12 +36,12 @@ RANGES = {
     "sensor_noise": ParameterRange(0.0, 0.5, description="std of Gaussian noise on every observation"),
     "initial_spread": ParameterRange(0.0, 0.2, description="initial state ~ U(±spread) per component"),
 }
-NOMINAL = {"length": Fixed(0.5), "masspole": Fixed(0.1), "masscart": Fixed(1.0), "force_mag": Fixed(10.0),
+NOMINAL: dict[str, Marginal] = {"length": Fixed(0.5), "masspole": Fixed(0.1), "masscart": Fixed(1.0), "force_mag": Fixed(10.0),
            "gravity": Fixed(9.8), "gust": Fixed(0.0), "sensor_noise": Fixed(0.0), "initial_spread": Fixed(0.05)}
-RANDOMIZED = {"length": Uniform(0.3, 1.2), "masspole": Uniform(0.05, 0.4), "masscart": Uniform(0.6, 1.6),
+RANDOMIZED: dict[str, Marginal] = {"length": Uniform(0.3, 1.2), "masspole": Uniform(0.05, 0.4), "masscart": Uniform(0.6, 1.6),
               "force_mag": Uniform(6.0, 14.0), "gravity": Uniform(9.0, 10.6), "gust": Uniform(0.0, 0.06),
               "sensor_noise": Fixed(0.01), "initial_spread": Fixed(0.08)}
-STRESS = {**RANDOMIZED, "length": Uniform(0.3, 1.6), "gust": Uniform(0.0, 0.15), "force_mag": Uniform(5.0, 12.0),
+STRESS: dict[str, Marginal] = {**RANDOMIZED, "length": Uniform(0.3, 1.6), "gust": Uniform(0.0, 0.15), "force_mag": Uniform(5.0, 12.0),
           "sensor_noise": Fixed(0.03), "initial_spread": Fixed(0.1)}
 PRESETS = {"nominal": ConditionDistribution("nominal", NOMINAL),
            "randomized": ConditionDistribution("randomized", RANDOMIZED),
@@ -71,7 +72,8 @@ class CartPoleSimulator:
         self._gust = float(conditions["gust"])
         self._noise = float(conditions["sensor_noise"])
         self._rng = noise_rng
-        self.steps, self.reward, self.end_reason = 0, 0.0, None
+        self.steps, self.reward = 0, 0.0
+        self.end_reason: str | None = None
         self._max_theta = abs(float(env.state[2]))
         self._max_x = abs(float(env.state[0]))
         return self._observe()
@@ -92,7 +94,7 @@ class CartPoleSimulator:
             env.state = state
         self.steps += 1
         self.reward += float(reward)
-        x, _, theta, _ = (float(v) for v in env.state)
+        x, _, theta, _ = (float(v) for v in np.asarray(env.state))
         self._max_theta = max(self._max_theta, abs(theta))
         self._max_x = max(self._max_x, abs(x))
         if terminated:
@@ -106,7 +108,7 @@ class CartPoleSimulator:
             record={"survival": self.steps / MAX_STEPS if self.end_reason == "timeout" else
                     (self.steps - 1) / MAX_STEPS,
                     "max_abs_theta": self._max_theta, "max_abs_x": self._max_x,
-                    "final_abs_x": abs(float(self.env.state[0]))},
+                    "final_abs_x": abs(float(np.asarray(self.env.state)[0]))},
             reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
 
     def render(self):

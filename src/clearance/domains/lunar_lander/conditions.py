@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
+from clearance.conditions.distribution import Marginal
 from clearance.domains.base import resolve_with_base
 from clearance.errors import ConfigError, expected
 
@@ -39,7 +40,7 @@ PARAMETER_RANGES: dict[str, ParameterRange] = {
     "omega0": ParameterRange(-3.0, 3.0, description="initial pitch rate (obs units)"),
 }
 
-_NOMINAL = {
+_NOMINAL: dict[str, Marginal] = {
     "gravity": Fixed(-10.0),
     "enable_wind": Fixed(False),
     "wind_power": Fixed(0.0),
@@ -50,7 +51,7 @@ _NOMINAL = {
     "initial_state": Fixed(False),
 }
 
-_PAPER = {
+_PAPER: dict[str, Marginal] = {
     "gravity": Uniform(-11.0, -9.0),
     "enable_wind": Fixed(True),
     "wind_power": Uniform(0.0, 8.0),
@@ -67,7 +68,7 @@ _PAPER = {
     "omega0": Uniform(-0.2, 0.2),
 }
 
-_STRESS = {
+_STRESS: dict[str, Marginal] = {
     **_PAPER,
     "gravity": Uniform(-11.5, -8.5),
     "wind_power": Uniform(0.0, 12.0),
@@ -94,7 +95,7 @@ def resolve_conditions(dist: ConditionDistribution) -> ConditionDistribution:
     marginals = dict(resolve_with_base(dist, PRESETS, PARAMETER_RANGES).marginals)
     initial = marginals["initial_state"]
     given = [k for k in INITIAL_STATE_KEYS if k in marginals]
-    if initial.sample(None) is True:  # Fixed: sampling needs no generator
+    if isinstance(initial, Fixed) and initial.value is True:
         missing = [k for k in INITIAL_STATE_KEYS if k not in marginals]
         if missing:
             raise ConfigError(expected("every initial-state parameter with initial_state = true", f"{missing[0]} missing"))
