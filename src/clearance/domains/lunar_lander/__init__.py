@@ -7,7 +7,12 @@ from typing import Any
 
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, resolve_conditions
-from clearance.domains.lunar_lander.heuristics import HeuristicController, RandomController, TunedHeuristicController
+from clearance.domains.lunar_lander.heuristics import (
+    ExpertHeuristicController,
+    HeuristicController,
+    RandomController,
+    TunedHeuristicController,
+)
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
 from clearance.safety import SafetySpec
 
@@ -43,6 +48,7 @@ class LunarLanderDomain:
         return {
             "heuristic": HeuristicController,
             "tuned-heuristic": TunedHeuristicController,
+            "expert-heuristic": ExpertHeuristicController,
             "random": RandomController,
         }
 

@@ -4,6 +4,12 @@
 - ``tuned-heuristic`` — the same, but it holds altitude while lateral speed and tilt are
   large: hover target raised by 1.0·|vx| + 0.25·|θ|. Under ``paper`` it lands safely
   close to the p0 = 0.95 boundary, which makes it the natural demo.
+- ``expert-heuristic`` — the same law with its gains found by a random search under
+  ``paper`` (60 proposals of 200 rollouts each, master seed 4242, disjoint from the study's
+  seeds): it descends a little faster (hover target lowered by 0.021), damps rotation less
+  (0.51 instead of 1.0) and raises the hover target more with |x| (0.65 instead of 0.55).
+  On 1000 fresh rollouts (seed 77) it lands safely 994 times, against 953 for
+  ``tuned-heuristic``: the demonstrator of the warm-started safe zoo.
 - ``random`` — uniform actions from the rollout's own generator.
 """
 
@@ -42,6 +48,31 @@ class TunedHeuristicController(HeuristicController):
 
     def __init__(self) -> None:
         super().__init__(vx_hold=1.0, theta_hold=0.25)
+
+
+class ExpertHeuristicController:
+    """The heuristic's law with searched gains (see the module docstring)."""
+
+    name = "expert-heuristic"
+    observation_dim = 8
+    action_dim = 2
+    #: Gains of angle_targ = clip(ax·x + avx·vx, ±amax), hover_targ = hx·|x| + vx_hold·|vx| +
+    #: th_hold·|θ| − sink, angle_todo = ka·(angle_targ − θ) − kw·ω, hover_todo = kh·(hover_targ − y) − kv·vy.
+    GAINS = {"ax": 0.4865693384003353, "avx": 1.0, "amax": 0.4, "hx": 0.6542314987212792, "vx_hold": 1.0,
+             "th_hold": 0.21866558958204238, "sink": -0.020964951941029104, "ka": 0.5756705072004897,
+             "kw": 0.5142728785300017, "kh": 0.5, "kv": 0.5}
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        g = self.GAINS
+        s = np.asarray(observations, dtype=np.float64)
+        angle_targ = np.clip(s[:, 0] * g["ax"] + s[:, 2] * g["avx"], -g["amax"], g["amax"])
+        hover_targ = g["hx"] * np.abs(s[:, 0]) + g["vx_hold"] * np.abs(s[:, 2]) + g["th_hold"] * np.abs(s[:, 4]) - g["sink"]
+        angle_todo = (angle_targ - s[:, 4]) * g["ka"] - s[:, 5] * g["kw"]
+        hover_todo = (hover_targ - s[:, 1]) * g["kh"] - s[:, 3] * g["kv"]
+        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
+        angle_todo = np.where(contact, 0.0, angle_todo)
+        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+        return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
 
 
 class RandomController:
