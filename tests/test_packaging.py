@@ -1,0 +1,67 @@
+"""The package as others install it: ranges not pins, Python 3.12/3.13, a complete sdist."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tarfile
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+INTERPRETERS = ("python3.12", "python3.13")
+
+
+def _find(name: str) -> str | None:
+    """An interpreter that runs (a pyenv shim without a selected version does not)."""
+    pyenv = Path(os.environ.get("PYENV_ROOT", Path.home() / ".pyenv")) / "versions"
+    candidates = [str(v / "bin" / name) for v in sorted(pyenv.glob(name.removeprefix("python") + ".*"), reverse=True)]
+    candidates += [c for c in (shutil.which(name),) if c]
+    for candidate in candidates:
+        try:
+            if subprocess.run([candidate, "--version"], capture_output=True, timeout=30).returncode == 0:
+                return candidate
+        except (OSError, subprocess.TimeoutExpired):
+            continue
+    return None
+
+
+def test_dependencies_are_ranges_and_the_exact_versions_live_in_constraints():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project["dependencies"] + [d for ds in project["optional-dependencies"].values() for d in ds]
+    assert not [d for d in declared if "==" in d], declared
+    assert project["requires-python"] == ">=3.11"
+    pinned = [line for line in (ROOT / "constraints.txt").read_text().splitlines() if line and not line.startswith("#")]
+    assert all("==" in line for line in pinned) and any(line.startswith("torch==2.13.0") for line in pinned)
+
+
+def test_the_sdist_carries_tests_examples_and_the_license(tmp_path):
+    from setuptools import build_meta
+
+    os.chdir(ROOT)
+    name = build_meta.build_sdist(str(tmp_path))
+    with tarfile.open(tmp_path / name) as tar:
+        members = {m.split("/", 1)[1] for m in tar.getnames() if "/" in m}
+    for wanted in ("LICENSE", "src/clearance/py.typed", "tests/test_api.py", "examples/pid_integrator.py",
+                   "tests/fixtures/checkpoints/ppo-tanh.zip", "constraints.txt"):
+        assert wanted in members, wanted
+
+
+@pytest.mark.parametrize("interpreter", INTERPRETERS)
+def test_pip_install_without_extras_works_on(interpreter, tmp_path):
+    python = _find(interpreter)
+    if python is None:
+        pytest.skip(f"{interpreter} not on this machine")
+    venv = tmp_path / "venv"
+    subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=120)
+    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--disable-pip-version-check", str(ROOT)],
+                         capture_output=True, text=True, timeout=900)
+    assert pip.returncode == 0, pip.stderr[-2000:]
+    run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",
+                          "--max-rollouts", "30", "--json"], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
+    assert run.returncode in (0, 1, 3), run.stderr
+    assert '"decision"' in run.stdout
