@@ -27,6 +27,7 @@ from clearance.errors import ControllerLoadError, InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController, sha256_text
 from clearance.policies.loader import as_controller, load_controller
+from clearance.rollout.backend import Backend
 from clearance.safety import SafetySpec, load_spec_toml
 from clearance.stats import BayesianRule, BetaPrior, Posterior
 
@@ -189,7 +190,7 @@ def _backend(backend: Any, workers: int | None, stall_timeout: float) -> Any:
         ray = RayBackend(num_cpus=workers, stall_timeout=stall_timeout)
         ray.preflight()
         return ray
-    if callable(getattr(backend, "run", None)):
+    if isinstance(backend, Backend):
         return backend
     raise InvalidInputError(expected("backend 'local', 'ray' or an object with run(task, indices, should_stop)",
                                      repr(backend)[:60]))

@@ -23,6 +23,7 @@ from clearance.errors import ConfigError, ControllerLoadError, InvalidInputError
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
+from clearance.rollout.backend import Backend
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
@@ -47,7 +48,7 @@ class CampaignSettings:
     ledger: str | Path | None = None
     resume: bool = False
     campaign_id: int | None = None
-    backend: Any = None  # None: LocalBackend(workers)
+    backend: Backend | None = None  # None: LocalBackend(workers, stall_timeout)
     #: How to load the domain again (replay): a built-in name or module:factory.
     domain_ref: str | None = None
     #: Seconds without any finished rollout before the campaign stops as stuck (local workers).

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from clearance._json import json_default
 from clearance.errors import (
     EXIT_APPROVE,
     EXIT_CONTINUE,
@@ -182,18 +183,6 @@ def emit(args: argparse.Namespace, payload: dict[str, Any], table: Callable[[], 
         sys.stdout.write(json.dumps(payload, indent=2, default=json_default) + "\n")
     else:
         table()
-
-
-def json_default(obj: object) -> object:
-    import numpy as np
-
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
 def escape(text: str) -> str:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from clearance._json import json_default
 from clearance.errors import LedgerError, expected
 from clearance.evidence.records import RolloutResult
 
@@ -99,18 +100,7 @@ def _now() -> str:
 
 def canonical_json(obj: Any) -> str:
     """Key-sorted compact JSON: equal objects, equal text (identity comparisons rely on it)."""
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_default)
-
-
-def _default(obj: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(obj, np.generic):
-            return obj.item()
-    except ImportError:  # pragma: no cover
-        pass
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=json_default)
 
 
 @dataclass

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance._json import json_default
 from clearance.domains import load_conditions
 from clearance.report import figures
 from clearance.report.html import write_report
@@ -43,16 +44,8 @@ def write_study(result) -> dict[str, Any]:
     summary = write_outputs(result.config, result.evidence, result.strongest, result.conditions, result.domain,
                             result.ledger_path)
     summary["wall_seconds"] = result.wall_seconds
-    (result.config.out / "study.json").write_text(json.dumps(summary, indent=1, default=_json_default) + "\n")
+    (result.config.out / "study.json").write_text(json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(type(obj).__name__)
 
 
 def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Path) -> dict[str, Any]:

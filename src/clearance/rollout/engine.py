@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sized
+from collections.abc import Callable, Iterable, Iterator, Sized
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,8 +22,9 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
-from clearance.policies.base import is_stateful
-from clearance.policies.isolated import resolve
+from clearance.domains.base import Domain
+from clearance.policies.base import Controller, is_stateful
+from clearance.policies.isolated import ControllerRef, resolve
 from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
 from clearance.safety import SafetySpec
 
@@ -32,13 +33,13 @@ from clearance.safety import SafetySpec
 class RolloutTask:
     """Everything a worker needs to compute any rollout index of a campaign."""
 
-    domain: Any
-    controller: Any
+    domain: Domain
+    #: The controller, or a ref to user code that each worker loads itself.
+    controller: Controller | ControllerRef
     conditions: ConditionDistribution
     spec: SafetySpec
     master_seed: int
     batch_size: int = 16
-    max_steps: int | None = None  # None: the domain's own limit
 
 
 class _Slot:
@@ -184,8 +185,6 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             if failure is None:
                 try:
                     slot.obs, done = slot.sim.step(actions[j])
-                    if task.max_steps is not None and not done and slot.sim.steps >= task.max_steps:
-                        done = True
                 except Exception as exc:
                     failure = _describe_exception(exc)
             if failure is not None:
@@ -244,6 +243,3 @@ def run_inline(task: RolloutTask, indices: Iterable[int]) -> list[RolloutResult]
     """Convenience: all results of ``indices`` in index order, in this process."""
     return sorted(simulate(task, indices), key=lambda r: r.index)
 
-
-def result_to_row(result: RolloutResult) -> Mapping[str, Any]:
-    return result.__dict__

@@ -21,7 +21,7 @@ import os
 import platform
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -547,9 +547,3 @@ def _progress(show: bool, cfg: TrainConfig, start: int):
 
     return Progress(TextColumn(f"[bold]{cfg.run}[/]"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("{task.fields[info]}"), TimeRemainingColumn())
-
-
-def config_dict(cfg: TrainConfig) -> dict[str, Any]:
-    d = asdict(cfg)
-    d["out"] = str(cfg.out)
-    return d
