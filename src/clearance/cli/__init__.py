@@ -52,6 +52,12 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="clearance", description="Bayesian deployment approval of learned controllers.")
     parser.add_argument("--version", action="version", version=f"clearance {__version__}")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("-q", "--quiet", dest="verbosity", action="store_const", const=-1, default=0,
+                      help="no progress and no tables (a deciding command still prints its verdict; exit codes "
+                           "unchanged)")
+    talk.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=1,
+                      help="also say on stderr what runs: the controller's identity, inputs, ledger")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for family in (stats, design, validate, evidence, zoo, domains):
         family.register(sub)

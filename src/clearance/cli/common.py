@@ -178,11 +178,24 @@ RULE_OPTIONS_USED = {
 }
 
 
+#: Version of every ``--json`` object's shape (``clearance/schemas/output-v1.json``).
+SCHEMA_VERSION = 1
+
+
+def versioned(args: argparse.Namespace, payload: dict[str, Any]) -> dict[str, Any]:
+    """``payload`` with the keys every --json object starts with: schema_version and command."""
+    return {"schema_version": SCHEMA_VERSION, "command": getattr(args, "command", None), **payload}
+
+
 def emit(args: argparse.Namespace, payload: dict[str, Any], table: Callable[[], None]) -> None:
     if getattr(args, "json", False):
-        sys.stdout.write(json.dumps(payload, indent=2, default=json_default) + "\n")
-    else:
+        sys.stdout.write(json.dumps(versioned(args, payload), indent=2, default=json_default) + "\n")
+    elif getattr(args, "verbosity", 0) >= 0 or getattr(args, "command", None) in DECIDING:
         table()
+
+
+#: Commands whose verdict is their output: ``-q`` keeps their table (it silences progress and chatter).
+DECIDING = ("validate", "demo")
 
 
 def escape(text: str) -> str:

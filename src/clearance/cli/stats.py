@@ -39,6 +39,7 @@ def cmd_posterior(args: argparse.Namespace) -> int:
     lo, hi = post.credible_interval(0.95)
     decision = rule.decide(s, n).value
     payload = {
+        "rule": rule.describe(),
         "successes": s,
         "failures": n - s,
         "trials": n,
@@ -233,6 +234,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     rule = bayes_rule_from_args(args)
     pp = predictive_probability(rule, args.successes, args.trials)
     payload = {
+        "rule": rule.describe(),
         "successes": args.successes,
         "trials": args.trials,
         "max_rollouts": rule.max_rollouts,

@@ -8,9 +8,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from clearance.cli.summary import append_summary_markdown, check_summary_target
 from clearance.errors import InvalidInputError, expected
 from clearance.cli.common import (
     DECISION_EXIT,
+    versioned,
     check_new_output,
     float_arg,
     int_arg,
@@ -40,6 +42,16 @@ def _load_campaign_inputs(args: argparse.Namespace):
     controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code,
                                  vecnormalize=getattr(args, "vecnormalize", None))
     return domain, conditions, spec, controller
+
+
+def _describe_inputs(settings: Any) -> None:
+    """``-v``: what is about to run, on stderr (the controller's identity and how it was loaded)."""
+    c = settings.controller
+    extra = "".join(f", {k} {v}" for k, v in c.options.items())
+    print(f"clearance: controller {c.name} ({c.kind}, sha256 {c.sha256}{extra}) from {c.spec}", file=sys.stderr)
+    print(f"clearance: {settings.domain_ref} under {settings.conditions.name}, spec {settings.spec.name}, rule "
+          f"{settings.rule.describe()}, seed {settings.master_seed}, {settings.mode}, ledger {settings.ledger or 'in memory'}",
+          file=sys.stderr)
 
 
 def _check_ledger_target(args: argparse.Namespace) -> None:
@@ -74,6 +86,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if args.calibrate_alpha is not None:
         rule, calibration = calibrate(rule, args.calibrate_alpha)
     _check_ledger_target(args)
+    if args.summary_md:
+        check_summary_target(Path(args.summary_md))
     domain, conditions, spec, controller = _load_campaign_inputs(args)
     settings = CampaignSettings(
         domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
@@ -81,13 +95,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
         domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
     )
-    summary = _run_with_progress(settings, quiet=args.json or args.quiet, label=controller.name)
+    if args.verbosity > 0:
+        _describe_inputs(settings)
+    summary = _run_with_progress(settings, quiet=args.quiet or args.verbosity < 0, label=controller.name)
     if calibration is not None:
         summary.payload["calibration"] = calibration
     verdict = Verdict.from_summary(summary, rule)
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
-        write_json_atomically(Path(args.json_out), payload)
+        write_json_atomically(Path(args.json_out), versioned(args, payload))
+    if args.summary_md:
+        append_summary_markdown(Path(args.summary_md), summary.payload)
     emit(args, payload, lambda: print_validation(summary.payload))
     return DECISION_EXIT[verdict.decision]
 
@@ -122,8 +140,15 @@ def make_backend(args: argparse.Namespace):
 def _run_with_progress(settings, *, quiet: bool, label: str):
     from clearance.campaign import run_campaign
 
-    if quiet or not sys.stderr.isatty():
+    if quiet:
         return run_campaign(settings)
+    if not sys.stderr.isatty():
+        from clearance.cli.progress import ProgressLine
+
+        line = ProgressLine()
+        summary = run_campaign(settings, progress=line)
+        line.finish()
+        return summary
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     columns = [TextColumn(f"[bold]{label}[/]"), BarColumn(), MofNCompleteColumn(),
@@ -214,6 +239,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vecnormalize", metavar="FILE",
                    help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress lines (as the global -q)")
+    p.add_argument("--summary-md", metavar="FILE",
+                   help="append a Markdown summary to FILE (e.g. $GITHUB_STEP_SUMMARY): decision, n, S, q, "
+                        "per-constraint pass rates")
     add_json_option(p)
     p.set_defaults(func=cmd_validate)

@@ -1,0 +1,59 @@
+"""``validate --summary-md FILE``: a Markdown verdict for a CI job summary.
+
+Appended (``$GITHUB_STEP_SUMMARY`` is appended to, and nothing a user wrote is lost):
+the decision in capitals, n, S, q and the false-approval risk, a per-constraint table,
+and the commands that show more.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from clearance.cli.common import fmt_prob, is_ledger
+from clearance.errors import InvalidInputError, RuntimeFailure, expected
+
+
+def check_summary_target(path: Path) -> None:
+    """Refuse before any work a target that cannot be appended to (or is a ledger)."""
+    if path.is_dir():
+        raise InvalidInputError(expected("a --summary-md file path", f"{path} (a directory)"))
+    if not path.parent.exists():
+        raise InvalidInputError(expected("a --summary-md path in an existing directory", str(path)))
+    if path.exists() and is_ledger(path):
+        raise InvalidInputError(expected("a --summary-md path that is not a ledger", str(path)))
+
+
+def summary_markdown(p: dict[str, Any]) -> str:
+    rule = p["rule"]
+    decision = "INCONCLUSIVE (continue)" if p.get("inconclusive") else p["decision"].upper()
+    lines = [
+        f"### clearance: {decision} — {p['controller']['name']}",
+        "",
+        f"{p['domain']} under `{p['conditions']}`, spec `{p['spec']}`, {p['mode']} rule "
+        f"p0 = {rule['p0']:g}, τ_A = {rule['tau_accept']:g}, τ_R = {rule['tau_reject']:g}, "
+        f"N = {rule['min_rollouts']}–{rule['max_rollouts']}, seed {p['master_seed']}.",
+        "",
+        "| n | S | F | q = P(p ≥ p0) | false-approval risk | stopping time |",
+        "|---|---|---|---|---|---|",
+        f"| {p['trials']} | {p['successes']} | {p['failures']} | {fmt_prob(p['approval_probability'], p['false_approval_risk'])} | "
+        f"{fmt_prob(p['false_approval_risk'], p['approval_probability'])} | {p['stopping_time']} |",
+        "",
+        "| constraint | pass rate |",
+        "|---|---|",
+    ]
+    for name, rate in p["constraint_pass_rates"].items():
+        lines.append(f"| {name} | {'—' if rate is None else f'{rate:.3f}'} |")
+    if p.get("ledger"):
+        lines += ["", f"Evidence: `{p['ledger']}` (campaign {p['campaign_id']}). "
+                  f"`clearance report {p['ledger']} --out report.html` shows where failures happen; "
+                  f"`clearance audit {p['ledger']}` re-simulates rows bitwise."]
+    return "\n".join(lines) + "\n\n"
+
+
+def append_summary_markdown(path: Path, payload: dict[str, Any]) -> None:
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(summary_markdown(payload))
+    except OSError as exc:
+        raise RuntimeFailure(expected(f"a writable --summary-md {path}", exc.__class__.__name__)) from None
