@@ -120,7 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ledger", help="list a ledger's campaigns, or export one to CSV / JSON")
     p.add_argument("ledger")
     p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
-    p.add_argument("--export", help="write the campaign's rollouts to OUT.csv or OUT.json")
+    p.add_argument("--export", help="write the campaign's rollouts to OUT.csv, .json, .jsonl or .parquet (pyarrow)")
     p.add_argument("--force", action="store_true", help="replace an existing --export file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_ledger)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 from clearance.cli.common import (
+    versioned,
     int_arg,
     json_default,
     add_json_option,
@@ -153,7 +154,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             console().print(f"[bold]{label}[/]: {escape(str(path or 'tuned-heuristic'))}")
             code = cmd_validate(parsed)
     if args.json:
-        sys.stdout.write(json.dumps({"demo": verdicts}, indent=2, default=json_default) + "\n")
+        sys.stdout.write(json.dumps(versioned(args, {"demo": verdicts}), indent=2, default=json_default) + "\n")
     else:
         console().print("\nReward and empirical success are not deployment readiness: each decision above comes "
                         "from q = P(p ≥ p0 | evidence), not from the reward or p̂.")

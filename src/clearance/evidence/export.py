@@ -1,4 +1,9 @@
-"""Export a campaign's rollouts to CSV or JSON (flat columns, one row per rollout)."""
+"""Export a campaign's rollouts: CSV, JSON, JSON Lines or Parquet (flat columns, one row per rollout).
+
+Columns: idx, seed, safe, reward, length, end_reason, wall_seconds, error, then ``zeta.*``
+(the operating condition), ``touchdown.*`` (the outcome record) and ``pass.*`` (one flag
+per constraint). Parquet needs pyarrow (``pip install 'clearance[parquet]'``).
+"""
 
 from __future__ import annotations
 
@@ -24,10 +29,15 @@ def flat_rows(ledger: Ledger, campaign_id: int) -> list[dict[str, Any]]:
     return rows
 
 
+FORMATS = (".csv", ".json", ".jsonl", ".parquet")
+
+
 def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
     out = Path(out)
-    if out.suffix not in (".csv", ".json"):
-        raise InvalidInputError(expected("an export path ending in .csv or .json", str(out)))
+    if out.suffix not in FORMATS:
+        raise InvalidInputError(expected(f"an export path ending in {', '.join(FORMATS)}", str(out)))
+    if out.suffix == ".parquet":
+        _import_pyarrow()
     if out.exists():
         raise InvalidInputError(expected("an export path that does not exist yet (nothing is overwritten)", str(out)))
     rows = flat_rows(ledger, campaign_id)
@@ -35,6 +45,10 @@ def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
     if out.suffix == ".json":
         payload = {"campaign": campaign.__dict__, "rollouts": rows}
         out.write_text(json.dumps(payload, indent=1) + "\n")
+    elif out.suffix == ".jsonl":
+        out.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    elif out.suffix == ".parquet":
+        _write_parquet(out, rows, campaign_id)
     else:
         columns: list[str] = []
         for row in rows:
@@ -44,3 +58,33 @@ def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
             w.writeheader()
             w.writerows(rows)
     return out
+
+
+def _import_pyarrow():
+    try:
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise InvalidInputError(expected("pyarrow installed for a .parquet export (pip install 'clearance[parquet]')",
+                                         "no pyarrow")) from None
+    return pyarrow
+
+
+def _write_parquet(out: Path, rows: list[dict[str, Any]], campaign_id: int) -> None:
+    pa = _import_pyarrow()
+    import pyarrow.parquet as pq
+
+    columns: list[str] = []
+    for row in rows:
+        columns.extend(k for k in row if k not in columns)
+    # Column by column: a ζ parameter may be a bool in one preset and a number in another.
+    arrays = {c: [row.get(c) for row in rows] for c in columns}
+    table = pa.table({c: _column(pa, v) for c, v in arrays.items()},
+                     metadata={"clearance.campaign_id": str(campaign_id)})
+    pq.write_table(table, out)
+
+
+def _column(pa: Any, values: list[Any]) -> Any:
+    if any(isinstance(v, float) for v in values) and all(isinstance(v, (int, float)) or v is None for v in values):
+        values = [None if v is None else float(v) for v in values]
+    return pa.array(values)

@@ -1,0 +1,106 @@
+"""The CLI in CI: progress lines without a TTY, -q/-v, --summary-md, versioned JSON, exports."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from tests.cli.helpers import run_cli
+
+jsonschema = pytest.importorskip("jsonschema")
+SCHEMA = json.loads(resources.files("clearance").joinpath("schemas/output-v1.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def ledger(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("ci") / "l.sqlite"
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--fixed", "--ledger",
+                   str(path), "--quiet")
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    return path
+
+
+def _json(*args: str) -> dict:
+    proc = run_cli(*args, "--json")
+    assert proc.returncode in (0, 1, 3), (args, proc.stderr)
+    return json.loads(proc.stdout)
+
+
+def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_path):
+    outputs = [
+        _json("posterior", "--successes", "98", "--trials", "100"),
+        _json("sequential", "--outcomes", "1" * 31),
+        _json("oc", "--p", "0.9", "0.95"),
+        _json("boundary", "--trials", "100"),
+        _json("predict", "--successes", "40", "--trials", "41"),
+        _json("plan"),
+        _json("design", "--max-budget", "120", "--power", "0.3"),
+        _json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30"),
+        _json("ledger", str(ledger)),
+        _json("ledger", str(ledger), "--export", str(tmp_path / "rows.jsonl")),
+        _json("report", str(ledger), "--out", str(tmp_path / "r.html")),
+        _json("audit", str(ledger), "--sample", "3", "--seed", "1"),
+        _json("replay", str(ledger), "--index", "2"),
+        _json("domains"),
+        _json("demo"),
+    ]
+    validator = jsonschema.Draft202012Validator(SCHEMA)
+    for out in outputs:
+        errors = sorted(validator.iter_errors(out), key=str)
+        assert not errors, (out.get("command"), [e.message for e in errors][:3])
+        assert out["schema_version"] == 1
+    assert {o["command"] for o in outputs} >= {"posterior", "validate", "ledger", "report", "audit", "demo"}
+    # One shape: the rule is nested the same way wherever a rule decides.
+    rules = [o["rule"] for o in outputs if "rule" in o and o["command"] != "design"]
+    assert len(rules) >= 7 and all(r["rule"] == "bayes" and r["p0"] == 0.95 for r in rules)
+
+
+def test_a_wrong_output_fails_the_schema():
+    validator = jsonschema.Draft202012Validator(SCHEMA)
+    assert list(validator.iter_errors({"schema_version": 1, "command": "validate", "decision": "maybe"}))
+    assert list(validator.iter_errors({"command": "posterior"}))
+
+
+def test_without_a_tty_progress_lines_go_to_stderr():
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "60", "--fixed", "--json",
+                   env={"CLEARANCE_PROGRESS_SECONDS": "0"})
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("clearance: n ")]
+    assert len(lines) >= 10, proc.stderr
+    assert lines[-1].startswith("clearance: n 60/60") and "rollouts/s" in lines[-1] and "done" in lines[-1]
+    assert json.loads(proc.stdout)["trials"] == 60  # stdout stays one JSON object
+
+
+def test_quiet_and_verbose():
+    quiet = run_cli("-q", "posterior", "--successes", "98", "--trials", "100")
+    assert quiet.returncode == 3 and quiet.stdout == "" and quiet.stderr == ""
+    verbose = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "-q")
+    assert "sha256" in verbose.stderr and "INCONCLUSIVE" in verbose.stdout or "APPROVE" in verbose.stdout
+
+
+def test_summary_md_appends_a_markdown_verdict(tmp_path):
+    summary = tmp_path / "summary.md"
+    summary.write_text("# job summary\n\nearlier step\n\n")
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--summary-md", str(summary),
+                   "--quiet")
+    text = summary.read_text()
+    assert text.startswith("# job summary\n\nearlier step")  # nothing lost
+    assert "### clearance: " in text and "| constraint | pass rate |" in text and "| pitch |" in text
+    decision = {0: "APPROVE", 1: "REJECT", 3: "INCONCLUSIVE"}[proc.returncode]
+    assert f"clearance: {decision}" in text
+    bad = run_cli("validate", "--controller", "tuned-heuristic", "--summary-md", str(tmp_path / "no" / "x.md"))
+    assert bad.returncode == 2 and "--summary-md" in bad.stderr
+
+
+def test_parquet_and_jsonl_exports_round_trip_the_row_count(ledger, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    listed = _json("ledger", str(ledger))["campaigns"][0]["rollouts"]
+    out = _json("ledger", str(ledger), "--export", str(tmp_path / "rows.parquet"))
+    table = pq.read_table(tmp_path / "rows.parquet")
+    assert table.num_rows == listed == out["rollouts"]
+    assert {"idx", "safe", "zeta.wind_power", "touchdown.x", "pass.pitch"} <= set(table.schema.names)
+    _json("ledger", str(ledger), "--export", str(tmp_path / "rows.jsonl"))
+    rows = [json.loads(line) for line in (tmp_path / "rows.jsonl").read_text().splitlines()]
+    assert len(rows) == listed and rows[0]["idx"] == 0
