@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from clearance._format import fmt_prob
 from clearance._json import json_default
 from clearance.errors import (
     EXIT_APPROVE,
@@ -209,24 +210,6 @@ def console():
     from rich.console import Console
 
     return Console(highlight=False)
-
-
-def fmt_prob(x: float, complement: float | None = None) -> str:
-    """A probability for people: tiny values in scientific notation, values near 1 as 1 − ε.
-
-    ``complement`` is 1 − x computed directly (e.g. the risk beside q): near 1, x itself has
-    lost the digits that matter.
-    """
-    if x == 0.0:
-        return "0"
-    if x < 1e-4:
-        return f"{x:.4g}"
-    eps = complement if complement is not None else 1.0 - x
-    if eps < 1e-4:
-        if eps > 0:
-            return f"1 − {eps:.3g}"
-        return "1" if x == 1.0 and complement is None else "1 − <1e-300"
-    return f"{x:.4f}"
 
 
 def decision_style(decision: str) -> str:

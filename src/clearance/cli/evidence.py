@@ -55,7 +55,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not ledger.is_file():
         raise InvalidInputError(expected("an existing ledger file", str(ledger)))
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
-    out = write_report(ledger, args.out, args.campaign)
+    out = write_report(ledger, args.out, args.campaign, stills=args.stills)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
     return 0
 
@@ -129,6 +129,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("ledger")
     p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
     p.add_argument("--out", required=True, help="report.html")
+    p.add_argument("--stills", type=int_arg, default=3,
+                   help="replay the first N failed rollouts for a still of each (default 3; 0: none; never for "
+                        "controllers that run user code)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_report)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
+from typing import Any
 from pathlib import Path
 
 import matplotlib
@@ -28,9 +29,13 @@ def _ax(ax, figsize=(6.4, 4.0)):
 
 
 def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequence[float]]], rule: BayesianRule,
-                          ax=None, log=False):
-    """q_n against n for each controller (fig:posterior_evolution); n and q of equal length."""
+                          ax=None, log=False, stopping_time: int | None = None):
+    """q_n against n for each controller (fig:posterior_evolution); n and q of equal length.
+
+    ``stopping_time`` marks where the sequential rule stopped (a fixed campaign goes on to N_max)."""
     ax = _ax(ax)
+    if stopping_time is not None:
+        ax.axvline(stopping_time, color="black", ls="-.", lw=1, label=f"sequential stop N_π = {stopping_time}")
     for i, (name, (n, q)) in enumerate(trajectories.items()):
         ax.plot(n, q, lw=1.6, color=COLORS[i % len(COLORS)], label=name)
     ax.axhline(rule.tau_accept, color="green", ls="--", lw=1, label=f"τ_A = {rule.tau_accept:g}")
@@ -170,6 +175,54 @@ def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], 
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("posterior safe rate (95 % CI)")
     return axes
+
+
+def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, columns: int = 4):
+    """Small multiples: the posterior safe rate per bin of every varying parameter (shared y axis,
+    the p0 line), each bin labelled with its failure count."""
+    k = len(panels)
+    rows = (k + columns - 1) // columns
+    fig, axes = plt.subplots(rows, min(k, columns), figsize=(3.1 * min(k, columns), 2.6 * rows),
+                             constrained_layout=True, sharey=True, squeeze=False)
+    flat = axes.ravel()
+    for ax, (name, bins) in zip(flat, panels.items()):
+        mids = [(r["lo"] + r["hi"]) / 2 for r in bins]
+        mean = np.array([r["mean"] for r in bins])
+        err = np.array([[r["mean"] - r["ci_lo"] for r in bins], [r["ci_hi"] - r["mean"] for r in bins]])
+        ax.errorbar(mids, mean, yerr=err, marker="o", ms=4, capsize=3, lw=1.2)
+        for x, m, r in zip(mids, mean, bins):
+            if r.get("failures"):
+                ax.annotate(f"{int(r['failures'])}✗", (x, m), textcoords="offset points", xytext=(0, -11),
+                            ha="center", fontsize=7, color="#b3261e")
+        ax.axhline(p0, color="black", ls="--", lw=1)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in flat[k:]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("posterior safe rate")
+    fig.suptitle(f"Safe rate by operating condition (95 % credible intervals; dashed: p0 = {p0:g}; ✗ failures)",
+                 fontsize=10)
+    return fig
+
+
+def failure_map_plot(m: Mapping[str, Any]):
+    """Failure rate over a grid of two parameters, each cell labelled failures/n."""
+    fig, ax = plt.subplots(figsize=(5.2, 4.0), constrained_layout=True)
+    rate = np.array(m["rate"], dtype=float)
+    mesh = ax.pcolormesh(m["x_edges"], m["y_edges"], np.ma.masked_invalid(rate), cmap="Reds", vmin=0,
+                         vmax=max(0.05, float(np.nanmax(rate)) if np.isfinite(rate).any() else 1.0))
+    fig.colorbar(mesh, ax=ax, label="failure rate")
+    for i, row in enumerate(m["n"]):
+        for j, n in enumerate(row):
+            if n:
+                x = (m["x_edges"][j] + m["x_edges"][j + 1]) / 2
+                y = (m["y_edges"][i] + m["y_edges"][i + 1]) / 2
+                ax.text(x, y, f"{m['failures'][i][j]}/{n}", ha="center", va="center", fontsize=7)
+    ax.set_xlabel(m["x"])
+    ax.set_ylabel(m["y"])
+    ax.set_title("Where failures concentrate (failures / rollouts per cell)", fontsize=9)
+    return fig
 
 
 def predictive_bars(approve: float, reject: float, undecided: float, ax=None):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -18,8 +17,9 @@ import numpy as np
 from clearance.evidence.ledger import Campaign, Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.report import figures
-from clearance.stats import BayesianRule, BetaPrior, predictive_probability, run_sequential
-from clearance.stats.conditional import binned_capability
+from clearance._format import fmt_prob
+from clearance.stats import BayesianRule, BetaPrior, approval_boundary, predictive_probability, run_sequential
+from clearance.study import failures
 
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2rem auto;max-width:1100px;color:#222}
@@ -77,32 +77,36 @@ def _audit_text(audit: dict | None) -> str:
     return f"{audit['at']}: FAILED, {len(bad)} differences in {n} re-simulated rows (first: {bad[0]})"
 
 
-def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
-    campaign = ledger.campaign(campaign_id)
-    results = list(ledger.rollouts(campaign.id))
-    rule = rule_of(campaign)
-    summary = campaign.summary or {}
-    n_used = summary.get("trials") or len(results)
-    used = [r for r in results if r.index < n_used]
-    y = [int(r.safe) for r in used]
-    s = sum(y)
-    decision = campaign.decision or "continue"
-    post = rule.prior.update(s, len(used))
-    q = post.approval_probability(rule.p0)
-    seq = run_sequential(rule, y)
-    name = campaign.controller_name
-    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'>"
-             f"<title>clearance report — {e(name)}</title><style>{CSS}</style></head><body>"]
-    parts.append(f"<h1>Deployment validation of <code>{e(name)}</code></h1>")
-    status = campaign.status
-    parts.append(f"<div class='banner {e(decision)}'>{e(decision.upper())} — q = P(p ≥ {rule.p0:g} | evidence) = "
-                 f"{q:.4f}, false-approval risk {post.false_approval_risk(rule.p0):.4g} "
-                 f"<span style='font-weight:400'>(campaign {campaign.id}, {e(campaign.mode)}, status {e(status)})"
-                 f"</span></div>")
+def _banner(campaign: Campaign, rule: BayesianRule, s: int, n: int, decision: str) -> str:
+    """The decision with the rule, n, S, q and what approval would need (approval_boundary, predict)."""
+    post = rule.prior.update(s, n)
+    q, risk = post.approval_probability(rule.p0), post.false_approval_risk(rule.p0)
+    label = "INCONCLUSIVE (continue)" if decision == "continue" and n >= rule.max_rollouts else decision.upper()
+    need = approval_boundary(rule, rule.max_rollouts).min_successes_to_approve
+    if decision == "approve":
+        next_step = "approved: q reached τ_A"
+    elif need is None:
+        next_step = f"no S approves at N_max = {rule.max_rollouts} under this rule"
+    elif decision == "continue" and n < rule.max_rollouts:
+        pp = predictive_probability(rule, s, n)
+        next_step = (f"approve needs ≥ {need} of {rule.max_rollouts}; P(approve by N_max) = {fmt_prob(pp.approve)}, "
+                     f"P(reject) = {fmt_prob(pp.reject)}")
+    else:
+        next_step = f"approve would need ≥ {need} safe of {rule.max_rollouts} (here {s} of {n})"
+    return (f"<div class='banner {e(decision)}'>{e(label)} — S = {s} of n = {n}, q = P(p ≥ {rule.p0:g} | evidence) = "
+            f"{e(fmt_prob(q, risk))}, false-approval risk {e(fmt_prob(risk, q))}<br>"
+            f"<span style='font-weight:400;font-size:1rem'>rule: τ_A = {rule.tau_accept:g}, τ_R = {rule.tau_reject:g}, "
+            f"N = {rule.min_rollouts}–{rule.max_rollouts}, Beta({rule.prior.alpha:g}, {rule.prior.beta:g}) prior · "
+            f"{e(next_step)} · campaign {campaign.id}, {e(campaign.mode)}, status {e(campaign.status)}</span></div>")
 
-    # Evidence
+
+def _evidence(ledger: Ledger, campaign: Campaign, rule: BayesianRule, used: list[RolloutResult],
+              results: list[RolloutResult]) -> str:
+    s = sum(r.safe for r in used)
+    post = rule.prior.update(s, len(used))
     ci = post.credible_interval(0.95)
-    evidence: list[dict[str, Any]] = [
+    name = campaign.controller_name
+    rows: list[dict[str, Any]] = [
         {"quantity": "rollouts used n", "value": len(used)}, {"quantity": "safe S", "value": s},
         {"quantity": "unsafe F", "value": len(used) - s},
         {"quantity": "empirical success p̂", "value": (s / len(used)) if used else None},
@@ -122,92 +126,119 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None) -> str:
         {"quantity": "software", "value": ", ".join(f"{k} {v}" for k, v in campaign.versions.items())},
         {"quantity": "last audit (clearance audit)", "value": _audit_text(ledger.last_audit(campaign.id))},
     ]
-    parts.append("<h2>Evidence</h2>" + _table(evidence))
+    return "<h2>Evidence</h2>" + _table(rows)
 
-    # Trajectory and posterior
-    n = [st.n for st in seq.trajectory]
-    qs = [st.statistic for st in seq.trajectory]
-    traj = figures.approval_trajectories({name: (n, qs)}, rule) if n else None
+
+def _trajectory(campaign: Campaign, rule: BayesianRule, used: list[RolloutResult]) -> str:
+    """q_n over every rollout the decision used; in fixed mode, all N_max with the sequential stop marked."""
+    y = np.cumsum([int(r.safe) for r in used])
+    n = list(range(1, len(used) + 1))
+    qs = [rule.statistic(int(y[k - 1]), k) for k in n]
+    stop = run_sequential(rule, [int(r.safe) for r in used]).stopping_time if campaign.mode == "fixed" else None
+    s = int(y[-1]) if len(y) else 0
+    post = rule.prior.update(s, len(used))
+    traj = figures.approval_trajectories({campaign.controller_name: (n, qs)}, rule, stopping_time=stop) if n else None
     dens = figures.posterior_density(post.alpha, post.beta, rule.p0, prior=(rule.prior.alpha, rule.prior.beta))
-    parts.append("<h2>Approval probability and posterior</h2><div class='grid'>")
+    out = ["<h2>Approval probability and posterior</h2><div class='grid'>"]
     if traj is not None:
-        parts.append(_img(figures.to_png_bytes(traj), "approval probability trajectory"))
-    parts.append(_img(figures.to_png_bytes(dens), "posterior density") + "</div>")
+        out.append(_img(figures.to_png_bytes(traj), "approval probability trajectory"))
+    out.append(_img(figures.to_png_bytes(dens), "posterior density") + "</div>")
+    return "".join(out)
 
-    # Predictive probability
-    if len(used) < rule.max_rollouts and decision == "continue" and len(used) > 0:
-        pp = predictive_probability(rule, s, len(used))
-        parts.append("<h2>If validation continues to N_max</h2>")
-        parts.append(_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
-                          "predictive probability"))
-        parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
-    else:
-        parts.append(f"<h2>If validation continues to N_max</h2><p class='note'>Nothing left to predict: the campaign "
-                     f"{'decided' if decision != 'continue' else 'reached N_max'} at n = {len(used)}.</p>")
 
-    # Constraints and end reasons
+def _constraints(campaign: Campaign, used: list[RolloutResult]) -> str:
     cons = list(used[0].flags) if used else []
+    s = sum(r.safe for r in used)
     rows: list[dict[str, Any]] = [{"constraint": c, "pass rate": np.mean([r.flags.get(c, False) for r in used]),
-             "failures": sum(not r.flags.get(c, False) for r in used)} for c in cons]
+                                   "failures": sum(not r.flags.get(c, False) for r in used)} for c in cons]
     spec_text = {c.get("name"): c for c in campaign.spec.get("constraints", [])}
     for r in rows:
         d = spec_text.get(r["constraint"], {})
         r["requirement"] = ", ".join(f"{k} {v}" for k, v in d.items() if k != "name")
     if used and cons:
         marg = float(np.prod([r["pass rate"] for r in rows]))
-        joint = s / len(used)
-        rows.append({"constraint": "all (joint safe)", "pass rate": joint, "failures": len(used) - s,
+        rows.append({"constraint": "all (joint safe)", "pass rate": s / len(used), "failures": len(used) - s,
                      "requirement": f"product of marginals would be {marg:.4f}"})
-    parts.append("<h2>Per-constraint breakdown</h2>" + _table(rows, ["constraint", "requirement", "pass rate", "failures"]))
     ends = Counter(r.end_reason for r in used)
-    parts.append("<h2>End reasons</h2>" + _table([{"end reason": k, "rollouts": v} for k, v in sorted(ends.items())]))
+    return ("<h2>Per-constraint breakdown</h2>" + _table(rows, ["constraint", "requirement", "pass rate", "failures"]) +
+            "<h2>End reasons</h2>" + _table([{"end reason": k, "rollouts": v} for k, v in sorted(ends.items())]))
 
-    # Reward vs safety and conditional capability
-    parts.append("<h2>Reward is not safety</h2><div class='grid'>")
+
+def _failure_analysis(rule: BayesianRule, used: list[RolloutResult]) -> str:
+    """Where failures happen: safe rate per bin of every varying parameter, the parameter each
+    constraint's failures concentrate in, and a map over the two most influential."""
+    out = ["<h2>Where failures happen</h2>"]
+    if not used or all(r.safe for r in used):
+        return out[0] + "<p class='note'>No failed rollout in the evidence.</p>"
+    panels = failures.safe_rate_by_parameter(used, rule.p0, prior=rule.prior)
+    if panels:
+        out.append(_img(figures.to_png_bytes(figures.failure_panels(panels, rule.p0)), "safe rate by operating condition"))
+    out.append("<h3>Per constraint: the parameter its failures concentrate in</h3>")
+    out.append(_table(failures.failure_concentration(used)) +
+               "<p class='note'>shift: (mean among the rollouts that violated the constraint − mean among the others) "
+               "/ standard deviation over all rollouts.</p>")
+    top = failures.most_influential(used)
+    if len(top) == 2:
+        m = failures.failure_map(used, top[0], top[1])
+        out.append(_img(figures.to_png_bytes(figures.failure_map_plot(m)), "failure map"))
+    return "".join(out)
+
+
+def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path: str,
+                     stills: dict[int, bytes]) -> str:
+    failed = [r for r in used if not r.safe]
+    rows = failures.failed_rollout_rows(used, campaign.spec, ledger_path, campaign.id, MAX_FAILED_ROWS)
+    more = (f"<p class='note'>… and {len(failed) - len(rows)} more (all of them: <code>clearance ledger LEDGER "
+            f"--campaign {campaign.id} --export failed.csv</code>).</p>") if len(failed) > len(rows) else ""
+    pics = "".join(f"<figure>{_img(png, f'rollout {i} at its end')}<figcaption>rollout {i}: the last frame of its "
+                   f"replay</figcaption></figure>" for i, png in stills.items())
+    return (f"<h2>Failed rollouts ({len(failed)})</h2>" + (f"<div class='grid'>{pics}</div>" if pics else "") +
+            _table(rows) + more)
+
+
+def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: dict[int, bytes] | None = None) -> str:
+    """The report of a campaign; ``stills`` maps failed rollout indices to a PNG of their last frame."""
+    campaign = ledger.campaign(campaign_id)
+    results = list(ledger.rollouts(campaign.id))
+    rule = rule_of(campaign)
+    summary = campaign.summary or {}
+    n_used = summary.get("trials") or len(results)
+    used = [r for r in results if r.index < n_used]
+    s = sum(int(r.safe) for r in used)
+    decision = campaign.decision or "continue"
+    name = campaign.controller_name
+    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>clearance report — {e(name)}</title><style>{CSS}</style></head><body>",
+             f"<h1>Deployment validation of <code>{e(name)}</code></h1>",
+             _banner(campaign, rule, s, len(used), decision),
+             _evidence(ledger, campaign, rule, used, results),
+             _trajectory(campaign, rule, used)]
+    if len(used) < rule.max_rollouts and decision == "continue" and used:
+        pp = predictive_probability(rule, s, len(used))
+        parts.append("<h2>If validation continues to N_max</h2>")
+        parts.append(_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
+                          "predictive probability"))
+        parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
+    parts.append(_constraints(campaign, used))
+    parts.append(_failure_analysis(rule, used))
+    parts.append(_failed_rollouts(campaign, used, str(ledger.path), stills or {}))
+    parts.append("<h2>Reward is not safety</h2>")
     parts.append(_img(figures.to_png_bytes(figures.reward_vs_safety({name: [r.reward for r in used]},
                                                                       {name: [r.safe for r in used]})),
                       "reward vs safety"))
-    numeric = _numeric_conditions(used)
-    if numeric:
-        panels = {k: binned_capability(np.array(v), np.array(y, dtype=bool), 4, rule.p0) for k, v in numeric.items()}
-        parts.append(_img(figures.to_png_bytes(figures.conditional_capability(panels, rule.p0)),
-                          "conditional capability"))
-    parts.append("</div>")
-
-    # Failed rollouts
-    failed = [r for r in used if not r.safe]
-    shown = failed[:MAX_FAILED_ROWS]
-    frows = [{"index": r.index, "seed": r.seed, "end reason": r.end_reason, "reward": r.reward,
-              "failed constraints": ", ".join(k for k, v in r.flags.items() if not v), "error": r.error or ""}
-             for r in shown]
-    more = (f"<p class='note'>… and {len(failed) - len(shown)} more (all of them: <code>clearance ledger LEDGER "
-            f"--campaign {campaign.id} --export failed.csv</code>).</p>") if len(failed) > len(shown) else ""
-    parts.append(f"<h2>Failed rollouts ({len(failed)})</h2>" + _table(frows) + more +
-                 "<p class='note'>Replay any of them with <code>clearance replay LEDGER --index I --out r.gif</code>.</p>")
-    parts.append("<h2>Condition distribution</h2><pre>" + e(json.dumps(campaign.conditions, indent=1)) + "</pre>")
+    parts.append("<h2>Operating-condition distribution</h2>" +
+                 _table(failures.distribution_rows(campaign.conditions), ["parameter", "law", "range"]))
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
-def _numeric_conditions(results: list[RolloutResult], limit: int = 4) -> dict[str, list[float]]:
-    """The varying numeric operating parameters (the ones p(ζ) can be studied along)."""
-    if not results:
-        return {}
-    keys = [k for k, v in results[0].conditions.items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
-    out = {}
-    preferred = ["wind_power", "turbulence_power", "main_engine_gain", "gravity", "side_engine_gain"]
-    for k in sorted(keys, key=lambda k: (preferred.index(k) if k in preferred else 99, k)):
-        vals = [float(r.conditions[k]) for r in results]
-        if max(vals) > min(vals):
-            out[k] = vals
-        if len(out) == limit:
-            break
-    return out
+def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None, stills: int = 0) -> Path:
+    """Write the report of a campaign; ``stills``: replay that many failed rollouts for a still of each."""
+    from clearance.report.stills import failure_stills
 
-
-def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None) -> Path:
     out = Path(out)
+    pictures = failure_stills(ledger_path, campaign_id, stills)
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
-        text = campaign_report(ledger, campaign_id)
+        text = campaign_report(ledger, campaign_id, pictures)
     out.write_text(text, encoding="utf-8")
     return out

@@ -1,0 +1,49 @@
+"""Stills of failed rollouts for the report: each replayed from its seed, its last frame as a PNG.
+
+Replaying runs the controller in this process, so the report shows stills only for
+controllers that run no user code (built-in, exported, SB3 zips read without unpickling);
+for a ``module:callable``, ``--trust-model-code`` or ONNX controller it says how to replay
+instead.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from clearance.errors import ClearanceError
+from clearance.evidence.ledger import Ledger
+from clearance.policies.loader import runs_user_code
+from clearance.replay import replay_rollout
+
+
+def failure_stills(ledger_path: str | Path, campaign_id: int | None, count: int) -> dict[int, bytes]:
+    """index → PNG of the last frame, for the first ``count`` failed rollouts the decision used."""
+    if count <= 0:
+        return {}
+    with Ledger(ledger_path, create=False, readonly=True) as ledger:
+        campaign = ledger.campaign(campaign_id)
+        if runs_user_code(campaign.controller.get("spec", ""), trust_model_code=False):
+            return {}
+        n_used = (campaign.summary or {}).get("trials")
+        failed = [r.index for r in ledger.rollouts(campaign.id) if not r.safe and (n_used is None or r.index < n_used)]
+    out: dict[int, bytes] = {}
+    for index in failed[:count]:
+        try:
+            rep = replay_rollout(ledger_path, index, campaign.id, every=1000000)
+        except ClearanceError:
+            return out  # a controller that no longer matches its hash: the table still lists the failures
+        frames = [f for f in rep.frames if f is not None]
+        if frames:
+            out[index] = _png(frames[-1])
+    return out
+
+
+def _png(frame: np.ndarray) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(buf, format="PNG", optimize=True)
+    return buf.getvalue()
