@@ -46,6 +46,7 @@ def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_pa
         _json("replay", str(ledger), "--index", "2"),
         _json("domains"),
         _json("demo"),
+        _json("compare", str(ledger), f"{ledger}:1"),
     ]
     validator = jsonschema.Draft202012Validator(SCHEMA)
     for out in outputs:
@@ -104,3 +105,18 @@ def test_parquet_and_jsonl_exports_round_trip_the_row_count(ledger, tmp_path):
     _json("ledger", str(ledger), "--export", str(tmp_path / "rows.jsonl"))
     rows = [json.loads(line) for line in (tmp_path / "rows.jsonl").read_text().splitlines()]
     assert len(rows) == listed and rows[0]["idx"] == 0
+
+
+def test_compare_ranks_campaigns_side_by_side(ledger, tmp_path):
+    strong = tmp_path / "strong.sqlite"
+    run_cli("validate", "--controller", "expert-heuristic", "--max-rollouts", "40", "--fixed", "--ledger", str(strong),
+            "--quiet", "--seed", "5")
+    out = _json("compare", str(ledger), str(strong), "--out", str(tmp_path / "compare.html"))
+    rows = out["campaigns"]
+    assert [r["rank"] for r in rows] == [1, 2]
+    assert rows[0]["approval_probability"] >= rows[1]["approval_probability"]
+    assert sum(r["probability_best"] for r in rows) == pytest.approx(1.0, abs=1e-6)
+    page = (tmp_path / "compare.html").read_text()
+    assert "data:image/png;base64," in page and "Per-constraint pass rates" in page
+    bad = run_cli("compare", str(tmp_path / "missing.sqlite"))
+    assert bad.returncode == 2 and "expected an existing ledger file" in bad.stderr

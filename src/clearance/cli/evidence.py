@@ -8,7 +8,15 @@ from pathlib import Path
 from typing import Any
 
 from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
-from clearance.cli.common import int_arg, add_json_option, check_output_beside_ledger, console, emit, escape
+from clearance.cli.common import (
+    add_json_option,
+    check_output_beside_ledger,
+    console,
+    emit,
+    escape,
+    fmt_prob,
+    int_arg,
+)
 
 
 def cmd_ledger(args: argparse.Namespace) -> int:
@@ -57,6 +65,38 @@ def cmd_report(args: argparse.Namespace) -> int:
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
     out = write_report(ledger, args.out, args.campaign, stills=args.stills)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from clearance.study.compare import CampaignRef, compare_campaigns
+
+    refs = [CampaignRef.parse(text) for text in args.ledgers]
+    if args.out:
+        for ref in refs:
+            check_output_beside_ledger(Path(args.out), ref.ledger, args.force, "compare page")
+    rows = compare_campaigns(refs)
+    out = None
+    if args.out:
+        from clearance.report.compare import write_compare
+
+        out = str(write_compare(rows, args.out))
+
+    def table() -> None:
+        from rich.table import Table
+
+        t = Table(title=f"{len(rows)} campaigns (ranked by P(p ≥ p0), then P(best), then the posterior mean)")
+        for col in ("rank", "controller", "campaign", "decision", "S / n", "posterior mean", "P(p ≥ p0)", "P(best)"):
+            t.add_column(col)
+        for r in rows:
+            t.add_row(str(r["rank"]), escape(r["controller"]), escape(f"{r['ledger']}:{r['campaign_id']}"),
+                      r["decision"].upper(), f"{r['successes']} / {r['trials']}", f"{r['posterior_mean']:.4f}",
+                      fmt_prob(r["approval_probability"]), fmt_prob(r["probability_best"]))
+        console().print(t)
+        if out:
+            console().print(f"compare page → {escape(out)}")
+
+    emit(args, {"campaigns": rows, "out": out}, table)
     return 0
 
 
@@ -135,6 +175,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("compare", help="several campaigns side by side: decisions, posteriors, P(p ≥ p0), P(best)")
+    p.add_argument("ledgers", nargs="+", metavar="LEDGER[:ID]", help="a ledger (its last campaign) or LEDGER:ID")
+    p.add_argument("--out", help="also write compare.html (self-contained)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
+    add_json_option(p)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("audit", help="re-simulate recorded rollouts from their seeds and compare every field bitwise")
     p.add_argument("ledger")

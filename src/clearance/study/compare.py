@@ -1,0 +1,83 @@
+"""Campaigns side by side: the rows of ``clearance compare`` (the view a team picks a checkpoint from).
+
+For each campaign: its decision, the evidence the decision used (n, S), the posterior
+Beta(α0 + S, β0 + F) (eq:beta_posterior), q = P(p ≥ p0) under its own rule, per-constraint
+pass rates, and P(best) — the posterior probability that its capability is the highest of
+the set (stats.ranking, one Gauss–Legendre integral). Ties in P(p ≥ p0) and P(best) fall
+back to the posterior mean, as in the study's ranking.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clearance.errors import InvalidInputError, expected
+from clearance.evidence.ledger import Campaign, Ledger
+from clearance.stats import BayesianRule, BetaPrior, probability_best
+
+
+@dataclass(frozen=True)
+class CampaignRef:
+    """``LEDGER`` (its last campaign) or ``LEDGER:ID``."""
+
+    ledger: Path
+    campaign_id: int | None
+
+    @classmethod
+    def parse(cls, text: str) -> CampaignRef:
+        path, sep, ident = text.rpartition(":")
+        if sep and ident.isdigit() and path:
+            return cls(Path(path), int(ident))
+        return cls(Path(text), None)
+
+
+def _rule(campaign: Campaign) -> BayesianRule:
+    r = campaign.rule
+    return BayesianRule(r["p0"], r["tau_accept"], r["tau_reject"], BetaPrior(r["prior_alpha"], r["prior_beta"]),
+                        r["min_rollouts"], r["max_rollouts"])
+
+
+def _row(ref: CampaignRef, ledger: Ledger) -> dict[str, Any]:
+    campaign = ledger.campaign(ref.campaign_id)
+    results = list(ledger.rollouts(campaign.id))
+    n_used = (campaign.summary or {}).get("trials") or len(results)
+    used = [r for r in results if r.index < n_used]
+    s = sum(int(r.safe) for r in used)
+    rule = _rule(campaign)
+    post = rule.prior.update(s, len(used))
+    lo, hi = post.credible_interval(0.95)
+    names = list(used[0].flags) if used else []
+    return {"ledger": str(ref.ledger), "campaign_id": campaign.id, "controller": campaign.controller_name,
+            "sha256": campaign.controller.get("sha256"), "conditions": campaign.conditions.get("name"),
+            "mode": campaign.mode, "decision": campaign.decision or "continue", "status": campaign.status,
+            "trials": len(used), "successes": s, "p0": rule.p0,
+            "posterior_alpha": post.alpha, "posterior_beta": post.beta, "posterior_mean": post.mean,
+            "credible_interval": [lo, hi], "approval_probability": post.approval_probability(rule.p0),
+            "constraint_pass_rates": {c: sum(r.flags.get(c, False) for r in used) / len(used) for c in names}
+            if used else {}}
+
+
+def compare_campaigns(refs: list[CampaignRef]) -> list[dict[str, Any]]:
+    """One row per campaign, ranked by P(p ≥ p0), then P(best), then the posterior mean."""
+    if not refs:
+        raise InvalidInputError(expected("at least one ledger to compare", "none"))
+    rows = []
+    for ref in refs:
+        if not ref.ledger.is_file():
+            raise InvalidInputError(expected("an existing ledger file", str(ref.ledger)))
+        with Ledger(ref.ledger, create=False, readonly=True) as ledger:
+            rows.append(_row(ref, ledger))
+    p0s = {r["p0"] for r in rows}
+    if len(p0s) > 1:
+        raise InvalidInputError(expected("campaigns judged against one p0", f"p0 values {sorted(p0s)}"))
+    best = probability_best(np.array([r["posterior_alpha"] for r in rows]), np.array([r["posterior_beta"] for r in rows]))
+    for r, pb in zip(rows, best):
+        r["probability_best"] = float(pb)
+    rows.sort(key=lambda r: (-r["approval_probability"], -r["probability_best"], -r["posterior_mean"]))
+    for rank, r in enumerate(rows, 1):
+        r["rank"] = rank
+    return rows
