@@ -1,0 +1,58 @@
+"""How ``expert-heuristic``'s gains were found: a random local search over the heuristic's law.
+
+    .venv/bin/python examples/search_heuristic_gains.py [PROPOSALS]   # 60 in the recorded run
+
+Each proposal perturbs 3 of the 11 gains of the best law so far (log-normal, σ 0.25; the
+``sink`` offset additively, σ 0.03) and scores it on 200 rollouts under ``paper`` on master
+seed 4242; the best is then checked on 1000 rollouts of another seed (77). Both seeds are
+disjoint from the study's (0 and 0 + 1000003), so the study's numbers are not selected on.
+Recorded run: best 200/200 at proposal 26; 994/1000 on seed 77 (tuned-heuristic: 953).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import Counter
+
+import numpy as np
+
+from clearance.domains import get_domain, load_conditions
+from clearance.domains.lunar_lander.heuristics import ExpertHeuristicController
+from clearance.rollout.engine import RolloutTask, run_inline
+
+#: The tuned heuristic's law written with all its gains: where the search starts.
+START = {"ax": 0.5, "avx": 1.0, "amax": 0.4, "hx": 0.55, "vx_hold": 1.0, "th_hold": 0.25, "sink": 0.0, "ka": 0.5,
+         "kw": 1.0, "kh": 0.5, "kv": 0.5}
+
+
+class Law(ExpertHeuristicController):
+    def __init__(self, gains: dict[str, float]) -> None:
+        self.GAINS = gains
+
+
+def score(gains: dict[str, float], n: int, seed: int) -> tuple[float, Counter]:
+    domain = get_domain("lunar-lander")
+    task = RolloutTask(domain, Law(gains), load_conditions(domain, "paper"), domain.default_spec(), master_seed=seed)
+    results = run_inline(task, range(n))
+    return sum(r.safe for r in results) / n, Counter(r.end_reason for r in results)
+
+
+def main(proposals: int) -> None:
+    rng = np.random.default_rng(0)
+    best = (score(START, 200, 4242)[0], START)
+    print("start", best[0], flush=True)
+    for it in range(proposals):
+        gains = dict(best[1])
+        for k in rng.choice(list(START), size=3, replace=False):
+            gains[k] = float(gains[k] + rng.normal(0, 0.03)) if k == "sink" else float(gains[k] * np.exp(rng.normal(0, 0.25)))
+        safe, ends = score(gains, 200, 4242)
+        if safe > best[0]:
+            best = (safe, gains)
+            print(it, safe, dict(ends), json.dumps(gains), flush=True)
+    print("best", json.dumps(best[1]))
+    print("check on 1000 rollouts, seed 77:", score(best[1], 1000, 77))
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 60)
