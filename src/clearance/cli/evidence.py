@@ -17,14 +17,13 @@ from clearance.cli.common import (
     fmt_prob,
     int_arg,
 )
+from clearance.evidence.ledger import existing_ledger
 
 
 def cmd_ledger(args: argparse.Namespace) -> int:
     from clearance.evidence import Ledger, export_campaign
 
-    path = Path(args.ledger)
-    if not path.is_file():
-        raise InvalidInputError(expected("an existing ledger file", str(path)))
+    path = existing_ledger(args.ledger)
     if args.export:
         check_output_beside_ledger(Path(args.export), path, args.force, "export")
     with Ledger(path, create=False, readonly=True) as ledger:
@@ -59,9 +58,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from clearance.report.html import write_report
 
-    ledger = Path(args.ledger)
-    if not ledger.is_file():
-        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    ledger = existing_ledger(args.ledger)
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
     out = write_report(ledger, args.out, args.campaign, stills=args.stills)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
@@ -127,9 +124,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from clearance.replay import replay_rollout, save_gif
 
-    ledger = Path(args.ledger)
-    if not ledger.is_file():
-        raise InvalidInputError(expected("an existing ledger file", str(ledger)))
+    ledger = existing_ledger(args.ledger)
     if args.index < 0:
         raise InvalidInputError(expected("a rollout index ≥ 0", args.index))
     if args.out:

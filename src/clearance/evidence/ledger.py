@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from clearance._json import json_default
-from clearance.errors import LedgerError, expected
+from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.records import RolloutResult
 
 FORMAT = "clearance-ledger"
@@ -96,6 +96,14 @@ _HELD: set[str] = set()
 
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def existing_ledger(path: str | Path) -> Path:
+    """``path`` as a ledger a read-only command may open; InvalidInputError (exit 2) otherwise."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidInputError(expected("an existing ledger file", str(path)))
+    return path
 
 
 def canonical_json(obj: Any) -> str:

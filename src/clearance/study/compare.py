@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import InvalidInputError, expected
-from clearance.evidence.ledger import Campaign, Ledger
+from clearance.evidence.ledger import Campaign, Ledger, existing_ledger
 from clearance.stats import BayesianRule, BetaPrior, probability_best
 
 
@@ -67,9 +67,7 @@ def compare_campaigns(refs: list[CampaignRef]) -> list[dict[str, Any]]:
         raise InvalidInputError(expected("at least one ledger to compare", "none"))
     rows = []
     for ref in refs:
-        if not ref.ledger.is_file():
-            raise InvalidInputError(expected("an existing ledger file", str(ref.ledger)))
-        with Ledger(ref.ledger, create=False, readonly=True) as ledger:
+        with Ledger(existing_ledger(ref.ledger), create=False, readonly=True) as ledger:
             rows.append(_row(ref, ledger))
     p0s = {r["p0"] for r in rows}
     if len(p0s) > 1:
