@@ -11,6 +11,7 @@ from clearance.domains.lunar_lander.heuristics import (
     ExpertHeuristicController,
     HeuristicController,
     RandomController,
+    SecondExpertHeuristicController,
     TunedHeuristicController,
 )
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
@@ -49,6 +50,7 @@ class LunarLanderDomain:
             "heuristic": HeuristicController,
             "tuned-heuristic": TunedHeuristicController,
             "expert-heuristic": ExpertHeuristicController,
+            "expert-heuristic-2": SecondExpertHeuristicController,
             "random": RandomController,
         }
 

@@ -10,6 +10,10 @@
   (0.51 instead of 1.0) and raises the hover target more with |x| (0.65 instead of 0.55).
   On 1000 fresh rollouts (seed 77) it lands safely 994 times, against 953 for
   ``tuned-heuristic``: the demonstrator of the warm-started safe zoo.
+- ``expert-heuristic-2`` — a second search round from ``expert-heuristic`` (45 proposals
+  of 2 gains, σ 0.15, on 300 rollouts of master seed 4243): stronger rotation control
+  (0.79), a tighter tilt limit (0.37), a gentler hover gain (0.46). On 1000 fresh rollouts
+  (seed 78): 997 safe, against 990 for ``expert-heuristic``.
 - ``random`` — uniform actions from the rollout's own generator.
 """
 
@@ -73,6 +77,15 @@ class ExpertHeuristicController:
         angle_todo = np.where(contact, 0.0, angle_todo)
         hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
         return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
+
+
+class SecondExpertHeuristicController(ExpertHeuristicController):
+    """``expert-heuristic``'s law with the gains of the second search round."""
+
+    name = "expert-heuristic-2"
+    GAINS = {"ax": 0.4865693384003353, "avx": 0.939642154474465, "amax": 0.37118774636739166,
+             "hx": 0.6581412530169718, "vx_hold": 1.0, "th_hold": 0.21866558958204238, "sink": -0.02293035129807345,
+             "ka": 0.7909314283352452, "kw": 0.5142728785300017, "kh": 0.4613076219172994, "kv": 0.5}
 
 
 class RandomController:
