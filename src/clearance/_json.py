@@ -5,6 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+#: Version of every ``--json`` object's shape (``clearance/schemas/output-v1.json``).
+SCHEMA_VERSION = 1
+
 
 def json_default(obj: Any) -> Any:
     """What ``json`` cannot encode by itself, as it should appear: numbers, lists, path text."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from clearance._json import SCHEMA_VERSION
 from clearance.campaign import CampaignSettings, CampaignSummary, Progress, run_campaign
 from clearance.conditions import ConditionDistribution
 from clearance.domains import Domain, get_domain, load_conditions
@@ -80,7 +81,8 @@ class Verdict:
 
     def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
         """The JSON object ``clearance validate --json`` prints (``--trajectory``: with q_n per n and the seeds)."""
-        return {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
+        kept = {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
+        return {"schema_version": SCHEMA_VERSION, "command": "validate", **kept}
 
 
 def _domain(domain: str | Domain) -> tuple[Domain, str]:

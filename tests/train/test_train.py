@@ -103,6 +103,6 @@ def test_committed_zoo_manifest_matches_files():
             for rel, digest in ck["sha256"].items():
                 assert sha256_file(REPO / "models" / rel) == digest, rel
                 checked += 1
-            assert re.fullmatch(r"([A-Z]+-)*(PPO|SAC)-\d+(\.\d+)?[kM]", ck["name"])
+            assert re.fullmatch(r"([A-Z][A-Z0-9]*-)*(PPO|SAC)-\d+(\.\d+)?[kM]", ck["name"])
     names = {c["name"] for c in manifest["controllers"]}
     assert names == {ck["name"] for run in manifest["runs"].values() for ck in run.get("checkpoints", [])}

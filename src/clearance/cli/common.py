@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from clearance._format import fmt_prob
-from clearance._json import json_default
+from clearance._json import SCHEMA_VERSION, json_default
 from clearance.errors import (
     EXIT_APPROVE,
     EXIT_CONTINUE,
@@ -177,10 +177,6 @@ RULE_OPTIONS_USED = {
     "success-run": ("--p0", "--max-rollouts"),
     "sprt": ("--p0", "--min-rollouts", "--max-rollouts"),
 }
-
-
-#: Version of every ``--json`` object's shape (``clearance/schemas/output-v1.json``).
-SCHEMA_VERSION = 1
 
 
 def versioned(args: argparse.Namespace, payload: dict[str, Any]) -> dict[str, Any]:
