@@ -30,3 +30,14 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, code: int, *fragmen
     assert "expected" in err, err
     for fragment in fragments:
         assert fragment in err, (fragment, err)
+
+
+def assert_matches_output_schema(payload: dict) -> None:
+    """``payload`` (a --json object) validates against the schema the package ships."""
+    from importlib import resources
+
+    import jsonschema
+
+    schema = json.loads(resources.files("clearance").joinpath("schemas/output-v1.json").read_text())
+    errors = [e.message for e in jsonschema.Draft202012Validator(schema).iter_errors(payload)]
+    assert not errors, (payload.get("command"), errors[:3])

@@ -56,9 +56,10 @@ def test_numpy_actions_equal_sb3_predict(tiny_models, which, tmp_path):
 
 
 def test_export_cli_and_load_as_controller(tiny_models, tmp_path):
-    from tests.cli.helpers import run_json
+    from tests.cli.helpers import assert_matches_output_schema, run_json
 
     code, out = run_json("export", str(tiny_models["ppo"][0]), str(tmp_path / "ppo-x"), "--name", "PPO-X")
+    assert_matches_output_schema(out)
     assert code == 0 and out["algorithm"] == "ppo/a2c"
     loaded = load_controller(str(tmp_path / "ppo-x"), get_domain())
     assert loaded.name == "PPO-X" and loaded.kind == "exported" and len(loaded.sha256) == 64

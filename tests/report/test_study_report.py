@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 pytest.importorskip("stable_baselines3")
@@ -31,6 +31,7 @@ def quick_study(tiny_zoo, tmp_path_factory):
 
 
 def test_study_writes_the_paper_outputs(quick_study):
+    assert_matches_output_schema(quick_study[1])
     out, payload = quick_study
     for t in ("validation_parameters", "safety_thresholds", "sequential_outcomes", "training_progression_summary",
               "operating_characteristics", "failure_attribution", "distribution_shift", "reweighting", "ranking"):

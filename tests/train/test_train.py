@@ -106,3 +106,13 @@ def test_committed_zoo_manifest_matches_files():
             assert re.fullmatch(r"([A-Z][A-Z0-9]*-)*(PPO|SAC)-\d+(\.\d+)?[kM]", ck["name"])
     names = {c["name"] for c in manifest["controllers"]}
     assert names == {ck["name"] for run in manifest["runs"].values() for ck in run.get("checkpoints", [])}
+
+
+def test_train_json_validates_against_the_output_schema(tmp_path):
+    from tests.cli.helpers import assert_matches_output_schema, run_json
+
+    code, out = run_json("train", "--algo", "ppo", "--timesteps", "1k", "--checkpoint-every", "1k", "--out",
+                         str(tmp_path / "zoo"), "--n-envs", "2", "--hp", "n_steps=256", timeout=600)
+    assert code == 0
+    assert out["command"] == "train" and out["schema_version"] == 1
+    assert_matches_output_schema(out)

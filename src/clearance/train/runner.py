@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -307,7 +308,7 @@ def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, 
         raise InvalidInputError(expected(f"a warm-start option among {sorted(set(known) - {'demonstrator'})}",
                                          unknown[0]))
     ws = WarmStart(**{**known, **cfg.warm_start_options})
-    record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, flush=True))
+    record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, file=sys.stderr, flush=True))
     set_actor_trainable(model.policy, False)  # released by the callback after the critic warm-up
     return record
 
@@ -508,7 +509,8 @@ def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, f
 
 
 class _NullProgress:
-    console = type("C", (), {"print": staticmethod(lambda *a, **k: print(*a, flush=True))})()
+    # Training chatter goes to stderr: with --json, stdout is one JSON object.
+    console = type("C", (), {"print": staticmethod(lambda *a, **k: print(*a, file=sys.stderr, flush=True))})()
 
     def __enter__(self):
         return self
@@ -533,7 +535,7 @@ class _LogProgress(_NullProgress):
         now = time.perf_counter()
         if now - self._last >= self.period:
             self._last = now
-            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", flush=True)
+            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", file=sys.stderr, flush=True)
 
 
 def _progress(show: bool, cfg: TrainConfig, start: int):
