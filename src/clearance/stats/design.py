@@ -254,7 +254,15 @@ def _refined(values: np.ndarray, chosen: float, count: int) -> np.ndarray:
 def design_rule(req: DesignRequirements) -> DesignResult:
     """Search the paper's rule family for the requirements (see the module docstring).
 
-    Returns the best feasible design, or the closest one with ``feasible = False``.
+    Args:
+        req: p0, the false-approval bound alpha, the capability p1 to approve with the given
+            power, the budget (largest N_max), the objective and the prior(s) to search.
+
+    Returns:
+        The best feasible design, or the closest one with ``feasible = False``.
+
+    Raises:
+        Nothing of its own: DesignRequirements checks its fields when built (InvalidInputError).
     """
     t0 = time.perf_counter()
     priors = [BetaPrior(a, b) for a, b in SEARCH_PRIORS] if req.search_prior else [req.prior]

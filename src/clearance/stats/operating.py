@@ -107,7 +107,18 @@ def propagate(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, st
 
 
 def operating_characteristics(rule: DecisionRule, p: object) -> OperatingCharacteristics:
-    """Exact P(approve | p), P(reject | p), P(undecided | p), E[N_π | p] and the law of N_π."""
+    """Exact P(approve | p), P(reject | p), P(undecided | p), E[N_π | p] and the law of N_π.
+
+    Args:
+        rule: any decision rule (its thresholds per n define the stopping band).
+        p: one true capability or an array of them, each in [0, 1].
+
+    Returns:
+        OperatingCharacteristics with one entry per p (the forward DP over (n, S), eq:stopping_time).
+
+    Raises:
+        InvalidInputError: a capability outside [0, 1] or not a number.
+    """
     p = check_probabilities(p)
     th = rule.thresholds()
     big_n = rule.max_rollouts

@@ -154,7 +154,19 @@ def approval_probability(
 def false_approval_risk(
     successes: int, trials: int, p0: float, prior: BetaPrior | None = None
 ) -> float:
-    """Posterior false-approval risk 1 − q_n = F_Beta(p0; α0+S, β0+F), computed directly."""
+    """Posterior false-approval risk 1 − q_n = F_Beta(p0; α0+S, β0+F), computed directly.
+
+    Args:
+        successes, trials: S safe of n rollouts.
+        p0: the required capability.
+        prior: the Beta prior (default uniform).
+
+    Returns:
+        P(p < p0 | evidence), accurate where q_n rounds to 1.
+
+    Raises:
+        InvalidInputError: counts that are not 0 ≤ S ≤ n, or p0 outside (0, 1).
+    """
     s, n = check_counts(successes, trials)
     p0 = check_open_unit("p0", p0)
     prior = prior if prior is not None else BetaPrior()
