@@ -29,6 +29,7 @@ from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import BayesianRule, Decision, run_sequential
+from clearance.stats.sequential import stops
 
 ON_ERROR = ("fail", "abort")
 
@@ -273,7 +274,7 @@ class _OrderedEvidence:
             self.successes += int(self.by_index[self.n].safe)
             self.n += 1
             d = self.rule.decide(self.successes, self.n)
-            if d is not Decision.CONTINUE or self.n == self.rule.max_rollouts:
+            if stops(self.rule, d, self.n):
                 if self.stopping_time is None:
                     self.stopping_time, self.decision = self.n, d
                 if not self.fixed or self.n == self.rule.max_rollouts:

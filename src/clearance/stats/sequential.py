@@ -61,6 +61,15 @@ def as_outcomes(outcomes: Iterable[object]) -> np.ndarray:
     return np.asarray([int(bool(y)) for y in values], dtype=np.int8)
 
 
+def stops(rule: DecisionRule, decision: Decision, n: int) -> bool:
+    """Whether the rule stops after n outcomes (eq:stopping_time): it decided, or n reached N_max.
+
+    The one definition of the stopping time: :func:`run_sequential` applies it to a whole
+    stream at once (vectorized), a campaign (``campaign._OrderedEvidence``) outcome by outcome.
+    """
+    return decision is not Decision.CONTINUE or n >= rule.max_rollouts
+
+
 def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> SequentialResult:
     """Feed outcomes Y_1, Y_2, … to ``rule`` in order until it stops (eq:stopping_time).
 
@@ -74,7 +83,7 @@ def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> Sequential
     n = np.arange(1, horizon + 1)
     s = np.cumsum(y[:horizon], dtype=np.int64)
     codes = rule.decide_array(n, s) if horizon else np.array([], dtype=np.int8)
-    decided = np.flatnonzero(codes != CONTINUE_CODE)
+    decided = np.flatnonzero(codes != CONTINUE_CODE)  # stops(), for every n < N_max at once
     if decided.size:
         stop = int(decided[0]) + 1
         decision = Decision.from_code(codes[stop - 1])
