@@ -141,11 +141,7 @@ def controller_from_object(obj: Any, domain: Domain) -> LoadedController:
             policy = read_sb3_zip(path, name=type(obj).__name__)
         return LoadedController(policy, type(obj).__name__, policy_digest(policy), f"<{type(obj).__name__} in memory>",
                                 "sb3-memory")
-    controller = as_controller(obj)
-    if controller is None and callable(obj):
-        from clearance.policies.loader import _FunctionController
-
-        controller = _FunctionController(obj)
+    controller = as_controller(obj, functions=True)
     if controller is None:
         raise ControllerLoadError(expected("a Controller, an object with predict(obs, deterministic=True), a function "
                                            "or a controller specification", type(obj).__name__))

@@ -57,12 +57,15 @@ class PredictController:
         return np.asarray(out[0] if isinstance(out, tuple) else out)
 
 
-def as_controller(obj: Any) -> Any | None:
-    """``obj`` as a controller: itself with ``act``, a PredictController with ``predict``, else None."""
+def as_controller(obj: Any, *, functions: bool = False) -> Any | None:
+    """``obj`` as a controller: itself with ``act``, a PredictController with ``predict``, a plain
+    function ``f(observations) -> actions`` (with ``functions``), else None."""
     if callable(getattr(obj, "act", None)):
         return obj
     if callable(getattr(obj, "predict", None)):
         return PredictController(obj)
+    if functions and callable(obj):
+        return _FunctionController(obj)
     return None
 
 
@@ -189,7 +192,7 @@ def _load_module(spec: str) -> LoadedController:
             params = {}
         made = obj() if len(params) == 0 else None
         controller = as_controller(made) if made is not None else None
-        controller = controller or _FunctionController(obj)
+        controller = controller or as_controller(obj, functions=True)
     if controller is None:
         raise ControllerLoadError(expected(f"a controller or callable at {spec}", type(obj).__name__))
     file = getattr(module, "__file__", None)

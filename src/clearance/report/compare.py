@@ -5,31 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from clearance._format import fmt_prob
 from clearance.report import figures
 from clearance.report.html import CSS, _img, _table
-
-
-def _densities(rows: list[dict[str, Any]]):
-    import matplotlib.pyplot as plt
-    from scipy import stats
-
-    fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
-    p0 = rows[0]["p0"]
-    lo = max(0.0, min(min(stats.beta.ppf(1e-3, r["posterior_alpha"], r["posterior_beta"]) for r in rows), p0) - 0.03)
-    p = np.linspace(lo, 1.0, 600)
-    for i, r in enumerate(rows):
-        label = f"{r['controller']} (campaign {r['campaign_id']})"
-        ax.plot(p, stats.beta.pdf(p, r["posterior_alpha"], r["posterior_beta"]), color=figures.COLORS[i % len(figures.COLORS)],
-                label=label)
-    ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
-    ax.set_xlabel("capability p")
-    ax.set_ylabel("posterior density")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    return fig
 
 
 def compare_html(rows: list[dict[str, Any]]) -> str:
@@ -48,7 +26,7 @@ def compare_html(rows: list[dict[str, Any]]) -> str:
         f"<h1>{len(rows)} campaigns side by side</h1>",
         "<p class='note'>Ranked by P(p ≥ p0), then P(best) (the posterior probability of the highest capability of "
         "this set), then the posterior mean.</p>",
-        _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(_densities(rows)), "posteriors"),
+        _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(figures.posteriors({f"{r['controller']} (campaign {r['campaign_id']})": (r["posterior_alpha"], r["posterior_beta"]) for r in rows}, rows[0]["p0"])), "posteriors"),
         "<h2>Per-constraint pass rates</h2>", _table(passes, ["controller", *names]), "</body></html>"])
 
 

@@ -71,6 +71,23 @@ def posterior_density(alpha: float, beta: float, p0: float, ax=None, prior=(1.0,
     return ax
 
 
+def posteriors(posteriors: Mapping[str, tuple[float, float]], p0: float, ax=None):
+    """Several Beta(α, β) posteriors on one axis with p0 (clearance compare)."""
+    from scipy import stats
+
+    ax = _ax(ax, figsize=(7.5, 4.2))
+    lo = max(0.0, min(min(stats.beta.ppf(1e-3, a, b) for a, b in posteriors.values()), p0) - 0.03)
+    p = np.linspace(lo, 1.0, 600)
+    for i, (name, (a, b)) in enumerate(posteriors.items()):
+        ax.plot(p, stats.beta.pdf(p, a, b), color=COLORS[i % len(COLORS)], label=name)
+    ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
+    ax.set_xlabel("capability p")
+    ax.set_ylabel("posterior density")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return ax
+
+
 def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax=None):
     """q against S at n = trials (fig:approval_boundary), with the empirical rule's threshold."""
     ax = _ax(ax)
