@@ -116,3 +116,36 @@ def test_train_json_validates_against_the_output_schema(tmp_path):
     assert code == 0
     assert out["command"] == "train" and out["schema_version"] == 1
     assert_matches_output_schema(out)
+
+
+@pytest.mark.slow
+def test_train_validates_each_checkpoint_with_the_callback_and_the_verdict_is_the_saved_policys(tmp_path):
+    """``clearance train --validate-rollouts`` runs ClearanceCallback inside ``learn``: each
+    checkpoint's verdict in the manifest is what ``clearance.validate`` says of the saved
+    checkpoint on the same seeds (the callback validates after the update: the saved policy)."""
+    import clearance
+    from clearance.integrations.sb3 import ClearanceCallback
+    from clearance.train.runner import TrainConfig, train
+
+    out = tmp_path / "zoo"
+    cfg = TrainConfig(algo="ppo", timesteps=1536, checkpoint_every=1024, conditions="nominal", seed=5, out=out,
+                      n_envs=2, hyperparameters={"n_steps": 128}, snapshot_every=10**9)
+    validator = ClearanceCallback(every=1024, rollouts=6, conditions="nominal", seed=11, workers=1)
+    cks = train(cfg, show_progress=False, validator=validator)["runs"]["ppo"]["checkpoints"]
+    assert [c["nominal_timesteps"] for c in cks] == [1024, 1536]  # the last, partial checkpoint too
+    assert validator.timesteps == [c["timesteps"] for c in cks]
+    for ck in cks:
+        v = ck["validation"]
+        assert (v["rollouts"], v["seed"], v["conditions"], v["trials"]) == (6, 11, "nominal", 6)
+        again = clearance.validate(str(out / ck["dir"]), conditions="nominal", seed=11, fixed=True, max_rollouts=6,
+                                   min_rollouts=6, workers=1)
+        # The mean reward tells the saved policy from the one that collected the last steps.
+        assert (again.decision, again.successes, again.approval_probability, again.to_dict()["mean_reward"]) == (
+            v["decision"], v["successes"], v["approval_probability"], v["mean_reward"])
+
+
+def test_train_cli_refuses_a_negative_validation_size(tmp_path):
+    assert_one_line_error(run_cli("train", "--algo", "ppo", "--timesteps", "2k", "--checkpoint-every", "1k",
+                                  "--out", str(tmp_path / "z"), "--validate-rollouts", "-1"), 2,
+                          "expected --validate-rollouts ≥ 0")
+    assert not (tmp_path / "z").exists()

@@ -67,13 +67,25 @@ def cmd_train(args: argparse.Namespace) -> int:
     if importlib.util.find_spec("stable_baselines3") is None:
         raise InvalidInputError(expected("stable-baselines3 installed (pip install 'clearance[train]')",
                                          "not installed"))
-    manifest = train(cfg, show_progress=not args.json)
+    manifest = train(cfg, show_progress=not args.json, validator=_checkpoint_validator(args, cfg))
     run = manifest["runs"][cfg.run]
     payload = {"out": str(cfg.out), "algo": cfg.algo, "checkpoints": run.get("checkpoints", []),
                "settings": run["settings"]}
     emit(args, payload, lambda: console().print(
         f"{cfg.algo}: {len(payload['checkpoints'])} checkpoints in {cfg.out} (manifest.json)"))
     return 0
+
+
+def _checkpoint_validator(args: argparse.Namespace, cfg):
+    """``--validate-rollouts N``: ClearanceCallback validates every checkpoint on N rollouts."""
+    if args.validate_rollouts < 0:
+        raise InvalidInputError(expected("--validate-rollouts ≥ 0", args.validate_rollouts))
+    if not args.validate_rollouts:
+        return None
+    from clearance.integrations.sb3 import ClearanceCallback
+
+    return ClearanceCallback(every=cfg.checkpoint_every, rollouts=args.validate_rollouts, conditions=cfg.conditions,
+                             seed=args.validate_seed, fixed=True)
 
 
 def cmd_study(args: argparse.Namespace) -> int:
@@ -192,6 +204,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shaping", action="append", metavar="KEY=VALUE",
                    help="override one shaping parameter of --objective spec/lagrangian (repeatable), e.g. "
                         "--shaping safe_bonus=200 --shaping multiplier_lr=0.2")
+    p.add_argument("--validate-rollouts", type=int_arg, default=0, metavar="N",
+                   help="validate every checkpoint on N rollouts under --conditions (fixed N, the paper's rule; "
+                        "the verdict goes into the manifest; default 0: none)")
+    p.add_argument("--validate-seed", type=int_arg, default=0, help="master seed of those validations (default 0)")
     p.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="override one hyperparameter (repeatable), e.g. --hp ent_coef=0.001 --hp net_arch=[128,128]")
     add_json_option(p)

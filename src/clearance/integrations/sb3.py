@@ -31,7 +31,10 @@ class ClearanceCallback(BaseCallback):
     """Validate the policy being trained every ``every`` steps.
 
     Args:
-        every: environment steps between validations (counted over all envs, as ``num_timesteps``).
+        every: environment steps between validations (counted over all envs, as ``num_timesteps``);
+            each multiple of ``every`` is validated at the next rollout boundary or at the end of
+            ``learn``, after the policy update, so the policy validated is the one a checkpoint
+            saved at that step count holds.
         rollouts: N_max of each validation.
         conditions: operating conditions (a preset or TOML file of ``domain``).
         seed: master seed, the same for every validation (common seeds).
@@ -63,11 +66,34 @@ class ClearanceCallback(BaseCallback):
         self.history: list[Verdict] = []
         self.timesteps: list[int] = []
         self._next = every
+        self._stop = False
+
+    def _on_training_start(self) -> None:
+        # The next multiple of ``every`` above the model's step count (a resumed model, or
+        # a model trained in segments as ``clearance train`` does, keeps its schedule).
+        self._next = (int(self.num_timesteps) // self.every + 1) * self.every
 
     def _on_step(self) -> bool:
-        if self.num_timesteps < self._next:
-            return True
-        self._next = self.num_timesteps + self.every
+        return not self._stop
+
+    def _on_rollout_start(self) -> None:
+        self._validate_if_due()
+
+    def _on_training_end(self) -> None:
+        self._validate_if_due()
+
+    def _validate_if_due(self) -> None:
+        # Validation waits for a rollout boundary, after the update that followed the step
+        # count crossing the multiple of ``every``: the policy validated is the one a
+        # checkpoint saved at that step count holds (PPO updates after its rollout, SAC
+        # after its train_freq steps), not the one that collected the last steps.
+        if self.num_timesteps >= self._next:
+            self._next = (int(self.num_timesteps) // self.every + 1) * self.every
+            self.validate_now()
+
+    def validate_now(self) -> Verdict:
+        """Validate the policy as it is now; log it, keep it in ``history``, save it at the
+        first approve and ask training to stop when ``stop_on_approve``."""
         verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
                            fixed=self.fixed, rule=self.rule, max_rollouts=self.rollouts,
                            min_rollouts=min(self.rollouts, 30) if self.rule is None else None, workers=self.workers)
@@ -84,6 +110,17 @@ class ClearanceCallback(BaseCallback):
         if verdict.approved:
             if self.save_path is not None and not self.save_path.exists():
                 self.model.save(self.save_path)
-            if self.stop_on_approve:
-                return False
-        return True
+            self._stop = self.stop_on_approve
+        return verdict
+
+    def checkpoint_verdict(self) -> dict[str, Any]:
+        """The verdict of the policy as it is now, for a checkpoint saved now: the last
+        validation when it was at this step count, else a new one (a run's last, partial
+        checkpoint falls between multiples of ``every``). ``clearance train`` records it."""
+        if self.timesteps[-1:] != [int(self.num_timesteps)]:
+            self.validate_now()
+        v = self.history[-1]
+        return {"conditions": self.conditions, "seed": self.seed, "rollouts": self.rollouts, "fixed": self.fixed,
+                "decision": v.decision, "successes": v.successes, "trials": v.trials,
+                "approval_probability": v.approval_probability, "false_approval_risk": v.false_approval_risk,
+                "mean_reward": v.to_dict()["mean_reward"]}

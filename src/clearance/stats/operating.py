@@ -9,6 +9,7 @@ exact (no Monte Carlo error) and costs O(N_max · width of the continuation band
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,28 +62,52 @@ def propagate(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, st
     Returns:
         ``approve_pmf``, ``reject_pmf``, shape (C, P, N + 1): P(stop at n with that decision);
         ``undecided``, shape (C, P): the mass still continuing at N.
-
-    The continuing mass lives on one band of S shared by the C rules (their union), so a
-    step costs O(C · P · band width) and the whole pass O(N · C · P · width).
     """
     from scipy import stats
 
-    n_rules, big_n = approve_min.shape[0], approve_min.shape[1] - 1
+    n_rules = approve_min.shape[0]
     if start > 0:
         cont = np.broadcast_to(stats.binom.pmf(np.arange(start + 1), start, p[:, None]),
                                (n_rules, p.size, start + 1)).copy()
     else:
         cont = np.ones((n_rules, p.size, 1))
-    pc, qc = p[None, :, None], 1.0 - p[None, :, None]
-    approve_pmf = np.zeros((n_rules, p.size, big_n + 1))
-    reject_pmf = np.zeros((n_rules, p.size, big_n + 1))
-    lo = 0
+    safe = p[None, :, None]
+    return band_programme(approve_min, reject_max, cont, lo=0, start=start, success=lambda n, lo, width: safe)
+
+
+SuccessLaw = Callable[[int, int, int], np.ndarray]
+
+
+def band_programme(approve_min: np.ndarray, reject_max: np.ndarray, cont: np.ndarray, lo: int, start: int,
+                   success: SuccessLaw) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Carry the continuing mass of S from n = ``start`` to N through the rules' stopping band.
+
+    The one implementation of the band propagation: ``propagate`` (a fixed capability per
+    column) and ``predictive_probability`` (the Beta-binomial predictive, whose per-rollout
+    success probability depends on S) both run it.
+
+    Args:
+        approve_min, reject_max: shape (C, N + 1), the rules' lattices.
+        cont: shape (C, P, w), the mass at n = ``start`` on S = ``lo`` … ``lo`` + w − 1.
+        success: ``success(n, lo, width)`` → the probability that rollout n is safe given
+            S_{n−1} = ``lo`` … ``lo`` + width − 1, broadcastable to (C, P, width).
+
+    Returns:
+        As ``propagate``.
+
+    The continuing mass lives on one band of S shared by the C rules (their union), so a
+    step costs O(C · P · band width) and the whole pass O(N · C · P · width).
+    """
+    n_rules, n_p, big_n = cont.shape[0], cont.shape[1], approve_min.shape[1] - 1
+    approve_pmf = np.zeros((n_rules, n_p, big_n + 1))
+    reject_pmf = np.zeros((n_rules, n_p, big_n + 1))
     # Python ints of the band edges, read once (numpy scalars cost a microsecond per use).
     band_lo, band_hi = (reject_max.min(axis=0) + 1).tolist(), (approve_min.max(axis=0) - 1).tolist()
     for n in range(start + 1, big_n + 1):
         width = cont.shape[2]
-        new = np.empty((n_rules, p.size, width + 1))
-        new[:, :, :width] = cont * qc
+        pc = success(n, lo, width)
+        new = np.empty((n_rules, n_p, width + 1))
+        new[:, :, :width] = cont * (1.0 - pc)
         new[:, :, width] = 0.0
         new[:, :, 1:] += cont * pc
         if n_rules == 1:  # one rule: its band edges are slices (the common, fastest case)
@@ -100,7 +125,7 @@ def propagate(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, st
             new *= ~(approving | rejecting)[:, None, :]
         keep_lo, keep_hi = max(lo, band_lo[n]), min(lo + width, band_hi[n])
         if keep_lo > keep_hi:
-            return approve_pmf, reject_pmf, np.zeros((n_rules, p.size))
+            return approve_pmf, reject_pmf, np.zeros((n_rules, n_p))
         cont = new[:, :, keep_lo - lo: keep_hi - lo + 1]
         lo = keep_lo
     return approve_pmf, reject_pmf, cont.sum(axis=2)

@@ -17,6 +17,7 @@ import numpy as np
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_counts
 from clearance.stats.posterior import BetaPrior
+from clearance.stats.operating import band_programme
 from clearance.stats.rules import Decision, DecisionRule
 
 
@@ -58,36 +59,16 @@ def predictive_probability(
         return PredictiveProbability(*final, expected_additional_rollouts=0.0, current_decision=current)
     th = rule.thresholds()
     a0, b0 = prior.alpha, prior.beta
-    cont = np.ones(1)  # mass over S = lo … lo + len − 1 among continuing paths
-    lo = s0
-    approve = reject = 0.0
-    expected_extra = 0.0
-    for n in range(n0 + 1, rule.max_rollouts + 1):
-        s_prev = np.arange(lo, lo + cont.size)
-        p_safe = (a0 + s_prev) / (a0 + b0 + n - 1)
-        new = np.zeros(cont.size + 1)
-        new[:-1] += cont * (1.0 - p_safe)
-        new[1:] += cont * p_safe
-        hi = lo + cont.size
-        a, r = int(th.approve_min[n]), int(th.reject_max[n])
-        stopped = 0.0
-        if a <= hi:
-            mass = new[max(a, lo) - lo:].sum()
-            approve += mass
-            stopped += mass
-        if r >= lo:
-            mass = new[: min(r, hi) - lo + 1].sum()
-            reject += mass
-            stopped += mass
-        expected_extra += (n - n0) * stopped
-        keep_lo, keep_hi = max(lo, r + 1), min(hi, a - 1)
-        if keep_lo > keep_hi:
-            cont = np.zeros(0)
-            break
-        cont = new[keep_lo - lo: keep_hi - lo + 1]
-        lo = keep_lo
-    undecided = float(cont.sum())
-    expected_extra += (rule.max_rollouts - n0) * undecided
+
+    def predictive_safe(n: int, lo: int, width: int) -> np.ndarray:
+        # Rollout n is safe with the posterior mean given S_{n−1}: (α0 + S) / (α0 + β0 + n − 1).
+        return ((a0 + np.arange(lo, lo + width)) / (a0 + b0 + n - 1))[None, None, :]
+
+    approve_pmf, reject_pmf, left = band_programme(th.approve_min[None, :], th.reject_max[None, :],
+                                                   np.ones((1, 1, 1)), lo=s0, start=n0, success=predictive_safe)
+    approve, reject, undecided = float(approve_pmf.sum()), float(reject_pmf.sum()), float(left.sum())
+    extra = np.arange(rule.max_rollouts + 1) - n0
+    expected_extra = float(((approve_pmf + reject_pmf)[0, 0] * extra).sum()) + (rule.max_rollouts - n0) * undecided
     return PredictiveProbability(
         approve=float(approve),
         reject=float(reject),

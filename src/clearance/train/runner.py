@@ -197,7 +197,19 @@ def library_versions() -> dict[str, str]:
             "numpy": numpy.__version__}
 
 
-def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
+def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[str, Any]:
+    """Train (or resume) the run ``cfg`` describes, freezing a checkpoint every ``checkpoint_every`` steps.
+
+    Args:
+        cfg: the run.
+        show_progress: a progress bar (TTY) or a line every 30 s on stderr.
+        validator: an SB3 callback with ``checkpoint_verdict()`` (``clearance train
+            --validate-rollouts`` passes ``clearance.integrations.sb3.ClearanceCallback``): it runs
+            inside ``learn`` and each checkpoint's verdict goes into the manifest.
+
+    Returns:
+        The manifest, as written to ``cfg.out / "manifest.json"``.
+    """
     cfg.out.mkdir(parents=True, exist_ok=True)
     manifest = read_manifest(cfg.out)
     existing = check_out_dir(cfg, manifest)
@@ -254,6 +266,10 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
 
     tracker = _Tracker(multipliers)
     callback = _make_callback(tracker, cfg, run_dir, model)
+    if validator is not None:
+        from stable_baselines3.common.callbacks import CallbackList
+
+        callback = CallbackList([callback, validator])
     t0 = time.perf_counter()
     every = cfg.checkpoint_every
     progress = _progress(show_progress, cfg, model.num_timesteps)
@@ -271,14 +287,23 @@ def train(cfg: TrainConfig, show_progress: bool = True) -> dict[str, Any]:
                 fps = (model.num_timesteps - seg_steps) / max(time.perf_counter() - seg_t0, 1e-9)
                 if model.num_timesteps >= target and (target % every == 0 or target == cfg.timesteps):
                     entry = _save_checkpoint(cfg, model, target, tracker, fps, manifest)
+                    if validator is not None:
+                        entry["validation"] = validator.checkpoint_verdict()
                     run["wall_seconds"] = run.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
                     t0 = time.perf_counter()
                     write_manifest(cfg.out, manifest, cfg.run)
                     bar.console.print(f"checkpoint {entry['name']} at {entry['timesteps']} steps "
-                                      f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})")
+                                      f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})"
+                                      + _validation_text(entry.get("validation")))
     finally:
         vec.close()
     return manifest
+
+
+def _validation_text(v: dict[str, Any] | None) -> str:
+    if v is None:
+        return ""
+    return f"; validation {v['decision']} S {v['successes']}/{v['trials']}, q {v['approval_probability']:.4f}"
 
 
 def _critic_warmup_steps(cfg: TrainConfig) -> int:
