@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from clearance.evidence.ledger import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
+from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
 REPO = Path(__file__).resolve().parents[2]
@@ -110,15 +110,51 @@ def test_a_schema_1_ledger_is_verified_then_chained(rejected):
                            ("rollouts", "digest")):
             conn.execute(f"ALTER TABLE {table} DROP COLUMN {col}")
         conn.execute("DROP TABLE audits")
+        conn.execute("ALTER TABLE rollouts RENAME COLUMN record_json TO touchdown_json")
         conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
     assert run_cli("ledger", str(ledger)).returncode == 0  # read-only: verified, not migrated
     code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: migrates, then audits
     assert code == 0 and out["clean"]
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
         assert conn.execute("SELECT COUNT(*) FROM rollouts WHERE digest IS NULL").fetchone()[0] == 0
     edit(ledger, "UPDATE rollouts SET reward = reward + 1 WHERE idx = 3")
     assert_one_line_error(run_cli("ledger", str(ledger)), 2, "row 3")
+
+
+def test_a_schema_2_ledger_reads_as_it_is_and_a_writer_renames_its_record_column(rejected):
+    """Schema 2 named the per-rollout record ``touchdown_json``; 3 names it ``record_json``.
+    The chain covers values, not names: the digests stay valid across the rename, and a
+    tampered schema-2 row is refused before any migration."""
+    ledger, _ = rejected
+    with sqlite3.connect(ledger) as conn:  # what a ledger of clearance 0.1 with the chain holds
+        conn.execute("ALTER TABLE rollouts RENAME COLUMN record_json TO touchdown_json")
+        conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+        digests = conn.execute("SELECT idx, digest FROM rollouts ORDER BY idx").fetchall()
+    code, before = run_json("ledger", str(ledger), "--export", str(ledger.parent / "before.jsonl"))
+    assert code == 0
+    with sqlite3.connect(ledger) as conn:  # read-only commands leave it at 2
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
+    code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: verifies, migrates, audits
+    assert code == 0 and out["clean"]
+    with sqlite3.connect(ledger) as conn:
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert conn.execute("SELECT idx, digest FROM rollouts ORDER BY idx").fetchall() == digests
+        names = [r[1] for r in conn.execute("PRAGMA table_info(rollouts)")]
+    assert "record_json" in names and "touchdown_json" not in names
+    assert run_json("ledger", str(ledger), "--export", str(ledger.parent / "after.jsonl"))[0] == 0
+    assert (ledger.parent / "before.jsonl").read_text() == (ledger.parent / "after.jsonl").read_text()
+
+
+def test_a_tampered_schema_2_ledger_is_refused_not_migrated(rejected):
+    ledger, _ = rejected
+    with sqlite3.connect(ledger) as conn:
+        conn.execute("ALTER TABLE rollouts RENAME COLUMN record_json TO touchdown_json")
+        conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
+    edit(ledger, "UPDATE rollouts SET touchdown_json = '{}' WHERE idx = 4")
+    assert_one_line_error(run_cli("audit", str(ledger), "--sample", "5"), 2, "row 4")
+    with sqlite3.connect(ledger) as conn:
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
 
 
 def test_audit_refuses_a_changed_controller(tmp_path):

@@ -20,13 +20,11 @@ from typing import Any
 
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
+from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
 
 FORMAT = "clearance-ledger"
-#: 2: every rollout row carries ``seq`` (arrival order) and ``digest``, a SHA-256 chain over
-#: the campaign's identity and each row's content; the campaign row carries ``digest``
-#: (its identity) and ``seal`` (its status and decision, bound to the chain's head).
-SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -67,7 +65,7 @@ CREATE TABLE IF NOT EXISTS rollouts (
     length INTEGER NOT NULL,
     end_reason TEXT NOT NULL,
     conditions_json TEXT NOT NULL,
-    touchdown_json TEXT NOT NULL,
+    record_json TEXT NOT NULL,
     flags_json TEXT NOT NULL,
     wall_seconds REAL NOT NULL,
     error TEXT,
@@ -242,6 +240,12 @@ class Ledger:
 
     schema_version: int | None = SCHEMA_VERSION
 
+    @property
+    def select_rollouts(self) -> str:
+        """``SELECT`` of rollout rows with this version's column names (an older ledger opened
+        read-only is not migrated)."""
+        return select_rollouts(self.schema_version or OLDEST_SCHEMA_VERSION)
+
     def verify(self, campaign_id: int) -> None:
         """Check a campaign's chain, seal and invariants once per open (``verify_campaign``):
         every read of a campaign's data goes through here, so a big ledger costs only the
@@ -278,15 +282,16 @@ class Ledger:
             self.schema_version = int(version[0]) if version else None
         except ValueError:
             self.schema_version = None
-        if self.schema_version not in (1, SCHEMA_VERSION):
-            raise LedgerError(expected(f"ledger schema version 1 or {SCHEMA_VERSION}", version[0] if version else None))
+        if self.schema_version is None or not OLDEST_SCHEMA_VERSION <= self.schema_version <= SCHEMA_VERSION:
+            raise LedgerError(expected(f"ledger schema version {OLDEST_SCHEMA_VERSION} … {SCHEMA_VERSION}",
+                                       version[0] if version else None))
         check = self.conn.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             raise LedgerError(expected("an intact ledger", f"{self.path} (integrity check: {check})"))
-        if self.schema_version == 1 and not self.readonly:
-            for c in self.campaigns():  # every old row is checked before it is chained
+        if self.schema_version < SCHEMA_VERSION and not self.readonly:
+            for c in self.campaigns():  # every old row is checked before it is migrated
                 self.verify(c.id)
-            migrate_to_chain(self)
+            migrate(self)
 
     def _holds_nothing(self) -> bool:
         try:
@@ -439,10 +444,10 @@ class Ledger:
     def rollouts(self, campaign_id: int) -> Iterator[RolloutResult]:
         """The campaign's rollouts in index order."""
         self.verify(campaign_id)
-        for row in self.conn.execute("SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY idx", (campaign_id,)):
+        for row in self.conn.execute(f"{self.select_rollouts} WHERE campaign_id = ? ORDER BY idx", (campaign_id,)):
             yield RolloutResult(
                 index=row["idx"], seed=row["seed"], conditions=json.loads(row["conditions_json"]),
-                record=json.loads(row["touchdown_json"]), flags=json.loads(row["flags_json"]),
+                record=json.loads(row["record_json"]), flags=json.loads(row["flags_json"]),
                 safe=bool(row["safe"]), reward=row["reward"], length=row["length"], end_reason=row["end_reason"],
                 wall_seconds=row["wall_seconds"], error=row["error"],
                 extra=json.loads(row["extra_json"]) if row["extra_json"] else {},
@@ -482,112 +487,3 @@ def _first_difference(row: sqlite3.Row, identity: Mapping[str, Any]) -> tuple[st
 def _short(text: object, n: int = 60) -> str:
     s = str(text)
     return s if len(s) <= n else s[: n - 1] + "…"
-
-
-# -- the digest chain (schema 2) ------------------------------------------------------
-#: The columns of a rollout row its digest covers, in order.
-ROW_COLUMNS = ("idx", "seed", "safe", "reward", "length", "end_reason", "conditions_json", "touchdown_json",
-               "flags_json", "wall_seconds", "error", "extra_json")
-#: The columns of a campaign row its digest covers (its identity; status has the seal).
-CAMPAIGN_COLUMNS = ("id", "created_at", "domain", "controller_name", "controller_sha256", "controller_json",
-                    "spec_json", "conditions_json", "rule_json", "mode", "master_seed", "on_error", "versions_json")
-
-
-def _sha(*parts: Any) -> str:
-    import hashlib
-
-    return hashlib.sha256(json.dumps(parts, separators=(",", ":"), default=repr).encode()).hexdigest()
-
-
-def campaign_digest(row: Any) -> str:
-    return _sha("campaign", *(row[c] for c in CAMPAIGN_COLUMNS))
-
-
-def row_digest(previous: str, values: tuple) -> str:
-    """SHA-256 of the previous row's digest and this row's content.
-
-    Each value enters as its ``repr`` (exact for floats, quoted and escaped for strings, so no
-    two different rows share an encoding), joined by a unit separator: cheaper than JSON on
-    the write path, where every committed rollout pays it."""
-    import hashlib
-
-    text = "\x1f".join([previous, *map(repr, values)])
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def seal_digest(base: str, head: str, status: str, decision: str | None, stopping_time: int | None,
-                summary_json: str | None) -> str:
-    return _sha("seal", base, head, status, decision, stopping_time, summary_json)
-
-
-def _bad(ledger: Ledger, campaign_id: int, what: str) -> LedgerError:
-    return LedgerError(expected(f"an untampered ledger ({ledger.path}, campaign {campaign_id})", what))
-
-
-def verify_campaign(ledger: Ledger, c: Campaign) -> None:
-    """Check a campaign's chain, seal and row invariants; refuse naming the first bad row.
-
-    Invariants: safe = all(flags); 0 ≤ idx < N_max of its rule; every JSON column parses;
-    with schema 2, each row's digest chains the previous one from the campaign's digest,
-    and the seal binds status, decision and summary to the chain's head. (That each seed
-    is the one the seed tree gives its index is checked where the seed tree is known:
-    ``clearance.campaign`` on resume, and ``clearance audit``.)
-    """
-    conn = ledger.conn
-    crow = conn.execute("SELECT * FROM campaigns WHERE id = ?", (c.id,)).fetchone()
-    chained = ledger.schema_version == SCHEMA_VERSION
-    if chained and crow["digest"] != campaign_digest(crow):
-        raise _bad(ledger, c.id, "a campaign row whose identity was changed after it was written")
-    n_max = c.rule.get("max_rollouts") if isinstance(c.rule, dict) else None
-    head = crow["digest"] if chained else ""
-    sealed_at, _, seal = ((crow["seal"] or "") if chained else "").partition(":")
-    heads = {0: head}  # the chain's head after k rows, for the seal
-    order = "seq" if chained else "idx"
-    for k, row in enumerate(conn.execute(f"SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
-        where = f"row {row['idx']}"
-        try:
-            flags = json.loads(row["flags_json"])
-            for col in ("conditions_json", "touchdown_json"):
-                json.loads(row[col])
-            if row["extra_json"]:
-                json.loads(row["extra_json"])
-        except (TypeError, ValueError):
-            raise _bad(ledger, c.id, f"{where} with invalid JSON") from None
-        if not isinstance(flags, dict) or bool(row["safe"]) != all(bool(v) for v in flags.values()):
-            raise _bad(ledger, c.id, f"{where} whose safe flag is not all of its constraint flags")
-        if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
-            raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")
-        if chained:
-            if row["seq"] != k or row["digest"] != row_digest(head, tuple(row[col] for col in ROW_COLUMNS)):
-                raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
-            head = row["digest"]
-            heads[k + 1] = head
-    if chained:
-        # Rows may follow the seal (status "running" is sealed at creation); the seal binds the
-        # status and decision to the chain as it was when they were recorded.
-        at = int(sealed_at) if sealed_at.isdigit() else -1
-        if at not in heads or seal != seal_digest(crow["digest"], heads[at], crow["status"], crow["decision"],
-                                                  crow["stopping_time"], crow["summary_json"]):
-            raise _bad(ledger, c.id, "a status, decision or summary changed after it was recorded")
-
-
-def migrate_to_chain(ledger: Ledger) -> None:
-    """Schema 1 → 2, after ``verify_campaign`` passed on the old rows: add the columns, then
-    chain every campaign's rows in index order (their arrival order was not recorded)."""
-    conn = ledger.conn
-    with conn:
-        conn.execute("BEGIN IMMEDIATE")
-        for table, col in (("campaigns", "digest"), ("campaigns", "seal"), ("rollouts", "seq"),
-                           ("rollouts", "digest")):
-            conn.execute(f"ALTER TABLE {table} ADD COLUMN {col} {'INTEGER' if col == 'seq' else 'TEXT'}")
-        for crow in conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall():
-            head = base = campaign_digest(crow)
-            rows = conn.execute("SELECT * FROM rollouts WHERE campaign_id = ? ORDER BY idx", (crow["id"],)).fetchall()
-            for k, row in enumerate(rows):
-                head = row_digest(head, tuple(row[col] for col in ROW_COLUMNS))
-                conn.execute("UPDATE rollouts SET seq = ?, digest = ? WHERE campaign_id = ? AND idx = ?",
-                             (k, head, crow["id"], row["idx"]))
-            seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
-            conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?", (base, f"{len(rows)}:{seal}", crow["id"]))
-        conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
-    ledger.schema_version = SCHEMA_VERSION

@@ -1,0 +1,104 @@
+"""The digest chain of a ledger (schema ≥ 2), and the check every read goes through.
+
+Each rollout row's ``digest`` is the SHA-256 of the previous row's digest and the row's
+content (``ROW_COLUMNS``); the first row chains from the campaign's ``digest`` (its identity,
+``CAMPAIGN_COLUMNS``); the campaign's ``seal`` binds its status, decision and summary to the
+chain's head when they were recorded. A changed, removed or reordered row, or a hand-edited
+decision, breaks the chain. Digests cover values, not column names, so renaming a column
+(schema 3: ``touchdown_json`` → ``record_json``) keeps every digest.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import TYPE_CHECKING, Any
+
+from clearance.errors import LedgerError, expected
+
+if TYPE_CHECKING:
+    from clearance.evidence.ledger import Campaign, Ledger
+
+#: The columns of a rollout row its digest covers, in order.
+ROW_COLUMNS = ("idx", "seed", "safe", "reward", "length", "end_reason", "conditions_json", "record_json",
+               "flags_json", "wall_seconds", "error", "extra_json")
+#: The columns of a campaign row its digest covers (its identity; status has the seal).
+CAMPAIGN_COLUMNS = ("id", "created_at", "domain", "controller_name", "controller_sha256", "controller_json",
+                    "spec_json", "conditions_json", "rule_json", "mode", "master_seed", "on_error", "versions_json")
+
+
+def _sha(*parts: Any) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(parts, separators=(",", ":"), default=repr).encode()).hexdigest()
+
+
+def campaign_digest(row: Any) -> str:
+    return _sha("campaign", *(row[c] for c in CAMPAIGN_COLUMNS))
+
+
+def row_digest(previous: str, values: tuple) -> str:
+    """SHA-256 of the previous row's digest and this row's content.
+
+    Each value enters as its ``repr`` (exact for floats, quoted and escaped for strings, so no
+    two different rows share an encoding), joined by a unit separator: cheaper than JSON on
+    the write path, where every committed rollout pays it."""
+    import hashlib
+
+    text = "\x1f".join([previous, *map(repr, values)])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def seal_digest(base: str, head: str, status: str, decision: str | None, stopping_time: int | None,
+                summary_json: str | None) -> str:
+    return _sha("seal", base, head, status, decision, stopping_time, summary_json)
+
+
+def _bad(ledger: Ledger, campaign_id: int, what: str) -> LedgerError:
+    return LedgerError(expected(f"an untampered ledger ({ledger.path}, campaign {campaign_id})", what))
+
+
+def verify_campaign(ledger: Ledger, c: Campaign) -> None:
+    """Check a campaign's chain, seal and row invariants; refuse naming the first bad row.
+
+    Invariants: safe = all(flags); 0 ≤ idx < N_max of its rule; every JSON column parses;
+    with schema ≥ 2, each row's digest chains the previous one from the campaign's digest,
+    and the seal binds status, decision and summary to the chain's head. (That each seed
+    is the one the seed tree gives its index is checked where the seed tree is known:
+    ``clearance.campaign`` on resume, and ``clearance audit``.)
+    """
+    conn = ledger.conn
+    crow = conn.execute("SELECT * FROM campaigns WHERE id = ?", (c.id,)).fetchone()
+    chained = (ledger.schema_version or 1) >= 2
+    if chained and crow["digest"] != campaign_digest(crow):
+        raise _bad(ledger, c.id, "a campaign row whose identity was changed after it was written")
+    n_max = c.rule.get("max_rollouts") if isinstance(c.rule, dict) else None
+    head = crow["digest"] if chained else ""
+    sealed_at, _, seal = ((crow["seal"] or "") if chained else "").partition(":")
+    heads = {0: head}  # the chain's head after k rows, for the seal
+    order = "seq" if chained else "idx"
+    for k, row in enumerate(conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
+        where = f"row {row['idx']}"
+        try:
+            flags = json.loads(row["flags_json"])
+            for col in ("conditions_json", "record_json"):
+                json.loads(row[col])
+            if row["extra_json"]:
+                json.loads(row["extra_json"])
+        except (TypeError, ValueError):
+            raise _bad(ledger, c.id, f"{where} with invalid JSON") from None
+        if not isinstance(flags, dict) or bool(row["safe"]) != all(bool(v) for v in flags.values()):
+            raise _bad(ledger, c.id, f"{where} whose safe flag is not all of its constraint flags")
+        if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
+            raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")
+        if chained:
+            if row["seq"] != k or row["digest"] != row_digest(head, tuple(row[col] for col in ROW_COLUMNS)):
+                raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
+            head = row["digest"]
+            heads[k + 1] = head
+    if chained:
+        # Rows may follow the seal (status "running" is sealed at creation); the seal binds the
+        # status and decision to the chain as it was when they were recorded.
+        at = int(sealed_at) if sealed_at.isdigit() else -1
+        if at not in heads or seal != seal_digest(crow["digest"], heads[at], crow["status"], crow["decision"],
+                                                  crow["stopping_time"], crow["summary_json"]):
+            raise _bad(ledger, c.id, "a status, decision or summary changed after it was recorded")

@@ -1,0 +1,67 @@
+"""Ledger schema migrations, run when a writer opens an older ledger.
+
+Every campaign is verified under its old schema first (``verify_campaign``), so a tampered
+row is refused rather than chained; then the steps run in one transaction, so a migration
+interrupted at any point leaves the old ledger as it was.
+
+- 1 → 2: the digest chain (``seq`` and ``digest`` per rollout, ``digest`` and ``seal`` per
+  campaign); rows are chained in index order (schema 1 did not record arrival order).
+- 2 → 3: ``rollouts.touchdown_json`` is renamed ``record_json`` (the domain's per-rollout
+  record; a plug-in domain's record need not be a touchdown). Digests cover values, not
+  column names, so every chain stays valid.
+
+A reader of an older ledger does not migrate it: ``Ledger.select_rollouts`` names the old
+column ``record_json`` in its queries.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
+
+if TYPE_CHECKING:
+    from clearance.evidence.ledger import Ledger
+
+#: The schema this version of clearance writes.
+SCHEMA_VERSION = 3
+#: The oldest schema it reads (and migrates when it writes).
+OLDEST_SCHEMA_VERSION = 1
+
+
+def select_rollouts(schema_version: int) -> str:
+    """``SELECT`` of rollout rows exposing the current column names under any schema."""
+    if schema_version >= 3:
+        return "SELECT * FROM rollouts"
+    return "SELECT *, touchdown_json AS record_json FROM rollouts"
+
+
+def migrate(ledger: Ledger) -> None:
+    """Bring ``ledger`` (opened for writing, every campaign verified) to ``SCHEMA_VERSION``."""
+    conn = ledger.conn
+    with conn:
+        conn.execute("BEGIN IMMEDIATE")
+        if ledger.schema_version == 1:
+            _chain(ledger)
+        if (ledger.schema_version or 1) < 3:
+            conn.execute("ALTER TABLE rollouts RENAME COLUMN touchdown_json TO record_json")
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
+    ledger.schema_version = SCHEMA_VERSION
+
+
+def _chain(ledger: Ledger) -> None:
+    """Schema 1 → 2 (in the caller's transaction): add the columns, then chain every
+    campaign's rows in index order (their arrival order was not recorded)."""
+    conn = ledger.conn
+    for table, col in (("campaigns", "digest"), ("campaigns", "seal"), ("rollouts", "seq"),
+                       ("rollouts", "digest")):
+        conn.execute(f"ALTER TABLE {table} ADD COLUMN {col} {'INTEGER' if col == 'seq' else 'TEXT'}")
+    for crow in conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall():
+        head = base = campaign_digest(crow)
+        rows = conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY idx", (crow["id"],)).fetchall()
+        for k, row in enumerate(rows):
+            head = row_digest(head, tuple(row[col] for col in ROW_COLUMNS))
+            conn.execute("UPDATE rollouts SET seq = ?, digest = ? WHERE campaign_id = ? AND idx = ?",
+                         (k, head, crow["id"], row["idx"]))
+        seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
+        conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?", (base, f"{len(rows)}:{seal}", crow["id"]))
