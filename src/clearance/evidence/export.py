@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from clearance._imports import optional_import
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 
@@ -61,13 +62,7 @@ def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
 
 
 def _import_pyarrow():
-    try:
-        import pyarrow
-        import pyarrow.parquet  # noqa: F401
-    except ImportError:
-        raise InvalidInputError(expected("pyarrow installed for a .parquet export (pip install 'clearance[parquet]')",
-                                         "no pyarrow")) from None
-    return pyarrow
+    return optional_import("pyarrow.parquet", "a .parquet export", "parquet")
 
 
 def _write_parquet(out: Path, rows: list[dict[str, Any]], campaign_id: int) -> None:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance._imports import optional_import
 from clearance.errors import ControllerLoadError, expected
 
 MAX_BYTES = 256 << 20
@@ -22,11 +23,7 @@ MAX_BYTES = 256 << 20
 class OnnxController:
     def __init__(self, path: str | Path, domain: Any = None) -> None:
         path = Path(path)
-        try:
-            import onnxruntime as ort
-        except ImportError:
-            raise ControllerLoadError(expected("onnxruntime installed for an ONNX controller "
-                                               "(pip install 'clearance[onnx]')", "no onnxruntime")) from None
+        ort = optional_import("onnxruntime", "an ONNX controller", "onnx", ControllerLoadError)
         if path.stat().st_size > MAX_BYTES:
             raise ControllerLoadError(expected(f"an ONNX model of ≤ {MAX_BYTES >> 20} MiB", str(path)))
         options = ort.SessionOptions()

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance._imports import optional_import
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies.mlp import MLPPolicy
 from clearance.policies.safe_pickle import class_name
@@ -46,12 +47,7 @@ ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "
 
 
 def _import_torch():
-    try:
-        import torch
-    except ImportError:
-        raise ControllerLoadError(expected("torch installed to read an SB3 zip (pip install 'clearance[train]')",
-                                           "no torch")) from None
-    return torch
+    return optional_import("torch", "reading an SB3 zip", "train", ControllerLoadError)
 
 
 def _parse_floats(text: object, n: int) -> np.ndarray:
@@ -281,12 +277,8 @@ def _algorithm_class(z: SB3Zip) -> Any:
     if ".td3." in cls:
         return sb3.DDPG if "ddpg" in z.path.name.lower() else sb3.TD3
     if "cg_max_steps" in z.data:
-        try:
-            import sb3_contrib
-        except ImportError:
-            raise ControllerLoadError(expected("sb3-contrib installed to load a TRPO zip with --trust-model-code",
-                                               "no module sb3_contrib")) from None
-        return sb3_contrib.TRPO
+        return optional_import("sb3_contrib", "loading a TRPO zip with --trust-model-code", None,
+                               ControllerLoadError).TRPO
     return sb3.PPO if "clip_range" in z.data else sb3.A2C
 
 

@@ -20,18 +20,14 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from clearance._imports import optional_import
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask, simulate
 
 
 def import_ray():
-    try:
-        import ray
-    except ImportError:
-        raise InvalidInputError(expected("the ray extra for --backend ray (pip install 'clearance[ray]')",
-                                         "ray not installed")) from None
-    return ray
+    return optional_import("ray", "--backend ray", "ray")
 
 
 def cluster_file() -> Path:
