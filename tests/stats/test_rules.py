@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats as sps
 
+import clearance.stats as cs
 from clearance.errors import InvalidInputError
 from clearance.stats import (
     BayesianRule,
@@ -157,3 +158,18 @@ def test_sequential_matches_step_by_step(y):
             assert (result.decision, result.stopping_time) == (d, n)
             return
     assert result.decision is Decision.CONTINUE
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda: cs.fixed_n_test(0.95, 1.5, 0.99, 0.8), "alpha in (0, 1)"),
+    (lambda: cs.fixed_n_test(0.95, 0.05, 0.99, 0.8, limit=0), "limit"),
+    (lambda: cs.success_run_length(1.5, 0.9), "reliability in (0, 1)"),
+    (lambda: cs.success_run_length(0.9, 1.0), "confidence in (0, 1)"),
+    (lambda: cs.monte_carlo_operating_characteristics(
+        BayesianRule(), 0.9, 0, np.random.default_rng(0)), "replications to be an integer ≥ 1"),
+])
+def test_entry_points_refuse_what_their_docstrings_say(call, message):
+    """Each documented ``Raises: InvalidInputError`` holds (these three once returned a
+    wrong number or a ValueError traceback)."""
+    with pytest.raises(InvalidInputError, match=re.escape(message)):
+        call()

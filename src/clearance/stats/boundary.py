@@ -28,6 +28,17 @@ class ApprovalBoundary:
 def approval_boundary(rule: DecisionRule, trials: int) -> ApprovalBoundary:
     """Statistic and decision for every S at n = ``trials`` (n ≤ the rule's horizon).
 
+    Args:
+        rule: any decision rule.
+        trials: n, at most the rule's ``max_rollouts``.
+
+    Returns:
+        ``ApprovalBoundary``: the statistic (q_n for the Bayesian rule) and the decision for
+        S = 0 … n, and ``min_successes_to_approve`` (None when no S approves at n).
+
+    Raises:
+        InvalidInputError: ``trials`` is not an integer in 0 … ``max_rollouts``.
+
     >>> from clearance.stats.rules import BayesianRule
     >>> approval_boundary(BayesianRule(), 100).min_successes_to_approve
     99

@@ -130,10 +130,25 @@ def fixed_n_test(p0: float, alpha: float, p1: float, power: float, limit: int = 
     """The smallest N (and its largest k) such that "approve iff F ≤ k" has
     P(F ≤ k | p0) ≤ alpha and P(F ≤ k | p1) ≥ power; None if no N ≤ ``limit`` does.
 
+    Args:
+        p0: the capability a false approval is judged against.
+        alpha: the largest P(approve | p0).
+        p1, power: approve with probability ≥ ``power`` when p = ``p1`` > p0.
+        limit: the largest N searched.
+
+    Returns:
+        ``FixedNTest(rollouts, max_failures, ...)``, or None when no N ≤ ``limit`` meets both.
+
+    Raises:
+        InvalidInputError: a probability outside (0, 1) or p1 ≤ p0.
+
     >>> t = fixed_n_test(0.95, 0.05, 0.99, 0.8)
     >>> (t.rollouts, t.max_failures)
     (124, 2)
     """
+    p0, alpha, p1, power = (check_open_unit(k, v) for k, v in
+                            (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
+    limit = check_count("limit", limit, minimum=1)
     for n in range(1, limit + 1):
         k = int(stats.binom.ppf(alpha, n, 1.0 - p0))  # smallest k with cdf ≥ alpha
         while k >= 0 and stats.binom.cdf(k, n, 1.0 - p0) > alpha:
@@ -302,6 +317,16 @@ def design_rule(req: DesignRequirements) -> DesignResult:
 def calibrate_tau_accept(rule: BayesianRule, alpha: float) -> BayesianRule:
     """The rule with the smallest τ_A (other parameters kept) whose exact
     false-approval rate is ≤ ``alpha``.
+
+    Args:
+        rule: the rule whose τ_A is lowered or raised (τ_R, prior, N_min, N_max kept).
+        alpha: the false-approval rate to stay under, in (0, 1).
+
+    Returns:
+        The calibrated ``BayesianRule``.
+
+    Raises:
+        InvalidInputError: ``alpha`` outside (0, 1), or no τ_A < 1 reaches it.
 
     >>> r = calibrate_tau_accept(BayesianRule(), 0.05)
     >>> false_approval_rate(r) <= 0.05 < false_approval_rate(BayesianRule())

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clearance.errors import InvalidInputError, expected
+from clearance.stats._checks import check_count
 from clearance.stats.rules import APPROVE_CODE, REJECT_CODE, DecisionRule
 
 
@@ -171,6 +172,12 @@ def false_approval_rate(rule: DecisionRule) -> float:
     For a rule monotone in S, P(approve | p) is non-decreasing in p (couple the paths:
     a pointwise larger S-path cannot reject earlier and approves whenever the smaller
     one does), and it is a polynomial in p, so the supremum is its value at p0.
+
+    Args:
+        rule: any monotone decision rule with a ``p0``.
+
+    Returns:
+        P(approve | p0), the supremum over p < p0 (exact, ``operating_characteristics``).
     """
     return float(operating_characteristics(rule, [rule.p0]).approve[0])
 
@@ -187,8 +194,22 @@ def monte_carlo_operating_characteristics(
 
     ``evaluate_rule=True`` calls the rule's own formula on every (n, S) of every path
     instead of its threshold table: an independent check of the lattice, slower.
+
+    Args:
+        rule: any decision rule.
+        p: the true capabilities, a float or a list in [0, 1].
+        replications: simulated campaigns per capability.
+        rng: the generator every draw comes from (seeded by the caller: no global RNG).
+        evaluate_rule: decide with ``rule.decide`` on every (n, S) instead of the thresholds.
+
+    Returns:
+        ``OperatingCharacteristics`` estimated from the simulated campaigns.
+
+    Raises:
+        InvalidInputError: a capability outside [0, 1] or ``replications`` < 1.
     """
     p = check_probabilities(p)
+    replications = check_count("replications", replications, minimum=1)
     th = rule.thresholds()
     big_n = rule.max_rollouts
     n = np.arange(1, big_n + 1)

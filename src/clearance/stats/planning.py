@@ -28,7 +28,19 @@ class CampaignPlan:
 
 
 def plan_campaign(rule: BayesianRule, p: float) -> CampaignPlan:
-    """E[N_π], P(approve), P(reject), P(undecided) and the saving for an assumed p."""
+    """E[N_π], P(approve), P(reject), P(undecided) and the saving for an assumed p.
+
+    Args:
+        rule: the Bayesian rule.
+        p: the assumed true capability, in [0, 1].
+
+    Returns:
+        ``CampaignPlan``: expected stopping time, decision probabilities, and the expected
+        saving against running all N_max rollouts.
+
+    Raises:
+        InvalidInputError: ``p`` outside [0, 1].
+    """
     p = check_open_unit("assumed p", p)
     oc = operating_characteristics(rule, [p])
     return CampaignPlan(
@@ -43,6 +55,18 @@ def plan_campaign(rule: BayesianRule, p: float) -> CampaignPlan:
 
 def smallest_max_rollouts(rule: BayesianRule, p1: float, target: float, limit: int = 5000) -> int | None:
     """Smallest N_max ≥ N_min at which P(approve | p1) ≥ ``target``; None if beyond ``limit``.
+
+    Args:
+        rule: the Bayesian rule (its N_max is what varies).
+        p1: the capability at which approval should be likely.
+        target: the required P(approve | p1).
+        limit: the largest N_max tried.
+
+    Returns:
+        The smallest such N_max, or None when none ≤ ``limit`` reaches ``target``.
+
+    Raises:
+        InvalidInputError: ``p1`` or ``target`` outside (0, 1).
 
     >>> smallest_max_rollouts(BayesianRule(), p1=0.99, target=0.8)
     123

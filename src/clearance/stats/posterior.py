@@ -94,7 +94,20 @@ class Posterior:
         return lo, hi
 
     def approval_probability(self, p0: float) -> float:
-        """q_n = P(p ≥ p0 | D_n) = 1 − F_Beta(p0; α0+S, β0+F) (eq:posterior_approval_probability)."""
+        """q_n = P(p ≥ p0 | D_n) = 1 − F_Beta(p0; α0+S, β0+F) (eq:posterior_approval_probability).
+
+    Args:
+        successes: S, safe rollouts among ``trials``.
+        trials: n ≥ 0.
+        p0: the required capability, in (0, 1).
+        prior: the Beta prior (default Beta(1, 1), the paper's).
+
+    Returns:
+        q_n = P(p ≥ p0 | S, n) = 1 − F_Beta(p0; α0 + S, β0 + n − S).
+
+    Raises:
+        InvalidInputError: counts that are not integers with 0 ≤ S ≤ n, or p0 outside (0, 1).
+    """
         return approval_probability(self.successes, self.trials, p0, self.prior)
 
     def false_approval_risk(self, p0: float) -> float:

@@ -43,6 +43,18 @@ def predictive_probability(
 
     ``prior`` defaults to the rule's own prior (Bayesian rule) or Beta(1, 1).
 
+    Args:
+        rule: any decision rule.
+        successes, trials: the evidence so far (S, n), n ≤ N_max.
+        prior: the prior of the predictive (see above).
+
+    Returns:
+        ``PredictiveProbability``: P(approve), P(reject), P(undecided at N_max) under the
+        Beta-binomial predictive, the expected further rollouts, and the decision now.
+
+    Raises:
+        InvalidInputError: counts that are not integers with 0 ≤ S ≤ n ≤ N_max.
+
     >>> from clearance.stats.rules import BayesianRule
     >>> pp = predictive_probability(BayesianRule(), successes=30, trials=30)
     >>> round(pp.approve + pp.reject + pp.undecided, 12)

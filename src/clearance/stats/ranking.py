@@ -36,6 +36,12 @@ def probability_best(alpha: np.ndarray, beta: np.ndarray, nodes: int = 48) -> np
         alpha, beta: shape (K,), the posterior parameters.
         nodes: Gauss–Legendre nodes per subinterval.
 
+    Returns:
+        P(p_i = max_j p_j) under independent Beta(α_i, β_i) posteriors, summing to 1.
+
+    Raises:
+        InvalidInputError: parameters that are not positive and finite, or shapes that differ.
+
     >>> probability_best(np.array([1.0, 1.0]), np.array([1.0, 1.0])).round(6).tolist()
     [0.5, 0.5]
     """

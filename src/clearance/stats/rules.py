@@ -319,11 +319,22 @@ def success_run_length(reliability: float, confidence: float) -> int:
     tell, the binary values of R and C are compared exactly, so the demonstrated confidence
     is never rounded down (R = 0.5, C = 0.75 → 2: 0.5² = 0.25 exactly).
 
+    Args:
+        reliability: R, in (0, 1).
+        confidence: C, in (0, 1).
+
+    Returns:
+        The number of consecutive safe rollouts that demonstrates R at confidence C.
+
+    Raises:
+        InvalidInputError: R or C outside (0, 1).
+
     >>> success_run_length(0.95, 0.95), success_run_length(0.5, 0.75), success_run_length(0.9, 0.9)
     (59, 2, 22)
     """
     from fractions import Fraction
 
+    reliability, confidence = check_open_unit("reliability", reliability), check_open_unit("confidence", confidence)
     estimate = math.log1p(-confidence) / math.log(reliability)
     n = max(1, math.ceil(estimate))
     if abs(estimate - round(estimate)) < 1e-6:  # floats cannot settle it: exact rationals
@@ -443,6 +454,15 @@ RULE_NAMES = tuple(RULES)
 
 def rule_from_description(description: dict[str, Any]) -> DecisionRule:
     """The rule of ``rule.describe()`` (``{"rule": name, **parameters}``).
+
+    Args:
+        description: a rule's ``describe()`` (as a ledger stores it).
+
+    Returns:
+        The rule, equal to the one described.
+
+    Raises:
+        InvalidInputError: an unknown rule name or parameters it does not take.
 
     >>> rule_from_description(BayesianRule().describe()) == BayesianRule()
     True

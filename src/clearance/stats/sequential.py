@@ -73,6 +73,17 @@ def stops(rule: DecisionRule, decision: Decision, n: int) -> bool:
 def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> SequentialResult:
     """Feed outcomes Y_1, Y_2, … to ``rule`` in order until it stops (eq:stopping_time).
 
+    Args:
+        rule: any decision rule.
+        outcomes: Y_1, Y_2, … (truthy = safe); only the first N_max are read.
+
+    Returns:
+        ``SequentialResult``: the decision, the stopping time N_π, S at N_π and the statistic
+        per n (the trajectory).
+
+    Raises:
+        InvalidInputError: ``outcomes`` holds something that is not 0/1 or a bool.
+
     >>> from clearance.stats.rules import BayesianRule
     >>> result = run_sequential(BayesianRule(), [1] * 20 + [0] * 20)
     >>> result.decision.value, result.stopping_time
