@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 import time
 from collections import deque
@@ -26,12 +25,19 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from clearance._files import write_text_atomically
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.train.manifest import (
+    checkpoint_dir,
+    checkpoint_name,
+    library_versions,
+    note,
+    read_manifest,
+    run_of,
+    write_manifest,
+)
 from clearance.train.objectives import Multipliers, ShapingParameters, SpecShaping, check_objective
-from clearance.train.steps import format_steps
+from clearance.train.progress import progress_display
 
-MANIFEST = "manifest.json"
 RUN_PREFIX = {"spec": "safe", "lagrangian": "lagrangian"}
 
 #: PPO: the well-known LunarLanderContinuous settings (RL Baselines3 Zoo).
@@ -115,54 +121,6 @@ class TrainConfig:
         return settings
 
 
-def checkpoint_name(run: str, steps: int) -> str:
-    """``PPO-1M`` for the reward zoo, ``SAFE-PPO-1M`` for the safe zoo."""
-    return f"{run.upper()}-{format_steps(steps)}"
-
-
-def checkpoint_dir(run: str, steps: int) -> str:
-    return f"{run}-{format_steps(steps)}"
-
-
-def _run_of(controller: dict[str, Any]) -> str:
-    return controller.get("run", controller["algo"])
-
-
-def read_manifest(out: Path) -> dict[str, Any]:
-    path = out / MANIFEST
-    if not path.exists():
-        return {"format": "clearance-zoo", "version": 1, "runs": {}, "controllers": []}
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(expected("a readable zoo manifest", f"{path} ({exc.__class__.__name__})")) from None
-    if not isinstance(data, dict) or data.get("format") != "clearance-zoo":
-        raise InvalidInputError(expected("a clearance zoo manifest", str(path)))
-    return data
-
-
-def write_manifest(out: Path, manifest: dict[str, Any], algo: str | None = None) -> None:
-    """Write the manifest atomically; with ``algo``, merge only that run into what is on disk.
-
-    Several runs (PPO and SAC) may train into one zoo at once: each holds an exclusive lock
-    while it re-reads the file and replaces its own run and controllers, so no run's
-    entries are lost to another's write.
-    """
-    import fcntl
-
-    with open(out / ".manifest.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if algo is not None:
-            on_disk = read_manifest(out)
-            on_disk["runs"][algo] = manifest["runs"][algo]
-            mine = [c for c in manifest.get("controllers", []) if _run_of(c) == algo]
-            others = [c for c in on_disk.get("controllers", []) if _run_of(c) != algo]
-            on_disk["controllers"] = sorted(others + mine, key=lambda c: (_run_of(c), c["timesteps"]))
-            manifest = on_disk
-        # Atomic: a kill never leaves half a manifest.
-        write_text_atomically(out / MANIFEST, json.dumps(manifest, indent=2, sort_keys=False) + "\n")
-
-
 def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] | None:
     """The existing run of this algorithm, if resuming; refuse anything that would overwrite."""
     run = manifest["runs"].get(cfg.run)
@@ -182,19 +140,6 @@ def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] 
         if json.dumps(have, sort_keys=True) != json.dumps(want, sort_keys=True):
             raise InvalidInputError(expected(f"the same {key} as the {cfg.run} run being resumed ({have!r})", want))
     return run
-
-
-def library_versions() -> dict[str, str]:
-    import gymnasium
-    import numpy
-    import stable_baselines3
-    import torch
-
-    from clearance import __version__
-
-    return {"clearance": __version__, "python": platform.python_version(), "torch": torch.__version__,
-            "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__,
-            "numpy": numpy.__version__}
 
 
 def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[str, Any]:
@@ -251,7 +196,7 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
             if buffer_path is not None and buffer_path.exists():
                 model.load_replay_buffer(str(buffer_path))  # type: ignore[union-attr]  # SAC here
             else:
-                _note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
+                note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
     else:
         model = _new_model(algo_cls, cfg, hp, vec)
     run = existing or {"settings": cfg.settings(), "notes": [], "wall_seconds": 0.0}
@@ -272,7 +217,7 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
         callback = CallbackList([callback, validator])
     t0 = time.perf_counter()
     every = cfg.checkpoint_every
-    progress = _progress(show_progress, cfg, model.num_timesteps)
+    progress = progress_display(show_progress, cfg, model.num_timesteps)
     try:
         with progress as bar:
             task = bar.add_task(cfg.run, total=cfg.timesteps, completed=model.num_timesteps, info="")
@@ -336,10 +281,6 @@ def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, 
     record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, file=sys.stderr, flush=True))
     set_actor_trainable(model.policy, False)  # released by the callback after the critic warm-up
     return record
-
-
-def _note(manifest: dict[str, Any], algo: str, text: str) -> None:
-    manifest["runs"].setdefault(algo, {"notes": []}).setdefault("notes", []).append(text)
 
 
 def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path):
@@ -529,48 +470,5 @@ def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, f
     run["checkpoints"] = [c for c in run["checkpoints"] if c["name"] != name] + [entry]
     manifest["controllers"] = [c for c in manifest.get("controllers", []) if c["name"] != name] + [
         {"name": name, "dir": dname, "algo": cfg.algo, "run": cfg.run, "timesteps": entry["timesteps"]}]
-    manifest["controllers"].sort(key=lambda c: (_run_of(c), c["timesteps"]))
+    manifest["controllers"].sort(key=lambda c: (run_of(c), c["timesteps"]))
     return entry
-
-
-class _NullProgress:
-    # Training chatter goes to stderr: with --json, stdout is one JSON object.
-    console = type("C", (), {"print": staticmethod(lambda *a, **k: print(*a, file=sys.stderr, flush=True))})()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def add_task(self, *a, **k):
-        return 0
-
-    def update(self, *a, **k):
-        pass
-
-
-class _LogProgress(_NullProgress):
-    """For a log file (nohup): one line every ``period`` seconds."""
-
-    def __init__(self, algo: str, total: int, period: float = 30.0) -> None:
-        self.algo, self.total, self.period, self._last = algo, total, period, 0.0
-
-    def update(self, task, completed=0, info="", **k):
-        now = time.perf_counter()
-        if now - self._last >= self.period:
-            self._last = now
-            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", file=sys.stderr, flush=True)
-
-
-def _progress(show: bool, cfg: TrainConfig, start: int):
-    import sys
-
-    if not show:
-        return _NullProgress()
-    if not sys.stderr.isatty():
-        return _LogProgress(cfg.run, cfg.timesteps)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    return Progress(TextColumn(f"[bold]{cfg.run}[/]"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("{task.fields[info]}"), TimeRemainingColumn())
