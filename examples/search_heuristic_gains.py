@@ -23,15 +23,18 @@ from collections import Counter
 import numpy as np
 
 from clearance.domains import get_domain, load_conditions
-from clearance.domains.lunar_lander.heuristics import ExpertHeuristicController
+from clearance.domains.lunar_lander.heuristics import (
+    ExpertHeuristicController,
+    HeuristicController,
+    TunedHeuristicController,
+)
 from clearance.rollout.engine import RolloutTask, run_inline
 
-#: The tuned heuristic's law written with all its gains: where the search starts.
-START = {"ax": 0.5, "avx": 1.0, "amax": 0.4, "hx": 0.55, "vx_hold": 1.0, "th_hold": 0.25, "sink": 0.0, "ka": 0.5,
-         "kw": 1.0, "kh": 0.5, "kv": 0.5}
+#: The tuned heuristic's gains: where the search starts.
+START = dict(TunedHeuristicController.GAINS)
 
 
-class Law(ExpertHeuristicController):
+class Law(HeuristicController):
     def __init__(self, gains: dict[str, float]) -> None:
         self.GAINS = gains
 

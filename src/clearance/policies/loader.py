@@ -118,6 +118,23 @@ def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False,
     return loaded
 
 
+def builtin_identity(factory: Any) -> str:
+    """SHA-256 of a built-in controller's code: the source of its class and of every class it
+    inherits from, so a changed law is another controller even when a subclass only sets
+    gains (a factory that is not a class: its ``repr``)."""
+    if not inspect.isclass(factory):
+        return sha256_text(repr(factory))
+    parts = []
+    for cls in factory.__mro__:
+        if cls is object:
+            continue
+        try:
+            parts.append(inspect.getsource(cls))
+        except (OSError, TypeError):  # a class without Python source (a C extension type)
+            parts.append(f"{cls.__module__}.{cls.__qualname__}")
+    return sha256_text("\n".join(parts))
+
+
 def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = False,
                          vecnormalize: str | None = None) -> LoadedController:
     """Load ``spec`` in this process (workers, probes, and our own controllers)."""
@@ -126,9 +143,7 @@ def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = Fal
     builtins = domain.builtin_controllers()
     if spec in builtins:
         factory = builtins[spec]
-        source = inspect.getsource(factory) if inspect.isclass(factory) else repr(factory)
-        # The identity of a built-in is its code: a changed heuristic is another controller.
-        return LoadedController(factory(), spec, sha256_text(source), spec, "builtin")
+        return LoadedController(factory(), spec, builtin_identity(factory), spec, "builtin")
     zip_path, onnx_path, path = _prefixed(spec, "sb3", ".zip"), _prefixed(spec, "onnx", ".onnx"), Path(spec)
     if vecnormalize is not None and zip_path is None:
         raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", spec))

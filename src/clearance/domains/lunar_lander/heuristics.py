@@ -25,46 +25,21 @@ import numpy as np
 
 
 class HeuristicController:
-    """Gymnasium's PID-like landing heuristic (continuous actions), batched."""
+    """Gymnasium's PID-like landing heuristic (continuous actions), batched; its gains are data.
+
+    One law for every heuristic built-in: a subclass changes ``GAINS`` only (the identity of a
+    built-in covers the source of its whole class hierarchy, so a change to this law is a
+    change to every one of them).
+    """
 
     name = "heuristic"
     observation_dim = 8
     action_dim = 2
-
-    def __init__(self, vx_hold: float = 0.0, theta_hold: float = 0.0) -> None:
-        self.vx_hold = vx_hold
-        self.theta_hold = theta_hold
-
-    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        s = np.asarray(observations, dtype=np.float64)
-        angle_targ = np.clip(s[:, 0] * 0.5 + s[:, 2] * 1.0, -0.4, 0.4)
-        hover_targ = 0.55 * np.abs(s[:, 0]) + self.vx_hold * np.abs(s[:, 2]) + self.theta_hold * np.abs(s[:, 4])
-        angle_todo = (angle_targ - s[:, 4]) * 0.5 - s[:, 5] * 1.0
-        hover_todo = (hover_targ - s[:, 1]) * 0.5 - s[:, 3] * 0.5
-        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
-        angle_todo = np.where(contact, 0.0, angle_todo)
-        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
-        return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
-
-
-class TunedHeuristicController(HeuristicController):
-    name = "tuned-heuristic"
-
-    def __init__(self) -> None:
-        super().__init__(vx_hold=1.0, theta_hold=0.25)
-
-
-class ExpertHeuristicController:
-    """The heuristic's law with searched gains (see the module docstring)."""
-
-    name = "expert-heuristic"
-    observation_dim = 8
-    action_dim = 2
     #: Gains of angle_targ = clip(ax·x + avx·vx, ±amax), hover_targ = hx·|x| + vx_hold·|vx| +
     #: th_hold·|θ| − sink, angle_todo = ka·(angle_targ − θ) − kw·ω, hover_todo = kh·(hover_targ − y) − kv·vy.
-    GAINS = {"ax": 0.4865693384003353, "avx": 1.0, "amax": 0.4, "hx": 0.6542314987212792, "vx_hold": 1.0,
-             "th_hold": 0.21866558958204238, "sink": -0.020964951941029104, "ka": 0.5756705072004897,
-             "kw": 0.5142728785300017, "kh": 0.5, "kv": 0.5}
+    #: These are Gymnasium's (``gymnasium.envs.box2d.lunar_lander.heuristic``).
+    GAINS = {"ax": 0.5, "avx": 1.0, "amax": 0.4, "hx": 0.55, "vx_hold": 0.0, "th_hold": 0.0, "sink": 0.0,
+             "ka": 0.5, "kw": 1.0, "kh": 0.5, "kv": 0.5}
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         g = self.GAINS
@@ -79,7 +54,23 @@ class ExpertHeuristicController:
         return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
 
 
-class SecondExpertHeuristicController(ExpertHeuristicController):
+class TunedHeuristicController(HeuristicController):
+    """Holds altitude while lateral speed and tilt are large (see the module docstring)."""
+
+    name = "tuned-heuristic"
+    GAINS = {**HeuristicController.GAINS, "vx_hold": 1.0, "th_hold": 0.25}
+
+
+class ExpertHeuristicController(HeuristicController):
+    """The heuristic's law with searched gains (see the module docstring)."""
+
+    name = "expert-heuristic"
+    GAINS = {"ax": 0.4865693384003353, "avx": 1.0, "amax": 0.4, "hx": 0.6542314987212792, "vx_hold": 1.0,
+             "th_hold": 0.21866558958204238, "sink": -0.020964951941029104, "ka": 0.5756705072004897,
+             "kw": 0.5142728785300017, "kh": 0.5, "kv": 0.5}
+
+
+class SecondExpertHeuristicController(HeuristicController):
     """``expert-heuristic``'s law with the gains of the second search round."""
 
     name = "expert-heuristic-2"
