@@ -13,6 +13,9 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 $(STAMP): pyproject.toml constraints.txt Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@# pygame and pygame-ce both install the package pygame/; clearance (like gymnasium >= 1.3)
+	@# uses pygame-ce, so a pygame left in an older .venv is removed before they can clash.
+	-$(BIN)/python -m pip uninstall --quiet --yes pygame 2>/dev/null
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet]" -c constraints.txt
 	touch $(STAMP)
 

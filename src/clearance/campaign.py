@@ -20,6 +20,7 @@ from typing import Any
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
 from clearance.errors import ConfigError, ControllerLoadError, InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.domains.base import Domain
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
@@ -36,7 +37,7 @@ ON_ERROR = ("fail", "abort")
 
 @dataclass
 class CampaignSettings:
-    domain: Any
+    domain: Domain
     controller: LoadedController
     conditions: ConditionDistribution
     spec: SafetySpec
@@ -145,7 +146,7 @@ def _check_resumable_identity(controller: Any) -> None:
         raise ControllerLoadError(expected(
             f"a module:callable controller that declares its identity to --resume (module attribute "
             f"CLEARANCE_IDENTITY = ['policy.onnx', …] or a digest string)",
-            f"{controller.spec} declaring none (its identity is its source file only)"))
+            f"{controller.source} declaring none (its identity is its source file only)"))
 
 
 def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | None = None) -> CampaignSummary:

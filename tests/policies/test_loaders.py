@@ -80,7 +80,7 @@ def test_builtin_and_module_controllers():
     m = load_controller("tests.policies.user_controllers:steady", d)
     assert m.kind == "module"
     # User code is probed in a child; the deciding process holds only a reference to it.
-    assert isinstance(m.controller, ControllerRef) and m.controller.spec == "tests.policies.user_controllers:steady"
+    assert isinstance(m.controller, ControllerRef) and m.controller.source == "tests.policies.user_controllers:steady"
     here = load_controller_here("tests.policies.user_controllers:steady", d)
     assert here.sha256 == m.sha256 and here.name == m.name
     np.testing.assert_array_equal(resolve(m.controller, d).act(np.zeros((3, 8))), np.zeros((3, 2)))

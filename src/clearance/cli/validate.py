@@ -48,7 +48,7 @@ def _describe_inputs(settings: Any) -> None:
     """``-v``: what is about to run, on stderr (the controller's identity and how it was loaded)."""
     c = settings.controller
     extra = "".join(f", {k} {v}" for k, v in c.options.items())
-    print(f"clearance: controller {c.name} ({c.kind}, sha256 {c.sha256}{extra}) from {c.spec}", file=sys.stderr)
+    print(f"clearance: controller {c.name} ({c.kind}, sha256 {c.sha256}{extra}) from {c.source}", file=sys.stderr)
     print(f"clearance: {settings.domain_ref} under {settings.conditions.name}, spec {settings.spec.name}, rule "
           f"{settings.rule.describe()}, seed {settings.master_seed}, {settings.mode}, ledger {settings.ledger or 'in memory'}",
           file=sys.stderr)

@@ -58,13 +58,16 @@ class LoadedController:
     controller: Controller | ControllerRef
     name: str
     sha256: str
-    spec: str
+    #: Where it comes from, as ``--controller`` names it: a built-in name, an export folder,
+    #: ``sb3:ZIP``, ``onnx:FILE``, ``module:attr`` ("spec" in this code means a safety spec only).
+    source: str
     kind: str  # builtin | exported | sb3 | onnx | module
     #: How it was loaded, beyond the spec (``vecnormalize`` file, ``frame_stack``, ``identity``…).
     options: dict[str, str] = field(default_factory=dict)
 
     def describe(self) -> dict[str, str]:
-        return {"name": self.name, "sha256": self.sha256, "spec": self.spec, "kind": self.kind, **self.options}
+        # The ledger's controller_json keeps the key "spec" (schema 1–3 ledgers all hold it).
+        return {"name": self.name, "sha256": self.sha256, "spec": self.source, "kind": self.kind, **self.options}
 
 
 def sha256_file(path: str | Path) -> str:

@@ -29,9 +29,9 @@ PROBE_TIMEOUT = 120.0
 
 @dataclass(frozen=True)
 class ControllerRef:
-    """A controller named by its specification, loaded where it runs (in a worker)."""
+    """A controller named by its source (``--controller``), loaded where it runs (in a worker)."""
 
-    spec: str
+    source: str
     trust_model_code: bool = False
     vecnormalize: str | None = None
 
@@ -43,11 +43,11 @@ def resolve(controller: Any, domain: Any) -> Any:
     """The controller object of ``controller`` (a ref is loaded once per process)."""
     if not isinstance(controller, ControllerRef):
         return controller
-    key = (controller.spec, controller.trust_model_code, controller.vecnormalize)
+    key = (controller.source, controller.trust_model_code, controller.vecnormalize)
     if key not in _CACHE:
         from clearance.policies.loader import load_controller_here
 
-        _CACHE[key] = load_controller_here(controller.spec, domain, trust_model_code=controller.trust_model_code,
+        _CACHE[key] = load_controller_here(controller.source, domain, trust_model_code=controller.trust_model_code,
                                            vecnormalize=controller.vecnormalize)
     return _CACHE[key].controller
 

@@ -1,4 +1,4 @@
-"""Resolve a controller specification to a loaded controller with its identity.
+"""Resolve a controller source (what ``--controller`` names) to a loaded controller with its identity.
 
 Specifications: a built-in name of the domain (``tuned-heuristic``); a directory in the
 exported format (``models/ppo-7M``); an RL Zoo run folder (``logs/ppo/<Env>_1``);
@@ -20,7 +20,7 @@ import inspect
 import json
 from pathlib import Path
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from clearance._imports import import_attribute
 from clearance.policies import checkpoint
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported
+
+if TYPE_CHECKING:
+    from clearance.domains.base import Domain
 
 
 class _FunctionController:
@@ -77,28 +80,28 @@ def _zoo_name(directory: Path, fallback: str) -> str:
         return fallback
 
 
-def _prefixed(spec: str, prefix: str, suffix: str) -> Path | None:
+def _prefixed(source: str, prefix: str, suffix: str) -> Path | None:
     """The path of ``prefix:PATH`` or of a bare path ending in ``suffix``; else None."""
-    if spec.startswith(prefix + ":"):
-        return Path(spec[len(prefix) + 1:])
-    return Path(spec) if spec.endswith(suffix) else None
+    if source.startswith(prefix + ":"):
+        return Path(source[len(prefix) + 1:])
+    return Path(source) if source.endswith(suffix) else None
 
 
-def runs_user_code(spec: str, trust_model_code: bool) -> bool:
-    """Whether loading ``spec`` executes code the gate did not write: a ``module:callable``
+def runs_user_code(source: str, trust_model_code: bool) -> bool:
+    """Whether loading ``source`` executes code the gate did not write: a ``module:callable``
     import, an SB3 checkpoint unpickled by SB3 itself (``--trust-model-code``), or an ONNX
     model (onnxruntime parses and runs the graph: a native library on an untrusted file)."""
-    if _prefixed(spec, "onnx", ".onnx") is not None:
+    if _prefixed(source, "onnx", ".onnx") is not None:
         return True
-    path = _prefixed(spec, "sb3", ".zip") or Path(spec)
-    if _prefixed(spec, "sb3", ".zip") is not None or (path.is_dir() and not (path / "policy.json").exists()):
+    path = _prefixed(source, "sb3", ".zip") or Path(source)
+    if _prefixed(source, "sb3", ".zip") is not None or (path.is_dir() and not (path / "policy.json").exists()):
         return trust_model_code
-    return ":" in spec and not path.exists()
+    return ":" in source and not path.exists()
 
 
-def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False,
+def load_controller(source: str, domain: Domain, *, trust_model_code: bool = False,
                     vecnormalize: str | None = None) -> LoadedController:
-    """The controller ``spec`` with its identity, for the deciding process.
+    """The controller ``source`` with its identity, for the deciding process.
 
     Built-in, exported and plain SB3 controllers are our own code and load here. A
     controller that runs user code is probed in a child process and comes back as a
@@ -106,14 +109,14 @@ def load_controller(spec: str, domain: Any, *, trust_model_code: bool = False,
     ``vecnormalize`` names a statistics file for an SB3 zip (else it is found where RL Zoo
     puts it).
     """
-    if not isinstance(spec, str) or not spec:
-        raise ControllerLoadError(expected("a controller specification", spec))
-    if spec in domain.builtin_controllers() or not runs_user_code(spec, trust_model_code):
-        return load_controller_here(spec, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
+    if not isinstance(source, str) or not source:
+        raise ControllerLoadError(expected("a controller specification", source))
+    if source in domain.builtin_controllers() or not runs_user_code(source, trust_model_code):
+        return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
     from clearance.policies.isolated import ControllerRef, probe
 
-    name, sha, kind, obs_dim, act_dim, options = probe(spec, domain, trust_model_code, vecnormalize)
-    loaded = LoadedController(ControllerRef(spec, trust_model_code, vecnormalize), name, sha, spec, kind, options)
+    name, sha, kind, obs_dim, act_dim, options = probe(source, domain, trust_model_code, vecnormalize)
+    loaded = LoadedController(ControllerRef(source, trust_model_code, vecnormalize), name, sha, source, kind, options)
     check_dims(name, obs_dim, act_dim, domain)
     return loaded
 
@@ -135,22 +138,22 @@ def builtin_identity(factory: Any) -> str:
     return sha256_text("\n".join(parts))
 
 
-def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = False,
+def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool = False,
                          vecnormalize: str | None = None) -> LoadedController:
-    """Load ``spec`` in this process (workers, probes, and our own controllers)."""
-    if not isinstance(spec, str) or not spec:
-        raise ControllerLoadError(expected("a controller specification", spec))
+    """Load ``source`` in this process (workers, probes, and our own controllers)."""
+    if not isinstance(source, str) or not source:
+        raise ControllerLoadError(expected("a controller specification", source))
     builtins = domain.builtin_controllers()
-    if spec in builtins:
-        factory = builtins[spec]
-        return LoadedController(factory(), spec, builtin_identity(factory), spec, "builtin")
-    zip_path, onnx_path, path = _prefixed(spec, "sb3", ".zip"), _prefixed(spec, "onnx", ".onnx"), Path(spec)
+    if source in builtins:
+        factory = builtins[source]
+        return LoadedController(factory(), source, builtin_identity(factory), source, "builtin")
+    zip_path, onnx_path, path = _prefixed(source, "sb3", ".zip"), _prefixed(source, "onnx", ".onnx"), Path(source)
     if vecnormalize is not None and zip_path is None:
-        raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", spec))
+        raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", source))
     if zip_path is not None:
         if not zip_path.is_file():
             raise ControllerLoadError(expected("an existing SB3 model file", str(zip_path)))
-        loaded = _load_checkpoint(spec, checkpoint.from_zip(zip_path, Path(vecnormalize) if vecnormalize else None),
+        loaded = _load_checkpoint(source, checkpoint.from_zip(zip_path, Path(vecnormalize) if vecnormalize else None),
                                   trust_model_code, domain, zip_path.stem)
         if vecnormalize:
             loaded.options["vecnormalize"] = vecnormalize
@@ -159,9 +162,9 @@ def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = Fal
 
         if not onnx_path.is_file():
             raise ControllerLoadError(expected("an existing ONNX model file", str(onnx_path)))
-        loaded = LoadedController(OnnxController(onnx_path, domain), onnx_path.stem, sha256_file(onnx_path), spec, "onnx")
+        loaded = LoadedController(OnnxController(onnx_path, domain), onnx_path.stem, sha256_file(onnx_path), source, "onnx")
     elif path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
-        loaded = _load_checkpoint(spec, checkpoint.from_run_folder(path), trust_model_code, domain, path.name)
+        loaded = _load_checkpoint(source, checkpoint.from_run_folder(path), trust_model_code, domain, path.name)
     elif path.is_dir():
         files = exported_files(path)
         missing = [f.name for f in files if not f.is_file()]
@@ -169,20 +172,20 @@ def load_controller_here(spec: str, domain: Any, *, trust_model_code: bool = Fal
             raise ControllerLoadError(expected("an exported policy directory (policy.json and policy.npz) or an RL Zoo "
                                                "run folder (<Env>.zip and <Env>/config.yml)", f"{path} without {missing[0]}"))
         controller = load_exported(path)
-        loaded = LoadedController(controller, _zoo_name(path, path.name), sha256_files(files), spec, "exported")
-    elif ":" in spec and not path.exists():
-        loaded = _load_module(spec)
+        loaded = LoadedController(controller, _zoo_name(path, path.name), sha256_files(files), source, "exported")
+    elif ":" in source and not path.exists():
+        loaded = _load_module(source)
     else:
         raise ControllerLoadError(expected(
             f"a built-in controller among {sorted(builtins)}, an exported policy directory, an RL Zoo run folder, "
-            "sb3:PATH.zip, onnx:PATH.onnx or module:callable", spec))
+            "sb3:PATH.zip, onnx:PATH.onnx or module:callable", source))
     check_fits(loaded, domain)
     return loaded
 
 
-def _load_checkpoint(spec: str, ck: checkpoint.Checkpoint, trust: bool, domain: Any, name: str) -> LoadedController:
+def _load_checkpoint(source: str, ck: checkpoint.Checkpoint, trust: bool, domain: Any, name: str) -> LoadedController:
     controller = checkpoint.build_controller(ck, trust_model_code=trust, domain=domain)
-    loaded = LoadedController(controller, name, sha256_files(ck.files), spec, "sb3")
+    loaded = LoadedController(controller, name, sha256_files(ck.files), source, "sb3")
     if ck.statistics is not None:
         loaded.options["statistics"] = ck.statistics.name
     if ck.frame_stack:
@@ -192,9 +195,9 @@ def _load_checkpoint(spec: str, ck: checkpoint.Checkpoint, trust: bool, domain: 
     return loaded
 
 
-def _load_module(spec: str) -> LoadedController:
-    module, obj = import_attribute(spec, "controller", ControllerLoadError)
-    attr = spec.partition(":")[2]
+def _load_module(source: str) -> LoadedController:
+    module, obj = import_attribute(source, "controller", ControllerLoadError)
+    attr = source.partition(":")[2]
     if inspect.isclass(obj):
         controller = as_controller(obj()) if hasattr(obj, "act") or hasattr(obj, "predict") else None
     else:
@@ -209,18 +212,18 @@ def _load_module(spec: str) -> LoadedController:
         controller = as_controller(made) if made is not None else None
         controller = controller or as_controller(obj, functions=True)
     if controller is None:
-        raise ControllerLoadError(expected(f"a controller or callable at {spec}", type(obj).__name__))
+        raise ControllerLoadError(expected(f"a controller or callable at {source}", type(obj).__name__))
     file = getattr(module, "__file__", None)
-    digest = sha256_file(file) if file else sha256_text(spec)
+    digest = sha256_file(file) if file else sha256_text(source)
     declared = getattr(controller, "clearance_identity", None) or getattr(module, "CLEARANCE_IDENTITY", None)
     options: dict[str, str] = {}
     if declared is not None:
-        digest = _declared_identity(digest, declared, Path(file).parent if file else Path.cwd(), spec)
+        digest = _declared_identity(digest, declared, Path(file).parent if file else Path.cwd(), source)
         options["identity"] = "declared"
-    return LoadedController(controller, attr, digest, spec, "module", options)
+    return LoadedController(controller, attr, digest, source, "module", options)
 
 
-def _declared_identity(source_digest: str, declared: Any, base: Path, spec: str) -> str:
+def _declared_identity(source_digest: str, declared: Any, base: Path, source: str) -> str:
     """The adapter's source digest combined with the files (or the digest) it declares."""
     if callable(declared):
         declared = declared()
@@ -230,7 +233,7 @@ def _declared_identity(source_digest: str, declared: Any, base: Path, spec: str)
         paths = [p if Path(p).is_absolute() else base / p for p in map(Path, declared)]
         missing = [str(p) for p in paths if not p.is_file()]
         if missing:
-            raise ControllerLoadError(expected(f"the files {spec} declares in its identity", f"{missing[0]} missing"))
+            raise ControllerLoadError(expected(f"the files {source} declares in its identity", f"{missing[0]} missing"))
         return sha256_text(source_digest + ":" + sha256_files(paths))
     raise ControllerLoadError(expected("CLEARANCE_IDENTITY / clearance_identity: a list of file paths or a digest "
                                        "string", repr(declared)[:80]))
@@ -238,7 +241,7 @@ def _declared_identity(source_digest: str, declared: Any, base: Path, spec: str)
 
 def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_model_code: bool = False,
                              what: str = "the campaign") -> LoadedController:
-    """The controller a campaign recorded (its spec and load options), refused unless its
+    """The controller a campaign recorded (its source and load options), refused unless its
     identity is still the recorded SHA-256 (replay, audit)."""
     from clearance.errors import LedgerError
 

@@ -37,6 +37,8 @@ PAPER = {
     "PPO-9M": (31, "reject", 0.889, 0.0046), "PPO-10M": (100, "continue", 0.957, 0.5729),
     "SAC-1M": (30, "reject", 0.880, 0.0016), "SAC-2M": (74, "approve", 0.990, 0.9645),
 }
+#: The paper's fixed campaign: N = 100 rollouts judged against p0 = 0.95 (its q_N column).
+PAPER_ROLLOUTS, PAPER_P0 = 100, 0.95
 #: The operating-condition parameters the conditional-capability analysis bins.
 SHIFT_PARAMETERS = ("wind_power", "turbulence_power", "main_engine_gain", "gravity")
 #: Capabilities at which the operating-characteristics tables report P(approve) and E[N].
@@ -261,21 +263,24 @@ def strongest_by_run(evidence: Sequence[ControllerEvidence]) -> dict[str, str]:
 
 
 def paper_q_reproduction() -> tuple[list[str], list[str]]:
-    """Which S out of 100 reproduces each non-zero q_N the paper prints (computed, not copied):
-    the checkpoints whose Success column agrees with that S, and those whose does not."""
+    """Which S out of ``PAPER_ROLLOUTS`` reproduces each non-zero q_N the paper prints (computed,
+    not copied): the checkpoints whose Success column agrees with that S, and those whose does not."""
     from clearance.stats import approval_probability
+
+    def q(k: int) -> float:  # q_N rounded as the paper prints it
+        return round(approval_probability(k, PAPER_ROLLOUTS, PAPER_P0), 4)
 
     consistent, inconsistent = [], []
     for name, (_, _, success, q_paper) in PAPER.items():
         if q_paper <= 0:
             continue
-        s = min(range(101), key=lambda k: abs(round(approval_probability(k, 100, 0.95), 4) - q_paper))
-        if round(approval_probability(s, 100, 0.95), 4) != q_paper:
+        s = min(range(PAPER_ROLLOUTS + 1), key=lambda k: abs(q(k) - q_paper))
+        if q(s) != q_paper:
             continue
-        if round(success * 100, 6) == s:
+        if round(success * PAPER_ROLLOUTS, 6) == s:
             consistent.append(f"{name} (S = {s})")
         else:
-            inconsistent.append(f"{name}: q_N {q_paper:.4f} = q({s}, 100) but Success {success:.1%}")
+            inconsistent.append(f"{name}: q_N {q_paper:.4f} = q({s}, {PAPER_ROLLOUTS}) but Success {success:.1%}")
     return consistent, inconsistent
 
 

@@ -156,7 +156,7 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
         fixed, fixed_results = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed, fixed=True)
         ref, ref_results = _campaign(ledger_path, base, rule=reference_rule, fixed=True,
                                      master_seed=cfg.seed + REFERENCE_SEED_OFFSET)
-        log(f"{e.name:8s} sequential {seq['decision']:8s} at {seq['stopping_time']:3d}; fixed S = {fixed['successes']}/100 "
+        log(f"{e.name:8s} sequential {seq['decision']:8s} at {seq['stopping_time']:3d}; fixed S = {fixed['successes']}/{fixed['trials']} "
             f"q = {fixed['approval_probability']:.4f}; reference {ref['successes']}/{ref['trials']}")
         evidence.append(ControllerEvidence(e, seq, fixed, ref, fixed_results, ref_results))
 
