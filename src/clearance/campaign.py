@@ -160,81 +160,22 @@ def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | Non
 
 
 def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> CampaignSummary:
-    rule = s.rule
-    n_max = rule.max_rollouts
-    if s.resume:
-        _check_resumable_identity(s.controller)
-        campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
-        if campaign.on_error != s.on_error:
-            raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
-                                       s.on_error))
-        cid = campaign.id
-        known = {r.index: r for r in ledger.rollouts(cid)}
-        check_seeds(f"{ledger.path}, campaign {cid}", s.master_seed, known.values())
-    else:
-        cid = ledger.create_campaign(
-            domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
-            conditions=s.conditions.describe(), rule=rule.describe(), mode=s.mode, master_seed=s.master_seed,
-            on_error=s.on_error, versions=software_versions())
-        known = {}
-
-    state = _OrderedEvidence(rule, s.fixed, known)
-    aborted: RolloutResult | None = next((r for r in known.values() if r.errored), None) if s.on_error == "abort" else None
-    steps_computed = 0
-    new_rows = failing = 0
+    n_max = s.rule.max_rollouts
+    cid, known = _open_campaign(s, ledger)
+    state = _OrderedEvidence(s.rule, s.fixed, known)
+    tally = _Tally(known=len(known))
+    if s.on_error == "abort":
+        tally.aborted = next((r for r in known.values() if r.errored), None)
     if progress:
         progress(state.progress(len(known)))
     todo = [i for i in range(n_max) if i not in known]
-    if not state.done and aborted is None and todo:
-        task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
-                           spec=s.spec, master_seed=s.master_seed, batch_size=s.batch_size)
-        backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
-        stop = False
-        try:
-            for result in backend.run(task, todo, lambda: stop):
-                missing = sorted(s.spec.quantities - set(result.record)) if not result.errored else []
-                if missing:
-                    # The domain's record lacks what the spec judges: the spec cannot apply.
-                    ledger.set_status(cid, "failed")
-                    raise ConfigError(expected(f"outcome records holding {missing[0]!r}, which the spec names",
-                                               f"a {s.domain.name} record with {sorted(result.record)}"))
-                ledger.add_rollout(cid, result)
-                new_rows += 1
-                failing = failing + 1 if failing == new_rows - 1 and _controller_failed(result) else failing
-                if failing == new_rows and failing >= min(EVERY_CALL_FAILED, len(todo)):
-                    ledger.set_status(cid, "failed")
-                    raise ControllerLoadError(expected("a controller that acts",
-                                                       f"the controller failed on every call of its first {failing} "
-                                                       f"rollouts: {result.error}"))
-                steps_computed += result.length
-                if s.on_error == "abort" and result.errored:
-                    aborted = aborted or result
-                    stop = True
-                state.add(result)
-                if state.done:
-                    stop = True
-                if progress:
-                    progress(state.progress(len(known) + new_rows))
-        except KeyboardInterrupt:
-            ledger.set_status(cid, "interrupted")
-            raise
-        except sqlite3.OperationalError as exc:
-            if "full" not in str(exc):
-                raise
-            try:
-                ledger.set_status(cid, "failed")
-            except sqlite3.OperationalError:
-                pass  # the status stays "running"; the rows written so far are intact
-            raise RuntimeFailure(f"disk full at row {len(known) + new_rows}: free space and run the same command "
-                                 "with --resume") from None
-        except RuntimeFailure:
-            ledger.set_status(cid, "failed")
-            raise
-    if aborted is not None:
+    if not state.done and tally.aborted is None and todo:
+        _collect(s, ledger, cid, todo, state, tally, progress)
+    if tally.aborted is not None:
         ledger.set_status(cid, "aborted")
         raise RuntimeFailure(
-            f"expected no rollout errors with --on-error abort, got rollout {aborted.index}: {aborted.error}; "
-            "no decision was made")
+            f"expected no rollout errors with --on-error abort, got rollout {tally.aborted.index}: "
+            f"{tally.aborted.error}; no decision was made")
     if not state.done:
         ledger.set_status(cid, "failed")
         raise RuntimeFailure(expected(f"results for rollouts 0…{n_max - 1}", f"{state.n} in order"))
@@ -242,12 +183,97 @@ def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> Campa
     results = [state.by_index[i] for i in sorted(state.by_index)]
     payload = summarize(s, state, results, ledger_rows=ledger.count(cid))
     payload.update(campaign_id=cid, ledger=None if ledger_path_is_memory(ledger) else str(ledger.path),
-                   steps=steps_computed, rollouts_computed_now=new_rows,
+                   steps=tally.steps, rollouts_computed_now=tally.new_rows,
                    wall_seconds=time.perf_counter() - t_start)
     ledger.set_status(cid, "decided" if payload["decision"] != "continue" else "undecided",
                       decision=payload["decision"], stopping_time=payload["stopping_time"],
                       summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
     return CampaignSummary(payload, results)
+
+
+@dataclass
+class _Tally:
+    """What this run of a campaign computed: rows before it, new rows, steps, the first error
+    (with ``--on-error abort``) and the run of leading rollouts whose controller failed."""
+
+    known: int
+    new_rows: int = 0
+    steps: int = 0
+    failing: int = 0
+    aborted: RolloutResult | None = None
+
+
+def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, RolloutResult]]:
+    """The campaign to add to (resumed: its identity, on-error and seeds checked) and its rows."""
+    if not s.resume:
+        cid = ledger.create_campaign(
+            domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
+            conditions=s.conditions.describe(), rule=s.rule.describe(), mode=s.mode, master_seed=s.master_seed,
+            on_error=s.on_error, versions=software_versions())
+        return cid, {}
+    _check_resumable_identity(s.controller)
+    campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
+    if campaign.on_error != s.on_error:
+        raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
+                                   s.on_error))
+    known = {r.index: r for r in ledger.rollouts(campaign.id)}
+    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values())
+    return campaign.id, known
+
+
+def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], state: _OrderedEvidence,
+             tally: _Tally, progress) -> None:
+    """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
+    stops; every way the run can end without a decision leaves the campaign's status saying so."""
+    task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
+                       spec=s.spec, master_seed=s.master_seed, batch_size=s.batch_size)
+    backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
+    stop = False
+    try:
+        for result in backend.run(task, todo, lambda: stop):
+            _admit(s, ledger, cid, result, tally, len(todo))
+            if s.on_error == "abort" and result.errored:
+                tally.aborted = tally.aborted or result
+                stop = True
+            state.add(result)
+            stop = stop or state.done
+            if progress:
+                progress(state.progress(tally.known + tally.new_rows))
+    except KeyboardInterrupt:
+        ledger.set_status(cid, "interrupted")
+        raise
+    except sqlite3.OperationalError as exc:
+        if "full" not in str(exc):
+            raise
+        try:
+            ledger.set_status(cid, "failed")
+        except sqlite3.OperationalError:
+            pass  # the status stays "running"; the rows written so far are intact
+        raise RuntimeFailure(f"disk full at row {tally.known + tally.new_rows}: free space and run the same "
+                             "command with --resume") from None
+    except RuntimeFailure:
+        ledger.set_status(cid, "failed")
+        raise
+
+
+def _admit(s: CampaignSettings, ledger: Ledger, cid: int, result: RolloutResult, tally: _Tally, todo: int) -> None:
+    """Commit one rollout, after the checks that make the campaign itself invalid: a record
+    without what the spec judges, a controller that failed on every call so far."""
+    missing = sorted(s.spec.quantities - set(result.record)) if not result.errored else []
+    if missing:
+        # The domain's record lacks what the spec judges: the spec cannot apply.
+        ledger.set_status(cid, "failed")
+        raise ConfigError(expected(f"outcome records holding {missing[0]!r}, which the spec names",
+                                   f"a {s.domain.name} record with {sorted(result.record)}"))
+    ledger.add_rollout(cid, result)
+    tally.new_rows += 1
+    if tally.failing == tally.new_rows - 1 and _controller_failed(result):
+        tally.failing += 1
+    if tally.failing == tally.new_rows and tally.failing >= min(EVERY_CALL_FAILED, todo):
+        ledger.set_status(cid, "failed")
+        raise ControllerLoadError(expected("a controller that acts", f"the controller failed on every call of its "
+                                           f"first {tally.failing} rollouts: {result.error}"))
+    tally.steps += result.length
 
 
 def ledger_path_is_memory(ledger: Ledger) -> bool:

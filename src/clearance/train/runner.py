@@ -162,9 +162,6 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
     import torch
 
     torch.set_num_threads(cfg.threads)
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
     from clearance.domains import get_domain, load_conditions
 
     domain = get_domain("lunar-lander")
@@ -172,35 +169,10 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
     spec = domain.default_spec()
     run_dir = cfg.out / ".runs" / cfg.run
     run_dir.mkdir(parents=True, exist_ok=True)
-    algo_cls = PPO if cfg.algo == "ppo" else SAC
-    hp = dict(cfg.hyperparameters)
-
-    start_from, start_steps, buffer_path = _resume_point(cfg, existing, run_dir)
-
     multipliers = _multipliers(cfg, spec, existing, run_dir)
-
-    def make_vec(resume_step: int):
-        from clearance.train.env import TestbedEnv
-
-        def shaping():
-            return None if cfg.objective == "reward" else SpecShaping(spec, cfg.shaping, multipliers)
-
-        fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, resume_step, shaping())
-               for r in range(int(cfg.n_envs or DEFAULT_N_ENVS[cfg.algo]))]
-        return DummyVecEnv(fns)  # type: ignore[arg-type]  # default-argument lambdas: callables of no argument  # one process: the envs share the multipliers object
-
-    vec = make_vec(start_steps)
-    if start_from is not None:
-        model = algo_cls.load(str(start_from), env=vec, device="cpu")
-        if cfg.algo == "sac":
-            if buffer_path is not None and buffer_path.exists():
-                model.load_replay_buffer(str(buffer_path))  # type: ignore[union-attr]  # SAC here
-            else:
-                note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
-    else:
-        model = _new_model(algo_cls, cfg, hp, vec)
+    vec, model, resumed = _model(cfg, existing, run_dir, domain, conditions, spec, multipliers, manifest)
     run = existing or {"settings": cfg.settings(), "notes": [], "wall_seconds": 0.0}
-    if start_from is None and cfg.warm_start:
+    if not resumed and cfg.warm_start:
         run["warm_start"] = _warm_start(cfg, model, domain, conditions, spec)
     run["settings"] = cfg.settings()
     run["timesteps"] = cfg.timesteps
@@ -208,8 +180,47 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
                           "resume_step)); validation rollout i uses spawn_key=(i,), i < 2**31: disjoint")
     manifest["runs"][cfg.run] = run
     write_manifest(cfg.out, manifest, cfg.run)
+    try:
+        _learn_in_segments(cfg, model, manifest, run, run_dir, _Tracker(multipliers), validator, show_progress)
+    finally:
+        vec.close()
+    return manifest
 
-    tracker = _Tracker(multipliers)
+
+def _model(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path, domain, conditions, spec,
+           multipliers: Multipliers | None, manifest: dict[str, Any]):
+    """The training envs and the model: resumed from the newest snapshot or checkpoint of the
+    run (SAC with its replay buffer when the snapshot has one), else new."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from clearance.train.env import TestbedEnv
+
+    start_from, start_steps, buffer_path = _resume_point(cfg, existing, run_dir)
+
+    def shaping():
+        return None if cfg.objective == "reward" else SpecShaping(spec, cfg.shaping, multipliers)
+
+    # One process: the envs share the multipliers object.
+    fns = [lambda r=r: TestbedEnv(domain, conditions, spec, cfg.seed, r, start_steps, shaping())
+           for r in range(int(cfg.n_envs or DEFAULT_N_ENVS[cfg.algo]))]
+    vec = DummyVecEnv(fns)  # type: ignore[arg-type]  # default-argument lambdas: callables of no argument
+    algo_cls = PPO if cfg.algo == "ppo" else SAC
+    if start_from is None:
+        return vec, _new_model(algo_cls, cfg, dict(cfg.hyperparameters), vec), False
+    model = algo_cls.load(str(start_from), env=vec, device="cpu")
+    if cfg.algo == "sac":
+        if buffer_path is not None and buffer_path.exists():
+            model.load_replay_buffer(str(buffer_path))  # type: ignore[union-attr]  # SAC here
+        else:
+            note(manifest, cfg.run, f"resumed at {model.num_timesteps} steps with an empty replay buffer")
+    return vec, model, True
+
+
+def _learn_in_segments(cfg: TrainConfig, model, manifest: dict[str, Any], run: dict[str, Any], run_dir: Path,
+                       tracker: _Tracker, validator, show_progress: bool) -> None:
+    """``model.learn`` up to each checkpoint in turn; freeze it, validate it (``validator``),
+    write the manifest."""
     callback = _make_callback(tracker, cfg, run_dir, model)
     if validator is not None:
         from stable_baselines3.common.callbacks import CallbackList
@@ -217,32 +228,27 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
         callback = CallbackList([callback, validator])
     t0 = time.perf_counter()
     every = cfg.checkpoint_every
-    progress = progress_display(show_progress, cfg, model.num_timesteps)
-    try:
-        with progress as bar:
-            task = bar.add_task(cfg.run, total=cfg.timesteps, completed=model.num_timesteps, info="")
-            tracker.on_update = lambda steps: bar.update(task, completed=min(steps, cfg.timesteps),
-                                                         info=tracker.describe())
-            while model.num_timesteps < cfg.timesteps:
-                next_ckpt = (model.num_timesteps // every + 1) * every
-                target = min(next_ckpt, cfg.timesteps)
-                seg_t0, seg_steps = time.perf_counter(), model.num_timesteps
-                model.learn(total_timesteps=target - model.num_timesteps, reset_num_timesteps=False,
-                            callback=callback, progress_bar=False)
-                fps = (model.num_timesteps - seg_steps) / max(time.perf_counter() - seg_t0, 1e-9)
-                if model.num_timesteps >= target and (target % every == 0 or target == cfg.timesteps):
-                    entry = _save_checkpoint(cfg, model, target, tracker, fps, manifest)
-                    if validator is not None:
-                        entry["validation"] = validator.checkpoint_verdict()
-                    run["wall_seconds"] = run.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
-                    t0 = time.perf_counter()
-                    write_manifest(cfg.out, manifest, cfg.run)
-                    bar.console.print(f"checkpoint {entry['name']} at {entry['timesteps']} steps "
-                                      f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})"
-                                      + _validation_text(entry.get("validation")))
-    finally:
-        vec.close()
-    return manifest
+    with progress_display(show_progress, cfg, model.num_timesteps) as bar:
+        task = bar.add_task(cfg.run, total=cfg.timesteps, completed=model.num_timesteps, info="")
+        tracker.on_update = lambda steps: bar.update(task, completed=min(steps, cfg.timesteps),
+                                                     info=tracker.describe())
+        while model.num_timesteps < cfg.timesteps:
+            target = min((model.num_timesteps // every + 1) * every, cfg.timesteps)
+            seg_t0, seg_steps = time.perf_counter(), model.num_timesteps
+            model.learn(total_timesteps=target - model.num_timesteps, reset_num_timesteps=False,
+                        callback=callback, progress_bar=False)
+            fps = (model.num_timesteps - seg_steps) / max(time.perf_counter() - seg_t0, 1e-9)
+            if not (model.num_timesteps >= target and (target % every == 0 or target == cfg.timesteps)):
+                continue
+            entry = _save_checkpoint(cfg, model, target, tracker, fps, manifest)
+            if validator is not None:
+                entry["validation"] = validator.checkpoint_verdict()
+            run["wall_seconds"] = run.get("wall_seconds", 0.0) + (time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            write_manifest(cfg.out, manifest, cfg.run)
+            bar.console.print(f"checkpoint {entry['name']} at {entry['timesteps']} steps "
+                              f"(reward {entry['training_reward']}, safe {entry['training_safe_rate']})"
+                              + _validation_text(entry.get("validation")))
 
 
 def _validation_text(v: dict[str, Any] | None) -> str:
