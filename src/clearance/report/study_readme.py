@@ -18,22 +18,7 @@ def study_readme(cfg, evidence: Sequence[ControllerEvidence], rows: dict[str, li
 
     ``rows`` holds the study's tables by name (``clearance.report.study.write_outputs``).
     """
-    seq_rows, summary_rows, oc_rows = rows["sequential_outcomes"], rows["training_progression_summary"], \
-        rows["operating_characteristics"]
-    fa_rows, zoo_rows = rows["failure_attribution"], rows.get("zoo_comparison", [])
-    design_rows, design_oc_rows = rows["designed_rule"], rows["designed_rule_oc"]
-    matched: list[str] = []
-    differed: list[str] = []
-    for row in seq_rows:
-        if row["paper decision"] is None:
-            continue
-        same = row["decision"] == row["paper decision"]
-        line = (f"{row['controller']}: sequential {row['decision']} at {row['stopping rollout']} "
-                f"(paper: {row['paper decision']} at {row['paper stopping rollout']})")
-        (matched if same else differed).append(line)
-    wrong_emp = [r["controller"] for r in summary_rows if r["empirical right?"].startswith("wrong")]
-    wrong_bayes = [r["controller"] for r in summary_rows if r["bayesian right?"].startswith("wrong")]
-    joint_gap = [r for r in fa_rows if r["product of marginals"] - r["joint safe rate"] > 0.005]
+    oc_rows = rows["operating_characteristics"]
     lines = [
         "# Study: Bayesian deployment approval of the clearance zoo",
         "",
@@ -49,51 +34,12 @@ def study_readme(cfg, evidence: Sequence[ControllerEvidence], rows: dict[str, li
         f"rate is {oc_rows[0]['false-approval rate sup P(approve|p<p0)']:.4f}, above 1 − τ_A = "
         f"{1 - cfg.rule.tau_accept:.2f}; the empirical rule's is {oc_rows[1]['false-approval rate sup P(approve|p<p0)']:.3f}.",
     ]
-    if matched:
-        lines.append(f"- Sequential decisions that matched the paper's ({len(matched)}): " + "; ".join(matched) + ".")
-    if differed:
-        lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
-                     ". Our zoo is our own training run (same algorithms and budgets, our seeds and code), so "
-                     "checkpoint-by-checkpoint agreement is not expected.")
-    zoo_seq = [r for r, ev in zip(seq_rows, evidence) if ev.entry.reward_zoo]
-    caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence
-            if ev.entry.reward_zoo]
-    ppo_caps = [c for c in caps if c[0].startswith("PPO")] or caps
-    lo_c, hi_c = min(c[1] for c in ppo_caps), max(c[1] for c in ppo_caps)
-    lo_r, hi_r = min(c[2] for c in ppo_caps), max(c[2] for c in ppo_caps)
-    paper_success = [v[2] for k, v in PAPER.items() if k.startswith("PPO")]
-    lines.append(f"- Capability: our PPO checkpoints land safely {lo_c:.0%}–{hi_c:.0%} of the time (reference "
-                 f"campaigns) while their mean reward is {lo_r:.0f}–{hi_r:.0f} (LunarLander counts 200 as solved); "
-                 f"the paper's PPO success rates are {min(paper_success):.0%}–{max(paper_success):.0%}. We train on "
-                 "Gymnasium's reward as it is; the paper's reward \"encourages stable touchdown behavior\" in ways it "
-                 "does not specify. The reward–reliability mismatch the paper reports is therefore starker here: "
-                 f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
-                 "sequential decisions on the zoo are rejects.")
+    lines += _decision_lines(rows["sequential_outcomes"])
+    lines.append(_capability_line(evidence, rows["sequential_outcomes"]))
     lines += safe_zoo_lines(evidence, cfg.rule.p0)
-    for ev in (e for e in evidence if e.entry.algo == "baseline"):
-        lo, hi = ev.reference["credible_interval"]
-        lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "
-                     f"{ev.reference['posterior_mean']:.3f} [{lo:.3f}, {hi:.3f}], an interval that "
-                     f"{'contains' if lo < cfg.rule.p0 < hi else 'excludes'} p0 = {cfg.rule.p0:g}; "
-                     f"sequential {ev.sequential['decision']} at {ev.sequential['stopping_time']}, fixed-N "
-                     f"{ev.fixed['successes']}/{ev.fixed['trials']} → {ev.fixed['decision']} (q = {ev.fixed['approval_probability']:.4f}) "
-                     f"while the empirical rule says {ev.fixed['empirical_decision']}.")
-    lines.append(f"- Against the reference capability, the empirical rule was wrong for: {', '.join(wrong_emp) or 'none'}; "
-                 f"the Bayesian fixed-N decision was wrong for: {', '.join(wrong_bayes) or 'none'}.")
-    if joint_gap:
-        lines.append("- Constraints are dependent (the paper's point): the joint safe rate differs from the product of "
-                     "the marginal pass rates for " + ", ".join(f"{r['controller']} ({r['joint safe rate']:.3f} vs "
-                                                                 f"{r['product of marginals']:.3f})" for r in joint_gap[:4]) + ".")
-    if design_rows and design_oc_rows:
-        paper_oc, designed_oc = design_oc_rows[0], design_oc_rows[1]
-        count = lambda key, d: sum(r[key] == d for r in design_rows)  # noqa: E731
-        lines.append(
-            f"- Designed rule ({designed_oc['rule']}; `clearance design`, α 0.05, power 0.8 at 0.99): exact false "
-            f"approval {designed_oc['false-approval rate']:.4f} vs the paper rule's {paper_oc['false-approval rate']:.4f}; "
-            f"E[N | 0.99] {designed_oc['E[N]|0.99']:.1f} vs {paper_oc['E[N]|0.99']:.1f}. On each checkpoint's reference "
-            f"outcome stream it approves {count('designed rule', 'approve')}, rejects {count('designed rule', 'reject')} "
-            f"and leaves {count('designed rule', 'continue')} undecided (paper rule: {count('paper rule', 'approve')} / "
-            f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')}).")
+    lines += _baseline_lines(evidence, cfg.rule.p0)
+    lines += _judgement_lines(rows["training_progression_summary"], rows["failure_attribution"])
+    lines += _designed_rule_lines(rows["designed_rule"], rows["designed_rule_oc"])
     lines += training_run_lines(cfg.zoo)
     lines += ["", "## Tables", ""]
     for title, key in (("Sequential outcomes", "sequential_outcomes"), ("Reward zoo vs safety-aware runs", "zoo_comparison"),
@@ -104,6 +50,89 @@ def study_readme(cfg, evidence: Sequence[ControllerEvidence], rows: dict[str, li
     lines += ["Figures are in `figures/` (PNG and SVG), tables in `tables/` (Markdown, CSV, LaTeX), one HTML report "
               "per checkpoint in `reports/`, and `index.html` links everything.", ""]
     return "\n".join(lines)
+
+
+def _decision_lines(seq_rows: list[dict[str, Any]]) -> list[str]:
+    """The sequential decisions that matched the paper's and those that differed."""
+    matched: list[str] = []
+    differed: list[str] = []
+    for row in seq_rows:
+        if row["paper decision"] is None:
+            continue
+        line = (f"{row['controller']}: sequential {row['decision']} at {row['stopping rollout']} "
+                f"(paper: {row['paper decision']} at {row['paper stopping rollout']})")
+        (matched if row["decision"] == row["paper decision"] else differed).append(line)
+    lines = []
+    if matched:
+        lines.append(f"- Sequential decisions that matched the paper's ({len(matched)}): " + "; ".join(matched) + ".")
+    if differed:
+        lines.append(f"- Sequential decisions that differed ({len(differed)}): " + "; ".join(differed) +
+                     ". Our zoo is our own training run (same algorithms and budgets, our seeds and code), so "
+                     "checkpoint-by-checkpoint agreement is not expected.")
+    return lines
+
+
+def _capability_line(evidence: Sequence[ControllerEvidence], seq_rows: list[dict[str, Any]]) -> str:
+    """The reward zoo's capability against its reward, beside the paper's success rates."""
+    zoo_seq = [r for r, ev in zip(seq_rows, evidence) if ev.entry.reward_zoo]
+    caps = [(ev.entry.name, ev.reference["posterior_mean"], ev.fixed["mean_reward"]) for ev in evidence
+            if ev.entry.reward_zoo]
+    ppo_caps = [c for c in caps if c[0].startswith("PPO")] or caps
+    lo_c, hi_c = min(c[1] for c in ppo_caps), max(c[1] for c in ppo_caps)
+    lo_r, hi_r = min(c[2] for c in ppo_caps), max(c[2] for c in ppo_caps)
+    paper_success = [v[2] for k, v in PAPER.items() if k.startswith("PPO")]
+    return (f"- Capability: our PPO checkpoints land safely {lo_c:.0%}–{hi_c:.0%} of the time (reference "
+            f"campaigns) while their mean reward is {lo_r:.0f}–{hi_r:.0f} (LunarLander counts 200 as solved); "
+            f"the paper's PPO success rates are {min(paper_success):.0%}–{max(paper_success):.0%}. We train on "
+            "Gymnasium's reward as it is; the paper's reward \"encourages stable touchdown behavior\" in ways it "
+            "does not specify. The reward–reliability mismatch the paper reports is therefore starker here: "
+            f"high reward, low capability; {sum(r['decision'] == 'reject' for r in zoo_seq)} of {len(zoo_seq)} "
+            "sequential decisions on the zoo are rejects.")
+
+
+def _baseline_lines(evidence: Sequence[ControllerEvidence], p0: float) -> list[str]:
+    lines = []
+    for ev in (e for e in evidence if e.entry.algo == "baseline"):
+        lo, hi = ev.reference["credible_interval"]
+        lines.append(f"- Baseline `{ev.entry.name}` (built in, not trained): reference capability "
+                     f"{ev.reference['posterior_mean']:.3f} [{lo:.3f}, {hi:.3f}], an interval that "
+                     f"{'contains' if lo < p0 < hi else 'excludes'} p0 = {p0:g}; "
+                     f"sequential {ev.sequential['decision']} at {ev.sequential['stopping_time']}, fixed-N "
+                     f"{ev.fixed['successes']}/{ev.fixed['trials']} → {ev.fixed['decision']} "
+                     f"(q = {ev.fixed['approval_probability']:.4f}) "
+                     f"while the empirical rule says {ev.fixed['empirical_decision']}.")
+    return lines
+
+
+def _judgement_lines(summary_rows: list[dict[str, Any]], fa_rows: list[dict[str, Any]]) -> list[str]:
+    """Which fixed-N decisions the reference capability proves wrong; dependent constraints."""
+    wrong_emp = [r["controller"] for r in summary_rows if r["empirical right?"].startswith("wrong")]
+    wrong_bayes = [r["controller"] for r in summary_rows if r["bayesian right?"].startswith("wrong")]
+    lines = [f"- Against the reference capability, the empirical rule was wrong for: {', '.join(wrong_emp) or 'none'}; "
+             f"the Bayesian fixed-N decision was wrong for: {', '.join(wrong_bayes) or 'none'}."]
+    joint_gap = [r for r in fa_rows if r["product of marginals"] - r["joint safe rate"] > 0.005]
+    if joint_gap:
+        lines.append("- Constraints are dependent (the paper's point): the joint safe rate differs from the product of "
+                     "the marginal pass rates for " + ", ".join(f"{r['controller']} ({r['joint safe rate']:.3f} vs "
+                                                                 f"{r['product of marginals']:.3f})" for r in joint_gap[:4]) + ".")
+    return lines
+
+
+def _designed_rule_lines(design_rows: list[dict[str, Any]], design_oc_rows: list[dict[str, Any]]) -> list[str]:
+    if not (design_rows and design_oc_rows):
+        return []
+    paper_oc, designed_oc = design_oc_rows[0], design_oc_rows[1]
+
+    def count(key: str, decision: str) -> int:
+        return sum(r[key] == decision for r in design_rows)
+
+    return [
+        f"- Designed rule ({designed_oc['rule']}; `clearance design`, α 0.05, power 0.8 at 0.99): exact false "
+        f"approval {designed_oc['false-approval rate']:.4f} vs the paper rule's {paper_oc['false-approval rate']:.4f}; "
+        f"E[N | 0.99] {designed_oc['E[N]|0.99']:.1f} vs {paper_oc['E[N]|0.99']:.1f}. On each checkpoint's reference "
+        f"outcome stream it approves {count('designed rule', 'approve')}, rejects {count('designed rule', 'reject')} "
+        f"and leaves {count('designed rule', 'continue')} undecided (paper rule: {count('paper rule', 'approve')} / "
+        f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')})."]
 
 
 def safe_zoo_lines(evidence, p0: float) -> list[str]:
