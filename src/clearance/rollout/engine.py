@@ -104,25 +104,45 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
     ``indices`` may be a lazy iterator (a worker pulling chunks): a slot asks for the next
     index only when it is free. ``simulators`` lets a caller reuse environment slots.
     """
-    out: list[RolloutResult] = []
-    emit = out.append
     n_slots = min(task.batch_size, len(indices)) if isinstance(indices, Sized) else task.batch_size
-    queue = iter(indices)
     if n_slots == 0:
         return
     sims = simulators if simulators is not None else []
     while len(sims) < n_slots:
         sims.append(task.domain.make_simulator())
     slots = [_Slot(s, k) for k, s in enumerate(sims[:n_slots])]
-    obs_dim = task.domain.observation_dim
-    act_dim = task.domain.action_dim
-    # A ControllerRef (user code) is loaded here, in the worker, never in the deciding process.
-    controller = resolve(task.controller, task.domain)
-    stateful = is_stateful(controller)
+    run = _Batch(task, iter(indices))
+    active = [s for s in slots if run.start(s)]
+    yield from run.drain()
+    batch = np.empty((len(slots), task.domain.observation_dim), dtype=np.float32)
+    while active:
+        if should_stop():
+            return
+        screened = run.screen(active, batch)
+        active = run.step(active, batch) if screened is None else screened
+        yield from run.drain()
 
-    def start(slot: _Slot) -> bool:
+
+class _Batch:
+    """The rollouts of one ``simulate`` call: the queue of indices, the controller (loaded
+    here, in the worker, when it is user code) and the results not yet yielded."""
+
+    def __init__(self, task: RolloutTask, queue: Iterator[int]) -> None:
+        self.task, self.queue = task, queue
+        self.obs_dim, self.act_dim = task.domain.observation_dim, task.domain.action_dim
+        # A ControllerRef (user code) is loaded here, in the worker, never in the deciding process.
+        self.controller = resolve(task.controller, task.domain)
+        self.stateful = is_stateful(self.controller)
+        self.out: list[RolloutResult] = []
+
+    def drain(self) -> list[RolloutResult]:
+        out, self.out = self.out, []
+        return out
+
+    def start(self, slot: _Slot) -> bool:
         """Start the next queued rollout in ``slot``; False when the queue is empty."""
-        while (index := next(queue, None)) is not None:
+        task = self.task
+        while (index := next(self.queue, None)) is not None:
             slot.index = index
             slot.t0 = time.perf_counter()
             slot.seeds = rollout_seeds(task.master_seed, slot.index)
@@ -130,54 +150,50 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
             try:
                 obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
                 obs = np.asarray(obs, dtype=np.float32)
-                if obs.shape != (obs_dim,) or not np.all(np.isfinite(obs)):
+                if obs.shape != (self.obs_dim,) or not np.all(np.isfinite(obs)):
                     raise ValueError(f"environment returned a bad observation {obs!r}")
                 slot.obs = obs
             except Exception as exc:  # the rollout is recorded, never dropped
-                emit(_error_result(task, slot, _describe_exception(exc)))
+                self.out.append(_error_result(task, slot, _describe_exception(exc)))
                 continue
             try:
-                if stateful:
-                    controller.reset([slot.id])
+                if self.stateful:
+                    self.controller.reset([slot.id])
                 return True
             except Exception as exc:
-                emit(_error_result(task, slot, "controller reset raised " + _describe_exception(exc)))
+                self.out.append(_error_result(task, slot, "controller reset raised " + _describe_exception(exc)))
         slot.index = -1
         return False
 
-    active = [s for s in slots if start(s)]
-    yield from out
-    out.clear()
-    batch = np.empty((len(slots), obs_dim), dtype=np.float32)
-    while active:
-        if should_stop():
-            return
-        # Gather the observations; check them for the whole batch at once (one isfinite per
-        # step, not one per environment) and end the rollouts whose observation is bad.
+    def screen(self, active: list[_Slot], batch: np.ndarray) -> list[_Slot] | None:
+        """Gather the observations into ``batch``; check them for the whole batch at once (one
+        isfinite per step, not one per environment). None when all are good, else the slots
+        left after ending the rollouts whose observation is bad."""
         bad: dict[int, str] = {}
         for j, slot in enumerate(active):
             try:
                 batch[j] = slot.obs
             except ValueError:
-                bad[j] = f"environment returned an observation of shape {np.shape(slot.obs)}, expected ({obs_dim},)"
-        n = len(active)
-        finite = np.asarray(np.isfinite(batch[:n]).all(axis=1))
-        if bad or not finite.all():
-            keep = []
-            for j, slot in enumerate(active):
-                if j in bad or not finite[j]:
-                    emit(_error_result(task, slot, bad.get(j, "environment returned a NaN/inf observation")))
-                    if start(slot):
-                        keep.append(slot)
-                else:
+                bad[j] = f"environment returned an observation of shape {np.shape(slot.obs)}, expected ({self.obs_dim},)"
+        finite = np.asarray(np.isfinite(batch[:len(active)]).all(axis=1))
+        if not bad and finite.all():
+            return None
+        keep = []
+        for j, slot in enumerate(active):
+            if j in bad or not finite[j]:
+                self.out.append(_error_result(self.task, slot, bad.get(j, "environment returned a NaN/inf observation")))
+                if self.start(slot):
                     keep.append(slot)
-            active = keep
-            yield from out
-            out.clear()
-            continue
+            else:
+                keep.append(slot)
+        return keep
+
+    def step(self, active: list[_Slot], batch: np.ndarray) -> list[_Slot]:
+        """One controller call for the batch and one environment step per slot; the slots
+        still running (a finished slot starts the next queued rollout)."""
         gens = [slot.seeds.controller_rng for slot in active]
-        ids = [slot.id for slot in active] if stateful else None
-        actions, failures = _act(controller, batch[:n], gens, act_dim, ids)
+        ids = [slot.id for slot in active] if self.stateful else None
+        actions, failures = _act(self.controller, batch[:len(active)], gens, self.act_dim, ids)
         still: list[_Slot] = []
         for j, slot in enumerate(active):
             failure = failures.get(j)
@@ -188,16 +204,13 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
                 except Exception as exc:
                     failure = _describe_exception(exc)
             if failure is not None:
-                emit(_error_result(task, slot, failure))
+                self.out.append(_error_result(self.task, slot, failure))
                 done = True
             elif done:
-                emit(_finished_result(task, slot))
-            if not done or start(slot):
+                self.out.append(_finished_result(self.task, slot))
+            if not done or self.start(slot):
                 still.append(slot)
-        active = still
-        if out:
-            yield from out
-            out.clear()
+        return still
 
 
 def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
