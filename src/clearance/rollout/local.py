@@ -142,64 +142,84 @@ class LocalBackend:
                  for w in range(n)]
         for p in procs:
             p.start()
-        running = set(range(n))
+        watch = _Watch(procs, stop, self.stall_timeout)
         expected_left = set(indices)
-        failure: str | None = None
-        last_message = time.monotonic()
         try:
-            while running:
+            while watch.running:
                 if should_stop() and not stop.is_set():
                     stop.set()
                 try:
                     kind, wid, payload = results.get(timeout=0.2)
                 except queue_mod.Empty:
-                    for w in list(running):
-                        if not procs[w].is_alive():
-                            # Give its last messages a moment to arrive before calling it dead.
-                            time.sleep(0.1)
-                            if results.empty():
-                                running.discard(w)
-                                failure = failure or f"worker {w} died (exit code {procs[w].exitcode})"
-                    silent = time.monotonic() - last_message
-                    if silent > self.stall_timeout:
-                        failure = failure or (f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung "
-                                              "controller or environment?)")
-                        break  # the workers are terminated below
-                    if stop.is_set() and silent > 10.0:
-                        break  # told to stop and still busy: a stuck worker will not answer
-                    if failure and not stop.is_set():
-                        stop.set()
+                    if watch.silent(results):
+                        break  # stuck, or told to stop and still busy: the workers are ended below
                     continue
-                last_message = time.monotonic()
+                watch.heard()
                 violation = _protocol_violation(kind, wid, payload, n, task, expected_left)
                 if violation:
-                    failure = failure or violation
+                    watch.fail(violation)
                     break
                 if kind == _RESULT:
                     expected_left.discard(payload.index)
                     yield payload
-                elif kind == _DONE:
-                    running.discard(wid)
                 else:
-                    running.discard(wid)
-                    failure = failure or f"worker {wid} failed: {payload}"
-                if failure and not stop.is_set():
-                    stop.set()
+                    watch.running.discard(wid)
+                    if kind != _DONE:
+                        watch.fail(f"worker {wid} failed: {payload}")
         finally:
             stop.set()
-            deadline = time.monotonic() + 5.0
-            for p in procs:
-                p.join(timeout=max(0.0, deadline - time.monotonic()))
-            for p in procs:
-                if p.is_alive():
-                    p.terminate()
-            for p in procs:
-                p.join(timeout=KILL_GRACE)
-                if p.is_alive():  # ignores SIGTERM (or is stopped): no grace beyond this
-                    p.kill()
-                    p.join(timeout=KILL_GRACE)
+            _end_workers(procs)
             tasks.cancel_join_thread()
             results.cancel_join_thread()
-        if failure:
-            raise RuntimeFailure(f"expected the rollout workers to finish, got {failure}; "
+        if watch.failure:
+            raise RuntimeFailure(f"expected the rollout workers to finish, got {watch.failure}; "
                                  "finished rollouts are in the ledger, continue with --resume")
+
+
+class _Watch:
+    """The deciding process's view of its workers: which still run, the first failure (which
+    tells the others to stop), and how long since any of them was heard from."""
+
+    def __init__(self, procs: list, stop, stall_timeout: float) -> None:
+        self.procs, self.stop, self.stall_timeout = procs, stop, stall_timeout
+        self.running = set(range(len(procs)))
+        self.failure: str | None = None
+        self.last_message = time.monotonic()
+
+    def fail(self, what: str) -> None:
+        self.failure = self.failure or what
+        self.stop.set()
+
+    def heard(self) -> None:
+        self.last_message = time.monotonic()
+
+    def silent(self, results) -> bool:
+        """No message for 0.2 s: note dead workers; True when waiting longer is pointless (no
+        rollout finished for ``stall_timeout``, or told to stop and still busy after 10 s)."""
+        for w in list(self.running):
+            if not self.procs[w].is_alive():
+                # Give its last messages a moment to arrive before calling it dead.
+                time.sleep(0.1)
+                if results.empty():
+                    self.running.discard(w)
+                    self.fail(f"worker {w} died (exit code {self.procs[w].exitcode})")
+        silent = time.monotonic() - self.last_message
+        if silent > self.stall_timeout:
+            self.fail(f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung controller or environment?)")
+            return True
+        return self.stop.is_set() and silent > 10.0
+
+
+def _end_workers(procs: list) -> None:
+    """Join the workers (5 s in all), then SIGTERM, then SIGKILL the ones still alive."""
+    deadline = time.monotonic() + 5.0
+    for p in procs:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=KILL_GRACE)
+        if p.is_alive():  # ignores SIGTERM (or is stopped): no grace beyond this
+            p.kill()
+            p.join(timeout=KILL_GRACE)
