@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.rollout.seeds import MAX_INDEX, TRAINING_STREAM
 from clearance.train.manifest import (
     checkpoint_dir,
     checkpoint_name,
@@ -176,8 +177,8 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
         run["warm_start"] = _warm_start(cfg, model, domain, conditions, spec)
     run["settings"] = cfg.settings()
     run["timesteps"] = cfg.timesteps
-    run["seed_stream"] = ("training environments draw from SeedSequence(seed, spawn_key=(2**31 + 7, rank, "
-                          "resume_step)); validation rollout i uses spawn_key=(i,), i < 2**31: disjoint")
+    run["seed_stream"] = (f"training environments draw from SeedSequence(seed, spawn_key=({TRAINING_STREAM}, rank, "
+                          f"resume_step)); validation rollout i uses spawn_key=(i,), i ≤ {MAX_INDEX}: disjoint")
     manifest["runs"][cfg.run] = run
     write_manifest(cfg.out, manifest, cfg.run)
     try:
