@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test bench install browser clean
+.PHONY: demo test test-lowest bench install browser clean
 
 $(STAMP): pyproject.toml constraints.txt Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,9 +36,17 @@ test: $(STAMP) browser
 	$(BIN)/python -m mypy
 	$(BIN)/python -m pytest -q
 
+# The suite on the lowest versions pyproject.toml admits (not part of `make test`: a second
+# environment to build; run it when a lower bound moves).
+test-lowest: browser
+	test -x .venv-lowest/bin/python || $(PYTHON) -m venv .venv-lowest
+	-.venv-lowest/bin/python -m pip uninstall --quiet --yes pygame 2>/dev/null
+	.venv-lowest/bin/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet]" -c constraints-lowest.txt
+	.venv-lowest/bin/python -m pytest -q
+
 bench: $(STAMP)
 	$(BIN)/python bench/oc.py
 	$(BIN)/python bench/throughput.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis test-artifacts
+	rm -rf $(VENV) .venv-lowest .pytest_cache .hypothesis test-artifacts

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import tarfile
@@ -36,6 +37,28 @@ def test_dependencies_are_ranges_and_the_exact_versions_live_in_constraints():
     assert project["requires-python"] == ">=3.11"
     pinned = [line for line in (ROOT / "constraints.txt").read_text().splitlines() if line and not line.startswith("#")]
     assert all("==" in line for line in pinned) and any(line.startswith("torch==2.13.0") for line in pinned)
+
+
+def _pins(name: str) -> dict[str, str]:
+    lines = (ROOT / name).read_text().splitlines()
+    pairs = (line.split("==") for line in lines if line and not line.startswith("#"))
+    return {re.sub(r"[-_.]+", "-", k).lower(): v for k, v in pairs}
+
+
+def test_the_lowest_lock_pins_every_declared_lower_bound():
+    """`make test-lowest` runs the suite on constraints-lowest.txt; it must pin each runtime and
+    feature dependency at exactly the lower bound pyproject declares (a bound nobody tested is
+    a guess), and differ from constraints.txt only there."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    declared = project["dependencies"] + [d for extra in ("train", "ray", "onnx", "parquet") for d in extras[extra]]
+    lowest, lock = _pins("constraints-lowest.txt"), _pins("constraints.txt")
+    bounds = {}
+    for requirement in declared:
+        name, low = re.fullmatch(r"([A-Za-z0-9_.-]+)>=([0-9.]+),<[0-9.]+", requirement).groups()
+        bounds[re.sub(r"[-_.]+", "-", name).lower()] = low
+    assert {k: lowest.get(k) for k in bounds} == bounds
+    assert {k: v for k, v in lowest.items() if k not in bounds} == {k: v for k, v in lock.items() if k not in bounds}
 
 
 def test_the_sdist_carries_tests_examples_and_the_license(tmp_path):
