@@ -6,9 +6,11 @@ nothing here imports gymnasium or torch until it is used. The public API::
     clearance.validate(controller, conditions="paper", ...) -> clearance.Verdict
     clearance.posterior(successes, trials, prior=(1, 1))   -> clearance.Posterior
     clearance.approval_probability(successes, trials, p0)
-    clearance.operating_characteristics(rule, p)
+    clearance.run_sequential(rule, outcomes)                 -> decision, stopping time, q_n
+    clearance.operating_characteristics(rule, p)            (exact; monte_carlo_… to check it)
     clearance.design_rule(clearance.DesignRequirements(...))
-    clearance.BayesianRule, clearance.BetaPrior, clearance.Decision
+    clearance.BayesianRule and the comparators (EmpiricalRule, ClopperPearsonRule, SPRTRule,
+    SuccessRunRule), clearance.BetaPrior, clearance.Decision
 
 Errors are :class:`ClearanceError` subclasses; each maps to one CLI exit code.
 """
@@ -35,10 +37,16 @@ _LAZY = {
     "false_approval_risk": "clearance.stats.posterior", "BetaPrior": "clearance.stats.posterior",
     "Posterior": "clearance.stats.posterior",
     "BayesianRule": "clearance.stats.rules", "Decision": "clearance.stats.rules",
+    "DecisionRule": "clearance.stats.rules", "EmpiricalRule": "clearance.stats.rules",
+    "ClopperPearsonRule": "clearance.stats.rules", "SuccessRunRule": "clearance.stats.rules",
+    "SPRTRule": "clearance.stats.rules",
+    "run_sequential": "clearance.stats.sequential", "approval_boundary": "clearance.stats.boundary",
     "operating_characteristics": "clearance.stats.operating", "false_approval_rate": "clearance.stats.operating",
+    "monte_carlo_operating_characteristics": "clearance.stats.operating",
     "design_rule": "clearance.stats.design", "DesignRequirements": "clearance.stats.design",
+    "calibrate_tau_accept": "clearance.stats.design",
     "predictive_probability": "clearance.stats.predictive", "probability_best": "clearance.stats.ranking",
-    "plan_campaign": "clearance.stats.planning",
+    "plan_campaign": "clearance.stats.planning", "smallest_max_rollouts": "clearance.stats.planning",
 }
 
 __all__ = ["ClearanceError", "ConfigError", "ControllerLoadError", "InvalidInputError", "LedgerError",
