@@ -90,6 +90,10 @@ class Progress:
     max_rollouts: int
 
 
+#: Called with the in-order evidence after each rollout arrives (the CLI's progress bar or line).
+ProgressCallback = Callable[[Progress], None] | None
+
+
 @dataclass
 class CampaignSummary:
     payload: dict[str, Any]
@@ -149,7 +153,7 @@ def _check_resumable_identity(controller: Any) -> None:
             f"{controller.source} declaring none (its identity is its source file only)"))
 
 
-def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | None = None) -> CampaignSummary:
+def run_campaign(s: CampaignSettings, progress: ProgressCallback = None) -> CampaignSummary:
     t_start = time.perf_counter()
     ledger_path = str(s.ledger) if s.ledger is not None else ":memory:"
     ledger = Ledger(ledger_path, create=not s.resume)
@@ -159,7 +163,7 @@ def run_campaign(s: CampaignSettings, progress: Callable[[Progress], None] | Non
         ledger.close()
 
 
-def _run(s: CampaignSettings, ledger: Ledger, progress, t_start: float) -> CampaignSummary:
+def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_start: float) -> CampaignSummary:
     n_max = s.rule.max_rollouts
     cid, known = _open_campaign(s, ledger)
     state = _OrderedEvidence(s.rule, s.fixed, known)
@@ -222,7 +226,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
 
 
 def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], state: _OrderedEvidence,
-             tally: _Tally, progress) -> None:
+             tally: _Tally, progress: ProgressCallback) -> None:
     """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
     stops; every way the run can end without a decision leaves the campaign's status saying so."""
     task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,

@@ -8,7 +8,7 @@ import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance._format import fmt_prob
 from clearance._json import SCHEMA_VERSION, json_default
@@ -20,6 +20,9 @@ from clearance.errors import (
     RuntimeFailure,
     expected,
 )
+
+if TYPE_CHECKING:
+    from clearance.stats import BayesianRule, DecisionRule
 
 
 DECISION_EXIT = {"approve": EXIT_APPROVE, "reject": EXIT_REJECT, "continue": EXIT_CONTINUE}
@@ -112,7 +115,7 @@ def given_rule_options(args: argparse.Namespace) -> list[str]:
     return [f"--{k.replace('_', '-')}" for k in RULE_DEFAULTS if getattr(args, k, None) is not None]
 
 
-def rule_file_rule(args: argparse.Namespace):
+def rule_file_rule(args: argparse.Namespace) -> DecisionRule | None:
     """The rule of ``--rule-file``, or None; refuses rule options given beside it."""
     path = getattr(args, "rule_file", None)
     if path is None:
@@ -125,7 +128,7 @@ def rule_file_rule(args: argparse.Namespace):
     return load_rule_file(path)[0]
 
 
-def bayes_rule_from_args(args: argparse.Namespace):
+def bayes_rule_from_args(args: argparse.Namespace) -> BayesianRule:
     from clearance.stats import BayesianRule, BetaPrior
 
     from_file = rule_file_rule(args)
@@ -143,7 +146,7 @@ def bayes_rule_from_args(args: argparse.Namespace):
     )
 
 
-def rule_from_args(args: argparse.Namespace):
+def rule_from_args(args: argparse.Namespace) -> DecisionRule:
     """The rule ``--rule NAME`` with only the options that rule uses (the others are not checked
     against it: ``--rule sprt --max-rollouts 10`` does not meet the Bayesian N_min of 30)."""
     from clearance.stats import ClopperPearsonRule, EmpiricalRule, SPRTRule, SuccessRunRule

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance import __version__
 from clearance.errors import EXIT_CONTINUE
@@ -18,6 +18,9 @@ from clearance.cli.common import (
     escape,
     fmt_prob,
 )
+
+if TYPE_CHECKING:
+    from clearance.stats import DesignRequirements
 
 
 def cmd_design(args: argparse.Namespace) -> int:
@@ -72,7 +75,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     return 0 if result.feasible else EXIT_CONTINUE
 
 
-def print_design(p: dict[str, Any], req) -> None:
+def print_design(p: dict[str, Any], req: DesignRequirements) -> None:
     from rich.table import Table
 
     c = console()

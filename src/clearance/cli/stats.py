@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance.errors import expected
 from clearance.cli.common import (
@@ -26,6 +26,9 @@ from clearance.cli.common import (
     rule_option,
 )
 
+if TYPE_CHECKING:
+    from clearance.stats import DecisionRule
+
 
 def cmd_posterior(args: argparse.Namespace) -> int:
     from clearance.stats._checks import check_counts
@@ -38,7 +41,7 @@ def cmd_posterior(args: argparse.Namespace) -> int:
     post = rule.prior.update(s, n)
     lo, hi = post.credible_interval(0.95)
     decision = rule.decide(s, n).value
-    payload = {
+    payload: dict[str, Any] = {
         "rule": rule.describe(),
         "successes": s,
         "failures": n - s,
@@ -87,7 +90,7 @@ def cmd_sequential(args: argparse.Namespace) -> int:
     rule = bayes_rule_from_args(args)
     result = run_sequential(rule, outcomes)
     decision = result.decision.value
-    payload = {
+    payload: dict[str, Any] = {
         "decision": decision,
         "stopping_time": result.stopping_time,
         "trials": result.trials,
@@ -124,7 +127,7 @@ def _p_values(args: argparse.Namespace) -> list[float]:
     return list(args.p)
 
 
-def false_approval_summary(rule) -> dict[str, Any]:
+def false_approval_summary(rule: DecisionRule) -> dict[str, Any]:
     """The frequentist false-approval rate at p0 and at p0 − 0.01, beside the rule's τ_A.
 
     τ_A bounds the posterior risk when the rule approves, not how often an unfit controller
@@ -163,13 +166,13 @@ def cmd_oc(args: argparse.Namespace) -> int:
     horizon = rule_option(args, "max_rollouts") if rule.name in ("success-run",) else rule.max_rollouts
     rows = []
     for k, (p, a, r, u, e) in enumerate(zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)):
-        row = {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u),
+        row: dict[str, Any] = {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u),
                "expected_rollouts": float(e), "saving": 1.0 - float(e) / horizon}
         if args.stopping_time:
             # The law of the stopping time N_π: P(N_π = n) for n = 1 … N_max.
             row["stopping_time_pmf"] = [float(x) for x in oc.stopping_time_pmf[k, 1:]]
         rows.append(row)
-    payload = {"rule": rule.describe(), "false_approval_rate": far, "false_approval": fa,
+    payload: dict[str, Any] = {"rule": rule.describe(), "false_approval_rate": far, "false_approval": fa,
                "saving_horizon": horizon, "rows": rows}
 
     def table() -> None:
@@ -198,7 +201,7 @@ def cmd_boundary(args: argparse.Namespace) -> int:
         {"successes": int(s), "approval_probability": float(q), "decision": d.value}
         for s, q, d in zip(b.successes, b.statistic, b.decisions)
     ]
-    payload = {
+    payload: dict[str, Any] = {
         "trials": b.trials,
         "p0": rule.p0,
         "rule": rule.describe(),
@@ -233,7 +236,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
     rule = bayes_rule_from_args(args)
     pp = predictive_probability(rule, args.successes, args.trials)
-    payload = {
+    payload: dict[str, Any] = {
         "rule": rule.describe(),
         "successes": args.successes,
         "trials": args.trials,

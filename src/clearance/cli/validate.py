@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance.cli.summary import append_summary_markdown, check_summary_target
 from clearance.errors import InvalidInputError, expected
@@ -28,8 +28,19 @@ from clearance.cli.common import (
     write_json_atomically,
 )
 
+if TYPE_CHECKING:
+    from clearance.campaign import CampaignSettings, CampaignSummary
+    from clearance.campaign import Progress as CampaignProgress
+    from clearance.conditions import ConditionDistribution
+    from clearance.domains.base import Domain
+    from clearance.policies.base import LoadedController
+    from clearance.rollout.ray_backend import RayBackend
+    from clearance.safety import SafetySpec
+    from clearance.stats import BayesianRule
 
-def _load_campaign_inputs(args: argparse.Namespace):
+
+def _load_campaign_inputs(args: argparse.Namespace
+                          ) -> tuple[Domain, ConditionDistribution, SafetySpec, LoadedController]:
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.safety import load_spec_toml
@@ -110,7 +121,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return DECISION_EXIT[verdict.decision]
 
 
-def calibrate(rule, alpha: float):
+def calibrate(rule: BayesianRule, alpha: float) -> tuple[BayesianRule, dict[str, Any]]:
     """``--calibrate-alpha``: the smallest τ_A whose exact false-approval rate is ≤ alpha."""
     from clearance.stats import false_approval_rate
     from clearance.stats.design import calibrate_tau_accept
@@ -122,7 +133,7 @@ def calibrate(rule, alpha: float):
                         "false_approval_rate": false_approval_rate(calibrated)}
 
 
-def make_backend(args: argparse.Namespace):
+def make_backend(args: argparse.Namespace) -> RayBackend | None:
     """``--backend local`` (default: worker processes here) or ``--backend ray [--address …]``."""
     if getattr(args, "backend", "local") == "ray":
         from clearance.rollout.ray_backend import RayBackend, import_ray
@@ -137,7 +148,7 @@ def make_backend(args: argparse.Namespace):
     return None
 
 
-def _run_with_progress(settings, *, quiet: bool, label: str):
+def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -> CampaignSummary:
     from clearance.campaign import run_campaign
 
     if quiet:
@@ -156,7 +167,7 @@ def _run_with_progress(settings, *, quiet: bool, label: str):
     with Progress(*columns, console=console_err(), transient=False) as bar:
         task = bar.add_task("validate", total=settings.rule.max_rollouts, info="")
 
-        def update(p) -> None:
+        def update(p: CampaignProgress) -> None:
             q = "—" if p.n == 0 else fmt_prob(p.approval_probability)
             bar.update(task, completed=p.n,
                        info=f"S={p.successes} F={p.failures} q={q} {p.decision} (computed {p.computed})")

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 from clearance.cli.common import (
@@ -21,6 +22,10 @@ from clearance.cli.common import (
     escape,
 )
 from clearance.cli.validate import cmd_validate, make_backend
+
+if TYPE_CHECKING:
+    from clearance.integrations.sb3 import ClearanceCallback
+    from clearance.train.runner import TrainConfig
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -76,7 +81,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _checkpoint_validator(args: argparse.Namespace, cfg):
+def _checkpoint_validator(args: argparse.Namespace, cfg: TrainConfig) -> ClearanceCallback | None:
     """``--validate-rollouts N``: ClearanceCallback validates every checkpoint on N rollouts."""
     if args.validate_rollouts < 0:
         raise InvalidInputError(expected("--validate-rollouts ≥ 0", args.validate_rollouts))

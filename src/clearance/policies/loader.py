@@ -19,7 +19,7 @@ from __future__ import annotations
 import inspect
 import json
 from pathlib import Path
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,10 +35,11 @@ if TYPE_CHECKING:
 
 
 class _FunctionController:
-    def __init__(self, fn) -> None:
+    def __init__(self, fn: Callable[[np.ndarray], Any]) -> None:
         self._fn = fn
 
-    def act(self, observations: np.ndarray, generators=None) -> np.ndarray:
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
+            ) -> np.ndarray:
         return self._fn(observations)
 
 
@@ -55,7 +56,8 @@ class PredictController:
         ashape = getattr(aspace, "shape", None)
         self.action_dim = int(ashape[0]) if ashape and len(ashape) == 1 else None
 
-    def act(self, observations: np.ndarray, generators=None) -> np.ndarray:
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
+            ) -> np.ndarray:
         out = self.model.predict(np.asarray(observations, dtype=np.float32), deterministic=True)
         return np.asarray(out[0] if isinstance(out, tuple) else out)
 

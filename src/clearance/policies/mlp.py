@@ -17,7 +17,7 @@ actor's (SAC, TD3: tanh, then scaled from [−1, 1] to the bounds).
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ FORMAT = "clearance-mlp"
 #: Element-wise (so row-independent) activations, as torch.nn defines them (LeakyReLU's
 #: default slope 0.01, GELU's exact erf form, Hardtanh's default ±1 unless a layer says
 #: ``hardtanh:LIMIT`` — SAC's gSDE clips its mean with ±clip_mean).
-ACTIVATIONS = {
+ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "tanh": np.tanh,
     "relu": lambda x: np.maximum(x, 0.0),
     "identity": lambda x: x,
@@ -46,7 +46,7 @@ def _erf(x: np.ndarray) -> np.ndarray:
     return erf(x)
 
 
-def activation(name: object):
+def activation(name: object) -> Callable[[np.ndarray], np.ndarray]:
     """The function of an activation name (``hardtanh:2.0`` carries its limit)."""
     if isinstance(name, str) and name.startswith("hardtanh:"):
         try:

@@ -30,6 +30,7 @@ import json
 import re
 import warnings
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -310,11 +311,12 @@ class TrustedSB3Controller:
         if self._recurrent:
             self.reset = self._reset
 
-    def _reset(self, slots) -> None:
+    def _reset(self, slots: Sequence[int]) -> None:
         for s in slots:
             self._states[s] = None
 
-    def act(self, observations: np.ndarray, generators=None, slots=None) -> np.ndarray:
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None,
+            slots: Sequence[int] | None = None) -> np.ndarray:
         obs = np.asarray(observations, dtype=np.float32)
         if not self._recurrent:
             actions, _ = self.model.predict(obs, deterministic=True)

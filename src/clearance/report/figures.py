@@ -17,19 +17,22 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
 from clearance.stats import BayesianRule, approval_boundary  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def _ax(ax, figsize=(6.4, 4.0)):
+def _ax(ax: Axes | None, figsize: tuple[float, float] = (6.4, 4.0)) -> Axes:
     if ax is None:
         _, ax = plt.subplots(figsize=figsize, constrained_layout=True)
     return ax
 
 
 def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequence[float]]], rule: BayesianRule,
-                          ax=None, log=False, stopping_time: int | None = None):
+                          ax: Axes | None = None, log: bool = False, stopping_time: int | None = None) -> Axes:
     """q_n against n for each controller (fig:posterior_evolution); n and q of equal length.
 
     ``stopping_time`` marks where the sequential rule stopped (a fixed campaign goes on to N_max)."""
@@ -53,7 +56,7 @@ def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequen
     return ax
 
 
-def posterior_density(alpha: float, beta: float, p0: float, ax=None, prior=(1.0, 1.0)):
+def posterior_density(alpha: float, beta: float, p0: float, ax: Axes | None = None, prior: tuple[float, float] = (1.0, 1.0)) -> Axes:
     """Posterior Beta(α, β) density with p0 and the approval mass shaded."""
     from scipy import stats
 
@@ -71,7 +74,7 @@ def posterior_density(alpha: float, beta: float, p0: float, ax=None, prior=(1.0,
     return ax
 
 
-def posteriors(posteriors: Mapping[str, tuple[float, float]], p0: float, ax=None):
+def posteriors(posteriors: Mapping[str, tuple[float, float]], p0: float, ax: Axes | None = None) -> Axes:
     """Several Beta(α, β) posteriors on one axis with p0 (clearance compare)."""
     from scipy import stats
 
@@ -88,7 +91,7 @@ def posteriors(posteriors: Mapping[str, tuple[float, float]], p0: float, ax=None
     return ax
 
 
-def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax=None):
+def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax: Axes | None = None) -> Axes:
     """q against S at n = trials (fig:approval_boundary), with the empirical rule's threshold."""
     ax = _ax(ax)
     b = approval_boundary(rule, trials)
@@ -107,7 +110,7 @@ def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax=None):
     return ax
 
 
-def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, Sequence[bool]], ax=None):
+def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, Sequence[bool]], ax: Axes | None = None) -> Axes:
     """Episode reward of safe and unsafe rollouts per controller (fig:reward_reliability)."""
     ax = _ax(ax, figsize=(7.5, 4.0))
     names = list(rewards)
@@ -128,7 +131,7 @@ def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, 
 
 
 def training_progression(timesteps: Sequence[float], reward: Sequence[float], success: Sequence[float],
-                         q: Sequence[float], ax=None):
+                         q: Sequence[float], ax: Axes | None = None) -> Axes:
     """Mean reward (right axis), empirical success and q_N (left axis) against timesteps."""
     ax = _ax(ax)
     t = np.asarray(timesteps, dtype=float) / 1e6
@@ -147,7 +150,7 @@ def training_progression(timesteps: Sequence[float], reward: Sequence[float], su
     return ax
 
 
-def capability_by_run(runs: Mapping[str, Sequence[tuple[float, float]]], p0: float, ax=None):
+def capability_by_run(runs: Mapping[str, Sequence[tuple[float, float]]], p0: float, ax: Axes | None = None) -> Axes:
     """Capability (reference posterior mean) against training timesteps, one line per run."""
     ax = _ax(ax)
     for i, (run, points) in enumerate(runs.items()):
@@ -163,7 +166,7 @@ def capability_by_run(runs: Mapping[str, Sequence[tuple[float, float]]], p0: flo
     return ax
 
 
-def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax=None):
+def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax: Axes | None = None) -> Axes:
     """P(approve | p) for several rules; p shape (P,), each curve shape (P,)."""
     ax = _ax(ax)
     for i, (name, y) in enumerate(curves.items()):
@@ -176,7 +179,7 @@ def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax=Non
     return ax
 
 
-def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, axes=None):
+def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, axes: Any = None) -> Any:
     """Posterior safe rate per bin of each operating parameter; rows have lo, hi, mean, ci_lo, ci_hi, n."""
     k = len(panels)
     if axes is None:
@@ -194,7 +197,7 @@ def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], 
     return axes
 
 
-def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, columns: int = 4):
+def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, columns: int = 4) -> Figure:
     """Small multiples: the posterior safe rate per bin of every varying parameter (shared y axis,
     the p0 line), each bin labelled with its failure count."""
     k = len(panels)
@@ -223,7 +226,7 @@ def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: floa
     return fig
 
 
-def failure_map_plot(m: Mapping[str, Any]):
+def failure_map_plot(m: Mapping[str, Any]) -> Figure:
     """Failure rate over a grid of two parameters, each cell labelled failures/n."""
     fig, ax = plt.subplots(figsize=(5.2, 4.0), constrained_layout=True)
     rate = np.array(m["rate"], dtype=float)
@@ -242,7 +245,7 @@ def failure_map_plot(m: Mapping[str, Any]):
     return fig
 
 
-def predictive_bars(approve: float, reject: float, undecided: float, ax=None):
+def predictive_bars(approve: float, reject: float, undecided: float, ax: Axes | None = None) -> Axes:
     ax = _ax(ax, figsize=(4.5, 2.6))
     ax.barh(["approve", "reject", "undecided"], [approve, reject, undecided],
             color=["tab:green", "tab:red", "tab:olive"])
@@ -251,7 +254,7 @@ def predictive_bars(approve: float, reject: float, undecided: float, ax=None):
     return ax
 
 
-def save(fig_or_ax, path_stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+def save(fig_or_ax: Any, path_stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
     fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
     if isinstance(fig_or_ax, np.ndarray):
         fig = fig_or_ax.flat[0].figure
@@ -264,7 +267,7 @@ def save(fig_or_ax, path_stem: str | Path, formats: Sequence[str] = ("png", "svg
     return out
 
 
-def to_png_bytes(fig_or_ax) -> bytes:
+def to_png_bytes(fig_or_ax: Any) -> bytes:
     fig = fig_or_ax.flat[0].figure if isinstance(fig_or_ax, np.ndarray) else getattr(fig_or_ax, "figure", fig_or_ax)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import html
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance._json import json_default
 from clearance.report import figures
@@ -18,8 +18,13 @@ from clearance.report.tables import write_table
 from clearance.stats import BayesianRule
 from clearance.study import analysis
 
+if TYPE_CHECKING:
+    from clearance.conditions import ConditionDistribution
+    from clearance.domains.base import Domain
+    from clearance.study.protocol import ControllerEvidence, StudyConfig, StudyResult
 
-def write_study(result) -> dict[str, Any]:
+
+def write_study(result: StudyResult) -> dict[str, Any]:
     """Write everything a study shows into ``result.config.out``; returns a summary (also study.json)."""
     summary = write_outputs(result.config, result.evidence, result.strongest, result.conditions, result.domain,
                             result.ledger_path)
@@ -43,12 +48,13 @@ class _Outputs:
         write_table(self.out / "tables" / name, rows, caption=caption, label=label)
         self.written["tables"].append(name)
 
-    def figure(self, name: str, fig) -> None:
+    def figure(self, name: str, fig: Any) -> None:
         figures.save(fig, self.out / "figures" / name)
         self.written["figures"].append(name)
 
 
-def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Path) -> dict[str, Any]:
+def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], strongest: list[ControllerEvidence],
+                  conditions: ConditionDistribution, domain: Domain, ledger_path: Path) -> dict[str, Any]:
     o = _Outputs(cfg.out)
     rule: BayesianRule = cfg.rule
     _parameter_tables(o, rule, domain)
@@ -78,7 +84,7 @@ def write_outputs(cfg, evidence, strongest, conditions, domain, ledger_path: Pat
             "ranking": o.rows["ranking"]}
 
 
-def _parameter_tables(o: _Outputs, rule: BayesianRule, domain) -> None:
+def _parameter_tables(o: _Outputs, rule: BayesianRule, domain: Domain) -> None:
     o.table("validation_parameters", [
         {"parameter": "p0", "value": rule.p0, "description": "Deployment reliability threshold"},
         {"parameter": "tau_A", "value": rule.tau_accept, "description": "Posterior approval threshold"},
@@ -92,7 +98,7 @@ def _parameter_tables(o: _Outputs, rule: BayesianRule, domain) -> None:
             "Touchdown safety thresholds (normalized observation units)", "tab:safety_thresholds")
 
 
-def _outcome_outputs(o: _Outputs, cfg, evidence) -> None:
+def _outcome_outputs(o: _Outputs, cfg: StudyConfig, evidence: list[ControllerEvidence]) -> None:
     """Sequential outcomes, empirical vs Bayesian, and the paper's figures."""
     rule: BayesianRule = cfg.rule
     seq_rows, summary_rows = analysis.outcome_rows(evidence, rule.p0)
@@ -122,7 +128,7 @@ def _outcome_outputs(o: _Outputs, cfg, evidence) -> None:
         o.figure("training_progression_zoos", figures.capability_by_run(analysis.capability_by_run(evidence), rule.p0))
 
 
-def _rule_outputs(o: _Outputs, evidence, rule: BayesianRule) -> None:
+def _rule_outputs(o: _Outputs, evidence: list[ControllerEvidence], rule: BayesianRule) -> None:
     """Exact operating characteristics of the rule and its comparators, and a designed rule beside it."""
     oc_rows, curves = analysis.operating_rows(analysis.comparator_rules(rule),
                                               rate_label="false-approval rate sup P(approve|p<p0)")
@@ -135,7 +141,7 @@ def _rule_outputs(o: _Outputs, evidence, rule: BayesianRule) -> None:
     o.figure("designed_rule_oc", figures.oc_curves(analysis.OC_GRID, design_curves, rule.p0))
 
 
-def _index_html(cfg, written, readme: str) -> str:
+def _index_html(cfg: StudyConfig, written: dict[str, list[str]], readme: str) -> str:
     e = html.escape
     parts = ["<!doctype html><html lang='en'><head><meta charset='utf-8'><title>clearance study</title>",
              "<style>body{font-family:system-ui,sans-serif;max-width:1100px;margin:2rem auto}img{max-width:100%}"

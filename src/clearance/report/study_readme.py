@@ -10,10 +10,10 @@ from typing import Any
 from clearance.report.tables import markdown
 from clearance.stats import BayesianRule
 from clearance.study.analysis import PAPER, boundary_facts, paper_q_reproduction
-from clearance.study.protocol import REFERENCE_SEED_OFFSET, ControllerEvidence
+from clearance.study.protocol import REFERENCE_SEED_OFFSET, ControllerEvidence, StudyConfig
 
 
-def study_readme(cfg, evidence: Sequence[ControllerEvidence], rows: dict[str, list[dict[str, Any]]]) -> str:
+def study_readme(cfg: StudyConfig, evidence: Sequence[ControllerEvidence], rows: dict[str, list[dict[str, Any]]]) -> str:
     """The study's README: what matched the paper and what did not, then every table.
 
     ``rows`` holds the study's tables by name (``clearance.report.study.write_outputs``).
@@ -135,7 +135,7 @@ def _designed_rule_lines(design_rows: list[dict[str, Any]], design_oc_rows: list
         f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')})."]
 
 
-def safe_zoo_lines(evidence, p0: float) -> list[str]:
+def safe_zoo_lines(evidence: Sequence[ControllerEvidence], p0: float) -> list[str]:
     """What the safety-aware runs show, with numbers: per run the capability range, the
     decisions, Spearman's ρ of capability against budget; the strongest checkpoint overall."""
     from scipy.stats import spearmanr

@@ -128,7 +128,8 @@ class LocalBackend:
             return
         yield from self._run_processes(task, indices, should_stop)
 
-    def _run_processes(self, task, indices, should_stop) -> Iterator[RolloutResult]:
+    def _run_processes(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
+                       ) -> Iterator[RolloutResult]:
         ctx = mp.get_context("fork")
         tasks, results, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
         for chunk in _chunks(indices, self.chunk_size):
@@ -180,7 +181,7 @@ class _Watch:
     """The deciding process's view of its workers: which still run, the first failure (which
     tells the others to stop), and how long since any of them was heard from."""
 
-    def __init__(self, procs: list, stop, stall_timeout: float) -> None:
+    def __init__(self, procs: list[Any], stop: Any, stall_timeout: float) -> None:
         self.procs, self.stop, self.stall_timeout = procs, stop, stall_timeout
         self.running = set(range(len(procs)))
         self.failure: str | None = None
@@ -193,7 +194,7 @@ class _Watch:
     def heard(self) -> None:
         self.last_message = time.monotonic()
 
-    def silent(self, results) -> bool:
+    def silent(self, results: Any) -> bool:
         """No message for 0.2 s: note dead workers; True when waiting longer is pointless (no
         rollout finished for ``stall_timeout``, or told to stop and still busy after 10 s)."""
         for w in list(self.running):
@@ -210,7 +211,7 @@ class _Watch:
         return self.stop.is_set() and silent > 10.0
 
 
-def _end_workers(procs: list) -> None:
+def _end_workers(procs: list[Any]) -> None:
     """Join the workers (5 s in all), then SIGTERM, then SIGKILL the ones still alive."""
     deadline = time.monotonic() + 5.0
     for p in procs:

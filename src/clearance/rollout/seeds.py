@@ -13,7 +13,9 @@ seed tree no validation index can reach: validation keys are (i,) with i < 2**31
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +57,7 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
     )
 
 
-def check_seeds(where: str, master_seed: int, rows) -> None:
+def check_seeds(where: str, master_seed: int, rows: Iterable[Any]) -> None:
     """Refuse ``rows`` (objects with ``index`` and ``seed``) if one's seed is not the one the seed
     tree gives its index: a tampered or foreign row. ``where`` names the ledger and campaign."""
     for r in sorted(rows, key=lambda r: r.index):

@@ -19,6 +19,7 @@ import enum
 import functools
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -130,7 +131,7 @@ def _thresholds(rule: DecisionRule) -> Thresholds:
     big_n = rule.max_rollouts
     n = np.arange(1, big_n + 1)
 
-    def first_true(predicate) -> np.ndarray:
+    def first_true(predicate: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
         lo = np.zeros_like(n)
         hi = n + 1  # "none" sentinel
         while True:

@@ -6,12 +6,14 @@ Every function here is pure: evidence in, plain rows (dicts of numbers and short
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from clearance.conditions import ConditionDistribution
 from clearance.domains import load_conditions
+from clearance.domains.base import Domain
 from clearance.stats import (
     BayesianRule,
     ClopperPearsonRule,
@@ -73,7 +75,7 @@ def outcome_rows(evidence: Sequence[ControllerEvidence], p0: float) -> tuple[lis
     return seq_rows, summary_rows
 
 
-def _judge(truth: bool, settled: bool):
+def _judge(truth: bool, settled: bool) -> Callable[[str], str]:
     def right(decision: str) -> str:
         if decision == "continue":
             return "undecided"
@@ -110,7 +112,8 @@ def operating_rows(rules: dict[str, DecisionRule], rate_label: str = "false-appr
     return rows, curves
 
 
-def designed_rule_comparison(evidence: Sequence[ControllerEvidence], rule: BayesianRule):
+def designed_rule_comparison(evidence: Sequence[ControllerEvidence], rule: BayesianRule
+                             ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, np.ndarray]]:
     """The paper's rule against ``clearance design``'s rule for the same p0 and prior
     (α 0.05, power 0.8 at 0.99): decisions on the same outcome streams, exact OC rows, curves."""
     from clearance.stats import DesignRequirements, design_rule, run_sequential
@@ -163,7 +166,8 @@ def attribution_rows(evidence: Sequence[ControllerEvidence]) -> list[dict[str, A
     return rows
 
 
-def conditional_capability(best: ControllerEvidence, p0: float):
+def conditional_capability(best: ControllerEvidence, p0: float
+                           ) -> tuple[dict[str, list[dict[str, Any]]], list[dict[str, Any]]]:
     """Binned conditional capability p(ζ) of one checkpoint per ``SHIFT_PARAMETERS`` entry that
     varies in its reference campaign: the panels (rows per parameter) and the table rows."""
     res = best.reference_results
@@ -194,7 +198,8 @@ def shift_rows(strongest: Sequence[ControllerEvidence]) -> list[dict[str, Any]]:
     return rows
 
 
-def reweighting_rows(best: ControllerEvidence, conditions, domain) -> list[dict[str, Any]]:
+def reweighting_rows(best: ControllerEvidence, conditions: ConditionDistribution, domain: Domain
+                     ) -> list[dict[str, Any]]:
     """Importance re-weighting of ``best``'s reference rollouts to other condition
     distributions, beside the direct estimate where the study ran one."""
     from clearance.conditions import ConditionDistribution, Uniform
@@ -223,7 +228,7 @@ def reweighting_rows(best: ControllerEvidence, conditions, domain) -> list[dict[
     return rows
 
 
-def uncovered_parameters(source, target) -> tuple[str, ...]:
+def uncovered_parameters(source: ConditionDistribution, target: ConditionDistribution) -> tuple[str, ...]:
     """Parameters whose target support reaches outside the source's (importance weights cannot see there)."""
     out = []
     for k, m in target.marginals.items():

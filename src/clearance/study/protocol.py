@@ -116,7 +116,7 @@ def select_quick(entries: list[ZooEntry]) -> list[ZooEntry]:
     return out
 
 
-def _campaign(ledger_path: Path, base: dict[str, Any], **kw) -> tuple[dict[str, Any], list[RolloutResult]]:
+def _campaign(ledger_path: Path, base: dict[str, Any], **kw: Any) -> tuple[dict[str, Any], list[RolloutResult]]:
     settings = CampaignSettings(**base, **kw, ledger=ledger_path)
     with Ledger(ledger_path) as ledger:
         match = ledger.find_matching(identity_of(settings))

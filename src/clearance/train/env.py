@@ -37,7 +37,7 @@ class TestbedEnv(gym.Env):
         self._t0 = time.perf_counter()
         self.shaping = shaping
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         zeta = self.conditions.sample(self._rng)
         env_seed = int(self._rng.integers(0, 2**32))

@@ -40,7 +40,7 @@ class _LogProgress(_NullProgress):
             print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", file=sys.stderr, flush=True)
 
 
-def progress_display(show: bool, cfg: Any, start: int):
+def progress_display(show: bool, cfg: Any) -> Any:
     """The display for run ``cfg``: a rich Progress (TTY), ``_LogProgress`` (a log) or nothing."""
     if not show:
         return _NullProgress()

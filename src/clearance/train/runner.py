@@ -23,7 +23,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
 from clearance.rollout.seeds import MAX_INDEX, TRAINING_STREAM
@@ -38,6 +38,12 @@ from clearance.train.manifest import (
 )
 from clearance.train.objectives import Multipliers, ShapingParameters, SpecShaping, check_objective
 from clearance.train.progress import progress_display
+
+if TYPE_CHECKING:
+    from clearance.conditions import ConditionDistribution
+    from clearance.domains.base import Domain
+    from clearance.safety import SafetySpec
+    from clearance.train.env import TestbedEnv
 
 RUN_PREFIX = {"spec": "safe", "lagrangian": "lagrangian"}
 
@@ -143,7 +149,7 @@ def check_out_dir(cfg: TrainConfig, manifest: dict[str, Any]) -> dict[str, Any] 
     return run
 
 
-def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[str, Any]:
+def train(cfg: TrainConfig, show_progress: bool = True, validator: Any = None) -> dict[str, Any]:
     """Train (or resume) the run ``cfg`` describes, freezing a checkpoint every ``checkpoint_every`` steps.
 
     Args:
@@ -188,8 +194,9 @@ def train(cfg: TrainConfig, show_progress: bool = True, validator=None) -> dict[
     return manifest
 
 
-def _model(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path, domain, conditions, spec,
-           multipliers: Multipliers | None, manifest: dict[str, Any]):
+def _model(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path, domain: Domain,
+           conditions: ConditionDistribution, spec: SafetySpec, multipliers: Multipliers | None,
+           manifest: dict[str, Any]) -> tuple[Any, Any, bool]:
     """The training envs and the model: resumed from the newest snapshot or checkpoint of the
     run (SAC with its replay buffer when the snapshot has one), else new."""
     from stable_baselines3 import PPO, SAC
@@ -218,8 +225,8 @@ def _model(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path, dom
     return vec, model, True
 
 
-def _learn_in_segments(cfg: TrainConfig, model, manifest: dict[str, Any], run: dict[str, Any], run_dir: Path,
-                       tracker: _Tracker, validator, show_progress: bool) -> None:
+def _learn_in_segments(cfg: TrainConfig, model: Any, manifest: dict[str, Any], run: dict[str, Any], run_dir: Path,
+                       tracker: _Tracker, validator: Any, show_progress: bool) -> None:
     """``model.learn`` up to each checkpoint in turn; freeze it, validate it (``validator``),
     write the manifest."""
     callback = _make_callback(tracker, cfg, run_dir, model)
@@ -229,7 +236,7 @@ def _learn_in_segments(cfg: TrainConfig, model, manifest: dict[str, Any], run: d
         callback = CallbackList([callback, validator])
     t0 = time.perf_counter()
     every = cfg.checkpoint_every
-    with progress_display(show_progress, cfg, model.num_timesteps) as bar:
+    with progress_display(show_progress, cfg) as bar:
         task = bar.add_task(cfg.run, total=cfg.timesteps, completed=model.num_timesteps, info="")
         tracker.on_update = lambda steps: bar.update(task, completed=min(steps, cfg.timesteps),
                                                      info=tracker.describe())
@@ -264,33 +271,37 @@ def _critic_warmup_steps(cfg: TrainConfig) -> int:
     return int(cfg.warm_start_options.get("critic_warmup_steps", WarmStart("").critic_warmup_steps))
 
 
-def _warm_start(cfg: TrainConfig, model, domain, conditions, spec) -> dict[str, Any]:
+def _warm_start(cfg: TrainConfig, model: Any, domain: Domain, conditions: ConditionDistribution, spec: SafetySpec
+                ) -> dict[str, Any]:
     from clearance.train.env import TestbedEnv
     from clearance.train.warmstart import WarmStart, behaviour_clone
 
     builtins = domain.builtin_controllers()
-    if cfg.warm_start not in builtins:
-        raise InvalidInputError(expected(f"a warm-start controller among {sorted(builtins)}", cfg.warm_start))
+    demonstrator = cfg.warm_start
+    if demonstrator is None or demonstrator not in builtins:
+        raise InvalidInputError(expected(f"a warm-start controller among {sorted(builtins)}", demonstrator))
     if cfg.algo != "ppo":
         raise InvalidInputError(expected("--warm-start with --algo ppo", cfg.algo))
 
-    def make_env(rank: int):
+    def make_env(rank: int) -> TestbedEnv:
         return TestbedEnv(domain, conditions, spec, cfg.seed, rank)
 
     from clearance.train.warmstart import set_actor_trainable
 
-    known = WarmStart(str(cfg.warm_start)).describe()
+    known = WarmStart(demonstrator).describe()
     unknown = sorted(set(cfg.warm_start_options) - set(known) - {"demonstrator"})
     if unknown:
         raise InvalidInputError(expected(f"a warm-start option among {sorted(set(known) - {'demonstrator'})}",
                                          unknown[0]))
     ws = WarmStart(**{**known, **cfg.warm_start_options})
-    record = behaviour_clone(model, make_env, builtins[cfg.warm_start](), ws, log=lambda m: print(m, file=sys.stderr, flush=True))
+    record = behaviour_clone(model, make_env, builtins[demonstrator](), ws,
+                             log=lambda m: print(m, file=sys.stderr, flush=True))
     set_actor_trainable(model.policy, False)  # released by the callback after the critic warm-up
     return record
 
 
-def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path):
+def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path
+                  ) -> tuple[Path | None, int, Path | None]:
     if existing is None:
         return None, 0, None
     candidates: list[tuple[int, Path, Path | None]] = []
@@ -312,7 +323,7 @@ def _resume_point(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Pa
     return path, steps, buf
 
 
-def _new_model(algo_cls, cfg: TrainConfig, hp: dict[str, Any], vec):
+def _new_model(algo_cls: Any, cfg: TrainConfig, hp: dict[str, Any], vec: Any) -> Any:
     import torch
 
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hp.pop("activation")]
@@ -322,7 +333,7 @@ def _new_model(algo_cls, cfg: TrainConfig, hp: dict[str, Any], vec):
                     policy_kwargs={"net_arch": net_arch, "activation_fn": act}, **hp)
 
 
-def _multipliers(cfg: TrainConfig, spec, existing: dict[str, Any] | None, run_dir: Path) -> Multipliers | None:
+def _multipliers(cfg: TrainConfig, spec: SafetySpec, existing: dict[str, Any] | None, run_dir: Path) -> Multipliers | None:
     """The Lagrange multipliers of a lagrangian run, restored from the newest snapshot on resume."""
     if cfg.objective != "lagrangian":
         return None
@@ -383,7 +394,7 @@ class _Tracker:
         return text
 
 
-def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
+def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model: Any) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Callback(BaseCallback):
@@ -421,7 +432,7 @@ def _make_callback(tracker: _Tracker, cfg: TrainConfig, run_dir: Path, model):
     return Callback()
 
 
-def _snapshot(model, run_dir: Path, algo: str, multipliers: Multipliers | None = None) -> None:
+def _snapshot(model: Any, run_dir: Path, algo: str, multipliers: Multipliers | None = None) -> None:
     # Write then rename: a kill mid-write leaves the previous snapshot intact.
     tmp = run_dir / "latest.tmp.zip"
     model.save(str(tmp))
@@ -436,7 +447,7 @@ def _snapshot(model, run_dir: Path, algo: str, multipliers: Multipliers | None =
     (run_dir / "latest.json").write_text(json.dumps(state))
 
 
-def _save_checkpoint(cfg: TrainConfig, model, nominal: int, tracker: _Tracker, fps: float,
+def _save_checkpoint(cfg: TrainConfig, model: Any, nominal: int, tracker: _Tracker, fps: float,
                      manifest: dict[str, Any]) -> dict[str, Any]:
     from clearance.policies.base import sha256_file
     from clearance.policies.mlp import exported_files

@@ -21,6 +21,7 @@ Every episode draws ζ and seeds from the training stream of the seed tree
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -48,7 +49,8 @@ class WarmStart:
         return asdict(self)
 
 
-def _collect(env, act, label, episodes: int) -> tuple[list[np.ndarray], list[np.ndarray], float]:
+def _collect(env: Any, act: Callable[[np.ndarray], np.ndarray], label: Callable[[np.ndarray], np.ndarray],
+             episodes: int) -> tuple[list[np.ndarray], list[np.ndarray], float]:
     """Observations visited by ``act`` and the demonstrator's labels for them; safe rate."""
     xs, ys, safe = [], [], 0
     for _ in range(episodes):
@@ -65,7 +67,8 @@ def _collect(env, act, label, episodes: int) -> tuple[list[np.ndarray], list[np.
     return xs, ys, safe / max(episodes, 1)
 
 
-def behaviour_clone(model: Any, make_env, demonstrator: Any, ws: WarmStart, log=print) -> dict[str, Any]:
+def behaviour_clone(model: Any, make_env: Callable[[int], Any], demonstrator: Any, ws: WarmStart,
+                    log: Callable[[str], None] = print) -> dict[str, Any]:
     """Fit ``model``'s policy (an SB3 PPO/A2C with a Gaussian head) to ``demonstrator``."""
     import torch
 

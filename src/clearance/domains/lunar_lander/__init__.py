@@ -6,6 +6,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from clearance.conditions import ConditionDistribution, ParameterRange
+from clearance.domains.base import EpisodeSimulator
 from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, resolve_conditions
 from clearance.domains.lunar_lander.heuristics import (
     ExpertHeuristicController,
@@ -40,7 +41,7 @@ class LunarLanderDomain:
     def default_spec(self) -> SafetySpec:
         return PAPER_SPEC
 
-    def make_simulator(self, render_mode: str | None = None):
+    def make_simulator(self, render_mode: str | None = None) -> EpisodeSimulator:
         from clearance.domains.lunar_lander.env import LunarLanderSimulator
 
         return LunarLanderSimulator(render_mode=render_mode)
