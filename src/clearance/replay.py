@@ -15,6 +15,7 @@ import numpy as np
 
 from clearance.conditions import parse_distribution
 from clearance.domains import get_domain
+from clearance.domains.base import EpisodeOutcome
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -49,23 +50,23 @@ class _RecordingSimulator:
             if frame is not None:
                 self.frames.append(frame)
 
-    def start(self, conditions, env_seed, noise_rng):
+    def start(self, conditions: dict[str, float], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
         obs = self.sim.start(conditions, env_seed, noise_rng)
         self._steps = 0
         self._frame()
         return obs
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
         obs, done = self.sim.step(action)
         self._steps += 1
         if done or self._steps % self.every == 0:
             self._frame()
         return obs, done
 
-    def outcome(self):
+    def outcome(self) -> EpisodeOutcome:
         return self.sim.outcome()
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self.sim, name)
 
 

@@ -22,6 +22,8 @@ from clearance.errors import (
 )
 
 if TYPE_CHECKING:
+    from rich.console import Console
+
     from clearance.stats import BayesianRule, DecisionRule
 
 
@@ -205,7 +207,7 @@ def escape(text: str) -> str:
     return rich_escape(str(text))
 
 
-def console():
+def console() -> Console:
     from rich.console import Console
 
     return Console(highlight=False)
@@ -267,7 +269,7 @@ def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:
         raise RuntimeFailure(expected(f"a writable --json-out {path}", exc.__class__.__name__)) from None
 
 
-def console_err():
+def console_err() -> Console:
     from rich.console import Console
 
     return Console(stderr=True, highlight=False)

@@ -61,7 +61,7 @@ def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
     return out
 
 
-def _import_pyarrow():
+def _import_pyarrow() -> Any:
     return optional_import("pyarrow.parquet", "a .parquet export", "parquet")
 
 

@@ -16,7 +16,7 @@ import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
@@ -191,7 +191,7 @@ class Ledger:
             raise
 
     # -- set-up
-    def _acquire_write_lock(self):
+    def _acquire_write_lock(self) -> IO[str]:
         """One writer per ledger: an exclusive lock on ``LEDGER.lock`` for as long as it is open.
 
         SQLite would let two campaigns interleave their commits; two writers of one ledger

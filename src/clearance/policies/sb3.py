@@ -47,7 +47,7 @@ ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "
                     "GELU": "gelu"}
 
 
-def _import_torch():
+def _import_torch() -> Any:
     return optional_import("torch", "reading an SB3 zip", "train", ControllerLoadError)
 
 

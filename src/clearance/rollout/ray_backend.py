@@ -26,7 +26,7 @@ from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask, simulate
 
 
-def import_ray():
+def import_ray() -> Any:
     return optional_import("ray", "--backend ray", "ray")
 
 
@@ -104,7 +104,7 @@ class RayBackend:
         if address != "local":
             _check_reachable(address, source)
 
-    def connect(self):
+    def connect(self) -> Any:
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no network calls home from a CI box
         os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")
         ray = import_ray()

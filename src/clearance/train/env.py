@@ -48,7 +48,7 @@ class TestbedEnv(gym.Env):
         self._t0 = time.perf_counter()
         return np.asarray(obs, dtype=np.float32), {}
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         before = self.sim.reward
         obs, done = self.sim.step(np.asarray(action, dtype=np.float64))
         reward = self.sim.reward - before

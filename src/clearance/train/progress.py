@@ -14,16 +14,16 @@ class _NullProgress:
     # Training chatter goes to stderr: with --json, stdout is one JSON object.
     console = type("C", (), {"print": staticmethod(lambda *a, **k: print(*a, file=sys.stderr, flush=True))})()
 
-    def __enter__(self):
+    def __enter__(self) -> _NullProgress:
         return self
 
-    def __exit__(self, *exc):
-        return False
+    def __exit__(self, *exc: object) -> None:
+        return None  # exceptions propagate
 
-    def add_task(self, *a, **k):
+    def add_task(self, *a: Any, **k: Any) -> int:
         return 0
 
-    def update(self, *a, **k):
+    def update(self, *a: Any, **k: Any) -> None:
         pass
 
 
@@ -33,7 +33,7 @@ class _LogProgress(_NullProgress):
     def __init__(self, algo: str, total: int, period: float = 30.0) -> None:
         self.algo, self.total, self.period, self._last = algo, total, period, 0.0
 
-    def update(self, task, completed=0, info="", **k):
+    def update(self, task: Any, completed: int = 0, info: str = "", **k: Any) -> None:
         now = time.perf_counter()
         if now - self._last >= self.period:
             self._last = now

@@ -206,7 +206,7 @@ def _model(cfg: TrainConfig, existing: dict[str, Any] | None, run_dir: Path, dom
 
     start_from, start_steps, buffer_path = _resume_point(cfg, existing, run_dir)
 
-    def shaping():
+    def shaping() -> SpecShaping | None:
         return None if cfg.objective == "reward" else SpecShaping(spec, cfg.shaping, multipliers)
 
     # One process: the envs share the multipliers object.

@@ -111,7 +111,7 @@ class CartPoleSimulator:
                     "final_abs_x": abs(float(np.asarray(self.env.state)[0]))},
             reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
 
-    def render(self):
+    def render(self) -> Any:
         return self.env.render()
 
     def close(self) -> None:
@@ -139,7 +139,10 @@ class RandomPushController:
     observation_dim = 4
     action_dim = 1
 
-    def act(self, observations, generators=None):
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
+            ) -> np.ndarray:
+        if generators is None:
+            raise ValueError("the random controller needs one generator per observation row")
         return np.array([[g.uniform(-1, 1)] for g in generators]) if len(observations) else np.zeros((0, 1))
 
 

@@ -30,7 +30,7 @@ CONTACT_WINDOW = 25
 MAX_EPISODE_STEPS = 1000
 
 
-def _lunar_module():
+def _lunar_module() -> Any:
     from gymnasium.envs.box2d import lunar_lander
 
     return lunar_lander
