@@ -94,20 +94,7 @@ class Posterior:
         return lo, hi
 
     def approval_probability(self, p0: float) -> float:
-        """q_n = P(p ≥ p0 | D_n) = 1 − F_Beta(p0; α0+S, β0+F) (eq:posterior_approval_probability).
-
-    Args:
-        successes: S, safe rollouts among ``trials``.
-        trials: n ≥ 0.
-        p0: the required capability, in (0, 1).
-        prior: the Beta prior (default Beta(1, 1), the paper's).
-
-    Returns:
-        q_n = P(p ≥ p0 | S, n) = 1 − F_Beta(p0; α0 + S, β0 + n − S).
-
-    Raises:
-        InvalidInputError: counts that are not integers with 0 ≤ S ≤ n, or p0 outside (0, 1).
-    """
+        """q_n = P(p ≥ p0 | D_n) = 1 − F_Beta(p0; α0+S, β0+F) (eq:posterior_approval_probability)."""
         return approval_probability(self.successes, self.trials, p0, self.prior)
 
     def false_approval_risk(self, p0: float) -> float:
@@ -154,6 +141,18 @@ def approval_probability(
     """Posterior approval probability q_n (eq:posterior_approval_probability).
 
     With a uniform prior and all rollouts safe, q_n = 1 − p0^(n+1).
+
+    Args:
+        successes: S, safe rollouts among ``trials``.
+        trials: n ≥ 0.
+        p0: the required capability, in (0, 1).
+        prior: the Beta prior (default Beta(1, 1), the paper's).
+
+    Returns:
+        q_n = P(p ≥ p0 | S, n) = 1 − F_Beta(p0; α0 + S, β0 + n − S).
+
+    Raises:
+        InvalidInputError: counts that are not integers with 0 ≤ S ≤ n, or p0 outside (0, 1).
 
     >>> round(approval_probability(30, 30, 0.95), 6) == round(1 - 0.95**31, 6)
     True
