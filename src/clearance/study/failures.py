@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from clearance.evidence.records import RolloutResult
+from clearance.safety import parse_spec
 from clearance.stats import BetaPrior
 from clearance.stats.conditional import binned_capability
 
@@ -61,15 +62,15 @@ def failure_concentration(results: Sequence[RolloutResult]) -> list[dict[str, An
     """Per constraint with failures: the parameter of largest |shift| between its failures and the rest."""
     if not results:
         return []
-    params = varying_parameters(results)
+    columns = {k: _values(results, k) for k in varying_parameters(results)}
     rows = []
     for name in results[0].flags:
         failed = np.array([not r.flags.get(name, False) for r in results])
-        if not failed.any() or not params:
+        if not failed.any() or not columns:
             continue
-        shifts = {k: _shift(_values(results, k), failed) for k in params}
+        shifts = {k: _shift(v, failed) for k, v in columns.items()}
         key = max(shifts, key=lambda k: abs(shifts[k]))
-        v = _values(results, key)
+        v = columns[key]
         rows.append({"constraint": name, "failures": int(failed.sum()), "parameter": key,
                      "mean when violated": float(v[failed].mean()),
                      "mean otherwise": float(v[~failed].mean()) if (~failed).any() else None,
@@ -102,22 +103,10 @@ def failure_map(results: Sequence[RolloutResult], x: str, y: str, bins: int = 4)
             "rate": rate.tolist()}
 
 
-def _limit_text(constraint: dict[str, Any]) -> str:
-    if "abs_max" in constraint:
-        target = constraint.get("target", 0.0)
-        return f"|{constraint['quantity']} − {target:g}| ≤ {constraint['abs_max']:g}" if target else \
-            f"|{constraint['quantity']}| ≤ {constraint['abs_max']:g}"
-    if "min" in constraint:
-        return f"{constraint['quantity']} ≥ {constraint['min']:g}"
-    if "max" in constraint:
-        return f"{constraint['quantity']} ≤ {constraint['max']:g}"
-    return str(constraint)
-
-
 def failed_rollout_rows(results: Sequence[RolloutResult], spec: dict[str, Any], ledger: str, campaign_id: int,
                         limit: int) -> list[dict[str, Any]]:
     """Each failed rollout (up to ``limit``): ζ, what failed with value and limit, the replay command."""
-    constraints = {c["name"]: c for c in spec.get("constraints", [])}
+    constraints = {c.name: c for c in parse_spec(spec.get("name", "recorded spec"), spec["constraints"]).constraints}
     params = varying_parameters(results)
     rows = []
     for r in [r for r in results if not r.safe][:limit]:
@@ -125,10 +114,10 @@ def failed_rollout_rows(results: Sequence[RolloutResult], spec: dict[str, Any], 
         for name, ok in r.flags.items():
             if ok:
                 continue
-            c = constraints.get(name, {"quantity": name})
-            value = r.record.get(c.get("quantity", name))
+            c = constraints[name]
+            value = r.record.get(c.quantity)
             shown = "no value (no touchdown)" if value is None else f"{value:.4g}"
-            violated.append(f"{name}: {c.get('quantity', name)} = {shown}, needs {_limit_text(c)}")
+            violated.append(f"{name}: {c.quantity} = {shown}, needs {c.text()}")
         if violated and all(v is None for v in r.record.values()):
             violated = [f"no touchdown before the episode ended: all {len(violated)} constraints unmet"]
         rows.append({"index": r.index, "seed": r.seed, "end reason": r.end_reason,
