@@ -16,13 +16,16 @@ import sqlite3
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
+
+if TYPE_CHECKING:
+    from clearance.stats.rules import BayesianRule
 
 FORMAT = "clearance-ledger"
 
@@ -131,6 +134,24 @@ class Campaign:
     @property
     def controller_name(self) -> str:
         return str(self.controller.get("name", "?"))
+
+    def decision_rule(self) -> BayesianRule:
+        """The rule the campaign was decided by, from its recorded ``rule.describe()``."""
+        # Imported here: the statistics core loads scipy, which a CLI start need not pay for.
+        from clearance.stats.rules import BayesianRule, rule_from_description
+
+        rule = rule_from_description(self.rule)
+        if not isinstance(rule, BayesianRule):
+            raise LedgerError(expected(f"campaign {self.id} decided by the bayes rule", self.rule.get("rule")))
+        return rule
+
+    def used(self, results: Iterable[RolloutResult]) -> list[RolloutResult]:
+        """The rollouts its decision used: indices below the summary's ``trials`` (rollouts past a
+        sequential campaign's stopping time are computed, not used); all of them before the
+        campaign has a summary."""
+        results = list(results)
+        n_used = (self.summary or {}).get("trials") or len(results)
+        return [r for r in results if r.index < n_used]
 
 
 class Ledger:

@@ -18,7 +18,7 @@ from clearance.evidence.ledger import Campaign, Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.report import figures
 from clearance._format import fmt_prob
-from clearance.stats import BayesianRule, BetaPrior, approval_boundary, predictive_probability, run_sequential
+from clearance.stats import BayesianRule, approval_boundary, predictive_probability, run_sequential
 from clearance.study import failures
 
 CSS = """
@@ -60,12 +60,6 @@ def _fmt(v: Any) -> str:
     if v is None:
         return "—"
     return str(v)
-
-
-def rule_of(campaign: Campaign) -> BayesianRule:
-    r = campaign.rule
-    return BayesianRule(r["p0"], r["tau_accept"], r["tau_reject"], BetaPrior(r["prior_alpha"], r["prior_beta"]),
-                        r["min_rollouts"], r["max_rollouts"])
 
 
 def _audit_text(audit: dict | None) -> str:
@@ -200,10 +194,8 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: dict
     """The report of a campaign; ``stills`` maps failed rollout indices to a PNG of their last frame."""
     campaign = ledger.campaign(campaign_id)
     results = list(ledger.rollouts(campaign.id))
-    rule = rule_of(campaign)
-    summary = campaign.summary or {}
-    n_used = summary.get("trials") or len(results)
-    used = [r for r in results if r.index < n_used]
+    rule = campaign.decision_rule()
+    used = campaign.used(results)
     s = sum(int(r.safe) for r in used)
     decision = campaign.decision or "continue"
     name = campaign.controller_name

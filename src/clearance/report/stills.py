@@ -27,8 +27,7 @@ def failure_stills(ledger_path: str | Path, campaign_id: int | None, count: int)
         campaign = ledger.campaign(campaign_id)
         if runs_user_code(campaign.controller.get("spec", ""), trust_model_code=False):
             return {}
-        n_used = (campaign.summary or {}).get("trials")
-        failed = [r.index for r in ledger.rollouts(campaign.id) if not r.safe and (n_used is None or r.index < n_used)]
+        failed = [r.index for r in campaign.used(ledger.rollouts(campaign.id)) if not r.safe]
     out: dict[int, bytes] = {}
     for index in failed[:count]:
         try:

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import InvalidInputError, expected
-from clearance.evidence.ledger import Campaign, Ledger, existing_ledger
-from clearance.stats import BayesianRule, BetaPrior, probability_best
+from clearance.evidence.ledger import Ledger, existing_ledger
+from clearance.stats import probability_best
 
 
 @dataclass(frozen=True)
@@ -35,19 +35,11 @@ class CampaignRef:
         return cls(Path(text), None)
 
 
-def _rule(campaign: Campaign) -> BayesianRule:
-    r = campaign.rule
-    return BayesianRule(r["p0"], r["tau_accept"], r["tau_reject"], BetaPrior(r["prior_alpha"], r["prior_beta"]),
-                        r["min_rollouts"], r["max_rollouts"])
-
-
 def _row(ref: CampaignRef, ledger: Ledger) -> dict[str, Any]:
     campaign = ledger.campaign(ref.campaign_id)
-    results = list(ledger.rollouts(campaign.id))
-    n_used = (campaign.summary or {}).get("trials") or len(results)
-    used = [r for r in results if r.index < n_used]
+    used = campaign.used(ledger.rollouts(campaign.id))
     s = sum(int(r.safe) for r in used)
-    rule = _rule(campaign)
+    rule = campaign.decision_rule()
     post = rule.prior.update(s, len(used))
     lo, hi = post.credible_interval(0.95)
     names = list(used[0].flags) if used else []
