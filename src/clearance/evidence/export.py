@@ -51,14 +51,16 @@ def export_campaign(ledger: Ledger, campaign_id: int, out: str | Path) -> Path:
     elif out.suffix == ".parquet":
         _write_parquet(out, rows, campaign_id)
     else:
-        columns: list[str] = []
-        for row in rows:
-            columns.extend(k for k in row if k not in columns)
         with open(out, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=columns)
+            w = csv.DictWriter(fh, fieldnames=_columns(rows))
             w.writeheader()
             w.writerows(rows)
     return out
+
+
+def _columns(rows: list[dict[str, Any]]) -> list[str]:
+    """Every column any row has, in order of first appearance (rows of errored rollouts lack some)."""
+    return list(dict.fromkeys(k for row in rows for k in row))
 
 
 def _import_pyarrow() -> Any:
@@ -69,11 +71,8 @@ def _write_parquet(out: Path, rows: list[dict[str, Any]], campaign_id: int) -> N
     pa = _import_pyarrow()
     import pyarrow.parquet as pq
 
-    columns: list[str] = []
-    for row in rows:
-        columns.extend(k for k in row if k not in columns)
     # Column by column: a ζ parameter may be a bool in one preset and a number in another.
-    arrays = {c: [row.get(c) for row in rows] for c in columns}
+    arrays = {c: [row.get(c) for row in rows] for c in _columns(rows)}
     table = pa.table({c: _column(pa, v) for c, v in arrays.items()},
                      metadata={"clearance.campaign_id": str(campaign_id)})
     pq.write_table(table, out)
