@@ -167,13 +167,13 @@ def cmd_oc(args: argparse.Namespace) -> int:
     rows = []
     for k, (p, a, r, u, e) in enumerate(zip(oc.p, oc.approve, oc.reject, oc.undecided, oc.expected_rollouts)):
         row: dict[str, Any] = {"p": float(p), "approve": float(a), "reject": float(r), "undecided": float(u),
-               "expected_rollouts": float(e), "saving": 1.0 - float(e) / horizon}
+                               "expected_rollouts": float(e), "saving": 1.0 - float(e) / horizon}
         if args.stopping_time:
             # The law of the stopping time N_π: P(N_π = n) for n = 1 … N_max.
             row["stopping_time_pmf"] = [float(x) for x in oc.stopping_time_pmf[k, 1:]]
         rows.append(row)
     payload: dict[str, Any] = {"rule": rule.describe(), "false_approval_rate": far, "false_approval": fa,
-               "saving_horizon": horizon, "rows": rows}
+                               "saving_horizon": horizon, "rows": rows}
 
     def table() -> None:
         from rich.table import Table

@@ -18,6 +18,8 @@ def compare_html(rows: list[dict[str, Any]]) -> str:
               "P(p ≥ p0)": fmt_prob(r["approval_probability"]), "P(best)": fmt_prob(r["probability_best"])}
              for r in rows]
     names = sorted({c for r in rows for c in r["constraint_pass_rates"]})
+    posteriors = {f"{r['controller']} (campaign {r['campaign_id']})": (r["posterior_alpha"], r["posterior_beta"])
+                  for r in rows}
     passes = [{"controller": f"{r['controller']} ({r['campaign_id']})",
                **{c: r["constraint_pass_rates"].get(c) for c in names}} for r in rows]
     return "\n".join([
@@ -26,7 +28,8 @@ def compare_html(rows: list[dict[str, Any]]) -> str:
         f"<h1>{len(rows)} campaigns side by side</h1>",
         "<p class='note'>Ranked by P(p ≥ p0), then P(best) (the posterior probability of the highest capability of "
         "this set), then the posterior mean.</p>",
-        _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(figures.posteriors({f"{r['controller']} (campaign {r['campaign_id']})": (r["posterior_alpha"], r["posterior_beta"]) for r in rows}, rows[0]["p0"])), "posteriors"),
+        _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(figures.posteriors(posteriors, rows[0]["p0"])),
+                                                   "posteriors"),
         "<h2>Per-constraint pass rates</h2>", _table(passes, ["controller", *names]), "</body></html>"])
 
 
@@ -34,4 +37,3 @@ def write_compare(rows: list[dict[str, Any]], out: str | Path) -> Path:
     out = Path(out)
     out.write_text(compare_html(rows), encoding="utf-8")
     return out
-

@@ -56,7 +56,8 @@ def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequen
     return ax
 
 
-def posterior_density(alpha: float, beta: float, p0: float, ax: Axes | None = None, prior: tuple[float, float] = (1.0, 1.0)) -> Axes:
+def posterior_density(alpha: float, beta: float, p0: float, ax: Axes | None = None,
+                      prior: tuple[float, float] = (1.0, 1.0)) -> Axes:
     """Posterior Beta(α, β) density with p0 and the approval mass shaded."""
     from scipy import stats
 
@@ -78,15 +79,21 @@ def posteriors(posteriors: Mapping[str, tuple[float, float]], p0: float, ax: Axe
     """Several Beta(α, β) posteriors on one axis with p0 (clearance compare)."""
     from scipy import stats
 
-    ax = _ax(ax, figsize=(7.5, 4.2))
     lo = max(0.0, min(min(stats.beta.ppf(1e-3, a, b) for a, b in posteriors.values()), p0) - 0.03)
     p = np.linspace(lo, 1.0, 600)
-    for i, (name, (a, b)) in enumerate(posteriors.items()):
-        ax.plot(p, stats.beta.pdf(p, a, b), color=COLORS[i % len(COLORS)], label=name)
+    densities = {name: stats.beta.pdf(p, a, b) for name, (a, b) in posteriors.items()}
+    return _curves(_ax(ax, figsize=(7.5, 4.2)), p, densities, p0, "capability p", "posterior density", 7)
+
+
+def _curves(ax: Axes, x: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, xlabel: str, ylabel: str,
+            legend_size: int) -> Axes:
+    """Curves over p in the palette's order, with the dashed p0 line."""
+    for i, (name, y) in enumerate(curves.items()):
+        ax.plot(x, y, color=COLORS[i % len(COLORS)], label=name)
     ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
-    ax.set_xlabel("capability p")
-    ax.set_ylabel("posterior density")
-    ax.legend(fontsize=7)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=legend_size)
     ax.grid(alpha=0.3)
     return ax
 
@@ -110,7 +117,8 @@ def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax: Axes | Non
     return ax
 
 
-def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, Sequence[bool]], ax: Axes | None = None) -> Axes:
+def reward_vs_safety(rewards: Mapping[str, Sequence[float]], safe: Mapping[str, Sequence[bool]],
+                     ax: Axes | None = None) -> Axes:
     """Episode reward of safe and unsafe rollouts per controller (fig:reward_reliability)."""
     ax = _ax(ax, figsize=(7.5, 4.0))
     names = list(rewards)
@@ -168,15 +176,7 @@ def capability_by_run(runs: Mapping[str, Sequence[tuple[float, float]]], p0: flo
 
 def oc_curves(p: np.ndarray, curves: Mapping[str, np.ndarray], p0: float, ax: Axes | None = None) -> Axes:
     """P(approve | p) for several rules; p shape (P,), each curve shape (P,)."""
-    ax = _ax(ax)
-    for i, (name, y) in enumerate(curves.items()):
-        ax.plot(p, y, color=COLORS[i % len(COLORS)], label=name)
-    ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
-    ax.set_xlabel("true capability p")
-    ax.set_ylabel("P(approve | p)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return ax
+    return _curves(_ax(ax), p, curves, p0, "true capability p", "P(approve | p)", 8)
 
 
 def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, axes: Any = None) -> Any:
@@ -186,15 +186,21 @@ def conditional_capability(panels: Mapping[str, Sequence[Mapping[str, float]]], 
         fig, axes = plt.subplots(1, k, figsize=(3.0 * k, 3.2), constrained_layout=True, sharey=True)
         axes = np.atleast_1d(axes)
     for ax, (name, rows) in zip(axes, panels.items()):
-        mids = [(r["lo"] + r["hi"]) / 2 for r in rows]
-        mean = np.array([r["mean"] for r in rows])
-        err = np.array([[r["mean"] - r["ci_lo"] for r in rows], [r["ci_hi"] - r["mean"] for r in rows]])
-        ax.errorbar(mids, mean, yerr=err, marker="o", capsize=3)
+        _binned(ax, rows, marker="o", capsize=3)
         ax.axhline(p0, color="black", ls="--", lw=1)
         ax.set_xlabel(name)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("posterior safe rate (95 % CI)")
     return axes
+
+
+def _binned(ax: Axes, rows: Sequence[Mapping[str, float]], **style: Any) -> tuple[list[float], np.ndarray]:
+    """The posterior mean per bin at the bin's centre, with its 95 % interval as error bars."""
+    mids = [(r["lo"] + r["hi"]) / 2 for r in rows]
+    mean = np.array([r["mean"] for r in rows])
+    err = np.array([[r["mean"] - r["ci_lo"] for r in rows], [r["ci_hi"] - r["mean"] for r in rows]])
+    ax.errorbar(mids, mean, yerr=err, **style)
+    return mids, mean
 
 
 def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: float, columns: int = 4) -> Figure:
@@ -206,10 +212,7 @@ def failure_panels(panels: Mapping[str, Sequence[Mapping[str, float]]], p0: floa
                              constrained_layout=True, sharey=True, squeeze=False)
     flat = axes.ravel()
     for ax, (name, bins) in zip(flat, panels.items()):
-        mids = [(r["lo"] + r["hi"]) / 2 for r in bins]
-        mean = np.array([r["mean"] for r in bins])
-        err = np.array([[r["mean"] - r["ci_lo"] for r in bins], [r["ci_hi"] - r["mean"] for r in bins]])
-        ax.errorbar(mids, mean, yerr=err, marker="o", ms=4, capsize=3, lw=1.2)
+        mids, mean = _binned(ax, bins, marker="o", ms=4, capsize=3, lw=1.2)
         for x, m, r in zip(mids, mean, bins):
             if r.get("failures"):
                 ax.annotate(f"{int(r['failures'])}✗", (x, m), textcoords="offset points", xytext=(0, -11),

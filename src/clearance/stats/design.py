@@ -199,7 +199,8 @@ class _Best:
     closest: Design | None = None
     gap: tuple = ()
 
-    def offer(self, rule_of: Callable[[int, int], BayesianRule], far: np.ndarray, pw: np.ndarray, en0: np.ndarray, en1: np.ndarray) -> None:
+    def offer(self, rule_of: Callable[[int, int], BayesianRule], far: np.ndarray, pw: np.ndarray, en0: np.ndarray,
+              en1: np.ndarray) -> None:
         """Consider every (candidate, N_max) of one batch; arrays have shape (C, budget + 1)."""
         req = self.req
         ok = (far <= req.alpha) & (pw >= req.power)

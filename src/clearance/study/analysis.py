@@ -49,7 +49,8 @@ OC_POINTS = (0.90, 0.93, 0.95, 0.97, 0.99)
 OC_GRID = np.linspace(0.85, 1.0, 151)
 
 
-def outcome_rows(evidence: Sequence[ControllerEvidence], p0: float) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def outcome_rows(evidence: Sequence[ControllerEvidence], p0: float
+                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Per checkpoint: the sequential outcome beside the paper's, and the fixed-N empirical and
     Bayesian decisions judged against the reference capability ("right", "wrong", "undecided")."""
     seq_rows, summary_rows = [], []

@@ -37,7 +37,8 @@ class _LogProgress(_NullProgress):
         now = time.perf_counter()
         if now - self._last >= self.period:
             self._last = now
-            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", file=sys.stderr, flush=True)
+            print(f"{time.strftime('%H:%M:%S')} {self.algo} {completed}/{self.total} {info}", file=sys.stderr,
+                  flush=True)
 
 
 def progress_display(show: bool, cfg: Any) -> Any:

@@ -333,7 +333,8 @@ def _new_model(algo_cls: Any, cfg: TrainConfig, hp: dict[str, Any], vec: Any) ->
                     policy_kwargs={"net_arch": net_arch, "activation_fn": act}, **hp)
 
 
-def _multipliers(cfg: TrainConfig, spec: SafetySpec, existing: dict[str, Any] | None, run_dir: Path) -> Multipliers | None:
+def _multipliers(cfg: TrainConfig, spec: SafetySpec, existing: dict[str, Any] | None, run_dir: Path
+                 ) -> Multipliers | None:
     """The Lagrange multipliers of a lagrangian run, restored from the newest snapshot on resume."""
     if cfg.objective != "lagrangian":
         return None
