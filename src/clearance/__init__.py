@@ -9,8 +9,10 @@ nothing here imports gymnasium or torch until it is used. The public API::
     clearance.run_sequential(rule, outcomes)                 -> decision, stopping time, q_n
     clearance.operating_characteristics(rule, p)            (exact; monte_carlo_… to check it)
     clearance.design_rule(clearance.DesignRequirements(...))
+    clearance.optimal_test(p0, alpha, p1, power, max_rollouts)  -> the optimal boundary test
+    clearance.separation(p0, alpha, power, rollouts)        -> the smallest p1 a budget separates
     clearance.BayesianRule and the comparators (EmpiricalRule, ClopperPearsonRule, SPRTRule,
-    SuccessRunRule), clearance.BetaPrior, clearance.Decision
+    SuccessRunRule), clearance.BoundaryRule, clearance.BetaPrior, clearance.Decision
 
 Errors are :class:`ClearanceError` subclasses; each maps to one CLI exit code.
 """
@@ -39,12 +41,13 @@ _LAZY = {
     "BayesianRule": "clearance.stats.rules", "Decision": "clearance.stats.rules",
     "DecisionRule": "clearance.stats.rules", "EmpiricalRule": "clearance.stats.rules",
     "ClopperPearsonRule": "clearance.stats.rules", "SuccessRunRule": "clearance.stats.rules",
-    "SPRTRule": "clearance.stats.rules",
+    "SPRTRule": "clearance.stats.rules", "BoundaryRule": "clearance.stats.rules",
     "run_sequential": "clearance.stats.sequential", "approval_boundary": "clearance.stats.boundary",
     "operating_characteristics": "clearance.stats.operating", "false_approval_rate": "clearance.stats.operating",
     "monte_carlo_operating_characteristics": "clearance.stats.operating",
     "design_rule": "clearance.stats.design", "DesignRequirements": "clearance.stats.design",
     "calibrate_tau_accept": "clearance.stats.design",
+    "optimal_test": "clearance.stats.optimal", "separation": "clearance.stats.separation",
     "predictive_probability": "clearance.stats.predictive", "probability_best": "clearance.stats.ranking",
     "plan_campaign": "clearance.stats.planning", "smallest_max_rollouts": "clearance.stats.planning",
 }

@@ -14,6 +14,7 @@ from clearance.stats.design import (
     design_rule,
     fixed_n_test,
 )
+from clearance.stats.optimal import OptimalDesign, optimal_test
 from clearance.stats.operating import (
     OperatingCharacteristics,
     false_approval_rate,
@@ -22,12 +23,14 @@ from clearance.stats.operating import (
 )
 from clearance.stats.planning import CampaignPlan, plan_campaign, smallest_max_rollouts
 from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk, posterior
+from clearance.stats.separation import Separation, separation
 from clearance.stats.predictive import PredictiveProbability, predictive_probability
 from clearance.stats.ranking import probability_best
 from clearance.stats.rules import (
     RULE_NAMES,
     RULES,
     BayesianRule,
+    BoundaryRule,
     ClopperPearsonRule,
     Decision,
     DecisionRule,
@@ -46,6 +49,7 @@ __all__ = [
     "ApprovalBoundary",
     "BayesianRule",
     "BetaPrior",
+    "BoundaryRule",
     "CampaignPlan",
     "ClopperPearsonRule",
     "Decision",
@@ -56,10 +60,12 @@ __all__ = [
     "EmpiricalRule",
     "FixedNTest",
     "OperatingCharacteristics",
+    "OptimalDesign",
     "Posterior",
     "PredictiveProbability",
     "posterior",
     "SPRTRule",
+    "Separation",
     "SequentialResult",
     "SequentialStep",
     "SuccessRunRule",
@@ -73,11 +79,13 @@ __all__ = [
     "fixed_n_test",
     "monte_carlo_operating_characteristics",
     "operating_characteristics",
+    "optimal_test",
     "plan_campaign",
     "predictive_probability",
     "probability_best",
     "rule_from_description",
     "run_sequential",
+    "separation",
     "smallest_max_rollouts",
     "success_run_length",
 ]

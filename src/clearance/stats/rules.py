@@ -11,6 +11,7 @@ all of them.
 - :class:`ClopperPearsonRule` — one-sided exact lower bound ≥ p0 at a fixed N.
 - :class:`SuccessRunRule` — zero-failure demonstration, n = ⌈ln(1−C)/ln R⌉.
 - :class:`SPRTRule` — Wald's sequential probability ratio test, truncated at N_max.
+- :class:`BoundaryRule` — a table of failure boundaries a(n), r(n) (the optimal test's form).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import enum
 import functools
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -447,9 +448,96 @@ class SPRTRule(DecisionRule):
                 "min_rollouts": self.min_rollouts, "max_rollouts": self.max_rollouts}
 
 
+class BoundaryRule(DecisionRule):
+    """A boundary table: approve when F_n ≤ a(n), reject when F_n ≥ r(n), for n = 1 … N_max.
+
+    F_n = n − S_n is the number of unsafe rollouts. ``approve_max_failures[n − 1]`` is a(n)
+    (−1: no approval at n), ``reject_min_failures[n − 1]`` is r(n) (n + 1: no rejection at
+    n). ``clearance design --family optimal`` writes such tables (``optimal.py``); p0 (and,
+    when given, the α, p1 and power it was designed for) are recorded with it, and the
+    prior is only for reporting q_n: the table alone decides.
+
+    >>> rule = BoundaryRule(0.95, approve_max_failures=[-1, -1, 0], reject_min_failures=[2, 1, 1])
+    >>> rule.decide(successes=3, trials=3).value, rule.decide(successes=1, trials=2).value
+    ('approve', 'reject')
+    """
+
+    name = "boundary"
+
+    def __init__(self, p0: float, approve_max_failures: Sequence[int], reject_min_failures: Sequence[int],
+                 max_rollouts: int | None = None, alpha: float | None = None, p1: float | None = None,
+                 power: float | None = None, prior: BetaPrior | None = None) -> None:
+        self.p0 = check_open_unit("p0", p0)
+        self.approve_max_failures = _boundary_row("approve_max_failures", approve_max_failures)
+        self.reject_min_failures = _boundary_row("reject_min_failures", reject_min_failures)
+        big_n = len(self.approve_max_failures)
+        if len(self.reject_min_failures) != big_n:
+            raise InvalidInputError(expected(f"reject_min_failures of length {big_n} (as approve_max_failures)",
+                                             len(self.reject_min_failures)))
+        if max_rollouts is not None and check_count("max rollouts", max_rollouts, minimum=1) != big_n:
+            raise InvalidInputError(expected(f"max_rollouts = {big_n}, the length of the boundary rows",
+                                             max_rollouts))
+        self.max_rollouts = _check_horizon(1, big_n)[1]
+        n = np.arange(1, big_n + 1)
+        a, r = np.array(self.approve_max_failures), np.array(self.reject_min_failures)
+        for name, bad, allowed in (("approve_max_failures", (a < -1) | (a > n), "−1 … n"),
+                                   ("reject_min_failures", (r < 0) | (r > n + 1), "0 … n + 1"),
+                                   ("a(n) < r(n)", a >= r, "a(n) < r(n)")):
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise InvalidInputError(expected(f"{name} in {allowed} at every n",
+                                                 f"a({i + 1}) = {a[i]}, r({i + 1}) = {r[i]}"))
+        self._approve, self._reject = np.concatenate([[-1], a]), np.concatenate([[1], r])
+        deciding = np.flatnonzero((a >= 0) | (r <= n))
+        self.min_rollouts = int(deciding[0]) + 1 if deciding.size else big_n
+        self.design = {k: v for k, v in (("alpha", alpha), ("p1", p1), ("power", power)) if v is not None}
+        for k, v in self.design.items():
+            check_open_unit(k, v)
+        self.alpha, self.p1, self.power = alpha, p1, power
+        self.prior = prior if prior is not None else BetaPrior()
+
+    def approval_probability_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+        return approval_probability_array(successes, trials, self.p0, self.prior)
+
+    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+        trials = np.asarray(trials)
+        failures = trials - np.asarray(successes)
+        code = np.where(failures <= self._approve[trials], APPROVE_CODE,
+                        np.where(failures >= self._reject[trials], REJECT_CODE, CONTINUE_CODE))
+        return code.astype(np.int8)
+
+    def statistic(self, successes: int, trials: int) -> float:
+        return float(self.approval_probability_array(np.array(trials), np.array(successes)))
+
+    def parameters(self) -> dict[str, Any]:
+        return {"p0": self.p0, "max_rollouts": self.max_rollouts,
+                "approve_max_failures": list(self.approve_max_failures),
+                "reject_min_failures": list(self.reject_min_failures), **self.design,
+                "prior_alpha": self.prior.alpha, "prior_beta": self.prior.beta}
+
+    @classmethod
+    def from_parameters(cls, params: dict[str, Any]) -> BoundaryRule:
+        params = dict(params)
+        prior = BetaPrior(params.pop("prior_alpha", 1.0), params.pop("prior_beta", 1.0))
+        try:
+            return cls(prior=prior, **params)
+        except TypeError:
+            raise InvalidInputError(expected("the boundary rule's parameters", sorted(params))) from None
+
+    def __hash__(self) -> int:
+        return hash((self.p0, self.approve_max_failures, self.reject_min_failures, self.prior.alpha,
+                     self.prior.beta, tuple(sorted(self.design.items()))))
+
+
+def _boundary_row(name: str, values: object) -> tuple[int, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
+        raise InvalidInputError(expected(f"{name} to be a non-empty list of integers", values))
+    return tuple(check_count(name, v, minimum=-1) for v in values)
+
+
 #: The rule registry: name → class (its ``from_parameters`` rebuilds a described rule).
 RULES: dict[str, type[DecisionRule]] = {
-    cls.name: cls for cls in (BayesianRule, EmpiricalRule, ClopperPearsonRule, SuccessRunRule, SPRTRule)}
+    cls.name: cls for cls in (BayesianRule, EmpiricalRule, ClopperPearsonRule, SuccessRunRule, SPRTRule, BoundaryRule)}
 RULE_NAMES = tuple(RULES)
 
 
