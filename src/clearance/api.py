@@ -30,7 +30,7 @@ from clearance.policies.base import LoadedController, sha256_text
 from clearance.policies.loader import as_controller, load_controller
 from clearance.rollout.backend import Backend
 from clearance.safety import SafetySpec, load_spec_toml
-from clearance.stats import BayesianRule, BetaPrior, Posterior
+from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule
 
 #: Keys of the JSON verdict left out unless asked for (they grow with the campaign).
 PER_ROLLOUT_KEYS = ("trajectory", "seeds")
@@ -66,7 +66,7 @@ class Verdict:
     _payload: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @classmethod
-    def from_summary(cls, summary: CampaignSummary, rule: BayesianRule) -> Verdict:
+    def from_summary(cls, summary: CampaignSummary, rule: PosteriorRule) -> Verdict:
         p = summary.payload
         return cls(decision=p["decision"], successes=p["successes"], trials=p["trials"],
                    approval_probability=p["approval_probability"], false_approval_risk=p["false_approval_risk"],
@@ -106,18 +106,24 @@ def _spec(domain: Domain, spec: str | Path | SafetySpec | None) -> SafetySpec:
     return spec if isinstance(spec, SafetySpec) else load_spec_toml(spec)
 
 
-def _rule(rule: str | Path | BayesianRule | None, min_rollouts: int | None, max_rollouts: int | None) -> BayesianRule:
+def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max_rollouts: int | None
+          ) -> PosteriorRule:
     given: Any = rule
     if isinstance(rule, (str, Path)):
         from clearance.rulefile import load_rule_file
 
         given = load_rule_file(rule)[0]
-    if given is not None and not isinstance(given, BayesianRule):
-        raise InvalidInputError(expected("a BayesianRule (or a bayes rule file) for a validation campaign",
-                                         type(given).__name__))
+    if given is not None and not isinstance(given, PosteriorRule):
+        raise InvalidInputError(expected("a BayesianRule or BoundaryRule (or their rule file) for a validation "
+                                         "campaign", type(given).__name__))
     base = given or BayesianRule()
     if min_rollouts is None and max_rollouts is None:
         return base
+    if isinstance(base, BoundaryRule):  # its rows are the design: N_min and N_max come with them
+        raise InvalidInputError(expected("no min_rollouts / max_rollouts with a boundary table (its rows set both)",
+                                         {"min_rollouts": min_rollouts, "max_rollouts": max_rollouts}))
+    if not isinstance(base, BayesianRule):  # pragma: no cover - PosteriorRule has these two kinds
+        raise InvalidInputError(expected("a bayes rule", base.name))
     return BayesianRule(p0=base.p0, tau_accept=base.tau_accept, tau_reject=base.tau_reject,
                         prior=BetaPrior(base.prior.alpha, base.prior.beta),
                         min_rollouts=base.min_rollouts if min_rollouts is None else min_rollouts,
@@ -240,7 +246,7 @@ def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
         domain: a domain name, ``module:factory``, or a Domain object.
         conditions: a preset name, a TOML file, or a ConditionDistribution.
         spec: None (the domain's default safety spec), a TOML file, or a SafetySpec.
-        rule: None (the paper's rule), a BayesianRule, or a rule file from ``clearance design``.
+        rule: None (the paper's rule), a BayesianRule, a BoundaryRule, or a rule file from ``clearance design``.
         seed: the campaign's master seed; rollout i draws from SeedSequence(seed, spawn_key=(i,)).
         fixed: run all N_max rollouts and decide once (else stop at the sequential stopping time).
         max_rollouts, min_rollouts: override the rule's N_max and N_min.

@@ -29,7 +29,7 @@ from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
-from clearance.stats import BayesianRule, Decision, run_sequential
+from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.sequential import stops
 
 ON_ERROR = ("fail", "abort")
@@ -41,7 +41,7 @@ class CampaignSettings:
     controller: LoadedController
     conditions: ConditionDistribution
     spec: SafetySpec
-    rule: BayesianRule
+    rule: PosteriorRule
     master_seed: int = 0
     fixed: bool = False
     workers: int | None = None
@@ -287,7 +287,7 @@ def ledger_path_is_memory(ledger: Ledger) -> bool:
 class _OrderedEvidence:
     """Re-orders results by index and advances the decision over the contiguous prefix."""
 
-    def __init__(self, rule: BayesianRule, fixed: bool, known: dict[int, RolloutResult]) -> None:
+    def __init__(self, rule: PosteriorRule, fixed: bool, known: dict[int, RolloutResult]) -> None:
         self.rule = rule
         self.fixed = fixed
         self.by_index: dict[int, RolloutResult] = {}

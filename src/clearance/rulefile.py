@@ -16,7 +16,15 @@
     ...
 
 Any rule of the registry can be written (``rule = "sprt"`` with its own parameters); the
-file is read with the same checks as the command-line options.
+file is read with the same checks as the command-line options. The rule's keys may also sit
+in a ``[rule]`` table (``[rule]`` then ``rule = "boundary"``, ``max_rollouts = …``). A boundary
+table (``clearance design --family optimal``) holds its two rows as arrays::
+
+    rule = "boundary"
+    p0 = 0.95
+    max_rollouts = 171
+    approve_max_failures = [-1, -1, …]   # a(n), n = 1 … N: approve when F_n ≤ a(n)
+    reject_min_failures = [2, 3, …]      # r(n): reject when F_n ≥ r(n)
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ from clearance.stats.rules import RULES, DecisionRule, rule_from_description
 
 #: Keys a rule file may hold besides its rule's parameters.
 EXTRA_KEYS = {"rule", "design"}
+#: Array items per line in a written rule file (a boundary table's rows are N long).
+_PER_LINE = 20
 
 
 def load_rule_file(path: str | Path) -> tuple[DecisionRule, dict[str, Any]]:
@@ -40,7 +50,7 @@ def load_rule_file(path: str | Path) -> tuple[DecisionRule, dict[str, Any]]:
     allowed = set(EXTRA_KEYS)
     for cls in RULES.values():
         allowed |= _parameter_names(cls)
-    data = read_toml(path, "rule", allowed)
+    data = _flattened(read_toml(path, "rule", allowed), allowed, path)
     design = data.pop("design", {})
     if not isinstance(design, dict):
         raise ConfigError(expected("[design] to be a table in the rule file", type(design).__name__))
@@ -48,6 +58,21 @@ def load_rule_file(path: str | Path) -> tuple[DecisionRule, dict[str, Any]]:
     if name not in RULES:
         raise ConfigError(expected(f"rule among {list(RULES)} in {path}", name))
     return rule_from_description(data), design
+
+
+def _flattened(data: dict[str, Any], allowed: set[str], path: Path) -> dict[str, Any]:
+    """The rule's keys at the top level, whether they were there or in a ``[rule]`` table."""
+    table = data.get("rule")
+    if not isinstance(table, dict):
+        return data
+    unknown = sorted(set(table) - (allowed - {"design"}))
+    if unknown:
+        raise ConfigError(expected(f"only rule parameters in the [rule] table of {path}", unknown[0]))
+    clash = sorted((set(table) - {"rule"}) & (set(data) - {"rule"}))
+    if clash:
+        raise ConfigError(expected(f"each rule parameter once in {path} (top level or [rule])", clash[0]))
+    rest = {k: v for k, v in data.items() if k != "rule"}
+    return {**rest, "rule": table.get("rule", "bayes"), **{k: v for k, v in table.items() if k != "rule"}}
 
 
 def _parameter_names(cls: type[DecisionRule]) -> set[str]:
@@ -69,12 +94,16 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, float):
         if not math.isfinite(value):
             raise ConfigError(expected("finite numbers in a rule file", value))
-        return repr(value)
+        return repr(float(value))  # a numpy float64 is a float whose repr names numpy
     if isinstance(value, str):
         escaped = value.replace("\\", "\\\\").replace('"', '\\"')
         return f'"{escaped}"'
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+        items = [_toml_value(v) for v in value]
+        if len(items) <= _PER_LINE:
+            return "[" + ", ".join(items) + "]"
+        lines = [", ".join(items[i:i + _PER_LINE]) for i in range(0, len(items), _PER_LINE)]
+        return "[\n    " + ",\n    ".join(lines) + ",\n]"
     raise ConfigError(expected("numbers, strings or lists in a rule file", type(value).__name__))
 
 

@@ -24,7 +24,7 @@ from clearance.errors import (
 if TYPE_CHECKING:
     from rich.console import Console
 
-    from clearance.stats import BayesianRule, DecisionRule
+    from clearance.stats import DecisionRule, PosteriorRule
 
 
 DECISION_EXIT = {"approve": EXIT_APPROVE, "reject": EXIT_REJECT, "continue": EXIT_CONTINUE}
@@ -130,13 +130,15 @@ def rule_file_rule(args: argparse.Namespace) -> DecisionRule | None:
     return load_rule_file(path)[0]
 
 
-def bayes_rule_from_args(args: argparse.Namespace) -> BayesianRule:
-    from clearance.stats import BayesianRule, BetaPrior
+def posterior_rule_from_args(args: argparse.Namespace) -> PosteriorRule:
+    """The paper's rule from the options, or the rule of ``--rule-file`` if it reports q_n
+    (a bayes rule or a boundary table): the rules a campaign and the posterior commands use."""
+    from clearance.stats import BayesianRule, BetaPrior, PosteriorRule
 
     from_file = rule_file_rule(args)
     if from_file is not None:
-        if not isinstance(from_file, BayesianRule):
-            raise InvalidInputError(expected("a bayes rule file for this command", from_file.name))
+        if not isinstance(from_file, PosteriorRule):
+            raise InvalidInputError(expected("a bayes or boundary rule file for this command", from_file.name))
         return from_file
     return BayesianRule(
         p0=rule_option(args, "p0"),
@@ -158,7 +160,7 @@ def rule_from_args(args: argparse.Namespace) -> DecisionRule:
     if from_file is not None:
         return from_file
     if name == "bayes":
-        return bayes_rule_from_args(args)
+        return posterior_rule_from_args(args)
     p0, n_max = rule_option(args, "p0"), rule_option(args, "max_rollouts")
     unused = [o for o in given_rule_options(args) if o not in RULE_OPTIONS_USED[name]]
     if unused:

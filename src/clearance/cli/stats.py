@@ -13,7 +13,7 @@ from clearance.cli.common import (
     int_arg,
     add_json_option,
     add_rule_options,
-    bayes_rule_from_args,
+    posterior_rule_from_args,
     console,
     decision_style,
     emit,
@@ -34,7 +34,7 @@ def cmd_posterior(args: argparse.Namespace) -> int:
     from clearance.stats._checks import check_counts
 
     s, n = check_counts(args.successes, args.trials)
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     # The posterior judges the evidence as it stands, so more than N_max trials is allowed.
     if n > rule.max_rollouts:
         rule = rule.with_max_rollouts(n)
@@ -56,8 +56,8 @@ def cmd_posterior(args: argparse.Namespace) -> int:
         "p0": rule.p0,
         "approval_probability": post.approval_probability(rule.p0),
         "false_approval_risk": post.false_approval_risk(rule.p0),
-        "tau_accept": rule.tau_accept,
-        "tau_reject": rule.tau_reject,
+        "tau_accept": getattr(rule, "tau_accept", None),  # None: a boundary table decides
+        "tau_reject": getattr(rule, "tau_reject", None),
         "min_rollouts": rule.min_rollouts,
         "decision": decision,
     }
@@ -87,7 +87,7 @@ def cmd_sequential(args: argparse.Namespace) -> int:
         outcomes = parse_outcomes(args.outcomes)
     else:
         outcomes = parse_outcomes(read_text_file(args.outcomes_file, "outcomes file"), "outcomes file")
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     result = run_sequential(rule, outcomes)
     decision = result.decision.value
     payload: dict[str, Any] = {
@@ -195,7 +195,7 @@ def cmd_oc(args: argparse.Namespace) -> int:
 def cmd_boundary(args: argparse.Namespace) -> int:
     from clearance.stats import approval_boundary
 
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     b = approval_boundary(rule, args.trials)
     rows: list[dict[str, Any]] = [
         {"successes": int(s), "approval_probability": float(q), "decision": d.value}
@@ -234,7 +234,7 @@ def cmd_boundary(args: argparse.Namespace) -> int:
 def cmd_predict(args: argparse.Namespace) -> int:
     from clearance.stats import predictive_probability
 
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     pp = predictive_probability(rule, args.successes, args.trials)
     payload: dict[str, Any] = {
         "rule": rule.describe(),
@@ -265,7 +265,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     from clearance.stats import plan_campaign, smallest_max_rollouts
 
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     plans = [plan_campaign(rule, p) for p in args.assume_p]
     payload: dict[str, Any] = {
         "rule": rule.describe(),

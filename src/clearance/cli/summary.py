@@ -25,14 +25,16 @@ def check_summary_target(path: Path) -> None:
 
 
 def summary_markdown(p: dict[str, Any]) -> str:
+    from clearance.stats.rules import rule_from_description
+
     rule = p["rule"]
+    thresholds = rule_from_description(rule).thresholds_text()  # type: ignore[attr-defined]
     decision = "INCONCLUSIVE (continue)" if p.get("inconclusive") else p["decision"].upper()
     lines = [
         f"### clearance: {decision} — {p['controller']['name']}",
         "",
         f"{p['domain']} under `{p['conditions']}`, spec `{p['spec']}`, {p['mode']} rule "
-        f"p0 = {rule['p0']:g}, τ_A = {rule['tau_accept']:g}, τ_R = {rule['tau_reject']:g}, "
-        f"N = {rule['min_rollouts']}–{rule['max_rollouts']}, seed {p['master_seed']}.",
+        f"p0 = {rule['p0']:g}, {thresholds}, seed {p['master_seed']}.",
         "",
         "| n | S | F | q = P(p ≥ p0) | false-approval risk | stopping time |",
         "|---|---|---|---|---|---|",

@@ -18,7 +18,7 @@ from clearance.cli.common import (
     int_arg,
     add_json_option,
     add_rule_options,
-    bayes_rule_from_args,
+    posterior_rule_from_args,
     console,
     console_err,
     decision_style,
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from clearance.policies.base import LoadedController
     from clearance.rollout.ray_backend import RayBackend
     from clearance.safety import SafetySpec
-    from clearance.stats import BayesianRule
+    from clearance.stats import BayesianRule, PosteriorRule
 
 
 def _load_campaign_inputs(args: argparse.Namespace
@@ -92,7 +92,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         check_new_output(Path(args.json_out), True, "--json-out file")
         if args.ledger and Path(args.json_out).resolve() == Path(args.ledger).resolve():
             raise InvalidInputError(expected("a --json-out path other than the ledger", args.json_out))
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     calibration = None
     if args.calibrate_alpha is not None:
         rule, calibration = calibrate(rule, args.calibrate_alpha)
@@ -121,11 +121,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return DECISION_EXIT[verdict.decision]
 
 
-def calibrate(rule: BayesianRule, alpha: float) -> tuple[BayesianRule, dict[str, Any]]:
+def calibrate(rule: PosteriorRule, alpha: float) -> tuple[BayesianRule, dict[str, Any]]:
     """``--calibrate-alpha``: the smallest τ_A whose exact false-approval rate is ≤ alpha."""
-    from clearance.stats import false_approval_rate
+    from clearance.stats import BayesianRule, false_approval_rate
     from clearance.stats.design import calibrate_tau_accept
 
+    if not isinstance(rule, BayesianRule):
+        raise InvalidInputError(expected("--calibrate-alpha with a bayes rule (a boundary table keeps the α it was "
+                                         "designed for)", f"a {rule.name} rule file"))
     calibrated = calibrate_tau_accept(rule, alpha)
     return calibrated, {"alpha": alpha, "given_tau_accept": rule.tau_accept,
                         "given_false_approval_rate": false_approval_rate(rule),
@@ -178,6 +181,8 @@ def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -
 def print_validation(p: dict[str, Any]) -> None:
     from rich.table import Table
 
+    from clearance.stats.rules import rule_from_description
+
     c = console()
     d = p["decision"]
     mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
@@ -196,8 +201,11 @@ def print_validation(p: dict[str, Any]) -> None:
     t.add_row("false-approval risk 1 − q", fmt_prob(risk, q))
     lo, hi = p["credible_interval"]
     t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
-    t.add_row("thresholds", f"τ_A = {p['rule']['tau_accept']:g}, τ_R = {p['rule']['tau_reject']:g}, "
-                            f"N_min = {p['rule']['min_rollouts']}, N_max = {p['rule']['max_rollouts']}")
+    rule = rule_from_description(p["rule"])
+    t.add_row("thresholds", rule.thresholds_text())  # type: ignore[attr-defined]
+    if rule.name == "boundary":
+        t.add_row("decided by", "the boundary table (F ≤ a(n) approves, F ≥ r(n) rejects); "
+                                "q is the posterior's summary of the evidence, not a threshold here")
     if "calibration" in p:
         cal = p["calibration"]
         t.add_row("calibrated τ_A", f"{cal['tau_accept']:.6g} (false-approval rate {fmt_prob(cal['false_approval_rate'])}"

@@ -15,7 +15,7 @@ from clearance.cli.common import (
     json_default,
     add_json_option,
     add_rule_options,
-    bayes_rule_from_args,
+    posterior_rule_from_args,
     console,
     console_err,
     emit,
@@ -96,7 +96,7 @@ def _checkpoint_validator(args: argparse.Namespace, cfg: TrainConfig) -> Clearan
 def cmd_study(args: argparse.Namespace) -> int:
     from clearance.study.protocol import StudyConfig, run_study
 
-    rule = bayes_rule_from_args(args)
+    rule = posterior_rule_from_args(args)
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
                       seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline))

@@ -25,7 +25,7 @@ from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, mi
 from clearance.evidence.records import RolloutResult
 
 if TYPE_CHECKING:
-    from clearance.stats.rules import BayesianRule
+    from clearance.stats.rules import PosteriorRule
 
 FORMAT = "clearance-ledger"
 
@@ -135,14 +135,14 @@ class Campaign:
     def controller_name(self) -> str:
         return str(self.controller.get("name", "?"))
 
-    def decision_rule(self) -> BayesianRule:
+    def decision_rule(self) -> PosteriorRule:
         """The rule the campaign was decided by, from its recorded ``rule.describe()``."""
         # Imported here: the statistics core loads scipy, which a CLI start need not pay for.
-        from clearance.stats.rules import BayesianRule, rule_from_description
+        from clearance.stats.rules import PosteriorRule, rule_from_description
 
         rule = rule_from_description(self.rule)
-        if not isinstance(rule, BayesianRule):
-            raise LedgerError(expected(f"campaign {self.id} decided by the bayes rule", self.rule.get("rule")))
+        if not isinstance(rule, PosteriorRule):
+            raise LedgerError(expected(f"campaign {self.id} decided by a bayes rule or a boundary table", self.rule.get("rule")))
         return rule
 
     def used(self, results: Iterable[RolloutResult]) -> list[RolloutResult]:

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from clearance.stats import BayesianRule, approval_boundary  # noqa: E402
+from clearance.stats import PosteriorRule, approval_boundary  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -31,7 +31,7 @@ def _ax(ax: Axes | None, figsize: tuple[float, float] = (6.4, 4.0)) -> Axes:
     return ax
 
 
-def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequence[float]]], rule: BayesianRule,
+def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequence[float]]], rule: PosteriorRule,
                           ax: Axes | None = None, log: bool = False, stopping_time: int | None = None) -> Axes:
     """q_n against n for each controller (fig:posterior_evolution); n and q of equal length.
 
@@ -41,8 +41,10 @@ def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequen
         ax.axvline(stopping_time, color="black", ls="-.", lw=1, label=f"sequential stop N_π = {stopping_time}")
     for i, (name, (n, q)) in enumerate(trajectories.items()):
         ax.plot(n, q, lw=1.6, color=COLORS[i % len(COLORS)], label=name)
-    ax.axhline(rule.tau_accept, color="green", ls="--", lw=1, label=f"τ_A = {rule.tau_accept:g}")
-    ax.axhline(rule.tau_reject, color="red", ls="--", lw=1, label=f"τ_R = {rule.tau_reject:g}")
+    taus = rule.q_thresholds()  # a boundary table decides on F, not on q: no q-level lines then
+    if taus is not None:
+        ax.axhline(taus[0], color="green", ls="--", lw=1, label=f"τ_A = {taus[0]:g}")
+        ax.axhline(taus[1], color="red", ls="--", lw=1, label=f"τ_R = {taus[1]:g}")
     ax.axvline(rule.min_rollouts, color="gray", ls=":", lw=1, label=f"N_min = {rule.min_rollouts}")
     ax.set_xlim(1, rule.max_rollouts)
     ax.set_ylim(-0.02, 1.02)
@@ -98,13 +100,15 @@ def _curves(ax: Axes, x: np.ndarray, curves: Mapping[str, np.ndarray], p0: float
     return ax
 
 
-def approval_boundary_plot(rule: BayesianRule, trials: int = 100, ax: Axes | None = None) -> Axes:
+def approval_boundary_plot(rule: PosteriorRule, trials: int = 100, ax: Axes | None = None) -> Axes:
     """q against S at n = trials (fig:approval_boundary), with the empirical rule's threshold."""
     ax = _ax(ax)
     b = approval_boundary(rule, trials)
     s = b.successes
     ax.plot(s / trials, b.statistic, marker=".", color=COLORS[0], label="q = P(p ≥ p0 | S, N)")
-    ax.axhline(rule.tau_accept, color="green", ls="--", lw=1, label=f"τ_A = {rule.tau_accept:g}")
+    taus = rule.q_thresholds()
+    if taus is not None:
+        ax.axhline(taus[0], color="green", ls="--", lw=1, label=f"τ_A = {taus[0]:g}")
     if b.min_successes_to_approve is not None:
         ax.axvline(b.min_successes_to_approve / trials, color="green", ls=":",
                    label=f"minimal S to approve = {b.min_successes_to_approve}")

@@ -18,7 +18,7 @@ from clearance.evidence.ledger import Campaign, Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.report import figures
 from clearance._format import fmt_prob
-from clearance.stats import BayesianRule, approval_boundary, predictive_probability, run_sequential
+from clearance.stats import PosteriorRule, approval_boundary, predictive_probability, run_sequential
 from clearance.study import failures
 
 CSS = """
@@ -71,7 +71,7 @@ def _audit_text(audit: dict | None) -> str:
     return f"{audit['at']}: FAILED, {len(bad)} differences in {n} re-simulated rows (first: {bad[0]})"
 
 
-def _banner(campaign: Campaign, rule: BayesianRule, s: int, n: int, decision: str) -> str:
+def _banner(campaign: Campaign, rule: PosteriorRule, s: int, n: int, decision: str) -> str:
     """The decision with the rule, n, S, q and what approval would need (approval_boundary, predict)."""
     post = rule.prior.update(s, n)
     q, risk = post.approval_probability(rule.p0), post.false_approval_risk(rule.p0)
@@ -89,12 +89,12 @@ def _banner(campaign: Campaign, rule: BayesianRule, s: int, n: int, decision: st
         next_step = f"approve would need ≥ {need} safe of {rule.max_rollouts} (here {s} of {n})"
     return (f"<div class='banner {e(decision)}'>{e(label)} — S = {s} of n = {n}, q = P(p ≥ {rule.p0:g} | evidence) = "
             f"{e(fmt_prob(q, risk))}, false-approval risk {e(fmt_prob(risk, q))}<br>"
-            f"<span style='font-weight:400;font-size:1rem'>rule: τ_A = {rule.tau_accept:g}, τ_R = {rule.tau_reject:g}, "
-            f"N = {rule.min_rollouts}–{rule.max_rollouts}, Beta({rule.prior.alpha:g}, {rule.prior.beta:g}) prior · "
+            f"<span style='font-weight:400;font-size:1rem'>rule: {e(rule.thresholds_text())}, "
+            f"Beta({rule.prior.alpha:g}, {rule.prior.beta:g}) prior · "
             f"{e(next_step)} · campaign {campaign.id}, {e(campaign.mode)}, status {e(campaign.status)}</span></div>")
 
 
-def _evidence(ledger: Ledger, campaign: Campaign, rule: BayesianRule, used: list[RolloutResult],
+def _evidence(ledger: Ledger, campaign: Campaign, rule: PosteriorRule, used: list[RolloutResult],
               results: list[RolloutResult]) -> str:
     s = sum(r.safe for r in used)
     post = rule.prior.update(s, len(used))
@@ -107,8 +107,8 @@ def _evidence(ledger: Ledger, campaign: Campaign, rule: BayesianRule, used: list
         {"quantity": "prior", "value": f"Beta({rule.prior.alpha:g}, {rule.prior.beta:g})"},
         {"quantity": "posterior", "value": f"Beta({post.alpha:g}, {post.beta:g})"},
         {"quantity": "95 % credible interval", "value": f"[{ci[0]:.4f}, {ci[1]:.4f}]"},
-        {"quantity": "p0, τ_A, τ_R", "value": f"{rule.p0:g}, {rule.tau_accept:g}, {rule.tau_reject:g}"},
-        {"quantity": "N_min, N_max", "value": f"{rule.min_rollouts}, {rule.max_rollouts}"},
+        {"quantity": "p0", "value": f"{rule.p0:g}"},
+        {"quantity": "rule", "value": rule.thresholds_text()},
         {"quantity": "stopping time N_π", "value": campaign.stopping_time},
         {"quantity": "master seed", "value": campaign.master_seed},
         {"quantity": "rollouts in the ledger", "value": len(results)},
@@ -123,7 +123,7 @@ def _evidence(ledger: Ledger, campaign: Campaign, rule: BayesianRule, used: list
     return "<h2>Evidence</h2>" + _table(rows)
 
 
-def _trajectory(campaign: Campaign, rule: BayesianRule, used: list[RolloutResult]) -> str:
+def _trajectory(campaign: Campaign, rule: PosteriorRule, used: list[RolloutResult]) -> str:
     """q_n over every rollout the decision used; in fixed mode, all N_max with the sequential stop marked."""
     y = np.cumsum([int(r.safe) for r in used])
     n = list(range(1, len(used) + 1))
@@ -158,7 +158,7 @@ def _constraints(campaign: Campaign, used: list[RolloutResult]) -> str:
             "<h2>End reasons</h2>" + _table([{"end reason": k, "rollouts": v} for k, v in sorted(ends.items())]))
 
 
-def _failure_analysis(rule: BayesianRule, used: list[RolloutResult]) -> str:
+def _failure_analysis(rule: PosteriorRule, used: list[RolloutResult]) -> str:
     """Where failures happen: safe rate per bin of every varying parameter, the parameter each
     constraint's failures concentrate in, and a map over the two most influential."""
     out = ["<h2>Where failures happen</h2>"]

@@ -15,7 +15,7 @@ from clearance.report import figures
 from clearance.report.html import write_report
 from clearance.report.study_readme import study_readme
 from clearance.report.tables import write_table
-from clearance.stats import BayesianRule
+from clearance.stats import PosteriorRule
 from clearance.study import analysis
 
 if TYPE_CHECKING:
@@ -56,7 +56,7 @@ class _Outputs:
 def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], strongest: list[ControllerEvidence],
                   conditions: ConditionDistribution, domain: Domain, ledger_path: Path) -> dict[str, Any]:
     o = _Outputs(cfg.out)
-    rule: BayesianRule = cfg.rule
+    rule: PosteriorRule = cfg.rule
     _parameter_tables(o, rule, domain)
     _outcome_outputs(o, cfg, evidence)
     _rule_outputs(o, evidence, rule)
@@ -84,11 +84,15 @@ def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], stronges
             "ranking": o.rows["ranking"]}
 
 
-def _parameter_tables(o: _Outputs, rule: BayesianRule, domain: Domain) -> None:
+def _parameter_tables(o: _Outputs, rule: PosteriorRule, domain: Domain) -> None:
+    taus = rule.q_thresholds()
+    deciding = ([{"parameter": "tau_A", "value": taus[0], "description": "Posterior approval threshold"},
+                 {"parameter": "tau_R", "value": taus[1], "description": "Posterior rejection threshold"}]
+                if taus is not None else
+                [{"parameter": "boundary", "value": rule.thresholds_text(), "description": "Failure boundary table"}])
     o.table("validation_parameters", [
         {"parameter": "p0", "value": rule.p0, "description": "Deployment reliability threshold"},
-        {"parameter": "tau_A", "value": rule.tau_accept, "description": "Posterior approval threshold"},
-        {"parameter": "tau_R", "value": rule.tau_reject, "description": "Posterior rejection threshold"},
+        *deciding,
         {"parameter": "(alpha0, beta0)", "value": f"({rule.prior.alpha:g}, {rule.prior.beta:g})",
          "description": "Beta prior hyperparameters"},
         {"parameter": "N_min", "value": rule.min_rollouts, "description": "Minimum decision rollout count"},
@@ -100,7 +104,7 @@ def _parameter_tables(o: _Outputs, rule: BayesianRule, domain: Domain) -> None:
 
 def _outcome_outputs(o: _Outputs, cfg: StudyConfig, evidence: list[ControllerEvidence]) -> None:
     """Sequential outcomes, empirical vs Bayesian, and the paper's figures."""
-    rule: BayesianRule = cfg.rule
+    rule: PosteriorRule = cfg.rule
     seq_rows, summary_rows = analysis.outcome_rows(evidence, rule.p0)
     o.table("sequential_outcomes", seq_rows, "Sequential outcomes per checkpoint (ours beside the paper's)",
             "tab:sequential_validation_outcomes")
@@ -128,7 +132,7 @@ def _outcome_outputs(o: _Outputs, cfg: StudyConfig, evidence: list[ControllerEvi
         o.figure("training_progression_zoos", figures.capability_by_run(analysis.capability_by_run(evidence), rule.p0))
 
 
-def _rule_outputs(o: _Outputs, evidence: list[ControllerEvidence], rule: BayesianRule) -> None:
+def _rule_outputs(o: _Outputs, evidence: list[ControllerEvidence], rule: PosteriorRule) -> None:
     """Exact operating characteristics of the rule and its comparators, and a designed rule beside it."""
     oc_rows, curves = analysis.operating_rows(analysis.comparator_rules(rule),
                                               rate_label="false-approval rate sup P(approve|p<p0)")

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from clearance.report.tables import markdown
-from clearance.stats import BayesianRule
+from clearance.stats import PosteriorRule
 from clearance.study.analysis import PAPER, boundary_facts, paper_q_reproduction
 from clearance.study.protocol import REFERENCE_SEED_OFFSET, ControllerEvidence, StudyConfig
 
@@ -30,9 +30,7 @@ def study_readme(cfg: StudyConfig, evidence: Sequence[ControllerEvidence], rows:
         "",
         _paper_q_sentence(),
         _boundary_sentence(cfg.rule),
-        f"- Exact operating characteristics (not in the paper): the Bayesian rule's frequentist false-approval "
-        f"rate is {oc_rows[0]['false-approval rate sup P(approve|p<p0)']:.4f}, above 1 − τ_A = "
-        f"{1 - cfg.rule.tau_accept:.2f}; the empirical rule's is {oc_rows[1]['false-approval rate sup P(approve|p<p0)']:.3f}.",
+        _false_approval_sentence(cfg.rule, oc_rows),
     ]
     lines += _decision_lines(rows["sequential_outcomes"])
     lines.append(_capability_line(evidence, rows["sequential_outcomes"]))
@@ -204,7 +202,18 @@ def _paper_q_sentence() -> str:
     return text
 
 
-def _boundary_sentence(rule: BayesianRule) -> str:
+def _false_approval_sentence(rule: PosteriorRule, oc_rows: list[dict[str, Any]]) -> str:
+    key = "false-approval rate sup P(approve|p<p0)"
+    rate, empirical = oc_rows[0][key], oc_rows[1][key]
+    taus = rule.q_thresholds()
+    tau = None if taus is None else taus[0]
+    against = (f"above 1 − τ_A = {1 - tau:.2f}" if tau is not None and rate > 1 - tau else
+               f"designed for α = {rule.designed_for()['alpha']:g}" if "alpha" in rule.designed_for() else "")
+    return (f"- Exact operating characteristics (not in the paper): the study rule's frequentist false-approval "
+            f"rate is {rate:.4f}{', ' + against if against else ''}; the empirical rule's is {empirical:.3f}.")
+
+
+def _boundary_sentence(rule: PosteriorRule) -> str:
     f = boundary_facts(rule)
     n, a = f["n"], f["min_successes"]
     if a is None:

@@ -32,7 +32,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from scipy import stats
@@ -41,9 +41,11 @@ from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
 from clearance.stats.operating import false_approval_rate, propagate
 from clearance.stats.posterior import BetaPrior, approval_probability_array
-from clearance.stats.rules import BayesianRule
+from clearance.stats.rules import BayesianRule, DecisionRule, SPRTRule
 
-OBJECTIVES = ("en-p1", "en-p0", "max-n")
+R = TypeVar("R", bound=DecisionRule)
+
+OBJECTIVES = ("en-p1", "en-p0", "en-mean", "max-n")
 #: Largest budget the search accepts: the q_n table is (budget + 1)² floats.
 MAX_BUDGET = 5000
 #: Coarse grids. 1 − τ_A on a log scale (the guarantee lives in the tail); τ_R linear.
@@ -59,7 +61,8 @@ class DesignRequirements:
     """What a design must guarantee, and what it should minimise.
 
     ``alpha``: sup_{p ≤ p0} P(approve | p) ≤ alpha. ``power``: P(approve | p1) ≥ power.
-    ``objective``: ``en-p1`` (E[N | p1], default), ``en-p0`` (E[N | p0]) or ``max-n`` (N_max).
+    ``objective``: ``en-p1`` (E[N | p1], default), ``en-p0`` (E[N | p0]), ``en-mean`` (their mean)
+    or ``max-n`` (N_max).
     """
 
     p0: float = 0.95
@@ -96,10 +99,10 @@ class FixedNTest:
 
 
 @dataclass(frozen=True)
-class Design:
-    """One rule of the family with its exact operating characteristics at p0 and p1."""
+class Design(Generic[R]):
+    """One rule of a family with its exact operating characteristics at p0 and p1."""
 
-    rule: BayesianRule
+    rule: R
     false_approval_rate: float
     power: float
     expected_rollouts_p0: float
@@ -114,7 +117,7 @@ class DesignResult:
     """The best design that meets the requirements (``feasible``), else the closest one."""
 
     requirements: DesignRequirements
-    design: Design
+    design: Design[BayesianRule]
     feasible: bool
     fixed_n: FixedNTest | None
     candidates: int
@@ -194,9 +197,9 @@ class _Lattices:
 @dataclass
 class _Best:
     req: DesignRequirements
-    design: Design | None = None
+    design: Design[BayesianRule] | None = None
     key: tuple = ()
-    closest: Design | None = None
+    closest: Design[BayesianRule] | None = None
     gap: tuple = ()
 
     def offer(self, rule_of: Callable[[int, int], BayesianRule], far: np.ndarray, pw: np.ndarray, en0: np.ndarray,
@@ -206,7 +209,7 @@ class _Best:
         ok = (far <= req.alpha) & (pw >= req.power)
         if ok.any():
             nmax = np.broadcast_to(np.arange(far.shape[1]), far.shape)
-            primary = {"en-p1": en1, "en-p0": en0, "max-n": nmax}[req.objective]
+            primary = {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": nmax}[req.objective]
             # Lexicographic: the objective, then E[N | p1], then E[N | p0], then N_max.
             keys = [np.where(ok, x, np.inf).ravel() for x in (nmax, en0, en1, primary)]
             c, m = np.unravel_index(np.lexsort(keys)[0], far.shape)
@@ -314,6 +317,39 @@ def design_rule(req: DesignRequirements) -> DesignResult:
     return DesignResult(req, final, best.design is not None,
                         fixed_n_test(req.p0, req.alpha, req.p1, req.power, limit=budget),
                         candidates, lattices, time.perf_counter() - t0)
+
+
+def design_sprt(req: DesignRequirements) -> Design[SPRTRule]:
+    """Wald's SPRT for the requirements (its nominal α, and β = 1 − power at p1), truncated at
+    the N_max ≤ budget that minimises the objective among those meeting both constraints
+    exactly — or, when none does, the truncation with the most power that keeps α (its
+    ``meets`` says which). A comparator: Wald's bounds are approximate, and truncation moves
+    the false-approval rate either way (above α from N_max ≈ 200 at the defaults).
+
+    Args:
+        req: the requirements (its prior and ``search_prior`` play no part).
+
+    Returns:
+        ``Design`` whose rule is an ``SPRTRule`` and whose numbers are exact (forward programme).
+    """
+    full = SPRTRule(req.p0, req.p1, req.alpha, round(1.0 - req.power, 12), max_rollouts=req.max_budget)
+    th = full.thresholds()
+    approve_pmf, reject_pmf, _ = propagate(th.approve_min[None, :], th.reject_max[None, :],
+                                           np.array([req.p0, req.p1]))
+    n = np.arange(req.max_budget + 1)
+    stop_pmf = (approve_pmf + reject_pmf)[0]
+    far, pw = np.cumsum(approve_pmf[0], axis=1)
+    expected_n = np.cumsum(stop_pmf * n, axis=1) + n * np.clip(1.0 - np.cumsum(stop_pmf, axis=1), 0.0, None)
+    en0, en1 = expected_n
+    primary = {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": n.astype(float)}[req.objective]
+    ok = (far <= req.alpha) & (pw >= req.power) & (n >= 1)
+    if ok.any():
+        m = int(np.argmin(np.where(ok, primary, np.inf)))
+    else:
+        keeps = (far <= req.alpha) & (n >= 1)
+        m = int(np.argmax(np.where(keeps, pw, -np.inf))) if keeps.any() else 1
+    rule = SPRTRule(req.p0, req.p1, req.alpha, round(1.0 - req.power, 12), max_rollouts=m)
+    return Design(rule, float(far[m]), float(pw[m]), float(en0[m]), float(en1[m]))
 
 
 def calibrate_tau_accept(rule: BayesianRule, alpha: float) -> BayesianRule:

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -44,6 +43,7 @@ from scipy import optimize
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
+from clearance.stats.design import fixed_n_test
 from clearance.stats.exchange import improve
 from clearance.stats.operating import operating_characteristics
 from clearance.stats.posterior import BetaPrior
@@ -190,7 +190,7 @@ class _Dual:
         prog = self.programme
         cost = prog.c0 * e0 + prog.c1 * e1
         d0, d1 = a0 - self.alpha, self.power - a1
-        value = cost + lam0 * d0 + lam1 * d1
+        value = float(cost + lam0 * d0 + lam1 * d1)
         self.planes.append((cost, d0, d1))
         self.policies.append(policy)
         if value > self.best_value:
@@ -238,29 +238,75 @@ def optimal_test(p0: float = 0.95, alpha: float = 0.05, p1: float = 0.99, power:
             or a horizon outside 1 … ``MAX_OPTIMAL_HORIZON``.
     """
     t0 = time.perf_counter()
-    p0, alpha, p1, power = (check_open_unit(k, v) for k, v in
-                            (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
-    if p1 <= p0:
-        raise InvalidInputError(expected(f"p1 > p0 = {p0}", p1))
-    horizon = check_count("max rollouts", max_rollouts, minimum=1)
-    if horizon > MAX_OPTIMAL_HORIZON:
-        raise InvalidInputError(expected(f"max rollouts ≤ {MAX_OPTIMAL_HORIZON} for the optimal test", horizon))
-    if minimize not in MINIMIZE:
-        raise InvalidInputError(expected(f"minimize among {list(MINIMIZE)}", minimize))
-    dual = _Dual(_Programme(p0, p1, horizon, minimize), alpha, power)
+    req = _Requirements.checked(p0, alpha, p1, power, max_rollouts, minimize, prior)
+    dual = _Dual(_Programme(req.p0, req.p1, req.horizon, minimize), req.alpha, req.power)
     dual.maximise(tolerance=1e-9)
     _probe_around(dual)
-    rule_of = _rule_factory(p0, alpha, p1, power, prior)
-    chosen, feasible = _best_deterministic(dual.policies, rule_of, alpha, power, minimize)
-    # Without a feasible randomized test the dual is unbounded: there is no bound to report.
-    limit = separation(p0, alpha, power, horizon).p1_any_test
-    lower = dual.best_value if limit is not None and limit <= p1 else math.inf
+    chosen, feasible = _best_deterministic(dual.policies, req)
     if feasible:
-        chosen = _exchanged(chosen, alpha, power, minimize)
+        chosen = _exchanged(chosen, req)
+    # Without a feasible randomized test the dual is unbounded: there is no bound to report.
+    limit = separation(req.p0, req.alpha, req.power, req.horizon).p1_any_test
+    lower = dual.best_value if limit is not None and limit <= req.p1 else math.inf
     return OptimalDesign(rule=chosen.rule, feasible=feasible, false_approval_rate=chosen.false_approval_rate,
                          power=chosen.power, expected_rollouts_p0=chosen.expected_rollouts_p0,
                          expected_rollouts_p1=chosen.expected_rollouts_p1, lower_bound=lower,
                          minimize=minimize, planes=len(dual.planes), seconds=time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class _Requirements:
+    p0: float
+    alpha: float
+    p1: float
+    power: float
+    horizon: int
+    minimize: str
+    prior: BetaPrior | None
+
+    @classmethod
+    def checked(cls, p0: object, alpha: object, p1: object, power: object, horizon: object, minimize: str,
+                prior: BetaPrior | None) -> _Requirements:
+        p0_, alpha_, p1_, power_ = (check_open_unit(k, v) for k, v in
+                                    (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
+        if p1_ <= p0_:
+            raise InvalidInputError(expected(f"p1 > p0 = {p0_}", p1_))
+        n = check_count("max rollouts", horizon, minimum=1)
+        if n > MAX_OPTIMAL_HORIZON:
+            raise InvalidInputError(expected(f"max rollouts ≤ {MAX_OPTIMAL_HORIZON} for the optimal test", n))
+        if minimize not in MINIMIZE:
+            raise InvalidInputError(expected(f"minimize among {list(MINIMIZE)}", minimize))
+        return cls(p0_, alpha_, p1_, power_, n, minimize, prior)
+
+    def score(self, en0: float, en1: float) -> float:
+        return _objective(self.minimize, en0, en1)
+
+    def checked_table(self, approve: np.ndarray, reject: np.ndarray) -> _Checked:
+        """The table as a rule (cut at the first n that decides every state: later rows are
+        never reached), with its OC at p0 and p1 from the forward programme."""
+        closed = np.flatnonzero(approve + 1 >= reject)
+        end = int(closed[0]) + 1 if closed.size else approve.size
+        rule = BoundaryRule(p0=self.p0, approve_max_failures=approve[:end].tolist(),
+                            reject_min_failures=reject[:end].tolist(), alpha=self.alpha, p1=self.p1,
+                            power=self.power, prior=self.prior)
+        oc = operating_characteristics(rule, [self.p0, self.p1])
+        return _Checked(rule, approve, reject, float(oc.approve[0]), float(oc.approve[1]),
+                        float(oc.expected_rollouts[0]), float(oc.expected_rollouts[1]))
+
+    def meets(self, c: _Checked) -> bool:
+        return c.false_approval_rate <= self.alpha and c.power >= self.power
+
+
+class _Checked(NamedTuple):
+    """A table (its full-horizon rows and the rule cut from them) with its OC at p0 and p1."""
+
+    rule: BoundaryRule
+    approve: np.ndarray
+    reject: np.ndarray
+    false_approval_rate: float
+    power: float
+    expected_rollouts_p0: float
+    expected_rollouts_p1: float
 
 
 def _probe_around(dual: _Dual) -> None:
@@ -272,66 +318,52 @@ def _probe_around(dual: _Dual) -> None:
                 dual.evaluate(lam0 * r0, lam1 * r1)
 
 
-def _rule_factory(p0: float, alpha: float, p1: float, power: float,
-                  prior: BetaPrior | None) -> Callable[[_Policy], BoundaryRule]:
-    def rule_of(policy: _Policy) -> BoundaryRule:
-        approve, reject = policy.approve_max_failures, policy.reject_min_failures
-        # Stop the table at the first n that decides every state: later rows are never reached.
-        closed = np.flatnonzero(approve + 1 >= reject)
-        end = int(closed[0]) + 1 if closed.size else approve.size
-        return BoundaryRule(p0=p0, approve_max_failures=approve[:end].tolist(),
-                            reject_min_failures=reject[:end].tolist(),
-                            alpha=alpha, p1=p1, power=power, prior=prior)
-    return rule_of
-
-
-def _best_deterministic(policies: list[_Policy], rule_of: Callable[[_Policy], BoundaryRule], alpha: float,
-                        power: float, minimize: str) -> tuple[_Checked, bool]:
+def _best_deterministic(policies: list[_Policy], req: _Requirements) -> tuple[_Checked, bool]:
     """The feasible table with the smallest objective, feasibility by the forward programme.
 
     Candidates are ranked by the backward programme's numbers (a 1e-9 slack, so a test on a
     constraint's edge is not lost to rounding), then checked in that order by the forward
-    programme, whose verdict stands. With none feasible: the one that keeps α with most power."""
+    programme, whose verdict stands; the smallest fixed-N test competes too (it is feasible
+    where every minimiser near the optimal λ misses a constraint by a little). With none
+    feasible: the one that keeps α with most power."""
     unique: dict[tuple[bytes, bytes], _Policy] = {}
     for policy in policies:
         unique.setdefault((policy.approve_max_failures.tobytes(), policy.reject_min_failures.tobytes()), policy)
-    ranked = sorted(unique.values(), key=lambda q: _objective(minimize, *q.expected_rollouts))
-    for policy in ranked:
-        if policy.approve[0] <= alpha + 1e-9 and policy.approve[1] >= power - 1e-9:
-            checked = _Checked.of(rule_of(policy))
-            if checked.false_approval_rate <= alpha and checked.power >= power:
-                return checked, True
-    keeps = [q for q in unique.values() if q.approve[0] <= alpha] or list(unique.values())
+    found = [] if (fixed := _fixed_n_table(req)) is None else [fixed]
+    for policy in sorted(unique.values(), key=lambda q: req.score(*q.expected_rollouts)):
+        if policy.approve[0] <= req.alpha + 1e-9 and policy.approve[1] >= req.power - 1e-9:
+            checked = req.checked_table(policy.approve_max_failures, policy.reject_min_failures)
+            if req.meets(checked):
+                found.append(checked)
+                break
+    if found:
+        return min(found, key=lambda c: req.score(c.expected_rollouts_p0, c.expected_rollouts_p1)), True
+    keeps = [q for q in unique.values() if q.approve[0] <= req.alpha] or list(unique.values())
     closest = max(keeps, key=lambda q: (q.approve[1], -q.approve[0]))
-    return _Checked.of(rule_of(closest)), False
+    return req.checked_table(closest.approve_max_failures, closest.reject_min_failures), False
 
 
-def _exchanged(start: _Checked, alpha: float, power: float, minimize: str) -> _Checked:
+def _fixed_n_table(req: _Requirements) -> _Checked | None:
+    """The smallest fixed-N test that meets both constraints, as a table on the full horizon
+    (a start for the exchange search when no Lagrangian minimiser is feasible; rows after its
+    N reject everything and are never reached)."""
+    test = fixed_n_test(req.p0, req.alpha, req.p1, req.power, limit=req.horizon)
+    if test is None:
+        return None
+    n = np.arange(1, req.horizon + 1)
+    approve = np.where(n < test.rollouts, -1, np.where(n == test.rollouts, test.max_failures, -1))
+    reject = np.where(n < test.rollouts, n + 1, np.where(n == test.rollouts, test.max_failures + 1, 0))
+    checked = req.checked_table(approve, reject)
+    return checked if req.meets(checked) else None
+
+
+def _exchanged(start: _Checked, req: _Requirements) -> _Checked:
     """The exchange search's local optimum from ``start`` (``exchange.py``), if the forward
     programme confirms it is feasible and better; else ``start``."""
-    rule = start.rule
-    approve, reject = improve(np.array(rule.approve_max_failures), np.array(rule.reject_min_failures),
-                              rule.p0, float(rule.p1), alpha, power, _costs(minimize, TIE_BREAK))
-    better = _Checked.of(BoundaryRule(p0=rule.p0, approve_max_failures=approve.tolist(),
-                                      reject_min_failures=reject.tolist(), alpha=alpha, p1=rule.p1,
-                                      power=power, prior=rule.prior))
-    score = lambda c: _objective(minimize, c.expected_rollouts_p0, c.expected_rollouts_p1)  # noqa: E731
-    if better.false_approval_rate <= alpha and better.power >= power and score(better) < score(start):
+    approve, reject = improve(start.approve, start.reject, req.p0, req.p1, req.alpha, req.power,
+                              _costs(req.minimize, TIE_BREAK))
+    better = req.checked_table(approve, reject)
+    if req.meets(better) and (req.score(better.expected_rollouts_p0, better.expected_rollouts_p1)
+                              < req.score(start.expected_rollouts_p0, start.expected_rollouts_p1)):
         return better
     return start
-
-
-class _Checked(NamedTuple):
-    """A table with its OC at p0 and p1 from the forward programme."""
-
-    rule: BoundaryRule
-    false_approval_rate: float
-    power: float
-    expected_rollouts_p0: float
-    expected_rollouts_p1: float
-
-    @classmethod
-    def of(cls, rule: BoundaryRule) -> _Checked:
-        oc = operating_characteristics(rule, [rule.p0, rule.p1])
-        return cls(rule, float(oc.approve[0]), float(oc.approve[1]),
-                   float(oc.expected_rollouts[0]), float(oc.expected_rollouts[1]))

@@ -14,7 +14,7 @@ import numpy as np
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
 from clearance.stats.operating import operating_characteristics
-from clearance.stats.rules import BayesianRule
+from clearance.stats.rules import BayesianRule, DecisionRule, PosteriorRule
 
 
 @dataclass(frozen=True)
@@ -27,11 +27,11 @@ class CampaignPlan:
     saving: float
 
 
-def plan_campaign(rule: BayesianRule, p: float) -> CampaignPlan:
+def plan_campaign(rule: DecisionRule, p: float) -> CampaignPlan:
     """E[N_π], P(approve), P(reject), P(undecided) and the saving for an assumed p.
 
     Args:
-        rule: the Bayesian rule.
+        rule: any decision rule.
         p: the assumed true capability, in [0, 1].
 
     Returns:
@@ -53,11 +53,12 @@ def plan_campaign(rule: BayesianRule, p: float) -> CampaignPlan:
     )
 
 
-def smallest_max_rollouts(rule: BayesianRule, p1: float, target: float, limit: int = 5000) -> int | None:
+def smallest_max_rollouts(rule: PosteriorRule, p1: float, target: float, limit: int = 5000) -> int | None:
     """Smallest N_max ≥ N_min at which P(approve | p1) ≥ ``target``; None if beyond ``limit``.
 
     Args:
-        rule: the Bayesian rule (its N_max is what varies).
+        rule: the Bayesian rule or a boundary table (its N_max is what varies; a table's rows
+            past its own N_max decide nothing).
         p1: the capability at which approval should be likely.
         target: the required P(approve | p1).
         limit: the largest N_max tried.

@@ -173,7 +173,38 @@ def _check_horizon(min_rollouts: object, max_rollouts: object) -> tuple[int, int
     return n_min, n_max
 
 
-class BayesianRule(DecisionRule):
+class PosteriorRule(DecisionRule):
+    """A rule that carries a Beta prior, so a campaign it decides reports q_n = P(p ≥ p0 | evidence)
+    whatever decides it: the paper's rule (q_n against τ_A, τ_R) or a boundary table. These are
+    the rules a validation campaign runs under."""
+
+    prior: BetaPrior
+
+    def approval_probability_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+        return approval_probability_array(successes, trials, self.p0, self.prior)
+
+    def statistic(self, successes: int, trials: int) -> float:
+        return float(self.approval_probability_array(np.array(trials), np.array(successes)))
+
+    @abstractmethod
+    def with_max_rollouts(self, max_rollouts: int) -> PosteriorRule:
+        """The same decisions at every n, on a horizon of ``max_rollouts`` (cut, or extended
+        with rows that decide nothing)."""
+
+    @abstractmethod
+    def thresholds_text(self) -> str:
+        """The rule's thresholds in one line, for tables and summaries."""
+
+    def q_thresholds(self) -> tuple[float, float] | None:
+        """(τ_A, τ_R) when q_n itself decides; None when a boundary table does."""
+        return None
+
+    def designed_for(self) -> dict[str, float]:
+        """The α, p1 and power a designed table records (empty for the paper's rule)."""
+        return {}
+
+
+class BayesianRule(PosteriorRule):
     """The paper's sequential rule (eq:sequential_decision_rule).
 
     Approve when q_n ≥ τ_A, reject when q_n ≤ τ_R, continue otherwise; no decision before
@@ -208,16 +239,10 @@ class BayesianRule(DecisionRule):
         self.prior = prior if prior is not None else BetaPrior()
         self.min_rollouts, self.max_rollouts = _check_horizon(min_rollouts, max_rollouts)
 
-    def approval_probability_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
-        return approval_probability_array(successes, trials, self.p0, self.prior)
-
     def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
         q = self.approval_probability_array(trials, successes)
         code = np.where(q >= self.tau_accept, APPROVE_CODE, np.where(q <= self.tau_reject, REJECT_CODE, CONTINUE_CODE))
         return np.where(np.asarray(trials) >= self.min_rollouts, code, CONTINUE_CODE).astype(np.int8)
-
-    def statistic(self, successes: int, trials: int) -> float:
-        return float(self.approval_probability_array(np.array(trials), np.array(successes)))
 
     def parameters(self) -> dict[str, Any]:
         return {
@@ -242,6 +267,13 @@ class BayesianRule(DecisionRule):
     def with_max_rollouts(self, max_rollouts: int) -> BayesianRule:
         return BayesianRule(self.p0, self.tau_accept, self.tau_reject, self.prior,
                             min(self.min_rollouts, max_rollouts), max_rollouts)
+
+    def q_thresholds(self) -> tuple[float, float]:
+        return self.tau_accept, self.tau_reject
+
+    def thresholds_text(self) -> str:
+        return (f"τ_A = {self.tau_accept:g}, τ_R = {self.tau_reject:g}, N_min = {self.min_rollouts}, "
+                f"N_max = {self.max_rollouts}")
 
 
 class _FixedNRule(DecisionRule):
@@ -448,7 +480,7 @@ class SPRTRule(DecisionRule):
                 "min_rollouts": self.min_rollouts, "max_rollouts": self.max_rollouts}
 
 
-class BoundaryRule(DecisionRule):
+class BoundaryRule(PosteriorRule):
     """A boundary table: approve when F_n ≤ a(n), reject when F_n ≥ r(n), for n = 1 … N_max.
 
     F_n = n − S_n is the number of unsafe rollouts. ``approve_max_failures[n − 1]`` is a(n)
@@ -496,18 +528,12 @@ class BoundaryRule(DecisionRule):
         self.alpha, self.p1, self.power = alpha, p1, power
         self.prior = prior if prior is not None else BetaPrior()
 
-    def approval_probability_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
-        return approval_probability_array(successes, trials, self.p0, self.prior)
-
     def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
         trials = np.asarray(trials)
         failures = trials - np.asarray(successes)
         code = np.where(failures <= self._approve[trials], APPROVE_CODE,
                         np.where(failures >= self._reject[trials], REJECT_CODE, CONTINUE_CODE))
         return code.astype(np.int8)
-
-    def statistic(self, successes: int, trials: int) -> float:
-        return float(self.approval_probability_array(np.array(trials), np.array(successes)))
 
     def parameters(self) -> dict[str, Any]:
         return {"p0": self.p0, "max_rollouts": self.max_rollouts,
@@ -523,6 +549,23 @@ class BoundaryRule(DecisionRule):
             return cls(prior=prior, **params)
         except TypeError:
             raise InvalidInputError(expected("the boundary rule's parameters", sorted(params))) from None
+
+    def with_max_rollouts(self, max_rollouts: int) -> BoundaryRule:
+        n = _check_horizon(1, max_rollouts)[1]
+        extra = range(len(self.approve_max_failures) + 1, n + 1)
+        return BoundaryRule(self.p0, (self.approve_max_failures + tuple(-1 for _ in extra))[:n],
+                            (self.reject_min_failures + tuple(k + 1 for k in extra))[:n],
+                            alpha=self.alpha, p1=self.p1, power=self.power, prior=self.prior)
+
+    def designed_for(self) -> dict[str, float]:
+        return dict(self.design)
+
+    def thresholds_text(self) -> str:
+        designed = ""
+        if self.design:
+            designed = " designed for " + ", ".join(f"{ {'alpha': 'α'}.get(k, k)} {v:g}" for k, v in self.design.items())
+        return (f"boundary table (approve F ≤ a(n), reject F ≥ r(n)){designed}, first decision at "
+                f"n = {self.min_rollouts}, N_max = {self.max_rollouts}")
 
     def __hash__(self) -> int:
         return hash((self.p0, self.approve_max_failures, self.reject_min_failures, self.prior.alpha,

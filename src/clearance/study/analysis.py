@@ -16,6 +16,7 @@ from clearance.domains import load_conditions
 from clearance.domains.base import Domain
 from clearance.stats import (
     BayesianRule,
+    PosteriorRule,
     ClopperPearsonRule,
     DecisionRule,
     EmpiricalRule,
@@ -85,7 +86,7 @@ def _judge(truth: bool, settled: bool) -> Callable[[str], str]:
     return right
 
 
-def comparator_rules(rule: BayesianRule) -> dict[str, DecisionRule]:
+def comparator_rules(rule: PosteriorRule) -> dict[str, DecisionRule]:
     """The paper's rule and the frequentist comparators at the same p0 and N_max."""
     n = rule.max_rollouts
     return {
@@ -113,7 +114,7 @@ def operating_rows(rules: dict[str, DecisionRule], rate_label: str = "false-appr
     return rows, curves
 
 
-def designed_rule_comparison(evidence: Sequence[ControllerEvidence], rule: BayesianRule
+def designed_rule_comparison(evidence: Sequence[ControllerEvidence], rule: PosteriorRule
                              ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, np.ndarray]]:
     """The paper's rule against ``clearance design``'s rule for the same p0 and prior
     (α 0.05, power 0.8 at 0.99): decisions on the same outcome streams, exact OC rows, curves."""
@@ -290,7 +291,7 @@ def paper_q_reproduction() -> tuple[list[str], list[str]]:
     return consistent, inconsistent
 
 
-def boundary_facts(rule: BayesianRule) -> dict[str, Any]:
+def boundary_facts(rule: PosteriorRule) -> dict[str, Any]:
     """The approval boundary at N_max: the least approving S with its q, the q one success
     short of it, and the least S the empirical rule approves."""
     from clearance.stats import approval_boundary

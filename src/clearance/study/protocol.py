@@ -27,7 +27,7 @@ from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies import load_controller
 from clearance.policies.base import LoadedController
-from clearance.stats import BayesianRule
+from clearance.stats import BayesianRule, PosteriorRule
 from clearance.campaign import CampaignSettings, identity_of, run_campaign
 
 #: Offsets of the master seeds of the reference and shift campaigns from the study seed.
@@ -62,7 +62,7 @@ class StudyConfig:
     workers: int | None = None
     quick: bool = False
     seed: int = 0
-    rule: BayesianRule = field(default_factory=BayesianRule)
+    rule: PosteriorRule = field(default_factory=BayesianRule)
     backend: Any = None  # None: the local backend
     #: Built-in controllers studied beside the zoo (the tuned heuristic sits near p0).
     baselines: tuple[str, ...] = ("tuned-heuristic",)
@@ -146,8 +146,7 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     cfg.out.mkdir(parents=True, exist_ok=True)
     ledger_path = cfg.out / "ledger.sqlite"
     rule = cfg.rule
-    reference_rule = BayesianRule(rule.p0, rule.tau_accept, rule.tau_reject, rule.prior,
-                                  min(rule.min_rollouts, cfg.reference_rollouts), cfg.reference_rollouts)
+    reference_rule = rule.with_max_rollouts(cfg.reference_rollouts)
     evidence: list[ControllerEvidence] = []
     for e in entries:
         base = dict(domain=domain, controller=controllers[e.name], conditions=conditions, spec=spec,
@@ -164,8 +163,7 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     ranked = sorted((ev for ev in evidence if ev.entry.algo != "baseline"),
                     key=lambda ev: ev.reference["posterior_mean"], reverse=True)
     strongest = ranked[: 1 if cfg.quick else 2]
-    shift_rule = BayesianRule(rule.p0, rule.tau_accept, rule.tau_reject, rule.prior,
-                              min(rule.min_rollouts, cfg.shift_rollouts), cfg.shift_rollouts)
+    shift_rule = rule.with_max_rollouts(cfg.shift_rollouts)
     for ev in strongest:
         for preset in ("nominal", "paper", "stress"):
             base = dict(domain=domain, controller=controllers[ev.entry.name],
