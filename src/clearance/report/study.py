@@ -139,9 +139,10 @@ def _rule_outputs(o: _Outputs, evidence: list[ControllerEvidence], rule: Posteri
     o.table("operating_characteristics", oc_rows, "Exact operating characteristics of the rules on the same evidence")
     o.figure("operating_characteristics", figures.oc_curves(analysis.OC_GRID, curves, rule.p0))
     design_rows, design_oc_rows, design_curves = analysis.designed_rule_comparison(evidence, rule)
-    o.table("designed_rule", design_rows, "The paper's rule and a designed rule (false approval ≤ 0.05, power ≥ 0.8 at "
-            "0.99) on the same outcomes: each checkpoint's reference campaign, in order")
-    o.table("designed_rule_oc", design_oc_rows, "Exact operating characteristics: paper's rule vs designed rule")
+    o.table("designed_rule", design_rows, "The paper's rule, a designed rule and the optimal boundary table (false "
+            "approval ≤ 0.05, power ≥ 0.8 at 0.99) on the same outcomes: each checkpoint's reference campaign, in order")
+    o.table("designed_rule_oc", design_oc_rows,
+            "Exact operating characteristics: paper's rule vs designed rule vs optimal table")
     o.figure("designed_rule_oc", figures.oc_curves(analysis.OC_GRID, design_curves, rule.p0))
 
 

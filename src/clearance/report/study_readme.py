@@ -119,10 +119,13 @@ def _judgement_lines(summary_rows: list[dict[str, Any]], fa_rows: list[dict[str,
 def _designed_rule_lines(design_rows: list[dict[str, Any]], design_oc_rows: list[dict[str, Any]]) -> list[str]:
     if not (design_rows and design_oc_rows):
         return []
-    paper_oc, designed_oc = design_oc_rows[0], design_oc_rows[1]
+    paper_oc, designed_oc, optimal_oc = design_oc_rows[0], design_oc_rows[1], design_oc_rows[2]
 
     def count(key: str, decision: str) -> int:
         return sum(r[key] == decision for r in design_rows)
+
+    def spent(key: str) -> int:
+        return sum(r[key] or 0 for r in design_rows)
 
     return [
         f"- Designed rule ({designed_oc['rule']}; `clearance design`, α 0.05, power 0.8 at 0.99): exact false "
@@ -130,7 +133,14 @@ def _designed_rule_lines(design_rows: list[dict[str, Any]], design_oc_rows: list
         f"E[N | 0.99] {designed_oc['E[N]|0.99']:.1f} vs {paper_oc['E[N]|0.99']:.1f}. On each checkpoint's reference "
         f"outcome stream it approves {count('designed rule', 'approve')}, rejects {count('designed rule', 'reject')} "
         f"and leaves {count('designed rule', 'continue')} undecided (paper rule: {count('paper rule', 'approve')} / "
-        f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')})."]
+        f"{count('paper rule', 'reject')} / {count('paper rule', 'continue')}).",
+        f"- Optimal boundary table (`clearance design --family optimal`, the same requirements and N_max): exact "
+        f"false approval {optimal_oc['false-approval rate']:.4f}, E[N | 0.99] {optimal_oc['E[N]|0.99']:.1f} and "
+        f"E[N | 0.95] {optimal_oc['E[N]|0.95']:.1f} (designed rule: {designed_oc['E[N]|0.95']:.1f}). On the same "
+        f"streams it approves {count('optimal rule', 'approve')}, rejects {count('optimal rule', 'reject')} and leaves "
+        f"{count('optimal rule', 'continue')} undecided, using {spent('optimal N_π'):,} rollouts where the designed "
+        f"rule uses {spent('designed N_π'):,} and the paper's {spent('paper N_π'):,} (an undecided stream counts its "
+        f"N_max)."]
 
 
 def safe_zoo_lines(evidence: Sequence[ControllerEvidence], p0: float) -> list[str]:

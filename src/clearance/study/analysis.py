@@ -116,20 +116,26 @@ def operating_rows(rules: dict[str, DecisionRule], rate_label: str = "false-appr
 
 def designed_rule_comparison(evidence: Sequence[ControllerEvidence], rule: PosteriorRule
                              ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, np.ndarray]]:
-    """The paper's rule against ``clearance design``'s rule for the same p0 and prior
-    (α 0.05, power 0.8 at 0.99): decisions on the same outcome streams, exact OC rows, curves."""
-    from clearance.stats import DesignRequirements, design_rule, run_sequential
+    """The paper's rule, ``clearance design``'s Bayesian rule and the optimal boundary table for
+    the same p0 and prior (α 0.05, power 0.8 at 0.99; the table on the designed rule's N_max):
+    decisions on the same outcome streams, exact OC rows, curves."""
+    from clearance.stats import DesignRequirements, design_rule, optimal_test, run_sequential
 
     designed = design_rule(DesignRequirements(p0=rule.p0, prior=rule.prior)).design.rule
+    optimal = optimal_test(p0=rule.p0, max_rollouts=designed.max_rollouts, prior=rule.prior).rule
+    rules = {"paper": rule, "designed": designed, "optimal": optimal}
     rows = []
     for ev in evidence:
         outcomes = [int(r.safe) for r in ev.reference_results]
-        a, b = run_sequential(rule, outcomes[:rule.max_rollouts]), run_sequential(designed, outcomes[:designed.max_rollouts])
-        rows.append({"controller": ev.entry.name, "paper rule": a.decision.value, "paper N_π": a.stopping_time,
-                     "designed rule": b.decision.value, "designed N_π": b.stopping_time})
+        row: dict[str, Any] = {"controller": ev.entry.name}
+        for name, r in rules.items():
+            result = run_sequential(r, outcomes[:r.max_rollouts])
+            row[f"{name} rule"], row[f"{name} N_π"] = result.decision.value, result.stopping_time
+        rows.append(row)
     label = (f"designed: τ_A {designed.tau_accept:.4g}, τ_R {designed.tau_reject:g}, "
              f"N {designed.min_rollouts}–{designed.max_rollouts}")
-    oc_rows, curves = operating_rows({"paper's rule": rule, label: designed})
+    oc_rows, curves = operating_rows({"paper's rule": rule, label: designed,
+                                      f"optimal: boundary table, N_max {optimal.max_rollouts}": optimal})
     return rows, oc_rows, curves
 
 
