@@ -75,6 +75,14 @@ def test_design_that_cannot_be_met_is_exit_3_with_the_closest(tmp_path):
     ("rule = 'magic'\n", "rule among"),
     ("rule = 'bayes'\ntau_accept = 1.5\n", "tau-accept in (0, 1)"),
     ("not toml [", "valid TOML"),
+    # Boundary tables (clearance design --family optimal) and the [rule] table form.
+    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = [0, 0]\nreject_min_failures = [1]\n',
+     "reject_min_failures of length 2"),
+    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = [1]\nreject_min_failures = [1]\n', "a(n) < r(n)"),
+    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = ["0"]\nreject_min_failures = [1]\n', "integer"),
+    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = 0\nreject_min_failures = [1]\n', "non-empty list"),
+    ('[rule]\nrule = "boundary"\np0 = 0.95\ncolour = 3\n', "only rule parameters in the [rule] table"),
+    ('p0 = 0.9\n[rule]\nrule = "bayes"\np0 = 0.95\n', "each rule parameter once"),
 ])
 def test_bad_rule_files_are_one_line(tmp_path, text, fragment):
     f = tmp_path / "r.toml"

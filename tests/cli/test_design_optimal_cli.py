@@ -117,21 +117,6 @@ def test_design_refusals(args, fragment):
     assert_one_line_error(run_cli("design", *args), 2, fragment)
 
 
-@pytest.mark.parametrize("body,fragment", [
-    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = [0, 0]\nreject_min_failures = [1]\n',
-     "reject_min_failures of length 2"),
-    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = [1]\nreject_min_failures = [1]\n', "a(n) < r(n)"),
-    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = ["0"]\nreject_min_failures = [1]\n', "integer"),
-    ('rule = "boundary"\np0 = 0.95\napprove_max_failures = 0\nreject_min_failures = [1]\n', "non-empty list"),
-    ('[rule]\nrule = "boundary"\np0 = 0.95\ncolour = 3\n', "only rule parameters in the [rule] table"),
-    ('p0 = 0.9\n[rule]\nrule = "bayes"\np0 = 0.95\n', "each rule parameter once"),
-])
-def test_malformed_boundary_files_are_one_line(tmp_path, body, fragment):
-    f = tmp_path / "bad.toml"
-    f.write_text(body)
-    assert_one_line_error(run_cli("oc", "--rule-file", str(f), "--p", "0.95"), 2, fragment)
-
-
 def test_rule_table_form_is_read(tmp_path):
     f = tmp_path / "table.toml"
     f.write_text('[rule]\nrule = "boundary"\np0 = 0.95\nmax_rollouts = 3\n'

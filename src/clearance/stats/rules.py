@@ -186,6 +186,15 @@ class PosteriorRule(DecisionRule):
     def statistic(self, successes: int, trials: int) -> float:
         return float(self.approval_probability_array(np.array(trials), np.array(successes)))
 
+    @classmethod
+    def from_parameters(cls, params: dict[str, Any]) -> PosteriorRule:
+        params = dict(params)  # the prior is stored as two numbers
+        prior = BetaPrior(params.pop("prior_alpha", 1.0), params.pop("prior_beta", 1.0))
+        try:
+            return cls(prior=prior, **params)  # type: ignore[call-arg]  # each subclass takes a prior
+        except TypeError:
+            raise InvalidInputError(expected(f"the {cls.name} rule's parameters", sorted(params))) from None
+
     @abstractmethod
     def with_max_rollouts(self, max_rollouts: int) -> PosteriorRule:
         """The same decisions at every n, on a horizon of ``max_rollouts`` (cut, or extended
@@ -254,15 +263,6 @@ class BayesianRule(PosteriorRule):
             "min_rollouts": self.min_rollouts,
             "max_rollouts": self.max_rollouts,
         }
-
-    @classmethod
-    def from_parameters(cls, params: dict[str, Any]) -> BayesianRule:
-        params = dict(params)
-        prior = BetaPrior(params.pop("prior_alpha", 1.0), params.pop("prior_beta", 1.0))
-        try:
-            return cls(prior=prior, **params)
-        except TypeError:
-            raise InvalidInputError(expected("the bayes rule's parameters", sorted(params))) from None
 
     def with_max_rollouts(self, max_rollouts: int) -> BayesianRule:
         return BayesianRule(self.p0, self.tau_accept, self.tau_reject, self.prior,
@@ -540,15 +540,6 @@ class BoundaryRule(PosteriorRule):
                 "approve_max_failures": list(self.approve_max_failures),
                 "reject_min_failures": list(self.reject_min_failures), **self.design,
                 "prior_alpha": self.prior.alpha, "prior_beta": self.prior.beta}
-
-    @classmethod
-    def from_parameters(cls, params: dict[str, Any]) -> BoundaryRule:
-        params = dict(params)
-        prior = BetaPrior(params.pop("prior_alpha", 1.0), params.pop("prior_beta", 1.0))
-        try:
-            return cls(prior=prior, **params)
-        except TypeError:
-            raise InvalidInputError(expected("the boundary rule's parameters", sorted(params))) from None
 
     def with_max_rollouts(self, max_rollouts: int) -> BoundaryRule:
         n = _check_horizon(1, max_rollouts)[1]
