@@ -77,6 +77,32 @@ def test_report_and_replay(quick_study, tmp_path):
                           "expected a campaign id among")
 
 
+def test_study_runs_under_a_boundary_table(tiny_zoo, tmp_path):
+    """`study --rule-file` with `clearance design --family optimal`'s file: every campaign is decided
+    by the table, and the study says which rule it ran."""
+    from clearance.rulefile import rule_file_text
+    from clearance.stats import optimal_test
+
+    table = optimal_test(max_rollouts=171).rule
+    rule_file = tmp_path / "optimal.toml"
+    rule_file.write_text(rule_file_text(table))
+    out = tmp_path / "study"
+    code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--rule-file",
+                             str(rule_file), "--reference-rollouts", "60", timeout=600)
+    assert code == 0, payload
+    assert "boundary table" in (out / "tables" / "validation_parameters.md").read_text()
+    assert payload["sequential_outcomes"] and all(r["decision"] in ("approve", "reject")
+                                                  for r in payload["sequential_outcomes"])  # the table closes at N
+    from clearance.evidence import Ledger
+
+    with Ledger(out / "ledger.sqlite", create=False) as led:
+        sequential = [c for c in led.campaigns() if c.mode == "sequential"]
+        assert sequential and all(c.rule["rule"] == "boundary" for c in sequential)
+        for c in sequential:
+            s = c.summary
+            assert s["decision"] == table.decide(s["successes"], s["trials"]).value != "continue"
+
+
 def test_report_escapes_user_strings(tmp_path):
     from clearance.domains import get_domain, load_conditions
     from clearance.policies.base import LoadedController
