@@ -55,6 +55,9 @@ class CampaignSettings:
     domain_ref: str | None = None
     #: Seconds without any finished rollout before the campaign stops as stuck (local workers).
     stall_timeout: float = 600.0
+    #: Pause once this many rollouts are in, undecided (``clearance select`` gives a candidate a
+    #: few rollouts at a time); the campaign is then ``paused`` and a resume continues it.
+    stop_after: int | None = None
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -68,6 +71,8 @@ class CampaignSettings:
             raise InvalidInputError(expected("batch size ≥ 1", self.batch_size))
         if self.resume and self.ledger is None:
             raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
+        if self.stop_after is not None and (self.fixed or int(self.stop_after) < 1):
+            raise InvalidInputError(expected("a pause after ≥ 1 rollouts of a sequential campaign", self.stop_after))
         self.spec.check_quantities(self.domain.outcome_quantities)
         if self.domain_ref is None:
             self.domain_ref = self.domain.name
@@ -172,7 +177,8 @@ def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_star
         tally.aborted = next((r for r in known.values() if r.errored), None)
     if progress:
         progress(state.progress(len(known)))
-    todo = [i for i in range(n_max) if i not in known]
+    horizon = n_max if s.stop_after is None else min(n_max, int(s.stop_after))
+    todo = [i for i in range(horizon) if i not in known]
     if not state.done and tally.aborted is None and todo:
         _collect(s, ledger, cid, todo, state, tally, progress)
     if tally.aborted is not None:
@@ -180,17 +186,19 @@ def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_star
         raise RuntimeFailure(
             f"expected no rollout errors with --on-error abort, got rollout {tally.aborted.index}: "
             f"{tally.aborted.error}; no decision was made")
-    if not state.done:
+    paused = not state.done and state.n >= horizon
+    if not state.done and not paused:
         ledger.set_status(cid, "failed")
-        raise RuntimeFailure(expected(f"results for rollouts 0…{n_max - 1}", f"{state.n} in order"))
+        raise RuntimeFailure(expected(f"results for rollouts 0…{horizon - 1}", f"{state.n} in order"))
 
     results = [state.by_index[i] for i in sorted(state.by_index)]
     payload = summarize(s, state, results, ledger_rows=ledger.count(cid))
     payload.update(campaign_id=cid, ledger=None if ledger_path_is_memory(ledger) else str(ledger.path),
                    steps=tally.steps, rollouts_computed_now=tally.new_rows,
                    wall_seconds=time.perf_counter() - t_start)
-    ledger.set_status(cid, "decided" if payload["decision"] != "continue" else "undecided",
-                      decision=payload["decision"], stopping_time=payload["stopping_time"],
+    status = "paused" if paused else "decided" if payload["decision"] != "continue" else "undecided"
+    payload["paused"] = paused
+    ledger.set_status(cid, status, decision=payload["decision"], stopping_time=payload["stopping_time"],
                       summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
     return CampaignSummary(payload, results)
 

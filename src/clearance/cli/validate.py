@@ -136,6 +136,14 @@ def calibrate(rule: PosteriorRule, alpha: float) -> tuple[BayesianRule, dict[str
                         "false_approval_rate": false_approval_rate(calibrated)}
 
 
+def add_backend_options(p: argparse.ArgumentParser) -> None:
+    """``--backend`` and ``--address``, read by ``make_backend``."""
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local worker processes (default) or Ray tasks (the ray extra)")
+    p.add_argument("--address", help="Ray to use: local (a private instance), auto (the cluster `ray start` recorded) "
+                                     "or HOST:PORT; default RAY_ADDRESS, else local")
+
+
 def make_backend(args: argparse.Namespace) -> RayBackend | None:
     """``--backend local`` (default: worker processes here) or ``--backend ray [--address …]``."""
     if getattr(args, "backend", "local") == "ray":
@@ -241,10 +249,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
     p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=int_arg, default=16, help="environments stepped together per worker")
-    p.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local worker processes (default) or Ray tasks (the ray extra)")
-    p.add_argument("--address", help="Ray to use: local (a private instance), auto (the cluster `ray start` recorded) "
-                                     "or HOST:PORT; default RAY_ADDRESS, else local")
+    add_backend_options(p)
     p.add_argument("--stall-timeout", type=float_arg, default=600.0,
                    help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
     p.add_argument("--seed", type=int_arg, default=0, help="master seed of the campaign (default 0)")

@@ -34,7 +34,14 @@ def _cart_pole() -> Domain:
     return CartPoleDomain()  # type: ignore[return-value]  # as above
 
 
-_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole}
+def _calibration() -> Domain:
+    from clearance.domains.calibration import CalibrationDomain
+
+    return CalibrationDomain()  # type: ignore[return-value]  # as above
+
+
+_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole,
+                                             "calibration": _calibration}
 
 
 def register_domain(name: str, factory: Callable[[], Domain]) -> None:

@@ -23,6 +23,9 @@ from clearance.errors import InvalidInputError, LedgerError, expected
 
 #: First spawn-key element reserved for training environments (never a rollout index).
 TRAINING_STREAM = 2**31 + 7
+#: First spawn-key element of the master seeds ``clearance select`` gives candidates with
+#: independent seeds (never a rollout index, never the training stream).
+CANDIDATE_STREAM = 2**31 + 11
 MAX_INDEX = 2**31 - 1
 
 
@@ -40,6 +43,13 @@ def check_master_seed(seed: object) -> int:
         # The ledger stores it as SQLite's 64-bit signed INTEGER.
         raise InvalidInputError(expected("a master seed: an integer in [0, 2**63)", seed))
     return int(seed)
+
+
+def candidate_master_seed(master_seed: int, candidate: int) -> int:
+    """The master seed of candidate ``candidate``'s campaign when candidates get independent
+    seeds: 63 bits of ``SeedSequence(master_seed, spawn_key=(CANDIDATE_STREAM, candidate))``."""
+    state = np.random.SeedSequence(master_seed, spawn_key=(CANDIDATE_STREAM, candidate)).generate_state(2, np.uint32)
+    return (int(state[0]) << 31 | int(state[1]) >> 1) & (2**63 - 1)
 
 
 def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:

@@ -1,0 +1,158 @@
+"""``clearance select``: which of many candidates to deploy, with a family-wise guarantee."""
+
+from __future__ import annotations
+
+import argparse
+import glob
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from clearance.cli.common import (
+    DECISION_EXIT,
+    add_json_option,
+    console,
+    console_err,
+    decision_style,
+    emit,
+    escape,
+    float_arg,
+    fmt_prob,
+    int_arg,
+    rule_file_rule,
+)
+from clearance.errors import ControllerLoadError, InvalidInputError, expected
+
+if TYPE_CHECKING:
+    from clearance.domains.base import Domain
+    from clearance.policies.base import LoadedController
+
+#: What a folder of checkpoints holds: each of these is one candidate.
+CHECKPOINT_SUFFIXES = (".zip", ".onnx")
+
+
+def expand_candidates(specs: list[str], domain: Domain, trust_model_code: bool = False) -> list[LoadedController]:
+    """Controller specs, zoo manifests (or their folders), folders of checkpoints and globs, in order."""
+    from dataclasses import replace
+
+    from clearance.policies import load_controller
+    from clearance.study.protocol import load_zoo
+
+    loaded: list[LoadedController] = []
+    for spec in specs:
+        path = Path(spec)
+        if path.name == "manifest.json" or (path.is_dir() and (path / "manifest.json").is_file()):
+            for entry in load_zoo(path.parent if path.name == "manifest.json" else path):
+                loaded.append(replace(load_controller(str(entry.path), domain), name=entry.name))
+        elif any(ch in spec for ch in "*?["):
+            matches = sorted(glob.glob(spec))
+            if not matches:
+                raise InvalidInputError(expected("a glob that matches checkpoints", spec))
+            loaded += [load_controller(m, domain, trust_model_code=trust_model_code) for m in matches]
+        elif path.is_dir():
+            loaded += _folder(path, domain, trust_model_code)
+        else:
+            loaded.append(load_controller(spec, domain, trust_model_code=trust_model_code))
+    return loaded
+
+
+def _folder(path: Path, domain: Domain, trust_model_code: bool) -> list[LoadedController]:
+    """A folder that is one controller (an export, an RL Zoo run), else each checkpoint in it."""
+    from clearance.policies import load_controller
+
+    try:
+        return [load_controller(str(path), domain, trust_model_code=trust_model_code)]
+    except ControllerLoadError:
+        pass
+    children = sorted(p for p in path.iterdir()
+                      if p.suffix in CHECKPOINT_SUFFIXES or (p.is_dir() and not p.name.startswith(".")))
+    if not children:
+        raise InvalidInputError(expected("a folder of checkpoints (.zip, .onnx or policy folders)", str(path)))
+    return [load_controller(str(c), domain, trust_model_code=trust_model_code) for c in children]
+
+
+def cmd_select(args: argparse.Namespace) -> int:
+    from clearance.cli.validate import make_backend
+    from clearance.domains import get_domain, load_conditions
+    from clearance.safety import load_spec_toml
+    from clearance.selection import SelectSettings, run_selection
+
+    domain = get_domain(args.domain)
+    chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
+    spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
+    from clearance.stats import PosteriorRule
+
+    rule = rule_file_rule(args)
+    if rule is not None and not isinstance(rule, PosteriorRule):
+        raise InvalidInputError(expected("a bayes or boundary rule file for select", rule.name))
+    settings = SelectSettings(
+        candidates=expand_candidates(args.candidates, domain, args.trust_model_code), domain=domain,
+        conditions=load_conditions(domain, chosen), spec=spec, alpha=args.alpha, p0=args.p0, p1=args.p1,
+        power=args.power, horizon=args.max_rollouts, rule=rule, goal=args.goal, best_threshold=args.best_threshold,
+        budget=args.budget, batch=args.batch, ledger=args.ledger, master_seed=args.seed,
+        independent_seeds=args.independent_seeds, workers=args.workers, backend=make_backend(args),
+        domain_ref=args.domain)
+    quiet = args.json or args.verbosity < 0
+    payload = run_selection(settings, log=(lambda m: None) if quiet else (lambda m: console_err().print(escape(m))))
+    emit(args, payload, lambda: print_selection(payload))
+    return DECISION_EXIT[payload["decision"]]
+
+
+def print_selection(p: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    c = console()
+    d = p["decision"]
+    head = f"[{decision_style(d)}]{d.upper()}[/]"
+    c.print(f"{head}  chosen: {escape(p['chosen'] or 'none')} (goal {p['goal']}, {p['total_rollouts']} rollouts"
+            + (", budget exhausted" if p["budget_exhausted"] else "") + ")")
+    t = Table(title="Candidates")
+    for col in ("candidate", "S / n", "q", "decision", "P(best)", "rollouts"):
+        t.add_column(col, justify="right")
+    for row in p["candidates"]:
+        decision = row["decision"] + (" (set aside)" if row["set_aside"] else "")
+        q = "—" if row["approval_probability"] is None else fmt_prob(row["approval_probability"])
+        t.add_row(escape(row["name"]), f"{row['successes']} / {row['trials']}", q, decision,
+                  f"{row['probability_best']:.3f}", str(row["rollouts_computed"]))
+    c.print(t)
+    g = p["guarantee"]
+    c.print(f"family-wise guarantee: P(approve any candidate with p < p0) ≤ {g['candidates']} × "
+            f"{g['per_candidate_false_approval_rate']:.3g} = {g['family_wise_bound']:.4f} ≤ α = {g['alpha']:g} "
+            f"({escape(g['method'])}); seeds {p['seeds']}")
+    if p["saving"] is not None:
+        c.print(f"validating every candidate to a decision: ≈ {p['expected_rollouts_to_decide_all']:,.0f} rollouts "
+                f"expected (each candidate's predictive; E[N | p1] for one not yet sampled); this selection used "
+                f"{p['total_rollouts']:,} ({p['saving']:.0%} saved)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    from clearance.cli.validate import add_backend_options
+
+    p = sub.add_parser("select", help="which of many candidates to deploy: a family-wise false-approval guarantee")
+    p.add_argument("candidates", nargs="+",
+                   help="controller specs, a zoo (manifest.json or its folder), a folder of checkpoints, or a glob")
+    p.add_argument("--goal", choices=["first", "best"], default="first",
+                   help="stop at the first approval (default), or go on until the approved one is the best")
+    p.add_argument("--best-threshold", type=float_arg, default=0.9,
+                   help="--goal best: stop when an approved candidate has P(best) ≥ this (default 0.9)")
+    p.add_argument("--alpha", type=float_arg, default=0.05, help="family-wise false-approval bound (default 0.05)")
+    p.add_argument("--p0", type=float_arg, default=0.95, help="required capability (default 0.95)")
+    p.add_argument("--p1", type=float_arg, default=0.99, help="a capability to approve with --power (default 0.99)")
+    p.add_argument("--power", type=float_arg, default=0.8, help="per-candidate power at p1 (default 0.8)")
+    p.add_argument("--max-rollouts", type=int_arg, default=1000,
+                   help="each candidate's horizon for the designed rule (default 1000)")
+    p.add_argument("--rule-file", help="judge every candidate by this rule instead (k × its false approval ≤ alpha)")
+    p.add_argument("--budget", type=int_arg, help="stop after this many rollouts in all")
+    p.add_argument("--batch", type=int_arg, default=10, help="rollouts per turn of a candidate (default 10)")
+    p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
+    p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own)")
+    p.add_argument("--spec", help="safety spec TOML (default: the domain's)")
+    p.add_argument("--ledger", help="SQLite ledger: one campaign per candidate, resumable (default: not kept)")
+    p.add_argument("--seed", type=int_arg, default=0, help="master seed (default 0)")
+    p.add_argument("--independent-seeds", action="store_true",
+                   help="a master seed per candidate instead of common seeds (the guarantee is the same)")
+    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--trust-model-code", action="store_true", help="load SB3 zips with SB3's own loader")
+    add_backend_options(p)
+    add_json_option(p)
+    p.set_defaults(func=cmd_select)

@@ -1,0 +1,107 @@
+"""The calibration domain: rollouts that are Bernoulli(p) draws, p known exactly.
+
+A rollout is one step: the simulator draws u ~ U[0, 1) from the rollout's own noise stream
+of the seed tree and the rollout is safe iff u < p, where p is the operating condition
+``capability`` (set by the preset or a conditions file). So P(safe) = p to the resolution of
+a double (2⁻⁵³), every outcome is reproducible from the ledger like any other, and repeated
+campaigns measure how often a rule approves at a known p — the guarantees measured rather
+than computed (``bench/calibration.py``, the study's calibration section).
+
+The controller plays no part in the outcome. ``candidate-1`` … ``candidate-100`` are
+interchangeable controllers with distinct identities, so ``clearance select`` can be run on
+k candidates that are all exactly at one p.
+
+``bernoulli_outcomes`` reproduces the draws without the engine (the same seed-tree child),
+for the calibration's thousands of campaigns; a test checks it against real campaigns.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
+from clearance.domains.base import EpisodeOutcome, resolve_with_base
+from clearance.safety import Constraint, SafetySpec
+
+OUTCOME_QUANTITIES = ("draw", "capability", "failed")
+#: The noise stream of a rollout's seed-tree node (``rollout_seeds``: condition, env, noise, controller).
+NOISE_CHILD = 2
+CANDIDATES = 100
+
+RANGES = {"capability": ParameterRange(0.0, 1.0, description="P(safe) of every rollout")}
+PRESETS = {f"p{p:.2f}": ConditionDistribution(f"p{p:.2f}", {"capability": Fixed(p)})
+           for p in (0.90, 0.93, 0.95, 0.97, 0.99)}
+SPEC = SafetySpec("bernoulli", (Constraint("bernoulli", "failed", "max", 0.0),))
+
+
+class BernoulliSimulator:
+    def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
+        self._p = float(conditions["capability"])
+        self._u = float(noise_rng.random())
+        self.steps, self.reward = 0, 0.0
+        return np.zeros(1, dtype=np.float32)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        self.steps = 1
+        return np.zeros(1, dtype=np.float32), True
+
+    def outcome(self) -> EpisodeOutcome:
+        failed = not self._u < self._p
+        return EpisodeOutcome(record={"draw": self._u, "capability": self._p, "failed": float(failed)},
+                              reward=0.0 if failed else 1.0, length=1, end_reason="crash" if failed else "rest")
+
+
+class IdleController:
+    """Does nothing: in this domain the outcome does not depend on the action."""
+
+    observation_dim = 1
+    action_dim = 1
+
+    def __init__(self, number: int = 0) -> None:
+        self.name = f"candidate-{number}" if number else "idle"
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        return np.zeros((len(observations), 1))
+
+
+def bernoulli_outcomes(master_seed: int, rollouts: int, capability: float) -> np.ndarray:
+    """Outcome i (1 safe) of a calibration campaign with ``master_seed``, for i < ``rollouts``,
+    drawn exactly as ``BernoulliSimulator`` draws it in a campaign."""
+    draws = np.array([np.random.default_rng(np.random.SeedSequence(master_seed, spawn_key=(i, NOISE_CHILD))).random()
+                      for i in range(rollouts)])
+    return (draws < capability).astype(np.int8)
+
+
+class CalibrationDomain:
+    name = "calibration"
+    default_conditions = "p0.95"
+    observation_dim = 1
+    action_dim = 1
+    outcome_quantities = OUTCOME_QUANTITIES
+
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return PRESETS
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        return RANGES
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        return resolve_with_base(dist, PRESETS, RANGES, default_base="p0.95")
+
+    def default_spec(self) -> SafetySpec:
+        return SPEC
+
+    def make_simulator(self, render_mode: str | None = None) -> BernoulliSimulator:
+        return BernoulliSimulator()
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        named: dict[str, Callable[[], Any]] = {"idle": IdleController}
+        named.update({f"candidate-{j}": functools.partial(IdleController, j) for j in range(1, CANDIDATES + 1)})
+        return named
+
+
+__all__ = ["CalibrationDomain", "bernoulli_outcomes"]
