@@ -1,0 +1,162 @@
+"""The guarantees, measured: repeated campaigns at a known capability against the exact OC.
+
+On the calibration domain every rollout is a Bernoulli(p) draw from the seed tree, so the
+capability is known exactly and a campaign's outcome stream is reproducible without the
+engine (``bernoulli_outcomes``, checked against real campaigns in the tests). Campaign c
+uses the master seed ``CALIBRATION_SEED + c`` (candidate j of a selection the seed
+``candidate_master_seed`` gives): independent campaigns, the same draws at every p (common
+random numbers across the p grid, which leaves each p's campaigns independent).
+
+Every row: the campaigns, how many approved, the observed frequency with its exact 99 %
+Clopper–Pearson interval, the exact probability (the forward programme) — and whether the
+interval holds it. For a selection the exact value is not available; its row carries the
+family-wise bound instead, and the naive "validate each, take the first approve" beside it.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats as sps
+
+from clearance.domains.calibration import NOISE_CHILD
+from clearance.rollout.seeds import candidate_master_seed
+from clearance.stats import DecisionRule, operating_characteristics
+from clearance.stats.selection import Allocation, family_wise_bound, simulate_selection
+
+#: Master seed of calibration campaign 0 (campaign c: + c).
+CALIBRATION_SEED = 20_261_215
+LEVEL = 0.99
+
+
+def draws(master_seed: int, start: int, stop: int) -> np.ndarray:
+    """The calibration domain's u of rollouts start … stop − 1 of a campaign (safe iff u < p)."""
+    return np.array([np.random.default_rng(np.random.SeedSequence(master_seed, spawn_key=(i, NOISE_CHILD))).random()
+                     for i in range(start, stop)])
+
+
+def interval(hits: int, trials: int, level: float = LEVEL) -> tuple[float, float]:
+    """The exact (Clopper–Pearson) two-sided interval of a binomial proportion."""
+    tail = (1.0 - level) / 2.0
+    lo = 0.0 if hits == 0 else float(sps.beta.ppf(tail, hits, trials - hits + 1))
+    hi = 1.0 if hits == trials else float(sps.beta.ppf(1.0 - tail, hits + 1, trials - hits))
+    return lo, hi
+
+
+def frequency_row(label: str, p: float, hits: int, trials: int, exact: float | None, **extra: Any) -> dict[str, Any]:
+    lo, hi = interval(hits, trials)
+    row = {"rule": label, "p": p, "campaigns": trials, "approved": hits, "observed": hits / trials,
+           "interval_99_low": lo, "interval_99_high": hi, "exact": exact}
+    if exact is not None:
+        row["exact_within_interval"] = bool(lo <= exact <= hi)
+    return {**row, **extra}
+
+
+class Streams:
+    """Draws of many calibration campaigns, generated once up to the longest horizon asked."""
+
+    def __init__(self, campaigns: int, horizon: int, seed: int = CALIBRATION_SEED) -> None:
+        self.u = np.stack([draws(seed + c, 0, horizon) for c in range(campaigns)])
+
+    def approvals(self, rule: DecisionRule, p: float) -> int:
+        """How many of the campaigns ``rule`` approves at capability p (run_sequential, vectorized)."""
+        th = rule.thresholds()
+        n_max = rule.max_rollouts
+        s = np.cumsum(self.u[:, :n_max] < p, axis=1)
+        n = np.arange(1, n_max + 1)
+        approve = s >= th.approve_min[n]
+        reject = s <= th.reject_max[n]
+        decided = approve | reject
+        first = np.where(decided.any(axis=1), decided.argmax(axis=1), n_max - 1)
+        return int(approve[np.arange(len(s)), first].sum())
+
+
+def approval_rows(rules: dict[str, DecisionRule], p_values: Sequence[float], streams: Streams) -> list[dict[str, Any]]:
+    rows = []
+    for label, rule in rules.items():
+        exact = operating_characteristics(rule, list(p_values)).approve
+        for p, e in zip(p_values, exact):
+            rows.append(frequency_row(label, float(p), streams.approvals(rule, p), streams.u.shape[0], float(e)))
+    return rows
+
+
+def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch: int = 10,
+                  seed: int = CALIBRATION_SEED) -> dict[str, Any]:
+    """k candidates all at p, ``repetitions`` independent selections (--goal first, independent seeds)."""
+    allocation = Allocation(rule)
+    approved = used = 0
+    for r in range(repetitions):
+        masters = [candidate_master_seed(seed + r, j) for j in range(k)]
+        source: Callable[[int, int, int], np.ndarray] = (
+            lambda j, a, b, m=masters: (_cached_draws(m[j], a, b) < p).astype(np.int8))
+        chosen, _, spent = simulate_selection(allocation, k, source, batch=batch)
+        approved += chosen is not None
+        used += spent
+    bound = family_wise_bound(rule, k)
+    return frequency_row(f"select, k = {k}", p, approved, repetitions, None, family_wise_bound=bound,
+                         bound_within_interval=None, mean_rollouts=used / repetitions)
+
+
+_BLOCK = 20  # draws generated at a time for a selection's candidate (two turns of 10)
+
+
+@functools.lru_cache(maxsize=4096)
+def _cached_block(master_seed: int, block: int) -> np.ndarray:
+    return draws(master_seed, block * _BLOCK, block * _BLOCK + _BLOCK)
+
+
+def _cached_draws(master_seed: int, start: int, stop: int) -> np.ndarray:
+    """Draws start … stop − 1, generated in blocks (a selection reads a candidate in turns)."""
+    blocks = range(start // _BLOCK, (stop - 1) // _BLOCK + 1) if stop > start else range(0)
+    joined = np.concatenate([_cached_block(master_seed, b) for b in blocks]) if blocks else np.zeros(0)
+    offset = (start // _BLOCK) * _BLOCK
+    return joined[start - offset: stop - offset]
+
+
+def first_of_k_row(rule: DecisionRule, k: int, p: float, streams: Streams, label: str) -> dict[str, Any]:
+    """"Validate each of k, take the first approve": the campaigns grouped k at a time."""
+    per = streams.u.shape[0] // k
+    th = rule.thresholds()
+    n_max = rule.max_rollouts
+    s = np.cumsum(streams.u[: per * k, :n_max] < p, axis=1)
+    n = np.arange(1, n_max + 1)
+    approve, reject = s >= th.approve_min[n], s <= th.reject_max[n]
+    decided = approve | reject
+    first = np.where(decided.any(axis=1), decided.argmax(axis=1), n_max - 1)
+    approved = approve[np.arange(per * k), first].reshape(per, k).any(axis=1)
+    single = float(operating_characteristics(rule, [p]).approve[0])
+    return frequency_row(label, p, int(approved.sum()), per, 1.0 - (1.0 - single) ** k)
+
+
+def reliability_rows(rule: DecisionRule, prior: tuple[float, float], campaigns: int, p0: float, bins: int = 5,
+                     seed: int = CALIBRATION_SEED + 7_777_777) -> list[dict[str, Any]]:
+    """Among campaigns that approved with q in a bin, the fraction whose true p ≥ p0, the
+    true p of each campaign drawn from Uniform(prior[0], prior[1]) (from the seed tree)."""
+    n_max = rule.max_rollouts
+    th = rule.thresholds()
+    truth = np.random.default_rng(np.random.SeedSequence(seed)).uniform(prior[0], prior[1], size=campaigns)
+    u = Streams(campaigns, n_max, seed=seed + 1).u
+    s = np.cumsum(u < truth[:, None], axis=1)
+    n = np.arange(1, n_max + 1)
+    approve, reject = s >= th.approve_min[n], s <= th.reject_max[n]
+    decided = approve | reject
+    first = np.where(decided.any(axis=1), decided.argmax(axis=1), n_max - 1)
+    rows_idx = np.arange(campaigns)
+    approved = approve[rows_idx, first]
+    q = np.array([rule.statistic(int(s[c, first[c]]), int(first[c] + 1)) for c in np.flatnonzero(approved)])
+    fit = truth[approved] >= p0
+    edges = np.quantile(q, np.linspace(0, 1, bins + 1)) if q.size else np.zeros(bins + 1)
+    rows = []
+    for b in range(bins):
+        inside = (q >= edges[b]) & ((q < edges[b + 1]) if b < bins - 1 else (q <= edges[b + 1]))
+        if inside.any():
+            hits = int(fit[inside].sum())
+            lo, hi = interval(hits, int(inside.sum()))
+            rows.append({"prior": f"p ~ U({prior[0]:g}, {prior[1]:g})", "q_low": float(edges[b]),
+                         "q_high": float(edges[b + 1]), "mean_q": float(q[inside].mean()),
+                         "approved_campaigns": int(inside.sum()), "fraction_p_at_least_p0": hits / int(inside.sum()),
+                         "interval_99_low": lo, "interval_99_high": hi})
+    return rows
