@@ -16,7 +16,7 @@ family-wise bound instead, and the naive "validate each, take the first approve"
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -90,8 +90,10 @@ def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch:
     approved = used = 0
     for r in range(repetitions):
         masters = [candidate_master_seed(seed + r, j) for j in range(k)]
-        source: Callable[[int, int, int], np.ndarray] = (
-            lambda j, a, b, m=masters: (_cached_draws(m[j], a, b) < p).astype(np.int8))
+
+        def source(j: int, start: int, stop: int, m: list[int] = masters) -> np.ndarray:
+            return (_cached_draws(m[j], start, stop) < p).astype(np.int8)
+
         chosen, _, spent = simulate_selection(allocation, k, source, batch=batch)
         approved += chosen is not None
         used += spent
