@@ -18,12 +18,12 @@ from clearance.cli.common import (
     float_arg,
     fmt_prob,
     int_arg,
-    rule_file_rule,
 )
 from clearance.errors import ControllerLoadError, InvalidInputError, expected
 
 if TYPE_CHECKING:
     from clearance.domains.base import Domain
+    from clearance.stats import PosteriorRule
     from clearance.policies.base import LoadedController
 
 #: What a folder of checkpoints holds: each of these is one candidate.
@@ -79,15 +79,11 @@ def cmd_select(args: argparse.Namespace) -> int:
     domain = get_domain(args.domain)
     chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
-    from clearance.stats import PosteriorRule
-
-    rule = rule_file_rule(args)
-    if rule is not None and not isinstance(rule, PosteriorRule):
-        raise InvalidInputError(expected("a bayes or boundary rule file for select", rule.name))
+    rule = _rule_file(args)
     settings = SelectSettings(
         candidates=expand_candidates(args.candidates, domain, args.trust_model_code), domain=domain,
-        conditions=load_conditions(domain, chosen), spec=spec, alpha=args.alpha, p0=args.p0, p1=args.p1,
-        power=args.power, horizon=args.max_rollouts, rule=rule, goal=args.goal, best_threshold=args.best_threshold,
+        conditions=load_conditions(domain, chosen), spec=spec, alpha=args.alpha, p0=_given(args.p0, 0.95),
+        p1=_given(args.p1, 0.99), power=_given(args.power, 0.8), horizon=_given(args.max_rollouts, 1000), rule=rule, goal=args.goal, best_threshold=args.best_threshold,
         budget=args.budget, batch=args.batch, ledger=args.ledger, master_seed=args.seed,
         independent_seeds=args.independent_seeds, workers=args.workers, backend=make_backend(args),
         domain_ref=args.domain)
@@ -95,6 +91,26 @@ def cmd_select(args: argparse.Namespace) -> int:
     payload = run_selection(settings, log=(lambda m: None) if quiet else (lambda m: console_err().print(escape(m))))
     emit(args, payload, lambda: print_selection(payload))
     return DECISION_EXIT[payload["decision"]]
+
+
+def _given(value: Any, default: Any) -> Any:
+    return default if value is None else value
+
+
+def _rule_file(args: argparse.Namespace) -> PosteriorRule | None:
+    """``--rule-file``'s rule (a bayes rule or a boundary table), refusing the design options beside it."""
+    if args.rule_file is None:
+        return None
+    given = [f"--{k.replace('_', '-')}" for k in ("p0", "p1", "power", "max_rollouts") if getattr(args, k) is not None]
+    if given:
+        raise InvalidInputError(expected(f"either --rule-file or {given[0]}", "both"))
+    from clearance.rulefile import load_rule_file
+    from clearance.stats import PosteriorRule
+
+    rule = load_rule_file(args.rule_file)[0]
+    if not isinstance(rule, PosteriorRule):
+        raise InvalidInputError(expected("a bayes or boundary rule file for select", rule.name))
+    return rule
 
 
 def print_selection(p: dict[str, Any]) -> None:
@@ -136,10 +152,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--best-threshold", type=float_arg, default=0.9,
                    help="--goal best: stop when an approved candidate has P(best) ≥ this (default 0.9)")
     p.add_argument("--alpha", type=float_arg, default=0.05, help="family-wise false-approval bound (default 0.05)")
-    p.add_argument("--p0", type=float_arg, default=0.95, help="required capability (default 0.95)")
-    p.add_argument("--p1", type=float_arg, default=0.99, help="a capability to approve with --power (default 0.99)")
-    p.add_argument("--power", type=float_arg, default=0.8, help="per-candidate power at p1 (default 0.8)")
-    p.add_argument("--max-rollouts", type=int_arg, default=1000,
+    p.add_argument("--p0", type=float_arg, help="required capability (default 0.95)")
+    p.add_argument("--p1", type=float_arg, help="a capability to approve with --power (default 0.99)")
+    p.add_argument("--power", type=float_arg, help="per-candidate power at p1 (default 0.8)")
+    p.add_argument("--max-rollouts", type=int_arg,
                    help="each candidate's horizon for the designed rule (default 1000)")
     p.add_argument("--rule-file", help="judge every candidate by this rule instead (k × its false approval ≤ alpha)")
     p.add_argument("--budget", type=int_arg, help="stop after this many rollouts in all")
