@@ -3,8 +3,8 @@
 Every candidate is judged by one rule whose exact false-approval rate is ≤ α / k (by
 default the optimal boundary table, ``clearance design --family optimal`` at α / k), so the
 family-wise bound k·f ≤ α holds whatever the allocation (``stats/selection.py``). The
-allocation gives ``batch`` rollouts at a time to the candidate most likely to be approved
-per rollout; each candidate's rollouts go to its own campaign in the ledger, paused between
+allocation gives rollouts (1, 1, 2, 4, … up to ``batch`` a turn) to the candidate most likely
+to be approved per rollout; each candidate's rollouts go to its own campaign in the ledger, paused between
 turns, so a select resumes from the ledger like a validate (the same candidates, rule and
 seed find their campaigns again).
 
@@ -108,7 +108,8 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
             j = allocation.next(evidence)
             if j is None:  # pragma: no cover - finished() says so first
                 break
-            room = s.batch if s.budget is None else min(s.batch, s.budget - turns.spent)
+            room = allocation.turn(evidence[j], s.batch)
+            room = room if s.budget is None else min(room, s.budget - turns.spent)
             evidence[j] = turns.run(j, evidence[j].trials + room)
             log(_turn_line(s.candidates[j].name, evidence[j], turns.spent))
         payload = _payload(s, rule, method, bound, allocation, evidence, turns)

@@ -57,15 +57,17 @@ def test_a_selection_resumes_from_its_ledger(tmp_path):
 
 
 def test_goal_best_continues_until_the_approved_one_is_the_best(tmp_path):
-    code, d = run_json("select", "candidate-1", "candidate-2", *FAST, "--conditions", "p0.99", "--goal", "best",
-                       "--best-threshold", "0.6")
-    assert code in (0, 3)
-    best = {c["name"]: c["probability_best"] for c in d["candidates"]}
-    if d["decision"] == "approve" and d["chosen"] is not None:
-        open_left = [c for c in d["candidates"] if c["decision"] == "continue" and not c["set_aside"]
-                     and c["trials"] < 300]
-        assert best[d["chosen"]] >= 0.6 or not open_left
-    assert sum(c["trials"] > 0 for c in d["candidates"]) == 2  # both were sampled: "best" needs a comparison
+    # Under the uniform prior an unsampled candidate beats a well-evidenced 0.99 with P ≈ 0.016:
+    # at threshold 0.6 the first approval is already the best.
+    args = ("select", "candidate-1", "candidate-2", *FAST, "--conditions", "p0.99", "--goal", "best")
+    code, d = run_json(*args, "--best-threshold", "0.6")
+    assert code == 0 and d["chosen"] == "candidate-1" and d["candidates"][1]["trials"] == 0
+    assert d["candidates"][0]["probability_best"] >= 0.6
+    # At 0.99 it must sample the other too; with common seeds both see the same outcomes, so neither
+    # can be the best with 0.99: it goes on until nothing is open, and keeps the lower index.
+    code, d = run_json(*args, "--best-threshold", "0.99")
+    assert code == 0 and [c["decision"] for c in d["candidates"]] == ["approve", "approve"]
+    assert d["chosen"] == "candidate-1" and d["candidates"][0]["probability_best"] == pytest.approx(0.5, abs=1e-9)
 
 
 def test_refusals(tmp_path):

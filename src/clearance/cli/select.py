@@ -159,7 +159,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="each candidate's horizon for the designed rule (default 1000)")
     p.add_argument("--rule-file", help="judge every candidate by this rule instead (k × its false approval ≤ alpha)")
     p.add_argument("--budget", type=int_arg, help="stop after this many rollouts in all")
-    p.add_argument("--batch", type=int_arg, default=10, help="rollouts per turn of a candidate (default 10)")
+    p.add_argument("--batch", type=int_arg, default=10,
+                   help="most rollouts in one turn of a candidate (its turns grow 1, 1, 2, 4, … to this; default 10)")
     p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
     p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own)")
     p.add_argument("--spec", help="safety spec TOML (default: the domain's)")

@@ -110,6 +110,12 @@ class Allocation:
         """Expected rollouts until ``c``'s rule decides (0 once it has)."""
         return 0.0 if not c.open else self._predictive(c.successes, c.trials)[1]
 
+    @staticmethod
+    def turn(c: CandidateEvidence, batch: int) -> int:
+        """Rollouts in ``c``'s next turn: as many as it has (1, 1, 2, 4, …), at most ``batch`` — a
+        hopeless candidate costs a rollout or two, not a batch, and a good one few turns."""
+        return min(batch, max(1, c.trials))
+
     def set_aside_hopeless(self, candidates: list[CandidateEvidence]) -> None:
         for c in candidates:
             if c.open and c.trials < self.rule.max_rollouts and self.predictive_approve(c) < self.hopeless:
@@ -161,7 +167,7 @@ def simulate_selection(allocation: Allocation, candidates: int, outcomes: Outcom
 
     ``outcomes(j, start, stop)`` returns candidate j's outcomes start … stop − 1 (1 safe) — the
     calibration domain's draws, say. Turns, stops and decisions are those of ``clearance
-    select`` (each turn adds ``batch`` in-order outcomes or fewer, up to the rule's decision);
+    select`` (each turn adds ``Allocation.turn`` in-order outcomes, up to the rule's decision);
     the rollouts counted are those the decisions used. Returns (chosen, evidence, rollouts).
     """
     rule = allocation.rule
@@ -173,7 +179,7 @@ def simulate_selection(allocation: Allocation, candidates: int, outcomes: Outcom
         if j is None:  # pragma: no cover - finished() says so first
             break
         e = evidence[j]
-        room = batch if budget is None else min(batch, budget - used)
+        room = allocation.turn(e, batch) if budget is None else min(allocation.turn(e, batch), budget - used)
         stop = min(e.trials + room, rule.max_rollouts)
         s = e.successes + np.cumsum(outcomes(j, e.trials, stop), dtype=np.int64)
         n = np.arange(e.trials + 1, stop + 1)
