@@ -34,6 +34,7 @@ from typing import Any
 from clearance.stats import BayesianRule, DesignRequirements, design_rule, optimal_test
 from clearance.stats.selection import per_candidate_alpha
 from clearance.study import calibration as cal
+from clearance.study.protocol import reference_counts
 
 P_VALUES = (0.90, 0.93, 0.95, 0.97, 0.99)
 REAL = (("tuned-heuristic", "tuned-heuristic"), ("BC-LOWSTD-PPO-1M", "models/bc-lowstd-ppo-1M"))
@@ -46,21 +47,6 @@ def select_rule(k: int, horizon: int = 300) -> Any:
 def _selection(job: tuple[int, float, int]) -> dict[str, Any]:
     k, p, reps = job
     return cal.selection_row(select_rule(k), k, p, reps)
-
-
-def study_reference(name: str, ledger: Path = Path("study/ledger.sqlite")) -> tuple[int, int] | None:
-    """(S, n) of ``name``'s reference campaign in the study's ledger (1,000 rollouts under paper)."""
-    from clearance.evidence import Ledger
-    from clearance.study.protocol import REFERENCE_SEED_OFFSET
-
-    if not ledger.is_file():
-        return None
-    with Ledger(ledger, create=False, readonly=True) as led:
-        for c in led.campaigns():
-            if (c.controller_name == name and c.master_seed == REFERENCE_SEED_OFFSET and c.mode == "fixed"
-                    and c.conditions.get("name") == "paper" and c.summary):
-                return int(c.summary["successes"]), int(c.summary["trials"])
-    return None
 
 
 def real_rows(blocks: int = 200) -> list[dict[str, Any]]:
@@ -76,7 +62,7 @@ def real_rows(blocks: int = 200) -> list[dict[str, Any]]:
         outcomes = [int(r.safe) for r in sorted(verdict.rollouts, key=lambda r: r.index)]
         hits = sum(clearance.run_sequential(rule, outcomes[b * 100:(b + 1) * 100]).decision.value == "approve"
                    for b in range(blocks))
-        ref = study_reference(name) or (verdict.successes, verdict.trials)
+        ref = reference_counts(Path("study/ledger.sqlite"), name) or (verdict.successes, verdict.trials)
         p_ref = ref[0] / ref[1]
         lo, hi = cal.interval(ref[0], ref[1], level=0.95)
         at = operating_characteristics(rule, [p_ref, lo, hi]).approve

@@ -116,6 +116,18 @@ def select_quick(entries: list[ZooEntry]) -> list[ZooEntry]:
     return out
 
 
+def reference_counts(ledger_path: Path, name: str, conditions: str = "paper") -> tuple[int, int] | None:
+    """(S, n) of controller ``name``'s reference campaign in a study ledger (None: none there)."""
+    if not ledger_path.is_file():
+        return None
+    with Ledger(ledger_path, create=False, readonly=True) as led:
+        for c in led.campaigns():
+            if (c.controller_name == name and c.master_seed == REFERENCE_SEED_OFFSET and c.mode == "fixed"
+                    and c.conditions.get("name") == conditions and c.summary):
+                return int(c.summary["successes"]), int(c.summary["trials"])
+    return None
+
+
 def _campaign(ledger_path: Path, base: dict[str, Any], **kw: Any) -> tuple[dict[str, Any], list[RolloutResult]]:
     settings = CampaignSettings(**base, **kw, ledger=ledger_path)
     with Ledger(ledger_path) as ledger:
