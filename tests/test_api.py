@@ -103,3 +103,29 @@ def test_the_callback_fills_its_history_and_sb3s_log_during_a_short_ppo_run(tmp_
     with open(tmp_path / "progress.csv") as fh:
         logged = [row["clearance/approval_probability"] for row in csv.DictReader(fh)]
     assert any(logged), logged
+
+
+def test_the_callback_selects_among_checkpoints_with_alpha_spending(tmp_path):
+    """select=True: the j-th validation is judged by the optimal table for α/(j(j+1)), so the run's
+    shares sum below α; an untrained policy is rejected each time and nothing is selected."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    from clearance.errors import InvalidInputError
+    from clearance.integrations.sb3 import ClearanceCallback
+    from clearance.stats import false_approval_rate, optimal_test
+
+    model = sb3.PPO("MlpPolicy", gym.make("LunarLander-v3", continuous=True), n_steps=128, batch_size=64,
+                    seed=0, device="cpu")
+    cb = ClearanceCallback(every=128, rollouts=200, conditions="nominal", seed=1, workers=1, select=True)
+    model.learn(384, callback=cb)
+    j = len(cb.history)
+    assert j >= 2 and cb.alpha_shares == [0.05 / (i * (i + 1)) for i in range(1, j + 1)]
+    assert sum(cb.alpha_shares) < 0.05 and cb.selected is None
+    assert all(v.decision == "reject" for v in cb.history)
+    table = optimal_test(alpha=cb.alpha_shares[1], max_rollouts=200).rule
+    assert false_approval_rate(table) <= cb.alpha_shares[1]
+    record = cb.checkpoint_verdict()
+    assert record["alpha_share"] == cb.alpha_shares[-1] and record["family_wise_alpha"] == 0.05
+    with pytest.raises(InvalidInputError, match="no rule with select=True"):
+        ClearanceCallback(every=10, select=True, rule="rule.toml")

@@ -86,11 +86,14 @@ def _checkpoint_validator(args: argparse.Namespace, cfg: TrainConfig) -> Clearan
     if args.validate_rollouts < 0:
         raise InvalidInputError(expected("--validate-rollouts ≥ 0", args.validate_rollouts))
     if not args.validate_rollouts:
+        if args.validate_select:
+            raise InvalidInputError(expected("--validate-select with --validate-rollouts N (each table's horizon)",
+                                             "no --validate-rollouts"))
         return None
     from clearance.integrations.sb3 import ClearanceCallback
 
     return ClearanceCallback(every=cfg.checkpoint_every, rollouts=args.validate_rollouts, conditions=cfg.conditions,
-                             seed=args.validate_seed, fixed=True)
+                             seed=args.validate_seed, fixed=not args.validate_select, select=args.validate_select)
 
 
 def cmd_study(args: argparse.Namespace) -> int:
@@ -213,6 +216,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="validate every checkpoint on N rollouts under --conditions (fixed N, the paper's rule; "
                         "the verdict goes into the manifest; default 0: none)")
     p.add_argument("--validate-seed", type=int_arg, default=0, help="master seed of those validations (default 0)")
+    p.add_argument("--validate-select", action="store_true",
+                   help="the checkpoints are candidates of a selection: the j-th is judged sequentially by the optimal "
+                        "table for 0.05 / (j (j+1)) on N rollouts, so approving any unfit checkpoint of the run has "
+                        "probability ≤ 0.05")
     p.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="override one hyperparameter (repeatable), e.g. --hp ent_coef=0.001 --hp net_arch=[128,128]")
     add_json_option(p)

@@ -12,6 +12,12 @@ terms), logs the approval probability, the decision and the safe rate to SB3's l
                            save_path="approved.zip")
     model.learn(2_000_000, callback=cb)
     [(v.decision, v.successes) for v in cb.history]
+
+With ``select=True`` the checkpoints are candidates of a selection with a family-wise
+guarantee: the j-th validation is judged by the optimal boundary table for α_j = α / (j (j+1))
+(``stats.selection.spending_alpha``: the shares sum below α however many checkpoints come),
+run sequentially to its decision, so P(approving any checkpoint whose p < p0) ≤ α over the
+whole run. ``selected`` is the first approved checkpoint (its step count and verdict).
 """
 
 from __future__ import annotations
@@ -43,16 +49,29 @@ class ClearanceCallback(BaseCallback):
         stop_on_approve: end training at the first approve.
         save_path: where to save the first approved model (``model.save``).
         domain, rule, workers: as :func:`clearance.validate`.
+        select: judge the j-th validation by the optimal table for α / (j (j+1)) (see the module);
+            ``rollouts`` is then that table's horizon, and ``rule`` and ``fixed`` do not apply.
+        alpha, p0, p1, power: the selection's family-wise α and each table's requirements.
     """
 
     def __init__(self, every: int, rollouts: int = 100, conditions: str = "paper", seed: int = 0,
                  fixed: bool = True, stop_on_approve: bool = False, save_path: str | Path | None = None,
-                 domain: str = "lunar-lander", rule: Any = None, workers: int | None = None, verbose: int = 0) -> None:
+                 domain: str = "lunar-lander", rule: Any = None, workers: int | None = None, verbose: int = 0,
+                 select: bool = False, alpha: float = 0.05, p0: float = 0.95, p1: float = 0.99,
+                 power: float = 0.8) -> None:
         super().__init__(verbose)
-        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            from clearance.errors import InvalidInputError, expected
+        from clearance.errors import InvalidInputError, expected
 
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise InvalidInputError(expected("every ≥ 1 environment steps", every))
+        if select and rule is not None:
+            raise InvalidInputError(expected("no rule with select=True (each checkpoint gets its share of alpha)",
+                                             rule))
+        self.select = select
+        self.requirements = {"alpha": alpha, "p0": p0, "p1": p1, "power": power}
+        #: The selection: the first approved checkpoint {"timesteps", "candidate", "alpha_share", "verdict"}.
+        self.selected: dict[str, Any] | None = None
+        self.alpha_shares: list[float] = []
         self.every = every
         self.rollouts = rollouts
         self.conditions = conditions
@@ -94,9 +113,14 @@ class ClearanceCallback(BaseCallback):
     def validate_now(self) -> Verdict:
         """Validate the policy as it is now; log it, keep it in ``history``, save it at the
         first approve and ask training to stop when ``stop_on_approve``."""
-        verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
-                           fixed=self.fixed, rule=self.rule, max_rollouts=self.rollouts,
-                           min_rollouts=min(self.rollouts, 30) if self.rule is None else None, workers=self.workers)
+        if self.select:
+            verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
+                               rule=self._selection_rule(len(self.history) + 1), workers=self.workers)
+        else:
+            verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
+                               fixed=self.fixed, rule=self.rule, max_rollouts=self.rollouts,
+                               min_rollouts=min(self.rollouts, 30) if self.rule is None else None,
+                               workers=self.workers)
         self.history.append(verdict)
         self.timesteps.append(int(self.num_timesteps))
         safe_rate = verdict.successes / verdict.trials if verdict.trials else 0.0
@@ -111,7 +135,20 @@ class ClearanceCallback(BaseCallback):
             if self.save_path is not None and not self.save_path.exists():
                 self.model.save(self.save_path)
             self._stop = self.stop_on_approve
+            if self.select and self.selected is None:
+                self.selected = {"timesteps": int(self.num_timesteps), "candidate": len(self.history),
+                                 "alpha_share": self.alpha_shares[-1], "verdict": verdict}
         return verdict
+
+    def _selection_rule(self, j: int) -> Any:
+        """The optimal table for the j-th checkpoint's share α / (j (j+1)) (designed once per share)."""
+        from clearance.stats import optimal_test
+        from clearance.stats.selection import spending_alpha
+
+        share = spending_alpha(self.requirements["alpha"], j)
+        self.alpha_shares.append(share)
+        return optimal_test(p0=self.requirements["p0"], alpha=share, p1=self.requirements["p1"],
+                            power=self.requirements["power"], max_rollouts=self.rollouts).rule
 
     def checkpoint_verdict(self) -> dict[str, Any]:
         """The verdict of the policy as it is now, for a checkpoint saved now: the last
@@ -120,7 +157,11 @@ class ClearanceCallback(BaseCallback):
         if self.timesteps[-1:] != [int(self.num_timesteps)]:
             self.validate_now()
         v = self.history[-1]
-        return {"conditions": self.conditions, "seed": self.seed, "rollouts": self.rollouts, "fixed": self.fixed,
-                "decision": v.decision, "successes": v.successes, "trials": v.trials,
-                "approval_probability": v.approval_probability, "false_approval_risk": v.false_approval_risk,
-                "mean_reward": v.to_dict()["mean_reward"]}
+        record = {"conditions": self.conditions, "seed": self.seed, "rollouts": self.rollouts,
+                  "fixed": self.fixed and not self.select, "decision": v.decision, "successes": v.successes,
+                  "trials": v.trials, "approval_probability": v.approval_probability,
+                  "false_approval_risk": v.false_approval_risk, "mean_reward": v.to_dict()["mean_reward"]}
+        if self.select:  # this checkpoint's share of the run's family-wise α
+            record.update(select_candidate=len(self.history), alpha_share=self.alpha_shares[-1],
+                          family_wise_alpha=self.requirements["alpha"])
+        return record
