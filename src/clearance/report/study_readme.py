@@ -39,6 +39,12 @@ def study_readme(cfg: StudyConfig, evidence: Sequence[ControllerEvidence], rows:
     lines += _judgement_lines(rows["training_progression_summary"], rows["failure_attribution"])
     lines += _designed_rule_lines(rows["designed_rule"], rows["designed_rule_oc"])
     lines += training_run_lines(cfg.zoo)
+    if (cfg.out / "calibration" / "README.md").is_file():
+        lines += ["", "## The guarantees, measured", "",
+                  "Repeated campaigns at a known capability (the calibration domain) and on real controllers near "
+                  "p0, against the exact operating characteristics; `clearance select`'s family-wise frequency "
+                  "against its bound: [calibration/README.md](calibration/README.md), made by "
+                  "`bench/calibration.py`."]
     lines += ["", "## Tables", ""]
     for title, key in (("Sequential outcomes", "sequential_outcomes"), ("Reward zoo vs safety-aware runs", "zoo_comparison"),
                        ("Designed rule vs paper's rule", "designed_rule"), ("Designed rule: exact OC", "designed_rule_oc"),
