@@ -107,6 +107,30 @@ def main() -> None:
     sys.exit(1 if failures else 0)
 
 
+def reliability_figure(path: Path, reliability: list[dict[str, Any]]) -> None:
+    """The reliability diagram: mean q at approval against the fraction with p ≥ p0, per prior."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    for prior in dict.fromkeys(r["prior"] for r in reliability):
+        rows = [r for r in reliability if r["prior"] == prior]
+        x = [r["mean_q"] for r in rows]
+        y = [r["fraction_p_at_least_p0"] for r in rows]
+        err = [[yy - r["interval_99_low"] for yy, r in zip(y, rows)], [r["interval_99_high"] - yy for yy, r in zip(y, rows)]]
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=prior)
+    ax.plot([0.9, 1.0], [0.9, 1.0], color="gray", ls="--", lw=1, label="calibrated")
+    ax.set_xlabel("q at approval (bin mean)")
+    ax.set_ylabel("fraction of approved campaigns with p ≥ 0.95")
+    ax.set_title("Paper's rule: is q at approval calibrated?")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _table(rows: list[dict[str, Any]], cols: list[str]) -> list[str]:
     def fmt(v: Any) -> str:
         if isinstance(v, float):
@@ -150,6 +174,8 @@ def write_section(out: Path, rows: list[dict[str, Any]], select_rows: list[dict[
               "posterior); under another population of controllers it need not be.", "",
               *_table(reliability, ["prior", "q_low", "q_high", "mean_q", "approved_campaigns",
                                     "fraction_p_at_least_p0", "interval_99_low", "interval_99_high"]), ""]
+    reliability_figure(out / "reliability.png", reliability)
+    lines += ["![reliability diagram](reliability.png)", ""]
     (out / "README.md").write_text("\n".join(lines))
     (out / "calibration.json").write_text(json.dumps({"approval": rows, "selection": select_rows, "naive": naive,
                                                       "real": real, "reliability": reliability}, indent=1) + "\n")

@@ -28,10 +28,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from clearance.campaign import run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.policies import load_controller
-from clearance.selection import SelectSettings, _Turns, candidate_rule, run_selection
+from clearance.selection import SelectSettings, every_to_a_decision, run_selection
 from clearance.study.protocol import reference_counts
 
 
@@ -52,16 +51,8 @@ def main() -> None:
         t0 = time.perf_counter()
         payload = run_selection(settings)
         t_select = time.perf_counter() - t0
-        rule, _ = candidate_rule(settings)
-        turns = _Turns(settings, rule, ledger)
-        every = 0
         t0 = time.perf_counter()
-        for j in range(len(candidates)):
-            turns.resume(j)
-            s = turns.settings(j)
-            if j in turns.campaign_ids:
-                s.resume, s.campaign_id = True, turns.campaign_ids[j]
-            every += run_campaign(s).payload["rollouts_computed"]
+        every = every_to_a_decision(settings)
         t_all = time.perf_counter() - t0
     chosen = payload["chosen"]
     ref = reference_counts(Path("study/ledger.sqlite"), chosen) if chosen else None

@@ -14,7 +14,7 @@ RANK = {
     "rollout": 5,
     "train": 6,
     "campaign": 7, "replay": 7, "audit": 7,
-    "study": 8, "api": 8, "integrations": 9,
+    "study": 8, "api": 8, "selection": 8, "integrations": 9,
     "report": 9,
     "cli": 10, "__main__": 11,
     # The package facade re-exports the API lazily (PEP 562); layers import only errors and

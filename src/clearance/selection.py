@@ -117,6 +117,24 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
     return payload
 
 
+def every_to_a_decision(s: SelectSettings) -> int:
+    """Run every candidate's campaign in ``s.ledger`` on to its rule's decision — the same rule and
+    seeds, the selection's rollouts reused as their prefix — and return the rollouts all of them
+    hold then: what validating every candidate to a decision costs (``bench/select.py``)."""
+    if s.ledger is None:
+        raise InvalidInputError(expected("the selection's ledger", "none"))
+    rule, _ = candidate_rule(s)
+    turns = _Turns(s, rule, Path(s.ledger))
+    total = 0
+    for j in range(len(s.candidates)):
+        turns.resume(j)
+        settings = turns.settings(j)
+        if j in turns.campaign_ids:
+            settings.resume, settings.campaign_id = True, turns.campaign_ids[j]
+        total += run_campaign(settings).payload["rollouts_computed"]
+    return total
+
+
 @dataclass
 class _Turns:
     """The candidates' campaigns in the ledger: found again, run a turn, counted."""
@@ -205,4 +223,4 @@ def _payload(s: SelectSettings, rule: PosteriorRule, method: str, bound: float, 
     }
 
 
-__all__ = ["SelectSettings", "candidate_rule", "run_selection"]
+__all__ = ["SelectSettings", "candidate_rule", "every_to_a_decision", "run_selection"]
