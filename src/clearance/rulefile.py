@@ -51,6 +51,8 @@ def load_rule_file(path: str | Path) -> tuple[DecisionRule, dict[str, Any]]:
     for cls in RULES.values():
         allowed |= _parameter_names(cls)
     data = _flattened(read_toml(path, "rule", allowed), allowed, path)
+    if not isinstance(data.get("rule", "bayes"), str):
+        raise ConfigError(expected(f"rule = a name among {list(RULES)} in {path}", data["rule"]))
     design = data.pop("design", {})
     if not isinstance(design, dict):
         raise ConfigError(expected("[design] to be a table in the rule file", type(design).__name__))

@@ -79,10 +79,9 @@ def parse_outcomes(text: str, source: str = "outcomes") -> list[int]:
 
 
 def read_text_file(path: str, what: str) -> str:
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(expected(f"a readable {what}", f"{path} ({exc.__class__.__name__})")) from None
+    from clearance._files import read_input_text
+
+    return read_input_text(path, what)
 
 
 #: The paper's tab:validation_parameters: what an option left out means.

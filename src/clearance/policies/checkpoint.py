@@ -60,20 +60,57 @@ def _yaml_loader() -> Any:
     return Loader
 
 
+#: A config.yml holds a few dozen settings: bounds on what its aliases expand to and its nesting,
+#: so a "billion laughs" of 1 KB or a 200k-deep document is refused, not built.
+MAX_YAML_NODES = 100_000
+MAX_YAML_DEPTH = 64
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
-    """A config.yml / args.yml as RL Zoo writes them (safe: no other Python tags)."""
+    """A config.yml / args.yml as RL Zoo writes them (safe: no other Python tags), within bounds."""
     import yaml
 
+    from clearance._files import read_input_text
+
+    text = read_input_text(path, f"RL Zoo {path.name}", limit=MAX_CONFIG_BYTES, error=ControllerLoadError)
+    loader = _yaml_loader()(text)
     try:
-        if path.stat().st_size > MAX_CONFIG_BYTES:
-            raise ControllerLoadError(expected(f"a {path.name} of ≤ 1 MiB", str(path)))
-        value = yaml.load(path.read_text(encoding="utf-8"), Loader=_yaml_loader())  # noqa: S506 - safe subclass
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, ValueError, TypeError) as exc:
+        node = loader.get_single_node()
+        _check_yaml_size(node, path)
+        value = loader.construct_document(node) if node is not None else None
+    except RecursionError:
+        raise ControllerLoadError(expected(f"a {path.name} nested at most {MAX_YAML_DEPTH} deep", str(path))) from None
+    except (yaml.YAMLError, ValueError, TypeError) as exc:
         raise ControllerLoadError(expected(f"a readable RL Zoo {path.name}",
                                            f"{path} ({exc.__class__.__name__}: {str(exc)[:120]})")) from None
+    finally:
+        loader.dispose()
     if not isinstance(value, dict):
         raise ControllerLoadError(expected(f"a mapping in {path}", type(value).__name__))
     return value
+
+
+def _check_yaml_size(root: Any, path: Path) -> None:
+    """Refuse a document whose aliases expand past ``MAX_YAML_NODES`` nodes or whose nesting passes
+    ``MAX_YAML_DEPTH``: sizes are counted once per node (memoised), iteratively (no recursion)."""
+    if root is None:
+        return
+    size: dict[int, int] = {}
+    stack: list[tuple[Any, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise ControllerLoadError(expected(f"a {path.name} nested at most {MAX_YAML_DEPTH} deep", str(path)))
+        children = [c for pair in node.value for c in (pair if isinstance(pair, tuple) else (pair,))] \
+            if isinstance(node.value, list) else []
+        if done:
+            size[id(node)] = 1 + sum(size[id(c)] for c in children)
+            if size[id(node)] > MAX_YAML_NODES:
+                raise ControllerLoadError(expected(f"a {path.name} of at most {MAX_YAML_NODES:,} values once its "
+                                                   "aliases are expanded", str(path)))
+        elif id(node) not in size:
+            stack.append((node, depth, True))
+            stack.extend((c, depth + 1, False) for c in children if id(c) not in size)
 
 
 def _normalize_obs(value: Any, where: Path) -> bool:
