@@ -70,6 +70,8 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
         ledger.add_audit(campaign.id, indices, mismatches)
+        if not mismatches and len(indices) == len(recorded):  # every row re-simulated: verified
+            ledger.mark_verified(campaign.id)
     return AuditResult(campaign.id, indices, mismatches)
 
 

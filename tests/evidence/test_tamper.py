@@ -220,3 +220,68 @@ def test_a_ledger_on_a_read_only_medium_is_read_as_immutable(tmp_path, monkeypat
     with Ledger(path, create=False, readonly=True) as led:
         assert led.count(1) == 40
     assert opened and "immutable=1" in opened[0]
+
+
+def downgrade_to_schema_1(ledger):
+    """What a ledger of clearance 0.1 (schema 1) holds — or a newer one whose chain was cut off."""
+    with sqlite3.connect(ledger) as conn:
+        for table, col in (("campaigns", "digest"), ("campaigns", "seal"), ("rollouts", "seq"),
+                           ("rollouts", "digest")):
+            conn.execute(f"ALTER TABLE {table} DROP COLUMN {col}")
+        conn.execute("DROP TABLE IF EXISTS audits")
+        conn.execute("ALTER TABLE rollouts RENAME COLUMN record_json TO touchdown_json")
+        conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+
+
+def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
+    """Rows set to safe, the chain dropped, schema 1: migrated, it stays *unverified* — shown so by
+    `ledger`, `compare` and `report`, refused as --resume evidence — and its audit fails."""
+    ledger, _ = rejected
+    with sqlite3.connect(ledger) as conn:  # every row safe and consistent with its flags
+        for idx, flags in conn.execute("SELECT idx, flags_json FROM rollouts").fetchall():
+            conn.execute("UPDATE rollouts SET safe = 1, end_reason = 'rest', flags_json = ? WHERE idx = ?",
+                         (json.dumps(dict.fromkeys(json.loads(flags), True), sort_keys=True, separators=(",", ":")),
+                          idx))
+        conn.execute("UPDATE campaigns SET decision = 'approve'")
+    downgrade_to_schema_1(ledger)
+    code, listing = run_json("ledger", str(ledger))  # read-only: not migrated, shown unverified
+    assert listing["campaigns"][0]["status"] == "unverified"
+    assert_one_line_error(run_cli(*ARGS, "--ledger", str(ledger), "--resume"), 2, "a verified campaign to resume",
+                          "audit")
+    code, listing = run_json("ledger", str(ledger))  # the writer above migrated it: still unverified
+    assert listing["campaigns"][0]["status"] == "unverified"
+    with sqlite3.connect(ledger) as conn:
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+    compare = run_cli("compare", str(ledger))
+    assert compare.returncode == 0 and "(unverified)" in compare.stdout
+    report = Path(str(ledger) + ".html")
+    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert "UNVERIFIED APPROVE" in report.read_text()
+    code, out = run_json("audit", str(ledger), "--all")
+    assert code == 4 and not out["clean"]
+    assert run_json("ledger", str(ledger))[1]["campaigns"][0]["status"] == "unverified"
+
+
+def test_an_honest_schema_1_ledger_is_verified_by_a_full_audit(rejected):
+    ledger, _ = rejected
+    before = run_json("ledger", str(ledger))[1]["campaigns"][0]["status"]
+    downgrade_to_schema_1(ledger)
+    code, out = run_json("audit", str(ledger), "--sample", "5")  # a sample is not every row
+    assert code == 0 and out["clean"]
+    assert run_json("ledger", str(ledger))[1]["campaigns"][0]["status"] == "unverified"
+    code, out = run_json("audit", str(ledger), "--all")
+    assert code == 0 and out["clean"]
+    assert run_json("ledger", str(ledger))[1]["campaigns"][0]["status"] == before
+    assert run_cli(*ARGS, "--ledger", str(ledger), "--resume").returncode in (0, 1, 3)
+
+
+def test_a_hard_linked_ledger_is_refused_for_writing(rejected, tmp_path):
+    import os
+
+    ledger, _ = rejected
+    twin = tmp_path / "twin.sqlite"
+    os.link(ledger, twin)
+    for path in (ledger, twin):
+        assert_one_line_error(run_cli(*ARGS, "--ledger", str(path), "--resume"), 2, "a ledger with one name",
+                              "2 hard links")
+    assert run_cli("ledger", str(twin)).returncode == 0  # reading is harmless

@@ -87,7 +87,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             t.add_column(col)
         for r in rows:
             t.add_row(str(r["rank"]), escape(r["controller"]), escape(f"{r['ledger']}:{r['campaign_id']}"),
-                      r["decision"].upper(), f"{r['successes']} / {r['trials']}", f"{r['posterior_mean']:.4f}",
+                      r["decision"].upper() + (" (unverified)" if r["status"] == "unverified" else ""),
+                      f"{r['successes']} / {r['trials']}", f"{r['posterior_mean']:.4f}",
                       fmt_prob(r["approval_probability"]), fmt_prob(r["probability_best"]))
         console().print(t)
         if out:

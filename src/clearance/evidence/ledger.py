@@ -21,7 +21,7 @@ from typing import IO, TYPE_CHECKING, Any
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
-from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, migrate, select_rollouts
+from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
 
 if TYPE_CHECKING:
@@ -186,6 +186,10 @@ class Ledger:
         elif not self.path.parent.exists():
             raise LedgerError(expected("a ledger path in an existing directory", str(self.path)))
         self.readonly = readonly
+        if exists and not readonly and self.path.stat().st_nlink > 1:
+            # Two names for one file: two processes could each take "its" lock and write at once.
+            raise LedgerError(expected("a ledger with one name to write (st_nlink 1)",
+                                       f"{given} ({self.path.stat().st_nlink} hard links)"))
         self._lock = None if readonly else self._acquire_write_lock()
         try:
             uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
@@ -362,13 +366,28 @@ class Ledger:
                 ids = [r[0] for r in self.conn.execute("SELECT id FROM campaigns ORDER BY id")]
                 raise LedgerError(expected(f"a campaign id among {ids}", campaign_id))
         self.verify(row["id"])
-        return self._campaign(row)
+        return self._shown(row)
 
     def campaigns(self) -> list[Campaign]:
         rows = self.conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall()
         for r in rows:
             self.verify(r["id"])
-        return [self._campaign(r) for r in rows]
+        return [self._shown(r) for r in rows]
+
+    def _shown(self, row: sqlite3.Row) -> Campaign:
+        """A verified campaign as readers see it: one of an unchained (schema-1) ledger, read
+        without migrating, is unverified as a migrated one would be."""
+        campaign = self._campaign(row)
+        if self.schema_version == 1:
+            campaign.status = UNVERIFIED
+        return campaign
+
+    def mark_verified(self, campaign_id: int) -> None:
+        """After an audit re-simulated every row clean: the campaign's status from its decision."""
+        c = self.campaign(campaign_id)
+        if c.status == UNVERIFIED:
+            self.set_status(campaign_id, "decided" if c.decision in ("approve", "reject") else "undecided",
+                            decision=c.decision, stopping_time=c.stopping_time, summary=c.summary)
 
     @staticmethod
     def _campaign(row: sqlite3.Row) -> Campaign:
@@ -399,6 +418,11 @@ class Ledger:
             what = "a campaign to resume" if campaign_id is None else f"campaign {campaign_id} to resume"
             raise LedgerError(expected(f"{what} in {self.path}", "none"))
         self.verify(row["id"])
+        if self._shown(row).status == UNVERIFIED:
+            raise LedgerError(expected(
+                f"a verified campaign to resume (campaign {row['id']} of {self.path} came from an unchained, "
+                f"schema-1 ledger: `clearance audit {self.path} --campaign {row['id']} --all` verifies it)",
+                "an unverified one"))
         difference = _first_difference(row, identity)
         if difference is not None:
             label, want, have = difference
@@ -411,7 +435,9 @@ class Ledger:
         for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC").fetchall():
             if _first_difference(row, identity) is None:
                 self.verify(row["id"])
-                return self._campaign(row)
+                campaign = self._shown(row)
+                if campaign.status != UNVERIFIED:  # unverified evidence is never built on
+                    return campaign
         return None
 
     def set_status(self, campaign_id: int, status: str, *, decision: str | None = None,

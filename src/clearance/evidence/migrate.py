@@ -6,6 +6,10 @@ interrupted at any point leaves the old ledger as it was.
 
 - 1 → 2: the digest chain (``seq`` and ``digest`` per rollout, ``digest`` and ``seal`` per
   campaign); rows are chained in index order (schema 1 did not record arrival order).
+  Schema 1 had no chain, so nothing shows its rows were not edited — or that a newer ledger
+  was not edited and then downgraded to pass as one: every campaign is sealed with status
+  ``unverified`` (``UNVERIFIED``), shown as such by every reader and refused as ``--resume``
+  evidence until ``clearance audit --all`` re-simulates every row of it clean.
 - 2 → 3: ``rollouts.touchdown_json`` is renamed ``record_json`` (the domain's per-rollout
   record; a plug-in domain's record need not be a touchdown). Digests cover values, not
   column names, so every chain stays valid.
@@ -27,6 +31,8 @@ if TYPE_CHECKING:
 SCHEMA_VERSION = 3
 #: The oldest schema it reads (and migrates when it writes).
 OLDEST_SCHEMA_VERSION = 1
+#: The status of a campaign that came from an unchained ledger, until a full audit.
+UNVERIFIED = "unverified"
 
 
 def select_rollouts(schema_version: int) -> str:
@@ -63,5 +69,6 @@ def _chain(ledger: Ledger) -> None:
             head = row_digest(head, tuple(row[col] for col in ROW_COLUMNS))
             conn.execute("UPDATE rollouts SET seq = ?, digest = ? WHERE campaign_id = ? AND idx = ?",
                          (k, head, crow["id"], row["idx"]))
-        seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
-        conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?", (base, f"{len(rows)}:{seal}", crow["id"]))
+        seal = seal_digest(base, head, UNVERIFIED, crow["decision"], crow["stopping_time"], crow["summary_json"])
+        conn.execute("UPDATE campaigns SET digest = ?, seal = ?, status = ? WHERE id = ?",
+                     (base, f"{len(rows)}:{seal}", UNVERIFIED, crow["id"]))

@@ -76,6 +76,8 @@ def _banner(campaign: Campaign, rule: PosteriorRule, s: int, n: int, decision: s
     post = rule.prior.update(s, n)
     q, risk = post.approval_probability(rule.p0), post.false_approval_risk(rule.p0)
     label = "INCONCLUSIVE (continue)" if decision == "continue" and n >= rule.max_rollouts else decision.upper()
+    if campaign.status == "unverified":  # an unchained (schema-1) ledger: nothing shows its rows were not edited
+        label = f"UNVERIFIED {label} (from a schema-1 ledger with no digest chain: clearance audit --all verifies it)"
     need = approval_boundary(rule, rule.max_rollouts).min_successes_to_approve
     if decision == "approve":
         next_step = "approved: q reached τ_A"
