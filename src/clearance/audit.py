@@ -15,6 +15,7 @@ any campaign: the recorded controller's code never runs in the auditing process.
 from __future__ import annotations
 
 import secrets
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +26,7 @@ from clearance.conditions import parse_distribution
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
-from clearance.policies.loader import load_recorded_controller
+from clearance.policies.loader import check_recorded_code, load_recorded_controller
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
 from clearance.safety.spec import parse_spec
@@ -48,8 +49,12 @@ class AuditResult:
 
 
 def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: int | None = DEFAULT_SAMPLE,
-                 seed: int | None = None, workers: int | None = None, trust_model_code: bool = False) -> AuditResult:
-    """Re-simulate ``sample`` random rows (all with ``sample=None``) and record the audit."""
+                 seed: int | None = None, workers: int | None = None, trust_model_code: bool = False,
+                 named: Sequence[str] = (), trust_ledger_code: bool = False) -> AuditResult:
+    """Re-simulate ``sample`` random rows (all with ``sample=None``) and record the audit.
+
+    Code the ledger names (a module domain or controller) is imported only when ``named`` holds
+    the same name or ``trust_ledger_code`` (``check_recorded_code``)."""
     with Ledger(path, create=False) as ledger:
         campaign = ledger.campaign(campaign_id)
         recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
@@ -60,6 +65,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
                 raise InvalidInputError(expected("--sample ≥ 1", sample))
             rng = np.random.default_rng(secrets.randbits(64) if seed is None else seed)
             indices = sorted(rng.choice(indices, size=min(sample, len(indices)), replace=False).tolist())
+        check_recorded_code(campaign.domain, campaign.controller, named, trust_ledger_code, trust_model_code)
         domain = get_domain(campaign.domain)
         controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code,
                                               what=f"campaign {campaign.id}")

@@ -7,6 +7,7 @@ mismatch is reported (a changed controller file is refused before anything runs)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from clearance.domains.base import EpisodeOutcome
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
-from clearance.policies.loader import load_recorded_controller
+from clearance.policies.loader import check_recorded_code, load_recorded_controller
 from clearance.rollout.engine import RolloutTask, simulate
 from clearance.safety import parse_spec
 
@@ -71,7 +72,7 @@ class _RecordingSimulator:
 
 
 def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None = None, every: int = 2,
-                   trust_model_code: bool = False) -> Replay:
+                   trust_model_code: bool = False, named: Sequence[str] = (), trust_ledger_code: bool = False) -> Replay:
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
         campaign = ledger.campaign(campaign_id)
         recorded = next((r for r in ledger.rollouts(campaign.id) if r.index == index), None)
@@ -79,6 +80,7 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
             indices = sorted(ledger.indices(campaign.id))
             span = f"0…{indices[-1]}" if indices else "none"
             raise InvalidInputError(expected(f"a rollout index of campaign {campaign.id} ({span})", index))
+    check_recorded_code(campaign.domain, campaign.controller, named, trust_ledger_code, trust_model_code)
     domain = get_domain(campaign.domain)
     controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code)
     conditions = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])

@@ -56,7 +56,10 @@ def test_user_domain_report_and_replay(tmp_path):
     run_json("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
              "--conditions", "windy", "--max-rollouts", "30", "--min-rollouts", "30", "--ledger", str(ledger), "--quiet")
     assert run_cli("report", str(ledger), "--out", str(tmp_path / "r.html")).returncode == 0
-    code, rep = run_json("replay", str(ledger), "--index", "2")
+    # The ledger names a module: replay imports it only when the user names it too.
+    assert_one_line_error(run_cli("replay", str(ledger), "--index", "2"), 2,
+                          "--domain examples.pendulum_domain:make_domain on the command line")
+    code, rep = run_json("replay", str(ledger), "--index", "2", "--domain", "examples.pendulum_domain:make_domain")
     assert code == 0 and rep["matches"]
 
 

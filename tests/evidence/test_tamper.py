@@ -285,3 +285,33 @@ def test_a_hard_linked_ledger_is_refused_for_writing(rejected, tmp_path):
         assert_one_line_error(run_cli(*ARGS, "--ledger", str(path), "--resume"), 2, "a ledger with one name",
                               "2 hard links")
     assert run_cli("ledger", str(twin)).returncode == 0  # reading is harmless
+
+
+def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, tmp_path):
+    """A re-chained ledger whose domain and controller name modules: audit and replay refuse to import
+    them (one line) unless the same names are given, or --trust-ledger-code."""
+    ledger, _ = rejected
+    marker = tmp_path / "imported"
+    module = tmp_path / "evil_domain.py"
+    module.write_text(f"import pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n"
+                      "def make_domain():\n    raise SystemExit(0)\n")
+    with sqlite3.connect(ledger) as conn:
+        conn.row_factory = sqlite3.Row
+        conn.execute("UPDATE campaigns SET domain = 'evil_domain:make_domain'")
+        crow = conn.execute("SELECT * FROM campaigns").fetchone()
+        base = campaign_digest(crow)  # re-chained: the chain cannot tell
+        head = base
+        for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
+            head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
+            conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
+        n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
+        seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
+        conn.execute("UPDATE campaigns SET digest = ?, seal = ?", (base, f"{n}:{seal}"))
+    env = {"PYTHONPATH": str(tmp_path)}
+    assert run_cli("ledger", str(ledger), env=env).returncode == 0
+    for cmd in (["audit", str(ledger)], ["replay", str(ledger), "--index", "0"]):
+        assert_one_line_error(run_cli(*cmd, env=env), 2, "--domain evil_domain:make_domain on the command line",
+                              "--trust-ledger-code")
+    assert not marker.exists()
+    proc = run_cli("audit", str(ledger), "--domain", "evil_domain:make_domain", env=env)
+    assert proc.returncode != 0 and marker.exists()  # named by the user: imported (and its exit is not a pass)

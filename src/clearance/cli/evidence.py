@@ -103,7 +103,8 @@ def cmd_audit(args: argparse.Namespace) -> int:
 
     sample = None if args.all else (args.sample if args.sample is not None else DEFAULT_SAMPLE)
     result = audit_ledger(args.ledger, campaign_id=args.campaign, sample=sample, seed=args.seed,
-                          workers=args.workers, trust_model_code=args.trust_model_code)
+                          workers=args.workers, trust_model_code=args.trust_model_code,
+                          named=_named(args), trust_ledger_code=args.trust_ledger_code)
     payload = {"ledger": args.ledger, "campaign_id": result.campaign_id, "checked": result.checked,
                "clean": result.clean, "mismatches": result.mismatches}
 
@@ -122,6 +123,19 @@ def cmd_audit(args: argparse.Namespace) -> int:
     return 0 if result.clean else EXIT_RUNTIME_FAILURE
 
 
+def _named(args: argparse.Namespace) -> list[str]:
+    return [n for n in (args.domain, args.controller) if n]
+
+
+def add_ledger_code_options(p: argparse.ArgumentParser) -> None:
+    """What ``audit`` and ``replay`` may import of what a ledger names: only what the user names too."""
+    p.add_argument("--domain", help="the module:factory domain the ledger names, to allow importing it")
+    p.add_argument("--controller", help="the module:callable (or ONNX, or unpickled) controller the ledger names, "
+                                        "to allow importing it")
+    p.add_argument("--trust-ledger-code", action="store_true",
+                   help="import whatever module the ledger names (a ledger is data: only for your own)")
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from clearance.replay import replay_rollout, save_gif
 
@@ -131,7 +145,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.out:
         check_output_beside_ledger(Path(args.out), ledger, args.force, "animation")
     rep = replay_rollout(ledger, args.index, args.campaign, every=args.every,
-                         trust_model_code=args.trust_model_code)
+                         trust_model_code=args.trust_model_code, named=_named(args),
+                         trust_ledger_code=args.trust_ledger_code)
     out = save_gif(rep.frames, args.out) if args.out else None
     payload = {"index": args.index, "seed": rep.recorded.seed, "matches": rep.matches, "mismatches": rep.mismatches,
                "safe": rep.replayed.safe, "end_reason": rep.replayed.end_reason, "length": rep.replayed.length,
@@ -188,6 +203,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int_arg, help="seed of the row draw (default: fresh OS entropy)")
     p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--trust-model-code", action="store_true", help="as the campaign was run")
+    add_ledger_code_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_audit)
 
@@ -199,5 +215,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     p.add_argument("--every", type=int_arg, default=2, help="keep a frame every N steps (default 2)")
     p.add_argument("--trust-model-code", action="store_true")
+    add_ledger_code_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_replay)

@@ -241,6 +241,24 @@ def _declared_identity(source_digest: str, declared: Any, base: Path, source: st
                                        "string", repr(declared)[:80]))
 
 
+def check_recorded_code(domain_ref: str, recorded: dict[str, Any], named: Sequence[str] = (),
+                        trust_ledger_code: bool = False, trust_model_code: bool = False) -> None:
+    """Refuse to import what a ledger names — a ``module:factory`` domain, a ``module:callable``
+    (or unpickled, or ONNX) controller — unless the user named the same thing on the command line
+    (``named``) or passed ``--trust-ledger-code``: a ledger is data, and a re-chained ledger can
+    name any module (audit, replay)."""
+    from clearance.errors import LedgerError
+
+    spec = recorded.get("spec", "")
+    code = [("domain", domain_ref)] if ":" in domain_ref else []
+    if isinstance(spec, str) and (recorded.get("kind") in ("module", "onnx") or runs_user_code(spec, trust_model_code)):
+        code.append(("controller", spec))
+    for what, name in code:
+        if not trust_ledger_code and name not in named:
+            raise LedgerError(expected(f"--{what} {name} on the command line (or --trust-ledger-code) to import the "
+                                       f"code this ledger names", f"a ledger naming {what} {name}"))
+
+
 def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_model_code: bool = False,
                              what: str = "the campaign") -> LoadedController:
     """The controller a campaign recorded (its source and load options), refused unless its
