@@ -120,3 +120,27 @@ def test_json_out_is_the_verdict_written_whole(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
     assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
                                   str(tmp_path / "missing" / "v.json")), 2, "an existing directory")
+
+
+def test_no_output_flag_writes_over_a_ledger_or_an_existing_file(ledger, tmp_path):
+    """One output policy for every flag that writes: never a ledger (not with --force, not through a
+    hard link), never an existing file without --force."""
+    import os
+
+    before = ledger.read_bytes()
+    twin = tmp_path / "twin.sqlite"
+    os.link(ledger, twin)
+    for target in (ledger, twin):
+        for args in (["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target)],
+                     ["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target), "--force"],
+                     ["design", "--max-budget", "200", "--out", str(target), "--force"]):
+            assert_one_line_error(run_cli(*args), 2, "not a ledger")
+    assert ledger.read_bytes() == before
+    verdict = tmp_path / "verdict.json"
+    verdict.write_text("{}")
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
+                          2, "--force")
+    assert verdict.read_text() == "{}"
+    assert run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict),
+                   "--force").returncode in (0, 1, 3)
+    assert json.loads(verdict.read_text())["command"] == "validate"

@@ -238,10 +238,13 @@ def is_ledger(path: Path) -> bool:
 
 
 def check_new_output(path: Path, force: bool, what: str) -> None:
-    """An output path is checked before any work: its directory exists, and an existing file
-    is replaced only with --force (and never when it is a ledger)."""
+    """The output policy, checked before any work: the directory exists, a ledger is never
+    written over (not even with --force, not through a symlink or a second hard link), and an
+    existing file is replaced only with --force."""
     if path.is_dir():
         raise InvalidInputError(expected(f"a file path for the {what}", f"the directory {path}"))
+    if path.exists() and is_ledger(path):
+        raise InvalidInputError(expected(f"a {what} path that is not a ledger", str(path)))
     if not path.parent.is_dir():
         raise InvalidInputError(expected(f"an existing directory for the {what}", str(path.parent)))
     if path.exists() and not force:

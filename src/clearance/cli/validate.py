@@ -89,7 +89,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if args.campaign is not None and not args.resume:
         raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
     if args.json_out:
-        check_new_output(Path(args.json_out), True, "--json-out file")
+        check_new_output(Path(args.json_out), args.force, "--json-out file")
         if args.ledger and Path(args.json_out).resolve() == Path(args.ledger).resolve():
             raise InvalidInputError(expected("a --json-out path other than the ledger", args.json_out))
     rule = posterior_rule_from_args(args)
@@ -244,6 +244,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
     add_rule_options(p)
     p.add_argument("--json-out", metavar="FILE", help="also write the --json object to FILE (atomically)")
+    p.add_argument("--force", action="store_true", help="let --json-out replace an existing file (never a ledger)")
     p.add_argument("--calibrate-alpha", type=float_arg, metavar="ALPHA",
                    help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
