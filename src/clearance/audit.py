@@ -14,7 +14,9 @@ any campaign: the recorded controller's code never runs in the auditing process.
 
 from __future__ import annotations
 
+import math
 import secrets
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +62,8 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
         check_seeds(f"{ledger.path}, campaign {campaign.id}", campaign.master_seed, recorded.values())
         indices = sorted(recorded)
+        if seed is not None and (isinstance(seed, bool) or not 0 <= int(seed) < 2**63):
+            raise InvalidInputError(expected("--seed in [0, 2**63)", seed))
         if sample is not None:
             if sample < 1:
                 raise InvalidInputError(expected("--sample ≥ 1", sample))
@@ -88,9 +92,24 @@ def compare(recorded: RolloutResult, replayed: RolloutResult | None) -> list[str
     out = []
     for field in FIELDS:
         a, b = getattr(recorded, field), getattr(replayed, field)
-        if a != b:
+        if not same_bits(a, b):
             out.append(f"row {recorded.index} {field}: recorded {_short(a)}, re-simulated {_short(b)}")
     return out
+
+
+def same_bits(a: object, b: object) -> bool:
+    """Equality with floats compared by their bits (0.0 and −0.0 differ, as a bitwise audit
+    should say) except that any NaN equals any NaN: an honest record may hold one, and JSON
+    keeps no NaN's sign or payload (under ==, NaN ≠ NaN would read as forgery)."""
+    if isinstance(a, float) and isinstance(b, float):
+        if math.isnan(a) and math.isnan(b):
+            return True
+        return struct.pack("<d", a) == struct.pack("<d", b)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_bits(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same_bits(x, y) for x, y in zip(a, b))
+    return a == b
 
 
 def _short(value: object, n: int = 80) -> str:

@@ -315,3 +315,17 @@ def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, t
     assert not marker.exists()
     proc = run_cli("audit", str(ledger), "--domain", "evil_domain:make_domain", env=env)
     assert proc.returncode != 0 and marker.exists()  # named by the user: imported (and its exit is not a pass)
+
+
+def test_the_audit_compares_floats_by_their_bits_and_nan_as_itself():
+    from clearance.audit import same_bits
+
+    nan = float("nan")
+    assert same_bits({"x": nan, "v": [1.0, nan]}, {"x": -nan, "v": [1.0, float("nan")]})
+    assert not same_bits(0.0, -0.0) and not same_bits({"x": 1.0}, {"x": 1.0 + 2 ** -52})
+    assert same_bits({"a": [1, 2]}, {"a": [1, 2]}) and not same_bits({"a": 1}, {"b": 1})
+
+
+def test_audit_seed_must_be_a_seed(rejected):
+    ledger, _ = rejected
+    assert_one_line_error(run_cli("audit", str(ledger), "--seed", "-5"), 2, "--seed in [0, 2**63)")

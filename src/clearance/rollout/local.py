@@ -111,7 +111,9 @@ class LocalBackend:
     name = "local"
 
     def __init__(self, workers: int | None = None, chunk_size: int = 4, stall_timeout: float = 600.0) -> None:
-        self.workers = workers or default_workers()
+        # More processes than cores only contend (rows do not depend on the count): at most the
+        # cores this process may use, and at most the work (below).
+        self.workers = min(workers or default_workers(), default_workers())
         self.chunk_size = chunk_size
         #: No rollout finishing for this long means a worker is stuck (a hung controller or
         #: environment): the campaign stops with exit 4 instead of hanging a deployment gate.
