@@ -129,3 +129,37 @@ def test_the_callback_selects_among_checkpoints_with_alpha_spending(tmp_path):
     assert record["alpha_share"] == cb.alpha_shares[-1] and record["family_wise_alpha"] == 0.05
     with pytest.raises(InvalidInputError, match="no rule with select=True"):
         ClearanceCallback(every=10, select=True, rule="rule.toml")
+
+
+def test_an_in_memory_model_trained_behind_vecnormalize_is_validated_behind_it(tmp_path):
+    """clearance.validate(model) — and so ClearanceCallback — applies the model's VecNormalize
+    statistics: the verdict equals its saved RL Zoo folder's, row for row, and differs from raw."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+    import yaml
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import clearance
+
+    env = VecNormalize(DummyVecEnv([lambda: gym.make("LunarLander-v3", continuous=True)]))
+    model = sb3.PPO("MlpPolicy", env, n_steps=128, batch_size=64, seed=0, device="cpu")
+    model.learn(256)
+    run = tmp_path / "ppo" / "LunarLanderContinuous-v3_1"
+    (run / "LunarLanderContinuous-v3").mkdir(parents=True)
+    model.save(run / "LunarLanderContinuous-v3.zip")
+    env.save(run / "LunarLanderContinuous-v3" / "vecnormalize.pkl")
+    (run / "LunarLanderContinuous-v3" / "config.yml").write_text(yaml.dump({"normalize": True}))
+    kw = dict(conditions="nominal", seed=3, fixed=True, max_rollouts=8, min_rollouts=8, workers=1)
+    in_memory, folder = clearance.validate(model, **kw), clearance.validate(str(run), **kw)
+    rows = lambda v: [(r.safe, r.reward, r.length) for r in sorted(v.rollouts, key=lambda r: r.index)]  # noqa: E731
+    assert rows(in_memory) == rows(folder)
+    from clearance.api import controller_from_object
+    from clearance.domains import get_domain
+
+    loaded = controller_from_object(model, get_domain())
+    assert loaded.options == {"vecnormalize": "in memory"}
+    model.set_env(DummyVecEnv([lambda: gym.make("LunarLander-v3", continuous=True)]))  # no statistics now
+    raw = clearance.validate(model, **kw)
+    assert rows(raw) != rows(folder)
+    again = clearance.validate(model, vecnormalize=run / "LunarLanderContinuous-v3" / "vecnormalize.pkl", **kw)
+    assert rows(again) == rows(folder)  # the vecnormalize= argument is honoured, not dropped

@@ -130,11 +130,14 @@ def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max
                         max_rollouts=base.max_rollouts if max_rollouts is None else max_rollouts)
 
 
-def controller_from_object(obj: Any, domain: Domain) -> LoadedController:
+def controller_from_object(obj: Any, domain: Domain, vecnormalize: Any = None) -> LoadedController:
     """A controller given as a Python object, with an identity computed from what it is.
 
     An SB3 model (``.policy`` and ``.save``) is exported to our numpy format on the fly and
-    hashed from its weights: its evidence is then bitwise the same as from its zip. A
+    hashed from its weights: its evidence is then bitwise the same as from its zip. A model
+    trained behind ``VecNormalize`` is validated behind its statistics, as its folder would be:
+    ``vecnormalize`` (a ``VecNormalize``, or the path of its ``vecnormalize.pkl``), else the
+    model's own ``get_vec_normalize_env()`` — never on raw observations. A
     Controller, an object with ``predict``, or a function is used as it is, identified by
     its class's source code (declare ``clearance_identity`` to cover the files it reads).
     """
@@ -145,8 +148,18 @@ def controller_from_object(obj: Any, domain: Domain) -> LoadedController:
             path = Path(tmp) / "model.zip"
             obj.save(path)
             policy = read_sb3_zip(path, name=type(obj).__name__)
-        return LoadedController(policy, type(obj).__name__, policy_digest(policy), f"<{type(obj).__name__} in memory>",
-                                "sb3-memory")
+        digest = policy_digest(policy)
+        stats = _statistics(obj, vecnormalize)
+        if stats is not None and stats.norm_obs:
+            from clearance.policies.wrappers import NormalizeObservations
+
+            policy = NormalizeObservations(policy, stats.mean, stats.var, stats.epsilon, stats.clip_obs)
+            digest = sha256_text(digest + stats.mean.tobytes().hex() + stats.var.tobytes().hex()
+                                 + repr((stats.epsilon, stats.clip_obs)))
+        return LoadedController(policy, type(obj).__name__, digest, f"<{type(obj).__name__} in memory>", "sb3-memory",
+                                {} if stats is None else {"vecnormalize": "in memory"})
+    if vecnormalize is not None:
+        raise ControllerLoadError(expected("vecnormalize= only with an SB3 model", type(obj).__name__))
     controller = as_controller(obj, functions=True)
     if controller is None:
         raise ControllerLoadError(expected("a Controller, an object with predict(obs, deterministic=True), a function "
@@ -160,6 +173,16 @@ def controller_from_object(obj: Any, domain: Domain) -> LoadedController:
     options = {"identity": "declared"} if getattr(obj, "clearance_identity", None) is not None else {}
     digest = sha256_text(source + str(getattr(obj, "clearance_identity", "")))
     return LoadedController(controller, str(name), digest, f"<{source_of.__qualname__} in memory>", "object", options)
+
+
+def _statistics(model: Any, vecnormalize: Any) -> Any:
+    """The observation statistics an in-memory SB3 model was trained behind, or None."""
+    from clearance.policies.vecnormalize import read_statistics, statistics_of
+
+    if isinstance(vecnormalize, (str, Path)):
+        return read_statistics(vecnormalize)
+    source = vecnormalize if vecnormalize is not None else getattr(model, "get_vec_normalize_env", lambda: None)()
+    return None if source is None else statistics_of(source, f"the {type(source).__name__} of the model")
 
 
 def policy_digest(policy: Any) -> str:
@@ -176,12 +199,13 @@ def policy_digest(policy: Any) -> str:
     return h.hexdigest()
 
 
-def _loaded(controller: Any, domain: Domain, trust_model_code: bool, vecnormalize: str | None) -> LoadedController:
+def _loaded(controller: Any, domain: Domain, trust_model_code: bool, vecnormalize: Any) -> LoadedController:
     if isinstance(controller, LoadedController):
         return controller
     if isinstance(controller, (str, Path)):
-        return load_controller(str(controller), domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
-    return controller_from_object(controller, domain)
+        return load_controller(str(controller), domain, trust_model_code=trust_model_code,
+                               vecnormalize=None if vecnormalize is None else str(vecnormalize))
+    return controller_from_object(controller, domain, vecnormalize)
 
 
 def _backend(backend: Any, workers: int | None, stall_timeout: float) -> Any:
@@ -205,7 +229,7 @@ def settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int = 16,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
-             trust_model_code: bool = False, vecnormalize: str | None = None) -> CampaignSettings:
+             trust_model_code: bool = False, vecnormalize: Any = None) -> CampaignSettings:
     """The campaign :func:`validate` runs (the CLI builds its own through the same pieces)."""
     d, domain_ref = _domain(domain)
     dist = _conditions(d, conditions)
@@ -256,7 +280,8 @@ def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
         backend: ``"local"``, ``"ray"``, or a backend object with ``run(task, indices, should_stop)``.
         progress: True for a progress line on stderr, or a callable receiving each Progress.
         **options: ``batch_size``, ``on_error``, ``campaign_id``, ``stall_timeout``,
-            ``trust_model_code``, ``vecnormalize`` (as the CLI options of those names).
+            ``trust_model_code``, ``vecnormalize`` (as the CLI options of those names; for an in-memory
+            SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``).
 
     Returns:
         The :class:`Verdict`.

@@ -41,8 +41,8 @@ class Fields:
         self.state: dict[str, Any] = {}
 
     def __setstate__(self, state: Any) -> None:
-        if isinstance(state, tuple) and len(state) == 2:  # (dict, slots) form
-            state = {**(state[0] or {}), **(state[1] or {})}
+        if isinstance(state, tuple) and len(state) == 2 and all(isinstance(x, (dict, type(None))) for x in state):
+            state = {**(state[0] or {}), **(state[1] or {})}  # the (dict, slots) form
         self.state = dict(state) if isinstance(state, dict) else {"value": state}
 
     def get(self, key: str, default: Any = None) -> Any:
@@ -54,6 +54,13 @@ class _Generator:
 
     def __call__(self, *args: Any) -> Fields:
         return Fields("numpy.random.Generator")
+
+
+#: What numpy pickles a Generator with (numpy 2: the bit generator's class and its SeedSequence
+#: by name): stand-ins that build nothing — a space's or an env's sampling stream is not needed.
+_NUMPY_RANDOM = frozenset({"__generator_ctor", "__bit_generator_ctor", "__randomstate_ctor",
+                           "__pyx_unpickle_SeedSequence", "SeedSequence", "PCG64", "PCG64DXSM", "MT19937",
+                           "Philox", "SFC64"})
 
 
 class RestrictedUnpickler(pickle.Unpickler):
@@ -69,8 +76,7 @@ class RestrictedUnpickler(pickle.Unpickler):
             return _numpy_global(module, name)
         if module == "collections" and name == "OrderedDict":
             return dict
-        if module.startswith("numpy.random") and name in ("__generator_ctor", "__bit_generator_ctor",
-                                                          "__randomstate_ctor"):
+        if module.startswith("numpy.random") and name in _NUMPY_RANDOM:
             return _Generator()
         qualname = f"{module}.{name}"
         if qualname in self._allowed or _space_name(qualname) in self._allowed:

@@ -48,6 +48,32 @@ def _field(obj: Any, key: str) -> Any:
     return getattr(obj, key, None)
 
 
+def statistics_of(obj: Any, where: str) -> ObservationStatistics:
+    """The observation statistics of a ``VecNormalize`` (an object, or its unpickled state)."""
+    rms = _field(obj, "obs_rms")
+    mean, var = _field(rms, "mean"), _field(rms, "var")
+    norm_obs = _field(obj, "norm_obs")
+    epsilon, clip_obs = _field(obj, "epsilon"), _field(obj, "clip_obs")
+    if isinstance(mean, dict) or _field(obj, "norm_obs_keys"):
+        raise ControllerLoadError(expected("statistics of vector observations", f"per-key (dict) statistics in {where}"))
+    try:
+        mean = np.asarray(mean, dtype=np.float64)
+        var = np.asarray(var, dtype=np.float64)
+        epsilon, clip_obs = float(epsilon), float(clip_obs)
+    except (TypeError, ValueError):
+        raise ControllerLoadError(expected(f"SB3 observation statistics in {where} (obs_rms.mean, obs_rms.var, "
+                                           "epsilon, clip_obs)",
+                                           f"fields {sorted(getattr(obj, 'state', {}) or {})[:6]}")) from None
+    if mean.ndim != 1 or var.shape != mean.shape or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))):
+        raise ControllerLoadError(expected("finite 1-D obs_rms.mean and obs_rms.var of one size",
+                                           f"{mean.shape} / {var.shape} in {where}"))
+    if np.any(var < 0) or not epsilon >= 0 or not clip_obs > 0:
+        raise ControllerLoadError(expected("var ≥ 0, epsilon ≥ 0 and clip_obs > 0", where))
+    if norm_obs is not None and not isinstance(norm_obs, (bool, np.bool_)):
+        raise ControllerLoadError(expected(f"norm_obs to be true or false in {where}", type(norm_obs).__name__))
+    return ObservationStatistics(mean, var, epsilon, clip_obs, bool(norm_obs) if norm_obs is not None else True)
+
+
 def read_statistics(path: str | Path, *, trust_model_code: bool = False) -> ObservationStatistics:
     """The observation statistics in ``path``; ControllerLoadError if they cannot be used."""
     path = Path(path)
@@ -65,22 +91,4 @@ def read_statistics(path: str | Path, *, trust_model_code: bool = False) -> Obse
             raise ControllerLoadError(expected(what, f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
     else:
         obj = restricted_loads(data, ALLOWED, what)
-    rms = _field(obj, "obs_rms")
-    mean, var = _field(rms, "mean"), _field(rms, "var")
-    norm_obs = _field(obj, "norm_obs")
-    epsilon, clip_obs = _field(obj, "epsilon"), _field(obj, "clip_obs")
-    if isinstance(mean, dict) or _field(obj, "norm_obs_keys"):
-        raise ControllerLoadError(expected("statistics of vector observations", f"per-key (dict) statistics in {path}"))
-    try:
-        mean = np.asarray(mean, dtype=np.float64)
-        var = np.asarray(var, dtype=np.float64)
-        epsilon, clip_obs = float(epsilon), float(clip_obs)
-    except (TypeError, ValueError):
-        raise ControllerLoadError(expected(what + " (obs_rms.mean, obs_rms.var, epsilon, clip_obs)",
-                                           f"fields {sorted(getattr(obj, 'state', {}) or {})[:6]}")) from None
-    if mean.ndim != 1 or var.shape != mean.shape or not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var))):
-        raise ControllerLoadError(expected("finite 1-D obs_rms.mean and obs_rms.var of one size",
-                                           f"{mean.shape} / {var.shape} in {path}"))
-    if np.any(var < 0) or not epsilon >= 0 or not clip_obs > 0:
-        raise ControllerLoadError(expected("var ≥ 0, epsilon ≥ 0 and clip_obs > 0", f"{path}"))
-    return ObservationStatistics(mean, var, epsilon, clip_obs, bool(norm_obs) if norm_obs is not None else True)
+    return statistics_of(obj, str(path))
