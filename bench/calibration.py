@@ -82,8 +82,16 @@ def main() -> None:
     ap.add_argument("--real", action="store_true", help="also the real controllers (about 5 minutes of rollouts)")
     ap.add_argument("--out", default="study/calibration", help="where the section goes (default study/calibration)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--reliability-only", action="store_true",
+                    help="recompute the Bayesian calibration only; the other rows from OUT/calibration.json")
     args = ap.parse_args()
     t0 = time.perf_counter()
+    if args.reliability_only:
+        kept = json.loads((Path(args.out) / "calibration.json").read_text())
+        reliability = reliability_rows_all(args.reliability_campaigns)
+        write_section(Path(args.out), kept["approval"], kept["selection"], kept["naive"], reliability, kept["real"],
+                      args, kept.get("seconds", 0.0))
+        return
     designed = design_rule(DesignRequirements()).design.rule
     rules = {"paper's rule": BayesianRule(), "Bayesian-designed": designed,
              "optimal table (N_max 171)": optimal_test(max_rollouts=171).rule}
@@ -94,8 +102,7 @@ def main() -> None:
         select_rows = list(pool.map(_selection, jobs))
     naive = cal.first_of_k_row(BayesianRule(), 20, 0.95, cal.Streams(20 * args.select_repetitions, 100, seed=1),
                                "validate each of 20 (paper's rule), take the first approve")
-    reliability = [r for prior in ((0.0, 1.0), (0.9, 1.0))
-                   for r in cal.reliability_rows(BayesianRule(), prior, args.reliability_campaigns, 0.95)]
+    reliability = reliability_rows_all(args.reliability_campaigns)
     real = real_rows() if args.real else []
     seconds = time.perf_counter() - t0
     failures = [r for r in rows + real if not r["exact_within_interval"]]
@@ -121,14 +128,22 @@ def reliability_figure(path: Path, reliability: list[dict[str, Any]]) -> None:
         y = [r["fraction_p_at_least_p0"] for r in rows]
         err = [[yy - r["interval_99_low"] for yy, r in zip(y, rows)], [r["interval_99_high"] - yy for yy, r in zip(y, rows)]]
         ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=prior)
-    ax.plot([0.9, 1.0], [0.9, 1.0], color="gray", ls="--", lw=1, label="calibrated")
-    ax.set_xlabel("q at approval (bin mean)")
-    ax.set_ylabel("fraction of approved campaigns with p ≥ 0.95")
-    ax.set_title("Paper's rule: is q at approval calibrated?")
+    ax.plot([0.0, 1.0], [0.0, 1.0], color="gray", ls="--", lw=1, label="calibrated")
+    ax.set_xlabel("q (bin mean)")
+    ax.set_ylabel("fraction of those campaigns with p ≥ 0.95")
+    ax.set_title("Paper's rule: is q calibrated?")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def reliability_rows_all(campaigns: int) -> list[dict[str, Any]]:
+    """q at approval (sequential) and q_N of fixed campaigns, under the rule's prior and U(0.9, 1)."""
+    rule = BayesianRule()
+    return [r for at_approval in (True, False) for prior in ((0.0, 1.0), (0.9, 1.0))
+            for r in cal.reliability_rows(rule, prior, campaigns, 0.95, bins=5 if at_approval else 10,
+                                          at_approval=at_approval)]
 
 
 def _table(rows: list[dict[str, Any]], cols: list[str]) -> list[str]:
@@ -167,18 +182,21 @@ def write_section(out: Path, rows: list[dict[str, Any]], select_rows: list[dict[
                   "`exact` is the OC at the study's reference capability (1,000 rollouts on other seeds); the "
                   "reference's own 95 % interval and the OC at its ends show how much of any gap is the "
                   "reference's uncertainty.", ""]
-    lines += ["## Bayesian calibration of q at approval (paper's rule)", "",
+    lines += ["## Bayesian calibration of q (paper's rule)", "",
               "Each campaign's true p is drawn from the prior named, its rollouts from Bernoulli(p); among the "
-              "campaigns that approved with q in a bin (quantile bins), the fraction whose p ≥ 0.95. Under the "
-              "rule's own prior U(0, 1) that fraction is q (Bayes' theorem; optional stopping does not change a "
-              "posterior); under another population of controllers it need not be.", "",
-              *_table(reliability, ["prior", "q_low", "q_high", "mean_q", "approved_campaigns",
+              "campaigns that approved with q in a bin (quantile bins: the paper's rule approves as q crosses "
+              "τ_A = 0.95, so q at approval sits in [0.950, 0.952]), the fraction whose p ≥ 0.95 — and, for the "
+              "whole range of the posterior's claims, q_N of fixed 100-rollout campaigns in ten equal bins. Under "
+              "the rule's own prior U(0, 1) the fraction is q (Bayes' theorem; optional stopping does not change "
+              "a posterior); under another population of controllers it need not be.", "",
+              *_table(reliability, ["prior", "q_low", "q_high", "mean_q", "campaigns_in_bin",
                                     "fraction_p_at_least_p0", "interval_99_low", "interval_99_high"]), ""]
     reliability_figure(out / "reliability.png", reliability)
     lines += ["![reliability diagram](reliability.png)", ""]
     (out / "README.md").write_text("\n".join(lines))
     (out / "calibration.json").write_text(json.dumps({"approval": rows, "selection": select_rows, "naive": naive,
-                                                      "real": real, "reliability": reliability}, indent=1) + "\n")
+                                                      "real": real, "reliability": reliability, "seconds": seconds},
+                                                     indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -97,6 +97,6 @@ def test_streams_are_the_calibration_domains_draws():
 
 def test_reliability_under_the_rules_own_prior_is_calibrated():
     rows = cal.reliability_rows(BayesianRule(), (0.0, 1.0), 8000, 0.95, bins=2)
-    assert rows and sum(r["approved_campaigns"] for r in rows) > 100
+    assert rows and sum(r["campaigns_in_bin"] for r in rows) > 100
     for r in rows:  # the fraction with p ≥ p0 among approvals at q ≈ x is x
         assert r["interval_99_low"] <= r["mean_q"] <= r["interval_99_high"], r

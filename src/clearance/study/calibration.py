@@ -134,31 +134,40 @@ def first_of_k_row(rule: DecisionRule, k: int, p: float, streams: Streams, label
 
 
 def reliability_rows(rule: DecisionRule, prior: tuple[float, float], campaigns: int, p0: float, bins: int = 5,
-                     seed: int = CALIBRATION_SEED + 7_777_777) -> list[dict[str, Any]]:
-    """Among campaigns that approved with q in a bin, the fraction whose true p ≥ p0, the
-    true p of each campaign drawn from Uniform(prior[0], prior[1]) (from the seed tree)."""
+                     seed: int = CALIBRATION_SEED + 7_777_777, at_approval: bool = True) -> list[dict[str, Any]]:
+    """Among campaigns with q in a bin, the fraction whose true p ≥ p0, each campaign's p drawn from
+    Uniform(prior[0], prior[1]) (from the seed tree).
+
+    ``at_approval``: the sequential campaigns that approved, q at their stopping time (quantile
+    bins: q at approval sits just above τ_A); else every fixed campaign of N_max rollouts, q_N in
+    ``bins`` equal bins of [0, 1] — the whole range of the posterior's claims."""
     n_max = rule.max_rollouts
-    th = rule.thresholds()
     truth = np.random.default_rng(np.random.SeedSequence(seed)).uniform(prior[0], prior[1], size=campaigns)
     u = Streams(campaigns, n_max, seed=seed + 1).u
     s = np.cumsum(u < truth[:, None], axis=1)
-    n = np.arange(1, n_max + 1)
-    approve, reject = s >= th.approve_min[n], s <= th.reject_max[n]
-    decided = approve | reject
-    first = np.where(decided.any(axis=1), decided.argmax(axis=1), n_max - 1)
-    rows_idx = np.arange(campaigns)
-    approved = approve[rows_idx, first]
-    q = np.array([rule.statistic(int(s[c, first[c]]), int(first[c] + 1)) for c in np.flatnonzero(approved)])
-    fit = truth[approved] >= p0
-    edges = np.quantile(q, np.linspace(0, 1, bins + 1)) if q.size else np.zeros(bins + 1)
+    if at_approval:
+        th = rule.thresholds()
+        n = np.arange(1, n_max + 1)
+        approve, reject = s >= th.approve_min[n], s <= th.reject_max[n]
+        decided = approve | reject
+        first = np.where(decided.any(axis=1), decided.argmax(axis=1), n_max - 1)
+        chosen = np.flatnonzero(approve[np.arange(campaigns), first])
+        q = np.array([rule.statistic(int(s[c, first[c]]), int(first[c] + 1)) for c in chosen])
+        edges = np.quantile(q, np.linspace(0, 1, bins + 1)) if q.size else np.zeros(bins + 1)
+    else:
+        chosen = np.arange(campaigns)
+        q = np.array([rule.statistic(int(k), n_max) for k in s[:, -1]])
+        edges = np.linspace(0.0, 1.0, bins + 1)
+    fit = truth[chosen] >= p0
+    label = f"p ~ U({prior[0]:g}, {prior[1]:g})" + ("" if at_approval else f", q_N of fixed {n_max}-rollout campaigns")
     rows = []
     for b in range(bins):
         inside = (q >= edges[b]) & ((q < edges[b + 1]) if b < bins - 1 else (q <= edges[b + 1]))
         if inside.any():
             hits = int(fit[inside].sum())
             lo, hi = interval(hits, int(inside.sum()))
-            rows.append({"prior": f"p ~ U({prior[0]:g}, {prior[1]:g})", "q_low": float(edges[b]),
-                         "q_high": float(edges[b + 1]), "mean_q": float(q[inside].mean()),
-                         "approved_campaigns": int(inside.sum()), "fraction_p_at_least_p0": hits / int(inside.sum()),
-                         "interval_99_low": lo, "interval_99_high": hi})
+            rows.append({"prior": label, "q_low": float(edges[b]), "q_high": float(edges[b + 1]),
+                         "mean_q": float(q[inside].mean()), "campaigns_in_bin": int(inside.sum()),
+                         "fraction_p_at_least_p0": hits / int(inside.sum()), "interval_99_low": lo,
+                         "interval_99_high": hi})
     return rows
