@@ -97,7 +97,7 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
     if bound > s.alpha + 1e-15:
         raise InvalidInputError(expected(f"a rule whose false-approval rate × {k} candidates ≤ alpha = {s.alpha:g}",
                                          f"{bound:.4g} (design one for α/k: clearance design --alpha {s.alpha / k:.3g})"))
-    allocation = Allocation(rule, s.goal, s.best_threshold)
+    allocation = Allocation(rule, s.goal, s.best_threshold, batch=s.batch)
     with tempfile.TemporaryDirectory() as tmp:
         ledger = Path(s.ledger) if s.ledger is not None else Path(tmp) / "select.sqlite"
         turns = _Turns(s, rule, ledger)
@@ -108,7 +108,7 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
             j = allocation.next(evidence)
             if j is None:  # pragma: no cover - finished() says so first
                 break
-            room = allocation.turn(evidence[j], s.batch)
+            room = allocation.turn(evidence[j])
             room = room if s.budget is None else min(room, s.budget - turns.spent)
             evidence[j] = turns.run(j, evidence[j].trials + room)
             log(_turn_line(s.candidates[j].name, evidence[j], turns.spent))

@@ -45,10 +45,10 @@ def test_goal_first_approves_and_the_text_says_the_bound(tmp_path):
 
 def test_a_selection_resumes_from_its_ledger(tmp_path):
     ledger = str(tmp_path / "s.sqlite")
-    code, first = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.97", "--ledger", ledger, "--budget", "25")
+    code, first = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.99", "--ledger", ledger, "--budget", "25")
     assert code == 3 and first["budget_exhausted"] and first["total_rollouts"] >= 25
-    code, full = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.97", "--ledger", ledger)
-    code_fresh, fresh = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.97")
+    code, full = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.99", "--ledger", ledger)
+    code_fresh, fresh = run_json("select", *CANDIDATES, *FAST, "--conditions", "p0.99")
     # The resumed selection ends where one run from scratch ends, on the rollouts already in the ledger.
     assert (full["chosen"], full["decision"]) == (fresh["chosen"], fresh["decision"]) and code == code_fresh
     assert [c["trials"] for c in full["candidates"]] == [c["trials"] for c in fresh["candidates"]]

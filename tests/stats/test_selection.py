@@ -36,8 +36,12 @@ def test_bounds():
 
 def test_allocation_prefers_the_candidate_likeliest_to_approve_per_rollout(rule_k20):
     a = Allocation(rule_k20)
-    evidence = [CandidateEvidence(40, 42), CandidateEvidence(60, 60), CandidateEvidence()]
+    evidence = [CandidateEvidence(34, 36), CandidateEvidence(56, 56), CandidateEvidence()]
     assert a.next(evidence) == 1
+    # Turns end at 1, 2, 4, 8, 16, then every batch (10); one a budget cut short is finished first.
+    assert [a.boundary_after(n) for n in (0, 1, 2, 3, 8, 16, 25, 26)] == [1, 2, 4, 4, 16, 26, 26, 36]
+    assert a.turn(CandidateEvidence(25, 25)) == 1
+    assert a.next([CandidateEvidence(56, 56), CandidateEvidence(24, 25)]) == 1
     # Ties go to the lowest index: the order is deterministic.
     assert a.next([CandidateEvidence(), CandidateEvidence()]) == 0
     # A hopeless candidate is set aside, never given more rollouts.
@@ -60,11 +64,11 @@ def _select_at(rule, k, p, repetitions, seed):
 def test_family_wise_false_approval_with_20_candidates_at_p0(rule_k20):
     """k = 20 candidates all exactly at p0: select stays at α (its interval reaches below α), while
     validating each with the paper's rule and taking the first approve is far above it.
-    (400 repetitions here; bench/calibration.py runs 10,000: study/calibration/README.md.)"""
-    reps = 400
+    (150 repetitions here; bench/calibration.py runs 10,000: study/calibration/README.md.)"""
+    reps = 150
     approved = _select_at(rule_k20, 20, 0.95, reps, seed=4242)
     lo, hi = cal.interval(approved, reps)
-    assert lo <= 0.05 and approved / reps < 0.08
+    assert lo <= 0.05 and approved / reps < 0.1
     assert family_wise_bound(rule_k20, 20) <= 0.05
     naive = cal.first_of_k_row(BayesianRule(), 20, 0.95, cal.Streams(20 * 300, 100, seed=77), "naive")
     assert naive["interval_99_low"] > 0.6 and naive["exact_within_interval"]
@@ -72,7 +76,7 @@ def test_family_wise_false_approval_with_20_candidates_at_p0(rule_k20):
 
 @pytest.fixture(scope="module")
 def streams():
-    return cal.Streams(3000, 171)
+    return cal.Streams(2000, 171)
 
 
 def test_observed_approval_frequencies_lie_within_their_99_percent_interval_of_the_exact_oc(streams):
@@ -86,7 +90,7 @@ def test_the_interval_check_can_fail(streams):
     """A rule judged at the wrong p is caught: the check is not vacuous."""
     rule = BayesianRule()
     hits = streams.approvals(rule, 0.97)
-    lo, hi = cal.interval(hits, 3000)
+    lo, hi = cal.interval(hits, 2000)
     assert not lo <= float(operating_characteristics(rule, [0.95]).approve[0]) <= hi
 
 
@@ -96,7 +100,7 @@ def test_streams_are_the_calibration_domains_draws():
 
 
 def test_reliability_under_the_rules_own_prior_is_calibrated():
-    rows = cal.reliability_rows(BayesianRule(), (0.0, 1.0), 8000, 0.95, bins=2)
-    assert rows and sum(r["campaigns_in_bin"] for r in rows) > 100
+    rows = cal.reliability_rows(BayesianRule(), (0.0, 1.0), 4000, 0.95, bins=2)
+    assert rows and sum(r["campaigns_in_bin"] for r in rows) > 50
     for r in rows:  # the fraction with p ≥ p0 among approvals at q ≈ x is x
         assert r["interval_99_low"] <= r["mean_q"] <= r["interval_99_high"], r

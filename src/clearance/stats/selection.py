@@ -90,13 +90,14 @@ class Allocation:
     """Which candidate gets the next rollouts (see the module docstring); pure and deterministic."""
 
     def __init__(self, rule: DecisionRule, goal: str = "first", best_threshold: float = 0.9,
-                 hopeless: float = HOPELESS, prior: BetaPrior | None = None) -> None:
+                 hopeless: float = HOPELESS, prior: BetaPrior | None = None, batch: int = 10) -> None:
         if goal not in GOALS:
             raise InvalidInputError(expected(f"a goal among {list(GOALS)}", goal))
         self.rule, self.goal = rule, goal
         self.best_threshold = check_open_unit("best threshold", best_threshold)
         self.hopeless = float(hopeless)
         self.prior = prior or getattr(rule, "prior", None) or BetaPrior()
+        self.batch = check_count("batch", batch, minimum=1)
         self._predictive = functools.lru_cache(maxsize=None)(self._predict)
 
     def _predict(self, successes: int, trials: int) -> tuple[float, float]:
@@ -110,11 +111,20 @@ class Allocation:
         """Expected rollouts until ``c``'s rule decides (0 once it has)."""
         return 0.0 if not c.open else self._predictive(c.successes, c.trials)[1]
 
-    @staticmethod
-    def turn(c: CandidateEvidence, batch: int) -> int:
-        """Rollouts in ``c``'s next turn: as many as it has (1, 1, 2, 4, …), at most ``batch`` — a
-        hopeless candidate costs a rollout or two, not a batch, and a good one few turns."""
-        return min(batch, max(1, c.trials))
+    def boundary_after(self, trials: int) -> int:
+        """Where the turn that ``trials`` is in ends: turns end at 1, 2, 4, 8, … (doubling) and then
+        every ``batch`` — a hopeless candidate costs a rollout or two, a good one few turns."""
+        b = 1
+        while b <= trials:
+            b += min(b, self.batch)
+        return b
+
+    def turn(self, c: CandidateEvidence) -> int:
+        """Rollouts in ``c``'s next turn: up to the next turn boundary."""
+        return self.boundary_after(c.trials) - c.trials
+
+    def _mid_turn(self, trials: int) -> bool:
+        return trials > 0 and self.boundary_after(trials - 1) != trials
 
     def set_aside_hopeless(self, candidates: list[CandidateEvidence]) -> None:
         for c in candidates:
@@ -147,6 +157,11 @@ class Allocation:
         open_ = [j for j, c in enumerate(candidates) if c.open and c.trials < self.rule.max_rollouts]
         if not open_:
             return None
+        # A turn a budget cut short is finished first: a resumed selection then makes the choices,
+        # at the same evidence, that one run without the interruption makes.
+        unfinished = [j for j in open_ if self._mid_turn(candidates[j].trials)]
+        if unfinished:
+            return unfinished[0]
         if self.goal == "best" and self.chosen(candidates) is not None:
             best = self.probability_best(candidates)
             return max(open_, key=lambda j: (best[j], -j))
@@ -161,7 +176,7 @@ class Allocation:
 OutcomeSource = Callable[[int, int, int], np.ndarray]
 
 
-def simulate_selection(allocation: Allocation, candidates: int, outcomes: OutcomeSource, batch: int = 10,
+def simulate_selection(allocation: Allocation, candidates: int, outcomes: OutcomeSource,
                        budget: int | None = None) -> tuple[int | None, list[CandidateEvidence], int]:
     """The selection a campaign run would make, on given outcome streams, without the engine.
 
@@ -179,7 +194,7 @@ def simulate_selection(allocation: Allocation, candidates: int, outcomes: Outcom
         if j is None:  # pragma: no cover - finished() says so first
             break
         e = evidence[j]
-        room = allocation.turn(e, batch) if budget is None else min(allocation.turn(e, batch), budget - used)
+        room = allocation.turn(e) if budget is None else min(allocation.turn(e), budget - used)
         stop = min(e.trials + room, rule.max_rollouts)
         s = e.successes + np.cumsum(outcomes(j, e.trials, stop), dtype=np.int64)
         n = np.arange(e.trials + 1, stop + 1)

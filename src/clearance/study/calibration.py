@@ -86,7 +86,7 @@ def approval_rows(rules: dict[str, DecisionRule], p_values: Sequence[float], str
 def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch: int = 10,
                   seed: int = CALIBRATION_SEED) -> dict[str, Any]:
     """k candidates all at p, ``repetitions`` independent selections (--goal first, independent seeds)."""
-    allocation = Allocation(rule)
+    allocation = Allocation(rule, batch=batch)
     approved = used = 0
     for r in range(repetitions):
         masters = [candidate_master_seed(seed + r, j) for j in range(k)]
@@ -94,7 +94,7 @@ def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch:
         def source(j: int, start: int, stop: int, m: list[int] = masters) -> np.ndarray:
             return (_cached_draws(m[j], start, stop) < p).astype(np.int8)
 
-        chosen, _, spent = simulate_selection(allocation, k, source, batch=batch)
+        chosen, _, spent = simulate_selection(allocation, k, source)
         approved += chosen is not None
         used += spent
     bound = family_wise_bound(rule, k)
