@@ -97,6 +97,29 @@ def resolve_with_base(dist: ConditionDistribution, presets: Mapping[str, Conditi
     return dist.validate(ranges, defaults=presets[base].marginals)
 
 
+class PresetDomain:
+    """The four Domain methods that only hand out module constants — ``PRESETS``, ``RANGES``,
+    ``SPEC`` and ``BASE`` (the preset a conditions file starts from): a domain class sets them
+    and adds its name, sizes, simulator and controllers."""
+
+    PRESETS: Mapping[str, ConditionDistribution]
+    RANGES: Mapping[str, ParameterRange]
+    SPEC: SafetySpec
+    BASE = "nominal"
+
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return self.PRESETS
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        return self.RANGES
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        return resolve_with_base(dist, self.PRESETS, self.RANGES, self.BASE)
+
+    def default_spec(self) -> SafetySpec:
+        return self.SPEC
+
+
 def load_conditions(domain: Domain, name_or_path: str) -> ConditionDistribution:
     """A preset of ``domain`` by name, or a TOML file resolved against the domain's presets."""
     from pathlib import Path

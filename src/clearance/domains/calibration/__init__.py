@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
-from clearance.domains.base import EpisodeOutcome, resolve_with_base
+from clearance.domains.base import EpisodeOutcome, PresetDomain
 from clearance.safety import Constraint, SafetySpec
 
 OUTCOME_QUANTITIES = ("draw", "capability", "failed")
@@ -76,24 +76,13 @@ def bernoulli_outcomes(master_seed: int, rollouts: int, capability: float) -> np
     return (draws < capability).astype(np.int8)
 
 
-class CalibrationDomain:
+class CalibrationDomain(PresetDomain):
     name = "calibration"
     default_conditions = "p0.95"
     observation_dim = 1
     action_dim = 1
     outcome_quantities = OUTCOME_QUANTITIES
-
-    def presets(self) -> Mapping[str, ConditionDistribution]:
-        return PRESETS
-
-    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
-        return RANGES
-
-    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
-        return resolve_with_base(dist, PRESETS, RANGES, default_base="p0.95")
-
-    def default_spec(self) -> SafetySpec:
-        return SPEC
+    PRESETS, RANGES, SPEC, BASE = PRESETS, RANGES, SPEC, "p0.95"
 
     def make_simulator(self, render_mode: str | None = None) -> BernoulliSimulator:
         return BernoulliSimulator()

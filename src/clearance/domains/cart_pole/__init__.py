@@ -20,7 +20,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.conditions.distribution import Marginal
-from clearance.domains.base import EpisodeOutcome, resolve_with_base
+from clearance.domains.base import EpisodeOutcome, PresetDomain
 from clearance.safety import Constraint, SafetySpec
 
 MAX_STEPS = 500
@@ -146,25 +146,14 @@ class RandomPushController:
         return np.array([[g.uniform(-1, 1)] for g in generators]) if len(observations) else np.zeros((0, 1))
 
 
-class CartPoleDomain:
+class CartPoleDomain(PresetDomain):
     name = "cart-pole"
     default_conditions = "randomized"
     env_id = "CartPole-v1"
     observation_dim = 4
     action_dim = 1
     outcome_quantities = OUTCOME_QUANTITIES
-
-    def presets(self) -> Mapping[str, ConditionDistribution]:
-        return PRESETS
-
-    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
-        return RANGES
-
-    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
-        return resolve_with_base(dist, PRESETS, RANGES)
-
-    def default_spec(self) -> SafetySpec:
-        return SPEC
+    PRESETS, RANGES, SPEC = PRESETS, RANGES, SPEC
 
     def make_simulator(self, render_mode: str | None = None) -> CartPoleSimulator:
         return CartPoleSimulator(render_mode)
