@@ -17,6 +17,10 @@ weights, evaluated by our numpy forward with one BLAS thread per worker) against
 built-in random controller, in the same layout: the goal is ≥ 0.7× the random
 controller's steps/s.
 
+A sixth (issue 25): the same PPO as user code (``throughput_controllers:ppo``, a
+``module:callable``), which runs in a controller process beside each worker and trades
+observations and actions through shared memory: the goal is ≥ 0.85× the env-bound limit.
+
 Steps/s is environment steps per wall-clock second; the mean episode length of each arm is
 printed beside it (equal for arms 1 and 3 by construction).
 
@@ -115,7 +119,8 @@ def find_model(path: str | None) -> Path:
     return out
 
 
-def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> tuple[float, float]:
+def run_validate(model: Path, rollouts: int, workers: int, controller=None, source: str | None = None
+                 ) -> tuple[float, float]:
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
@@ -123,7 +128,7 @@ def run_validate(model: Path, rollouts: int, workers: int, controller=None) -> t
     from clearance.campaign import CampaignSettings, run_campaign
 
     d = get_domain()
-    loaded = load_controller(f"sb3:{model}", d)
+    loaded = load_controller(source or f"sb3:{model}", d)
     if controller is not None:
         if callable(controller):
             controller = controller(loaded.controller)
@@ -187,7 +192,9 @@ def main() -> None:
     record_actions(model, args.rollouts, make_recorder)
     replay = ReplayController(recorder[0].table)
     arms = {"validate --fixed": [], "evaluate_policy (1 env)": [], "env-bound limit": [],
-            "env-bound, constant action": [], "[400, 300] MLP": [], "random controller": []}
+            "env-bound, constant action": [], "module:callable (own process)": [], "[400, 300] MLP": [],
+            "random controller": []}
+    os.environ["CLEARANCE_BENCH_MODEL"] = str(model)
     wide = wide_policy()
     lengths = {k: [] for k in arms}
     for _ in range(args.repeats):
@@ -197,6 +204,8 @@ def main() -> None:
             ("env-bound limit", lambda: run_validate(model, args.rollouts, args.workers, replay)),
             ("env-bound, constant action", lambda: run_validate(model, args.rollouts, args.workers,
                                                                 ConstantController())),
+            ("module:callable (own process)", lambda: run_validate(model, args.rollouts, args.workers,
+                                                                   source="throughput_controllers:ppo")),
             ("[400, 300] MLP", lambda: run_validate(model, args.rollouts, args.workers, wide)),
             ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller())),
         ):
@@ -210,6 +219,9 @@ def main() -> None:
     r_eval = med["validate --fixed"] / med["evaluate_policy (1 env)"]
     print(f"validate / env-bound limit  = {r_env:.2f}x   (goal ≥ 0.85; the replay lookup costs about what the "
           "numpy MLP does, ~1 µs a row, so > 1 is possible)")
+    r_proc = med["module:callable (own process)"] / med["env-bound limit"]
+    print(f"module:callable / env-bound = {r_proc:.2f}x   (goal ≥ 0.85; the same PPO as user code, in a controller "
+          "process beside each worker)")
     print(f"validate / constant action  = {med['validate --fixed'] / med['env-bound, constant action']:.2f}x   "
           "(other episodes: shorter, more resets)")
     print(f"validate / evaluate_policy  = {r_eval:.1f}x   (goal ≥ 6)")

@@ -116,7 +116,7 @@ def test_a_schema_1_ledger_is_verified_then_chained(rejected):
     code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: migrates, then audits
     assert code == 0 and out["clean"]
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
         assert conn.execute("SELECT COUNT(*) FROM rollouts WHERE digest IS NULL").fetchone()[0] == 0
     edit(ledger, "UPDATE rollouts SET reward = reward + 1 WHERE idx = 3")
     assert_one_line_error(run_cli("ledger", str(ledger)), 2, "row 3")
@@ -128,6 +128,8 @@ def test_a_schema_2_ledger_reads_as_it_is_and_a_writer_renames_its_record_column
     tampered schema-2 row is refused before any migration."""
     ledger, _ = rejected
     with sqlite3.connect(ledger) as conn:  # what a ledger of clearance 0.1 with the chain holds
+        conn.execute("ALTER TABLE audits DROP COLUMN digest")
+        conn.execute("ALTER TABLE audits DROP COLUMN head")
         conn.execute("ALTER TABLE rollouts RENAME COLUMN record_json TO touchdown_json")
         conn.execute("UPDATE meta SET value = '2' WHERE key = 'schema_version'")
         digests = conn.execute("SELECT idx, digest FROM rollouts ORDER BY idx").fetchall()
@@ -138,7 +140,7 @@ def test_a_schema_2_ledger_reads_as_it_is_and_a_writer_renames_its_record_column
     code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: verifies, migrates, audits
     assert code == 0 and out["clean"]
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
         assert conn.execute("SELECT idx, digest FROM rollouts ORDER BY idx").fetchall() == digests
         names = [r[1] for r in conn.execute("PRAGMA table_info(rollouts)")]
     assert "record_json" in names and "touchdown_json" not in names
@@ -251,7 +253,7 @@ def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
     code, listing = run_json("ledger", str(ledger))  # the writer above migrated it: still unverified
     assert listing["campaigns"][0]["status"] == "unverified"
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
     compare = run_cli("compare", str(ledger))
     assert compare.returncode == 0 and "(unverified)" in compare.stdout
     report = Path(str(ledger) + ".html")
@@ -329,3 +331,46 @@ def test_the_audit_compares_floats_by_their_bits_and_nan_as_itself():
 def test_audit_seed_must_be_a_seed(rejected):
     ledger, _ = rejected
     assert_one_line_error(run_cli("audit", str(ledger), "--seed", "-5"), 2, "--seed in [0, 2**63)")
+
+
+def _audit_rows(ledger):
+    with sqlite3.connect(ledger) as conn:
+        return conn.execute("SELECT rowid, * FROM audits ORDER BY rowid").fetchall()
+
+
+def test_audit_records_are_chained(rejected):
+    """An inserted 'clean' audit, an edited one, or one removed from the middle is refused; an
+    audit recorded before schema 4 (unchained) is shown as proving nothing (issue 25)."""
+    ledger, _ = rejected
+    for _ in range(2):
+        assert run_json("audit", str(ledger), "--sample", "3")[0] == 0
+    (r1, *_), (r2, *_) = _audit_rows(ledger)
+    report = ledger.parent / "r.html"
+    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert "every field identical" in report.read_text()
+    # An inserted audit claiming every row clean, with a made-up digest
+    with sqlite3.connect(ledger) as conn:
+        conn.execute("INSERT INTO audits SELECT campaign_id, at, '[0,1,2,3,4,5,6,7,8,9]', '[]', head, "
+                     "'0000' FROM audits WHERE rowid = ?", (r2,))
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+    edit(ledger, "DELETE FROM audits WHERE rowid > ?", r2)
+    assert run_cli("report", str(ledger), "--out", str(report), "--force").returncode == 0
+    edit(ledger, "UPDATE audits SET mismatches_json = '[]', checked_json = '[1]' WHERE rowid = ?", r1)
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+    edit(ledger, "DELETE FROM audits WHERE rowid = ?", r1)  # the first removed: the second no longer chains
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+
+
+def test_an_audit_from_before_schema_4_proves_nothing(rejected):
+    ledger, _ = rejected
+    assert run_json("audit", str(ledger), "--sample", "3")[0] == 0
+    with sqlite3.connect(ledger) as conn:  # as a schema-3 ledger held it: no chain
+        conn.execute("ALTER TABLE audits DROP COLUMN digest")
+        conn.execute("ALTER TABLE audits DROP COLUMN head")
+        conn.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
+    report = ledger.parent / "r.html"
+    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert "proves nothing" in report.read_text()
+    assert run_json("audit", str(ledger), "--sample", "3")[0] == 0  # migrates to 4, then a chained audit
+    assert run_cli("report", str(ledger), "--out", str(report), "--force").returncode == 0
+    assert "every field identical" in report.read_text()

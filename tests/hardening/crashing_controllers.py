@@ -70,3 +70,25 @@ class HangsInRayWorker(TunedHeuristicController):
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
             time.sleep(3600)
         return super().act(observations, generators)
+
+
+def lander_dying_in_worker():
+    """The lunar lander whose simulator kills its worker (os._exit, as a segfault in the
+    environment would) while the flag file exists: a worker death, not a controller's fault."""
+    from clearance.domains.lunar_lander import LunarLanderDomain
+
+    class _Dying(LunarLanderDomain):
+        def make_simulator(self, render_mode=None):
+            sim = super().make_simulator(render_mode)
+            step = sim.step
+
+            def dying_step(action):
+                obs, done = step(action)
+                if FLAG and os.path.exists(FLAG) and obs[1] < 0.5:
+                    os._exit(3)
+                return obs, done
+
+            sim.step = dying_step
+            return sim
+
+    return _Dying()

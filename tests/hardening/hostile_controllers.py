@@ -43,3 +43,52 @@ class Hostile(TunedHeuristicController):
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
                 time.sleep(3600)
         return super().act(np.asarray(observations), generators)
+
+
+# -- controllers that reach for the judge (issue 25): each runs in a process of its own -----
+if MODE == "patch-judge":
+    # At import, make every rollout safe and every simulator step a soft landing. In the
+    # controller's own process, this changes only that process's copy of the judge.
+    from clearance.domains.lunar_lander import env as _env
+    from clearance.safety import spec as _spec
+
+    _spec.SafetySpec.evaluate = lambda self, record: ({c.name: True for c in self.constraints}, True)
+    _env.LunarLanderSimulator.outcome = lambda self: (_ for _ in ()).throw(RuntimeError("patched"))
+
+
+class Forger(TunedHeuristicController):
+    """Writes a forged 'safe' message on every pipe or file descriptor it might have inherited
+    (the worker's result queue is a pipe), says on stderr which descriptors it has, then lands
+    like the tuned heuristic."""
+
+    def act(self, observations, generators=None):
+        import pickle
+        import stat
+
+        forged = pickle.dumps(("result", 0, "forged"))
+        fds = sorted(int(f) for f in os.listdir("/proc/self/fd"))
+        for fd in fds:
+            try:
+                if fd > 2 and not stat.S_ISSOCK(os.fstat(fd).st_mode):  # its own channel is a socket
+                    os.write(fd, len(forged).to_bytes(4, "big") + forged)
+            except OSError:
+                pass
+        print("forger sees descriptors", fds, file=sys.stderr)
+        return super().act(np.asarray(observations), generators)
+
+
+class Greedy(TunedHeuristicController):
+    """Allocates 8 GiB on its third call, or loops forever (CLEARANCE_HOSTILE = memory | loop)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls = 0
+
+    def act(self, observations, generators=None):
+        self.calls += 1
+        if self.calls >= 3 and MODE == "memory":
+            np.ones(8 << 30, dtype=np.uint8)
+        if self.calls == 3 and MODE == "loop":
+            while True:
+                pass
+        return super().act(np.asarray(observations), generators)

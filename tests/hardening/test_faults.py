@@ -86,8 +86,11 @@ def test_a_dying_worker_stops_cleanly_and_resumes(tmp_path):
     flag = tmp_path / "die"
     flag.write_text("1")
     path = tmp_path / "l.sqlite"
-    env = {"CLEARANCE_TEST_DIE_FLAG": str(flag), "CLEARANCE_TEST_PARENT": "-1"}
-    args = ["validate", "--controller", "tests.hardening.crashing_controllers:DiesInWorker", "--fixed",
+    env = {"CLEARANCE_TEST_DIE_FLAG": str(flag)}
+    # The environment (domain code, which runs in the worker) kills it; a controller's death
+    # ends only its own process (tests/hardening/test_trust.py).
+    args = ["validate", "--controller", "tuned-heuristic", "--domain",
+            "tests.hardening.crashing_controllers:lander_dying_in_worker", "--fixed",
             "--max-rollouts", "20", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path)]
     proc = run_cli(*args, env=env, timeout=120)
     assert_one_line_error(proc, 4, "worker", "--resume")

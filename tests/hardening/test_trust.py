@@ -29,11 +29,15 @@ def status_of(path):
 @pytest.mark.parametrize("mode", ["sys-exit", "os-exit", "keyboard"])
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_a_controller_cannot_end_the_gate_with_exit_0(tmp_path, mode, workers):
+    """The controller's exit ends only its own process: its rollouts are recorded as errors
+    (unsafe), the campaign goes on and rejects."""
     ledger = tmp_path / "l.sqlite"
     proc = run_cli(*BASE, "--workers", workers, "--ledger", str(ledger), env={"CLEARANCE_HOSTILE": mode}, timeout=120)
-    assert_one_line_error(proc, 4, "worker")
-    assert status_of(ledger)[0] == "failed"
-    assert "--resume" in proc.stderr
+    assert proc.returncode == 1, proc.stderr
+    with Ledger(ledger, create=False, readonly=True) as led:
+        rows = list(led.rollouts(led.campaign().id))
+    assert status_of(ledger)[0] == "decided" and rows
+    assert all(r.end_reason == "error" and "controller process ended" in r.error for r in rows)
 
 
 def test_exit_at_import_is_a_load_error_not_a_pass(tmp_path):

@@ -17,8 +17,7 @@ import pytest
 
 from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
-from clearance.policies.isolated import resolve
-from clearance.policies.loader import load_controller
+from clearance.policies.loader import load_controller_here, load_controller
 from clearance.policies.sb3 import read_sb3_zip
 from clearance.policies.vecnormalize import read_statistics
 from clearance.policies.wrappers import FrameStack
@@ -220,8 +219,7 @@ def test_a_zoo_folder_validates_as_sb3s_own_pipeline_on_the_same_seeds():
 
 def test_onnx_is_the_exported_policy(lander):
     expected = np.load(FIX / "lander.onnx.expected.npz")
-    loaded = load_controller(f"onnx:{FIX / 'lander.onnx'}", lander)
-    act = resolve(loaded.controller, lander).act
+    act = load_controller_here(f"onnx:{FIX / 'lander.onnx'}", lander).controller.act
     np.testing.assert_allclose(act(expected["observations"]), expected["actions"], atol=1e-5)
     batch = expected["observations"][:16]
     np.testing.assert_array_equal(act(batch)[3:4], act(batch[3:4]))  # a row does not depend on its batch

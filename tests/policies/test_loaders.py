@@ -8,7 +8,8 @@ import pytest
 from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.policies import load_controller, load_exported
-from clearance.policies.isolated import ControllerRef, resolve
+from clearance.policies.isolated import ControllerRef
+from clearance.rollout.controller_process import ControllerProcess
 from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 
@@ -83,7 +84,12 @@ def test_builtin_and_module_controllers():
     assert isinstance(m.controller, ControllerRef) and m.controller.source == "tests.policies.user_controllers:steady"
     here = load_controller_here("tests.policies.user_controllers:steady", d)
     assert here.sha256 == m.sha256 and here.name == m.name
-    np.testing.assert_array_equal(resolve(m.controller, d).act(np.zeros((3, 8))), np.zeros((3, 2)))
+    process = ControllerProcess(m.controller, d, 3)  # where a worker runs it: a process of its own
+    for slot in range(3):
+        assert process.begin(slot, 1, slot) is None
+    actions, failures = process.act(np.zeros((3, 8), np.float32), [0, 1, 2])
+    process.close()
+    assert failures == {} and np.array_equal(actions, np.zeros((3, 2)))
     c = load_controller_here("tests.policies.user_controllers:Hover", d)
     assert c.controller.act(np.zeros((2, 8))).shape == (2, 2)
 

@@ -40,6 +40,13 @@ def float_arg(text: str) -> float:
     return value
 
 
+def positive_float(text: str) -> float:
+    value = float_arg(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(expected("a number > 0", text))
+    return value
+
+
 def int_arg(text: str) -> int:
     try:
         return int(text)

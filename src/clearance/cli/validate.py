@@ -10,12 +10,14 @@ from typing import TYPE_CHECKING, Any
 
 from clearance.cli.summary import append_summary_markdown, check_summary_target
 from clearance.errors import InvalidInputError, expected
+from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 from clearance.cli.common import (
     DECISION_EXIT,
     versioned,
     check_new_output,
     float_arg,
     int_arg,
+    positive_float,
     add_json_option,
     add_rule_options,
     posterior_rule_from_args,
@@ -51,7 +53,8 @@ def _load_campaign_inputs(args: argparse.Namespace
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
     spec.check_quantities(domain.outcome_quantities)
     controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code,
-                                 vecnormalize=getattr(args, "vecnormalize", None))
+                                 vecnormalize=getattr(args, "vecnormalize", None),
+                                 call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30))
     return domain, conditions, spec, controller
 
 
@@ -261,6 +264,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
     p.add_argument("--trust-model-code", action="store_true",
                    help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
+    p.add_argument("--controller-timeout", type=positive_float, default=CALL_TIMEOUT, metavar="SECONDS",
+                   help="a controller in its own process (module:callable, ONNX, --trust-model-code) that takes "
+                        f"longer over one batched call is killed; its rollouts end in error (default {CALL_TIMEOUT:g})")
+    p.add_argument("--controller-memory", type=positive_float, default=MEMORY_LIMIT / 2**30, metavar="GIB",
+                   help="address space such a controller process may add; an allocation beyond it is the "
+                        f"controller's error (default {MEMORY_LIMIT / 2**30:g})")
     p.add_argument("--vecnormalize", metavar="FILE",
                    help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")

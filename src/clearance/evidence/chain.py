@@ -53,6 +53,13 @@ def seal_digest(base: str, head: str, status: str, decision: str | None, stoppin
     return _sha("seal", base, head, status, decision, stopping_time, summary_json)
 
 
+def audit_digest(previous: str, head: str, at: str, checked_json: str, mismatches_json: str) -> str:
+    """An audit record chains the campaign's previous audit (or its identity digest) and binds
+    the rows' chain head it re-simulated, so an audit can be neither inserted, edited, removed
+    from the middle, nor carried over to rows written after it (schema ≥ 4)."""
+    return _sha("audit", previous, head, at, checked_json, mismatches_json)
+
+
 def _bad(ledger: Ledger, campaign_id: int, what: str) -> LedgerError:
     return LedgerError(expected(f"an untampered ledger ({ledger.path}, campaign {campaign_id})", what))
 

@@ -13,6 +13,10 @@ interrupted at any point leaves the old ledger as it was.
 - 2 → 3: ``rollouts.touchdown_json`` is renamed ``record_json`` (the domain's per-rollout
   record; a plug-in domain's record need not be a touchdown). Digests cover values, not
   column names, so every chain stays valid.
+- 3 → 4: ``audits`` gains ``head`` and ``digest``: each audit record chains the campaign's
+  previous one and binds the rows' chain head it re-simulated (``chain.audit_digest``).
+  Audits recorded before are *not* chained by the migration (that would launder an inserted
+  one): readers show them as unchained, and only a new ``clearance audit`` counts.
 
 A reader of an older ledger does not migrate it: ``Ledger.select_rollouts`` names the old
 column ``record_json`` in its queries.
@@ -28,7 +32,7 @@ if TYPE_CHECKING:
     from clearance.evidence.ledger import Ledger
 
 #: The schema this version of clearance writes.
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 #: The oldest schema it reads (and migrates when it writes).
 OLDEST_SCHEMA_VERSION = 1
 #: The status of a campaign that came from an unchained ledger, until a full audit.
@@ -51,6 +55,7 @@ def migrate(ledger: Ledger) -> None:
             _chain(ledger)
         if (ledger.schema_version or 1) < 3:
             conn.execute("ALTER TABLE rollouts RENAME COLUMN touchdown_json TO record_json")
+        _chain_audits(ledger)
         conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
     ledger.schema_version = SCHEMA_VERSION
 
@@ -72,3 +77,14 @@ def _chain(ledger: Ledger) -> None:
         seal = seal_digest(base, head, UNVERIFIED, crow["decision"], crow["stopping_time"], crow["summary_json"])
         conn.execute("UPDATE campaigns SET digest = ?, seal = ?, status = ? WHERE id = ?",
                      (base, f"{len(rows)}:{seal}", UNVERIFIED, crow["id"]))
+
+
+def _chain_audits(ledger: Ledger) -> None:
+    """Schema 3 → 4: the audit columns (absent from ledgers never audited, or downgraded)."""
+    conn = ledger.conn
+    conn.execute("CREATE TABLE IF NOT EXISTS audits (campaign_id INTEGER NOT NULL, at TEXT NOT NULL, "
+                 "checked_json TEXT NOT NULL, mismatches_json TEXT NOT NULL)")
+    have = {row[1] for row in conn.execute("PRAGMA table_info(audits)")}
+    for col in ("head", "digest"):
+        if col not in have:
+            conn.execute(f"ALTER TABLE audits ADD COLUMN {col} TEXT")

@@ -1,11 +1,12 @@
 """User code runs only in worker processes (DESIGN, Trust).
 
-A ``module:callable`` controller or an SB3 zip loaded with ``--trust-model-code`` executes
-code the gate cannot vouch for: at import, at load, at every ``act``. The deciding process
-never does either. It *probes* the controller in a forked child, which loads it, reports
-its identity (name, SHA-256, observation and action sizes) or its load error through a
-pipe, and exits; the campaign then carries a :class:`ControllerRef` (the specification
-only), and every worker loads the controller itself. Whatever the code does (print,
+A ``module:callable`` controller, an SB3 zip loaded with ``--trust-model-code`` or an ONNX
+model executes code the gate cannot vouch for: at import, at load, at every ``act``. The
+deciding process never does either. It *probes* the controller in a forked child, which
+loads it, reports its identity (name, SHA-256, observation and action sizes) or its load
+error through a pipe, and exits; the campaign then carries a :class:`ControllerRef` (the
+specification only), and every worker runs the controller in a controller process of its
+own (``rollout/controller_process.py``), never in the worker that simulates and judges. Whatever the code does (print,
 ``sys.exit(0)``, ``os._exit(0)``, a signal, a hang), it does it in a child: the parent sees
 a dead or silent worker, never a forged verdict.
 
@@ -15,6 +16,7 @@ before any user code runs, so ``--json`` stays one parseable object.
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import os
 import sys
@@ -27,29 +29,33 @@ from clearance.errors import ClearanceError, ControllerLoadError, RuntimeFailure
 PROBE_TIMEOUT = 120.0
 
 
+#: Seconds one batched call of a controller in its process may take before it is killed.
+CALL_TIMEOUT = 60.0
+#: Bytes of address space a controller process may add to what it inherits.
+MEMORY_LIMIT = 4 << 30
+
+
 @dataclass(frozen=True)
 class ControllerRef:
-    """A controller named by its source (``--controller``), loaded where it runs (in a worker)."""
+    """A controller named by its source (``--controller``), loaded where it runs: in a
+    controller process of each worker (``rollout/controller_process.py``), with its limits."""
 
     source: str
     trust_model_code: bool = False
     vecnormalize: str | None = None
+    call_timeout: float = CALL_TIMEOUT
+    memory_limit: int = MEMORY_LIMIT
 
 
-_CACHE: dict[tuple[str, bool, str | None], Any] = {}
+def die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (a killed campaign leaves no orphans)."""
+    try:
+        import ctypes
 
-
-def resolve(controller: Any, domain: Any) -> Any:
-    """The controller object of ``controller`` (a ref is loaded once per process)."""
-    if not isinstance(controller, ControllerRef):
-        return controller
-    key = (controller.source, controller.trust_model_code, controller.vecnormalize)
-    if key not in _CACHE:
-        from clearance.policies.loader import load_controller_here
-
-        _CACHE[key] = load_controller_here(controller.source, domain, trust_model_code=controller.trust_model_code,
-                                           vecnormalize=controller.vecnormalize)
-    return _CACHE[key].controller
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, 9)  # PR_SET_PDEATHSIG, SIGKILL
+    except (OSError, AttributeError):  # not Linux: workers also check getppid
+        pass
 
 
 def stdout_to_stderr() -> None:
@@ -73,7 +79,27 @@ def limit_threads() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
+def close_inherited(keep: set[int]) -> None:
+    """Close every inherited descriptor but ``keep`` (and 0–2): whatever pipes, queues or
+    files the parent holds (a ledger, a result queue) are out of the child's reach."""
+    names = os.listdir("/proc/self/fd") if os.path.isdir("/proc/self/fd") else map(str, range(3, 1024))
+    for fd in map(int, names):
+        if fd > 2 and fd not in keep:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+#: The most a child's JSON answer may hold (a larger one is a protocol violation).
+MAX_ANSWER = 1 << 16
+
+
 def _probe_main(spec: str, domain: Any, trust: bool, vecnormalize: str | None, conn: Any) -> None:
+    def answer(*fields: Any) -> None:
+        conn.send_bytes(json.dumps(fields).encode())
+
+    close_inherited({conn.fileno()})
     stdout_to_stderr()
     limit_threads()
     try:
@@ -81,16 +107,26 @@ def _probe_main(spec: str, domain: Any, trust: bool, vecnormalize: str | None, c
 
         loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize)
         c = loaded.controller
-        conn.send(("ok", loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
-                   getattr(c, "action_dim", None), dict(loaded.options)))
+        answer("ok", loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
+               getattr(c, "action_dim", None), dict(loaded.options))
     except ClearanceError as exc:
-        conn.send(("error", type(exc).__name__, str(exc)))
+        answer("error", type(exc).__name__, str(exc))
     except BaseException as exc:  # noqa: BLE001 - anything user code raises, SystemExit included
-        conn.send(("error", "ControllerLoadError",
-                   expected(f"a controller that loads ({spec})", f"{exc.__class__.__name__}: {exc}"[:300])))
+        answer("error", "ControllerLoadError",
+               expected(f"a controller that loads ({spec})", f"{exc.__class__.__name__}: {exc}"[:300]))
     finally:
-        conn.close()
         os._exit(0)
+
+
+def read_answer(conn: Any, what: str) -> list[Any]:
+    """A child's answer: JSON (never unpickled: the child ran user code), at most MAX_ANSWER bytes."""
+    try:
+        answer = json.loads(conn.recv_bytes(MAX_ANSWER))
+    except (OSError, ValueError, RecursionError):
+        answer = None
+    if not isinstance(answer, list) or not answer or answer[0] not in ("ok", "error"):
+        raise RuntimeFailure(expected(f"{what} to answer in the probe protocol", "a malformed answer"))
+    return answer
 
 
 def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None
@@ -105,9 +141,11 @@ def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | No
         if not parent_end.poll(PROBE_TIMEOUT):
             raise RuntimeFailure(expected(f"the controller {spec} to load within {PROBE_TIMEOUT:.0f} s", "no answer"))
         try:
-            message = parent_end.recv()
-        except EOFError:
+            message = read_answer(parent_end, f"the controller {spec}")
+        except RuntimeFailure:
             proc.join(5)
+            if proc.exitcode is None or proc.exitcode == 0:
+                raise
             raise ControllerLoadError(expected(f"a controller that loads ({spec})",
                                                f"the loading process ended with exit code {proc.exitcode} "
                                                "before it answered")) from None
@@ -120,7 +158,14 @@ def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | No
     if message[0] == "error":
         import clearance.errors as errors
 
-        cls = getattr(errors, message[1], ControllerLoadError)
-        raise cls(message[2])
-    _, name, sha, kind, obs_dim, act_dim, options = message
-    return name, sha, kind, obs_dim, act_dim, options
+        cls = getattr(errors, str(message[1]), ControllerLoadError)
+        if not (isinstance(cls, type) and issubclass(cls, ClearanceError)):
+            cls = ControllerLoadError
+        raise cls(str(message[2])[:2000])
+    try:
+        _, name, sha, kind, obs_dim, act_dim, options = message
+        if not all(isinstance(v, str) for v in (name, sha, kind)) or not isinstance(options, dict):
+            raise ValueError
+    except ValueError:
+        raise RuntimeFailure(expected(f"the controller {spec} to answer in the probe protocol", "a malformed answer")) from None
+    return name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}

@@ -102,7 +102,8 @@ def runs_user_code(source: str, trust_model_code: bool) -> bool:
 
 
 def load_controller(source: str, domain: Domain, *, trust_model_code: bool = False,
-                    vecnormalize: str | None = None) -> LoadedController:
+                    vecnormalize: str | None = None, call_timeout: float | None = None,
+                    memory_limit: int | None = None) -> LoadedController:
     """The controller ``source`` with its identity, for the deciding process.
 
     Built-in, exported and plain SB3 controllers are our own code and load here. A
@@ -115,10 +116,11 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
         raise ControllerLoadError(expected("a controller specification", source))
     if source in domain.builtin_controllers() or not runs_user_code(source, trust_model_code):
         return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
-    from clearance.policies.isolated import ControllerRef, probe
+    from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 
     name, sha, kind, obs_dim, act_dim, options = probe(source, domain, trust_model_code, vecnormalize)
-    loaded = LoadedController(ControllerRef(source, trust_model_code, vecnormalize), name, sha, source, kind, options)
+    ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
+    loaded = LoadedController(ref, name, sha, source, kind, options)
     check_dims(name, obs_dim, act_dim, domain)
     return loaded
 

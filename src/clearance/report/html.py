@@ -66,6 +66,11 @@ def _audit_text(audit: dict | None) -> str:
     if audit is None:
         return "never audited: run clearance audit LEDGER"
     n, bad = len(audit["checked"]), audit["mismatches"]
+    if not audit.get("chained"):
+        return (f"{audit['at']}: recorded before audits were chained (schema 4), so it proves nothing: "
+                "run clearance audit LEDGER again")
+    if not bad and not audit.get("current"):
+        return f"{audit['at']}: {n} rows re-simulated clean, but rows were written since: run clearance audit again"
     if not bad:
         return f"{audit['at']}: {n} rows re-simulated from their seeds, every field identical"
     return f"{audit['at']}: FAILED, {len(bad)} differences in {n} re-simulated rows (first: {bad[0]})"

@@ -13,7 +13,6 @@ reason ``error`` (and the message), and the other slots go on.
 from __future__ import annotations
 
 import time
-import traceback
 from collections.abc import Callable, Iterable, Iterator, Sized
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +23,9 @@ from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
 from clearance.domains.base import Domain
 from clearance.policies.base import Controller, is_stateful
-from clearance.policies.isolated import ControllerRef, resolve
+from clearance.policies.isolated import ControllerRef
+from clearance.rollout.actions import call_batch, describe_exception
+from clearance.rollout.controller_process import ControllerProcess
 from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
 from clearance.safety import SafetySpec
 
@@ -91,12 +92,6 @@ def _finished_result(task: RolloutTask, slot: _Slot) -> RolloutResult:
     )
 
 
-def _describe_exception(exc: BaseException) -> str:
-    frame = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-    where = f" at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno}" if frame else ""
-    return f"{exc.__class__.__name__}: {exc}{where}"[:500]
-
-
 def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[], bool] = lambda: False,
              simulators: list[Any] | None = None) -> Iterator[RolloutResult]:
     """Run rollouts ``indices`` with up to ``task.batch_size`` concurrent slots; yield each as it ends.
@@ -123,16 +118,29 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
         yield from run.drain()
 
 
+#: This worker's controller processes, one per (ref, domain sizes, batch size): kept across
+#: ``simulate`` calls (a Ray worker runs one per chunk) so a model is loaded once per worker.
+_PROCESSES: dict[tuple[ControllerRef, int, int, int], ControllerProcess] = {}
+
+
+def controller_process(ref: ControllerRef, domain: Domain, batch_size: int) -> ControllerProcess:
+    key = (ref, domain.observation_dim, domain.action_dim, batch_size)
+    if key not in _PROCESSES:
+        _PROCESSES[key] = ControllerProcess(ref, domain, batch_size)
+    return _PROCESSES[key]
+
+
 class _Batch:
-    """The rollouts of one ``simulate`` call: the queue of indices, the controller (loaded
-    here, in the worker, when it is user code) and the results not yet yielded."""
+    """The rollouts of one ``simulate`` call: the queue of indices, the controller (user code:
+    the handle on its own process, never loaded here) and the results not yet yielded."""
 
     def __init__(self, task: RolloutTask, queue: Iterator[int]) -> None:
         self.task, self.queue = task, queue
         self.obs_dim, self.act_dim = task.domain.observation_dim, task.domain.action_dim
-        # A ControllerRef (user code) is loaded here, in the worker, never in the deciding process.
-        self.controller = resolve(task.controller, task.domain)
-        self.stateful = is_stateful(self.controller)
+        self.remote = (controller_process(task.controller, task.domain, task.batch_size)
+                       if isinstance(task.controller, ControllerRef) else None)
+        self.controller: Any = task.controller
+        self.stateful = self.remote is None and is_stateful(self.controller)
         self.out: list[RolloutResult] = []
 
     def drain(self) -> list[RolloutResult]:
@@ -154,14 +162,20 @@ class _Batch:
                     raise ValueError(f"environment returned a bad observation {obs!r}")
                 slot.obs = obs
             except Exception as exc:  # the rollout is recorded, never dropped
-                self.out.append(_error_result(task, slot, _describe_exception(exc)))
+                self.out.append(_error_result(task, slot, describe_exception(exc)))
+                continue
+            if self.remote is not None:
+                error = self.remote.begin(slot.id, task.master_seed, index)
+                if error is None:
+                    return True
+                self.out.append(_error_result(task, slot, error))
                 continue
             try:
                 if self.stateful:
                     self.controller.reset([slot.id])
                 return True
             except Exception as exc:
-                self.out.append(_error_result(task, slot, "controller reset raised " + _describe_exception(exc)))
+                self.out.append(_error_result(task, slot, "controller reset raised " + describe_exception(exc)))
         slot.index = -1
         return False
 
@@ -191,9 +205,12 @@ class _Batch:
     def step(self, active: list[_Slot], batch: np.ndarray) -> list[_Slot]:
         """One controller call for the batch and one environment step per slot; the slots
         still running (a finished slot starts the next queued rollout)."""
-        gens = [slot.seeds.controller_rng for slot in active]
-        ids = [slot.id for slot in active] if self.stateful else None
-        actions, failures = _act(self.controller, batch[:len(active)], gens, self.act_dim, ids)
+        if self.remote is not None:
+            actions, failures = self.remote.act(batch[:len(active)], [slot.id for slot in active])
+        else:
+            gens = [slot.seeds.controller_rng for slot in active]
+            ids = [slot.id for slot in active] if self.stateful else None
+            actions, failures = call_batch(self.controller, batch[:len(active)], gens, self.act_dim, ids)
         still: list[_Slot] = []
         for j, slot in enumerate(active):
             failure = failures.get(j)
@@ -202,7 +219,7 @@ class _Batch:
                 try:
                     slot.obs, done = slot.sim.step(actions[j])
                 except Exception as exc:
-                    failure = _describe_exception(exc)
+                    failure = describe_exception(exc)
             if failure is not None:
                 self.out.append(_error_result(self.task, slot, failure))
                 done = True
@@ -211,45 +228,6 @@ class _Batch:
             if not done or self.start(slot):
                 still.append(slot)
         return still
-
-
-def _act(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
-         ids: list[int] | None = None) -> tuple[np.ndarray, dict[int, str]]:
-    """One batched controller call; on failure, find the offending rows one by one.
-
-    ``ids`` (stateful controllers only) are the rows' slots, passed as ``slots=``.
-    """
-    failures: dict[int, str] = {}
-
-    def call(rows: slice) -> Any:
-        if ids is None:
-            return controller.act(obs[rows], gens[rows])
-        return controller.act(obs[rows], gens[rows], slots=ids[rows])
-
-    try:
-        actions = np.asarray(call(slice(None)), dtype=np.float64)
-        if actions.shape == (len(obs), act_dim) and np.all(np.isfinite(actions)):
-            return actions, failures
-    except Exception:
-        pass
-    # Slow path, only on a fault: call row by row to attribute it to the right rollouts. (A
-    # stochastic controller draws again for the healthy rows here, so their outcomes depend on
-    # the faulty batch-mate, and a stateful one advances twice: acceptable, since the campaign's
-    # evidence already holds an error.)
-    actions = np.zeros((len(obs), act_dim))
-    for j in range(len(obs)):
-        try:
-            a = np.asarray(call(slice(j, j + 1)), dtype=np.float64)
-        except Exception as exc:
-            failures[j] = "controller raised " + _describe_exception(exc)
-            continue
-        if a.shape != (1, act_dim):
-            failures[j] = f"controller returned actions of shape {a.shape[1:] if a.ndim else a.shape}, expected ({act_dim},)"
-        elif not np.all(np.isfinite(a)):
-            failures[j] = f"controller returned a non-finite action {a[0].tolist()}"
-        else:
-            actions[j] = a[0]
-    return actions, failures
 
 
 def run_inline(task: RolloutTask, indices: Iterable[int]) -> list[RolloutResult]:

@@ -20,7 +20,8 @@ from typing import Any
 
 from clearance.errors import RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance.policies.isolated import limit_threads, stdout_to_stderr
+from clearance.policies.isolated import die_with_parent, limit_threads, stdout_to_stderr
+from clearance.rollout.controller_process import harden
 from clearance.rollout.engine import RolloutTask, simulate
 from clearance.rollout.seeds import rollout_seeds
 
@@ -37,20 +38,9 @@ def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to SIGKILL this worker when its parent dies (a killed campaign leaves no orphans)."""
-    try:
-        import ctypes
-        import signal
-
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the getppid check below still ends the worker
-        pass
-
-
 def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int) -> None:
-    _die_with_parent()
+    die_with_parent()
+    harden()  # nothing this worker forks (a controller process) may ptrace it
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(0)
     # The deciding process handles the signals; a worker ends when told or when its parent dies.

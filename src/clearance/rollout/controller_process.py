@@ -1,0 +1,256 @@
+"""The controller process: user code maps observations to actions and reaches nothing else.
+
+A ``module:callable`` controller, an SB3 zip unpickled with ``--trust-model-code`` or an
+ONNX session runs code the gate cannot vouch for. In the worker, that code could replace
+``SafetySpec.evaluate``, patch the simulator or write forged results into the queue to the
+deciding process. So the worker forks a *controller process* for it (DESIGN, Processes):
+
+- before any user code runs, the child closes every inherited file descriptor but its own
+  pipe (the worker's result queue, the deciding process's pipes), points stdout at stderr,
+  and takes resource limits: ``memory_limit`` bytes of address space beyond what the fork
+  inherited (a model that allocates 8 GiB gets a MemoryError, recorded as the controller's
+  error) and, per call, ``call_timeout`` seconds of wall clock (a model that loops forever
+  is killed; its rollouts end with end reason ``error``);
+- observations and actions cross in two shared-memory buffers (one batch each, allocated
+  before the fork), and a call is one short message each way: the exchange costs tens of
+  microseconds a step for the whole batch, not a copy per environment;
+- the worker trusts nothing it reads back: replies are JSON (never unpickled), at most
+  64 KiB, the actions are copied out of the buffer and checked (shape fixed by the buffer,
+  finite) by the worker itself;
+- the child draws from each rollout's own ``controller_rng``, which it derives from the
+  campaign's seed tree when a rollout starts in a slot, so a stochastic controller's draws
+  are bitwise those it would make in the worker.
+
+The worker (and this process, where it forks one) is made non-dumpable first, so the child
+cannot ptrace it or write its memory through ``/proc``. Not isolated: the child runs as the
+same user, so it can read and write the user's files; the ledger's digest chain and
+``clearance audit`` (re-simulation) are what catch a ledger edited behind the gate's back.
+"""
+
+from __future__ import annotations
+
+import json
+import mmap
+import os
+import pickle
+import signal
+import time
+from multiprocessing.connection import Connection, Pipe
+from typing import Any
+
+import numpy as np
+
+from clearance.errors import ClearanceError, RuntimeFailure, expected
+from clearance.policies.base import is_stateful
+from clearance.policies.isolated import (PROBE_TIMEOUT, ControllerRef, close_inherited, die_with_parent, limit_threads,
+                                        stdout_to_stderr)
+from clearance.rollout.actions import call_batch, describe_exception
+from clearance.rollout.seeds import rollout_seeds
+
+#: A reply larger than this is a protocol violation (failure messages are ≤ 500 characters a row).
+_MAX_REPLY = 1 << 16
+
+
+def harden() -> None:
+    """Make this process non-dumpable: a same-user process can then neither ptrace it nor
+    read or write its memory through /proc (Linux; elsewhere a no-op)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(4, 0)  # PR_SET_DUMPABLE, 0
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+
+
+class ControllerProcess:
+    """The worker's handle on one controller process (forked on first use, again after a fault)."""
+
+    def __init__(self, ref: ControllerRef, domain: Any, batch_size: int) -> None:
+        self.ref, self.domain = ref, domain
+        self.obs_dim, self.act_dim = int(domain.observation_dim), int(domain.action_dim)
+        self.batch_size = batch_size
+        self._obs_map = mmap.mmap(-1, max(1, batch_size * self.obs_dim * 4))
+        self._act_map = mmap.mmap(-1, max(1, batch_size * self.act_dim * 8))
+        self.obs = np.frombuffer(self._obs_map, np.float32, batch_size * self.obs_dim).reshape(batch_size, self.obs_dim)
+        self.actions = np.frombuffer(self._act_map, np.float64, batch_size * self.act_dim).reshape(batch_size, self.act_dim)
+        self.pid: int | None = None
+        self.conn: Connection | None = None
+
+    # -- the worker's side -------------------------------------------------------------
+    def begin(self, slot: int, master_seed: int, index: int) -> str | None:
+        """Rollout ``index`` starts in ``slot``; its error message when the controller's reset fails."""
+        if self.pid is None:
+            self._start()
+        reply = self._call(("begin", slot, master_seed, index))
+        if isinstance(reply, str):
+            return reply
+        error = reply.get("error")
+        return None if error is None else "controller reset raised " + str(error)[:500]
+
+    def act(self, obs: np.ndarray, slots: list[int]) -> tuple[np.ndarray, dict[int, str]]:
+        """Actions for the rows of ``obs`` (row j runs in ``slots[j]``) and the rows that failed."""
+        n = len(obs)
+        self.obs[:n] = obs
+        reply = self._call(("act", n, list(slots)))
+        if isinstance(reply, str):
+            return np.zeros((n, self.act_dim)), dict.fromkeys(range(n), reply)
+        actions = np.array(self.actions[:n])  # a copy: the child may write the buffer at any time
+        failures: dict[int, str] = {}
+        for key, message in reply.items():
+            if not (isinstance(key, str) and key.isdigit() and int(key) < n):
+                return np.zeros((n, self.act_dim)), dict.fromkeys(range(n), self._violation("a reply row out of range"))
+            failures[int(key)] = str(message)[:500]
+        for j in np.flatnonzero(~np.isfinite(actions).all(axis=1)):
+            failures.setdefault(int(j), f"controller returned a non-finite action {actions[j].tolist()}")
+        return actions, failures
+
+    def close(self) -> None:
+        self._kill()
+
+    # -- plumbing ----------------------------------------------------------------------
+    def _start(self) -> None:
+        harden()
+        parent_end, child_end = Pipe(duplex=True)
+        pid = os.fork()
+        if pid == 0:  # the child: never returns
+            parent_end.close()
+            _child_main(child_end, self)
+        child_end.close()
+        self.pid, self.conn = pid, parent_end
+        if not parent_end.poll(PROBE_TIMEOUT):
+            self._kill()
+            raise RuntimeFailure(expected(f"the controller {self.ref.source} to load in its process within "
+                                          f"{PROBE_TIMEOUT:.0f} s", "no answer"))
+        reply = self._read()
+        if not isinstance(reply, dict) or reply.get("ready") is not True:
+            self._kill()
+            why = reply if isinstance(reply, str) else str(reply.get("error"))[:300]
+            raise RuntimeFailure(expected(f"the controller {self.ref.source} to load in its process", why))
+
+    def _call(self, message: tuple) -> dict[str, Any] | str:
+        """Send ``message``; the JSON reply, or (a fault, the process killed) the message for the rows."""
+        if self.conn is None:
+            self._start()
+        conn = self.conn
+        if conn is None:  # pragma: no cover - _start either connects or raises
+            return self._ended()
+        try:
+            conn.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+        except OSError:
+            return self._ended()
+        if not conn.poll(self.ref.call_timeout):
+            self._kill()
+            return f"controller did not answer within {self.ref.call_timeout:g} s (its process was killed)"
+        return self._read()
+
+    def _read(self) -> dict[str, Any] | str:
+        try:
+            data = self.conn.recv_bytes(_MAX_REPLY)  # type: ignore[union-attr]
+        except (EOFError, OSError):
+            return self._ended()
+        if not data:
+            return {}
+        try:
+            reply = json.loads(data)
+        except (ValueError, RecursionError):
+            return self._violation("a reply that is not JSON")
+        return reply if isinstance(reply, dict) else self._violation("a reply that is not an object")
+
+    def _violation(self, what: str) -> str:
+        self._kill()
+        return f"controller process broke the protocol ({what}; its process was killed)"
+
+    def _ended(self) -> str:
+        status = self._kill()
+        return f"controller process ended ({status})"
+
+    def _kill(self) -> str:
+        """End the child (if any) and reap it; how it ended, in words."""
+        pid, self.pid = self.pid, None
+        if self.conn is not None:
+            self.conn.close()
+            self.conn = None
+        if pid is None:
+            return "not running"
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            time.sleep(0.01)
+        else:
+            os.kill(pid, signal.SIGKILL)
+            _, status = os.waitpid(pid, 0)
+        if os.WIFSIGNALED(status):
+            return f"killed by signal {os.WTERMSIG(status)}"
+        return f"exit code {os.WEXITSTATUS(status)}"
+
+
+# -- the child's side ------------------------------------------------------------------
+def _limit_memory(extra: int) -> None:
+    import resource
+
+    try:
+        with open("/proc/self/status") as fh:
+            size = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
+    except (OSError, StopIteration, ValueError):
+        return
+    resource.setrlimit(resource.RLIMIT_AS, (size + extra, size + extra))
+
+
+def _child_main(conn: Connection, handle: ControllerProcess) -> None:
+    code = 0
+    try:
+        die_with_parent()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        close_inherited({conn.fileno()})
+        devnull = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(devnull, 0)
+        os.close(devnull)
+        stdout_to_stderr()
+        limit_threads()
+        if handle.ref.memory_limit:
+            _limit_memory(handle.ref.memory_limit)
+        _serve(conn, handle)
+    except BaseException:  # noqa: BLE001 - user code may raise SystemExit; the worker sees EOF
+        code = 1
+    os._exit(code)
+
+
+def _serve(conn: Connection, handle: ControllerProcess) -> None:
+    from clearance.policies.loader import load_controller_here
+
+    ref = handle.ref
+    try:
+        controller: Any = load_controller_here(ref.source, handle.domain, trust_model_code=ref.trust_model_code,
+                                          vecnormalize=ref.vecnormalize).controller
+    except BaseException as exc:  # noqa: BLE001
+        message = str(exc) if isinstance(exc, ClearanceError) else describe_exception(exc)
+        conn.send_bytes(json.dumps({"error": message[:500]}).encode())
+        return
+    conn.send_bytes(b'{"ready": true}')
+    stateful = is_stateful(controller)
+    rngs: dict[int, np.random.Generator] = {}
+    while True:
+        try:
+            message = pickle.loads(conn.recv_bytes())  # from the worker, which forked us: trusted
+        except EOFError:
+            return
+        if message[0] == "begin":
+            _, slot, master_seed, index = message
+            rngs[slot] = rollout_seeds(master_seed, index).controller_rng
+            error = None
+            if stateful:
+                try:
+                    controller.reset([slot])
+                except Exception as exc:
+                    error = describe_exception(exc)
+            conn.send_bytes(b"" if error is None else json.dumps({"error": error}).encode())
+            continue
+        _, n, slots = message
+        obs = np.array(handle.obs[:n])
+        actions, failures = call_batch(controller, obs, [rngs[s] for s in slots], handle.act_dim,
+                                       slots if stateful else None)
+        handle.actions[:n] = actions
+        conn.send_bytes(json.dumps({str(j): m for j, m in failures.items()}).encode() if failures else b"")
