@@ -120,7 +120,7 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
 def every_to_a_decision(s: SelectSettings) -> int:
     """Run every candidate's campaign in ``s.ledger`` on to its rule's decision — the same rule and
     seeds, the selection's rollouts reused as their prefix — and return the rollouts all of them
-    hold then: what validating every candidate to a decision costs (``bench/select.py``)."""
+    hold then: what validating every candidate to a decision costs (``bench/selection.py``)."""
     if s.ledger is None:
         raise InvalidInputError(expected("the selection's ledger", "none"))
     rule, _ = candidate_rule(s)

@@ -33,9 +33,11 @@ import json
 import mmap
 import os
 import pickle
+import select
 import signal
+import socket
+import struct
 import time
-from multiprocessing.connection import Connection, Pipe
 from typing import Any
 
 import numpy as np
@@ -62,6 +64,46 @@ def harden() -> None:
         pass
 
 
+class _Channel:
+    """One end of the socket pair between a worker and its controller process: messages framed
+    by a 4-byte length, read and written with plain system calls (a round trip is ~3 of them
+    a side: this is the per-step cost of running a controller in its own process)."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.fd = sock.fileno()
+        self._poll = select.poll()
+        self._poll.register(self.fd, select.POLLIN)
+
+    def send(self, data: bytes) -> None:
+        view = memoryview(struct.pack("<I", len(data)) + data)
+        while view:
+            view = view[os.write(self.fd, view):]
+
+    def recv(self, timeout: float | None = None, limit: int = 1 << 31) -> bytes:
+        """The next message. TimeoutError when ``timeout`` seconds pass first, EOFError when the
+        other end closed, OSError for a message longer than ``limit`` bytes."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        (size,) = struct.unpack("<I", self._read(4, deadline))
+        if size > limit:
+            raise OSError(f"a message of {size} bytes")
+        return self._read(size, deadline) if size else b""
+
+    def _read(self, n: int, deadline: float | None) -> bytes:
+        out = b""
+        while len(out) < n:
+            if deadline is not None and not self._poll.poll(max(0.0, deadline - time.monotonic()) * 1000):
+                raise TimeoutError
+            chunk = os.read(self.fd, n - len(out))
+            if not chunk:
+                raise EOFError
+            out += chunk
+        return out
+
+    def close(self) -> None:
+        self.sock.close()
+
+
 class ControllerProcess:
     """The worker's handle on one controller process (forked on first use, again after a fault)."""
 
@@ -74,14 +116,14 @@ class ControllerProcess:
         self.obs = np.frombuffer(self._obs_map, np.float32, batch_size * self.obs_dim).reshape(batch_size, self.obs_dim)
         self.actions = np.frombuffer(self._act_map, np.float64, batch_size * self.act_dim).reshape(batch_size, self.act_dim)
         self.pid: int | None = None
-        self.conn: Connection | None = None
+        self.conn: _Channel | None = None
 
     # -- the worker's side -------------------------------------------------------------
     def begin(self, slot: int, master_seed: int, index: int) -> str | None:
         """Rollout ``index`` starts in ``slot``; its error message when the controller's reset fails."""
         if self.pid is None:
             self._start()
-        reply = self._call(("begin", slot, master_seed, index))
+        reply = self._call(b"b" + pickle.dumps((slot, master_seed, index)))
         if isinstance(reply, str):
             return reply
         error = reply.get("error")
@@ -91,7 +133,7 @@ class ControllerProcess:
         """Actions for the rows of ``obs`` (row j runs in ``slots[j]``) and the rows that failed."""
         n = len(obs)
         self.obs[:n] = obs
-        reply = self._call(("act", n, list(slots)))
+        reply = self._call(b"a" + np.asarray(slots, dtype=np.int32).tobytes())
         if isinstance(reply, str):
             return np.zeros((n, self.act_dim)), dict.fromkeys(range(n), reply)
         actions = np.array(self.actions[:n])  # a copy: the child may write the buffer at any time
@@ -110,42 +152,35 @@ class ControllerProcess:
     # -- plumbing ----------------------------------------------------------------------
     def _start(self) -> None:
         harden()
-        parent_end, child_end = Pipe(duplex=True)
+        ours, theirs = socket.socketpair()
         pid = os.fork()
         if pid == 0:  # the child: never returns
-            parent_end.close()
-            _child_main(child_end, self)
-        child_end.close()
-        self.pid, self.conn = pid, parent_end
-        if not parent_end.poll(PROBE_TIMEOUT):
-            self._kill()
-            raise RuntimeFailure(expected(f"the controller {self.ref.source} to load in its process within "
-                                          f"{PROBE_TIMEOUT:.0f} s", "no answer"))
-        reply = self._read()
+            ours.close()
+            _child_main(_Channel(theirs), self)
+        theirs.close()
+        self.pid, self.conn = pid, _Channel(ours)
+        reply = self._read(PROBE_TIMEOUT)
         if not isinstance(reply, dict) or reply.get("ready") is not True:
             self._kill()
             why = reply if isinstance(reply, str) else str(reply.get("error"))[:300]
             raise RuntimeFailure(expected(f"the controller {self.ref.source} to load in its process", why))
 
-    def _call(self, message: tuple) -> dict[str, Any] | str:
+    def _call(self, message: bytes) -> dict[str, Any] | str:
         """Send ``message``; the JSON reply, or (a fault, the process killed) the message for the rows."""
         if self.conn is None:
             self._start()
-        conn = self.conn
-        if conn is None:  # pragma: no cover - _start either connects or raises
-            return self._ended()
         try:
-            conn.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+            self.conn.send(message)  # type: ignore[union-attr]  # _start connects or raises
         except OSError:
             return self._ended()
-        if not conn.poll(self.ref.call_timeout):
-            self._kill()
-            return f"controller did not answer within {self.ref.call_timeout:g} s (its process was killed)"
-        return self._read()
+        return self._read(self.ref.call_timeout)
 
-    def _read(self) -> dict[str, Any] | str:
+    def _read(self, timeout: float) -> dict[str, Any] | str:
         try:
-            data = self.conn.recv_bytes(_MAX_REPLY)  # type: ignore[union-attr]
+            data = self.conn.recv(timeout, _MAX_REPLY)  # type: ignore[union-attr]
+        except TimeoutError:
+            self._kill()
+            return f"controller did not answer within {timeout:g} s (its process was killed)"
         except (EOFError, OSError):
             return self._ended()
         if not data:
@@ -198,13 +233,13 @@ def _limit_memory(extra: int) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (size + extra, size + extra))
 
 
-def _child_main(conn: Connection, handle: ControllerProcess) -> None:
+def _child_main(conn: _Channel, handle: ControllerProcess) -> None:
     code = 0
     try:
         die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        close_inherited({conn.fileno()})
+        close_inherited({conn.fd})
         devnull = os.open(os.devnull, os.O_RDONLY)
         os.dup2(devnull, 0)
         os.close(devnull)
@@ -218,27 +253,27 @@ def _child_main(conn: Connection, handle: ControllerProcess) -> None:
     os._exit(code)
 
 
-def _serve(conn: Connection, handle: ControllerProcess) -> None:
+def _serve(conn: _Channel, handle: ControllerProcess) -> None:
     from clearance.policies.loader import load_controller_here
 
     ref = handle.ref
     try:
         controller: Any = load_controller_here(ref.source, handle.domain, trust_model_code=ref.trust_model_code,
-                                          vecnormalize=ref.vecnormalize).controller
+                                               vecnormalize=ref.vecnormalize).controller
     except BaseException as exc:  # noqa: BLE001
-        message = str(exc) if isinstance(exc, ClearanceError) else describe_exception(exc)
-        conn.send_bytes(json.dumps({"error": message[:500]}).encode())
+        why = str(exc) if isinstance(exc, ClearanceError) else describe_exception(exc)
+        conn.send(json.dumps({"error": why[:500]}).encode())
         return
-    conn.send_bytes(b'{"ready": true}')
+    conn.send(b'{"ready": true}')
     stateful = is_stateful(controller)
     rngs: dict[int, np.random.Generator] = {}
     while True:
         try:
-            message = pickle.loads(conn.recv_bytes())  # from the worker, which forked us: trusted
+            message = conn.recv()
         except EOFError:
             return
-        if message[0] == "begin":
-            _, slot, master_seed, index = message
+        if message[:1] == b"b":  # a rollout begins in a slot: its controller stream, a reset
+            slot, master_seed, index = pickle.loads(message[1:])  # from the worker, which forked us: trusted
             rngs[slot] = rollout_seeds(master_seed, index).controller_rng
             error = None
             if stateful:
@@ -246,11 +281,12 @@ def _serve(conn: Connection, handle: ControllerProcess) -> None:
                     controller.reset([slot])
                 except Exception as exc:
                     error = describe_exception(exc)
-            conn.send_bytes(b"" if error is None else json.dumps({"error": error}).encode())
+            conn.send(b"" if error is None else json.dumps({"error": error}).encode())
             continue
-        _, n, slots = message
+        slots = np.frombuffer(message, dtype=np.int32, offset=1).tolist()
+        n = len(slots)
         obs = np.array(handle.obs[:n])
         actions, failures = call_batch(controller, obs, [rngs[s] for s in slots], handle.act_dim,
                                        slots if stateful else None)
         handle.actions[:n] = actions
-        conn.send_bytes(json.dumps({str(j): m for j, m in failures.items()}).encode() if failures else b"")
+        conn.send(json.dumps({str(j): m for j, m in failures.items()}).encode() if failures else b"")

@@ -9,18 +9,15 @@ checkpoint to a decision costs. Prints both totals, their ratio (goal ≤ 25 %),
 checkpoint with its reference capability from the study's ledger (goal ≥ 0.97), and the
 family-wise bound (≤ α).
 
-    .venv/bin/python bench/select.py [--zoo models] [--workers 2]
+    .venv/bin/python bench/selection.py [--zoo models] [--workers 2]
 """
 
 from __future__ import annotations
 
+# Named selection.py, not select.py: a bench/select.py shadows the standard library's `select`
+# for every other script in bench/ (socket, selectors and subprocess import it).
 import os
 import sys
-
-# This file's name is the issue's (bench/select.py) and the standard library's `select`: drop its
-# folder from the path before anything imports that module (socket, selectors, subprocess).
-if sys.path and os.path.abspath(sys.path[0]) == os.path.dirname(os.path.abspath(__file__)):
-    sys.path.pop(0)
 
 import argparse
 import json
