@@ -8,7 +8,7 @@ mismatch is reported (a changed controller file is refused before anything runs)
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +17,7 @@ import numpy as np
 from clearance.conditions import parse_distribution
 from clearance.domains import get_domain
 from clearance.domains.base import EpisodeOutcome
+from clearance.domains.probed import is_probed
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -87,8 +88,10 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
     spec = parse_spec(campaign.spec["name"], campaign.spec["constraints"])
     task = RolloutTask(domain=domain, controller=controller.controller, conditions=conditions, spec=spec,
                        master_seed=campaign.master_seed, batch_size=1)
-    sim = _RecordingSimulator(domain.make_simulator(render_mode="rgb_array"), max(1, every))
-    (replayed,) = list(simulate(task, [index], simulators=[sim]))
+    if is_probed(domain):  # a plug-in domain's simulator runs in a child, as in a worker
+        replayed, frames = _replay_in_child(task, index, every)
+    else:
+        replayed, frames = _replay_here(task, index, every)
     mismatches = []
     for field in ("seed", "safe", "length", "end_reason", "flags", "conditions"):
         a, b = getattr(recorded, field), getattr(replayed, field)
@@ -101,10 +104,42 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
         w = replayed.record.get(k)
         if v != w:
             mismatches.append(f"record {k}: recorded {v!r}, replayed {w!r}")
+    return Replay(recorded, replayed, frames, mismatches)
+
+
+def _replay_here(task: RolloutTask, index: int, every: int) -> tuple[RolloutResult, list[np.ndarray]]:
+    sim = _RecordingSimulator(task.domain.make_simulator(render_mode="rgb_array"), max(1, every))
+    (replayed,) = list(simulate(task, [index], simulators=[sim]))
     close = getattr(sim.sim, "close", None)
     if close is not None:
         close()
-    return Replay(recorded, replayed, sim.frames, mismatches)
+    return replayed, sim.frames
+
+
+def _replay_child(task: RolloutTask, index: int, every: int, frames_path: str) -> dict[str, Any]:
+    replayed, frames = _replay_here(task, index, every)
+    if frames:
+        np.save(frames_path, np.stack([np.asarray(f, dtype=np.uint8) for f in frames]))
+    return asdict(replayed)
+
+
+def _replay_in_child(task: RolloutTask, index: int, every: int) -> tuple[RolloutResult, list[np.ndarray]]:
+    """The rollout re-run in a forked child: its result comes back as JSON, its frames as a
+    ``.npy`` read without unpickling — nothing the domain's code wrote is executed here."""
+    import tempfile
+
+    from clearance._child import run_in_child
+
+    with tempfile.TemporaryDirectory(prefix="clearance-replay-") as tmp:
+        path = str(Path(tmp) / "frames.npy")
+        data = run_in_child(_replay_child, task, index, every, path, what=f"the replay of rollout {index}",
+                            timeout=600.0, error_class=InvalidInputError)
+        try:
+            replayed = RolloutResult(**data)
+        except TypeError:
+            raise InvalidInputError(expected("a replayed rollout record", type(data).__name__)) from None
+        frames = list(np.load(path, allow_pickle=False)) if Path(path).is_file() else []
+    return replayed, frames
 
 
 def save_gif(frames: list[np.ndarray], out: str | Path, fps: int = 25) -> Path:

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from clearance.cli.common import add_json_option, console, emit
+from clearance.cli.common import add_json_option, console, emit, positive_float
 
 
 def cmd_domains(args: argparse.Namespace) -> int:
     from clearance.domains import check_domain, get_domain, list_domains
+    from clearance.domains.probed import check_in_child, is_probed
     from clearance.domains.registry import entry_point_domains
 
     names = list_domains() + ([args.domain] if args.domain and args.domain not in list_domains() else [])
@@ -17,9 +18,12 @@ def cmd_domains(args: argparse.Namespace) -> int:
     rows = []
     for name in names:
         d = get_domain(name)
-        if args.check:
+        if args.check and is_probed(d):
+            check_in_child(name, args.timeout)  # its code, its hangs and its exits stay in a child
+        elif args.check:
             check_domain(d)
-        doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
+        doc = [getattr(d, "description", "")] if is_probed(d) else (
+            type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
         source = f"entry point {plugins[name].value}" if name in plugins else ("module" if ":" in name else "built-in")
         rows.append({"name": name, "source": source, "checked": bool(args.check),
                      "description": doc[0] if doc else "", "presets": sorted(d.presets()),
@@ -50,5 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--check", action="store_true",
                    help="check each domain against the protocol (check_domain: presets, controllers, "
                         "a short episode per preset, twice with the same seeds)")
+    p.add_argument("--timeout", type=positive_float, default=120.0, metavar="SECONDS",
+                   help="a plug-in domain's check (run in a child process) that takes longer is stopped: "
+                        "exit 2 (default 120)")
     add_json_option(p)
     p.set_defaults(func=cmd_domains)

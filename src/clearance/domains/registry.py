@@ -74,8 +74,32 @@ def _factory(spec: str) -> Callable[[], object]:
     raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
 
 
+def is_plugin(spec: str) -> bool:
+    """Whether ``spec`` names code clearance did not write and was not handed in this process
+    (an entry point, a ``module:factory``), rather than a built-in or registered domain."""
+    return spec not in _BUILTIN
+
+
 def get_domain(spec: str = "lunar-lander") -> Domain:
-    """A domain by name (built-in, registered or an entry point), or ``module:factory``."""
+    """A domain by name (built-in, registered or an entry point), or ``module:factory``.
+
+    A plug-in domain (entry point, ``module:factory``) comes back as a
+    :class:`~clearance.domains.probed.ProbedDomain`: loaded and described in a child, so none
+    of its code runs in this process (issue 25).
+    """
+    if not isinstance(spec, str) or not spec:
+        raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
+    if is_plugin(spec):
+        if spec not in entry_point_domains() and ":" not in spec:
+            raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
+        from clearance.domains.probed import ProbedDomain
+
+        return ProbedDomain(spec)
+    return make_domain(spec)
+
+
+def make_domain(spec: str) -> Domain:
+    """The domain ``spec`` built in this process (built-ins, registered ones, and children)."""
     factory = _factory(spec)
     try:
         domain = factory()

@@ -114,7 +114,11 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
     """
     if not isinstance(source, str) or not source:
         raise ControllerLoadError(expected("a controller specification", source))
-    if source in domain.builtin_controllers() or not runs_user_code(source, trust_model_code):
+    from clearance.domains.probed import is_probed
+
+    # A plug-in domain's built-in controller is its code too: probed and run like user code.
+    builtin = source in domain.builtin_controllers()
+    if (builtin and not is_probed(domain)) or (not builtin and not runs_user_code(source, trust_model_code)):
         return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
     from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 

@@ -1,0 +1,175 @@
+"""Plug-in domains as the deciding process sees them: a snapshot probed in a child.
+
+A domain from an entry point or a ``module:factory`` is code the gate did not write; its
+import, its factory, ``presets()`` or ``resolve_conditions`` could end the deciding process
+with ``os._exit(0)`` — a gate's exit 0 without an approve. So that process never runs any
+of it (DESIGN, Processes). A forked child (``clearance._child``) loads the domain and
+answers, in JSON, with what the CLI, campaign, ledger and report read: name, sizes,
+outcome quantities, presets, parameter ranges, default spec, built-in controller names.
+:class:`ProbedDomain` serves that snapshot in the deciding process; ``resolve_conditions``
+runs in a child per call. In any other process (a worker, a controller process, a probe),
+the same object loads the real domain and delegates to it: the simulator runs in workers
+as before. A call that would run domain code in the deciding process (``make_simulator``)
+is refused there, so such a path cannot creep back in unnoticed.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import asdict
+from typing import Any
+
+from clearance._child import run_in_child
+from clearance.conditions import ConditionDistribution, ParameterRange
+from clearance.conditions.distribution import parse_distribution
+from clearance.errors import ConfigError, RuntimeFailure, expected
+from clearance.safety import SafetySpec
+from clearance.safety.spec import parse_spec
+
+#: Seconds a plug-in domain has to load and describe itself, or to answer one call.
+DOMAIN_TIMEOUT = 120.0
+
+_LOADED: dict[str, Any] = {}
+
+
+def load_here(spec: str) -> Any:
+    """The real domain ``spec`` in this process (a child, a worker), loaded once."""
+    if spec not in _LOADED:
+        from clearance.domains.registry import make_domain
+
+        _LOADED[spec] = make_domain(spec)
+    return _LOADED[spec]
+
+
+def _distribution_json(dist: ConditionDistribution) -> dict[str, Any]:
+    return {**dist.describe(), "base": dist.base}
+
+
+def _distribution(data: Any) -> ConditionDistribution:
+    if not isinstance(data, dict) or not isinstance(data.get("name"), str):
+        raise ConfigError(expected("a condition distribution from the domain", type(data).__name__))
+    dist = parse_distribution(data["name"], data.get("parameters", {}))
+    base = data.get("base")
+    return ConditionDistribution(dist.name, dist.marginals, base=base if isinstance(base, str) else None)
+
+
+def _describe(spec: str) -> dict[str, Any]:
+    """In the child: everything the deciding process may read of the domain, as JSON."""
+    import sys
+
+    d = load_here(spec)
+    doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
+    presets = d.presets()
+    if not isinstance(presets, Mapping) or not all(isinstance(p, ConditionDistribution) for p in presets.values()):
+        raise ConfigError(expected("presets() a mapping of name → ConditionDistribution", type(presets).__name__))
+    return {
+        "name": d.name, "observation_dim": d.observation_dim, "action_dim": d.action_dim,
+        "outcome_quantities": list(d.outcome_quantities),
+        "presets": {str(k): _distribution_json(v) for k, v in presets.items()},
+        "ranges": {str(k): asdict(r) for k, r in d.parameter_ranges().items()},
+        "spec": d.default_spec().describe(),
+        "controllers": sorted(str(k) for k in d.builtin_controllers()),
+        "default_conditions": getattr(d, "default_conditions", None),
+        "description": doc[0] if doc else "",
+    }
+
+
+def _resolve(spec: str, data: dict[str, Any]) -> dict[str, Any]:
+    return _distribution_json(load_here(spec).resolve_conditions(_distribution(data)))
+
+
+def _not_here(name: str) -> Callable[[], Any]:
+    def refuse() -> Any:
+        raise RuntimeFailure(expected(f"the built-in controller {name} of a plug-in domain to be built in a "
+                                      "child process", "a call in the deciding process"))
+    return refuse
+
+
+class ProbedDomain:
+    """A plug-in domain: its snapshot in the deciding process, the real domain anywhere else."""
+
+    def __init__(self, spec: str) -> None:
+        self.spec = spec
+        self._owner: int | None = os.getpid()
+        snap = run_in_child(_describe, spec, what=f"the domain {spec} to load and describe itself",
+                            timeout=DOMAIN_TIMEOUT)
+        try:
+            self.name = str(snap["name"])
+            self.observation_dim = _size(snap["observation_dim"], "observation_dim")
+            self.action_dim = _size(snap["action_dim"], "action_dim")
+            self.outcome_quantities = tuple(str(q) for q in snap["outcome_quantities"])
+            self._presets = {k: _distribution(v) for k, v in snap["presets"].items()}
+            self._ranges = {k: ParameterRange(**v) for k, v in snap["ranges"].items()}
+            self._spec = parse_spec(str(snap["spec"]["name"]), snap["spec"]["constraints"])
+            self._controllers = [str(c) for c in snap["controllers"]]
+            default = snap.get("default_conditions")
+            self.default_conditions = default if isinstance(default, str) else None
+            self.description = str(snap.get("description", ""))
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
+                                       f"{exc.__class__.__name__}: {exc}"[:200])) from None
+
+    # -- where it runs -----------------------------------------------------------------
+    def _deciding(self) -> bool:
+        return self._owner == os.getpid()
+
+    def real(self) -> Any:
+        """The domain itself; never in the deciding process."""
+        if self._deciding():
+            raise RuntimeFailure(expected(f"the code of domain {self.spec} to run in a worker or a child",
+                                          "a call in the deciding process"))
+        return load_here(self.spec)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy shipped elsewhere (a Ray worker) is never the deciding process, whatever its pid.
+        return {**self.__dict__, "_owner": None}
+
+    # -- the Domain protocol -----------------------------------------------------------
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return self._presets if self._deciding() else self.real().presets()
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        return self._ranges if self._deciding() else self.real().parameter_ranges()
+
+    def default_spec(self) -> SafetySpec:
+        return self._spec if self._deciding() else self.real().default_spec()
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        if self._deciding():
+            return {name: _not_here(name) for name in self._controllers}
+        return self.real().builtin_controllers()
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        if not self._deciding():
+            return self.real().resolve_conditions(dist)
+        return _distribution(run_in_child(_resolve, self.spec, _distribution_json(dist),
+                                          what=f"the domain {self.spec} to resolve conditions {dist.name}",
+                                          timeout=DOMAIN_TIMEOUT))
+
+    def make_simulator(self, render_mode: str | None = None) -> Any:
+        return self.real().make_simulator(render_mode)
+
+
+def _check(spec: str) -> None:
+    from clearance.domains.check import check_domain
+
+    check_domain(load_here(spec))
+
+
+def check_in_child(spec: str, timeout: float = DOMAIN_TIMEOUT) -> None:
+    """``check_domain`` on the plug-in domain ``spec``, in a child with ``timeout`` seconds in all."""
+    from clearance.domains.check import DomainCheckError
+
+    run_in_child(_check, spec, what=f"the check of domain {spec} to finish", timeout=timeout,
+                 error_class=DomainCheckError)
+
+
+def _size(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(expected(f"{what} a positive int", value))
+    return value
+
+
+def is_probed(domain: Any) -> bool:
+    return isinstance(domain, ProbedDomain)

@@ -1,0 +1,46 @@
+"""A plug-in domain's code never runs in the deciding process (issue 25, item 2): its factory,
+``presets()``, ``resolve_conditions`` and entry point are probed in a child, so its exit is
+not the gate's; ``domains --check`` runs in a child with a time limit."""
+
+import time
+
+import pytest
+
+from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.domains.test_cart_pole_and_plugins import _plugin_path
+
+VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--min-rollouts", "5", "--quiet"]
+
+
+@pytest.mark.parametrize("factory", ["exits_in_factory", "exits_in_presets", "exits_in_resolve"])
+def test_a_domain_exiting_0_ends_its_child_not_the_gate(factory):
+    proc = run_cli(*VALIDATE, "--domain", f"tests.domains.bad_domains:{factory}", timeout=120)
+    assert_one_line_error(proc, 2, "without an answer")
+
+
+def test_an_entry_point_factory_exiting_0_is_not_the_gates_exit(tmp_path):
+    env = _plugin_path(tmp_path)
+    (next(tmp_path.glob("*.dist-info")) / "entry_points.txt").write_text(
+        "[clearance.domains]\nexiting = tests.domains.bad_domains:exits_in_factory\n")
+    assert_one_line_error(run_cli(*VALIDATE, "--domain", "exiting", env=env, timeout=120), 2, "exiting")
+    listed = run_cli("domains", "--json", env=env, timeout=120)
+    assert_one_line_error(listed, 2, "without an answer")
+
+
+def test_domains_check_has_a_time_limit():
+    t0 = time.monotonic()
+    proc = run_cli("domains", "--domain", "tests.domains.bad_domains:hangs_in_step", "--check", "--timeout", "3",
+                   timeout=120)
+    assert_one_line_error(proc, 2, "within 3 s")
+    assert time.monotonic() - t0 < 30
+
+
+def test_a_plug_in_domain_still_validates_and_replays(tmp_path):
+    ledger = tmp_path / "l.sqlite"
+    proc = run_cli("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
+                   "--max-rollouts", "20", "--min-rollouts", "5", "--quiet", "--ledger", str(ledger), timeout=120)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    replay = run_cli("replay", str(ledger), "--index", "1", "--domain", "examples.pendulum_domain:make_domain",
+                     "--out", str(tmp_path / "r.gif"), timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    assert (tmp_path / "r.gif").stat().st_size > 0
