@@ -20,7 +20,21 @@ def read_toml(path: str | Path, what: str, allowed_keys: set[str]) -> dict[str, 
         raise ConfigError(expected(f"a valid TOML {what} file", f"{path}: {exc}")) from None
     except RecursionError:
         raise ConfigError(expected(f"a {what} file nested a reasonable depth", str(path))) from None
+    _check_numbers(data, path)
     unknown = sorted(set(data) - allowed_keys)
     if unknown:
         raise ConfigError(expected(f"only the keys {', '.join(sorted(allowed_keys))} in a {what} file", unknown[0]))
     return data
+
+
+def _check_numbers(value: Any, path: Path, where: str = "") -> None:
+    """Refuse an integer no float can hold (TOML integers are unbounded: 10**400 parses)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_numbers(v, path, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _check_numbers(v, path, f"{where}[{i}]")
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2 ** 63:
+        raise ConfigError(expected(f"a number of a reasonable size for {where} in {path}",
+                                   f"an integer of {len(str(abs(value)))} digits"))

@@ -19,7 +19,7 @@ from typing import Any
 
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
-from clearance.errors import ConfigError, ControllerLoadError, InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.errors import ConfigError, ControllerLoadError, DomainError, InvalidInputError, LedgerError, RuntimeFailure, expected
 from clearance.domains.base import Domain
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -263,7 +263,7 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
             pass  # the status stays "running"; the rows written so far are intact
         raise RuntimeFailure(f"disk full at row {tally.known + tally.new_rows}: free space and run the same "
                              "command with --resume") from None
-    except RuntimeFailure:
+    except (RuntimeFailure, DomainError):
         ledger.set_status(cid, "failed")
         raise
 

@@ -37,6 +37,12 @@ class ControllerLoadError(InvalidInputError):
     """A controller specification cannot be resolved or does not fit the environment."""
 
 
+class DomainError(ConfigError):
+    """A domain broke its protocol while running: an observation of the wrong shape, a record
+    that is not numbers, a reward that is not a finite number, an ``outcome()`` that raised
+    (exit code 2: the plug-in is at fault, not the controller; nothing is recorded for it)."""
+
+
 class LedgerError(InvalidInputError):
     """A ledger cannot be opened, is not a clearance ledger, or does not match a resume."""
 

@@ -1,5 +1,7 @@
 """Broken domain factories for the plug-in tests."""
 
+import numpy as np
+
 from tests.fakes import FakeDomain, FakeSimulator
 
 
@@ -59,3 +61,55 @@ class _HangsInStep(FakeDomain):
 
 def hangs_in_step():
     return _HangsInStep()
+
+
+# -- domains that break the protocol at run time (issue 25, item 7): the domain's error -----
+class _Malformed(FakeSimulator):
+    MODE = ""
+
+    def step(self, action):
+        obs, done = super().step(action)
+        return (np.float32(obs[0]) if self.MODE == "scalar-obs" else obs), done
+
+    def outcome(self):
+        out = super().outcome()
+        if self.MODE == "nan-reward":
+            out.reward = float("nan")
+        elif self.MODE == "string-record":
+            out.record = {"x": "0.1"}
+        elif self.MODE == "mixed-record":  # a bool in some rows, a number in others: allowed, but mixed
+            out.record = {"x": True if self.steps % 2 else float(self.x)}
+        elif self.MODE == "raising-outcome":
+            raise RuntimeError("outcome exploded")
+        return out
+
+
+def malformed(mode):
+    class Sim(_Malformed):
+        MODE = mode
+
+    class Domain(FakeDomain):
+        def make_simulator(self, render_mode=None):
+            return Sim(self.plan)
+
+    return Domain()
+
+
+def scalar_obs():
+    return malformed("scalar-obs")
+
+
+def nan_reward():
+    return malformed("nan-reward")
+
+
+def string_record():
+    return malformed("string-record")
+
+
+def raising_outcome():
+    return malformed("raising-outcome")
+
+
+def mixed_record():
+    return malformed("mixed-record")

@@ -79,6 +79,15 @@ def _write_parquet(out: Path, rows: list[dict[str, Any]], campaign_id: int) -> N
 
 
 def _column(pa: Any, values: list[Any]) -> Any:
-    if any(isinstance(v, float) for v in values) and all(isinstance(v, (int, float)) or v is None for v in values):
+    if any(isinstance(v, float) for v in values) and all(
+            (isinstance(v, (int, float)) and not isinstance(v, bool)) or v is None for v in values):
         values = [None if v is None else float(v) for v in values]
-    return pa.array(values)
+    kinds = {type(v) for v in values if v is not None}
+    if len(kinds) > 1 and kinds != {int, float}:
+        # Mixed kinds in one column (true in one preset, 0.5 in another): Parquet columns hold one
+        # type, so the column is written as JSON text, which keeps every value exactly.
+        return pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string())
+    try:
+        return pa.array(values)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, OverflowError):
+        return pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string())

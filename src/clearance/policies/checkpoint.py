@@ -118,6 +118,8 @@ def _normalize_obs(value: Any, where: Path) -> bool:
     ``"dict(norm_obs=True, norm_reward=False)"`` / ``"{'norm_obs': …}"`` text."""
     if value is None or isinstance(value, bool):
         return bool(value)
+    if isinstance(value, dict):
+        return _norm_obs(value, where)
     if isinstance(value, str):
         text = value.strip()
         if text.startswith("dict(") and text.endswith(")"):
@@ -128,9 +130,17 @@ def _normalize_obs(value: Any, where: Path) -> bool:
         except (ValueError, SyntaxError):
             raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}")) from None
         if isinstance(parsed, dict):
-            return bool(parsed.get("norm_obs", True))
-        return bool(parsed)
+            return _norm_obs(parsed, where)
+        if isinstance(parsed, bool):
+            return parsed
     raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}"))
+
+
+def _norm_obs(table: dict, where: Any) -> bool:
+    value = table.get("norm_obs", True)
+    if not isinstance(value, bool):
+        raise ControllerLoadError(expected(f"norm_obs to be true or false in {where}", repr(value)[:60]))
+    return value
 
 
 def is_zoo_run(directory: Path) -> bool:

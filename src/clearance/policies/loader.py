@@ -170,7 +170,13 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
 
         if not onnx_path.is_file():
             raise ControllerLoadError(expected("an existing ONNX model file", str(onnx_path)))
-        loaded = LoadedController(OnnxController(onnx_path, domain), onnx_path.stem, sha256_file(onnx_path), source, "onnx")
+        from clearance.policies.onnx_files import onnx_files
+
+        files = onnx_files(onnx_path)  # the model and its external-data files: all of it is the controller
+        digest = sha256_file(onnx_path) if len(files) == 1 else sha256_files(files)
+        loaded = LoadedController(OnnxController(onnx_path, domain), onnx_path.stem, digest, source, "onnx")
+        if len(files) > 1:
+            loaded.options["external_data"] = ",".join(f.name for f in files[1:])
     elif path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
         loaded = _load_checkpoint(source, checkpoint.from_run_folder(path), trust_model_code, domain, path.name)
     elif path.is_dir():
@@ -206,8 +212,10 @@ def _load_checkpoint(source: str, ck: checkpoint.Checkpoint, trust: bool, domain
 def _load_module(source: str) -> LoadedController:
     module, obj = import_attribute(source, "controller", ControllerLoadError)
     attr = source.partition(":")[2]
+    built: Any = obj  # what the user's code hands over: the object, an instance, a factory's result
     if inspect.isclass(obj):
-        controller = as_controller(obj()) if hasattr(obj, "act") or hasattr(obj, "predict") else None
+        built = obj() if hasattr(obj, "act") or hasattr(obj, "predict") else None
+        controller = as_controller(built) if built is not None else None
     else:
         controller = as_controller(obj)
     if controller is None and callable(obj):
@@ -218,12 +226,15 @@ def _load_module(source: str) -> LoadedController:
             params = {}
         made = obj() if len(params) == 0 else None
         controller = as_controller(made) if made is not None else None
+        built = made if controller is not None else obj
         controller = controller or as_controller(obj, functions=True)
     if controller is None:
         raise ControllerLoadError(expected(f"a controller or callable at {source}", type(obj).__name__))
     file = getattr(module, "__file__", None)
-    digest = sha256_file(file) if file else sha256_text(source)
-    declared = getattr(controller, "clearance_identity", None) or getattr(module, "CLEARANCE_IDENTITY", None)
+    # The module's source and *which* callable of it: two factories in one file are two controllers.
+    digest = sha256_text((sha256_file(file) if file else sha256_text(source)) + ":" + attr)
+    declared = next((d for d in (getattr(built, "clearance_identity", None), getattr(controller, "clearance_identity", None),
+                                 getattr(module, "CLEARANCE_IDENTITY", None)) if d is not None), None)
     options: dict[str, str] = {}
     if declared is not None:
         digest = _declared_identity(digest, declared, Path(file).parent if file else Path.cwd(), source)

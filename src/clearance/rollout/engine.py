@@ -21,7 +21,8 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
-from clearance.domains.base import Domain
+from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome
+from clearance.errors import DomainError, expected
 from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolated import ControllerRef
 from clearance.rollout.actions import call_batch, describe_exception
@@ -74,8 +75,37 @@ def _error_result(task: RolloutTask, slot: _Slot, message: str) -> RolloutResult
     )
 
 
+def _outcome(task: RolloutTask, slot: _Slot) -> EpisodeOutcome:
+    """The finished episode's outcome, checked: anything malformed is the domain's error."""
+    name = task.domain.name
+    try:
+        out = slot.sim.outcome()
+    except Exception as exc:
+        raise DomainError(expected(f"the {name} domain's outcome() to return the episode's outcome",
+                                   describe_exception(exc))) from None
+    if not isinstance(out, EpisodeOutcome) or not isinstance(out.record, dict):
+        raise DomainError(expected(f"the {name} domain's outcome() to return an EpisodeOutcome with a dict record",
+                                   type(out).__name__))
+    bad = next((k for k, v in out.record.items() if not (v is None or isinstance(v, (int, float, np.number)))), None)
+    if bad is not None:
+        raise DomainError(expected(f"numbers (or None) in the {name} domain's outcome record",
+                                   f"{bad} = {out.record[bad]!r}"))
+    if isinstance(out.reward, bool) or not isinstance(out.reward, (int, float, np.number)) or not np.isfinite(out.reward):
+        raise DomainError(expected(f"a finite reward from the {name} domain", out.reward))
+    if isinstance(out.length, bool) or not isinstance(out.length, (int, np.integer)) or out.length < 0:
+        raise DomainError(expected(f"an episode length (int ≥ 0) from the {name} domain", out.length))
+    if out.end_reason not in END_REASONS:
+        raise DomainError(expected(f"an end reason among {list(END_REASONS)} from the {name} domain", out.end_reason))
+    return out
+
+
+def _bad_shape(task: RolloutTask, obs: Any) -> DomainError:
+    return DomainError(expected(f"observations of shape ({task.domain.observation_dim},) from the "
+                                f"{task.domain.name} domain", f"shape {np.shape(obs)}"))
+
+
 def _finished_result(task: RolloutTask, slot: _Slot) -> RolloutResult:
-    out = slot.sim.outcome()
+    out = _outcome(task, slot)
     flags, safe = task.spec.evaluate(out.record)
     return RolloutResult(
         index=slot.index,
@@ -158,7 +188,13 @@ class _Batch:
             try:
                 obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
                 obs = np.asarray(obs, dtype=np.float32)
-                if obs.shape != (self.obs_dim,) or not np.all(np.isfinite(obs)):
+            except Exception as exc:  # the rollout is recorded, never dropped
+                self.out.append(_error_result(task, slot, describe_exception(exc)))
+                continue
+            if obs.shape != (self.obs_dim,):
+                raise _bad_shape(task, obs)
+            try:
+                if not np.all(np.isfinite(obs)):
                     raise ValueError(f"environment returned a bad observation {obs!r}")
                 slot.obs = obs
             except Exception as exc:  # the rollout is recorded, never dropped
@@ -183,19 +219,21 @@ class _Batch:
         """Gather the observations into ``batch``; check them for the whole batch at once (one
         isfinite per step, not one per environment). None when all are good, else the slots
         left after ending the rollouts whose observation is bad."""
-        bad: dict[int, str] = {}
         for j, slot in enumerate(active):
+            # Checked, not assigned blindly: numpy would broadcast a scalar into the whole row.
+            if np.shape(slot.obs) != (self.obs_dim,):
+                raise _bad_shape(self.task, slot.obs)
             try:
                 batch[j] = slot.obs
-            except ValueError:
-                bad[j] = f"environment returned an observation of shape {np.shape(slot.obs)}, expected ({self.obs_dim},)"
+            except (TypeError, ValueError):
+                raise _bad_shape(self.task, slot.obs) from None
         finite = np.asarray(np.isfinite(batch[:len(active)]).all(axis=1))
-        if not bad and finite.all():
+        if finite.all():
             return None
         keep = []
         for j, slot in enumerate(active):
-            if j in bad or not finite[j]:
-                self.out.append(_error_result(self.task, slot, bad.get(j, "environment returned a NaN/inf observation")))
+            if not finite[j]:
+                self.out.append(_error_result(self.task, slot, "environment returned a NaN/inf observation"))
                 if self.start(slot):
                     keep.append(slot)
             else:

@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from clearance.errors import RuntimeFailure
+from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
 from clearance.policies.isolated import die_with_parent, limit_threads, stdout_to_stderr
 from clearance.rollout.controller_process import harden
@@ -72,6 +72,8 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
         for result in simulate(task, feed(), stopped):
             results.put((_RESULT, worker_id, result))
         results.put((_DONE, worker_id, None))
+    except DomainError as exc:  # the domain broke its protocol: bad input, said as such
+        results.put((_FAILED, worker_id, ("domain", str(exc))))
     except BaseException as exc:  # report, then die: the parent decides what to do
         results.put((_FAILED, worker_id, f"{exc.__class__.__name__}: {exc}"))
 
@@ -157,13 +159,18 @@ class LocalBackend:
                     yield payload
                 else:
                     watch.running.discard(wid)
-                    if kind != _DONE:
+                    if kind != _DONE and isinstance(payload, tuple) and payload[:1] == ("domain",):
+                        watch.domain_error = watch.domain_error or str(payload[1])[:2000]
+                        watch.fail(f"worker {wid}: {watch.domain_error}")
+                    elif kind != _DONE:
                         watch.fail(f"worker {wid} failed: {payload}")
         finally:
             stop.set()
             _end_workers(procs)
             tasks.cancel_join_thread()
             results.cancel_join_thread()
+        if watch.domain_error:
+            raise DomainError(watch.domain_error)
         if watch.failure:
             raise RuntimeFailure(f"expected the rollout workers to finish, got {watch.failure}; "
                                  "finished rollouts are in the ledger, continue with --resume")
@@ -177,6 +184,8 @@ class _Watch:
         self.procs, self.stop, self.stall_timeout = procs, stop, stall_timeout
         self.running = set(range(len(procs)))
         self.failure: str | None = None
+        #: The first domain protocol error a worker reported (exit 2, not a runtime failure).
+        self.domain_error: str | None = None
         self.last_message = time.monotonic()
 
     def fail(self, what: str) -> None:

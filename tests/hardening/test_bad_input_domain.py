@@ -1,0 +1,73 @@
+"""The rest of issue 25's internal errors, each now one line and exit 2 (item 7): numbers no
+float holds in a TOML file, a domain that breaks its protocol while running (its error, not
+the controller's, and nothing recorded for it), a config.yml whose norm_obs is not a bool,
+and a Parquet export of a column that mixes kinds."""
+
+import json
+
+import pytest
+
+from clearance.evidence import Ledger
+from tests.cli.helpers import assert_one_line_error, run_cli
+
+BIG = "1" + "0" * 400
+FAST = ["--max-rollouts", "5", "--min-rollouts", "5", "--workers", "1", "--quiet"]
+
+
+@pytest.mark.parametrize(("flag", "text", "where"), [
+    ("--rule-file", f'rule = "bayes"\np0 = {BIG}\n', "p0"),
+    ("--spec", f'[[constraint]]\nname = "a"\nquantity = "x"\nabs_max = {BIG}\n', "constraint[0].abs_max"),
+    ("--conditions", f"[conditions]\nwind_power = {{uniform = [0, {BIG}]}}\n", "wind_power.uniform[1]"),
+])
+def test_an_integer_no_float_holds_is_one_line(tmp_path, flag, text, where):
+    path = tmp_path / "f.toml"
+    path.write_text(text)
+    extra = [] if flag == "--rule-file" else FAST
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", flag, str(path), *extra), 2,
+                          "401 digits", where)
+
+
+@pytest.mark.parametrize(("factory", "fragment"), [
+    ("scalar_obs", "observations of shape (2,)"),
+    ("nan_reward", "a finite reward"),
+    ("string_record", "numbers (or None)"),
+    ("raising_outcome", "outcome() to return"),
+])
+def test_a_domain_breaking_its_protocol_is_the_domains_error(tmp_path, factory, fragment):
+    ledger = tmp_path / "l.sqlite"
+    proc = run_cli("validate", "--domain", f"tests.domains.bad_domains:{factory}", "--controller", "zero", *FAST,
+                   "--ledger", str(ledger), timeout=120)
+    assert_one_line_error(proc, 2, fragment, "fake domain")
+    with Ledger(ledger, create=False, readonly=True) as led:
+        assert led.campaign().status == "failed"
+
+
+def test_fixed_n_needs_no_n_min_above_it():
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--json",
+                   "--quiet", "--workers", "1")
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert json.loads(proc.stdout)["trials"] == 10
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10",
+                                  "--min-rollouts", "20"), 2, "min rollouts ≤ max rollouts = 10, got 20")
+
+
+def test_norm_obs_that_is_not_a_bool_is_one_line():
+    from clearance.errors import ControllerLoadError
+    from clearance.policies.checkpoint import _normalize_obs
+
+    for value in ("{'norm_obs': [1, 2]}", {"norm_obs": [1, 2]}, "dict(norm_obs=[1, 2])", "[1, 2]"):
+        with pytest.raises(ControllerLoadError, match="norm_obs"):
+            _normalize_obs(value, "config.yml")
+    assert _normalize_obs({"norm_obs": False}, "config.yml") is False
+    assert _normalize_obs("dict(norm_obs=True, norm_reward=False)", "config.yml") is True
+
+
+def test_a_parquet_column_of_mixed_kinds_is_written_as_json_text(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    ledger, out = tmp_path / "l.sqlite", tmp_path / "rows.parquet"
+    proc = run_cli("validate", "--domain", "tests.domains.bad_domains:mixed_record", "--controller", "zero",
+                   "--max-rollouts", "20", "--min-rollouts", "20", "--fixed", "--quiet", "--ledger", str(ledger))
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert run_cli("ledger", str(ledger), "--export", str(out)).returncode == 0
+    column = pq.read_table(out).column("touchdown.x").to_pylist()
+    assert "true" in column and any(v not in ("true", None) for v in column)  # every value kept, as JSON text
