@@ -79,10 +79,26 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
                            master_seed=campaign.master_seed)
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
+        if mismatches:
+            mismatches.append(machine_note(campaign.versions))
         ledger.add_audit(campaign.id, indices, mismatches)
         if not mismatches and len(indices) == len(recorded):  # every row re-simulated: verified
             ledger.mark_verified(campaign.id)
     return AuditResult(campaign.id, indices, mismatches)
+
+
+def machine_note(versions: dict[str, str]) -> str:
+    """Whether the audit ran where the campaign did: a difference on another machine or with
+    other library versions may be a portability gap; on the same one, it is not."""
+    from clearance._machine import library_versions, machine_record
+
+    here = library_versions()
+    keys = [k for k in ("machine", "numpy", "scipy", "gymnasium", "box2d", "python") if versions.get(k) != here.get(k)]
+    if not keys:
+        return "same machine and library versions as the campaign: these differences are not a portability gap"
+    if "machine" not in versions:
+        return f"the campaign recorded no machine (recorded before clearance did); here: {machine_record()}"
+    return "; ".join(f"{k}: recorded {versions.get(k)!r}, here {here.get(k)!r}" for k in keys)
 
 
 def compare(recorded: RolloutResult, replayed: RolloutResult | None) -> list[str]:

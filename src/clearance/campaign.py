@@ -24,6 +24,7 @@ from clearance.domains.base import Domain
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
+from clearance.policies.loader import match_forward
 from clearance.rollout.backend import Backend
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
@@ -110,19 +111,9 @@ class CampaignSummary:
 
 
 def software_versions() -> dict[str, str]:
-    import gymnasium
-    import numpy
-    import scipy
+    from clearance._machine import library_versions
 
-    versions = {"clearance": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
-                "scipy": scipy.__version__, "gymnasium": gymnasium.__version__}
-    try:
-        from importlib.metadata import version
-
-        versions["box2d"] = version("box2d")
-    except Exception:  # pragma: no cover - metadata missing
-        pass
-    return versions
+    return {"clearance": __version__, **library_versions()}
 
 
 def identity_of(s: CampaignSettings) -> dict[str, Any]:
@@ -225,6 +216,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
         return cid, {}
     _check_resumable_identity(s.controller)
     campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
+    match_forward(s.controller, campaign.controller)  # a campaign's evidence stays in one arithmetic
     if campaign.on_error != s.on_error:
         raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
                                    s.on_error))

@@ -97,7 +97,7 @@ def test_an_unknown_activation_is_refused_not_guessed(tmp_path):
 def test_a_zoo_folder_applies_its_statistics_exactly_as_vecnormalize(lander):
     expected = np.load(FIX / "rl-zoo" / "expected.npz")
     loaded = load_controller(str(ZOO), lander)
-    assert loaded.options == {"statistics": "vecnormalize.pkl", "env_id": ENV}
+    assert loaded.options == {"statistics": "vecnormalize.pkl", "env_id": ENV, "forward": "portable-1"}
     np.testing.assert_allclose(loaded.controller.act(expected["observations"]), expected["actions"], atol=1e-5, rtol=0)
     raw = read_sb3_zip(ZOO / f"{ENV}.zip")  # the same zip without its statistics is another controller
     assert np.abs(raw.act(expected["observations"]) - expected["actions"]).max() > 0.1

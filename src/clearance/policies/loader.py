@@ -194,7 +194,40 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
             f"a built-in controller among {sorted(builtins)}, an exported policy directory, an RL Zoo run folder, "
             "sb3:PATH.zip, onnx:PATH.onnx or module:callable", source))
     check_fits(loaded, domain)
+    numpy_forward = _numpy_forward(loaded.controller)
+    if numpy_forward is not None:
+        loaded.options["forward"] = numpy_forward.forward
     return loaded
+
+
+def _numpy_forward(controller: Any) -> Any:
+    """The numpy network inside ``controller`` (through normalization and frame-stack wrappers),
+    whose arithmetic a campaign records; None for other controllers."""
+    seen = 0
+    while controller is not None and seen < 8:
+        if callable(getattr(controller, "set_forward", None)) and isinstance(getattr(controller, "forward", None), str):
+            return controller
+        controller, seen = getattr(controller, "inner", None), seen + 1
+    return None
+
+
+def match_forward(loaded: LoadedController, recorded: dict[str, Any]) -> None:
+    """Compute ``loaded`` in the arithmetic ``recorded`` (a campaign's controller record) was
+    computed in: a campaign recorded before the portable forward pass holds no ``forward``
+    and was computed with ``einsum-1`` — its audit, replay and resume use that, so evidence
+    of one campaign never mixes two arithmetics."""
+    from clearance.errors import LedgerError
+    from clearance.policies.arithmetic import FORWARDS, LEGACY
+
+    target = _numpy_forward(loaded.controller)
+    if target is None:
+        return
+    want = recorded.get("forward", LEGACY)
+    if want not in FORWARDS:
+        raise LedgerError(expected(f"a forward pass this clearance computes ({', '.join(FORWARDS)})",
+                                   f"a campaign computed with {want!r}"))
+    target.set_forward(want)
+    loaded.options["forward"] = want
 
 
 def _load_checkpoint(source: str, ck: checkpoint.Checkpoint, trust: bool, domain: Any, name: str) -> LoadedController:
@@ -287,6 +320,7 @@ def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_mod
     if loaded.sha256 != recorded["sha256"]:
         raise LedgerError(expected(f"the controller {what} ran (sha256 {recorded['sha256'][:12]}…)",
                                    f"{recorded['spec']} with sha256 {loaded.sha256[:12]}…"))
+    match_forward(loaded, recorded)
     return loaded
 
 

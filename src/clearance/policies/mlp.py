@@ -24,30 +24,40 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
+from clearance.policies import arithmetic
 
 FORMAT = "clearance-mlp"
 #: Element-wise (so row-independent) activations, as torch.nn defines them (LeakyReLU's
 #: default slope 0.01, GELU's exact erf form, Hardtanh's default ±1 unless a layer says
-#: ``hardtanh:LIMIT`` — SAC's gSDE clips its mean with ±clip_mean).
+#: ``hardtanh:LIMIT`` — SAC's gSDE clips its mean with ±clip_mean). Transcendentals come from
+#: ``policies/arithmetic.py`` (the same bits in every SIMD width); campaigns recorded under
+#: the legacy arithmetic use numpy's own (``LEGACY_ACTIVATIONS``).
 ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-    "tanh": np.tanh,
+    "tanh": arithmetic.tanh,
     "relu": lambda x: np.maximum(x, 0.0),
     "identity": lambda x: x,
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "elu": lambda x: np.where(x > 0, x, arithmetic.exp(np.minimum(x, 0.0)) - 1.0),
     "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
-    "silu": lambda x: x / (1.0 + np.exp(-x)),
+    "silu": lambda x: x * arithmetic.sigmoid(x),
     "gelu": lambda x: 0.5 * x * (1.0 + _erf(x / np.sqrt(2.0))),
+}
+LEGACY_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    **ACTIVATIONS,
+    "tanh": np.tanh,
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "silu": lambda x: x / (1.0 + np.exp(-x)),
 }
 
 
 def _erf(x: np.ndarray) -> np.ndarray:
-    from scipy.special import erf
+    from scipy.special import erf  # cephes' scalar code: no SIMD dispatch
 
     return erf(x)
 
 
-def activation(name: object) -> Callable[[np.ndarray], np.ndarray]:
-    """The function of an activation name (``hardtanh:2.0`` carries its limit)."""
+def activation(name: object, forward: str = arithmetic.PORTABLE) -> Callable[[np.ndarray], np.ndarray]:
+    """The function of an activation name (``hardtanh:2.0`` carries its limit) in ``forward``'s arithmetic."""
+    table = LEGACY_ACTIVATIONS if forward == arithmetic.LEGACY else ACTIVATIONS
     if isinstance(name, str) and name.startswith("hardtanh:"):
         try:
             limit = float(name.partition(":")[2])
@@ -55,25 +65,28 @@ def activation(name: object) -> Callable[[np.ndarray], np.ndarray]:
             limit = float("nan")
         if np.isfinite(limit) and limit > 0:
             return lambda x: np.clip(x, -limit, limit)
-    if isinstance(name, str) and name in ACTIVATIONS:
-        return ACTIVATIONS[name]
-    raise ControllerLoadError(expected(f"an activation among {sorted(ACTIVATIONS)} or hardtanh:LIMIT", name))
+    if isinstance(name, str) and name in table:
+        return table[name]
+    raise ControllerLoadError(expected(f"an activation among {sorted(table)} or hardtanh:LIMIT", name))
 
 
 class MLPPolicy:
-    """A deterministic MLP controller in numpy whose every row is bitwise independent of its batch.
+    """A deterministic MLP controller in numpy whose every row is bitwise independent of its
+    batch and of the machine.
 
-    BLAS picks its matmul kernel (and so its summation order) by the shape of the batch, so
-    ``x @ W`` gives a row different last bits in a batch of 16 than alone — and the dynamics
-    amplify them into different rollouts. Each layer is therefore ``np.einsum`` in float64,
-    numpy's own sum-of-products loop, which reduces every output element in the same order
-    whatever the number of rows: rollout i's evidence is the same with 1 or 2 workers, batch
-    size 1 or 16, on Ray, and in replay/audit.
+    BLAS picks its matmul kernel (and so its summation order) by the CPU and the shape of the
+    batch, and numpy's transcendentals by the SIMD level, so a plain forward pass gives a row
+    different last bits in a batch of 16 than alone, or on another CPU — and the dynamics
+    amplify them into different rollouts. The layers use ``policies/arithmetic.py``: exact
+    slice products (the Ozaki scheme) and a tanh from IEEE basic operations, so rollout i's
+    evidence is the same with 1 or 2 workers, batch size 1 or 16, on Ray, in replay/audit,
+    and on an x86-64 host of any SIMD level. ``forward = "einsum-1"`` is the arithmetic of
+    campaigns recorded before (float64 ``einsum``, numpy's tanh), for their audit.
     """
 
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray, str]], output: str,
                  action_low: np.ndarray, action_high: np.ndarray, name: str = "mlp",
-                 source: dict[str, Any] | None = None) -> None:
+                 source: dict[str, Any] | None = None, forward: str = arithmetic.PORTABLE) -> None:
         if not layers:
             raise ControllerLoadError(expected("an MLP with at least one layer", 0))
         for i, (w, b, act) in enumerate(layers):
@@ -89,10 +102,10 @@ class MLPPolicy:
                 if not np.issubdtype(np.asarray(arr).dtype, np.floating) or not np.all(np.isfinite(arr)):
                     raise ControllerLoadError(expected(f"finite real numbers in layer {i} {label}",
                                                        str(np.asarray(arr).dtype)))
-        # Pre-transposed float64 weights (in, out): einsum without a per-call transpose.
-        self._layers = [(np.ascontiguousarray(w.T, dtype=np.float64), b.astype(np.float64), activation(a))
-                        for w, b, a in layers]
         self._raw = layers
+        # Pre-transposed float64 weights (in, out), with their column slices.
+        self._weights = [(arithmetic.Weights(w.T), b.astype(np.float64)) for w, b, _ in layers]
+        self.set_forward(forward)
         self.output = output
         try:
             self.action_low = np.asarray(action_low, dtype=np.float64)
@@ -110,13 +123,21 @@ class MLPPolicy:
         self.name = name
         self.source = source or {}
 
+    def set_forward(self, forward: str) -> None:
+        """Compute in ``forward``'s arithmetic (``arithmetic.FORWARDS``)."""
+        if forward not in arithmetic.FORWARDS:
+            raise ControllerLoadError(expected(f"a forward pass among {list(arithmetic.FORWARDS)}", forward))
+        self.forward = forward
+        self._activations = [activation(a, forward) for _, _, a in self._raw]
+        self._tanh = activation("tanh", forward)
+
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         x = np.asarray(observations, dtype=np.float64)
-        for w_t, b, f in self._layers:
-            x = f(np.einsum("bi,io->bo", x, w_t) + b)
+        for (weights, b), f in zip(self._weights, self._activations):
+            x = f(arithmetic.matmul(x, weights, self.forward) + b)
         if self.output == "clip":
             return np.clip(x, self.action_low, self.action_high)
-        x = np.tanh(x)
+        x = self._tanh(x)
         return self.action_low + 0.5 * (x + 1.0) * (self.action_high - self.action_low)
 
     # -- the exported format ---------------------------------------------------------

@@ -2,8 +2,8 @@
 
 The LSTM state is per rollout: the engine's slot keys it (``reset(slots)`` zeroes it, as
 RecurrentPPO does at an episode start), so the state follows the rollout, not the batch
-row. Each row is computed with ``einsum`` in float64 like :class:`MLPPolicy`, so a
-rollout's evidence does not depend on its batch.
+row. Each row is computed in ``policies/arithmetic.py``'s arithmetic like :class:`MLPPolicy`,
+so a rollout's evidence depends on neither its batch nor the machine.
 
 PyTorch's LSTM cell (gates in the order i, f, g, o)::
 
@@ -19,11 +19,8 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import ControllerLoadError, expected
+from clearance.policies import arithmetic
 from clearance.policies.mlp import MLPPolicy
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
 
 
 class LSTMPolicy:
@@ -39,7 +36,7 @@ class LSTMPolicy:
             if w_ih.shape[0] != 4 * hidden or w_hh.shape != (4 * hidden, hidden):
                 raise ControllerLoadError(expected(f"LSTM layer {k} weights (4H, in) and (4H, H)",
                                                    (w_ih.shape, w_hh.shape)))
-            self._layers.append((np.ascontiguousarray(w_ih.T, np.float64), np.ascontiguousarray(w_hh.T, np.float64),
+            self._layers.append((arithmetic.Weights(w_ih.T), arithmetic.Weights(w_hh.T),
                                  (b_ih + b_hh).astype(np.float64), hidden))
         self.hidden = self._layers[-1][3]
         if head.observation_dim != self.hidden:
@@ -50,6 +47,14 @@ class LSTMPolicy:
         self.name = name
         self.source = source or {}
         self._state: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self.set_forward(head.forward)
+
+    def set_forward(self, forward: str) -> None:
+        self.head.set_forward(forward)
+        self.forward = forward
+        legacy = forward == arithmetic.LEGACY
+        self._sigmoid = (lambda x: 1.0 / (1.0 + np.exp(-x))) if legacy else arithmetic.sigmoid
+        self._tanh = np.tanh if legacy else arithmetic.tanh
 
     def _zero(self) -> list[tuple[np.ndarray, np.ndarray]]:
         return [(np.zeros(h), np.zeros(h)) for *_, h in self._layers]
@@ -65,10 +70,10 @@ class LSTMPolicy:
         for k, (w_ih, w_hh, b, hidden) in enumerate(self._layers):
             h = np.stack([st[k][0] for st in states])
             c = np.stack([st[k][1] for st in states])
-            gates = np.einsum("bi,io->bo", x, w_ih) + np.einsum("bi,io->bo", h, w_hh) + b
+            gates = arithmetic.matmul(x, w_ih, self.forward) + arithmetic.matmul(h, w_hh, self.forward) + b
             i, f, g, o = (gates[:, j * hidden:(j + 1) * hidden] for j in range(4))
-            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(g)
-            h = _sigmoid(o) * np.tanh(c)
+            c = self._sigmoid(f) * c + self._sigmoid(i) * self._tanh(g)
+            h = self._sigmoid(o) * self._tanh(c)
             for b_row, st in enumerate(states):
                 st[k] = (h[b_row], c[b_row])
             x = h

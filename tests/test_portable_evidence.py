@@ -1,0 +1,90 @@
+"""Evidence is portable across CPUs (issue 25, item 6): the numpy forward pass gives the same
+bits at every SIMD level and with every BLAS kernel, a campaign audits clean in a process
+limited to the x86-64 baseline, and the ledger records the machine so that an audit
+difference says whether the machines differ."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from clearance.evidence import Ledger
+from tests.cli.helpers import run_cli
+
+FIX = Path(__file__).resolve().parent / "fixtures" / "checkpoints"
+#: The x86-64 baseline for numpy's dispatch, and OpenBLAS's oldest kernel set.
+BASELINE = {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Prescott"}
+
+_FORWARD = """
+import sys, numpy as np
+from clearance.domains import get_domain
+from clearance.policies.loader import load_controller_here, _numpy_forward
+from clearance.policies.mlp import MLPPolicy
+forward = sys.argv[1]
+rng = np.random.default_rng(0)
+obs = rng.normal(0, 2, (4096, 8)).astype(np.float32)
+d = get_domain()
+nets = [load_controller_here(f"sb3:{p}", d).controller for p in sys.argv[2:]]
+sizes = [8, 400, 300, 2]
+wide = MLPPolicy([(rng.normal(0, 1 / np.sqrt(i), (o, i)).astype(np.float32), np.zeros(o, np.float32),
+                   "relu" if k < 2 else "identity") for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:]))],
+                 "tanh_scale", -np.ones(2), np.ones(2))
+out = []
+for net in nets + [wide]:
+    _numpy_forward(net).set_forward(forward)
+    out.append(np.concatenate([net.act(obs[i:i + 16]) for i in range(0, len(obs), 16)]))
+sys.stdout.buffer.write(np.concatenate(out).tobytes())
+"""
+
+NETS = [str(FIX / n) for n in ("ppo-tanh.zip", "a2c-elu.zip", "ppo-silu.zip", "sac-gsde.zip")]
+
+
+def _forward_bits(forward, env=None):
+    run_env = {**os.environ, **(env or {})}
+    proc = subprocess.run([sys.executable, "-c", _FORWARD, forward, *NETS], capture_output=True, env=run_env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr.decode()[-2000:]
+    return proc.stdout
+
+
+def _has_avx2():
+    from clearance._machine import simd_level
+
+    return "X86_V3" in simd_level()
+
+
+def test_the_forward_pass_has_the_same_bits_at_the_x86_64_baseline():
+    here, baseline = _forward_bits("portable-1"), _forward_bits("portable-1", BASELINE)
+    assert len(here) > 0 and here == baseline
+
+
+@pytest.mark.skipif(not _has_avx2(), reason="a CPU without AVX2 runs the baseline already")
+def test_the_legacy_forward_pass_does_not_and_so_this_test_could_fail():
+    assert _forward_bits("einsum-1") != _forward_bits("einsum-1", BASELINE)
+
+
+def test_a_campaign_audits_clean_in_a_baseline_process_and_records_its_machine(tmp_path):
+    ledger = tmp_path / "l.sqlite"
+    proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-tanh.zip'}", "--conditions", "paper", "--fixed",
+                   "--max-rollouts", "16", "--seed", "3", "--ledger", str(ledger), "--quiet", timeout=300)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    audit = run_cli("audit", str(ledger), "--all", "--json", env=BASELINE, timeout=300)
+    assert audit.returncode == 0 and json.loads(audit.stdout)["clean"], audit.stdout + audit.stderr
+    with Ledger(ledger, create=False, readonly=True) as led:
+        campaign = led.campaign()
+    assert campaign.controller["forward"] == "portable-1"
+    assert "numpy SIMD" in campaign.versions["machine"]
+
+
+def test_an_audit_difference_says_whether_the_machines_differ(tmp_path):
+    from clearance.audit import machine_note
+    from clearance._machine import library_versions
+
+    here = library_versions()
+    assert "not a portability gap" in machine_note(here)
+    other = {**here, "machine": "another CPU; x86_64; numpy SIMD X86_V2; openblas (Prescott)"}
+    assert "machine: recorded 'another CPU" in machine_note(other)
+    assert "recorded no machine" in machine_note({k: v for k, v in here.items() if k != "machine"} | {"numpy": "1"})
