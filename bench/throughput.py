@@ -14,8 +14,9 @@ Three arms, in one run, on the same SB3 PPO checkpoint under ``nominal``:
 
 Two more arms (issue 12): a [400, 300] ReLU actor (a TD3/DDPG-sized MLP, seeded random
 weights, evaluated by our numpy forward with one BLAS thread per worker) against the
-built-in random controller, in the same layout: the goal is ≥ 0.7× the random
-controller's steps/s.
+built-in random controller, in the same layout: the goal is ≥ 0.85× the random
+controller's steps/s (issue 25). Beside it, the same network with plain BLAS products: the
+fastest any float64 forward pass can be on the machine, for comparison.
 
 A sixth (issue 25): the same PPO as user code (``throughput_controllers:ppo``, a
 ``module:callable``), which runs in a controller process beside each worker and trades
@@ -96,6 +97,24 @@ def wide_policy():
     layers = [(rng.normal(0, 1 / np.sqrt(i), (o, i)), np.zeros(o), "relu" if k < 2 else "identity")
               for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:]))]
     return MLPPolicy(layers, "tanh_scale", -np.ones(2), np.ones(2), name="mlp-400-300")
+
+
+class PlainBlasMLP:
+    """The same [400, 300] network with plain BLAS products (x @ W) and numpy's tanh: neither
+    batch- nor CPU-independent, so never used for evidence — the reference for how fast any
+    float64 forward pass can be here."""
+
+    def __init__(self, policy) -> None:
+        self.layers = [(w.w, b) for w, b in policy._weights]
+        self.observation_dim, self.action_dim = policy.observation_dim, policy.action_dim
+
+    def act(self, observations, generators=None):
+        x = np.asarray(observations, dtype=np.float64)
+        for k, (w, b) in enumerate(self.layers):
+            x = x @ w + b
+            if k < len(self.layers) - 1:
+                np.maximum(x, 0.0, out=x)
+        return np.tanh(x)
 
 
 def random_controller():
@@ -193,7 +212,7 @@ def main() -> None:
     replay = ReplayController(recorder[0].table)
     arms = {"validate --fixed": [], "evaluate_policy (1 env)": [], "env-bound limit": [],
             "env-bound, constant action": [], "module:callable (own process)": [], "[400, 300] MLP": [],
-            "random controller": []}
+            "[400, 300] plain BLAS": [], "random controller": []}
     os.environ["CLEARANCE_BENCH_MODEL"] = str(model)
     wide = wide_policy()
     lengths = {k: [] for k in arms}
@@ -207,6 +226,7 @@ def main() -> None:
             ("module:callable (own process)", lambda: run_validate(model, args.rollouts, args.workers,
                                                                    source="throughput_controllers:ppo")),
             ("[400, 300] MLP", lambda: run_validate(model, args.rollouts, args.workers, wide)),
+            ("[400, 300] plain BLAS", lambda: run_validate(model, args.rollouts, args.workers, PlainBlasMLP(wide))),
             ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller())),
         ):
             rate, length = fn()
@@ -225,7 +245,10 @@ def main() -> None:
     print(f"validate / constant action  = {med['validate --fixed'] / med['env-bound, constant action']:.2f}x   "
           "(other episodes: shorter, more resets)")
     print(f"validate / evaluate_policy  = {r_eval:.1f}x   (goal ≥ 6)")
-    print(f"[400, 300] MLP / random     = {med['[400, 300] MLP'] / med['random controller']:.2f}x   (goal ≥ 0.7)")
+    print(f"[400, 300] MLP / random     = {med['[400, 300] MLP'] / med['random controller']:.2f}x   (goal ≥ 0.85; "
+          "portable: exact slice products)")
+    print(f"plain BLAS / random         = {med['[400, 300] plain BLAS'] / med['random controller']:.2f}x   (the "
+          "ceiling of any float64 forward pass here; not portable, not used for evidence)")
 
 
 if __name__ == "__main__":

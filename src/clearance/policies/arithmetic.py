@@ -13,15 +13,13 @@ things in a plain numpy forward pass are not:
 
 ``portable-1`` (what every new campaign computes) removes both:
 
-- A product ``x @ W`` is computed as a sum of **error-free products** (the Ozaki scheme): each
-  row of x and each column of W is split into two slices of ``s`` significant bits on the
-  grid of its own power-of-two scale, with ``2 s + ceil(log2 k) ≤ 53`` for an inner size k.
-  Every entry of a slice product is then an integer multiple of one unit below 2^53, so BLAS
-  computes it *exactly* whatever its kernel, order or FMA use; the three products that
-  matter (hi·hi, hi·lo, lo·hi; lo·lo is below 2^-2s) are added in a fixed order. A row's
-  result depends only on that row: exact, so independent of the batch too. The error is
-  about 2^-2s of the row's and column's largest magnitudes (s = 22 for k ≤ 512: ~6e-14),
-  far below float32's. One BLAS call does hi·hi and lo·hi together (the x slices stacked).
+- A product ``x @ W`` is computed from **error-free products** (the Ozaki scheme): each column
+  of W is split once into two slices of 19 significant bits on the grid of its own
+  power-of-two scale, and each row of x is rounded to ``53 − 2 − 18 − ceil(log2 k)`` + 1 bits
+  on its own (k the inner size: 25 bits for k ≤ 512, finer than the float32 SB3 computes
+  in). Every entry of a slice product is then an integer multiple of one unit below 2^53, so
+  BLAS computes it *exactly* whatever its kernel, order or FMA use; the two halves are added
+  in a fixed order. A row's result depends only on that row, so not on its batch either.
 - ``exp``, ``expm1`` and ``tanh`` are built from IEEE basic operations only (+, −, ×, ÷,
   rint, and exact power-of-two scaling), each correctly rounded in any SIMD width, in a
   fixed order (Cody–Waite reduction, then a Taylor polynomial by Horner's rule).
@@ -33,6 +31,7 @@ controller record): kept so that ``clearance audit`` re-simulates them as they r
 from __future__ import annotations
 
 import math
+from decimal import Decimal, localcontext
 
 import numpy as np
 
@@ -40,14 +39,19 @@ PORTABLE = "portable-1"
 LEGACY = "einsum-1"
 FORWARDS = (PORTABLE, LEGACY)
 
-# Cody–Waite split of ln 2: LN2_HI has its low 11 bits zero, so n * LN2_HI is exact for |n| < 2^11.
-_LN2_HI = 6.93147180369123816490e-01
-_LN2_LO = 1.90821492927058770002e-10
-_INV_LN2 = 1.44269504088896338700e00
-#: 1/k! for k = 13 … 0: exp(r) for |r| ≤ ln2/2 to below 1e-17 relative.
-_EXP = [1.0 / math.factorial(k) for k in range(13, -1, -1)]
-#: 1/k! for k = 14 … 2: expm1(r) = r + r²(1/2! + r/3! + …) for |r| ≤ ln2/2.
-_EXPM1 = [1.0 / math.factorial(k) for k in range(14, 1, -1)]
+#: 2^(j/64), j = 0 … 63, correctly rounded (decimal's power is): the same table everywhere.
+_STEPS = 64
+_SHIFT = 6
+_HI = float.fromhex("0x1.62e42fef80000p-7")
+with localcontext() as _ctx:
+    _ctx.prec = 40
+    _TABLE = np.array([float(Decimal(2) ** (Decimal(j) / _STEPS)) for j in range(_STEPS)])
+    # x = (64 q + j) ln2/64 + r: Cody–Waite split of ln2/64 (the high part's low 19 bits are zero,
+    # so n · _HI is exact for |n| < 2^19), |r| ≤ ln2/128.
+    _INV = float(Decimal(_STEPS) / Decimal(2).ln())
+    _LO = float(Decimal(2).ln() / _STEPS - Decimal(_HI))
+#: 1/k! for k = 5 … 0: e^r for |r| ≤ ln2/128 to ~3e-17 relative.
+_EXP = [1.0 / math.factorial(k) for k in range(5, -1, -1)]
 
 
 def _horner(coefficients: list[float], r: np.ndarray) -> np.ndarray:
@@ -60,23 +64,33 @@ def _horner(coefficients: list[float], r: np.ndarray) -> np.ndarray:
 
 
 def exp(x: np.ndarray) -> np.ndarray:
-    """e^x from basic operations only (bitwise the same in every SIMD width): x = n ln2 + r
-    (Cody–Waite, |r| ≲ ln2/2), e^r by its Taylor polynomial to degree 13, times 2^n exactly."""
-    x = np.clip(x, -746.0, 710.0, dtype=np.float64)
-    n = np.multiply(x, _INV_LN2)
+    """e^x from basic operations only (bitwise the same in every SIMD width): x = n ln2/64 + r
+    (Cody–Waite), e^r by its Taylor polynomial to degree 5, times the table's 2^(j/64) and an
+    exact 2^q built from its bits (n = 64 q + j). x is clipped to [−708, 709], where e^x is a
+    normal number: below, the result is e^−708 ≈ 3e−308 instead of a subnormal or 0."""
+    x = np.clip(np.asarray(x, dtype=np.float64), -708.0, 709.0)
+    n = np.multiply(x, _INV)
     np.rint(n, out=n)
-    r = n * _LN2_HI
+    r = n * _HI
     np.subtract(x, r, out=r)
-    r -= n * _LN2_LO
-    with np.errstate(over="ignore"):  # e^710 is inf, as numpy's exp says
-        return np.ldexp(_horner(_EXP, r), n.astype(np.int32), out=r)
+    r -= n * _LO
+    p = _horner(_EXP, r)
+    k = n.astype(np.int64)
+    p *= _TABLE[k & (_STEPS - 1)]
+    k >>= _SHIFT
+    k += 1023
+    k <<= 52
+    p *= k.view(np.float64)  # 2^q, exactly
+    return p
 
 
 def tanh(x: np.ndarray) -> np.ndarray:
-    """tanh x = (1 − t) / (1 + t) with t = e^(−2|x|), the sign restored. Absolute error ≲ 2e-16
-    (relative to tanh x it grows as |x| → 0: 1e-13 at |x| = 1e-3), far inside float32's."""
+    """tanh x = (1 − t) / (1 + t) with t = e^(−2 min(|x|, 20)), the sign restored (tanh 20 is 1
+    in float64). Absolute error ≲ 3e-16 (relative to tanh x it grows as |x| → 0: 1e-13 at
+    |x| = 1e-3), far inside float32's."""
     x = np.asarray(x, dtype=np.float64)
     t = np.abs(x)
+    np.minimum(t, 20.0, out=t)  # tanh 20 is 1 in float64
     t *= -2.0
     t = exp(t)
     out = np.subtract(1.0, t)
@@ -91,16 +105,29 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
     return np.reciprocal(out, out=out)
 
 
+#: Bits of a weight slice: two slices hold a float32 weight exactly down to 2^-13 of its column's
+#: largest (and truncate below, at 2^-37 of it).
+W_BITS = 18
+
+
 class Weights:
-    """A layer's weights W (in, out) in float64, with the column slices of the exact product."""
+    """A layer's weights W (in, out) in float64, and its two column slices side by side."""
 
     def __init__(self, w_t: np.ndarray) -> None:
         self.w = np.ascontiguousarray(w_t, dtype=np.float64)
         k = max(1, self.w.shape[0])
-        #: Bits per slice: two slices' product summed over k terms stays below 2^53.
-        # Slices of bits + 1 significant bits (round to nearest): 2·(bits + 1) + log2 k ≤ 53.
-        self.bits = (51 - math.ceil(math.log2(k))) // 2
-        self.hi, self.lo = split(self.w, axis=0, bits=self.bits)
+        #: Bits of the row slice of x: with (bits + 1)-bit slices (round to nearest) on both sides,
+        #: every product summed over k terms stays an integer below 2^53 of one unit.
+        self.bits = 53 - 2 - W_BITS - math.ceil(math.log2(k))
+        hi, lo = split(self.w, axis=0, bits=W_BITS)
+        self.slices = np.ascontiguousarray(np.concatenate([hi, lo], axis=1))
+        self.out = self.w.shape[1]
+
+
+def _grid(a: np.ndarray, axis: int, bits: int) -> np.ndarray:
+    """1.5·2^52·g for the grid g = 2^(e − bits) of ``a``'s power-of-two scale 2^e along ``axis``."""
+    _, e = np.frexp(np.max(np.abs(a), axis=axis, keepdims=True))  # |a| < 2^e
+    return np.ldexp(1.5, np.maximum(e, -960) + (52 - bits))  # (subnormal rows: keep it finite)
 
 
 def split(a: np.ndarray, axis: int, bits: int) -> tuple[np.ndarray, np.ndarray]:
@@ -108,27 +135,31 @@ def split(a: np.ndarray, axis: int, bits: int) -> tuple[np.ndarray, np.ndarray]:
     ``axis`` (per row for axis=1, per column for axis=0), and the rest rounded to g·2^−bits.
     Each rounding is the exact "add and subtract 1.5·2^52·g" (IEEE round to nearest), so every
     step is exact and ``hi``, ``lo`` hold at most ``bits`` + 1 significant bits on their grids."""
-    m = np.max(np.abs(a), axis=axis, keepdims=True)
-    _, e = np.frexp(m)  # |a| < 2^e along the axis
-    e = np.maximum(e, -960)  # (a row of subnormals: keep the constants finite)
-    c = np.ldexp(1.5, e + (52 - bits))
+    c = _grid(a, axis, bits)
     hi = a + c
     hi -= c
     lo = a - hi  # exact: hi is a rounded to a grid no finer than a's own
-    c2 = np.ldexp(1.5, e + (52 - 2 * bits))
+    c2 = c * 2.0 ** -bits
     lo += c2
     lo -= c2
     return hi, lo
 
 
 def matmul(x: np.ndarray, weights: Weights, forward: str = PORTABLE) -> np.ndarray:
-    """x (B, in) @ W (in, out), row by row the same in any batch, on any machine."""
+    """x (B, in) @ W (in, out), row by row the same in any batch, on any machine.
+
+    Each row of x is rounded to ``weights.bits`` + 1 significant bits on its own power-of-two
+    grid (2^-25 of its largest entry for in ≤ 512: finer than float32, the precision SB3 runs
+    the network in), then multiplied by both weight slices in one BLAS call: every sum in it
+    is exact, so its kernel, order and FMA use cannot change a bit."""
     if forward == LEGACY:
         return np.einsum("bi,io->bo", x, weights.w)
-    hi, lo = split(x, axis=1, bits=weights.bits)
-    n = len(x)
-    both = np.concatenate([hi, lo]) @ weights.hi  # hi·Whi and lo·Whi, each exact
-    return both[:n] + (hi @ weights.lo + both[n:])
+    c = _grid(x, 1, weights.bits)
+    q = x + c
+    q -= c
+    both = q @ weights.slices
+    n = weights.out
+    return np.add(both[:, :n], both[:, n:])
 
 
 def activation_tanh(forward: str) -> object:

@@ -38,11 +38,24 @@ def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
+def _pin(worker_id: int) -> None:
+    """Keep worker w (and the controller process it forks, which inherits this) on one core of
+    those this process may use. A worker and its controller process take turns, never run at
+    once: on one core, a call costs a context switch; across two, waking an idle core costs
+    more than the call (measured: 240 µs vs 400 µs a PPO call on this machine's VM)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) > 1:
+        os.sched_setaffinity(0, {cores[worker_id % len(cores)]})
+
+
 def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int) -> None:
     die_with_parent()
     harden()  # nothing this worker forks (a controller process) may ptrace it
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(0)
+    _pin(worker_id)
     # The deciding process handles the signals; a worker ends when told or when its parent dies.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
