@@ -2,15 +2,15 @@
 
 Three arms, in one run, on the same SB3 PPO checkpoint under ``nominal``:
 
-1. ``clearance validate --fixed`` as a library call (2 workers, 16 envs each, the exported
+1. ``clearance validate --fixed`` as a library call (2 workers, 32 envs each: the default for a network; the exported
    numpy policy read from the zip without unpickling);
 2. SB3's ``evaluate_policy`` with one Gymnasium environment (``model.predict`` per step);
-3. the env-bound limit: the same process layout (2 workers × 16 envs) stepping the same
+3. the env-bound limit: the same process layout (2 workers × 32 envs) stepping the same
    rollouts with a zero-cost controller. To keep the episodes identical (a constant action
    would crash within ~70 steps, and resets cost more than steps), the zero-cost
    controller *replays* the PPO's actions: a first pass records action by observation
    (bytes → action), the timed pass looks each row up in a dict (~1 µs a row, about what
-   the numpy MLP costs on a batch of 16). A constant-action arm is printed too.
+   the numpy MLP costs on a batch of 32). A constant-action arm is printed too.
 
 Two more arms (issue 12): a [400, 300] ReLU actor (a TD3/DDPG-sized MLP, seeded random
 weights, evaluated by our numpy forward with one BLAS thread per worker) against the
@@ -138,8 +138,8 @@ def find_model(path: str | None) -> Path:
     return out
 
 
-def run_validate(model: Path, rollouts: int, workers: int, controller=None, source: str | None = None
-                 ) -> tuple[float, float]:
+def run_validate(model: Path, rollouts: int, workers: int, controller=None, source: str | None = None,
+                 batch_size: int | None = None) -> tuple[float, float]:
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
@@ -154,7 +154,7 @@ def run_validate(model: Path, rollouts: int, workers: int, controller=None, sour
         loaded = LoadedController(controller, "replay", "0" * 64, "replay", "builtin")
     s = CampaignSettings(domain=d, controller=loaded, conditions=load_conditions(d, "nominal"), spec=d.default_spec(),
                          rule=BayesianRule(min_rollouts=min(30, rollouts), max_rollouts=rollouts), fixed=True,
-                         workers=workers, batch_size=16)
+                         workers=workers, batch_size=batch_size)  # None: the default users get (32 for a network)
     t0 = time.perf_counter()
     p = run_campaign(s).payload
     wall = time.perf_counter() - t0
@@ -170,7 +170,7 @@ def record_actions(model: Path, rollouts: int, make_recorder) -> None:
 
     d = get_domain()
     recorder = make_recorder(load_controller(f"sb3:{model}", d).controller)
-    task = RolloutTask(d, recorder, load_conditions(d, "nominal"), d.default_spec(), master_seed=0, batch_size=16)
+    task = RolloutTask(d, recorder, load_conditions(d, "nominal"), d.default_spec(), master_seed=0, batch_size=32)
     run_inline(task, range(rollouts))
 
 
@@ -220,14 +220,16 @@ def main() -> None:
         for name, fn in (
             ("validate --fixed", lambda: run_validate(model, args.rollouts, args.workers)),
             ("evaluate_policy (1 env)", lambda: run_evaluate_policy(model, args.eval_episodes)),
-            ("env-bound limit", lambda: run_validate(model, args.rollouts, args.workers, replay)),
+            ("env-bound limit", lambda: run_validate(model, args.rollouts, args.workers, replay, batch_size=32)),
             ("env-bound, constant action", lambda: run_validate(model, args.rollouts, args.workers,
-                                                                ConstantController())),
+                                                                ConstantController(), batch_size=32)),
             ("module:callable (own process)", lambda: run_validate(model, args.rollouts, args.workers,
                                                                    source="throughput_controllers:ppo")),
-            ("[400, 300] MLP", lambda: run_validate(model, args.rollouts, args.workers, wide)),
-            ("[400, 300] plain BLAS", lambda: run_validate(model, args.rollouts, args.workers, PlainBlasMLP(wide))),
-            ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller())),
+            ("[400, 300] MLP", lambda: run_validate(model, args.rollouts, args.workers, wide, batch_size=32)),
+            ("[400, 300] plain BLAS", lambda: run_validate(model, args.rollouts, args.workers, PlainBlasMLP(wide),
+                                                          batch_size=32)),
+            ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller(),
+                                                      batch_size=32)),
         ):
             rate, length = fn()
             arms[name].append(rate)

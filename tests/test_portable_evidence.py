@@ -21,7 +21,7 @@ BASELINE = {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR", "
 _FORWARD = """
 import sys, numpy as np
 from clearance.domains import get_domain
-from clearance.policies.loader import load_controller_here, _numpy_forward
+from clearance.policies.loader import load_controller_here, numpy_forward
 from clearance.policies.mlp import MLPPolicy
 forward = sys.argv[1]
 rng = np.random.default_rng(0)
@@ -34,7 +34,7 @@ wide = MLPPolicy([(rng.normal(0, 1 / np.sqrt(i), (o, i)).astype(np.float32), np.
                  "tanh_scale", -np.ones(2), np.ones(2))
 out = []
 for net in nets + [wide]:
-    _numpy_forward(net).set_forward(forward)
+    numpy_forward(net).set_forward(forward)
     out.append(np.concatenate([net.act(obs[i:i + 16]) for i in range(0, len(obs), 16)]))
 sys.stdout.buffer.write(np.concatenate(out).tobytes())
 """

@@ -227,7 +227,7 @@ def _backend(backend: Any, workers: int | None, stall_timeout: float) -> Any:
 def settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
              spec: Any = None, rule: Any = None, seed: int = 0, fixed: bool = False,
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
-             resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int = 16,
+             resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
              trust_model_code: bool = False, vecnormalize: Any = None) -> CampaignSettings:
     """The campaign :func:`validate` runs (the CLI builds its own through the same pieces)."""

@@ -46,7 +46,10 @@ class CampaignSettings:
     master_seed: int = 0
     fixed: bool = False
     workers: int | None = None
-    batch_size: int = 16
+    #: Environments stepped together per worker; None: 32 for a neural network (a numpy forward
+    #: pass or a controller in its own process: each step of the batch is one call of it, and
+    #: 32 rows a call halve its fixed cost), 16 otherwise. Evidence does not depend on it.
+    batch_size: int | None = None
     on_error: str = "fail"
     ledger: str | Path | None = None
     resume: bool = False
@@ -68,7 +71,7 @@ class CampaignSettings:
             raise InvalidInputError(expected("workers ≥ 1", self.workers))
         if not self.stall_timeout > 0:
             raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
-        if int(self.batch_size) < 1:
+        if self.batch_size is not None and (isinstance(self.batch_size, bool) or int(self.batch_size) < 1):
             raise InvalidInputError(expected("batch size ≥ 1", self.batch_size))
         if self.resume and self.ledger is None:
             raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
@@ -225,12 +228,22 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
     return campaign.id, known
 
 
+def batch_size_for(s: CampaignSettings) -> int:
+    if s.batch_size is not None:
+        return s.batch_size
+    from clearance.policies.isolated import ControllerRef
+    from clearance.policies.loader import numpy_forward
+
+    neural = isinstance(s.controller.controller, ControllerRef) or numpy_forward(s.controller.controller) is not None
+    return 32 if neural else 16
+
+
 def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], state: _OrderedEvidence,
              tally: _Tally, progress: ProgressCallback) -> None:
     """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
     stops; every way the run can end without a decision leaves the campaign's status saying so."""
     task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
-                       spec=s.spec, master_seed=s.master_seed, batch_size=s.batch_size)
+                       spec=s.spec, master_seed=s.master_seed, batch_size=batch_size_for(s))
     backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
     stop = False
     try:

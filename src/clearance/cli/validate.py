@@ -252,7 +252,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
     p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--batch-size", type=int_arg, default=16, help="environments stepped together per worker")
+    p.add_argument("--batch-size", type=int_arg, default=None,
+                   help="environments stepped together per worker (default 32 for a neural network — each step "
+                        "of the batch is one call of it —, 16 otherwise; the evidence is the same)")
     add_backend_options(p)
     p.add_argument("--stall-timeout", type=float_arg, default=600.0,
                    help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")

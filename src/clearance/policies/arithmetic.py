@@ -13,13 +13,16 @@ things in a plain numpy forward pass are not:
 
 ``portable-1`` (what every new campaign computes) removes both:
 
-- A product ``x @ W`` is computed from **error-free products** (the Ozaki scheme): each column
-  of W is split once into two slices of 19 significant bits on the grid of its own
-  power-of-two scale, and each row of x is rounded to ``53 − 2 − 18 − ceil(log2 k)`` + 1 bits
-  on its own (k the inner size: 25 bits for k ≤ 512, finer than the float32 SB3 computes
-  in). Every entry of a slice product is then an integer multiple of one unit below 2^53, so
-  BLAS computes it *exactly* whatever its kernel, order or FMA use; the two halves are added
-  in a fixed order. A row's result depends only on that row, so not on its batch either.
+- A product ``x @ W`` is computed as an **error-free product** (the first step of the Ozaki
+  scheme): each row of x and each column of W is rounded to ``b + 1`` significant bits on
+  the grid of its own power-of-two scale, with ``2 (b + 1) + ceil(log2 k) ≤ 53`` for an
+  inner size k (b = 21 for k ≤ 512, 22 for k ≤ 128, 24 for k ≤ 8). Every term and partial sum of the product
+  is then an integer multiple of one unit below 2^53, so BLAS computes it *exactly* whatever
+  its kernel, order or FMA use, and a row's result depends only on that row (so not on its
+  batch either). The rounding is 2^-(b+1) of a row's or column's largest entry: the accuracy
+  of float32, the precision SB3 computes the network in (a [400, 300] layer of random
+  weights: 1.1e-6 of its largest output, float32 7.5e-7; [64, 64]: 3.6e-7 vs 2.1e-7). Two slices per side (the full Ozaki scheme) would reach ~1e-13, at
+  twice the BLAS work: the [400, 300] arm of ``bench/throughput.py`` could not afford it.
 - ``exp``, ``expm1`` and ``tanh`` are built from IEEE basic operations only (+, −, ×, ÷,
   rint, and exact power-of-two scaling), each correctly rounded in any SIMD width, in a
   fixed order (Cody–Waite reduction, then a Taylor polynomial by Horner's rule).
@@ -105,61 +108,40 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
     return np.reciprocal(out, out=out)
 
 
-#: Bits of a weight slice: two slices hold a float32 weight exactly down to 2^-13 of its column's
-#: largest (and truncate below, at 2^-37 of it).
-W_BITS = 18
-
-
 class Weights:
-    """A layer's weights W (in, out) in float64, and its two column slices side by side."""
+    """A layer's weights W (in, out) in float64, and W rounded column by column for the exact product."""
 
     def __init__(self, w_t: np.ndarray) -> None:
         self.w = np.ascontiguousarray(w_t, dtype=np.float64)
         k = max(1, self.w.shape[0])
-        #: Bits of the row slice of x: with (bits + 1)-bit slices (round to nearest) on both sides,
-        #: every product summed over k terms stays an integer below 2^53 of one unit.
-        self.bits = 53 - 2 - W_BITS - math.ceil(math.log2(k))
-        hi, lo = split(self.w, axis=0, bits=W_BITS)
-        self.slices = np.ascontiguousarray(np.concatenate([hi, lo], axis=1))
-        self.out = self.w.shape[1]
+        #: Significant bits (less one) of a row of x and of a column of W, each on its own
+        #: power-of-two grid (round to nearest): every product summed over k terms is then an
+        #: integer below 2^53 of one unit, 2·(bits + 1) + ceil(log2 k) ≤ 53.
+        self.bits = (51 - math.ceil(math.log2(k))) // 2
+        c = _grid(self.w, 0, self.bits)
+        self.rounded = np.ascontiguousarray((self.w + c) - c)
 
 
-def _grid(a: np.ndarray, axis: int, bits: int) -> np.ndarray:
-    """1.5·2^52·g for the grid g = 2^(e − bits) of ``a``'s power-of-two scale 2^e along ``axis``."""
-    _, e = np.frexp(np.max(np.abs(a), axis=axis, keepdims=True))  # |a| < 2^e
+def _grid(a: np.ndarray, axis: int, bits: int, nonnegative: bool = False) -> np.ndarray:
+    """1.5·2^52·g for the grid g = 2^(e − bits) of ``a``'s power-of-two scale 2^e along ``axis``
+    (``nonnegative``: ``a`` ≥ 0, a ReLU's output, so no ``abs`` is needed)."""
+    _, e = np.frexp(np.max(a if nonnegative else np.abs(a), axis=axis, keepdims=True))  # |a| < 2^e
     return np.ldexp(1.5, np.maximum(e, -960) + (52 - bits))  # (subnormal rows: keep it finite)
 
 
-def split(a: np.ndarray, axis: int, bits: int) -> tuple[np.ndarray, np.ndarray]:
-    """(hi, lo): ``a`` rounded to the grid g = 2^(e − bits) of its power-of-two scale 2^e along
-    ``axis`` (per row for axis=1, per column for axis=0), and the rest rounded to g·2^−bits.
-    Each rounding is the exact "add and subtract 1.5·2^52·g" (IEEE round to nearest), so every
-    step is exact and ``hi``, ``lo`` hold at most ``bits`` + 1 significant bits on their grids."""
-    c = _grid(a, axis, bits)
-    hi = a + c
-    hi -= c
-    lo = a - hi  # exact: hi is a rounded to a grid no finer than a's own
-    c2 = c * 2.0 ** -bits
-    lo += c2
-    lo -= c2
-    return hi, lo
-
-
-def matmul(x: np.ndarray, weights: Weights, forward: str = PORTABLE) -> np.ndarray:
+def matmul(x: np.ndarray, weights: Weights, forward: str = PORTABLE, nonnegative: bool = False) -> np.ndarray:
     """x (B, in) @ W (in, out), row by row the same in any batch, on any machine.
 
-    Each row of x is rounded to ``weights.bits`` + 1 significant bits on its own power-of-two
-    grid (2^-25 of its largest entry for in ≤ 512: finer than float32, the precision SB3 runs
-    the network in), then multiplied by both weight slices in one BLAS call: every sum in it
-    is exact, so its kernel, order and FMA use cannot change a bit."""
+    Each row of x and each column of W is rounded to ``bits`` + 1 significant bits on its own
+    power-of-two grid (21 + 1 for in ≤ 512: 2^-22 of the row's or column's largest entry,
+    float32's accuracy, the precision SB3 runs the network in), then multiplied in one
+    BLAS call in which every sum is exact, so its kernel, order and FMA use cannot change a bit."""
     if forward == LEGACY:
         return np.einsum("bi,io->bo", x, weights.w)
-    c = _grid(x, 1, weights.bits)
+    c = _grid(x, 1, weights.bits, nonnegative)
     q = x + c
     q -= c
-    both = q @ weights.slices
-    n = weights.out
-    return np.add(both[:, :n], both[:, n:])
+    return q @ weights.rounded
 
 
 def activation_tanh(forward: str) -> object:

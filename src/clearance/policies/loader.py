@@ -194,13 +194,13 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
             f"a built-in controller among {sorted(builtins)}, an exported policy directory, an RL Zoo run folder, "
             "sb3:PATH.zip, onnx:PATH.onnx or module:callable", source))
     check_fits(loaded, domain)
-    numpy_forward = _numpy_forward(loaded.controller)
-    if numpy_forward is not None:
-        loaded.options["forward"] = numpy_forward.forward
+    network = numpy_forward(loaded.controller)
+    if network is not None:
+        loaded.options["forward"] = network.forward
     return loaded
 
 
-def _numpy_forward(controller: Any) -> Any:
+def numpy_forward(controller: Any) -> Any:
     """The numpy network inside ``controller`` (through normalization and frame-stack wrappers),
     whose arithmetic a campaign records; None for other controllers."""
     seen = 0
@@ -219,7 +219,7 @@ def match_forward(loaded: LoadedController, recorded: dict[str, Any]) -> None:
     from clearance.errors import LedgerError
     from clearance.policies.arithmetic import FORWARDS, LEGACY
 
-    target = _numpy_forward(loaded.controller)
+    target = numpy_forward(loaded.controller)
     if target is None:
         return
     want = recorded.get("forward", LEGACY)

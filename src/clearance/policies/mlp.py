@@ -105,7 +105,6 @@ class MLPPolicy:
         self._raw = layers
         # Pre-transposed float64 weights (in, out), with their column slices.
         self._weights = [(arithmetic.Weights(w.T), b.astype(np.float64)) for w, b, _ in layers]
-        self.set_forward(forward)
         self.output = output
         try:
             self.action_low = np.asarray(action_low, dtype=np.float64)
@@ -122,6 +121,7 @@ class MLPPolicy:
                                                f"{self.action_low.tolist()} / {self.action_high.tolist()}"))
         self.name = name
         self.source = source or {}
+        self.set_forward(forward)
 
     def set_forward(self, forward: str) -> None:
         """Compute in ``forward``'s arithmetic (``arithmetic.FORWARDS``)."""
@@ -130,15 +130,25 @@ class MLPPolicy:
         self.forward = forward
         self._activations = [activation(a, forward) for _, _, a in self._raw]
         self._tanh = activation("tanh", forward)
+        # A layer after a ReLU gets non-negative inputs (its row scale needs no abs).
+        self._nonnegative = [False] + [a == "relu" for _, _, a in self._raw[:-1]]
+        self._half_range = 0.5 * (self.action_high - self.action_low)
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         x = np.asarray(observations, dtype=np.float64)
-        for (weights, b), f in zip(self._weights, self._activations):
-            x = f(arithmetic.matmul(x, weights, self.forward) + b)
+        for (weights, b), f, nonnegative in zip(self._weights, self._activations, self._nonnegative):
+            y = arithmetic.matmul(x, weights, self.forward, nonnegative)
+            y += b
+            x = f(y)
         if self.output == "clip":
             return np.clip(x, self.action_low, self.action_high)
+        if self.forward == arithmetic.LEGACY:  # as it was computed, to the bit
+            return self.action_low + 0.5 * (np.tanh(x) + 1.0) * (self.action_high - self.action_low)
         x = self._tanh(x)
-        return self.action_low + 0.5 * (x + 1.0) * (self.action_high - self.action_low)
+        x += 1.0
+        x *= self._half_range
+        x += self.action_low
+        return x
 
     # -- the exported format ---------------------------------------------------------
     def save(self, directory: str | Path) -> list[Path]:
