@@ -71,3 +71,31 @@ def test_a_parquet_column_of_mixed_kinds_is_written_as_json_text(tmp_path):
     assert run_cli("ledger", str(ledger), "--export", str(out)).returncode == 0
     column = pq.read_table(out).column("touchdown.x").to_pylist()
     assert "true" in column and any(v not in ("true", None) for v in column)  # every value kept, as JSON text
+
+
+def test_a_tiny_pickle_cannot_make_a_huge_array():
+    """A 66-byte pickle of a stride-0 ndarray of 300 million floats (a later copy would
+    materialize 2.4 GB), or a plain huge shape, is refused before anything is allocated."""
+    import pickle
+
+    import numpy as np
+
+    from clearance.policies.safe_pickle import UnsafePickle, restricted_loads
+
+    class StrideZero:
+        def __reduce__(self):
+            return (np.ndarray, ((300_000_000,), "f8", b"\0" * 8, 0, (0,)))
+
+    class Huge:
+        def __reduce__(self):
+            return (np.ndarray, ((300_000_000,), "f8"))
+
+    for bomb in (StrideZero(), Huge()):
+        data = pickle.dumps(bomb, protocol=4)
+        assert len(data) < 200
+        with pytest.raises(UnsafePickle, match="at most 64 MiB"):
+            restricted_loads(data, frozenset(), "vecnormalize.pkl")
+    honest = {"mean": np.arange(8.0), "var": np.ones(8, np.float32)}
+    for protocol in (3, 4, 5):
+        got = restricted_loads(pickle.dumps(honest, protocol=protocol), frozenset(), "vecnormalize.pkl")
+        assert np.array_equal(got["mean"], honest["mean"]) and got["var"].dtype == np.float32

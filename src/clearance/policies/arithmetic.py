@@ -68,23 +68,24 @@ def _horner(coefficients: list[float], r: np.ndarray) -> np.ndarray:
 
 def exp(x: np.ndarray) -> np.ndarray:
     """e^x from basic operations only (bitwise the same in every SIMD width): x = n ln2/64 + r
-    (Cody–Waite), e^r by its Taylor polynomial to degree 5, times the table's 2^(j/64) and an
-    exact 2^q built from its bits (n = 64 q + j). x is clipped to [−708, 709], where e^x is a
-    normal number: below, the result is e^−708 ≈ 3e−308 instead of a subnormal or 0."""
-    x = np.clip(np.asarray(x, dtype=np.float64), -708.0, 709.0)
+    (Cody–Waite), e^r by its Taylor polynomial to degree 5, times the table's 2^(j/64) and 2^q
+    exactly (``ldexp``; n = 64 q + j). x is clipped to [−708, 709], where e^x is a normal
+    number: below, the result is e^−708 ≈ 3e−308 instead of a subnormal or 0."""
+    return _exp(np.clip(np.asarray(x, dtype=np.float64), -708.0, 709.0))
+
+
+def _exp(x: np.ndarray) -> np.ndarray:
+    """``exp`` for x already in [−708, 709]."""
     n = np.multiply(x, _INV)
     np.rint(n, out=n)
     r = n * _HI
     np.subtract(x, r, out=r)
     r -= n * _LO
     p = _horner(_EXP, r)
-    k = n.astype(np.int64)
+    k = n.astype(np.int32)
     p *= _TABLE[k & (_STEPS - 1)]
     k >>= _SHIFT
-    k += 1023
-    k <<= 52
-    p *= k.view(np.float64)  # 2^q, exactly
-    return p
+    return np.ldexp(p, k, out=p)
 
 
 def tanh(x: np.ndarray) -> np.ndarray:
@@ -95,7 +96,7 @@ def tanh(x: np.ndarray) -> np.ndarray:
     t = np.abs(x)
     np.minimum(t, 20.0, out=t)  # tanh 20 is 1 in float64
     t *= -2.0
-    t = exp(t)
+    t = _exp(t)
     out = np.subtract(1.0, t)
     t += 1.0
     out /= t

@@ -85,9 +85,40 @@ class RestrictedUnpickler(pickle.Unpickler):
                            "(not read: a pickle runs the code it names; --trust-model-code hands it to SB3)")
 
 
+#: The most an array in a checkpoint pickle may hold: statistics and spaces are a few hundred
+#: numbers; a 153-byte pickle must not make a 2.4 GB array (a huge shape, or a stride-0 view that
+#: a later copy materializes).
+MAX_ARRAY_BYTES = 64 << 20
+
+
+def _ndarray(shape: Any, dtype: Any = float, buffer: Any = None, offset: Any = 0, strides: Any = None,
+             order: Any = None) -> np.ndarray:
+    """``numpy.ndarray(...)`` as a pickle may call it, bounded: no strides, a modest size."""
+    try:
+        dims = (int(shape),) if isinstance(shape, int) else tuple(int(d) for d in shape)
+        size = int(np.prod(dims, dtype=np.float64)) * np.dtype(dtype).itemsize
+    except (TypeError, ValueError, OverflowError):
+        raise ControllerLoadError("expected an array shape and dtype in a checkpoint pickle, got something else") from None
+    if strides is not None or any(d < 0 for d in dims) or size > MAX_ARRAY_BYTES:
+        raise UnsafePickle(f"expected arrays of at most {MAX_ARRAY_BYTES >> 20} MiB without strides in a checkpoint "
+                           f"pickle, got shape {dims[:4]} of {size:,} bytes" + (" with strides" if strides else ""))
+    return np.ndarray(dims, dtype, buffer, offset, None, order)
+
+
+_RECONSTRUCT = np.ndarray.__reduce__(np.zeros(0))[0]
+
+
+def _reconstruct(cls: Any, *args: Any) -> np.ndarray:
+    """numpy's ``_reconstruct(ndarray, (0,), b'b')``, the empty array a BUILD then fills (from
+    data the pickle holds, so bounded by its size); ``ndarray`` here is our bounded stand-in."""
+    return _RECONSTRUCT(np.ndarray if cls is _ndarray else cls, *args)
+
+
 def _numpy_global(module: str, name: str) -> Any:
+    if name == "ndarray":
+        return _ndarray
     if name == "_reconstruct":
-        return np.ndarray.__reduce__(np.zeros(0))[0]
+        return _reconstruct
     if name == "scalar":
         return np.float64(0).__reduce__()[0]
     if name == "_frombuffer":
