@@ -105,7 +105,7 @@ def _ndarray(shape: Any, dtype: Any = float, buffer: Any = None, offset: Any = 0
     return np.ndarray(dims, dtype, buffer, offset, None, order)
 
 
-_RECONSTRUCT = np.ndarray.__reduce__(np.zeros(0))[0]
+_RECONSTRUCT: Any = np.ndarray.__reduce__(np.zeros(0))[0]
 
 
 def _reconstruct(cls: Any, *args: Any) -> np.ndarray:
