@@ -27,8 +27,10 @@ pytest.importorskip("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 ZOO = FIX / "rl-zoo" / "ppo" / "LunarLanderContinuous-v3_1"
 ENV = "LunarLanderContinuous-v3"
+#: The continuous families (the discrete ones, argmax per row, are tests/policies/test_discrete.py's).
 FAMILIES = sorted(p.name[: -len(".expected.npz")] for p in FIX.glob("*.expected.npz")
-                  if p.name not in ("recurrent-ppo.expected.npz", "lander.onnx.expected.npz"))
+                  if p.name not in ("recurrent-ppo.expected.npz", "lander.onnx.expected.npz")
+                  and "discrete" not in p.name and not p.name.startswith("dqn"))
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +65,7 @@ def test_recurrent_ppo_keeps_its_lstm_state_per_rollout_slot():
 
 
 @pytest.mark.parametrize("zip_name, fragment", [
-    ("ppo-discrete.zip", "Discrete actions"),
+    ("ppo-discrete.zip", r"Box\(2\) actions \(lunar-lander\), got .ppo-discrete giving Discrete\(4\)"),
     ("ppo-framestack4.zip", "taking 32"),
 ])
 def test_unsupported_zips_are_refused_by_name(lander, zip_name, fragment):

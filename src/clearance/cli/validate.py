@@ -47,7 +47,8 @@ def _load_campaign_inputs(args: argparse.Namespace
     from clearance.policies import load_controller
     from clearance.safety import load_spec_toml
 
-    domain = get_domain(args.domain)
+    domain = get_domain(args.domain or "lunar-lander")
+    domain, args.domain = discrete_variant_for(args, domain)
     chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
     conditions = load_conditions(domain, chosen)
     spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
@@ -56,6 +57,25 @@ def _load_campaign_inputs(args: argparse.Namespace
                                  vecnormalize=getattr(args, "vecnormalize", None),
                                  call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30))
     return domain, conditions, spec, controller
+
+
+def discrete_variant_for(args: argparse.Namespace, domain: Domain) -> tuple[Domain, str]:
+    """Without --domain, a discrete-action controller (one that declares ``Discrete(n)``) is
+    validated on the domain's discrete twin (``lunar-lander-discrete``), said in one line."""
+    from clearance.domains import get_domain
+    from clearance.policies.loader import controller_space
+
+    name = args.domain or domain.name
+    twin = getattr(domain, "discrete_variant", None)
+    if args.domain is not None or not twin:
+        return domain, name
+    space = controller_space(args.controller, domain, args.trust_model_code)
+    if space is None or space.get("kind") != "discrete":
+        return domain, name
+    if not getattr(args, "quiet", False):
+        print(f"clearance: {args.controller} gives discrete actions ({space.get('n')} choices): validating on "
+              f"{twin} (the same conditions and spec; --domain chooses otherwise)", file=sys.stderr)
+    return get_domain(twin), twin
 
 
 def _describe_inputs(settings: Any) -> None:
@@ -241,7 +261,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", required=True,
                    help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, RL Zoo run folder, "
                         "sb3:PATH.zip, onnx:PATH.onnx or module:callable")
-    p.add_argument("--domain", default="lunar-lander", help="domain name or module:factory (default lunar-lander)")
+    p.add_argument("--domain", help="domain name or module:factory (default lunar-lander, or lunar-lander-discrete "
+                                    "for a discrete-action controller)")
     p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
                                         "paper for lunar-lander: nominal | paper | stress)")
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")

@@ -20,6 +20,49 @@ from clearance.safety import SafetySpec
 END_REASONS = ("rest", "crash", "out_of_bounds", "timeout", "no_touchdown", "error")
 
 
+@dataclass(frozen=True)
+class ActionSpace:
+    """What a row of actions holds: one of ``n`` choices (Gymnasium's ``Discrete(n)``, given as
+    one integer-valued number) or a vector of ``dim`` numbers (a ``Box``)."""
+
+    kind: str  # "discrete" | "box"
+    n: int = 0
+    dim: int = 0
+
+    @property
+    def width(self) -> int:
+        """Numbers per action row."""
+        return 1 if self.kind == "discrete" else self.dim
+
+    def describe(self) -> str:
+        return f"Discrete({self.n})" if self.kind == "discrete" else f"Box({self.dim})"
+
+    def as_json(self) -> dict[str, Any]:
+        return {"kind": self.kind, "n": self.n, "dim": self.dim}
+
+    @staticmethod
+    def from_json(data: Any) -> ActionSpace:
+        if not isinstance(data, dict) or data.get("kind") not in ("discrete", "box"):
+            raise ConfigError(expected("an action space (discrete or box)", data))
+        return ActionSpace(str(data["kind"]), int(data.get("n", 0)), int(data.get("dim", 0)))
+
+
+def action_space_of(obj: Any) -> ActionSpace | None:
+    """The action space a domain or controller declares: its ``action_space`` (an
+    :class:`ActionSpace` or a Gymnasium ``Discrete``/``Box``), else a ``Box`` of its
+    ``action_dim`` (None when it declares neither)."""
+    space: Any = getattr(obj, "action_space", None)
+    if isinstance(space, ActionSpace):
+        return space
+    kind = type(space).__name__
+    if kind == "Discrete":
+        return ActionSpace("discrete", n=int(space.n))
+    if kind == "Box":
+        return ActionSpace("box", dim=int(np.prod(space.shape)))
+    dim = getattr(obj, "action_dim", None)
+    return ActionSpace("box", dim=int(dim)) if isinstance(dim, int) and not isinstance(dim, bool) else None
+
+
 @dataclass
 class EpisodeOutcome:
     """What a finished rollout produced, read from the true simulator state."""
@@ -70,7 +113,13 @@ class Domain(Protocol):
     - ``default_spec()``: the safety spec used without ``--spec``;
     - ``make_simulator(render_mode)``: a fresh :class:`EpisodeSimulator` slot;
     - ``builtin_controllers()``: name → zero-argument factory of a controller;
-    - ``default_conditions`` (optional attribute): the preset used without ``--conditions``.
+    - ``default_conditions`` (optional attribute): the preset used without ``--conditions``;
+    - ``action_space`` (optional attribute): an :class:`ActionSpace` (or a Gymnasium
+      ``Discrete``/``Box``); without it, a ``Box`` of ``action_dim``. A ``Discrete(n)`` domain has
+      ``action_dim`` 1 and its simulator's ``step`` gets a row holding one integer in 0 … n − 1:
+      a controller's action outside the space is that rollout's error, never clipped;
+    - ``discrete_variant`` (optional attribute): the name of this domain's discrete-action
+      twin, used when a discrete controller is validated without ``--domain``.
     """
 
     name: str

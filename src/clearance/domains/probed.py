@@ -23,6 +23,7 @@ from typing import Any
 from clearance._child import run_in_child
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.conditions.distribution import parse_distribution
+from clearance.domains.base import ActionSpace, action_space_of
 from clearance.errors import ConfigError, RuntimeFailure, expected
 from clearance.safety import SafetySpec
 from clearance.safety.spec import parse_spec
@@ -71,6 +72,7 @@ def _describe(spec: str) -> dict[str, Any]:
         "spec": d.default_spec().describe(),
         "controllers": sorted(str(k) for k in d.builtin_controllers()),
         "default_conditions": getattr(d, "default_conditions", None),
+        "action_space": space.as_json() if (space := action_space_of(d)) is not None else None,
         "description": doc[0] if doc else "",
     }
 
@@ -106,6 +108,8 @@ class ProbedDomain:
             default = snap.get("default_conditions")
             self.default_conditions = default if isinstance(default, str) else None
             self.description = str(snap.get("description", ""))
+            space = snap.get("action_space")
+            self.action_space = ActionSpace.from_json(space) if space is not None else None
         except (KeyError, TypeError, AttributeError) as exc:
             raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None

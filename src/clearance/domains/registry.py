@@ -28,6 +28,12 @@ def _lunar_lander() -> Domain:
     return LunarLanderDomain()  # type: ignore[return-value]  # fixed-length tuple is a tuple[str, ...]
 
 
+def _lunar_lander_discrete() -> Domain:
+    from clearance.domains.lunar_lander import LunarLanderDiscreteDomain
+
+    return LunarLanderDiscreteDomain()  # type: ignore[return-value]  # as above
+
+
 def _cart_pole() -> Domain:
     from clearance.domains.cart_pole import CartPoleDomain
 
@@ -40,8 +46,9 @@ def _calibration() -> Domain:
     return CalibrationDomain()  # type: ignore[return-value]  # as above
 
 
-_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander, "cart-pole": _cart_pole,
-                                             "calibration": _calibration}
+_BUILTIN: dict[str, Callable[[], Domain]] = {"lunar-lander": _lunar_lander,
+                                             "lunar-lander-discrete": _lunar_lander_discrete,
+                                             "cart-pole": _cart_pole, "calibration": _calibration}
 
 
 def register_domain(name: str, factory: Callable[[], Domain]) -> None:

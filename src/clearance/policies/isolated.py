@@ -67,22 +67,26 @@ def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | Non
     limit_threads()
     from clearance.policies.loader import load_controller_here
 
+    from clearance.policies.loader import declared_space
+
     loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize)
     c = loaded.controller
     return [loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
-            getattr(c, "action_dim", None), dict(loaded.options)]
+            getattr(c, "action_dim", None), dict(loaded.options), declared_space(c)]
 
 
 def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None
-          ) -> tuple[str, str, str, int | None, int | None, dict[str, str]]:
-    """Load ``spec`` in a forked child; return (name, sha256, kind, observation_dim, action_dim, options)."""
+          ) -> tuple[str, str, str, int | None, int | None, dict[str, str], dict[str, Any] | None]:
+    """Load ``spec`` in a forked child; return (name, sha256, kind, observation_dim, action_dim,
+    options, declared action space)."""
     answer = run_in_child(_load_for_probe, spec, domain, trust_model_code, vecnormalize,
                           what=f"a controller that loads ({spec})", timeout=PROBE_TIMEOUT,
                           error_class=ControllerLoadError)
     try:
-        name, sha, kind, obs_dim, act_dim, options = answer
-        if not all(isinstance(v, str) for v in (name, sha, kind)) or not isinstance(options, dict):
+        name, sha, kind, obs_dim, act_dim, options, space = answer
+        if not all(isinstance(v, str) for v in (name, sha, kind)) or not isinstance(options, dict) or not (
+                space is None or isinstance(space, dict)):
             raise ValueError
     except (TypeError, ValueError):
         raise RuntimeFailure(expected(f"the controller {spec} to answer in the probe protocol", "a malformed answer")) from None
-    return name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}
+    return name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}, space

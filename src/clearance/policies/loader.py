@@ -122,10 +122,10 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
         return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
     from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 
-    name, sha, kind, obs_dim, act_dim, options = probe(source, domain, trust_model_code, vecnormalize)
+    name, sha, kind, obs_dim, act_dim, options, space = probe(source, domain, trust_model_code, vecnormalize)
     ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
     loaded = LoadedController(ref, name, sha, source, kind, options)
-    check_dims(name, obs_dim, act_dim, domain)
+    check_dims(name, obs_dim, act_dim, domain, space)
     return loaded
 
 
@@ -325,12 +325,67 @@ def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_mod
 
 
 def check_fits(loaded: LoadedController, domain: Any) -> None:
-    """Refuse a controller whose observation or action size does not fit the domain."""
+    """Refuse a controller whose observation or action size, or declared action space (discrete
+    or continuous), does not fit the domain."""
     c = loaded.controller
-    check_dims(loaded.name, getattr(c, "observation_dim", None), getattr(c, "action_dim", None), domain)
+    check_dims(loaded.name, getattr(c, "observation_dim", None), getattr(c, "action_dim", None), domain,
+               declared_space(c))
 
 
-def check_dims(name: str, obs_dim: Any, act_dim: Any, domain: Any) -> None:
+def controller_space(source: str, domain: Any, trust_model_code: bool = False) -> dict[str, Any] | None:
+    """The action space ``source`` declares, found without running its code in this process
+    where possible: a built-in's class, an SB3 zip's (or RL Zoo folder's) ``action_space``
+    field, an exported policy's output; user code is probed in a child. None when it
+    declares only a size, or cannot be read (the load that follows says why)."""
+    from clearance.errors import ClearanceError
+
+    try:
+        builtins = domain.builtin_controllers()
+        if source in builtins:
+            return declared_space(builtins[source])
+        path, zip_path = Path(source), _prefixed(source, "sb3", ".zip")
+        if zip_path is None and path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
+            zip_path = checkpoint.from_run_folder(path).zip
+        if zip_path is not None:
+            from clearance.policies.sb3 import discrete_n, open_sb3_zip
+
+            kind, _, fields = open_sb3_zip(zip_path).space("action_space")
+            return {"kind": "discrete", "n": discrete_n(fields) or 0, "dim": 0} if kind == "Discrete" else None
+        if path.is_dir():
+            return declared_space(load_exported(path))
+        if runs_user_code(source, trust_model_code):
+            from clearance.policies.isolated import probe
+
+            return probe(source, domain, trust_model_code)[6]
+    except (ClearanceError, OSError, ValueError, TypeError):
+        return None
+    return None
+
+
+def declared_space(controller: Any) -> dict[str, Any] | None:
+    """The action space a controller declares itself (``action_space``), as JSON; None if it
+    declares only a size (a plain ``module:callable``: its actions are checked as they come)."""
+    from clearance.domains.base import action_space_of
+
+    if getattr(controller, "action_space", None) is None and getattr(controller, "model", None) is None:
+        return None
+    space = action_space_of(controller) or action_space_of(getattr(controller, "model", None))
+    return space.as_json() if space is not None else None
+
+
+def check_space(name: str, declared: dict[str, Any] | None, domain: Any) -> None:
+    from clearance.domains.base import ActionSpace, action_space_of
+
+    if declared is None:
+        return
+    mine, theirs = ActionSpace.from_json(declared), action_space_of(domain)
+    if theirs is not None and (mine.kind != theirs.kind or (mine.kind == "discrete" and mine.n != theirs.n)):
+        raise ControllerLoadError(expected(f"a controller for {theirs.describe()} actions ({domain.name})",
+                                           f"{name} giving {mine.describe()}"))
+
+
+def check_dims(name: str, obs_dim: Any, act_dim: Any, domain: Any, space: dict[str, Any] | None = None) -> None:
+    check_space(name, space, domain)
     if obs_dim is not None and obs_dim != domain.observation_dim:
         raise ControllerLoadError(expected(f"a controller for {domain.observation_dim}-dimensional observations",
                                            f"{name} taking {obs_dim}"))

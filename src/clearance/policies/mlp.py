@@ -11,7 +11,9 @@ in it) and ``DIR/policy.json`` the architecture::
 
 ``output = "clip"`` is an on-policy Gaussian's deterministic action (PPO, A2C: the mean,
 clipped to the action bounds, as SB3's ``predict`` does); ``"tanh_scale"`` a squashed
-actor's (SAC, TD3: tanh, then scaled from [−1, 1] to the bounds).
+actor's (SAC, TD3: tanh, then scaled from [−1, 1] to the bounds); ``"argmax"`` a discrete
+policy's (a Categorical head's logits or a DQN's Q-values: the index of the largest, the
+first on a tie, as one number per row; ``action_low``/``action_high`` are 0 and n − 1).
 """
 
 from __future__ import annotations
@@ -95,8 +97,8 @@ class MLPPolicy:
             if i and w.shape[1] != layers[i - 1][0].shape[0]:
                 raise ControllerLoadError(expected(f"layer {i} input size {layers[i - 1][0].shape[0]}", w.shape[1]))
             activation(act)
-        if output not in ("clip", "tanh_scale"):
-            raise ControllerLoadError(expected("output clip or tanh_scale", output))
+        if output not in ("clip", "tanh_scale", "argmax"):
+            raise ControllerLoadError(expected("output clip, tanh_scale or argmax", output))
         for i, (w, b, _) in enumerate(layers):
             for label, arr in (("weight", w), ("bias", b)):
                 if not np.issubdtype(np.asarray(arr).dtype, np.floating) or not np.all(np.isfinite(arr)):
@@ -112,7 +114,11 @@ class MLPPolicy:
         except (TypeError, ValueError):
             raise ControllerLoadError(expected("numbers for action_low and action_high", action_low)) from None
         self.observation_dim = layers[0][0].shape[1]
-        self.action_dim = layers[-1][0].shape[0]
+        self.action_dim = 1 if output == "argmax" else layers[-1][0].shape[0]
+        if output == "argmax":
+            from clearance.domains.base import ActionSpace
+
+            self.action_space = ActionSpace("discrete", n=int(layers[-1][0].shape[0]))
         if self.action_low.shape != (self.action_dim,) or self.action_high.shape != (self.action_dim,):
             raise ControllerLoadError(expected(f"action bounds of length {self.action_dim}", self.action_low.shape))
         if not (np.all(np.isfinite(self.action_low)) and np.all(np.isfinite(self.action_high))
@@ -142,6 +148,8 @@ class MLPPolicy:
             x = f(y)
         if self.output == "clip":
             return np.clip(x, self.action_low, self.action_high)
+        if self.output == "argmax":  # comparisons only: exact in any arithmetic
+            return np.argmax(x, axis=1).astype(np.float64)[:, None]
         if self.forward == arithmetic.LEGACY:  # as it was computed, to the bit
             return self.action_low + 0.5 * (np.tanh(x) + 1.0) * (self.action_high - self.action_low)
         x = self._tanh(x)

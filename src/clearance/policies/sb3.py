@@ -181,17 +181,59 @@ def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
         raise ControllerLoadError(expected("vector observations (a 1-D Box)", f"observations of shape {obs_shape} "
                                            f"in {z.path.name} (image observations are not supported)"))
     act_kind, act_shape, space = z.space("action_space")
+    if act_kind == "Discrete":
+        n = discrete_n(space)
+        if n is None:
+            raise ControllerLoadError(expected("a Discrete action space with n ≥ 1 in the SB3 zip", space.get("n")))
+        _refuse_extractor(z)
+        return 1, np.zeros(1), np.array([n - 1.0])
     if act_kind != "Box":
-        raise ControllerLoadError(expected("continuous actions (a Box action space)",
-                                           f"{act_kind or '?'} actions in {z.path.name} (discrete policies are not supported)"))
+        raise ControllerLoadError(expected("Box or Discrete actions",
+                                           f"{act_kind or '?'} actions in {z.path.name} (MultiDiscrete, MultiBinary and "
+                                           "Dict action spaces are not supported)"))
     if not act_shape or len(act_shape) != 1:
         raise ControllerLoadError(expected("a 1-D Box action space in the SB3 zip", act_shape))
-    extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_)?features_extractor\.", k))
+    _refuse_extractor(z)
+    n_act = int(act_shape[0])
+    return n_act, _parse_floats(space.get("low"), n_act), _parse_floats(space.get("high"), n_act)
+
+
+def discrete_n(space: dict[str, Any]) -> int | None:
+    """n of a Discrete space as SB3 writes it (an int, or its text: '4'); None if it is neither."""
+    n = space.get("n")
+    if isinstance(n, str) and n.strip().isdigit():
+        n = int(n.strip())
+    return n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
+
+
+def _refuse_extractor(z: SB3Zip) -> None:
+    extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_|q_net\.)?features_extractor\.", k))
     if extractor:
         raise ControllerLoadError(expected("a policy with SB3's flatten feature extractor",
                                            f"a custom feature extractor with weights ({extractor[0]}) in {z.path.name}"))
-    n_act = int(act_shape[0])
-    return n_act, _parse_floats(space.get("low"), n_act), _parse_floats(space.get("high"), n_act)
+
+
+def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, high: np.ndarray) -> Any:
+    """A Discrete(n) policy: its deterministic action is the argmax of the logits (PPO, A2C,
+    TRPO: a Categorical head) or of the Q-values (DQN), as ``predict(deterministic=True)``."""
+    st = z.state
+    if "action_net.weight" in st and any(k.startswith("mlp_extractor.") for k in st):
+        act = _activation(z, "tanh")
+        hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
+        head = (st["action_net.weight"], st["action_net.bias"])
+        source["algorithm"] = "trpo" if "cg_max_steps" in z.data else "ppo/a2c"
+    elif "q_net.q_net.0.weight" in st:  # DQN: q_net = Sequential(Linear, act, …, Linear)
+        act = _activation(z, "relu")
+        *hidden, head = _sequential_layers(st, "q_net.q_net")
+        source["algorithm"] = "dqn"
+    elif any(k.startswith("quantile_net.") for k in st):
+        raise ControllerLoadError(expected("a PPO, A2C, TRPO or DQN discrete policy", f"QR-DQN in {z.path.name} "
+                                           "(its quantile mean is not read yet: --trust-model-code runs sb3-contrib)"))
+    else:
+        raise ControllerLoadError(expected("a PPO, A2C, TRPO or DQN discrete policy",
+                                           f"{z.policy_class or 'an unknown policy'} with weights {sorted(st)[:3]}"))
+    layers = [(w, b, act) for w, b in hidden] + [(head[0], head[1], "identity")]
+    return MLPPolicy(layers, "argmax", low, high, name=label, source=source)
 
 
 def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
@@ -202,6 +244,8 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
     source: dict[str, Any] = {"sb3_zip": z.path.name, "sb3_version": z.version, "policy_class": cls}
     label = name or z.path.stem
     squash = bool(kwargs.get("squash_output", False))
+    if z.space("action_space")[0] == "Discrete":
+        return _discrete(z, label, source, low, high)
     if "lstm_actor.weight_ih_l0" in st:
         return _recurrent(z, label, source, low, high)
     if "action_net.weight" in st and any(k.startswith("mlp_extractor.") for k in st):  # PPO, A2C, TRPO

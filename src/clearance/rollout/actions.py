@@ -33,7 +33,7 @@ def call_batch(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
         return controller.act(obs[rows], gens[rows], slots=ids[rows])
 
     try:
-        actions = np.asarray(call(slice(None)), dtype=np.float64)
+        actions = _rows(np.asarray(call(slice(None)), dtype=np.float64), act_dim)
         if actions.shape == (len(obs), act_dim) and np.all(np.isfinite(actions)):
             return actions, failures
     except Exception:
@@ -45,7 +45,7 @@ def call_batch(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
     actions = np.zeros((len(obs), act_dim))
     for j in range(len(obs)):
         try:
-            a = np.asarray(call(slice(j, j + 1)), dtype=np.float64)
+            a = _rows(np.asarray(call(slice(j, j + 1)), dtype=np.float64), act_dim)
         except Exception as exc:
             failures[j] = "controller raised " + describe_exception(exc)
             continue
@@ -56,3 +56,17 @@ def call_batch(controller: Any, obs: np.ndarray, gens: list, act_dim: int,
         else:
             actions[j] = a[0]
     return actions, failures
+
+
+def _rows(actions: np.ndarray, act_dim: int) -> np.ndarray:
+    """A batch of one-number actions may come as shape (B,) (SB3's predict for Discrete)."""
+    return actions[:, None] if act_dim == 1 and actions.ndim == 1 else actions
+
+
+def check_space(n_choices: int, actions: np.ndarray, failures: dict[int, str]) -> None:
+    """Rows whose action is not one of 0 … n − 1 (a ``Discrete(n)`` space) fail, with the value:
+    the controller's error, never rounded or clipped into a valid action."""
+    a = actions[:, 0]
+    bad = ~((a == np.floor(a)) & (a >= 0) & (a < n_choices))
+    for j in np.flatnonzero(bad):
+        failures.setdefault(int(j), f"controller returned action {float(a[j])!r} outside Discrete({n_choices})")

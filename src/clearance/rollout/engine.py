@@ -21,11 +21,11 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.evidence.records import RolloutResult
-from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome
+from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome, action_space_of
 from clearance.errors import DomainError, expected
 from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolated import ControllerRef
-from clearance.rollout.actions import call_batch, describe_exception
+from clearance.rollout.actions import call_batch, check_space, describe_exception
 from clearance.rollout.controller_process import ControllerProcess
 from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
 from clearance.safety import SafetySpec
@@ -171,6 +171,8 @@ class _Batch:
                        if isinstance(task.controller, ControllerRef) else None)
         self.controller: Any = task.controller
         self.stateful = self.remote is None and is_stateful(self.controller)
+        space = action_space_of(task.domain)
+        self.choices = space.n if space is not None and space.kind == "discrete" else 0
         self.out: list[RolloutResult] = []
 
     def drain(self) -> list[RolloutResult]:
@@ -249,6 +251,8 @@ class _Batch:
             gens = [slot.seeds.controller_rng for slot in active]
             ids = [slot.id for slot in active] if self.stateful else None
             actions, failures = call_batch(self.controller, batch[:len(active)], gens, self.act_dim, ids)
+        if self.choices:
+            check_space(self.choices, actions, failures)
         still: list[_Slot] = []
         for j, slot in enumerate(active):
             failure = failures.get(j)

@@ -20,7 +20,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.conditions.distribution import Marginal
-from clearance.domains.base import EpisodeOutcome, PresetDomain
+from clearance.domains.base import ActionSpace, EpisodeOutcome, PresetDomain
 from clearance.safety import Constraint, SafetySpec
 
 MAX_STEPS = 500
@@ -86,8 +86,7 @@ class CartPoleSimulator:
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
         env = self.env
-        push = 1 if float(action[0]) > 0 else 0
-        _, reward, terminated, _, _ = env.step(push)
+        _, reward, terminated, _, _ = env.step(int(action[0]))  # Gymnasium's Discrete(2): 0 left, 1 right
         if self._gust > 0:
             state = np.array(env.state, dtype=np.float64)
             state[3] += self._rng.normal(0.0, self._gust)
@@ -119,11 +118,13 @@ class CartPoleSimulator:
 
 
 class PDController:
-    """Bang-bang PD law: push towards where the pole is falling, and back towards the centre."""
+    """Bang-bang PD law: push towards where the pole is falling, and back towards the centre
+    (Gymnasium's actions: 1 pushes right, 0 left)."""
 
     name = "pd"
     observation_dim = 4
     action_dim = 1
+    action_space = ActionSpace("discrete", n=2)
 
     def __init__(self, k_theta: float = 10.0, k_omega: float = 1.5, k_x: float = 0.3, k_v: float = 0.6) -> None:
         self.k = (k_x, k_v, k_theta, k_omega)
@@ -131,19 +132,22 @@ class PDController:
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         s = np.asarray(observations, dtype=np.float64)
         k_x, k_v, k_t, k_w = self.k
-        return np.tanh(k_t * s[:, 2] + k_w * s[:, 3] + k_x * s[:, 0] + k_v * s[:, 1])[:, None]
+        return (k_t * s[:, 2] + k_w * s[:, 3] + k_x * s[:, 0] + k_v * s[:, 1] > 0).astype(np.float64)[:, None]
 
 
 class RandomPushController:
+    """A push to a random side each step, from the rollout's own generator."""
+
     name = "random"
     observation_dim = 4
     action_dim = 1
+    action_space = ActionSpace("discrete", n=2)
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
             ) -> np.ndarray:
         if generators is None:
             raise ValueError("the random controller needs one generator per observation row")
-        return np.array([[g.uniform(-1, 1)] for g in generators]) if len(observations) else np.zeros((0, 1))
+        return np.array([[float(g.uniform(-1, 1) > 0)] for g in generators]) if len(observations) else np.zeros((0, 1))
 
 
 class CartPoleDomain(PresetDomain):
@@ -152,6 +156,7 @@ class CartPoleDomain(PresetDomain):
     env_id = "CartPole-v1"
     observation_dim = 4
     action_dim = 1
+    action_space = ActionSpace("discrete", n=2)
     outcome_quantities = OUTCOME_QUANTITIES
     PRESETS, RANGES, SPEC = PRESETS, RANGES, SPEC
 

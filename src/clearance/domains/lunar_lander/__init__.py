@@ -1,4 +1,6 @@
-"""The landing domain: Gymnasium LunarLander-v3 (continuous) as the reference testbed."""
+"""The landing domain: Gymnasium LunarLander-v3 as the reference testbed — continuous
+(``lunar-lander``) and with its four discrete engines (``lunar-lander-discrete``), under the
+same operating conditions ζ (the engine gains scale the discrete engines' power)."""
 
 from __future__ import annotations
 
@@ -6,14 +8,16 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from clearance.conditions import ConditionDistribution, ParameterRange
-from clearance.domains.base import EpisodeSimulator
+from clearance.domains.base import ActionSpace, EpisodeSimulator
 from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, resolve_conditions
 from clearance.domains.lunar_lander.heuristics import (
+    DiscreteRandomController,
     ExpertHeuristicController,
     HeuristicController,
     RandomController,
     SecondExpertHeuristicController,
     TunedHeuristicController,
+    discrete,
 )
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
 from clearance.safety import SafetySpec
@@ -28,6 +32,8 @@ class LunarLanderDomain:
     observation_dim = 8
     action_dim = 2
     outcome_quantities = OUTCOME_QUANTITIES
+    #: Where a discrete-action controller goes when no --domain is given.
+    discrete_variant: str | None = "lunar-lander-discrete"
 
     def presets(self) -> Mapping[str, ConditionDistribution]:
         return PRESETS
@@ -56,4 +62,27 @@ class LunarLanderDomain:
         }
 
 
-__all__ = ["LunarLanderDomain", "PAPER_SPEC", "PRESETS"]
+class LunarLanderDiscreteDomain(LunarLanderDomain):
+    """LunarLander-v3's discrete engines (0 off, 1 left, 2 main, 3 right) under the same ζ and spec."""
+
+    name = "lunar-lander-discrete"
+    action_dim = 1
+    action_space = ActionSpace("discrete", n=4)
+    discrete_variant = None
+
+    def make_simulator(self, render_mode: str | None = None) -> EpisodeSimulator:
+        from clearance.domains.lunar_lander.env import LunarLanderSimulator
+
+        return LunarLanderSimulator(render_mode=render_mode, continuous=False)
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        return {
+            "heuristic": discrete(HeuristicController),
+            "tuned-heuristic": discrete(TunedHeuristicController),
+            "expert-heuristic": discrete(ExpertHeuristicController),
+            "expert-heuristic-2": discrete(SecondExpertHeuristicController),
+            "random": DiscreteRandomController,
+        }
+
+
+__all__ = ["LunarLanderDiscreteDomain", "LunarLanderDomain", "PAPER_SPEC", "PRESETS"]

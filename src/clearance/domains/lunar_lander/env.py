@@ -1,4 +1,4 @@
-"""Gymnasium LunarLander-v3 (continuous) driven by an operating condition ζ.
+"""Gymnasium LunarLander-v3 (continuous, or its four discrete engines) driven by an operating condition ζ.
 
 The only code, with its siblings, that knows LunarLander. Facts it relies on, read from
 Gymnasium's ``lunar_lander.py``:
@@ -39,10 +39,13 @@ def _lunar_module() -> Any:
 class LunarLanderSimulator:
     """One reusable LunarLander slot: reset to ζ, step, read the touchdown record."""
 
-    def __init__(self, render_mode: str | None = None) -> None:
+    def __init__(self, render_mode: str | None = None, continuous: bool = True) -> None:
         ll = _lunar_module()
         self._ll = ll
-        self.env = ll.LunarLander(render_mode=render_mode, continuous=True)
+        self.continuous = continuous
+        # Discrete: the four engines of LunarLander-v3; the gains scale their power just the same
+        # (step reads MAIN_ENGINE_POWER / SIDE_ENGINE_POWER for both kinds of action).
+        self.env = ll.LunarLander(render_mode=render_mode, continuous=continuous)
         self._main_power = ll.MAIN_ENGINE_POWER
         self._side_power = ll.SIDE_ENGINE_POWER
         # World ↔ normalized observation units (the constants Gymnasium's step uses).
@@ -83,7 +86,7 @@ class LunarLanderSimulator:
         ll.MAIN_ENGINE_POWER = self._main_power * self._main_gain
         ll.SIDE_ENGINE_POWER = self._side_power * self._side_gain
         try:
-            obs, reward, terminated, _, _ = env.step(action)
+            obs, reward, terminated, _, _ = env.step(action if self.continuous else int(action[0]))
         finally:
             ll.MAIN_ENGINE_POWER, ll.SIDE_ENGINE_POWER = self._main_power, self._side_power
         self.steps += 1

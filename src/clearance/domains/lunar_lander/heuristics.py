@@ -23,6 +23,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from clearance.domains.base import ActionSpace
+
 
 class HeuristicController:
     """Gymnasium's PID-like landing heuristic (continuous actions), batched; its gains are data.
@@ -91,3 +93,54 @@ class RandomController:
         if generators is None:
             raise ValueError("the random controller needs one generator per observation row")
         return np.stack([g.uniform(-1.0, 1.0, size=2) for g in generators]) if n else np.zeros((0, 2))
+
+
+class DiscreteHeuristicController:
+    """Gymnasium's heuristic for the discrete lander (engines off, left, main, right: 0–3), with
+    the gains of a continuous heuristic: the same targets, then Gymnasium's discrete choice —
+    main engine when hovering matters more than turning, else the side engine that turns."""
+
+    observation_dim = 8
+    action_dim = 1
+    action_space = ActionSpace("discrete", n=4)
+    #: The continuous heuristic whose gains this one uses.
+    GAINS = HeuristicController.GAINS
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        # The targets repeat HeuristicController.act's on purpose: that method's source is the
+        # identity of every continuous built-in in every ledger, so it is not refactored.
+        g = self.GAINS
+        s = np.asarray(observations, dtype=np.float64)
+        angle_targ = np.clip(s[:, 0] * g["ax"] + s[:, 2] * g["avx"], -g["amax"], g["amax"])
+        hover_targ = g["hx"] * np.abs(s[:, 0]) + g["vx_hold"] * np.abs(s[:, 2]) + g["th_hold"] * np.abs(s[:, 4]) - g["sink"]
+        angle_todo = (angle_targ - s[:, 4]) * g["ka"] - s[:, 5] * g["kw"]
+        hover_todo = (hover_targ - s[:, 1]) * g["kh"] - s[:, 3] * g["kv"]
+        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
+        angle_todo = np.where(contact, 0.0, angle_todo)
+        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+        a = np.where(angle_todo > 0.05, 1, 0)
+        a = np.where(angle_todo < -0.05, 3, a)
+        a = np.where((hover_todo > np.abs(angle_todo)) & (hover_todo > 0.05), 2, a)
+        return a.astype(np.float64)[:, None]
+
+
+def discrete(continuous: type) -> type:
+    """The discrete heuristic with ``continuous``'s gains, named as it is. ``continuous`` is a base
+    too (its ``act`` is shadowed), so the built-in's identity — the source of its class
+    hierarchy — covers the gains it was given."""
+    return type(f"Discrete{continuous.__name__}", (DiscreteHeuristicController, continuous),
+                {"GAINS": getattr(continuous, "GAINS"), "name": getattr(continuous, "name"), "__doc__": f"{continuous.__doc__} (discrete engines)"})
+
+
+class DiscreteRandomController:
+    """A uniformly random engine (0–3) each step, from the rollout's own generator."""
+
+    name = "random"
+    observation_dim = 8
+    action_dim = 1
+    action_space = ActionSpace("discrete", n=4)
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        if generators is None:
+            raise ValueError("the random controller needs one generator per observation row")
+        return np.array([[float(g.integers(0, 4))] for g in generators]) if len(observations) else np.zeros((0, 1))
