@@ -8,6 +8,11 @@ Run it without changing clearance:
 A rollout is safe when the pendulum is upright (|θ| ≤ 0.2 rad) and nearly still
 (|θ̇| ≤ 1 rad/s) over the last 50 of its 200 steps. Operating conditions vary the mass,
 length and torque limit and add a random torque disturbance.
+
+Actions are torques in N·m, as Gymnasium's Pendulum takes them (its ``Box(-2, 2)``), and the
+environment saturates them at the condition's torque limit, as Gymnasium does: an RL Zoo
+SAC agent's actions pass through unchanged. (An earlier version clipped actions to [−1, 1]
+and multiplied by the limit: it doubled such an agent's gain and approved it.)
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.domains import EpisodeOutcome, resolve_with_base
+from clearance.domains.base import ActionSpace
 from clearance.safety import Constraint, SafetySpec
 
 STEPS = 200
@@ -42,8 +48,8 @@ class PendulumSimulator:
         return obs
 
     def step(self, action):
-        torque = float(np.clip(action[0], -1, 1)) * self.env.max_torque
-        torque += self.rng.normal(0.0, self.disturbance)
+        # The controller's torque as Gymnasium takes it; PendulumEnv.step clips it to max_torque.
+        torque = float(action[0]) + self.rng.normal(0.0, self.disturbance)
         obs, reward, _, _, _ = self.env.step(np.array([torque], dtype=np.float32))
         self.steps += 1
         self.reward += float(reward)
@@ -65,7 +71,8 @@ class PendulumSimulator:
 
 
 class EnergyPD:
-    """Pump energy until near the top, then a PD law holds it: memoryless, batched."""
+    """Pump energy until near the top, then a PD law holds it: memoryless, batched; torques in
+    N·m up to Gymnasium's nominal 2 (the environment saturates them at the condition's limit)."""
 
     observation_dim = 3
     action_dim = 1
@@ -77,13 +84,14 @@ class EnergyPD:
         pd = -(9.0 * theta + 1.8 * omega)
         energy = omega**2 / 2 + 10.0 * (cos - 1.0)  # 0 at the top, for unit mass and length
         pump = -np.sign(omega * energy + 1e-9) * 1.0
-        return np.clip(np.where(near_top, pd, pump), -1, 1)[:, None]
+        return 2.0 * np.clip(np.where(near_top, pd, pump), -1, 1)[:, None]
 
 
 class PendulumDomain:
     name = "pendulum"
     observation_dim = 3
     action_dim = 1
+    action_space = ActionSpace("box", dim=1)  # torques, Gymnasium's Box(-2, 2): passed through
     outcome_quantities = ("hold_theta", "hold_omega")
 
     def presets(self):

@@ -113,3 +113,13 @@ def raising_outcome():
 
 def mixed_record():
     return malformed("mixed-record")
+
+
+class _NoBuiltins(FakeDomain):
+    def builtin_controllers(self):
+        return {}
+
+
+def no_builtins():
+    """A domain whose every controller comes from outside (issue 22: allowed)."""
+    return _NoBuiltins()

@@ -44,3 +44,36 @@ def test_a_plug_in_domain_still_validates_and_replays(tmp_path):
                      "--out", str(tmp_path / "r.gif"), timeout=120)
     assert replay.returncode == 0, replay.stderr
     assert (tmp_path / "r.gif").stat().st_size > 0
+
+
+def test_a_domain_without_built_in_controllers_is_checked_and_validated():
+    from clearance.domains import check_domain
+    from tests.domains.bad_domains import no_builtins
+
+    check_domain(no_builtins())
+    listed = run_cli("domains", "--domain", "tests.domains.bad_domains:no_builtins", "--check", timeout=120)
+    assert listed.returncode == 0, listed.stderr
+    proc = run_cli("validate", "--domain", "tests.domains.bad_domains:no_builtins", "--controller",
+                   "tests.fakes:ZeroController", "--max-rollouts", "6", "--min-rollouts", "6", "--quiet", timeout=120)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+
+
+def test_the_example_pendulum_passes_torques_through_as_gymnasium_does():
+    """An agent's torque of 1.0 N·m is 1.0 N·m (the example used to clip to ±1 and multiply by
+    the 2 N·m limit: twice an RL Zoo SAC agent's gain); the limit saturates, as Gymnasium's."""
+    import gymnasium as gym
+    import numpy as np
+
+    from examples.pendulum_domain import make_domain
+
+    d = make_domain()
+    conditions = d.resolve_conditions(d.presets()["nominal"]).sample(np.random.default_rng(0))
+    for torque in (1.0, -0.5, 3.0):
+        sim = d.make_simulator()
+        sim.start(conditions, 11, np.random.default_rng(1))
+        plain = gym.make("Pendulum-v1").unwrapped
+        plain.reset(seed=11)
+        for _ in range(5):
+            sim.step(np.array([torque]))
+            plain.step(np.array([torque], dtype=np.float32))
+        assert np.array_equal(sim.env.state, plain.state), torque

@@ -97,6 +97,14 @@ def _check_outcome(domain: Any, out: Any, quantities: set[str]) -> None:
         _fail("an outcome record holding every quantity the default spec names", f"no {missing[0]!r}")
 
 
+class _Zeros:
+    def __init__(self, width: int) -> None:
+        self.width = width
+
+    def act(self, observations: np.ndarray, generators: Any = None) -> np.ndarray:
+        return np.zeros((len(observations), self.width))
+
+
 def check_domain(domain: Any, *, seed: int = 0) -> None:
     """Raise :class:`DomainCheckError` at the first way ``domain`` breaks the protocol.
 
@@ -112,13 +120,15 @@ def check_domain(domain: Any, *, seed: int = 0) -> None:
     spec = domain.default_spec()
     spec.check_quantities(domain.outcome_quantities)
     builtins = domain.builtin_controllers()
-    if not isinstance(builtins, Mapping) or not builtins:
-        _fail("builtin_controllers() a non-empty mapping of name → factory", type(builtins).__name__)
+    if not isinstance(builtins, Mapping):
+        _fail("builtin_controllers() a mapping of name → factory (it may be empty)", type(builtins).__name__)
     controllers = {name: factory() for name, factory in builtins.items()}
     for name, c in controllers.items():
         if not callable(getattr(c, "act", None)):
             _fail(f"built-in controller {name!r} with act(observations, generators)", type(c).__name__)
-    controller = next(iter(controllers.values()))
+    # A domain without built-ins (every controller comes from outside) is checked with zeros:
+    # action 0 of a Discrete space, the zero vector of a Box.
+    controller = next(iter(controllers.values()), None) or _Zeros(domain.action_dim)
     sim = domain.make_simulator()
     for name, dist in presets.items():
         first = _episode(domain, sim, controller, dist, seed)
