@@ -90,3 +90,36 @@ def test_cart_pole_takes_gymnasiums_discrete_actions():
     sim.start(d.resolve_conditions(d.presets()["nominal"]).sample(np_.random.default_rng(0)), 3, np_.random.default_rng(1))
     sim.step(np.array([0.0]))
     assert pushed_right > sim.env.state[1] and obs.shape == (4,) and not done
+
+
+def _zoo_run(logs, algo, env, n, zip_name):
+    """A run folder as rl_zoo3 writes it: <algo>/<env>_<n>/<env>.zip and <env>/{args,config}.yml."""
+    import shutil
+
+    import yaml
+
+    run = logs / algo / f"{env}_{n}"
+    (run / env).mkdir(parents=True)
+    shutil.copy(FIX / zip_name, run / f"{env}.zip")
+    (run / env / "args.yml").write_text(yaml.dump({"algo": algo, "env": env, "seed": n}))
+    (run / env / "config.yml").write_text(yaml.dump({"policy": "MlpPolicy", "normalize": False}))
+    return run
+
+
+def test_rl_zoos_algo_env_folder_names_the_run_and_its_environment(tmp_path):
+    logs = tmp_path / "logs"
+    _zoo_run(logs, "dqn", "LunarLander-v2", 1, "ppo-discrete.zip")
+    _zoo_run(logs, "dqn", "LunarLander-v2", 2, "dqn-relu.zip")
+    proc = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--max-rollouts", "6",
+                   "--min-rollouts", "6", "--workers", "1", "--json")
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["domain"] == "lunar-lander-discrete" and out["controller"]["spec"].endswith("LunarLander-v2_2")
+    assert "LunarLander-v2 (the run's environment) is validated as LunarLander-v3" in proc.stderr
+    first = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--exp-id", "1",
+                    "--max-rollouts", "6", "--min-rollouts", "6", "--workers", "1", "--json")
+    assert json.loads(first.stdout)["controller"]["spec"].endswith("LunarLander-v2_1"), first.stderr
+    missing = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--exp-id", "7")
+    assert missing.returncode == 2 and "--exp-id among [1, 2]" in missing.stderr
+    half = run_cli("validate", "--algo", "dqn", "-f", str(logs))
+    assert half.returncode == 2 and "--algo and --env together" in half.stderr

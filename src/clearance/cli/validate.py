@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance.cli.summary import append_summary_markdown, check_summary_target
+from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
 from clearance.errors import InvalidInputError, expected
 from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 from clearance.cli.common import (
@@ -47,7 +48,7 @@ def _load_campaign_inputs(args: argparse.Namespace
     from clearance.policies import load_controller
     from clearance.safety import load_spec_toml
 
-    domain = get_domain(args.domain or "lunar-lander")
+    domain = get_domain(args.domain or _domain_of_run(args) or "lunar-lander")
     domain, args.domain = discrete_variant_for(args, domain)
     chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
     conditions = load_conditions(domain, chosen)
@@ -57,6 +58,31 @@ def _load_campaign_inputs(args: argparse.Namespace
                                  vecnormalize=getattr(args, "vecnormalize", None),
                                  call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30))
     return domain, conditions, spec, controller
+
+
+def _domain_of_run(args: argparse.Namespace) -> str | None:
+    """Without --domain, an RL Zoo run folder validates on its environment's domain (args.yml);
+    an older id of the same environment (RL Zoo's LunarLander-v2) is said in one line — the
+    observation and action sizes are then checked as for any controller."""
+    from clearance.cli.zoo_run import domain_of_env
+    from clearance.domains import get_domain
+    from clearance.policies import checkpoint
+
+    path = Path(args.controller)
+    if args.domain is not None or not (path.is_dir() and checkpoint.is_zoo_run(path)):
+        return None
+    try:
+        env_id = checkpoint.from_run_folder(path).env_id
+    except InvalidInputError:
+        return None  # the load that follows says what is wrong with the folder
+    name = domain_of_env(env_id)
+    current = getattr(get_domain(name), "env_id", None) if name else None
+    if name and current and env_id and env_id.rpartition("-")[0] + "-" != current.rpartition("-")[0] + "-":
+        current = None  # LunarLanderContinuous-v2 is LunarLander-v3's continuous variant: no line
+    if name and current and env_id != current and not args.quiet:
+        print(f"clearance: {env_id} (the run's environment) is validated as {current}, the version Gymnasium has "
+              f"now (domain {name})", file=sys.stderr)
+    return name
 
 
 def discrete_variant_for(args: argparse.Namespace, domain: Domain) -> tuple[Domain, str]:
@@ -109,6 +135,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from clearance.api import Verdict
     from clearance.campaign import CampaignSettings
 
+    resolve_zoo_options(args)
     if args.campaign is not None and not args.resume:
         raise InvalidInputError(expected("--campaign only with --resume", f"--campaign {args.campaign}"))
     if args.json_out:
@@ -258,9 +285,9 @@ def print_validation(p: dict[str, Any]) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this family's commands (each parser beside its handler, above)."""
     p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
-    p.add_argument("--controller", required=True,
+    p.add_argument("--controller",
                    help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, RL Zoo run folder, "
-                        "sb3:PATH.zip, onnx:PATH.onnx or module:callable")
+                        "sb3:PATH.zip, onnx:PATH.onnx or module:callable (or --algo/--env/-f, below)")
     p.add_argument("--domain", help="domain name or module:factory (default lunar-lander, or lunar-lander-discrete "
                                     "for a discrete-action controller)")
     p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
@@ -300,5 +327,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--summary-md", metavar="FILE",
                    help="append a Markdown summary to FILE (e.g. $GITHUB_STEP_SUMMARY): decision, n, S, q, "
                         "per-constraint pass rates")
+    add_zoo_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_validate)
