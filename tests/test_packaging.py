@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -88,3 +89,21 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
     assert run.returncode in (0, 1, 3), run.stderr
     assert '"decision"' in run.stdout
+    # Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22).
+    demo = subprocess.run([str(venv / "bin" / "clearance"), "demo", "--json"], capture_output=True, text=True,
+                          timeout=600, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
+    assert demo.returncode in (0, 1, 3), demo.stderr
+    assert [v["controller"]["name"] for v in json.loads(demo.stdout)["demo"]] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
+
+
+def test_the_shipped_demo_checkpoints_are_the_studys_strongest():
+    """The package's demo/ copies are byte for byte the zoo's exported policies that the study
+    ranks strongest in the reward zoo and the safe zoo (so a new study cannot leave them stale)."""
+    from clearance.cli.zoo import DEMO, demo_checkpoint, strongest_zoo_checkpoint
+
+    os.chdir(ROOT)
+    picks = {"reward zoo": strongest_zoo_checkpoint(safe=False), "safe zoo": strongest_zoo_checkpoint(safe=True)}
+    for label, name in DEMO:
+        assert picks[label] is not None and picks[label].name == name
+        for f in ("policy.json", "policy.npz"):
+            assert (demo_checkpoint(name) / f).read_bytes() == (picks[label] / f).read_bytes()

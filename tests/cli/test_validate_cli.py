@@ -107,9 +107,9 @@ def test_bad_validate_inputs(tmp_path):
 def test_demo_is_a_validation_of_both_zoos():
     code, out = run_json("demo")
     verdicts = out["demo"]
-    assert [v["zoo"] for v in verdicts] in (["reward zoo", "safe zoo"], ["reward zoo"], ["built-in"])
+    assert [v["zoo"] for v in verdicts] == ["reward zoo", "safe zoo"]  # shipped in the package: everywhere
     for v in verdicts:
         assert v["conditions"] == "paper"
-        assert v["controller"]["kind"] in ("exported", "builtin")
+        assert v["controller"]["kind"] == "exported"
     # The demo's exit code is the last (the safe zoo's) decision.
     assert code == {"approve": 0, "reject": 1, "continue": 3}[verdicts[-1]["decision"]]

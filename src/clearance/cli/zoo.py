@@ -150,11 +150,23 @@ def strongest_zoo_checkpoint(zoo: Path = Path("models"), study: Path = Path("stu
     return path if path.is_dir() else None
 
 
+#: The demo's two checkpoints, shipped in the package (``clearance/demo/``, exported numpy
+#: policies, 32 KB each) so that ``clearance demo`` is the same from a checkout and from
+#: ``pip install clearance``: the study's strongest reward-zoo and safe-zoo checkpoints
+#: (``tests/test_packaging.py`` checks they still are).
+DEMO = (("reward zoo", "ppo-4M"), ("safe zoo", "bc-expert2-ppo-250k"))
+
+
+def demo_checkpoint(name: str) -> Path:
+    from importlib.resources import files
+
+    return Path(str(files("clearance") / "demo" / name))
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: the strongest reward-zoo checkpoint (high reward) and the
     strongest safety-aware checkpoint validated side by side under `paper`."""
-    picks = [("reward zoo", strongest_zoo_checkpoint(safe=False)), ("safe zoo", strongest_zoo_checkpoint(safe=True))]
-    picks = [(label, path) for label, path in picks if path is not None] or [("built-in", None)]
+    picks: list[tuple[str, Path | None]] = [(label, demo_checkpoint(name)) for label, name in DEMO]
     import contextlib
     import io
 
