@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from clearance.errors import LedgerError
+from clearance.evidence import Ledger
 from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
@@ -338,13 +340,26 @@ def _audit_rows(ledger):
         return conn.execute("SELECT rowid, * FROM audits ORDER BY rowid").fetchall()
 
 
+def _last_audit(ledger):
+    """What report, compare and ledger show of the last audit (read as they read it)."""
+    with Ledger(ledger, create=False, readonly=True) as led:
+        return led.last_audit(led.campaign().id)
+
+
+def _audit_in_process(ledger, sample=3):
+    from clearance.audit import audit_ledger
+
+    return audit_ledger(ledger, sample=sample, seed=1, workers=1)
+
+
 def test_audit_records_are_chained(rejected):
-    """An inserted 'clean' audit, an edited one, or one removed from the middle is refused; an
-    audit recorded before schema 4 (unchained) is shown as proving nothing (issue 25)."""
+    """An inserted 'clean' audit, an edited one, or one removed from the middle is refused (issue 25)."""
     ledger, _ = rejected
     for _ in range(2):
-        assert run_json("audit", str(ledger), "--sample", "3")[0] == 0
+        assert _audit_in_process(ledger).clean
     (r1, *_), (r2, *_) = _audit_rows(ledger)
+    last = _last_audit(ledger)
+    assert last["chained"] and last["current"] and last["mismatches"] == []
     report = ledger.parent / "r.html"
     assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
     assert "every field identical" in report.read_text()
@@ -354,16 +369,18 @@ def test_audit_records_are_chained(rejected):
                      "'0000' FROM audits WHERE rowid = ?", (r2,))
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
     edit(ledger, "DELETE FROM audits WHERE rowid > ?", r2)
-    assert run_cli("report", str(ledger), "--out", str(report), "--force").returncode == 0
+    assert _last_audit(ledger)["chained"]
     edit(ledger, "UPDATE audits SET mismatches_json = '[]', checked_json = '[1]' WHERE rowid = ?", r1)
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+    with pytest.raises(LedgerError, match="audit"):
+        _last_audit(ledger)
     edit(ledger, "DELETE FROM audits WHERE rowid = ?", r1)  # the first removed: the second no longer chains
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+    with pytest.raises(LedgerError, match="audit"):
+        _last_audit(ledger)
 
 
 def test_an_audit_from_before_schema_4_proves_nothing(rejected):
     ledger, _ = rejected
-    assert run_json("audit", str(ledger), "--sample", "3")[0] == 0
+    assert _audit_in_process(ledger).clean
     with sqlite3.connect(ledger) as conn:  # as a schema-3 ledger held it: no chain
         conn.execute("ALTER TABLE audits DROP COLUMN digest")
         conn.execute("ALTER TABLE audits DROP COLUMN head")
@@ -371,6 +388,5 @@ def test_an_audit_from_before_schema_4_proves_nothing(rejected):
     report = ledger.parent / "r.html"
     assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
     assert "proves nothing" in report.read_text()
-    assert run_json("audit", str(ledger), "--sample", "3")[0] == 0  # migrates to 4, then a chained audit
-    assert run_cli("report", str(ledger), "--out", str(report), "--force").returncode == 0
-    assert "every field identical" in report.read_text()
+    assert _audit_in_process(ledger).clean  # a writer: migrates to 4, then a chained audit
+    assert _last_audit(ledger)["chained"]

@@ -46,11 +46,12 @@ def reference(tmp_path_factory):
 
 @pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
-    # 20 seeded trials: kill the whole process group at a random moment (before the first
+    # 12 seeded trials: kill the whole process group at a random moment (before the first
     # rollout, mid-campaign, or while finishing), resume until done; the evidence and the
-    # decision must equal the uninterrupted run's, with nothing lost or duplicated.
+    # decision must equal the uninterrupted run's, with nothing lost or duplicated. (20 trials
+    # took 60–78 s of the suite; these 12 still hit every phase: targets 0 … 47 rows.)
     rng = random.Random(20261215)
-    for trial in range(20):
+    for trial in range(12):
         path = tmp_path / f"t{trial}.sqlite"
         target = rng.randint(0, 47)
         proc = subprocess.Popen([CLEARANCE, *ARGS, "--ledger", str(path)], stdout=subprocess.DEVNULL,
