@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 import sys
 
 from clearance.cli.common import add_json_option, console, emit, positive_float
@@ -10,6 +11,7 @@ from clearance.cli.common import add_json_option, console, emit, positive_float
 
 def cmd_domains(args: argparse.Namespace) -> int:
     from clearance.domains import check_domain, get_domain, list_domains
+    from clearance.domains.base import action_space_of
     from clearance.domains.probed import check_in_child, is_probed
     from clearance.domains.registry import entry_point_domains
 
@@ -24,12 +26,14 @@ def cmd_domains(args: argparse.Namespace) -> int:
             check_domain(d)
         doc = [getattr(d, "description", "")] if is_probed(d) else (
             type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
-        source = f"entry point {plugins[name].value}" if name in plugins else ("module" if ":" in name else "built-in")
+        source = (f"entry point {plugins[name].value}" if name in plugins else "gymnasium" if name.startswith("gym:")
+                  else "module" if ":" in name else "built-in")
         rows.append({"name": name, "source": source, "checked": bool(args.check),
                      "description": doc[0] if doc else "", "presets": sorted(d.presets()),
                      "outcome_quantities": list(d.outcome_quantities),
                      "controllers": sorted(d.builtin_controllers()),
-                     "spec": [c.text() for c in d.default_spec().constraints],
+                     "spec": _default_spec_text(d),
+                     "action_space": (space.describe() if (space := action_space_of(d)) else None),
                      "parameters": {k: r.description for k, r in d.parameter_ranges().items()}})
 
     def table() -> None:
@@ -45,6 +49,16 @@ def cmd_domains(args: argparse.Namespace) -> int:
 
     emit(args, {"domains": rows}, table)
     return 0
+
+
+def _default_spec_text(d: Any) -> list[str]:
+    """The default spec's constraints, or what to do when the domain has none (gym:ENV_ID)."""
+    from clearance.errors import ConfigError
+
+    try:
+        return [c.text() for c in d.default_spec().constraints]
+    except ConfigError:
+        return ["none: give --spec FILE (any of the outcome quantities)"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:

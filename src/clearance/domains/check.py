@@ -117,8 +117,13 @@ def check_domain(domain: Any, *, seed: int = 0) -> None:
     """
     _check_attributes(domain)
     presets = _check_presets(domain)
-    spec = domain.default_spec()
-    spec.check_quantities(domain.outcome_quantities)
+    try:
+        spec: Any = domain.default_spec()
+    except ConfigError:  # no default spec (gym:ENV_ID): the user says what is safe
+        spec = None
+    if spec is not None:
+        spec.check_quantities(domain.outcome_quantities)
+    quantities = spec.quantities if spec is not None else set()
     builtins = domain.builtin_controllers()
     if not isinstance(builtins, Mapping):
         _fail("builtin_controllers() a mapping of name → factory (it may be empty)", type(builtins).__name__)
@@ -132,7 +137,7 @@ def check_domain(domain: Any, *, seed: int = 0) -> None:
     sim = domain.make_simulator()
     for name, dist in presets.items():
         first = _episode(domain, sim, controller, dist, seed)
-        _check_outcome(domain, first, spec.quantities)
+        _check_outcome(domain, first, quantities)
         again = _episode(domain, sim, controller, dist, seed)  # the same slot, reused, same seeds
         if (again.record, again.length, again.end_reason) != (first.record, first.length, first.end_reason):
             _fail(f"the same outcome from the same seeds (preset {name!r}, a reused slot)",

@@ -69,12 +69,20 @@ def _describe(spec: str) -> dict[str, Any]:
         "outcome_quantities": list(d.outcome_quantities),
         "presets": {str(k): _distribution_json(v) for k, v in presets.items()},
         "ranges": {str(k): asdict(r) for k, r in d.parameter_ranges().items()},
-        "spec": d.default_spec().describe(),
+        "spec": _spec_or_refusal(d),
         "controllers": sorted(str(k) for k in d.builtin_controllers()),
         "default_conditions": getattr(d, "default_conditions", None),
         "action_space": space.as_json() if (space := action_space_of(d)) is not None else None,
         "description": doc[0] if doc else "",
     }
+
+
+def _spec_or_refusal(d: Any) -> dict[str, Any]:
+    """The default spec, or why there is none (``gym:`` domains: the user must say what is safe)."""
+    try:
+        return dict(d.default_spec().describe())
+    except ConfigError as exc:
+        return {"refusal": str(exc)}
 
 
 def _resolve(spec: str, data: dict[str, Any]) -> dict[str, Any]:
@@ -103,7 +111,8 @@ class ProbedDomain:
             self.outcome_quantities = tuple(str(q) for q in snap["outcome_quantities"])
             self._presets = {k: _distribution(v) for k, v in snap["presets"].items()}
             self._ranges = {k: ParameterRange(**v) for k, v in snap["ranges"].items()}
-            self._spec = parse_spec(str(snap["spec"]["name"]), snap["spec"]["constraints"])
+            self._refusal = snap["spec"].get("refusal")
+            self._spec = None if self._refusal else parse_spec(str(snap["spec"]["name"]), snap["spec"]["constraints"])
             self._controllers = [str(c) for c in snap["controllers"]]
             default = snap.get("default_conditions")
             self.default_conditions = default if isinstance(default, str) else None
@@ -137,7 +146,11 @@ class ProbedDomain:
         return self._ranges if self._deciding() else self.real().parameter_ranges()
 
     def default_spec(self) -> SafetySpec:
-        return self._spec if self._deciding() else self.real().default_spec()
+        if not self._deciding():
+            return self.real().default_spec()
+        if self._spec is None:
+            raise ConfigError(str(self._refusal)[:2000])
+        return self._spec
 
     def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
         if self._deciding():

@@ -69,6 +69,10 @@ def list_domains() -> list[str]:
 def _factory(spec: str) -> Callable[[], object]:
     if spec in _BUILTIN:
         return _BUILTIN[spec]
+    if spec.startswith("gym:"):
+        from clearance.domains.gym_env import gym_domain
+
+        return lambda: gym_domain(spec)
     plugins = entry_point_domains()
     if spec in plugins:
         try:
@@ -88,7 +92,7 @@ def is_plugin(spec: str) -> bool:
 
 
 def get_domain(spec: str = "lunar-lander") -> Domain:
-    """A domain by name (built-in, registered or an entry point), or ``module:factory``.
+    """A domain by name (built-in, registered or an entry point), ``gym:ENV_ID``, or ``module:factory``.
 
     A plug-in domain (entry point, ``module:factory``) comes back as a
     :class:`~clearance.domains.probed.ProbedDomain`: loaded and described in a child, so none
@@ -97,7 +101,7 @@ def get_domain(spec: str = "lunar-lander") -> Domain:
     if not isinstance(spec, str) or not spec:
         raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
     if is_plugin(spec):
-        if spec not in entry_point_domains() and ":" not in spec:
+        if spec not in entry_point_domains() and ":" not in spec:  # (gym:ENV_ID has one)
             raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
         from clearance.domains.probed import ProbedDomain
 

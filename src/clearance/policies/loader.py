@@ -300,7 +300,9 @@ def check_recorded_code(domain_ref: str, recorded: dict[str, Any], named: Sequen
     from clearance.errors import LedgerError
 
     spec = recorded.get("spec", "")
-    code = [("domain", domain_ref)] if ":" in domain_ref else []
+    # gym:ENV_ID names a registered environment, not a module (gym:pkg:ID would import pkg).
+    names_module = ":" in (domain_ref[4:] if domain_ref.startswith("gym:") else domain_ref)
+    code = [("domain", domain_ref)] if names_module else []
     if isinstance(spec, str) and (recorded.get("kind") in ("module", "onnx") or runs_user_code(spec, trust_model_code)):
         code.append(("controller", spec))
     for what, name in code:

@@ -1,0 +1,261 @@
+"""``--domain gym:ENV_ID``: any registered Gymnasium environment, with no code.
+
+**Nominal is Gymnasium's own episode**: rollout i is ``env.reset(seed=<its recorded env seed>)``
+followed by the controller's actions, so a plain Gymnasium loop with the same policy and seed
+gives the same return (``env.step`` is the same binary), and anyone can re-run a row.
+
+**Episode quantities** a spec may name, for every environment: ``return``, ``length``,
+``terminated``, ``truncated`` (1 or 0); per observation component i (the observation
+flattened): ``obs.i.max_abs``, ``obs.i.min``, ``obs.i.max``, ``obs.i.final`` of the true
+observations; per numeric ``info`` key the first step reports (Safety-Gymnasium's ``cost``,
+highway-env's ``crashed``): ``info.KEY.sum``, ``info.KEY.max``, ``info.KEY.final``.
+
+**Operating conditions** (a conditions TOML, keys quoted where they hold a dot):
+
+- ``"attr.NAME"``: an attribute of ``env.unwrapped`` set after ``make`` and reset (CartPole's
+  ``length``, ``masspole``, ``force_mag``), restored to its default before the next rollout,
+  so a reused slot never accumulates changes; only numeric attributes the environment has;
+- ``"make.NAME"``: a keyword argument of ``gymnasium.make`` (LunarLander's ``gravity``,
+  ``enable_wind``), one environment built per distinct value and kept in the slot;
+- ``obs_noise`` (std of Gaussian noise added to what the controller sees, never to what is
+  judged), ``action_gain`` and ``action_bias`` (a ``Box`` action becomes gain·a + bias),
+  ``action_delay`` (the action taken k steps earlier is applied; the first k steps apply a zero
+  action — 0 for ``Discrete``).
+
+No default spec: what "safe" means is the user's to say (``--spec``); without one the domain
+refuses with an example. End reasons: ``rest`` when the environment terminated the episode,
+``timeout`` when its time limit truncated it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
+from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
+from clearance.errors import ConfigError, expected
+from clearance.safety import SafetySpec
+
+PREFIX = "gym:"
+GENERIC = {
+    "obs_noise": ParameterRange(0.0, 10.0, description="std of Gaussian noise on every observation component"),
+    "action_gain": ParameterRange(0.0, 10.0, description="a Box action becomes gain·a + bias"),
+    "action_bias": ParameterRange(-10.0, 10.0, description="added to every Box action component"),
+    "action_delay": ParameterRange(0.0, 50.0, description="steps between an action and its effect (an integer)"),
+}
+NOMINAL = {"obs_noise": Fixed(0.0), "action_gain": Fixed(1.0), "action_bias": Fixed(0.0), "action_delay": Fixed(0.0)}
+
+
+def _make(env_id: str, render_mode: str | None = None, **kwargs: Any) -> Any:
+    import gymnasium as gym
+
+    if render_mode is not None:  # not every environment takes the keyword
+        kwargs = {**kwargs, "render_mode": render_mode}
+    try:
+        return gym.make(env_id, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - an unknown id, a missing extra, a bad keyword
+        raise ConfigError(expected(f"a Gymnasium environment gym.make({env_id!r}{', …' if kwargs else ''}) builds",
+                                   f"{exc.__class__.__name__}: {str(exc)[:200]}")) from None
+
+
+def _numeric_attributes(env: Any) -> dict[str, float]:
+    """env.unwrapped's public numeric attributes (ints, floats, bools): what a condition may set."""
+    out = {}
+    for name, value in vars(env.unwrapped).items():
+        if not name.startswith("_") and isinstance(value, (int, float, np.number)) and not isinstance(value, np.ndarray):
+            out[name] = float(value)
+    return out
+
+
+class GymSimulator:
+    """One slot: an environment per distinct ``make.*`` value, ζ applied at each start."""
+
+    def __init__(self, domain: GymDomain, render_mode: str | None = None) -> None:
+        self.domain, self.render_mode = domain, render_mode
+        self._envs: dict[tuple, tuple[Any, dict[str, Any]]] = {}
+
+    def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
+        kwargs = {k[5:]: v for k, v in sorted(conditions.items()) if k.startswith("make.")}
+        key = tuple(sorted(kwargs.items()))
+        if key not in self._envs:
+            env = _make(self.domain.env_id, self.render_mode, **kwargs)
+            self._envs[key] = (env, dict(vars(env.unwrapped)))
+        self.env, defaults = self._envs[key]
+        for name in self.domain.attributes:  # restore, then apply: a reused slot accumulates nothing
+            setattr(self.env.unwrapped, name, defaults[name])
+        for k, v in conditions.items():
+            if k.startswith("attr."):
+                setattr(self.env.unwrapped, k[5:], type(defaults[k[5:]])(v))
+        self._noise = float(conditions.get("obs_noise", 0.0))
+        self._gain, self._bias = float(conditions.get("action_gain", 1.0)), float(conditions.get("action_bias", 0.0))
+        self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
+        self._rng = noise_rng
+        obs, info = self.env.reset(seed=int(env_seed))
+        self.steps, self.reward = 0, 0.0
+        self.end_reason: str | None = None
+        self.terminated = self.truncated = False
+        true = self._flat(obs)
+        self._stats = [np.abs(true), true.copy(), true.copy()]  # max |·|, min, max
+        self._final = true
+        self._info: dict[str, list[Any]] = {k: [0.0, -math.inf, None] for k in self.domain.info_keys}  # sum, max, final
+        return self._observe(true)
+
+    def _flat(self, obs: Any) -> np.ndarray:
+        return np.asarray(obs, dtype=np.float64).ravel()
+
+    def _observe(self, true: np.ndarray) -> np.ndarray:
+        seen = true.astype(np.float32)
+        if self._noise > 0:
+            seen = seen + self._rng.normal(0.0, self._noise, size=seen.shape).astype(np.float32)
+        return seen
+
+    def _apply(self, action: np.ndarray) -> Any:
+        space = self.domain.action_space
+        if space.kind == "discrete":
+            return int(action[0])
+        box = self.env.action_space
+        return (np.asarray(action, dtype=np.float64) * self._gain + self._bias).reshape(box.shape).astype(box.dtype)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        applied = self._apply(action)
+        if self._pending:
+            self._pending.append(applied)
+            applied = self._pending.pop(0)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        self.steps += 1
+        self.reward += float(reward)
+        true = self._flat(obs)
+        np.maximum(self._stats[0], np.abs(true), out=self._stats[0])
+        np.minimum(self._stats[1], true, out=self._stats[1])
+        np.maximum(self._stats[2], true, out=self._stats[2])
+        self._final = true
+        for k, acc in self._info.items():
+            v = info.get(k) if isinstance(info, dict) else None
+            if isinstance(v, (bool, int, float, np.number)):
+                acc[0] += float(v)
+                acc[1] = max(acc[1], float(v))
+                acc[2] = float(v)
+        self.terminated, self.truncated = bool(terminated), bool(truncated)
+        if terminated or truncated:
+            self.end_reason = "rest" if terminated else "timeout"
+        return self._observe(true), self.end_reason is not None
+
+    def outcome(self) -> EpisodeOutcome:
+        record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
+                                           "terminated": float(self.terminated), "truncated": float(self.truncated)}
+        for i in range(len(self._final)):
+            record.update({f"obs.{i}.max_abs": float(self._stats[0][i]), f"obs.{i}.min": float(self._stats[1][i]),
+                           f"obs.{i}.max": float(self._stats[2][i]), f"obs.{i}.final": float(self._final[i])})
+        for k, (total, peak, final) in self._info.items():
+            record.update({f"info.{k}.sum": total, f"info.{k}.max": peak if final is not None else None,
+                           f"info.{k}.final": final})
+        return EpisodeOutcome(record=record, reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
+
+    def render(self) -> Any:
+        return self.env.render()
+
+    def close(self) -> None:
+        for env, _ in self._envs.values():
+            env.close()
+
+
+class RandomAction:
+    """A uniformly random action of the space each step, from the rollout's own generator."""
+
+    name = "random"
+
+    def __init__(self, space: ActionSpace, low: np.ndarray, high: np.ndarray) -> None:
+        self.space, self.low, self.high = space, low, high
+        self.action_dim = space.width
+
+    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
+        if generators is None:
+            raise ValueError("the random controller needs one generator per observation row")
+        if self.space.kind == "discrete":
+            return np.array([[float(g.integers(0, self.space.n))] for g in generators]).reshape(-1, 1)
+        return np.array([g.uniform(self.low, self.high) for g in generators]).reshape(-1, self.space.width)
+
+
+class GymDomain:
+    """A registered Gymnasium environment as a domain (see the module docstring)."""
+
+    def __init__(self, env_id: str) -> None:
+        self.env_id = env_id
+        self.name = PREFIX + env_id
+        env = _make(env_id)
+        try:
+            obs_space, act_space = env.observation_space, env.action_space
+            kind = type(act_space).__name__
+            if type(obs_space).__name__ != "Box":
+                raise ConfigError(expected("a Box observation space (Dict and Discrete observations are not read yet)",
+                                           f"{type(obs_space).__name__} in {env_id}"))
+            self.observation_dim = int(np.prod(obs_space.shape))
+            if kind == "Discrete":
+                self.action_space = ActionSpace("discrete", n=int(act_space.n))
+                self._low = self._high = np.zeros(1)
+            elif kind == "Box":
+                self.action_space = ActionSpace("box", dim=int(np.prod(act_space.shape)))
+                self._low = np.broadcast_to(act_space.low, act_space.shape).ravel().astype(np.float64)
+                self._high = np.broadcast_to(act_space.high, act_space.shape).ravel().astype(np.float64)
+            else:
+                raise ConfigError(expected("a Box or Discrete action space", f"{kind} in {env_id}"))
+            self.action_dim = self.action_space.width
+            self._defaults = _numeric_attributes(env)
+            self.attributes = tuple(sorted(self._defaults))
+            env.reset(seed=0)
+            _, _, _, _, info = env.step(env.action_space.sample())
+            self.info_keys = tuple(sorted(k for k, v in (info or {}).items()
+                                          if isinstance(k, str) and isinstance(v, (bool, int, float, np.number))))
+        finally:
+            env.close()
+        obs = [f"obs.{i}.{s}" for i in range(self.observation_dim) for s in ("max_abs", "min", "max", "final")]
+        info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
+        self.outcome_quantities = ("return", "length", "terminated", "truncated", *obs, *info_q)
+
+    def zero_action(self) -> Any:
+        return 0 if self.action_space.kind == "discrete" else np.zeros(self.action_space.dim, dtype=np.float32)
+
+    def presets(self) -> Mapping[str, ConditionDistribution]:
+        return {"nominal": ConditionDistribution("nominal", dict(NOMINAL))}
+
+    def parameter_ranges(self) -> Mapping[str, ParameterRange]:
+        attrs = {f"attr.{k}": ParameterRange(description=f"env.unwrapped.{k} (default {v:g})")
+                 for k, v in self._defaults.items()}
+        return {**GENERIC, **attrs}
+
+    def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
+        made: dict[str, Any] = {k: m for k, m in dist.marginals.items() if k.startswith("make.")}
+        for k, m in made.items():
+            if not isinstance(m, Fixed):
+                raise ConfigError(expected(f"{k} as a fixed value (a make keyword builds one environment per value)",
+                                           m.describe()))
+        if made:
+            _make(self.env_id, **{k[5:]: m.value for k, m in made.items()}).close()  # refused here, not mid-campaign
+        if self.action_space.kind == "discrete":
+            for k in ("action_gain", "action_bias"):
+                if k in dist.marginals and dist.marginals[k] != NOMINAL[k]:
+                    raise ConfigError(expected(f"no {k} for {self.name}'s Discrete({self.action_space.n}) actions",
+                                               dist.marginals[k].describe()))
+        rest = ConditionDistribution(dist.name, {k: m for k, m in dist.marginals.items() if k not in made}, dist.base)
+        resolved = resolve_with_base(rest, self.presets(), self.parameter_ranges())
+        return ConditionDistribution(resolved.name, {**resolved.marginals, **made})
+
+    def default_spec(self) -> SafetySpec:
+        raise ConfigError(expected(
+            f"--spec FILE for {self.name} (clearance knows nothing of what is safe in it), e.g. "
+            '[[constraint]] name = "upright" quantity = "obs.2.max_abs" abs_max = 0.2 — '
+            f"`clearance domains --domain {self.name}` lists the quantities", "no --spec"))
+
+    def make_simulator(self, render_mode: str | None = None) -> GymSimulator:
+        return GymSimulator(self, render_mode)
+
+    def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
+        return {"random": lambda: RandomAction(self.action_space, self._low, self._high)}
+
+
+def gym_domain(spec: str) -> GymDomain:
+    return GymDomain(spec[len(PREFIX):])

@@ -1,0 +1,122 @@
+"""``--domain gym:ENV_ID`` (issue 22, part 2): any registered Gymnasium environment with no code —
+its own episode under nominal, the quantities a spec may name, conditions on unwrapped
+attributes and generic perturbations, restored between rollouts."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from clearance.conditions import ConditionDistribution, Fixed, Uniform
+from clearance.domains.gym_env import GymDomain
+from clearance.errors import ConfigError
+from clearance.evidence import Ledger
+from clearance.rollout.engine import RolloutTask, run_inline, simulate
+from clearance.safety import Constraint, SafetySpec
+from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.policies.discrete_controllers import cart_push
+
+POLE = SafetySpec("upright", (Constraint("pole", "obs.2.max_abs", "abs_max", 0.2),))
+
+
+class _Fn:
+    def __init__(self, fn):
+        self.fn = fn
+
+    def act(self, observations, generators=None):
+        return np.asarray(self.fn(observations), dtype=np.float64).reshape(len(observations), -1)
+
+
+def test_nominal_is_gymnasiums_own_episode_row_for_row(tmp_path):
+    spec = tmp_path / "pole.toml"
+    spec.write_text('[[constraint]]\nname = "pole"\nquantity = "obs.2.max_abs"\nabs_max = 0.2\n')
+    ledger = tmp_path / "l.sqlite"
+    proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "tests.policies.discrete_controllers:cart_push",
+                   "--spec", str(spec), "--fixed", "--max-rollouts", "8", "--ledger", str(ledger), "--json", "--quiet",
+                   timeout=180)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert json.loads(proc.stdout)["domain"] == "gym:CartPole-v1"
+    with Ledger(ledger, create=False, readonly=True) as led:
+        rows = list(led.rollouts(led.campaign().id))
+    for row in rows:  # a plain Gymnasium loop, the recorded seed, the same policy
+        env = gym.make("CartPole-v1")
+        obs, _ = env.reset(seed=row.seed)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(int(cart_push(obs[None, :].astype(np.float32))[0]))
+            total, steps, done = total + float(r), steps + 1, term or trunc
+        assert (row.reward, row.length) == (total, steps)
+        assert row.record["return"] == total and row.record["terminated"] + row.record["truncated"] == 1.0
+
+
+def test_without_a_spec_it_refuses_with_an_example():
+    proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "random", "--max-rollouts", "5",
+                   timeout=120)
+    assert_one_line_error(proc, 2, "--spec FILE for gym:CartPole-v1", "obs.2.max_abs", "clearance domains")
+
+
+def test_attributes_change_the_outcome_and_are_restored_between_rollouts():
+    d = GymDomain("CartPole-v1")
+    controller = _Fn(cart_push)
+    nominal = d.resolve_conditions(d.presets()["nominal"])
+    heavy = d.resolve_conditions(ConditionDistribution("heavy", {"attr.length": Fixed(1.8), "attr.masspole": Fixed(0.9)}))
+    sim = d.make_simulator()
+    base = run_inline(RolloutTask(d, controller, nominal, POLE, master_seed=2, batch_size=1), range(3))
+    changed = list(simulate(RolloutTask(d, controller, heavy, POLE, master_seed=2, batch_size=1), range(3),
+                            simulators=[sim]))
+    again = list(simulate(RolloutTask(d, controller, nominal, POLE, master_seed=2, batch_size=1), range(3),
+                          simulators=[sim]))
+    assert [r.record for r in changed] != [r.record for r in base]
+    assert [(r.reward, r.record) for r in again] == [(r.reward, r.record) for r in base]  # the reused slot forgot
+
+
+def test_generic_perturbations_and_a_continuous_env():
+    from tests.policies.discrete_controllers import pendulum_pd
+
+    d = GymDomain("Pendulum-v1")
+    assert d.action_space.kind == "box" and d.observation_dim == 3
+    spec = SafetySpec("still", (Constraint("still", "obs.2.final", "abs_max", 1.0),))
+    rows = {}
+    for name, extra in (("nominal", {}), ("shaken", {"obs_noise": Fixed(0.2), "action_gain": Uniform(0.5, 0.9),
+                                                     "action_delay": Fixed(2.0)})):
+        g = d.resolve_conditions(ConditionDistribution(name, extra))
+        rows[name] = run_inline(RolloutTask(d, _Fn(pendulum_pd), g, spec, master_seed=4, batch_size=2), range(2))
+    assert [r.reward for r in rows["nominal"]] != [r.reward for r in rows["shaken"]]
+    assert all(r.length == 200 and r.end_reason == "timeout" for r in rows["nominal"])
+
+
+def test_conditions_that_do_not_apply_are_refused():
+    d = GymDomain("CartPole-v1")
+    for marginals, fragment in (({"attr.nonexistent": Fixed(1.0)}, "condition parameters among"),
+                                ({"make.render_fps": Uniform(1, 2)}, "as a fixed value"),
+                                ({"action_gain": Fixed(2.0)}, r"Discrete\(2\) actions"),
+                                ({"make.no_such_kwarg": Fixed(1)}, "gym.make")):
+        with pytest.raises(ConfigError, match=fragment):
+            d.resolve_conditions(ConditionDistribution("bad", marginals))
+
+
+class _CostEnv(gym.Env):
+    """A registered environment reporting a numeric info['cost'] (Safety-Gymnasium's convention)."""
+
+    observation_space = gym.spaces.Box(-10, 10, (2,), dtype=np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, np.float32), {"cost": 0.0}
+
+    def step(self, action):
+        self.t += 1
+        return np.full(2, self.t, np.float32), 1.0, self.t >= 5, False, {"cost": float(action)}
+
+
+def test_info_keys_are_quantities():
+    gym.register("ClearanceTest/Cost-v0", entry_point=_CostEnv)
+    d = GymDomain("ClearanceTest/Cost-v0")
+    assert {"info.cost.sum", "info.cost.max", "info.cost.final"} <= set(d.outcome_quantities)
+    spec = SafetySpec("cheap", (Constraint("cost", "info.cost.sum", "max", 2.5),))
+    g = d.resolve_conditions(d.presets()["nominal"])
+    (row,) = run_inline(RolloutTask(d, _Fn(lambda o: np.ones(len(o))), g, spec, master_seed=0, batch_size=1), [0])
+    assert row.record["info.cost.sum"] == 5.0 and not row.safe and row.end_reason == "rest"
