@@ -120,3 +120,31 @@ def test_info_keys_are_quantities():
     g = d.resolve_conditions(d.presets()["nominal"])
     (row,) = run_inline(RolloutTask(d, _Fn(lambda o: np.ones(len(o))), g, spec, master_seed=0, batch_size=1), [0])
     assert row.record["info.cost.sum"] == 5.0 and not row.safe and row.end_reason == "rest"
+
+
+class _Steady:
+    """A fixed torque pattern: MuJoCo's physics alone decides the rollout."""
+
+    def act(self, observations, generators=None):
+        return np.tile([0.3, -0.2, 0.1], (len(observations), 1))
+
+
+def test_mujoco_randomization_changes_outcomes_and_is_restored():
+    """Scaled masses and gravity change a Hopper rollout; the same slot, reused for nominal
+    after the heavy one, reproduces the nominal rollout bitwise (the model was restored)."""
+    pytest.importorskip("mujoco")
+    d = GymDomain("Hopper-v5")
+    assert {"mujoco.body_mass", "mujoco.geom_friction", "mujoco.actuator_gear", "mujoco.dof_damping",
+            "mujoco.gravity"} <= set(d.parameter_ranges())
+    spec = SafetySpec("never falls", (Constraint("healthy", "terminated", "max", 0.0),))
+    nominal = d.resolve_conditions(d.presets()["nominal"])
+    heavy = d.resolve_conditions(ConditionDistribution("heavy", {"mujoco.body_mass": Fixed(2.0),
+                                                                 "mujoco.gravity": Fixed(1.3)}))
+    fresh = run_inline(RolloutTask(d, _Steady(), nominal, spec, master_seed=1, batch_size=1), range(2))
+    sim = d.make_simulator()
+    changed = list(simulate(RolloutTask(d, _Steady(), heavy, spec, master_seed=1, batch_size=1), range(2),
+                            simulators=[sim]))
+    reused = list(simulate(RolloutTask(d, _Steady(), nominal, spec, master_seed=1, batch_size=1), range(2),
+                           simulators=[sim]))
+    assert [r.reward for r in changed] != [r.reward for r in fresh]
+    assert [(r.reward, r.length, r.record) for r in reused] == [(r.reward, r.length, r.record) for r in fresh]

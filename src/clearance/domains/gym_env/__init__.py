@@ -17,6 +17,10 @@ highway-env's ``crashed``): ``info.KEY.sum``, ``info.KEY.max``, ``info.KEY.final
   so a reused slot never accumulates changes; only numeric attributes the environment has;
 - ``"make.NAME"``: a keyword argument of ``gymnasium.make`` (LunarLander's ``gravity``,
   ``enable_wind``), one environment built per distinct value and kept in the slot;
+- MuJoCo environments (``pip install 'clearance[mujoco]'``): ``mujoco.body_mass``,
+  ``mujoco.geom_friction``, ``mujoco.actuator_gear``, ``mujoco.dof_damping``, ``mujoco.gravity``
+  scale those ``MjModel`` arrays (a body's inertia with its mass) at each rollout's start, from
+  the values the model was built with, so a reused slot never accumulates them;
 - ``obs_noise`` (std of Gaussian noise added to what the controller sees, never to what is
   judged), ``action_gain`` and ``action_bias`` (a ``Box`` action becomes gain·a + bias),
   ``action_delay`` (the action taken k steps earlier is applied; the first k steps apply a zero
@@ -48,6 +52,16 @@ GENERIC = {
     "action_delay": ParameterRange(0.0, 50.0, description="steps between an action and its effect (an integer)"),
 }
 NOMINAL = {"obs_noise": Fixed(0.0), "action_gain": Fixed(1.0), "action_bias": Fixed(0.0), "action_delay": Fixed(0.0)}
+#: MuJoCo domain randomization: a scale of each of these MjModel arrays (body masses with their
+#: inertias, geom friction, actuator gear, joint damping, the gravity vector), applied at each
+#: rollout's start to the values the model was built with.
+MUJOCO = {
+    "mujoco.body_mass": (("body_mass", "body_inertia"), "scale of every body's mass (and inertia)"),
+    "mujoco.geom_friction": (("geom_friction",), "scale of every geom's friction coefficients"),
+    "mujoco.actuator_gear": (("actuator_gear",), "scale of every actuator's gear (its strength)"),
+    "mujoco.dof_damping": (("dof_damping",), "scale of every joint's damping"),
+    "mujoco.gravity": (("opt.gravity",), "scale of the gravity vector"),
+}
 
 
 def _make(env_id: str, render_mode: str | None = None, **kwargs: Any) -> Any:
@@ -71,6 +85,33 @@ def _numeric_attributes(env: Any) -> dict[str, float]:
     return out
 
 
+def _model_array(model: Any, path: str) -> Any:
+    obj = model
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _model_arrays(env: Any) -> dict[str, np.ndarray]:
+    """Copies of the MuJoCo model arrays a condition may scale, as built (empty for other envs)."""
+    model = getattr(env.unwrapped, "model", None)
+    if model is None or not hasattr(model, "body_mass"):
+        return {}
+    return {path: np.array(_model_array(model, path)) for paths, _ in MUJOCO.values() for path in paths}
+
+
+def _scale_model(env: Any, defaults: dict[str, np.ndarray], conditions: Mapping[str, Any]) -> None:
+    """Every array back to its built value (in place: MuJoCo reads the model's own memory), then
+    scaled by this rollout's conditions."""
+    if not defaults:
+        return
+    model = env.unwrapped.model
+    for name, (paths, _) in MUJOCO.items():
+        scale = float(conditions.get(name, 1.0))
+        for path in paths:
+            _model_array(model, path)[...] = defaults[path] * scale
+
+
 class GymSimulator:
     """One slot: an environment per distinct ``make.*`` value, ζ applied at each start."""
 
@@ -84,9 +125,11 @@ class GymSimulator:
         if key not in self._envs:
             env = _make(self.domain.env_id, self.render_mode, **kwargs)
             self._envs[key] = (env, dict(vars(env.unwrapped)))
+            self._model_defaults = _model_arrays(env)
         self.env, defaults = self._envs[key]
         for name in self.domain.attributes:  # restore, then apply: a reused slot accumulates nothing
             setattr(self.env.unwrapped, name, defaults[name])
+        _scale_model(self.env, self._model_defaults, conditions)
         for k, v in conditions.items():
             if k.startswith("attr."):
                 setattr(self.env.unwrapped, k[5:], type(defaults[k[5:]])(v))
@@ -205,6 +248,7 @@ class GymDomain:
                 raise ConfigError(expected("a Box or Discrete action space", f"{kind} in {env_id}"))
             self.action_dim = self.action_space.width
             self._defaults = _numeric_attributes(env)
+            self.mujoco = bool(_model_arrays(env))
             self.attributes = tuple(sorted(self._defaults))
             env.reset(seed=0)
             _, _, _, _, info = env.step(env.action_space.sample())
@@ -225,7 +269,9 @@ class GymDomain:
     def parameter_ranges(self) -> Mapping[str, ParameterRange]:
         attrs = {f"attr.{k}": ParameterRange(description=f"env.unwrapped.{k} (default {v:g})")
                  for k, v in self._defaults.items()}
-        return {**GENERIC, **attrs}
+        mujoco = {k: ParameterRange(0.0, 100.0, open_low=True, description=d) for k, (_, d) in MUJOCO.items()
+                  } if self.mujoco else {}
+        return {**GENERIC, **attrs, **mujoco}
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         made: dict[str, Any] = {k: m for k, m in dist.marginals.items() if k.startswith("make.")}
