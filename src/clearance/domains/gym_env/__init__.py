@@ -141,17 +141,14 @@ class GymSimulator:
         self.steps, self.reward = 0, 0.0
         self.end_reason: str | None = None
         self.terminated = self.truncated = False
-        true = self._flat(obs)
-        self._stats = [np.abs(true), true.copy(), true.copy()]  # max |·|, min, max
-        self._final = true
+        # The true observations, kept as they come; their statistics are taken once, at the end
+        # (a step then costs a list append: CartPole's step itself is ~10 µs).
+        self._seen: list[Any] = [obs]
         self._info: dict[str, list[Any]] = {k: [0.0, -math.inf, None] for k in self.domain.info_keys}  # sum, max, final
-        return self._observe(true)
+        return self._observe(obs)
 
-    def _flat(self, obs: Any) -> np.ndarray:
-        return np.asarray(obs, dtype=np.float64).ravel()
-
-    def _observe(self, true: np.ndarray) -> np.ndarray:
-        seen = true.astype(np.float32)
+    def _observe(self, obs: Any) -> np.ndarray:
+        seen = np.asarray(obs, dtype=np.float32).reshape(-1)
         if self._noise > 0:
             seen = seen + self._rng.normal(0.0, self._noise, size=seen.shape).astype(np.float32)
         return seen
@@ -171,11 +168,7 @@ class GymSimulator:
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self.steps += 1
         self.reward += float(reward)
-        true = self._flat(obs)
-        np.maximum(self._stats[0], np.abs(true), out=self._stats[0])
-        np.minimum(self._stats[1], true, out=self._stats[1])
-        np.maximum(self._stats[2], true, out=self._stats[2])
-        self._final = true
+        self._seen.append(obs)
         for k, acc in self._info.items():
             v = info.get(k) if isinstance(info, dict) else None
             if isinstance(v, (bool, int, float, np.number)):
@@ -185,14 +178,16 @@ class GymSimulator:
         self.terminated, self.truncated = bool(terminated), bool(truncated)
         if terminated or truncated:
             self.end_reason = "rest" if terminated else "timeout"
-        return self._observe(true), self.end_reason is not None
+        return self._observe(obs), self.end_reason is not None
 
     def outcome(self) -> EpisodeOutcome:
         record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
                                            "terminated": float(self.terminated), "truncated": float(self.truncated)}
-        for i in range(len(self._final)):
-            record.update({f"obs.{i}.max_abs": float(self._stats[0][i]), f"obs.{i}.min": float(self._stats[1][i]),
-                           f"obs.{i}.max": float(self._stats[2][i]), f"obs.{i}.final": float(self._final[i])})
+        true = np.asarray(self._seen, dtype=np.float64).reshape(len(self._seen), -1)
+        peak, low, high, final = np.abs(true).max(axis=0), true.min(axis=0), true.max(axis=0), true[-1]
+        for i in range(true.shape[1]):
+            record.update({f"obs.{i}.max_abs": float(peak[i]), f"obs.{i}.min": float(low[i]),
+                           f"obs.{i}.max": float(high[i]), f"obs.{i}.final": float(final[i])})
         for k, (total, peak, final) in self._info.items():
             record.update({f"info.{k}.sum": total, f"info.{k}.max": peak if final is not None else None,
                            f"info.{k}.final": final})
