@@ -123,3 +123,28 @@ def test_rl_zoos_algo_env_folder_names_the_run_and_its_environment(tmp_path):
     assert missing.returncode == 2 and "--exp-id among [1, 2]" in missing.stderr
     half = run_cli("validate", "--algo", "dqn", "-f", str(logs))
     assert half.returncode == 2 and "--algo and --env together" in half.stderr
+
+
+def test_a_run_of_another_environment_validates_on_its_gym_domain(tmp_path):
+    """RL Zoo's older id (Pendulum-v0) maps to the newest Gymnasium version with the same spaces,
+    said in one line; a run whose spaces no version has is refused with one."""
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make("Pendulum-v1"), seed=0, device="cpu").save(tmp_path / "pendulum.zip")
+    logs = tmp_path / "logs"
+    _zoo_run(logs, "ppo", "Pendulum-v0", 1, "ppo-tanh.zip")  # a lander policy: no Pendulum fits it
+    good = _zoo_run(tmp_path / "logs2", "ppo", "Pendulum-v0", 1, "ppo-tanh.zip")
+    import shutil
+
+    shutil.copy(tmp_path / "pendulum.zip", good / "Pendulum-v0.zip")
+    spec = Path(__file__).resolve().parents[2] / "examples" / "specs" / "pendulum.toml"
+    proc = run_cli("validate", "--controller", str(good), "--spec", str(spec), "--max-rollouts", "4", "--min-rollouts",
+                   "4", "--workers", "1", "--json", timeout=180)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert json.loads(proc.stdout)["domain"] == "gym:Pendulum-v1"
+    assert "Pendulum-v0 (the run's environment) is validated as Pendulum-v1" in proc.stderr
+    bad = run_cli("validate", "--algo", "ppo", "--env", "Pendulum-v0", "-f", str(logs), "--spec", str(spec),
+                  "--max-rollouts", "4", timeout=180)
+    assert bad.returncode == 2 and "that builds with the run's spaces" in bad.stderr, bad.stderr

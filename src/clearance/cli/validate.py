@@ -61,9 +61,9 @@ def _load_campaign_inputs(args: argparse.Namespace
 
 
 def _domain_of_run(args: argparse.Namespace) -> str | None:
-    """Without --domain, an RL Zoo run folder validates on its environment's domain (args.yml);
-    an older id of the same environment (RL Zoo's LunarLander-v2) is said in one line — the
-    observation and action sizes are then checked as for any controller."""
+    """Without --domain, an RL Zoo run folder validates on its environment's domain (args.yml):
+    the built-in one (the lander, cart-pole), else ``gym:ID`` — or the newest version of it
+    whose spaces agree (RL Zoo's Hopper-v3 → Hopper-v5). An older id is said in one line."""
     from clearance.cli.zoo_run import domain_of_env
     from clearance.domains import get_domain
     from clearance.policies import checkpoint
@@ -76,6 +76,13 @@ def _domain_of_run(args: argparse.Namespace) -> str | None:
     except InvalidInputError:
         return None  # the load that follows says what is wrong with the folder
     name = domain_of_env(env_id)
+    if name is None and env_id:
+        from clearance.cli.zoo_run import gym_domain_of_run
+
+        gym_name, note = gym_domain_of_run(env_id, checkpoint.from_run_folder(path).zip)
+        if note and not args.quiet:
+            print(f"clearance: {note}", file=sys.stderr)
+        return gym_name
     current = getattr(get_domain(name), "env_id", None) if name else None
     if name and current and env_id and env_id.rpartition("-")[0] + "-" != current.rpartition("-")[0] + "-":
         current = None  # LunarLanderContinuous-v2 is LunarLander-v3's continuous variant: no line
