@@ -15,7 +15,7 @@ from clearance.policies.loader import load_controller
 from tests.cli.helpers import run_cli
 
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
-DISCRETE = ["ppo-discrete-tanh", "a2c-discrete-relu", "dqn-relu", "dqn-tanh"]
+DISCRETE = ["ppo-discrete-tanh", "a2c-discrete-relu", "dqn-relu", "dqn-tanh", "qrdqn-relu"]
 
 
 @pytest.mark.parametrize("family", DISCRETE)

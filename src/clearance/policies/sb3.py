@@ -213,6 +213,25 @@ def _refuse_extractor(z: SB3Zip) -> None:
                                            f"a custom feature extractor with weights ({extractor[0]}) in {z.path.name}"))
 
 
+def _quantile_mean(last: tuple[np.ndarray, np.ndarray], n_actions: int, z: SB3Zip) -> tuple[np.ndarray, np.ndarray]:
+    """QR-DQN's last layer gives n_quantiles × n_actions outputs (``view(-1, n_quantiles, n)``:
+    output q·n + a); its Q-value of action a is the mean over q. The mean is folded into one
+    layer of n rows — each weight the correctly rounded sum (``math.fsum``, the same on every
+    machine) over the quantiles, divided by their number — so the forward pass is an MLP's."""
+    import math
+
+    w, b = last
+    n_quantiles = z.policy_kwargs.get("n_quantiles", z.data.get("n_quantiles"))
+    if isinstance(n_quantiles, bool) or not isinstance(n_quantiles, int) or n_quantiles * n_actions != w.shape[0]:
+        raise ControllerLoadError(expected(f"a QR-DQN head of n_quantiles × {n_actions} outputs",
+                                           f"{w.shape[0]} outputs, n_quantiles {n_quantiles!r} in {z.path.name}"))
+    wq = w.reshape(n_quantiles, n_actions, w.shape[1])
+    bq = b.reshape(n_quantiles, n_actions)
+    mean_w = np.array([[math.fsum(wq[:, a, h]) / n_quantiles for h in range(w.shape[1])] for a in range(n_actions)])
+    mean_b = np.array([math.fsum(bq[:, a]) / n_quantiles for a in range(n_actions)])
+    return mean_w, mean_b
+
+
 def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, high: np.ndarray) -> Any:
     """A Discrete(n) policy: its deterministic action is the argmax of the logits (PPO, A2C,
     TRPO: a Categorical head) or of the Q-values (DQN), as ``predict(deterministic=True)``."""
@@ -226,11 +245,13 @@ def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, hi
         act = _activation(z, "relu")
         *hidden, head = _sequential_layers(st, "q_net.q_net")
         source["algorithm"] = "dqn"
-    elif any(k.startswith("quantile_net.") for k in st):
-        raise ControllerLoadError(expected("a PPO, A2C, TRPO or DQN discrete policy", f"QR-DQN in {z.path.name} "
-                                           "(its quantile mean is not read yet: --trust-model-code runs sb3-contrib)"))
+    elif "quantile_net.quantile_net.0.weight" in st:  # QR-DQN (sb3-contrib): argmax of the quantiles' mean
+        act = _activation(z, "relu")
+        *hidden, last = _sequential_layers(st, "quantile_net.quantile_net")
+        head = _quantile_mean(last, int(high[0]) + 1, z)
+        source["algorithm"] = "qrdqn"
     else:
-        raise ControllerLoadError(expected("a PPO, A2C, TRPO or DQN discrete policy",
+        raise ControllerLoadError(expected("a PPO, A2C, TRPO, DQN or QR-DQN discrete policy",
                                            f"{z.policy_class or 'an unknown policy'} with weights {sorted(st)[:3]}"))
     layers = [(w, b, act) for w, b in hidden] + [(head[0], head[1], "identity")]
     return MLPPolicy(layers, "argmax", low, high, name=label, source=source)
