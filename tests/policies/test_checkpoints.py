@@ -30,7 +30,7 @@ ENV = "LunarLanderContinuous-v3"
 #: The continuous families (the discrete ones, argmax per row, are tests/policies/test_discrete.py's).
 FAMILIES = sorted(p.name[: -len(".expected.npz")] for p in FIX.glob("*.expected.npz")
                   if p.name not in ("recurrent-ppo.expected.npz", "lander.onnx.expected.npz")
-                  and "discrete" not in p.name and not p.name.startswith("dqn"))
+                  and "discrete" not in p.name and "dqn" not in p.name)
 
 
 @pytest.fixture(scope="module")
