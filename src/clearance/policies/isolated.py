@@ -1,4 +1,4 @@
-"""User code runs only in worker processes (DESIGN, Trust).
+"""User code runs only in a controller process beside each worker (DESIGN, Processes and Trust).
 
 A ``module:callable`` controller, an SB3 zip loaded with ``--trust-model-code`` or an ONNX
 model executes code the gate cannot vouch for: at import, at load, at every ``act``. The

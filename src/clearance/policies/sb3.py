@@ -15,11 +15,13 @@ Read (SB3 1.x and 2.x layouts, gym and gymnasium space names), each checked agai
 - SAC, TQC (squashed Gaussian; gSDE's ``Hardtanh(clip_mean)``): tanh of the mean, rescaled;
 - TD3, DDPG (deterministic tanh actor), ARS (linear or MLP, ``squash_output``);
 - RecurrentPPO (``MlpLstmPolicy``): an LSTM whose state follows the rollout;
+- ``Discrete(n)`` actions: PPO, A2C, TRPO (a Categorical head), DQN and QR-DQN — the argmax
+  of the logits, the Q-values or the quantiles' mean;
 - activations ReLU, Tanh, ELU, LeakyReLU, SiLU, GELU from ``policy_kwargs``.
 
-Refused with a message naming what is not supported (never guessed): discrete or other
-non-Box actions, image or dict observations, custom feature extractors, unknown
-activations, weights that match no family above.
+Refused with a message naming what is not supported (never guessed): MultiDiscrete,
+MultiBinary or Dict actions, image or dict observations, custom feature extractors,
+unknown activations, weights that match no family above.
 """
 
 from __future__ import annotations
