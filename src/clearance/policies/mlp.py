@@ -138,7 +138,7 @@ class MLPPolicy:
         self._tanh = activation("tanh", forward)
         # A layer after a ReLU gets non-negative inputs (its row scale needs no abs).
         self._nonnegative = [False] + [a == "relu" for _, _, a in self._raw[:-1]]
-        self._half_range = 0.5 * (self.action_high - self.action_low)
+        self._range = self.action_high - self.action_low
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         x = np.asarray(observations, dtype=np.float64)
@@ -152,9 +152,11 @@ class MLPPolicy:
             return np.argmax(x, axis=1).astype(np.float64)[:, None]
         if self.forward == arithmetic.LEGACY:  # as it was computed, to the bit
             return self.action_low + 0.5 * (np.tanh(x) + 1.0) * (self.action_high - self.action_low)
-        x = self._tanh(x)
+        # low + (tanh x + 1)·(high − low)/2 = low + (high − low)·σ(2x): one exp, fewer small calls.
+        x *= -2.0
+        x = arithmetic.exp(x)
         x += 1.0
-        x *= self._half_range
+        np.divide(self._range, x, out=x)
         x += self.action_low
         return x
 
