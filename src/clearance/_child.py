@@ -42,6 +42,17 @@ def die_with_parent() -> None:
         pass
 
 
+def harden() -> None:
+    """Make this process non-dumpable: a same-user process can then neither ptrace it nor
+    read or write its memory through /proc (Linux; elsewhere a no-op)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(4, 0)  # PR_SET_DUMPABLE, 0
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+
+
 def close_inherited(keep: set[int]) -> None:
     """Close every inherited descriptor but ``keep`` (and 0–2): whatever pipes, queues or
     files the parent holds (a ledger, a result queue) are out of the child's reach."""
@@ -77,7 +88,7 @@ def run_in_child(fn: Callable[..., Any], *args: Any, what: str, timeout: float,
         data = _read_all(read_end, timeout)
     finally:
         os.close(read_end)
-        status = _reap(pid, grace=2.0 if data is not None else 0.0)
+        status = reap(pid, grace=2.0 if data is not None else 0.0)
     if data is None:
         raise error_class(expected(f"{what} within {timeout:g} s", "no answer (its process was killed)"))
     try:
@@ -131,7 +142,7 @@ def _read_all(fd: int, timeout: float) -> bytes | None:
             return None
 
 
-def _reap(pid: int, grace: float) -> str:
+def reap(pid: int, grace: float) -> str:
     """Wait for ``pid`` (SIGKILL once ``grace`` seconds pass); how it ended, in words."""
     deadline = time.monotonic() + grace
     while True:

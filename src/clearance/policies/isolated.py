@@ -6,9 +6,9 @@ deciding process never does either. It *probes* the controller in a forked child
 loads it, reports its identity (name, SHA-256, observation and action sizes) or its load
 error through a pipe, and exits; the campaign then carries a :class:`ControllerRef` (the
 specification only), and every worker runs the controller in a controller process of its
-own (``rollout/controller_process.py``), never in the worker that simulates and judges. Whatever the code does (print,
-``sys.exit(0)``, ``os._exit(0)``, a signal, a hang), it does it in a child: the parent sees
-a dead or silent worker, never a forged verdict.
+own (``rollout/controller_process.py``), never in the worker that simulates and judges.
+Whatever the code does (print, ``sys.exit(0)``, ``os._exit(0)``, a signal, a hang), it does
+it in a child: the parent sees a dead or silent child, never a forged verdict.
 
 Children also write nothing on the gate's stdout: file descriptor 1 is pointed at stderr
 before any user code runs, so ``--json`` stays one parseable object.
@@ -21,11 +21,8 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
-from clearance._child import close_inherited, die_with_parent, run_in_child, stdout_to_stderr
+from clearance._child import run_in_child
 from clearance.errors import ControllerLoadError, RuntimeFailure, expected
-
-__all__ = ["CALL_TIMEOUT", "MEMORY_LIMIT", "PROBE_TIMEOUT", "ControllerRef", "close_inherited", "die_with_parent",
-           "limit_threads", "probe", "stdout_to_stderr"]
 
 #: Seconds a probe may take to import and load a controller (a torch import is ~2 s here).
 PROBE_TIMEOUT = 120.0
@@ -65,9 +62,7 @@ def limit_threads() -> None:
 
 def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | None) -> list[Any]:
     limit_threads()
-    from clearance.policies.loader import load_controller_here
-
-    from clearance.policies.loader import declared_space
+    from clearance.policies.loader import declared_space, load_controller_here
 
     loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize)
     c = loaded.controller

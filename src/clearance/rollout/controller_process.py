@@ -42,26 +42,15 @@ from typing import Any
 
 import numpy as np
 
+from clearance._child import close_inherited, die_with_parent, harden, reap, stdout_to_stderr
 from clearance.errors import ClearanceError, RuntimeFailure, expected
 from clearance.policies.base import is_stateful
-from clearance.policies.isolated import (PROBE_TIMEOUT, ControllerRef, close_inherited, die_with_parent, limit_threads,
-                                        stdout_to_stderr)
+from clearance.policies.isolated import PROBE_TIMEOUT, ControllerRef, limit_threads
 from clearance.rollout.actions import call_batch, describe_exception
 from clearance.rollout.seeds import rollout_seeds
 
 #: A reply larger than this is a protocol violation (failure messages are ≤ 500 characters a row).
 _MAX_REPLY = 1 << 16
-
-
-def harden() -> None:
-    """Make this process non-dumpable: a same-user process can then neither ptrace it nor
-    read or write its memory through /proc (Linux; elsewhere a no-op)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(4, 0)  # PR_SET_DUMPABLE, 0
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
 
 
 class _Channel:
@@ -121,8 +110,6 @@ class ControllerProcess:
     # -- the worker's side -------------------------------------------------------------
     def begin(self, slot: int, master_seed: int, index: int) -> str | None:
         """Rollout ``index`` starts in ``slot``; its error message when the controller's reset fails."""
-        if self.pid is None:
-            self._start()
         reply = self._call(b"b" + pickle.dumps((slot, master_seed, index)))
         if isinstance(reply, str):
             return reply
@@ -205,20 +192,7 @@ class ControllerProcess:
         if self.conn is not None:
             self.conn.close()
             self.conn = None
-        if pid is None:
-            return "not running"
-        deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:
-            done, status = os.waitpid(pid, os.WNOHANG)
-            if done:
-                break
-            time.sleep(0.01)
-        else:
-            os.kill(pid, signal.SIGKILL)
-            _, status = os.waitpid(pid, 0)
-        if os.WIFSIGNALED(status):
-            return f"killed by signal {os.WTERMSIG(status)}"
-        return f"exit code {os.WEXITSTATUS(status)}"
+        return "not running" if pid is None else reap(pid, grace=0.5)
 
 
 # -- the child's side ------------------------------------------------------------------

@@ -195,13 +195,10 @@ class _Batch:
                 continue
             if obs.shape != (self.obs_dim,):
                 raise _bad_shape(task, obs)
-            try:
-                if not np.all(np.isfinite(obs)):
-                    raise ValueError(f"environment returned a bad observation {obs!r}")
-                slot.obs = obs
-            except Exception as exc:  # the rollout is recorded, never dropped
-                self.out.append(_error_result(task, slot, describe_exception(exc)))
+            if not np.all(np.isfinite(obs)):  # a physical failure, recorded like any other
+                self.out.append(_error_result(task, slot, f"environment returned a NaN/inf observation {obs.tolist()}"))
                 continue
+            slot.obs = obs
             if self.remote is not None:
                 error = self.remote.begin(slot.id, task.master_seed, index)
                 if error is None:

@@ -20,8 +20,8 @@ from typing import Any
 
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance.policies.isolated import die_with_parent, limit_threads, stdout_to_stderr
-from clearance.rollout.controller_process import harden
+from clearance._child import die_with_parent, harden, stdout_to_stderr
+from clearance.policies.isolated import limit_threads
 from clearance.rollout.engine import RolloutTask, simulate
 from clearance.rollout.seeds import rollout_seeds
 
