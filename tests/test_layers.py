@@ -14,6 +14,8 @@ RANK = {
     "rollout": 5,
     "train": 6,
     "campaign": 7, "replay": 7, "audit": 7,
+    # Searches run campaigns of their own (falsify, estimate, sensitivity); the study runs them.
+    "search": 7.5,
     "study": 8, "api": 8, "selection": 8, "integrations": 9,
     "report": 9,
     "cli": 10, "__main__": 11,

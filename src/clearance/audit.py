@@ -24,14 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from clearance.domains import get_domain
-from clearance.conditions import parse_distribution
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.loader import check_recorded_code, load_recorded_controller
-from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.safety.spec import parse_spec
+from clearance.rollout.recorded import recorded_task
 from clearance.rollout.seeds import check_seeds
 
 #: The fields of a row an audit compares (wall time is the only one that may differ).
@@ -60,7 +58,8 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
     with Ledger(path, create=False) as ledger:
         campaign = ledger.campaign(campaign_id)
         recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
-        check_seeds(f"{ledger.path}, campaign {campaign.id}", campaign.master_seed, recorded.values())
+        check_seeds(f"{ledger.path}, campaign {campaign.id}", campaign.master_seed, recorded.values(),
+                    design=campaign.is_search)
         indices = sorted(recorded)
         if seed is not None and (isinstance(seed, bool) or not 0 <= int(seed) < 2**63):
             raise InvalidInputError(expected("--seed in [0, 2**63)", seed))
@@ -73,10 +72,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         domain = get_domain(campaign.domain)
         controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code,
                                               what=f"campaign {campaign.id}")
-        task = RolloutTask(domain=domain, controller=controller.controller,
-                           conditions=parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"]),
-                           spec=parse_spec(campaign.spec["name"], campaign.spec["constraints"]),
-                           master_seed=campaign.master_seed)
+        task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
         if mismatches:

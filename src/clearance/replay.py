@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from clearance.conditions import parse_distribution
 from clearance.domains import get_domain
 from clearance.domains.base import EpisodeOutcome
 from clearance.domains.probed import is_probed
@@ -23,7 +22,7 @@ from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.loader import check_recorded_code, load_recorded_controller
 from clearance.rollout.engine import RolloutTask, simulate
-from clearance.safety import parse_spec
+from clearance.rollout.recorded import recorded_task
 
 
 @dataclass
@@ -84,10 +83,7 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
     check_recorded_code(campaign.domain, campaign.controller, named, trust_ledger_code, trust_model_code)
     domain = get_domain(campaign.domain)
     controller = load_recorded_controller(campaign.controller, domain, trust_model_code=trust_model_code)
-    conditions = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
-    spec = parse_spec(campaign.spec["name"], campaign.spec["constraints"])
-    task = RolloutTask(domain=domain, controller=controller.controller, conditions=conditions, spec=spec,
-                       master_seed=campaign.master_seed, batch_size=1)
+    task = recorded_task(campaign, domain, controller.controller, [recorded], batch_size=1)
     if is_probed(domain):  # a plug-in domain's simulator runs in a child, as in a worker
         replayed, frames = _replay_in_child(task, index, every)
     else:

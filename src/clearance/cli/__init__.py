@@ -27,7 +27,7 @@ from typing import NoReturn
 
 from clearance import __version__
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
-from clearance.cli import design, domains, evidence, select, stats, validate, zoo
+from clearance.cli import design, domains, evidence, search, select, stats, validate, zoo
 
 
 class _UsageError(Exception):
@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     talk.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=1,
                       help="also say on stderr what runs: the controller's identity, inputs, ledger")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for family in (stats, design, validate, select, evidence, zoo, domains):
+    for family in (stats, design, validate, search, select, evidence, zoo, domains):
         family.register(sub)
     return parser
 

@@ -86,6 +86,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for col in ("rank", "controller", "campaign", "decision", "S / n", "posterior mean", "P(p ≥ p0)", "P(best)"):
             t.add_column(col)
         for r in rows:
+            if not r["evidence"]:
+                t.add_row("—", escape(r["controller"]), escape(f"{r['ledger']}:{r['campaign_id']}"),
+                          f"{r['mode']} search", f"{r['failures']} failed / {r['rollouts']}", "not evidence", "—", "—")
+                continue
             t.add_row(str(r["rank"]), escape(r["controller"]), escape(f"{r['ledger']}:{r['campaign_id']}"),
                       r["decision"].upper() + (" (unverified)" if r["status"] == "unverified" else ""),
                       f"{r['successes']} / {r['trials']}", f"{r['posterior_mean']:.4f}",

@@ -60,3 +60,23 @@ class ProgressLine:
         q = f"{p.approval_probability:.4f}" if p.n else "—"
         print(f"clearance: n {p.n}/{p.max_rollouts}  S {p.successes}  F {p.failures}  q {q}  {p.decision}"
               f"  · {rate:.1f} rollouts/s · {eta}", file=self.stream, flush=True)
+
+
+class SearchLine(ProgressLine):
+    """The same cadence for a search (``falsify``, ``estimate``, ``sensitivity``)::
+
+        clearance: falsify 300/1000 rollouts · 41 failures · 52.0 rollouts/s
+    """
+
+    def __init__(self, what: str, interval: float | None = None, stream: TextIO | None = None) -> None:
+        super().__init__(interval, stream)
+        self.what = what
+
+    def __call__(self, rollouts: int, failures: int, budget: int) -> None:  # type: ignore[override]
+        super().__call__((rollouts, failures, budget))
+
+    def _print(self, p: Any, now: float) -> None:
+        rollouts, failures, budget = p
+        rate = rollouts / max(now - self.t0, 1e-9)
+        print(f"clearance: {self.what} {rollouts}/{budget} rollouts · {failures} failures · {rate:.1f} rollouts/s",
+              file=self.stream, flush=True)

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
     from clearance.stats import BayesianRule, PosteriorRule
 
 
-def _load_campaign_inputs(args: argparse.Namespace
+def load_campaign_inputs(args: argparse.Namespace
                           ) -> tuple[Domain, ConditionDistribution, SafetySpec, LoadedController]:
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
@@ -121,14 +121,14 @@ def _describe_inputs(settings: Any) -> None:
           file=sys.stderr)
 
 
-def _check_ledger_target(args: argparse.Namespace) -> None:
+def check_ledger_target(args: argparse.Namespace) -> None:
     if args.ledger is None:
         return
     path = Path(args.ledger)
     if path.exists() and path.is_dir():
         raise InvalidInputError(expected("a ledger file path", f"{path} (a directory)"))
     if not path.exists():
-        if args.resume:
+        if getattr(args, "resume", False):
             raise InvalidInputError(expected("an existing ledger to resume", str(path)))
         if not path.parent.exists():
             raise InvalidInputError(expected("a ledger path in an existing directory", str(path)))
@@ -153,10 +153,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     calibration = None
     if args.calibrate_alpha is not None:
         rule, calibration = calibrate(rule, args.calibrate_alpha)
-    _check_ledger_target(args)
+    check_ledger_target(args)
     if args.summary_md:
         check_summary_target(Path(args.summary_md))
-    domain, conditions, spec, controller = _load_campaign_inputs(args)
+    domain, conditions, spec, controller = load_campaign_inputs(args)
     settings = CampaignSettings(
         domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
@@ -289,9 +289,9 @@ def print_validation(p: dict[str, Any]) -> None:
     c.print(t)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Add this family's commands (each parser beside its handler, above)."""
-    p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
+def add_input_options(p: argparse.ArgumentParser) -> None:
+    """What a campaign runs: controller, domain, conditions, spec and how user code is held
+    (read by ``load_campaign_inputs``; ``validate``, ``falsify``, ``estimate``, ``sensitivity``)."""
     p.add_argument("--controller",
                    help="built-in name (tuned-heuristic, heuristic, random), exported policy dir, RL Zoo run folder, "
                         "sb3:PATH.zip, onnx:PATH.onnx or module:callable (or --algo/--env/-f, below)")
@@ -300,6 +300,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--conditions", help="a preset of the domain or FILE.toml (default: the domain's own; "
                                         "paper for lunar-lander: nominal | paper | stress)")
     p.add_argument("--spec", help="safety spec TOML (default: the paper's six touchdown constraints)")
+    p.add_argument("--trust-model-code", action="store_true",
+                   help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
+    p.add_argument("--controller-timeout", type=positive_float, default=CALL_TIMEOUT, metavar="SECONDS",
+                   help="a controller in its own process (module:callable, ONNX, --trust-model-code) that takes "
+                        f"longer over one batched call is killed; its rollouts end in error (default {CALL_TIMEOUT:g})")
+    p.add_argument("--controller-memory", type=positive_float, default=MEMORY_LIMIT / 2**30, metavar="GIB",
+                   help="address space such a controller process may add; an allocation beyond it is the "
+                        f"controller's error (default {MEMORY_LIMIT / 2**30:g})")
+    p.add_argument("--vecnormalize", metavar="FILE",
+                   help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
+    add_zoo_options(p)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    p = sub.add_parser("validate", help="validate a controller by rollouts and decide")
+    add_input_options(p)
     add_rule_options(p)
     p.add_argument("--json-out", metavar="FILE", help="also write the --json object to FILE (atomically)")
     p.add_argument("--force", action="store_true", help="let --json-out replace an existing file (never a ledger)")
@@ -319,21 +336,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--campaign", type=int_arg, help="campaign id to resume")
     p.add_argument("--on-error", choices=["fail", "abort"], default="fail",
                    help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
-    p.add_argument("--trust-model-code", action="store_true",
-                   help="load SB3 zips with SB3's own loader (unpickles and runs code in the file)")
-    p.add_argument("--controller-timeout", type=positive_float, default=CALL_TIMEOUT, metavar="SECONDS",
-                   help="a controller in its own process (module:callable, ONNX, --trust-model-code) that takes "
-                        f"longer over one batched call is killed; its rollouts end in error (default {CALL_TIMEOUT:g})")
-    p.add_argument("--controller-memory", type=positive_float, default=MEMORY_LIMIT / 2**30, metavar="GIB",
-                   help="address space such a controller process may add; an allocation beyond it is the "
-                        f"controller's error (default {MEMORY_LIMIT / 2**30:g})")
-    p.add_argument("--vecnormalize", metavar="FILE",
-                   help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress lines (as the global -q)")
     p.add_argument("--summary-md", metavar="FILE",
                    help="append a Markdown summary to FILE (e.g. $GITHUB_STEP_SUMMARY): decision, n, S, q, "
                         "per-constraint pass rates")
-    add_zoo_options(p)
     add_json_option(p)
     p.set_defaults(func=cmd_validate)

@@ -19,6 +19,9 @@ class Marginal(Protocol):
     def sample(self, rng: np.random.Generator) -> float: ...
     def support(self) -> tuple[float, float]: ...
     def density(self, x: np.ndarray) -> np.ndarray: ...
+    #: The quantile function: ζ = F⁻¹(u) maps the unit interval onto the marginal, so a
+    #: search over [0, 1]^d covers G's support with G's own weighting (u ~ U(0, 1) ⇒ ζ ~ G).
+    def ppf(self, u: np.ndarray) -> np.ndarray: ...
     def describe(self) -> Any: ...
 
 
@@ -42,6 +45,9 @@ class Fixed:
     def density(self, x: np.ndarray) -> np.ndarray:
         # A point mass: "density" 1 where equal (importance weights need a common base).
         return (np.asarray(x, dtype=float) == float(self.value)).astype(float)
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(u), float(self.value))
 
     def describe(self) -> Any:
         return self.value
@@ -68,6 +74,9 @@ class Uniform:
             return (x == self.low).astype(float)
         return np.where((x >= self.low) & (x <= self.high), 1.0 / (self.high - self.low), 0.0)
 
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        return self.low + np.asarray(u, dtype=float) * (self.high - self.low)
+
     def describe(self) -> Any:
         return {"uniform": [self.low, self.high]}
 
@@ -91,8 +100,56 @@ class Normal:
         z = (np.asarray(x, dtype=float) - self.mean) / self.std
         return np.exp(-0.5 * z * z) / (self.std * math.sqrt(2 * math.pi))
 
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        from scipy.special import ndtri  # here: a CLI start need not load scipy
+
+        return self.mean + self.std * ndtri(np.asarray(u, dtype=float))
+
     def describe(self) -> Any:
         return {"normal": [self.mean, self.std]}
+
+
+@dataclass(frozen=True)
+class TruncatedNormal:
+    """N(mean, std²) restricted to [low, high]: the cross-entropy method's proposal family,
+    kept inside G's support (a stress distribution emitted by ``clearance falsify``)."""
+
+    mean: float
+    std: float
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if not self.std > 0:
+            raise ConfigError(expected("truncnormal std > 0", self.std))
+        if not self.low < self.high:
+            raise ConfigError(expected("truncnormal low < high", [self.low, self.high]))
+
+    def _standard(self) -> tuple[float, float]:
+        return (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
+
+    def sample(self, rng: np.random.Generator) -> float:
+        # Inverse CDF: one uniform per draw, as for the other marginals (a stable stream).
+        return float(self.ppf(np.asarray(rng.uniform())))
+
+    def support(self) -> tuple[float, float]:
+        return self.low, self.high
+
+    def density(self, x: np.ndarray) -> np.ndarray:
+        from scipy.stats import truncnorm
+
+        a, b = self._standard()
+        return np.asarray(truncnorm.pdf(np.asarray(x, dtype=float), a, b, loc=self.mean, scale=self.std))
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        from scipy.stats import truncnorm
+
+        a, b = self._standard()
+        x = np.asarray(truncnorm.ppf(np.asarray(u, dtype=float), a, b, loc=self.mean, scale=self.std))
+        return np.clip(x, self.low, self.high)
+
+    def describe(self) -> Any:
+        return {"truncnormal": [self.mean, self.std, self.low, self.high]}
 
 
 @dataclass(frozen=True)
@@ -117,12 +174,16 @@ class LogUniform:
             d = 1.0 / (x * span)
         return np.where((x >= self.low) & (x <= self.high), d, 0.0)
 
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        return np.exp(math.log(self.low) + np.asarray(u, dtype=float) * math.log(self.high / self.low))
+
     def describe(self) -> Any:
         return {"loguniform": [self.low, self.high]}
 
 
 def parse_marginal(name: str, spec: object) -> Marginal:
-    """``0.5`` / ``true`` (fixed), ``{uniform = [a, b]}``, ``{normal = [m, s]}``, ``{loguniform = [a, b]}``."""
+    """``0.5`` / ``true`` (fixed), ``{uniform = [a, b]}``, ``{normal = [m, s]}``, ``{loguniform = [a, b]}``,
+    ``{truncnormal = [m, s, low, high]}``."""
     if isinstance(spec, bool):
         return Fixed(spec)
     if isinstance(spec, numbers.Real):
@@ -133,11 +194,15 @@ def parse_marginal(name: str, spec: object) -> Marginal:
                                                                  "loguniform": LogUniform}
         if kind == "fixed":
             return parse_marginal(name, args)
+        if kind == "truncnormal":
+            if not isinstance(args, (list, tuple)) or len(args) != 4:
+                raise ConfigError(expected(f"{name} = {{truncnormal = [mean, std, low, high]}}", spec))
+            return TruncatedNormal(*(_number(name, a) for a in args))
         if kind in makers:
             if not isinstance(args, (list, tuple)) or len(args) != 2:
                 raise ConfigError(expected(f"{name} = {{{kind} = [a, b]}}", spec))
             return makers[kind](_number(name, args[0]), _number(name, args[1]))
-        raise ConfigError(expected(f"{name} as fixed, uniform, normal or loguniform", kind))
+        raise ConfigError(expected(f"{name} as fixed, uniform, normal, loguniform or truncnormal", kind))
     raise ConfigError(expected(f"{name} as a number, true/false or {{uniform = [a, b]}}", spec))
 
 

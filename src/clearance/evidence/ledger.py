@@ -93,6 +93,18 @@ IDENTITY = {
 }
 
 
+#: Modes of search campaigns (``clearance falsify``, ``estimate``, ``sensitivity``): their
+#: operating conditions were chosen by a search, not drawn from G, so they are recorded and
+#: audited like any campaign but are never approval evidence.
+SEARCH_MODES = ("falsify", "estimate", "sensitivity")
+
+
+def not_evidence(campaign_id: int, mode: str, what: str) -> LedgerError:
+    return LedgerError(expected(f"a validation campaign {what}",
+                                f"campaign {campaign_id}, a {mode} search: its conditions were chosen by the "
+                                "search, not drawn from G, so its rollouts are no approval evidence"))
+
+
 #: Lock files this process holds (a second Ledger on the same file here is refused too).
 _HELD: set[str] = set()
 
@@ -137,8 +149,15 @@ class Campaign:
     def controller_name(self) -> str:
         return str(self.controller.get("name", "?"))
 
+    @property
+    def is_search(self) -> bool:
+        """A search campaign: recorded and auditable, never approval evidence."""
+        return self.mode in SEARCH_MODES
+
     def decision_rule(self) -> PosteriorRule:
         """The rule the campaign was decided by, from its recorded ``rule.describe()``."""
+        if self.is_search:
+            raise not_evidence(self.id, self.mode, "to apply a decision rule to")
         # Imported here: the statistics core loads scipy, which a CLI start need not pay for.
         from clearance.stats.rules import PosteriorRule, rule_from_description
 
@@ -420,6 +439,8 @@ class Ledger:
             what = "a campaign to resume" if campaign_id is None else f"campaign {campaign_id} to resume"
             raise LedgerError(expected(f"{what} in {self.path}", "none"))
         self.verify(row["id"])
+        if row["mode"] in SEARCH_MODES:
+            raise not_evidence(row["id"], row["mode"], "to resume")
         if self._shown(row).status == UNVERIFIED:
             raise LedgerError(expected(
                 f"a verified campaign to resume (campaign {row['id']} of {self.path} came from an unchained, "
@@ -435,7 +456,7 @@ class Ledger:
     def find_matching(self, identity: Mapping[str, Any]) -> Campaign | None:
         """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies)."""
         for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC").fetchall():
-            if _first_difference(row, identity) is None:
+            if row["mode"] not in SEARCH_MODES and _first_difference(row, identity) is None:
                 self.verify(row["id"])
                 campaign = self._shown(row)
                 if campaign.status != UNVERIFIED:  # unverified evidence is never built on

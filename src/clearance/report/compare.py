@@ -10,7 +10,17 @@ from clearance.report import figures
 from clearance.report.html import CSS, _img, _table
 
 
-def compare_html(rows: list[dict[str, Any]]) -> str:
+def compare_html(everything: list[dict[str, Any]]) -> str:
+    rows = [r for r in everything if r["evidence"]]
+    searches = [{"campaign": f"{r['ledger']}:{r['campaign_id']}", "controller": r["controller"],
+                 "search": r["mode"], "method": r["method"], "failures / rollouts": f"{r['failures']} / {r['rollouts']}"}
+                for r in everything if not r["evidence"]]
+    extra = ("<h2>Search campaigns (not approval evidence)</h2><p class='note'>Their operating conditions were "
+             "chosen by a search, not drawn from G: they show where and how the controller fails, and take no part "
+             "in the ranking.</p>" + _table(searches)) if searches else ""
+    if not rows:
+        return (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>clearance compare</title>"
+                f"<style>{CSS}</style></head><body><h1>No validation campaign to compare</h1>{extra}</body></html>")
     table = [{"rank": r["rank"], "controller": r["controller"], "campaign": f"{r['ledger']}:{r['campaign_id']}",
               "decision": r["decision"].upper(), "S / n": f"{r['successes']} / {r['trials']}",
               "posterior mean": r["posterior_mean"],
@@ -30,7 +40,7 @@ def compare_html(rows: list[dict[str, Any]]) -> str:
         "this set), then the posterior mean.</p>",
         _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(figures.posteriors(posteriors, rows[0]["p0"])),
                                                    "posteriors"),
-        "<h2>Per-constraint pass rates</h2>", _table(passes, ["controller", *names]), "</body></html>"])
+        "<h2>Per-constraint pass rates</h2>", _table(passes, ["controller", *names]), extra, "</body></html>"])
 
 
 def write_compare(rows: list[dict[str, Any]], out: str | Path) -> Path:

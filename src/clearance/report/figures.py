@@ -280,3 +280,19 @@ def to_png_bytes(fig_or_ax: Any) -> bytes:
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return buf.getvalue()
+
+
+def search_progress(rollouts: Sequence[int], failures: Sequence[int], plain_rate: float | None = None,
+                    ax: Axes | None = None) -> Axes:
+    """Failures found against rollouts spent by a search (both of one length); ``plain_rate``
+    draws what plain sampling from G would find at that rate."""
+    ax = _ax(ax, figsize=(6.4, 3.6))
+    ax.plot(rollouts, failures, lw=1.8, color=COLORS[3], label="search")
+    if plain_rate is not None:
+        ax.plot(rollouts, [plain_rate * n for n in rollouts], lw=1, ls="--", color="gray",
+                label=f"plain sampling at {1000 * plain_rate:.1f} per 1,000")
+    ax.set_xlabel("rollouts spent")
+    ax.set_ylabel("failures found")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax

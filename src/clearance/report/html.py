@@ -200,6 +200,10 @@ def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path:
 def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: dict[int, bytes] | None = None) -> str:
     """The report of a campaign; ``stills`` maps failed rollout indices to a PNG of their last frame."""
     campaign = ledger.campaign(campaign_id)
+    if campaign.is_search:
+        from clearance.report.search import search_report
+
+        return search_report(ledger, campaign)
     results = list(ledger.rollouts(campaign.id))
     rule = campaign.decision_rule()
     used = campaign.used(results)

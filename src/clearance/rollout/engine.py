@@ -13,7 +13,7 @@ reason ``error`` (and the message), and the other slots go on.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Iterator, Sized
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sized
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,6 +42,26 @@ class RolloutTask:
     spec: SafetySpec
     master_seed: int
     batch_size: int = 16
+    #: Operating conditions chosen for these indices by a search (``clearance falsify`` /
+    #: ``estimate``) instead of drawn from ``conditions``; the nuisance streams (reset seed,
+    #: sensor noise, the controller's own) still come from the seed tree, so each such rollout
+    #: is a pure function of (its ζ, the master seed, its index).
+    points: Mapping[int, Mapping[str, Any]] | None = None
+    #: For a sensitivity design: the index whose nuisance streams a rollout reuses (common
+    #: random numbers, so two rows that differ in one parameter differ in nothing else).
+    nuisance: Mapping[int, int] | None = None
+
+    def seed_index(self, index: int) -> int:
+        """The seed-tree index of rollout ``index``'s nuisance streams (itself, but in a design)."""
+        return index if self.nuisance is None else self.nuisance.get(index, index)
+
+    def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
+        if self.points is None:
+            return self.conditions.sample(seeds.condition_rng)
+        if index not in self.points:
+            raise DomainError(expected("operating conditions for every rollout a search runs",
+                                       f"none for rollout {index}"))
+        return dict(self.points[index])
 
 
 class _Slot:
@@ -185,8 +205,8 @@ class _Batch:
         while (index := next(self.queue, None)) is not None:
             slot.index = index
             slot.t0 = time.perf_counter()
-            slot.seeds = rollout_seeds(task.master_seed, slot.index)
-            slot.conditions = task.conditions.sample(slot.seeds.condition_rng)
+            slot.seeds = rollout_seeds(task.master_seed, task.seed_index(index))
+            slot.conditions = task.conditions_of(index, slot.seeds)
             try:
                 obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
                 obs = np.asarray(obs, dtype=np.float32)
@@ -200,7 +220,7 @@ class _Batch:
                 continue
             slot.obs = obs
             if self.remote is not None:
-                error = self.remote.begin(slot.id, task.master_seed, index)
+                error = self.remote.begin(slot.id, task.master_seed, slot.seeds.index)
                 if error is None:
                     return True
                 self.out.append(_error_result(task, slot, error))

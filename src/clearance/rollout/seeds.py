@@ -26,6 +26,9 @@ TRAINING_STREAM = 2**31 + 7
 #: First spawn-key element of the master seeds ``clearance select`` gives candidates with
 #: independent seeds (never a rollout index, never the training stream).
 CANDIDATE_STREAM = 2**31 + 11
+#: First spawn-key element of a search's own draws (``clearance falsify`` / ``estimate``:
+#: the proposals, never a rollout's nuisance, which stays on the rollout's own branch).
+SEARCH_STREAM = 2**31 + 13
 MAX_INDEX = 2**31 - 1
 
 
@@ -67,10 +70,21 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
     )
 
 
-def check_seeds(where: str, master_seed: int, rows: Iterable[Any]) -> None:
+def nuisance_index(row: Any) -> int:
+    """The seed-tree index a recorded row's nuisance came from: its own, except in a sensitivity
+    design, whose rows say which (common random numbers across a design row)."""
+    search = (getattr(row, "extra", None) or {}).get("search") or {}
+    shared = search.get("nuisance_index")
+    return int(shared) if isinstance(shared, int) and not isinstance(shared, bool) and 0 <= shared <= MAX_INDEX \
+        else int(row.index)
+
+
+def check_seeds(where: str, master_seed: int, rows: Iterable[Any], design: bool = False) -> None:
     """Refuse ``rows`` (objects with ``index`` and ``seed``) if one's seed is not the one the seed
     tree gives its index: a tampered or foreign row. ``where`` names the ledger and campaign."""
     for r in sorted(rows, key=lambda r: r.index):
-        if r.seed != rollout_seeds(master_seed, r.index).env_seed:
+        # Only a sensitivity design's rows may name another index's nuisance (the campaign's
+        # mode says which campaigns are designs; a validation row never does).
+        if r.seed != rollout_seeds(master_seed, nuisance_index(r) if design else r.index).env_seed:
             raise LedgerError(expected(f"an untampered ledger ({where})",
                                        f"row {r.index} whose seed is not the one its index and master seed give"))

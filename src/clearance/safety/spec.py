@@ -13,6 +13,8 @@ from clearance._toml import read_toml
 from clearance.errors import ConfigError, InvalidInputError, expected
 
 KINDS = ("abs_max", "min", "max")
+#: The lowest safety margin: a constraint missed by its whole bound (or with no value at all).
+MARGIN_FLOOR = -1.0
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,24 @@ class Constraint:
         if self.kind == "min":
             return value >= self.bound
         return value <= self.bound
+
+    def margin(self, value: float | None) -> float:
+        """Signed distance to the limit in units of the bound (≥ 0 exactly when ``holds``):
+        the continuous objective a falsification search descends before any failure is seen.
+
+        Clipped at ``MARGIN_FLOOR``: a value a whole bound beyond its limit, or a missing one,
+        is as failed as failing gets (a search needs where failure starts, not how deep it goes).
+        """
+        if value is None or not math.isfinite(value):
+            return MARGIN_FLOOR
+        scale = abs(self.bound) or 1.0
+        if self.kind == "abs_max":
+            gap = self.bound - abs(value - self.target)
+        elif self.kind == "min":
+            gap = value - self.bound
+        else:
+            gap = self.bound - value
+        return max(MARGIN_FLOOR, gap / scale)
 
     def describe(self) -> dict[str, Any]:
         d: dict[str, Any] = {"name": self.name, "quantity": self.quantity, self.kind: self.bound}
@@ -97,6 +117,15 @@ class SafetySpec:
     def evaluate(self, record: Mapping[str, float | None]) -> tuple[dict[str, bool], bool]:
         flags = {c.name: c.holds(record.get(c.quantity)) for c in self.constraints}
         return flags, all(flags.values())
+
+    def margins(self, record: Mapping[str, float | None]) -> dict[str, float]:
+        """Each constraint's ``Constraint.margin``; the rollout is safe exactly when all are ≥ 0."""
+        return {c.name: c.margin(record.get(c.quantity)) for c in self.constraints}
+
+    def margin(self, record: Mapping[str, float | None]) -> float:
+        """The rollout's safety margin: the smallest constraint margin (< 0 exactly when unsafe,
+        as the joint safe event of eq:joint_safe_event is the conjunction of the constraints)."""
+        return min(self.margins(record).values())
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "constraints": [c.describe() for c in self.constraints]}

@@ -35,8 +35,22 @@ class CampaignRef:
         return cls(Path(text), None)
 
 
+def _search_row(ref: CampaignRef, ledger: Ledger, campaign: Any) -> dict[str, Any]:
+    """A search campaign, shown as what it is: what it found, never a posterior."""
+    rows = list(ledger.rollouts(campaign.id))
+    summary = campaign.summary or {}
+    return {"ledger": str(ref.ledger), "campaign_id": campaign.id, "controller": campaign.controller_name,
+            "sha256": campaign.controller.get("sha256"), "conditions": campaign.conditions.get("name"),
+            "mode": campaign.mode, "status": campaign.status, "evidence": False, "rank": None,
+            "rollouts": len(rows), "failures": sum(not r.safe for r in rows),
+            "method": campaign.rule.get("method"), "estimate": summary.get("estimate"),
+            "modes": len(summary.get("modes") or [])}
+
+
 def _row(ref: CampaignRef, ledger: Ledger) -> dict[str, Any]:
     campaign = ledger.campaign(ref.campaign_id)
+    if campaign.is_search:
+        return _search_row(ref, ledger, campaign)
     used = campaign.used(ledger.rollouts(campaign.id))
     s = sum(int(r.safe) for r in used)
     rule = campaign.decision_rule()
@@ -45,7 +59,8 @@ def _row(ref: CampaignRef, ledger: Ledger) -> dict[str, Any]:
     names = list(used[0].flags) if used else []
     return {"ledger": str(ref.ledger), "campaign_id": campaign.id, "controller": campaign.controller_name,
             "sha256": campaign.controller.get("sha256"), "conditions": campaign.conditions.get("name"),
-            "mode": campaign.mode, "decision": campaign.decision or "continue", "status": campaign.status,
+            "mode": campaign.mode, "evidence": True, "decision": campaign.decision or "continue",
+            "status": campaign.status,
             "trials": len(used), "successes": s, "p0": rule.p0,
             "posterior_alpha": post.alpha, "posterior_beta": post.beta, "posterior_mean": post.mean,
             "credible_interval": [lo, hi], "approval_probability": post.approval_probability(rule.p0),
@@ -54,13 +69,18 @@ def _row(ref: CampaignRef, ledger: Ledger) -> dict[str, Any]:
 
 
 def compare_campaigns(refs: list[CampaignRef]) -> list[dict[str, Any]]:
-    """One row per campaign, ranked by P(p ≥ p0), then P(best), then the posterior mean."""
+    """One row per campaign, ranked by P(p ≥ p0), then P(best), then the posterior mean; search
+    campaigns (``evidence`` false) follow, unranked: they are no approval evidence."""
     if not refs:
         raise InvalidInputError(expected("at least one ledger to compare", "none"))
-    rows = []
+    everything = []
     for ref in refs:
         with Ledger(existing_ledger(ref.ledger), create=False, readonly=True) as ledger:
-            rows.append(_row(ref, ledger))
+            everything.append(_row(ref, ledger))
+    rows = [r for r in everything if r["evidence"]]
+    searches = [r for r in everything if not r["evidence"]]
+    if not rows:
+        return searches
     p0s = {r["p0"] for r in rows}
     if len(p0s) > 1:
         raise InvalidInputError(expected("campaigns judged against one p0", f"p0 values {sorted(p0s)}"))
@@ -70,4 +90,4 @@ def compare_campaigns(refs: list[CampaignRef]) -> list[dict[str, Any]]:
     rows.sort(key=lambda r: (-r["approval_probability"], -r["probability_best"], -r["posterior_mean"]))
     for rank, r in enumerate(rows, 1):
         r["rank"] = rank
-    return rows
+    return rows + searches

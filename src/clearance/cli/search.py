@@ -1,0 +1,202 @@
+"""``clearance falsify``, ``estimate`` and ``sensitivity``: where, how often and why it fails.
+
+Their rollouts are search campaigns in the ledger (never approval evidence). Exit codes:
+0 — the command found what it looked for (failures; an estimate at the target error; the
+indices); 3 — it did not (no failure in the budget: that is not "safe"; an estimate whose
+diagnostics fail or whose target error was not reached); 2 — bad input; 4 — runtime failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from clearance.cli.common import add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
+from clearance.cli.validate import add_backend_options, add_input_options, check_ledger_target, load_campaign_inputs, \
+    make_backend
+from clearance.cli.zoo_run import resolve_zoo_options
+from clearance.errors import EXIT_APPROVE, EXIT_CONTINUE
+
+if TYPE_CHECKING:
+    from clearance.search.runner import SearchSettings
+
+
+def _settings(args: argparse.Namespace) -> SearchSettings:
+    from clearance.search.runner import SearchSettings
+
+    resolve_zoo_options(args)
+    check_ledger_target(args)
+    domain, conditions, spec, controller = load_campaign_inputs(args)
+    return SearchSettings(domain=domain, controller=controller, conditions=conditions, spec=spec,
+                          master_seed=args.seed, workers=args.workers, batch_size=args.batch_size,
+                          backend=make_backend(args), ledger=args.ledger, domain_ref=args.domain,
+                          stall_timeout=args.stall_timeout)
+
+
+def _progress(args: argparse.Namespace, what: str) -> Any:
+    if args.quiet or args.verbosity < 0:
+        return None
+    from clearance.cli.progress import SearchLine
+
+    return SearchLine(what)
+
+
+def cmd_falsify(args: argparse.Namespace) -> int:
+    from clearance.search.falsify import falsify
+
+    if args.emit_conditions:
+        check_new_output(Path(args.emit_conditions), args.force, "--emit-conditions file")
+    s = _settings(args)
+    line = _progress(args, "falsify")
+    result = falsify(s, method=args.method, budget=args.budget, population=args.generation_size, progress=line)
+    if line:
+        line.finish()
+    payload = result.describe()
+    if args.emit_conditions and result.stress is not None:
+        from clearance.conditions.writer import write_conditions_toml
+
+        write_conditions_toml(Path(args.emit_conditions), result.stress,
+                              f"the failure region {args.method} found for {s.controller.name} under "
+                              f"{s.conditions.name} (clearance falsify, seed {s.master_seed})")
+        payload["emitted_conditions"] = args.emit_conditions
+    emit(args, payload, lambda: _print_falsify(payload, args))
+    return EXIT_APPROVE if result.failures else EXIT_CONTINUE
+
+
+def _print_falsify(p: dict[str, Any], args: argparse.Namespace) -> None:
+    c = console()
+    n, f = p["rollouts"], p["failures"]
+    if not f:
+        c.print(f"[yellow]NO FAILURE FOUND[/] in {n} rollouts ({p['method']}): this is not evidence of safety — "
+                "a larger budget, another method, or `clearance validate` for an approval")
+        return
+    c.print(f"[red]{f} FAILURES[/] in {n} rollouts ({p['method']}): {p['failures_per_1000']:.1f} per 1,000")
+    from rich.table import Table
+
+    t = Table("mode", "violated most", "count", "also failed", "most likely member under G", box=None)
+    for k, m in enumerate(p["modes"][:10], 1):
+        also = ", ".join(f"{c_} {v}" for c_, v in m["failed_constraints"].items() if c_ != m["constraint"])
+        t.add_row(str(k), m["constraint"], str(m["count"]), also or "—", f"rollout {m['most_likely_member']}")
+    c.print(t)
+    if len(p["modes"]) > 10:
+        c.print(f"… and {len(p['modes']) - 10} more modes (--json lists them all)")
+    first = p["modes"][0]
+    cond = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in first["conditions"].items())
+    c.print(f"largest mode's most likely member: {escape(cond)}")
+    c.print("replay: " + escape(first["replay"] or "(run with --ledger to replay the rollouts found)"))
+    c.print("progress: " + ", ".join(f"{s['rollouts']}→{s['failures']}" for s in p["progress"][:: max(1, len(p["progress"]) // 8)]))
+    if p.get("emitted_conditions"):
+        c.print(f"stress conditions: {escape(p['emitted_conditions'])} (clearance validate --conditions "
+                f"{escape(p['emitted_conditions'])} approves or rejects under them)")
+    elif args.emit_conditions:
+        c.print("[yellow]no stress conditions written[/]: fewer than two failures to concentrate on")
+
+
+def cmd_estimate(args: argparse.Namespace) -> int:
+    from clearance.search.estimate import estimate
+
+    s = _settings(args)
+    line = _progress(args, "estimate")
+    result = estimate(s, method=args.method, target_rse=args.target_rse, budget=args.budget,
+                      stage_size=args.stage_size, confidence=args.confidence, progress=line)
+    if line:
+        line.finish()
+    payload = result.describe()
+    emit(args, payload, lambda: _print_estimate(payload))
+    return EXIT_APPROVE if result.target_reached else EXIT_CONTINUE
+
+
+def _print_estimate(p: dict[str, Any]) -> None:
+    c = console()
+    if p["estimate"] is None:
+        c.print(f"[yellow]NO ESTIMATE[/] after {p['rollouts']} rollouts ({p['failures']} failures): {escape(p['note'])}")
+        return
+    lo, hi = p["confidence_interval"]
+    c.print(f"P(fail) ≈ {p['estimate']:.3g}  [{lo:.3g}, {hi:.3g}] ({p['confidence']:.0%} interval), relative standard "
+            f"error {p['relative_standard_error']:.3f} ({p['method']})")
+    c.print(f"rollouts {p['rollouts']}, failures {p['failures']}, effective failures {p['effective_failures']:.1f}; "
+            f"plain sampling needs {p['plain_rollouts_for_same_error']:.0f} for this error (×{p['gain']:.2f})")
+    if p["note"]:
+        c.print(f"[yellow]{escape(p['note'])}[/]")
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    from clearance.search.sensitivity import sensitivity
+
+    s = _settings(args)
+    line = _progress(args, "sensitivity")
+    result = sensitivity(s, base_samples=args.base_samples, progress=line)
+    if line:
+        line.finish()
+    payload = result.describe()
+    emit(args, payload, lambda: _print_sensitivity(payload))
+    return EXIT_APPROVE
+
+
+def _print_sensitivity(p: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    c = console()
+    c.print(f"Sobol' indices from {p['rollouts']} rollouts (base samples {p['base_samples']}, "
+            f"{p['confidence']:.0%} bootstrap intervals)")
+    for output in ("margin", "failure"):
+        o = p["outputs"][output]
+        if o["note"]:
+            c.print(f"{output}: [yellow]{escape(o['note'])}[/]")
+            continue
+        t = Table("parameter", f"first ({output})", "interval", "total", "interval", box=None)
+        for row in o["indices"]:
+            t.add_row(row["parameter"], f"{row['first']:.3f}", f"[{row['first_interval'][0]:.3f}, "
+                      f"{row['first_interval'][1]:.3f}]", f"{row['total']:.3f}",
+                      f"[{row['total_interval'][0]:.3f}, {row['total_interval'][1]:.3f}]")
+        c.print(t)
+
+
+def _common(p: argparse.ArgumentParser, budget: int | None, budget_help: str = "") -> None:
+    add_input_options(p)
+    if budget is not None:
+        p.add_argument("--budget", type=int_arg, default=budget, help=budget_help)
+    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--batch-size", type=int_arg, default=None, help="environments stepped together per worker")
+    add_backend_options(p)
+    p.add_argument("--stall-timeout", type=float_arg, default=600.0,
+                   help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
+    p.add_argument("--seed", type=int_arg, default=0, help="master seed (the search's draws and every nuisance)")
+    p.add_argument("--ledger", help="ledger to record the search campaign in (default: in memory only)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    add_json_option(p)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this family's commands (each parser beside its handler, above)."""
+    from clearance.search import ESTIMATE_METHODS, FALSIFY_METHODS as METHODS
+
+    p = sub.add_parser("falsify", help="search the operating conditions for failures: modes, most likely member, "
+                                       "stress conditions")
+    _common(p, 1000, "rollouts the search may spend (default 1000)")
+    p.add_argument("--method", choices=list(METHODS), default=METHODS[0],
+                   help="thompson (default: Thompson sampling on a fit of the margin), cma (CMA-ES), cem "
+                        "(cross-entropy), sobol, random (plain sampling from G)")
+    p.add_argument("--generation-size", type=int_arg, default=None,
+                   help="rollouts per generation (default: the method's own)")
+    p.add_argument("--emit-conditions", metavar="FILE",
+                   help="write a conditions TOML concentrated on the failure region found")
+    p.add_argument("--force", action="store_true", help="let --emit-conditions replace an existing file")
+    p.set_defaults(func=cmd_falsify)
+
+    p = sub.add_parser("estimate", help="P(fail) under G by importance sampling, to a target relative error")
+    _common(p, 20000, "rollouts at most (default 20000)")
+    p.add_argument("--method", choices=list(ESTIMATE_METHODS), default=ESTIMATE_METHODS[0],
+                   help="is-ce (importance sampling, cross-entropy proposal; default) or mc (plain sampling)")
+    p.add_argument("--target-rse", type=float_arg, default=0.2, help="relative standard error to stop at (default 0.2)")
+    p.add_argument("--stage-size", type=int_arg, default=200, help="rollouts per stage (default 200)")
+    p.add_argument("--confidence", type=float_arg, default=0.95, help="interval level (default 0.95)")
+    p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("sensitivity", help="Sobol' indices: which operating conditions drive the margin and failures")
+    _common(p, None)
+    p.add_argument("--base-samples", type=int_arg, default=256,
+                   help="rows of the Saltelli design (a power of 2; rollouts = rows × (parameters + 3); default 256)")
+    p.set_defaults(func=cmd_sensitivity)
+

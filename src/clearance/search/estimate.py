@@ -1,0 +1,144 @@
+"""``clearance estimate``: how often the controller fails under G, to a target relative error.
+
+``is-ce`` — importance sampling from a proposal adapted by the cross-entropy method: stages of
+rollouts from λ·G + (1 − λ)·q (a defensive mixture: every weight g/q ≤ 1/λ), q refitted to the
+rollouts below each stage's level with weights g/q (Rubinstein's multi-level method) until
+the level reaches failure, then frozen. ``mc`` — plain sampling from G, the reference.
+
+Every rollout of every stage enters the estimate with its weight (each stage's term has
+expectation P(fail) whatever earlier stages chose, so the pooled mean is unbiased); the
+run stops once the relative standard error is at or below the target and the diagnostics
+pass (``stats.rare_events``), or at the budget. The nuisance comes from the seed tree as in
+any campaign; each row records its weight and the law it came from, so the estimate can be
+recomputed from the ledger (``recompute``) and its rows audited.
+
+The gain is measured, never assumed: the plain-sampling rollouts the same standard error
+needs, over the rollouts spent (adaptation included). Where failures are spread over ζ (or
+decided by the nuisance, which no proposal over ζ can steer), it is near or below 1, and
+the result says so.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from clearance.errors import InvalidInputError, expected
+from clearance.evidence.records import RolloutResult
+from clearance.search import ESTIMATE_METHODS
+from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, margins_of
+from clearance.search.samplers import CrossEntropySampler, RandomSampler
+from clearance.search.space import SearchSpace
+from clearance.stats.rare_events import RareEventEstimate, importance_sampling_estimate, rollouts_for_relative_error
+
+#: Cross-entropy stages before the proposal is frozen even if the level has not reached failure.
+MAX_ADAPTATION_STAGES = 6
+
+
+@dataclass
+class EstimateResult:
+    method: str
+    target_rse: float
+    estimate: RareEventEstimate
+    stages: list[dict[str, Any]]
+    campaign_id: int
+    ledger: str | None
+    results: list[RolloutResult] = field(repr=False)
+
+    @property
+    def target_reached(self) -> bool:
+        rse = self.estimate.relative_standard_error
+        return self.estimate.refusal is None and rse is not None and rse <= self.target_rse
+
+    @property
+    def gain(self) -> float | None:
+        """Plain-sampling rollouts for the same standard error per rollout spent (1 for ``mc``)."""
+        plain = self.estimate.plain_rollouts_for_same_error
+        return None if plain is None else plain / self.estimate.rollouts
+
+    def note(self) -> str | None:
+        if self.estimate.refusal is not None:
+            return f"no estimate: {self.estimate.refusal}"
+        gain = self.gain
+        if self.method == "is-ce" and gain is not None and gain < 1.5:
+            return (f"importance sampling gained {'nothing' if gain < 1 else 'little'} over plain sampling here "
+                    f"(×{gain:.2f}): the failures are spread over ζ or decided by the nuisance (seeds, noise), "
+                    "where no proposal over ζ can concentrate them")
+        if not self.target_reached:
+            return (f"the budget ended at a relative standard error of {self.estimate.relative_standard_error:.3f}, "
+                    f"above the target {self.target_rse:g}")
+        return None
+
+    def describe(self) -> dict[str, Any]:
+        e = self.estimate
+        plain_target = (rollouts_for_relative_error(e.estimate, self.target_rse)
+                        if e.estimate is not None and 0 < e.estimate < 1 else None)
+        return {"method": self.method, "target_rse": self.target_rse, "target_reached": self.target_reached,
+                **e.describe(), "gain": self.gain, "plain_rollouts_for_target": plain_target, "note": self.note(),
+                "stages": self.stages, "campaign_id": self.campaign_id, "ledger": self.ledger}
+
+
+def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
+             stage_size: int = 200, confidence: float = 0.95, defensive: float = 0.2,
+             progress: SearchProgress = None) -> EstimateResult:
+    if method not in ESTIMATE_METHODS:
+        raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
+    if not 0 < target_rse < 1:
+        raise InvalidInputError(expected("a target relative standard error in (0, 1)", target_rse))
+    if not 0 < defensive < 1:
+        raise InvalidInputError(expected("a defensive share of G in (0, 1)", defensive))
+    budget = check_budget(budget, least=2)
+    stage_size = check_budget(stage_size, least=2)
+    space = SearchSpace.of(s.conditions)
+    sampler = (RandomSampler(space, s.search_rng()) if method == "mc" else
+               CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True,
+                                   shift_z=2.0))
+    settings = {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
+                "confidence": confidence, "defensive": defensive if method == "is-ce" else None}
+    with SearchCampaign(s, "estimate", settings) as run:
+        results: list[RolloutResult] = []
+        log_w: list[float] = []
+        stages: list[dict[str, Any]] = []
+        adapting = method == "is-ce"
+        est = None
+        while len(results) < budget:
+            x, lw = sampler.ask(min(stage_size, budget - len(results)))
+            law = sampler.describe()
+            extras = [{"stage": len(stages), "law": law, "log_weight": float(v)} for v in lw]
+            batch = run.run([space.to_conditions(row) for row in x], extras)
+            results.extend(batch)
+            log_w.extend(float(v) for v in lw)
+            stage: dict[str, Any] = {"stage": len(stages), "rollouts": len(batch),
+                                     "failures": sum(not r.safe for r in batch),
+                                     "adapting": adapting}
+            if adapting and isinstance(sampler, CrossEntropySampler):
+                sampler.tell(x, margins_of(s.spec, batch), lw)
+                stage["level"] = sampler.level
+                adapting = sampler.level > 0 and sampler.stages < MAX_ADAPTATION_STAGES
+            est = importance_sampling_estimate(np.array([not r.safe for r in results]), np.array(log_w), confidence)
+            stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
+            stages.append(stage)
+            if progress:
+                progress(len(results), est.failures, budget)
+            if est.refusal is None and est.relative_standard_error is not None and \
+                    est.relative_standard_error <= target_rse:
+                break
+        if est is None:  # unreachable: the budget is at least one stage of ≥ 1 rollout
+            raise InvalidInputError(expected("a budget of at least one rollout", budget))
+        result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
+        run.finish(result.describe())
+    return result
+
+
+def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:
+    """The estimate again from recorded rows (their failure flags and recorded log weights)."""
+    rows = list(results)
+    weights = [((r.extra or {}).get("search") or {}).get("log_weight") for r in rows]
+    if any(not isinstance(w, (int, float)) or isinstance(w, bool) or math.isnan(w) for w in weights):
+        raise InvalidInputError(expected("rows of an estimate campaign, each with its log weight", "a row without"))
+    return importance_sampling_estimate(np.array([not r.safe for r in rows]), np.array(weights, dtype=float),
+                                        confidence)

@@ -1,0 +1,125 @@
+"""``clearance falsify``: search G's support for operating conditions under which the spec fails.
+
+The objective is the rollout's safety margin (``SafetySpec.margin``: each constraint's signed
+distance to its limit, in units of its bound; the smallest of them), so the search is guided
+toward failure before the first failure appears. The budget is spent in generations: a
+sampler (``samplers``) proposes one, the rollouts run on the backend with their nuisance from
+the seed tree, their margins go back to the sampler. Every rollout is a row of a *search
+campaign* (never approval evidence). The result: failures found and their rate, the modes
+(``modes``), each with its most likely member under G and the command that replays it, the
+progress over the budget, and a stress distribution concentrated on the failure region.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions import ConditionDistribution, TruncatedNormal
+from clearance.errors import InvalidInputError, expected
+from clearance.evidence.records import RolloutResult
+from clearance.search.modes import FailureMode, failure_modes
+from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, margins_of
+from clearance.search.samplers import METHODS, CrossEntropySampler, cma_population, make_sampler
+from clearance.search.space import SearchSpace
+
+
+@dataclass
+class FalsifyResult:
+    method: str
+    budget: int
+    results: list[RolloutResult] = field(repr=False)
+    modes: list[FailureMode]
+    progress: list[dict[str, Any]]
+    stress: ConditionDistribution | None
+    campaign_id: int
+    ledger: str | None
+
+    @property
+    def failures(self) -> int:
+        return sum(not r.safe for r in self.results)
+
+    def replay_command(self, index: int) -> str | None:
+        if self.ledger is None:
+            return None
+        return f"clearance replay {self.ledger} --campaign {self.campaign_id} --index {index} --out rollout-{index}.gif"
+
+    def describe(self) -> dict[str, Any]:
+        n = len(self.results)
+        return {
+            "method": self.method, "budget": self.budget, "rollouts": n, "failures": self.failures,
+            "failures_per_1000": 1000.0 * self.failures / n if n else 0.0,
+            "modes": [{**m.describe(), "replay": self.replay_command(m.representative)} for m in self.modes],
+            "progress": self.progress,
+            "stress_conditions": self.stress.describe() if self.stress is not None else None,
+            "campaign_id": self.campaign_id, "ledger": self.ledger,
+        }
+
+
+def generation_size(method: str, budget: int, dim: int) -> int:
+    """Rollouts per generation: CMA-ES's population (``cma_population``); twenty generations
+    for the others (each cross-entropy stage refits on a twentieth of the budget), 20 to 200."""
+    if method == "cma":
+        return min(cma_population(dim, budget), budget)
+    return int(min(max(budget // 20, 20), 200, budget))
+
+
+def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, population: int | None = None,
+            progress: SearchProgress = None) -> FalsifyResult:
+    if method not in METHODS:
+        raise InvalidInputError(expected(f"a search method among {list(METHODS)}", method))
+    budget = check_budget(budget, least=2)
+    space = SearchSpace.of(s.conditions)
+    size = population or generation_size(method, budget, space.dim)
+    if isinstance(size, bool) or not 2 <= size <= budget:
+        raise InvalidInputError(expected(f"a generation size in [2, {budget}]", size))
+    sampler = make_sampler(method, space, s.search_rng(), size, budget)
+    with SearchCampaign(s, "falsify", {"method": method, "budget": budget, "generation_size": size}) as run:
+        results: list[RolloutResult] = []
+        steps: list[dict[str, Any]] = []
+        while len(results) < budget:
+            n = min(size, budget - len(results))
+            x, _ = sampler.ask(n)
+            law = sampler.describe()
+            points = [space.to_conditions(row) for row in x]
+            extras = [{"generation": len(steps), "law": law} for _ in points]
+            batch = run.run(points, extras)
+            margins = margins_of(s.spec, batch)
+            sampler.tell(x, margins)
+            results.extend(batch)
+            failures = sum(not r.safe for r in results)
+            steps.append({"generation": len(steps), "rollouts": len(results), "failures": failures,
+                          "generation_failures": sum(not r.safe for r in batch),
+                          "lowest_margin": float(margins.min()), "median_margin": float(np.median(margins))})
+            if progress:
+                progress(len(results), failures, budget)
+        stress = stress_distribution(space, sampler, results)
+        result = FalsifyResult(method, budget, results, failure_modes(space, s.spec, results), steps, stress, run.id,
+                               run.ledger_path)
+        run.finish({k: v for k, v in result.describe().items() if k not in ("modes",)} |
+                   {"modes": [{k: v for k, v in m.describe().items() if k != "members"} for m in result.modes]})
+    return result
+
+
+def stress_distribution(space: SearchSpace, sampler: object, results: list[RolloutResult]
+                        ) -> ConditionDistribution | None:
+    """The cross-entropy method's final proposal; for the other methods, a product of truncated
+    normals fitted to the failures found (their mean and spread, kept inside G's support).
+    None when fewer than two failures were found (nothing to concentrate on)."""
+    failed = [r for r in results if not r.safe]
+    if len(failed) < 2:
+        return None
+    if isinstance(sampler, CrossEntropySampler) and sampler.adapted:
+        return sampler.proposal()
+    x = space.values([r.conditions for r in failed])
+    _, g_std = space.mean_std()
+    low, high = space.bounds()
+    marginals = dict(space.distribution.marginals)
+    for j, k in enumerate(space.names):
+        lo = low[j] if np.isfinite(low[j]) else x[:, j].min() - 4 * g_std[j]
+        hi = high[j] if np.isfinite(high[j]) else x[:, j].max() + 4 * g_std[j]
+        std = max(float(np.std(x[:, j], ddof=1)), 0.02 * float(g_std[j]))
+        marginals[k] = TruncatedNormal(float(np.mean(x[:, j])), std, float(lo), float(hi))
+    return ConditionDistribution(f"{space.distribution.name}-stress", marginals)
