@@ -5,10 +5,11 @@ rollouts from λ·G + (1 − λ)·q (a defensive mixture: every weight g/q ≤ 1
 rollouts below each stage's level with weights g/q (Rubinstein's multi-level method) until
 the level reaches failure, then frozen. ``mc`` — plain sampling from G, the reference.
 
-Every rollout of every stage enters the estimate with its weight (each stage's term has
-expectation P(fail) whatever earlier stages chose, so the pooled mean is unbiased); the
-run stops once the relative standard error is at or below the target and the diagnostics
-pass (``stats.rare_events``), or at the budget. The nuisance comes from the seed tree as in
+The estimate uses the rollouts drawn after the proposal was frozen, each with its weight
+(the adaptation stages' rollouts are recorded and counted as spent, but their proposals were
+still far from the failure region: pooling them in would only add variance); the run stops
+once the relative standard error is at or below the target and the diagnostics pass
+(``stats.rare_events``), or at the budget. With ``mc`` every rollout counts. The nuisance comes from the seed tree as in
 any campaign; each row records its weight and the law it came from, so the estimate can be
 recomputed from the ledger (``recompute``) and its rows audited.
 
@@ -56,9 +57,10 @@ class EstimateResult:
 
     @property
     def gain(self) -> float | None:
-        """Plain-sampling rollouts for the same standard error per rollout spent (1 for ``mc``)."""
+        """Plain-sampling rollouts for the same standard error per rollout spent, adaptation
+        included (about 1 for ``mc``)."""
         plain = self.estimate.plain_rollouts_for_same_error
-        return None if plain is None else plain / self.estimate.rollouts
+        return None if plain is None else plain / self.estimate.spent
 
     def note(self) -> str | None:
         if self.estimate.refusal is not None:
@@ -101,6 +103,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 "confidence": confidence, "defensive": defensive if method == "is-ce" else None}
     with SearchCampaign(s, "estimate", settings) as run:
         results: list[RolloutResult] = []
+        failed: list[bool] = []
         log_w: list[float] = []
         stages: list[dict[str, Any]] = []
         adapting = method == "is-ce"
@@ -108,10 +111,13 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         while len(results) < budget:
             x, lw = sampler.ask(min(stage_size, budget - len(results)))
             law = sampler.describe()
-            extras = [{"stage": len(stages), "law": law, "log_weight": float(v)} for v in lw]
+            extras = [{"stage": len(stages), "law": law, "log_weight": float(v), "in_estimate": not adapting}
+                      for v in lw]
             batch = run.run([space.to_conditions(row) for row in x], extras)
             results.extend(batch)
-            log_w.extend(float(v) for v in lw)
+            if not adapting:
+                failed.extend(not r.safe for r in batch)
+                log_w.extend(float(v) for v in lw)
             stage: dict[str, Any] = {"stage": len(stages), "rollouts": len(batch),
                                      "failures": sum(not r.safe for r in batch),
                                      "adapting": adapting}
@@ -119,26 +125,29 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 sampler.tell(x, margins_of(s.spec, batch), lw)
                 stage["level"] = sampler.level
                 adapting = sampler.level > 0 and sampler.stages < MAX_ADAPTATION_STAGES
-            est = importance_sampling_estimate(np.array([not r.safe for r in results]), np.array(log_w), confidence)
-            stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
             stages.append(stage)
             if progress:
-                progress(len(results), est.failures, budget)
+                progress(len(results), sum(not r.safe for r in results), budget)
+            if not failed:
+                continue
+            est = importance_sampling_estimate(np.array(failed), np.array(log_w), confidence, spent=len(results))
+            stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
             if est.refusal is None and est.relative_standard_error is not None and \
                     est.relative_standard_error <= target_rse:
                 break
-        if est is None:  # unreachable: the budget is at least one stage of ≥ 1 rollout
-            raise InvalidInputError(expected("a budget of at least one rollout", budget))
+        if est is None:  # the budget ended while the proposal was still adapting
+            est = importance_sampling_estimate(np.zeros(0, bool), np.zeros(0), confidence, spent=len(results))
         result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
         run.finish(result.describe())
     return result
 
 
 def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:
-    """The estimate again from recorded rows (their failure flags and recorded log weights)."""
-    rows = list(results)
+    """The estimate again from recorded rows (their failure flags and recorded log weights;
+    the rows drawn while the proposal adapted are not in it)."""
+    rows = [r for r in results if ((r.extra or {}).get("search") or {}).get("in_estimate")]
     weights = [((r.extra or {}).get("search") or {}).get("log_weight") for r in rows]
     if any(not isinstance(w, (int, float)) or isinstance(w, bool) or math.isnan(w) for w in weights):
         raise InvalidInputError(expected("rows of an estimate campaign, each with its log weight", "a row without"))
-    return importance_sampling_estimate(np.array([not r.safe for r in rows]), np.array(weights, dtype=float),
-                                        confidence)
+    return importance_sampling_estimate(np.array([not r.safe for r in rows], dtype=bool),
+                                        np.array(weights, dtype=float), confidence, spent=len(list(results)))

@@ -60,10 +60,11 @@ class FalsifyResult:
 
 def generation_size(method: str, budget: int, dim: int) -> int:
     """Rollouts per generation: CMA-ES's population (``cma_population``); twenty generations
-    for the others (each cross-entropy stage refits on a twentieth of the budget), 20 to 200."""
+    for the others (each cross-entropy stage refits on a twentieth of the budget), 50 to 200
+    (a cross-entropy stage fits on its ten lowest margins at least: fewer rows would be all elite)."""
     if method == "cma":
         return min(cma_population(dim, budget), budget)
-    return int(min(max(budget // 20, 20), 200, budget))
+    return int(min(max(budget // 20, 50), 200, budget))
 
 
 def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, population: int | None = None,

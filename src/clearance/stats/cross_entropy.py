@@ -4,7 +4,8 @@ One stage (Rubinstein's multi-level cross-entropy method): from n rollouts drawn
 current proposal, the level γ is the ρ-quantile of their safety margins (never below 0, the
 failure threshold); the elites are the rollouts with margin ≤ γ; the next proposal's mean and
 standard deviation per parameter are the elites' weighted mean and standard deviation
-(weights w = g/q for estimation, all 1 for falsification), smoothed with the current ones.
+(weights w = g/q for estimation, all 1 for falsification), smoothed with the current ones;
+there are at least ten elites, whatever the rarity.
 A parameter whose elites are not shifted from the whole sample beyond sampling noise keeps
 its current law: in many dimensions, fitting noise is what makes importance weights
 degenerate (``shift_z = 0`` moves every parameter, as an optimizer does). A separate, smaller
@@ -37,7 +38,7 @@ class CrossEntropyStage:
 def cross_entropy_update(x: np.ndarray, margins: np.ndarray, mean: np.ndarray, std: np.ndarray,
                          weights: np.ndarray | None = None, *, rarity: float = 0.1, smoothing: float = 0.7,
                          std_smoothing: float | None = None, min_std: np.ndarray | None = None,
-                         shift_z: float = 2.0) -> CrossEntropyStage:
+                         shift_z: float = 2.0, min_elites: int = 10) -> CrossEntropyStage:
     """One cross-entropy stage. ``x``: (n, d) parameters of the rollouts; ``margins`` (n,);
     ``mean``/``std`` (d,) of the proposal they came from.
 
@@ -58,7 +59,9 @@ def cross_entropy_update(x: np.ndarray, margins: np.ndarray, mean: np.ndarray, s
     if not (0 < rarity < 1 and 0 < smoothing <= 1 and 0 <= beta <= 1):
         raise InvalidInputError(expected("0 < rarity < 1 and smoothings in (0, 1]", (rarity, smoothing, beta)))
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
-    level = max(float(np.quantile(margins, rarity)), 0.0)
+    # At least ``min_elites`` of them: a spread fitted to two or three points collapses the
+    # proposal onto them (premature convergence), whatever the rarity says.
+    level = max(float(np.quantile(margins, min(1.0, max(rarity, min_elites / n)))), 0.0)
     elite = margins <= level
     we = w[elite] / w[elite].sum()
     k = int(elite.sum())

@@ -41,7 +41,9 @@ class RareEventEstimate:
     relative_standard_error: float | None
     confidence_interval: tuple[float, float] | None
     confidence: float
+    #: Rollouts in the estimate, and all rollouts spent (those that adapted the proposal too).
     rollouts: int
+    spent: int
     failures: int
     #: Kish's effective sample size of the failures' weights, (Σ w)² / Σ w².
     effective_failures: float
@@ -61,16 +63,14 @@ def _check(failed: np.ndarray, log_weights: np.ndarray) -> tuple[np.ndarray, np.
     lw = np.asarray(log_weights, dtype=float)
     if f.ndim != 1 or f.shape != lw.shape:
         raise InvalidInputError(expected("failure flags and log weights of one shape (n,)", (f.shape, lw.shape)))
-    if f.size == 0:
-        raise InvalidInputError(expected("at least one rollout", 0))
     if np.any(np.isnan(lw)) or np.any(lw == math.inf):
         raise InvalidInputError(expected("finite log weights (rollouts inside the proposal's support)",
                                          "nan or +inf"))
     return f, lw
 
 
-def importance_sampling_estimate(failed: np.ndarray, log_weights: np.ndarray, confidence: float = 0.95
-                                 ) -> RareEventEstimate:
+def importance_sampling_estimate(failed: np.ndarray, log_weights: np.ndarray, confidence: float = 0.95,
+                                 spent: int | None = None) -> RareEventEstimate:
     """The IS estimate of P(fail) from failure flags and log g/q (both shape (n,)).
 
     With all weights 1 (log weights 0) it is the plain Monte Carlo estimate, checked by the
@@ -85,21 +85,26 @@ def importance_sampling_estimate(failed: np.ndarray, log_weights: np.ndarray, co
         raise InvalidInputError(expected("a confidence level in (0, 1)", confidence))
     f, lw = _check(failed, log_weights)
     n = int(f.size)
-    contributions = np.where(f, np.exp(np.where(f, lw, 0.0)), 0.0)
+    spent = n if spent is None else max(int(spent), n)
+    contributions = np.where(f, np.exp(np.where(f, lw, 0.0)), 0.0) if n else np.zeros(0)
     failures = int(f.sum())
     total = float(contributions.sum())
     effective = float(total**2 / np.sum(contributions**2)) if total > 0 else 0.0
     share = float(contributions.max() / total) if total > 0 else 0.0
+    if n == 0:
+        return RareEventEstimate(None, None, None, None, confidence, 0, spent, 0, 0.0, 0.0, None,
+                                 "the budget ended before the proposal stopped adapting")
     refusal = _refusal(failures, effective, share)
     if total == 0 or refusal is not None:
-        return RareEventEstimate(None, None, None, None, confidence, n, failures, effective, share, None,
-                                 refusal or "no failure among the rollouts: nothing to estimate")
+        return RareEventEstimate(None, None, None, None, confidence, n, spent, failures, effective, share, None,
+                                 refusal or ("no failure among the rollouts: nothing to estimate" if n else
+                                             "the budget ended before the proposal stopped adapting"))
     p = total / n
     se = float(np.std(contributions, ddof=1) / math.sqrt(n)) if n > 1 else math.inf
     z = float(norm.ppf(0.5 + confidence / 2))
     plain = p * (1 - p) / se**2 if se > 0 else math.inf
     return RareEventEstimate(p, se, se / p, (max(0.0, p - z * se), min(1.0, p + z * se)), confidence, n,
-                             failures, effective, share, plain, None)
+                             spent, failures, effective, share, plain, None)
 
 
 def _refusal(failures: int, effective: float, share: float) -> str | None:

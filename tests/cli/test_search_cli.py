@@ -1,0 +1,81 @@
+"""falsify, estimate and sensitivity from the command line: outputs, exit codes, refusals."""
+
+from pathlib import Path
+
+import pytest
+
+from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
+
+SPREAD = """name = "spread"
+base = "p0.95"
+[conditions]
+capability = {uniform = [0.9, 1.0]}
+"""
+
+
+@pytest.fixture
+def spread(tmp_path):
+    path = tmp_path / "spread.toml"
+    path.write_text(SPREAD)
+    return str(path)
+
+
+def _args(spread, *more):
+    return ("--domain", "calibration", "--controller", "candidate-1", "--conditions", spread, "--workers", "1", *more)
+
+
+def test_falsify_finds_records_and_emits(tmp_path, spread):
+    ledger, stress = tmp_path / "l.db", tmp_path / "stress.toml"
+    code, out = run_json("falsify", *_args(spread, "--budget", "200", "--ledger", str(ledger), "--method", "cem",
+                                           "--emit-conditions", str(stress)))
+    assert code == 0 and out["command"] == "falsify" and out["failures"] > 0
+    assert_matches_output_schema(out)
+    assert out["modes"][0]["replay"].startswith(f"clearance replay {ledger}")
+    assert stress.is_file() and "truncnormal" in stress.read_text()
+    # The emitted conditions validate like any file; the search campaign is no evidence.
+    proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(stress),
+                   "--max-rollouts", "50", "--workers", "1", "-q")
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    proc = run_cli("validate", *_args(spread, "--ledger", str(ledger), "--resume"))
+    assert_one_line_error(proc, 2, "no approval evidence")
+    code, cmp = run_json("compare", str(ledger))
+    assert code == 0 and cmp["campaigns"][0]["evidence"] is False and cmp["campaigns"][0]["rank"] is None
+    assert_matches_output_schema(cmp)
+    proc = run_cli("report", str(ledger), "--out", str(tmp_path / "r.html"))
+    assert proc.returncode == 0 and "Not approval evidence" in (tmp_path / "r.html").read_text()
+    # An existing --emit-conditions file is never overwritten without --force.
+    proc = run_cli("falsify", *_args(spread, "--budget", "20", "--emit-conditions", str(stress)))
+    assert_one_line_error(proc, 2, "--emit-conditions")
+
+
+def test_a_budget_that_finds_nothing_exits_3(tmp_path):
+    path = tmp_path / "safe.toml"
+    path.write_text('base = "p0.95"\n[conditions]\ncapability = {uniform = [0.99999, 1.0]}\n')
+    proc = run_cli("falsify", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(path),
+                   "--budget", "30", "--workers", "1")
+    assert proc.returncode == 3 and "NO FAILURE FOUND" in proc.stdout and "not evidence of safety" in proc.stdout
+
+
+def test_estimate_and_sensitivity_json(spread):
+    code, out = run_json("estimate", *_args(spread, "--method", "mc", "--budget", "600", "--target-rse", "0.3"))
+    assert code in (0, 3) and out["command"] == "estimate"
+    assert_matches_output_schema(out)
+    code, out = run_json("sensitivity", *_args(spread, "--base-samples", "16"))
+    assert code == 0 and out["outputs"]["margin"]["indices"][0]["parameter"] in ("capability", "nuisance (seeds, noise)")
+    assert_matches_output_schema(out)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (("falsify", "--budget", "0"), "budget"),
+    (("falsify", "--method", "annealing"), "--method"),
+    (("estimate", "--target-rse", "2"), "relative standard error"),
+    (("sensitivity", "--base-samples", "12"), "power of 2"),
+])
+def test_bad_input_is_one_line(spread, args, fragment):
+    proc = run_cli(args[0], *_args(spread, *args[1:]))
+    assert_one_line_error(proc, 2, fragment)
+
+
+def test_every_parameter_fixed_is_refused():
+    proc = run_cli("falsify", "--domain", "calibration", "--controller", "candidate-1", "--budget", "10")
+    assert_one_line_error(proc, 2, "random parameter")
