@@ -102,7 +102,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     rule = posterior_rule_from_args(args)
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
-                      seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline))
+                      seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline),
+                      falsify_budget=args.falsify_budget, estimate_budget=args.estimate_budget)
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)
@@ -245,6 +246,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int_arg)
     p.add_argument("--seed", type=int_arg, default=0)
     p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")
+    p.add_argument("--falsify-budget", type=int_arg, default=1000,
+                   help="rollouts of each falsification search in the study's falsification section (0: no section)")
+    p.add_argument("--estimate-budget", type=int_arg, default=4000,
+                   help="rollouts at most of each importance-sampling estimate in that section")
     p.add_argument("--baseline", nargs="*", default=["tuned-heuristic"],
                    help="built-in controllers studied beside the zoo (default: tuned-heuristic; none: --baseline)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")

@@ -463,6 +463,14 @@ class Ledger:
                     return campaign
         return None
 
+    def find_search(self, identity: Mapping[str, Any]) -> Campaign | None:
+        """The newest finished search campaign whose whole identity equals ``identity``."""
+        for row in self.conn.execute("SELECT * FROM campaigns WHERE status = 'searched' ORDER BY id DESC").fetchall():
+            if row["mode"] in SEARCH_MODES and _first_difference(row, identity) is None:
+                self.verify(row["id"])
+                return self._shown(row)
+        return None
+
     def set_status(self, campaign_id: int, status: str, *, decision: str | None = None,
                    stopping_time: int | None = None, summary: Mapping[str, Any] | None = None) -> None:
         summary_json = canonical_json(summary) if summary is not None else None

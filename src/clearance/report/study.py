@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 def write_study(result: StudyResult) -> dict[str, Any]:
     """Write everything a study shows into ``result.config.out``; returns a summary (also study.json)."""
     summary = write_outputs(result.config, result.evidence, result.strongest, result.conditions, result.domain,
-                            result.ledger_path)
+                            result.ledger_path, result.falsification)
     summary["wall_seconds"] = result.wall_seconds
     (result.config.out / "study.json").write_text(json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
@@ -54,7 +54,8 @@ class _Outputs:
 
 
 def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], strongest: list[ControllerEvidence],
-                  conditions: ConditionDistribution, domain: Domain, ledger_path: Path) -> dict[str, Any]:
+                  conditions: ConditionDistribution, domain: Domain, ledger_path: Path,
+                  falsification: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     o = _Outputs(cfg.out)
     rule: PosteriorRule = cfg.rule
     _parameter_tables(o, rule, domain)
@@ -72,6 +73,10 @@ def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], stronges
     o.table("reweighting", analysis.reweighting_rows(best, conditions, domain),
             f"Re-weighting {best.entry.name}'s paper-condition rollouts to other distributions")
     o.table("ranking", analysis.ranking_rows(evidence), "Ranking across checkpoints (reference evidence)")
+    if falsification:
+        o.table("falsification", falsification,
+                f"Falsification ({cfg.falsify_budget} rollouts) vs plain sampling, the importance-sampling estimate of "
+                f"P(fail) vs the reference, and the approval under the emitted stress conditions")
     for ev in evidence:
         write_report(ledger_path, o.out / "reports" / f"{ev.entry.name}.html", ev.fixed["campaign_id"])
         o.written["reports"].append(ev.entry.name)

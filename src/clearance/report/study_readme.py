@@ -39,6 +39,7 @@ def study_readme(cfg: StudyConfig, evidence: Sequence[ControllerEvidence], rows:
     lines += _judgement_lines(rows["training_progression_summary"], rows["failure_attribution"])
     lines += _designed_rule_lines(rows["designed_rule"], rows["designed_rule_oc"])
     lines += training_run_lines(cfg.zoo)
+    lines += falsification_lines(rows.get("falsification") or [])
     if (cfg.out / "calibration" / "README.md").is_file():
         lines += ["", "## The guarantees, measured", "",
                   "Repeated campaigns at a known capability (the calibration domain) and on real controllers near "
@@ -237,3 +238,26 @@ def _boundary_sentence(rule: PosteriorRule) -> str:
     return (f"- The approval boundary (fig:approval_boundary): at N = {n} approval needs S ≥ {a} (q = {f['q_at']:.4f}); "
             f"S = {a - 1} gives q = {f['q_below']:.4f} and continues, while the empirical rule approves from "
             f"S = {f['empirical_min_successes']}.")
+
+
+def falsification_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Where and how often the safe ladder fails: the falsification section's sentences."""
+    if not rows:
+        return []
+    out = ["", "## Where and how often they fail (falsification, rare events)", "",
+           "Reward and a high pass rate under G say nothing about *where* a controller fails. `clearance falsify` "
+           "searches G's support guided by the safety margin; `clearance estimate` estimates P(fail) by importance "
+           "sampling. Their campaigns are in the ledger as search campaigns, never evidence.", ""]
+    for r in rows:
+        ratio = r["ratio"]
+        ratio_text = "∞ (plain sampling found none)" if ratio == float("inf") else f"×{ratio:.1f}"
+        est = r["IS estimate of P(fail)"]
+        est_text = (f"the importance-sampling estimate {est:.4f} {r['IS interval']} "
+                    f"({'overlaps' if r['overlaps the reference'] else 'misses'} the reference {r['reference P(fail)']:.4f}; "
+                    f"{r['IS rollouts']} rollouts{', ' + r['IS note'] if r['IS note'] else ''})"
+                    if est is not None else f"no importance-sampling estimate ({r['IS note']})")
+        out.append(f"- {r['controller']}: falsify found {r['falsify failures / 1000']:.0f} failures per 1,000 rollouts "
+                   f"against {r['plain failures / 1000 (reference)']:.1f} for plain sampling ({ratio_text}), "
+                   f"{r['modes']} modes ({r['largest modes']}); {est_text}; under the emitted stress conditions: "
+                   f"{r['under the stress conditions']}.")
+    return out

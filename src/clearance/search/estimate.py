@@ -31,13 +31,16 @@ import numpy as np
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search import ESTIMATE_METHODS
-from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, margins_of
+from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, finished_search, \
+    margins_of
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
 from clearance.search.space import SearchSpace
 from clearance.stats.rare_events import RareEventEstimate, importance_sampling_estimate, rollouts_for_relative_error
 
 #: Cross-entropy stages before the proposal is frozen even if the level has not reached failure.
 MAX_ADAPTATION_STAGES = 6
+#: Defaults: rollouts per stage, interval level, and G's share λ of the defensive mixture.
+STAGE_SIZE, CONFIDENCE, DEFENSIVE = 200, 0.95, 0.2
 
 
 @dataclass
@@ -85,7 +88,7 @@ class EstimateResult:
 
 
 def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
-             stage_size: int = 200, confidence: float = 0.95, defensive: float = 0.2,
+             stage_size: int = STAGE_SIZE, confidence: float = CONFIDENCE, defensive: float = DEFENSIVE,
              progress: SearchProgress = None) -> EstimateResult:
     if method not in ESTIMATE_METHODS:
         raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
@@ -99,8 +102,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
     sampler = (RandomSampler(space, s.search_rng()) if method == "mc" else
                CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True,
                                    shift_z=2.0))
-    settings = {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
-                "confidence": confidence, "defensive": defensive if method == "is-ce" else None}
+    settings = _recorded(method, target_rse, budget, stage_size, confidence, defensive)
     with SearchCampaign(s, "estimate", settings) as run:
         results: list[RolloutResult] = []
         failed: list[bool] = []
@@ -140,6 +142,19 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
         run.finish(result.describe())
     return result
+
+
+def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float
+              ) -> dict[str, Any]:
+    return {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
+            "confidence": confidence, "defensive": defensive if method == "is-ce" else None}
+
+
+def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000
+                     ) -> dict[str, Any]:
+    """``estimate(...).describe()``, or the summary of the same estimate already in the ledger."""
+    done = finished_search(s, "estimate", _recorded(method, target_rse, budget, STAGE_SIZE, CONFIDENCE, DEFENSIVE))
+    return done if done is not None else estimate(s, method=method, target_rse=target_rse, budget=budget).describe()
 
 
 def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:

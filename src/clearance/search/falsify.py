@@ -21,7 +21,8 @@ from clearance.conditions import ConditionDistribution, TruncatedNormal
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search.modes import FailureMode, failure_modes
-from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, margins_of
+from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, finished_search, \
+    margins_of
 from clearance.search.samplers import METHODS, CrossEntropySampler, cma_population, make_sampler
 from clearance.search.space import SearchSpace
 
@@ -77,7 +78,7 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
     if isinstance(size, bool) or not 2 <= size <= budget:
         raise InvalidInputError(expected(f"a generation size in [2, {budget}]", size))
     sampler = make_sampler(method, space, s.search_rng(), size, budget)
-    with SearchCampaign(s, "falsify", {"method": method, "budget": budget, "generation_size": size}) as run:
+    with SearchCampaign(s, "falsify", _recorded(method, budget, size)) as run:
         results: list[RolloutResult] = []
         steps: list[dict[str, Any]] = []
         while len(results) < budget:
@@ -102,6 +103,19 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
         run.finish({k: v for k, v in result.describe().items() if k not in ("modes",)} |
                    {"modes": [{k: v for k, v in m.describe().items() if k != "members"} for m in result.modes]})
     return result
+
+
+def _recorded(method: str, budget: int, size: int) -> dict[str, Any]:
+    """The search's settings as its campaign records them (its identity beside G, controller, seed)."""
+    return {"method": method, "budget": budget, "generation_size": size}
+
+
+def falsify_summary(s: SearchSettings, *, method: str = "thompson", budget: int = 1000) -> dict[str, Any]:
+    """``falsify(...).describe()``, or the summary of the same search already finished in the
+    ledger (the study's way: nothing it ran before runs again)."""
+    size = generation_size(method, budget, SearchSpace.of(s.conditions).dim)
+    done = finished_search(s, "falsify", _recorded(method, budget, size))
+    return done if done is not None else falsify(s, method=method, budget=budget).describe()
 
 
 def stress_distribution(space: SearchSpace, sampler: object, results: list[RolloutResult]

@@ -66,6 +66,22 @@ def check_budget(budget: object, least: int = 1) -> int:
     return budget
 
 
+def search_identity(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any]:
+    """What makes two searches the same search (the columns ``Ledger.find_search`` compares)."""
+    return {"domain": s.domain_ref, "controller_sha256": s.controller.sha256, "spec_json": s.spec.describe(),
+            "conditions_json": s.conditions.describe(), "rule_json": {"rule": "search", "mode": mode, **settings},
+            "mode": mode, "master_seed": s.master_seed}
+
+
+def finished_search(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The summary of the same search, finished, in ``s.ledger`` (a study reruns nothing)."""
+    if s.ledger is None or not Path(s.ledger).is_file():
+        return None
+    with Ledger(s.ledger, create=False, readonly=True) as ledger:
+        found = ledger.find_search(search_identity(s, mode, settings))
+        return None if found is None else found.summary
+
+
 class SearchCampaign:
     """One search's campaign in a ledger (in memory without ``--ledger``)."""
 
@@ -79,7 +95,7 @@ class SearchCampaign:
         try:
             self.id = self.ledger.create_campaign(
                 domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
-                conditions=s.conditions.describe(), rule={"rule": "search", "mode": mode, **settings}, mode=mode,
+                conditions=s.conditions.describe(), rule=search_identity(s, mode, settings)["rule_json"], mode=mode,
                 master_seed=s.master_seed, on_error="fail", versions=software_versions())
         except BaseException:
             self.ledger.close()

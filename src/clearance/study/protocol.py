@@ -66,6 +66,9 @@ class StudyConfig:
     backend: Any = None  # None: the local backend
     #: Built-in controllers studied beside the zoo (the tuned heuristic sits near p0).
     baselines: tuple[str, ...] = ("tuned-heuristic",)
+    #: The falsification section's budgets (0: no section): falsify, and estimate at most.
+    falsify_budget: int = 1000
+    estimate_budget: int = 4000
 
     def __post_init__(self) -> None:
         self.zoo, self.out = Path(self.zoo), Path(self.out)
@@ -74,6 +77,8 @@ class StudyConfig:
         if self.quick:
             self.reference_rollouts = min(self.reference_rollouts, 150)
             self.shift_rollouts = min(self.shift_rollouts, 100)
+            self.falsify_budget = min(self.falsify_budget, 100)
+            self.estimate_budget = min(self.estimate_budget, 400)
 
 
 @dataclass
@@ -186,7 +191,15 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
             ev.shift[preset] = {"payload": payload, "results": results}
             log(f"{ev.entry.name:8s} under {preset:8s}: {payload['successes']}/{payload['trials']} safe")
 
-    return StudyResult(cfg, evidence, strongest, conditions, domain, ledger_path, time.perf_counter() - t0)
+    falsification: list[dict[str, Any]] = []
+    if cfg.falsify_budget:
+        from clearance.study.falsification import falsification_rows
+
+        base = dict(domain=domain, conditions=conditions, spec=spec, workers=cfg.workers, backend=cfg.backend)
+        falsification = falsification_rows(evidence, controllers, base, rule, ledger_path, cfg.seed,
+                                           cfg.falsify_budget, cfg.estimate_budget, log)
+    return StudyResult(cfg, evidence, strongest, conditions, domain, ledger_path, time.perf_counter() - t0,
+                       falsification)
 
 
 @dataclass
@@ -200,3 +213,5 @@ class StudyResult:
     domain: Any
     ledger_path: Path
     wall_seconds: float
+    #: The falsification section's rows (``study.falsification``), empty when not run.
+    falsification: list[dict[str, Any]] = field(default_factory=list)

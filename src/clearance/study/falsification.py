@@ -1,0 +1,89 @@
+"""The study's falsification section: where and how often the safe ladder fails (issue 23).
+
+For the tuned heuristic, the strongest checkpoint of each safety-aware run and the strongest
+of the reward zoo: ``clearance falsify`` (the default search) against the rate plain sampling
+from G found in the controller's reference campaign; the failure modes; the importance
+sampling estimate of P(fail) against the reference's; and the approval under the stress
+conditions the search emitted (a sequential campaign with the study's rule: the usual
+guarantees, under that distribution). Search campaigns go to the study ledger as what they
+are (never evidence) on their own master seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from clearance.conditions import parse_distribution
+from clearance.policies.base import LoadedController
+from clearance.search.estimate import estimate_summary
+from clearance.search.falsify import falsify_summary
+from clearance.search.runner import SearchSettings
+
+#: Offsets of the search campaigns' master seeds from the study seed.
+FALSIFY_SEED_OFFSET = 3_000_003
+ESTIMATE_SEED_OFFSET = 4_000_003
+
+
+def targets(evidence: Sequence[Any]) -> list[Any]:
+    """The baselines, the strongest checkpoint of each safety-aware run, the strongest of the reward zoo."""
+    best: dict[str, Any] = {}
+    for ev in evidence:
+        key = "baseline:" + ev.entry.name if ev.entry.algo == "baseline" else (
+            "reward zoo" if ev.entry.reward_zoo else ev.entry.run)
+        if key not in best or ev.reference["posterior_mean"] > best[key].reference["posterior_mean"]:
+            best[key] = ev
+    return list(best.values())
+
+
+def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedController], base: dict[str, Any],
+                       rule: Any, ledger: Any, seed: int, budget: int, estimate_budget: int,
+                       log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    from clearance.study.protocol import _campaign  # the study's reuse-or-run of a validation campaign
+
+    rows = []
+    for ev in targets(evidence):
+        name = ev.entry.name
+        s = dict(base, controller=controllers[name], ledger=ledger)
+        found = falsify_summary(SearchSettings(**s, master_seed=seed + FALSIFY_SEED_OFFSET), budget=budget)
+        e = estimate_summary(SearchSettings(**s, master_seed=seed + ESTIMATE_SEED_OFFSET), target_rse=0.2,
+                             budget=estimate_budget)
+        n_ref, s_ref = ev.reference["trials"], ev.reference["successes"]
+        p_ref = (n_ref - s_ref) / n_ref
+        plain = 1000 * p_ref
+        interval = e["confidence_interval"]
+        covers = (interval is not None and interval[0] <= p_ref + _half(p_ref, n_ref) and
+                  p_ref - _half(p_ref, n_ref) <= interval[1])
+        stress = "—"
+        if found["stress_conditions"] is not None:
+            g = found["stress_conditions"]
+            payload, _ = _campaign(ledger, dict(base, controller=controllers[name],
+                                                conditions=parse_distribution(g["name"], g["parameters"])),
+                                   rule=rule, master_seed=seed)
+            stress = f"{payload['decision']} at {payload['stopping_time']} ({payload['successes']}/{payload['trials']})"
+        rate = 1000 * found["failures"] / found["rollouts"]
+        rows.append({
+            "controller": name,
+            "plain failures / 1000 (reference)": plain,
+            "falsify failures / 1000": rate,
+            "ratio": rate / plain if plain else math.inf,
+            "modes": len(found["modes"]),
+            "largest modes": ", ".join(f"{m['constraint']} {m['count']}" for m in found["modes"][:3]) or "—",
+            "IS estimate of P(fail)": e["estimate"],
+            "IS interval": "—" if interval is None else f"[{interval[0]:.4f}, {interval[1]:.4f}]",
+            "reference P(fail)": p_ref,
+            "overlaps the reference": covers,
+            "IS rollouts": e["spent"],
+            "IS gain": e["gain"],
+            "IS note": e["note"] or "",
+            "under the stress conditions": stress,
+        })
+        log(f"{name:8s} falsify {found['failures']}/{found['rollouts']} failing (plain {plain:.1f}/1000); IS "
+            f"{e['estimate']} ({e['spent']} rollouts); stress: {stress}")
+    return rows
+
+
+def _half(p: float, n: int) -> float:
+    """The reference's own 95 % normal half-width (its sampling error is part of any comparison)."""
+    return 1.96 * math.sqrt(max(p * (1 - p), 1.0 / n) / n)
