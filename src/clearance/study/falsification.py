@@ -26,15 +26,19 @@ FALSIFY_SEED_OFFSET = 3_000_003
 ESTIMATE_SEED_OFFSET = 4_000_003
 
 
-def targets(evidence: Sequence[Any]) -> list[Any]:
-    """The baselines, the strongest checkpoint of each safety-aware run, the strongest of the reward zoo."""
+def targets(evidence: Sequence[Any], safe_runs: int = 2) -> list[Any]:
+    """The safe ladder and one reward-zoo checkpoint: the baselines, the strongest checkpoint of
+    the ``safe_runs`` safety-aware runs whose strongest is strongest, the strongest of the reward zoo."""
     best: dict[str, Any] = {}
     for ev in evidence:
         key = "baseline:" + ev.entry.name if ev.entry.algo == "baseline" else (
             "reward zoo" if ev.entry.reward_zoo else ev.entry.run)
         if key not in best or ev.reference["posterior_mean"] > best[key].reference["posterior_mean"]:
             best[key] = ev
-    return list(best.values())
+    safe = sorted((k for k in best if not k.startswith("baseline:") and k != "reward zoo"),
+                  key=lambda k: -best[k].reference["posterior_mean"])[:safe_runs]
+    keep = [k for k in best if k.startswith("baseline:")] + safe + (["reward zoo"] if "reward zoo" in best else [])
+    return [best[k] for k in keep]
 
 
 def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedController], base: dict[str, Any],
