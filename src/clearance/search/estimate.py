@@ -35,7 +35,8 @@ from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettin
     margins_of
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
 from clearance.search.space import SearchSpace
-from clearance.stats.rare_events import RareEventEstimate, importance_sampling_estimate, rollouts_for_relative_error
+from clearance.stats.rare_events import MIN_FAILURES, RareEventEstimate, importance_sampling_estimate, \
+    rollouts_for_relative_error
 
 #: Cross-entropy stages before the proposal is frozen even if the level has not reached failure.
 MAX_ADAPTATION_STAGES = 6
@@ -69,10 +70,13 @@ class EstimateResult:
         if self.estimate.refusal is not None:
             return f"no estimate: {self.estimate.refusal}"
         gain = self.gain
+        dropped = next((st["stage"] for st in self.stages if st.get("proposal_dropped")), None)
         if self.method == "is-ce" and gain is not None and gain < 1.5:
             return (f"importance sampling gained {'nothing' if gain < 1 else 'little'} over plain sampling here "
                     f"(×{gain:.2f}): the failures are spread over ζ or decided by the nuisance (seeds, noise), "
-                    "where no proposal over ζ can concentrate them")
+                    "where no proposal over ζ can concentrate them" +
+                    (f"; the proposal did worse than G and was dropped for G after stage {dropped}"
+                     if dropped is not None else ""))
         if not self.target_reached:
             return (f"the budget ended at a relative standard error of {self.estimate.relative_standard_error:.3f}, "
                     f"above the target {self.target_rse:g}")
@@ -134,6 +138,11 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 continue
             est = importance_sampling_estimate(np.array(failed), np.array(log_w), confidence, spent=len(results))
             stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
+            if isinstance(sampler, CrossEntropySampler) and not adapting and _worse_than_plain(est):
+                # Each rollout's term is unbiased under the law it came from, so switching the law
+                # for the rest keeps the pooled estimate unbiased; G bounds the loss at plain sampling's.
+                sampler = RandomSampler(space, sampler.rng)
+                stage["proposal_dropped"] = True
             if est.refusal is None and est.relative_standard_error is not None and \
                     est.relative_standard_error <= target_rse:
                 break
@@ -142,6 +151,13 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
         run.finish(result.describe())
     return result
+
+
+def _worse_than_plain(est: RareEventEstimate) -> bool:
+    """The frozen proposal's rollouts are worth fewer plain ones than they are (with enough
+    failures to say so): it does worse than G itself."""
+    plain = est.plain_rollouts_for_same_error
+    return est.failures >= MIN_FAILURES and plain is not None and plain < est.rollouts
 
 
 def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float
