@@ -164,3 +164,21 @@ def test_stall_timeout_applies_on_ray(tmp_path, local_ray):
     with pytest.raises(RuntimeFailure, match="no chunk finished for 3 s"):
         run_campaign(s)
     assert time.monotonic() - t0 < 30
+
+
+def test_a_search_runs_on_ray_row_for_row_as_locally(local_ray):
+    from clearance.conditions import Uniform
+    from clearance.domains import get_domain, load_conditions
+    from clearance.policies import load_controller
+    from clearance.search.falsify import falsify
+    from clearance.search.runner import SearchSettings
+
+    domain = get_domain("calibration")
+    g = load_conditions(domain, "p0.95")
+    g = type(g)(g.name, {**g.marginals, "capability": Uniform(0.9, 1.0)})
+    controller = load_controller("candidate-1", domain)
+    runs = [falsify(SearchSettings(domain=domain, controller=controller, conditions=g, spec=domain.default_spec(),
+                                   master_seed=7, backend=backend, workers=1), budget=100)
+            for backend in (None, local_ray)]
+    assert [(r.conditions, r.record, r.seed) for r in runs[0].results] == \
+        [(r.conditions, r.record, r.seed) for r in runs[1].results]
