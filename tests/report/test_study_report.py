@@ -35,7 +35,7 @@ def test_study_writes_the_paper_outputs(quick_study):
     out, payload = quick_study
     for t in ("validation_parameters", "safety_thresholds", "sequential_outcomes", "training_progression_summary",
               "operating_characteristics", "failure_attribution", "distribution_shift", "reweighting", "ranking",
-              "falsification"):
+              "falsification", "sensitivity"):
         for ext in ("md", "csv", "tex"):
             assert (out / "tables" / f"{t}.{ext}").is_file(), (t, ext)
     for f in ("posterior_evolution", "reward_vs_safety", "approval_boundary", "training_progression",
@@ -58,15 +58,15 @@ def test_study_is_incremental(quick_study, tiny_zoo):
         before = led.campaigns()
     searches = [c for c in before if c.is_search]
     # The falsification section: a falsify and an estimate search per target (the baseline and
-    # the strongest of the run), each recorded as what it is.
-    assert {c.mode for c in searches} == {"falsify", "estimate"} and len(searches) == 4
+    # the strongest of the run) and the baseline's sensitivity design, each recorded as what it is.
+    assert {c.mode for c in searches} == {"falsify", "estimate", "sensitivity"} and len(searches) == 5
     code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--reference-rollouts",
                              "60", timeout=600)
     assert code == 0
     with Ledger(out / "ledger.sqlite", create=False) as led:
         # (2 checkpoints + the tuned-heuristic baseline) × 3 campaigns + 1 strongest × 3 presets +
         # the falsification section's searches and stress campaigns, none duplicated by the second run
-        assert len(led.campaigns()) == len(before) >= 12 + 4
+        assert len(led.campaigns()) == len(before) >= 12 + 5
 
 
 def test_report_and_replay(quick_study, tmp_path):

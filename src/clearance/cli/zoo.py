@@ -103,7 +103,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
                       reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
                       seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline),
-                      falsify_budget=args.falsify_budget, estimate_budget=args.estimate_budget)
+                      falsify_budget=args.falsify_budget, estimate_budget=args.estimate_budget,
+                      sensitivity_samples=args.sensitivity_samples)
     from clearance.domains import get_domain, load_conditions
 
     load_conditions(get_domain("lunar-lander"), cfg.conditions)
@@ -250,6 +251,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="rollouts of each falsification search in the study's falsification section (0: no section)")
     p.add_argument("--estimate-budget", type=int_arg, default=4000,
                    help="rollouts at most of each importance-sampling estimate in that section")
+    p.add_argument("--sensitivity-samples", type=int_arg, default=256,
+                   help="rows of the Saltelli design of the baseline's Sobol' indices (a power of 2; 0: none)")
     p.add_argument("--baseline", nargs="*", default=["tuned-heuristic"],
                    help="built-in controllers studied beside the zoo (default: tuned-heuristic; none: --baseline)")
     p.add_argument("--backend", choices=["local", "ray"], default="local")

@@ -224,6 +224,9 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: dict
         parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
     parts.append(_constraints(campaign, used))
     parts.append(_failure_analysis(rule, used))
+    from clearance.report.search import sensitivity_beside
+
+    parts.append(sensitivity_beside(ledger, campaign))
     parts.append(_failed_rollouts(campaign, used, str(ledger.path), stills or {}))
     parts.append("<h2>Reward is not safety</h2>")
     parts.append(_img(figures.to_png_bytes(figures.reward_vs_safety({name: [r.reward for r in used]},

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 def write_study(result: StudyResult) -> dict[str, Any]:
     """Write everything a study shows into ``result.config.out``; returns a summary (also study.json)."""
     summary = write_outputs(result.config, result.evidence, result.strongest, result.conditions, result.domain,
-                            result.ledger_path, result.falsification)
+                            result.ledger_path, result.falsification, result.sensitivity)
     summary["wall_seconds"] = result.wall_seconds
     (result.config.out / "study.json").write_text(json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
@@ -55,7 +55,8 @@ class _Outputs:
 
 def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], strongest: list[ControllerEvidence],
                   conditions: ConditionDistribution, domain: Domain, ledger_path: Path,
-                  falsification: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+                  falsification: list[dict[str, Any]] | None = None,
+                  sensitivity: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     o = _Outputs(cfg.out)
     rule: PosteriorRule = cfg.rule
     _parameter_tables(o, rule, domain)
@@ -77,6 +78,10 @@ def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], stronges
         o.table("falsification", falsification,
                 f"Falsification ({cfg.falsify_budget} rollouts) vs plain sampling, the importance-sampling estimate of "
                 f"P(fail) vs the reference, and the approval under the emitted stress conditions")
+    if sensitivity:
+        o.table("sensitivity", sensitivity,
+                f"What drives failures: Sobol' indices of the safety margin and the failure indicator of "
+                f"{sensitivity[0]['controller']} ({cfg.sensitivity_samples} design rows; the nuisance as one more input)")
     for ev in evidence:
         write_report(ledger_path, o.out / "reports" / f"{ev.entry.name}.html", ev.fixed["campaign_id"])
         o.written["reports"].append(ev.entry.name)

@@ -40,6 +40,7 @@ def study_readme(cfg: StudyConfig, evidence: Sequence[ControllerEvidence], rows:
     lines += _designed_rule_lines(rows["designed_rule"], rows["designed_rule_oc"])
     lines += training_run_lines(cfg.zoo)
     lines += falsification_lines(rows.get("falsification") or [])
+    lines += sensitivity_lines(rows.get("sensitivity") or [])
     if (cfg.out / "calibration" / "README.md").is_file():
         lines += ["", "## The guarantees, measured", "",
                   "Repeated campaigns at a known capability (the calibration domain) and on real controllers near "
@@ -261,3 +262,15 @@ def falsification_lines(rows: list[dict[str, Any]]) -> list[str]:
                    f"{r['modes']} modes ({r['largest modes']}); {est_text}; under the emitted stress conditions: "
                    f"{r['under the stress conditions']}.")
     return out
+
+
+def sensitivity_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """The drivers of the margin by total Sobol' index, beside the per-bin localization."""
+    if not rows:
+        return []
+    top = sorted(rows, key=lambda r: -r["margin: total"])[:4]
+    drivers = ", ".join(f"{r['parameter']} {r['margin: total']:.2f}" for r in top)
+    return ["", f"What drives {rows[0]['controller']}'s safety margin (total Sobol' indices, `clearance sensitivity`, "
+                f"tables/sensitivity.md): {drivers}. The per-bin localization (failure_attribution, the reports) shows "
+                "where failures concentrate; the indices say how much of the margin's variance each parameter — and "
+                "the nuisance, as one more input — explains."]

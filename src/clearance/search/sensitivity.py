@@ -23,7 +23,7 @@ import numpy as np
 
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
-from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, margins_of
+from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, finished_search, margins_of
 from clearance.search.space import SearchSpace
 from clearance.stats.sensitivity import SobolIndices, sobol_from_design
 
@@ -95,7 +95,7 @@ def sensitivity(s: SearchSettings, *, base_samples: int = 256, confidence: float
     total = base_samples * (d + 3)
     units, nuisance = design_rows(space, base_samples, s.search_rng())
     x = space.from_unit(np.array(units))
-    with SearchCampaign(s, "sensitivity", {"base_samples": base_samples, "confidence": confidence}) as run:
+    with SearchCampaign(s, "sensitivity", _recorded(base_samples, confidence)) as run:
         results: list[RolloutResult] = []
         chunk = 32 * (d + 3)  # whole blocks per generation, so progress lines come often
         for start in range(0, total, chunk):
@@ -120,6 +120,16 @@ def sensitivity(s: SearchSettings, *, base_samples: int = 256, confidence: float
                                    run.ledger_path, results)
         run.finish(result.describe())
     return result
+
+
+def _recorded(base_samples: int, confidence: float) -> dict[str, Any]:
+    return {"base_samples": base_samples, "confidence": confidence}
+
+
+def sensitivity_summary(s: SearchSettings, *, base_samples: int = 256) -> dict[str, Any]:
+    """``sensitivity(...).describe()``, or the summary of the same design already in the ledger."""
+    done = finished_search(s, "sensitivity", _recorded(base_samples, 0.95))
+    return done if done is not None else sensitivity(s, base_samples=base_samples).describe()
 
 
 def _role(k: int, space: SearchSpace) -> str:

@@ -24,6 +24,7 @@ from clearance.search.runner import SearchSettings
 #: Offsets of the search campaigns' master seeds from the study seed.
 FALSIFY_SEED_OFFSET = 3_000_003
 ESTIMATE_SEED_OFFSET = 4_000_003
+SENSITIVITY_SEED_OFFSET = 5_000_003
 
 
 def targets(evidence: Sequence[Any], safe_runs: int = 2) -> list[Any]:
@@ -85,6 +86,26 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
         })
         log(f"{name:8s} falsify {found['failures']}/{found['rollouts']} failing (plain {plain:.1f}/1000); IS "
             f"{e['estimate']} ({e['spent']} rollouts); stress: {stress}")
+    return rows
+
+
+def sensitivity_rows(ev: Any, controller: LoadedController, base: dict[str, Any], ledger: Any, seed: int,
+                     base_samples: int) -> list[dict[str, Any]]:
+    """Sobol' indices of one controller's margin and failure indicator (``clearance sensitivity``)."""
+    from clearance.search.sensitivity import sensitivity_summary
+
+    out = sensitivity_summary(SearchSettings(**dict(base, controller=controller, ledger=ledger),
+                                             master_seed=seed + SENSITIVITY_SEED_OFFSET), base_samples=base_samples)
+    failure = {r["parameter"]: r for r in out["outputs"]["failure"]["indices"]}
+    rows = []
+    for r in out["outputs"]["margin"]["indices"]:
+        f = failure.get(r["parameter"])
+        rows.append({"controller": ev.entry.name, "parameter": r["parameter"],
+                     "margin: first": r["first"], "margin: total": r["total"],
+                     "margin: total interval": f"[{r['total_interval'][0]:.3f}, {r['total_interval'][1]:.3f}]",
+                     "failure: first": f["first"] if f else None, "failure: total": f["total"] if f else None,
+                     "failure: total interval": (f"[{f['total_interval'][0]:.3f}, {f['total_interval'][1]:.3f}]"
+                                                 if f else out["outputs"]["failure"]["note"])})
     return rows
 
 

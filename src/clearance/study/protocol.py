@@ -69,6 +69,8 @@ class StudyConfig:
     #: The falsification section's budgets (0: no section): falsify, and estimate at most.
     falsify_budget: int = 1000
     estimate_budget: int = 4000
+    #: Rows of the Saltelli design of the first baseline's Sobol' indices (0: none).
+    sensitivity_samples: int = 256
 
     def __post_init__(self) -> None:
         self.zoo, self.out = Path(self.zoo), Path(self.out)
@@ -79,6 +81,7 @@ class StudyConfig:
             self.shift_rollouts = min(self.shift_rollouts, 100)
             self.falsify_budget = min(self.falsify_budget, 100)
             self.estimate_budget = min(self.estimate_budget, 400)
+            self.sensitivity_samples = min(self.sensitivity_samples, 16)
 
 
 @dataclass
@@ -198,8 +201,16 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
         base = dict(domain=domain, conditions=conditions, spec=spec, workers=cfg.workers, backend=cfg.backend)
         falsification = falsification_rows(evidence, controllers, base, rule, ledger_path, cfg.seed,
                                            cfg.falsify_budget, cfg.estimate_budget, log)
+    sobol: list[dict[str, Any]] = []
+    baseline = next((ev for ev in evidence if ev.entry.algo == "baseline"), None)
+    if cfg.sensitivity_samples and baseline is not None:
+        from clearance.study.falsification import sensitivity_rows
+
+        base = dict(domain=domain, conditions=conditions, spec=spec, workers=cfg.workers, backend=cfg.backend)
+        sobol = sensitivity_rows(baseline, controllers[baseline.entry.name], base, ledger_path, cfg.seed,
+                                 cfg.sensitivity_samples)
     return StudyResult(cfg, evidence, strongest, conditions, domain, ledger_path, time.perf_counter() - t0,
-                       falsification)
+                       falsification, sobol)
 
 
 @dataclass
@@ -215,3 +226,5 @@ class StudyResult:
     wall_seconds: float
     #: The falsification section's rows (``study.falsification``), empty when not run.
     falsification: list[dict[str, Any]] = field(default_factory=list)
+    #: The first baseline's Sobol' indices (``study.falsification.sensitivity_rows``).
+    sensitivity: list[dict[str, Any]] = field(default_factory=list)
