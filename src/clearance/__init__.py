@@ -4,6 +4,8 @@ Importing the package is cheap: the statistics core needs only numpy and scipy, 
 nothing here imports gymnasium or torch until it is used. The public API::
 
     clearance.validate(controller, conditions="paper", ...) -> clearance.Verdict
+    clearance.falsify(controller, budget=1000) / estimate(controller, target_rse=0.2) /
+    sensitivity(controller)                                 -> where, how often, why it fails
     clearance.posterior(successes, trials, prior=(1, 1))   -> clearance.Posterior
     clearance.approval_probability(successes, trials, p0)
     clearance.run_sequential(rule, outcomes)                 -> decision, stopping time, q_n
@@ -35,6 +37,7 @@ from clearance.errors import (
 #: name → module of the names exported lazily (importing them loads their layer only then).
 _LAZY = {
     "validate": "clearance.api", "Verdict": "clearance.api",
+    "falsify": "clearance.api", "estimate": "clearance.api", "sensitivity": "clearance.api",
     "posterior": "clearance.stats.posterior", "approval_probability": "clearance.stats.posterior",
     "false_approval_risk": "clearance.stats.posterior", "BetaPrior": "clearance.stats.posterior",
     "Posterior": "clearance.stats.posterior",

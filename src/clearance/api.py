@@ -18,7 +18,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clearance._json import SCHEMA_VERSION
 from clearance.campaign import CampaignSettings, CampaignSummary, Progress, run_campaign
@@ -31,6 +31,12 @@ from clearance.policies.loader import as_controller, load_controller
 from clearance.rollout.backend import Backend
 from clearance.safety import SafetySpec, load_spec_toml
 from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule
+
+if TYPE_CHECKING:
+    from clearance.search.estimate import EstimateResult
+    from clearance.search.falsify import FalsifyResult
+    from clearance.search.runner import SearchSettings
+    from clearance.search.sensitivity import SensitivityResult
 
 #: Keys of the JSON verdict left out unless asked for (they grow with the campaign).
 PER_ROLLOUT_KEYS = ("trajectory", "seeds")
@@ -303,4 +309,50 @@ def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
     return Verdict.from_summary(summary, s.rule)
 
 
-__all__: Sequence[str] = ["Verdict", "validate", "settings", "controller_from_object"]
+def search_settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+                    spec: Any = None, seed: int = 0, ledger: str | Path | None = None, workers: int | None = None,
+                    backend: Any = "local", batch_size: int | None = None, stall_timeout: float = 600.0,
+                    trust_model_code: bool = False, vecnormalize: Any = None) -> SearchSettings:
+    """The settings :func:`falsify`, :func:`estimate` and :func:`sensitivity` run (as :func:`settings`,
+    without a rule: a search decides nothing)."""
+    from clearance.search.runner import SearchSettings
+
+    d, domain_ref = _domain(domain)
+    return SearchSettings(domain=d, controller=_loaded(controller, d, trust_model_code, vecnormalize),
+                          conditions=_conditions(d, conditions), spec=_spec(d, spec), master_seed=seed,
+                          workers=workers, batch_size=batch_size, backend=_backend(backend, workers, stall_timeout),
+                          ledger=ledger, domain_ref=domain_ref, stall_timeout=stall_timeout)
+
+
+def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", **options: Any) -> FalsifyResult:
+    """Search G's support for conditions under which ``controller`` violates the spec.
+
+    ``options`` are :func:`search_settings`'s. The result has the failures found, their modes
+    (each with its most likely member under G), the progress and a stress distribution
+    (``result.stress``, a ConditionDistribution to :func:`validate` under). The rollouts are a
+    search campaign: never approval evidence."""
+    from clearance.search.falsify import falsify as run
+
+    return run(search_settings(controller, **options), method=method, budget=budget)
+
+
+def estimate(controller: Any, *, target_rse: float = 0.2, budget: int = 20000, method: str = "is-ce",
+             **options: Any) -> EstimateResult:
+    """P_G(fail) by importance sampling (``is-ce``) or plain sampling (``mc``) to a relative
+    standard error; ``result.estimate`` holds the number (None when its diagnostics fail) and
+    ``result.note()`` says when importance sampling did not help."""
+    from clearance.search.estimate import estimate as run
+
+    return run(search_settings(controller, **options), method=method, target_rse=target_rse, budget=budget)
+
+
+def sensitivity(controller: Any, *, base_samples: int = 256, **options: Any) -> SensitivityResult:
+    """Sobol' first and total indices of the safety margin and the failure indicator for every
+    parameter of G and for the nuisance (a Saltelli design of ``base_samples × (d + 3)`` rollouts)."""
+    from clearance.search.sensitivity import sensitivity as run
+
+    return run(search_settings(controller, **options), base_samples=base_samples)
+
+
+__all__: Sequence[str] = ["Verdict", "validate", "settings", "controller_from_object", "falsify", "estimate",
+                          "sensitivity", "search_settings"]

@@ -113,3 +113,13 @@ def test_bad_inputs_are_refused():
         falsify(settings(RARE), budget=1)
     with pytest.raises(InvalidInputError, match="generation size"):
         falsify(settings(RARE), budget=10, population=11)
+
+
+def test_the_python_api_runs_a_search_on_a_domain_object():
+    import clearance
+
+    result = clearance.falsify("zero", domain=RARE, conditions=RARE.presets()["default"], budget=100, workers=1, seed=3)
+    assert result.failures > 5 and result.modes
+    est = clearance.estimate("zero", domain=RARE, conditions=RARE.presets()["default"], method="mc", budget=400,
+                             workers=1)
+    assert est.estimate.rollouts == 400 or est.target_reached
