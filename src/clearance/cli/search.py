@@ -140,6 +140,7 @@ def _print_sensitivity(p: dict[str, Any]) -> None:
     c = console()
     c.print(f"Sobol' indices from {p['rollouts']} rollouts (base samples {p['base_samples']}, "
             f"{p['confidence']:.0%} bootstrap intervals)")
+    c.print(escape(p.get("reading", "")))
     for output in ("margin", "failure"):
         o = p["outputs"][output]
         if o["note"]:

@@ -83,7 +83,7 @@ def sensitivity_beside(ledger: Ledger, campaign: Campaign) -> str:
 
 
 def _sensitivity(s: dict[str, Any]) -> str:
-    out = []
+    out = [f"<p class='note'>{e(s['reading'])}.</p>"] if s.get("reading") else []
     for output in ("margin", "failure"):
         o = (s.get("outputs") or {}).get(output) or {}
         out.append(f"<h2>Indices of the {'safety margin' if output == 'margin' else 'failure indicator'}</h2>")

@@ -28,6 +28,10 @@ from clearance.search.space import SearchSpace
 from clearance.stats.sensitivity import SobolIndices, sobol_from_design
 
 NUISANCE = "nuisance (seeds, noise)"
+#: How to read the indices (printed with them).
+READING = ("first: the share of the variance the parameter explains alone; total: with all its interactions, "
+           "the nuisance's included — in a chaotic simulator a change in any parameter redraws the trajectory "
+           "the nuisance made, so totals can sum well above 1")
 #: Failures in the A and B rows below which the failure indicator's indices are not given.
 MIN_DESIGN_FAILURES = 10
 
@@ -51,6 +55,7 @@ class SensitivityResult:
             return sorted(out, key=lambda r: -r["total"])
 
         return {"base_samples": self.base_samples, "rollouts": len(self.results), "confidence": self.margin.confidence,
+                "reading": READING,
                 "outputs": {"margin": {"indices": rows(self.margin), "variance": self.margin.variance, "note": None},
                             "failure": {"indices": rows(self.failure) if self.failure else [],
                                         "variance": self.failure.variance if self.failure else None,
