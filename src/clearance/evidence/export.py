@@ -2,7 +2,8 @@
 
 Columns: idx, seed, safe, reward, length, end_reason, wall_seconds, error, then ``zeta.*``
 (the operating condition), ``touchdown.*`` (the outcome record) and ``pass.*`` (one flag
-per constraint). Parquet needs pyarrow (``pip install 'clearance[parquet]'``).
+per constraint); a search campaign's rows add ``search.*`` (generation or stage, log weight, the
+nuisance source of a design row; the law they were drawn from as JSON text). Parquet needs pyarrow (``pip install 'clearance[parquet]'``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ def flat_rows(ledger: Ledger, campaign_id: int) -> list[dict[str, Any]]:
         row.update({f"zeta.{k}": v for k, v in r.conditions.items()})
         row.update({f"touchdown.{k}": v for k, v in r.record.items()})
         row.update({f"pass.{k}": int(v) for k, v in r.flags.items()})
+        search = (r.extra or {}).get("search") or {}
+        row.update({f"search.{k}": (json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v)
+                    for k, v in search.items()})
         rows.append(row)
     return rows
 
