@@ -127,7 +127,6 @@ class CrossEntropySampler:
         edge = space.from_unit(np.array([[1e-9] * space.dim, [1 - 1e-9] * space.dim]))
         self.low, self.high = np.where(np.isfinite(low), low, edge[0]), np.where(np.isfinite(high), high, edge[1])
         self.adapted = False  # the first generation is G itself
-        self.last_log_weights = np.zeros(0)
 
     def proposal(self) -> ConditionDistribution:
         """q as a distribution over whole ζ (G's fixed parameters unchanged): what
