@@ -254,7 +254,8 @@ def falsification_lines(rows: list[dict[str, Any]]) -> list[str]:
         ratio_text = "∞ (plain sampling found none)" if ratio == float("inf") else f"×{ratio:.1f}"
         est = r["IS estimate of P(fail)"]
         est_text = (f"the importance-sampling estimate {est:.4f} {r['IS interval']} "
-                    f"({'overlaps' if r['overlaps the reference'] else 'misses'} the reference {r['reference P(fail)']:.4f}; "
+                    f"({'overlaps' if r['overlaps the reference'] else 'misses'} the reference {r['reference P(fail)']:.4f} "
+                    f"{r['reference interval']}; "
                     f"{r['IS rollouts']} rollouts{', ' + r['IS note'] if r['IS note'] else ''})"
                     if est is not None else f"no importance-sampling estimate ({r['IS note']})")
         out.append(f"- {r['controller']}: falsify found {r['falsify failures / 1000']:.0f} failures per 1,000 rollouts "

@@ -58,8 +58,8 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
         p_ref = (n_ref - s_ref) / n_ref
         plain = 1000 * p_ref
         interval = e["confidence_interval"]
-        covers = (interval is not None and interval[0] <= p_ref + _half(p_ref, n_ref) and
-                  p_ref - _half(p_ref, n_ref) <= interval[1])
+        ref_lo, ref_hi = _exact_interval(n_ref - s_ref, n_ref)
+        covers = interval is not None and interval[0] <= ref_hi and ref_lo <= interval[1]
         stress = "—"
         if found["stress_conditions"] is not None:
             g = found["stress_conditions"]
@@ -78,6 +78,7 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
             "IS estimate of P(fail)": e["estimate"],
             "IS interval": "—" if interval is None else f"[{interval[0]:.4f}, {interval[1]:.4f}]",
             "reference P(fail)": p_ref,
+            "reference interval": f"[{ref_lo:.4f}, {ref_hi:.4f}]",
             "overlaps the reference": covers,
             "IS rollouts": e["spent"],
             "IS gain": e["gain"],
@@ -109,6 +110,11 @@ def sensitivity_rows(ev: Any, controller: LoadedController, base: dict[str, Any]
     return rows
 
 
-def _half(p: float, n: int) -> float:
-    """The reference's own 95 % normal half-width (its sampling error is part of any comparison)."""
-    return 1.96 * math.sqrt(max(p * (1 - p), 1.0 / n) / n)
+def _exact_interval(failures: int, n: int) -> tuple[float, float]:
+    """The reference's exact 95 % (Clopper–Pearson) interval: a reference of 1,000 rollouts sees a
+    handful of failures, where a normal interval would be wrong."""
+    from scipy.stats import beta
+
+    lo = float(beta.ppf(0.025, failures, n - failures + 1)) if failures > 0 else 0.0
+    hi = float(beta.ppf(0.975, failures + 1, n - failures)) if failures < n else 1.0
+    return lo, hi
