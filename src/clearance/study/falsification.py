@@ -102,7 +102,9 @@ def sensitivity_rows(ev: Any, controller: LoadedController, base: dict[str, Any]
     for r in out["outputs"]["margin"]["indices"]:
         f = failure.get(r["parameter"])
         rows.append({"controller": ev.entry.name, "parameter": r["parameter"],
-                     "margin: first": r["first"], "margin: total": r["total"],
+                     "margin: first": r["first"],
+                     "margin: first interval": f"[{r['first_interval'][0]:.3f}, {r['first_interval'][1]:.3f}]",
+                     "margin: total": r["total"],
                      "margin: total interval": f"[{r['total_interval'][0]:.3f}, {r['total_interval'][1]:.3f}]",
                      "failure: first": f["first"] if f else None, "failure: total": f["total"] if f else None,
                      "failure: total interval": (f"[{f['total_interval'][0]:.3f}, {f['total_interval'][1]:.3f}]"
