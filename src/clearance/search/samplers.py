@@ -127,14 +127,18 @@ class CrossEntropySampler:
         edge = space.from_unit(np.array([[1e-9] * space.dim, [1 - 1e-9] * space.dim]))
         self.low, self.high = np.where(np.isfinite(low), low, edge[0]), np.where(np.isfinite(high), high, edge[1])
         self.adapted = False  # the first generation is G itself
+        #: Parameters the method has moved: the others keep G's own marginal exactly (a truncated
+        #: normal "matching" a uniform would put a weight ≠ 1 on every rollout in every dimension).
+        self.moved = np.zeros(space.dim, dtype=bool)
 
     def proposal(self) -> ConditionDistribution:
         """q as a distribution over whole ζ (G's fixed parameters unchanged): what
         ``--emit-conditions`` writes."""
         marginals = dict(self.space.distribution.marginals)
         for j, k in enumerate(self.space.names):
-            marginals[k] = TruncatedNormal(float(self.mean[j]), float(self.std[j]), float(self.low[j]),
-                                           float(self.high[j]))
+            if self.moved[j]:
+                marginals[k] = TruncatedNormal(float(self.mean[j]), float(self.std[j]), float(self.low[j]),
+                                               float(self.high[j]))
         return ConditionDistribution(f"{self.space.distribution.name}-stress", marginals)
 
     def _log_q(self, x: np.ndarray) -> np.ndarray:
@@ -168,6 +172,7 @@ class CrossEntropySampler:
                                      shift_z=self.shift_z)
         self.mean = np.clip(stage.mean, self.low, self.high)
         self.std, self.adapted = stage.std, True
+        self.moved |= stage.moved
         self.level = stage.level
 
     def describe(self) -> dict[str, Any]:
