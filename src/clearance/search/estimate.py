@@ -40,6 +40,9 @@ from clearance.stats.rare_events import MIN_FAILURES, RareEventEstimate, importa
 
 #: Cross-entropy stages before the proposal is frozen even if the level has not reached failure.
 MAX_ADAPTATION_STAGES = 6
+#: The estimator's revision, part of what a campaign records (a study never reuses an estimate an
+#: earlier revision computed): 2 — parameters the cross-entropy method never moved keep G's marginal.
+REVISION = 2
 #: Defaults: rollouts per stage, interval level, and G's share λ of the defensive mixture.
 STAGE_SIZE, CONFIDENCE, DEFENSIVE = 200, 0.95, 0.2
 
@@ -163,7 +166,7 @@ def _worse_than_plain(est: RareEventEstimate) -> bool:
 def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float
               ) -> dict[str, Any]:
     return {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
-            "confidence": confidence, "defensive": defensive if method == "is-ce" else None}
+            "confidence": confidence, "defensive": defensive if method == "is-ce" else None, "revision": REVISION}
 
 
 def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000
