@@ -56,6 +56,8 @@ def test_too_few_failures_give_no_number():
 
 def test_bad_inputs_are_refused():
     with pytest.raises(InvalidInputError, match="estimation method"):
+        estimate(settings(), method="importance", budget=10)
+    with pytest.raises(InvalidInputError, match="subset simulation is not offered"):
         estimate(settings(), method="subset", budget=10)
     with pytest.raises(InvalidInputError, match="relative standard error"):
         estimate(settings(), target_rse=1.5)

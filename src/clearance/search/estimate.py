@@ -97,6 +97,10 @@ class EstimateResult:
 def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
              stage_size: int = STAGE_SIZE, confidence: float = CONFIDENCE, defensive: float = DEFENSIVE,
              progress: SearchProgress = None) -> EstimateResult:
+    if method == "subset":
+        raise InvalidInputError(expected(
+            "--method is-ce or mc (subset simulation is not offered: its Markov-chain steps need the outcome to "
+            "be a function of ζ, and the nuisance — seeds, noise — makes it not)", method))
     if method not in ESTIMATE_METHODS:
         raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
     if not 0 < target_rse < 1:
