@@ -71,3 +71,36 @@ def test_log_density_for_importance_weights():
     assert ld[0] == pytest.approx(np.log(1 / 8)) and ld[1] == -np.inf
     n = Normal(0, 2).density(np.array([0.0]))
     assert n[0] == pytest.approx(1 / (2 * np.sqrt(2 * np.pi)))
+
+
+def test_truncnormal_marginal_parses_samples_inside_and_refuses_bad_arguments():
+    import numpy as np
+    import pytest
+
+    from clearance.conditions.distribution import TruncatedNormal, parse_marginal
+    from clearance.errors import ConfigError
+
+    m = parse_marginal("g", {"truncnormal": [-10.9, 0.1, -11.0, -9.0]})
+    assert isinstance(m, TruncatedNormal) and m.support() == (-11.0, -9.0)
+    x = np.array([m.sample(np.random.default_rng(i)) for i in range(200)])
+    assert x.min() >= -11.0 and x.max() <= -9.0
+    # The density integrates to 1 over the support (the truncation's normalizer).
+    grid = np.linspace(-11.0, -9.0, 20001)
+    assert abs(np.trapezoid(m.density(grid), grid) - 1) < 1e-6
+    for bad in ([1, 2, 3], [0, 0, -1, 1], [0, 1, 1, 1]):
+        with pytest.raises(ConfigError):
+            parse_marginal("g", {"truncnormal": bad})
+
+
+def test_the_safety_margin_is_non_negative_exactly_when_the_constraint_holds():
+    from hypothesis import given, strategies as st
+
+    from clearance.safety import Constraint
+
+    @given(st.sampled_from(["abs_max", "min", "max"]), st.floats(0, 5), st.floats(-5, 5), st.floats(-10, 10))
+    def check(kind, bound, target, value):
+        c = Constraint("c", "q", kind, bound, target if kind == "abs_max" else 0.0)
+        assert (c.margin(value) >= 0) == c.holds(value)
+
+    check()
+    assert Constraint("c", "q", "min", 0.5).margin(None) == -1.0

@@ -180,7 +180,7 @@ def test_presets_resolve_and_paper_ranges():
         ({"enable_wind": 1}, "expected enable_wind to be true or false"),
         ({"x0": 0.1}, "expected initial_state = true when x0 is given"),
         ({"initial_state": True, "x0": 0.1}, "expected every initial-state parameter"),
-        ({"gravity": {"gaussian": [1, 2]}}, "expected gravity as fixed, uniform, normal or loguniform"),
+        ({"gravity": {"gaussian": [1, 2]}}, "expected gravity as fixed, uniform, normal, loguniform or truncnormal"),
         ({"gravity": {"uniform": [-9]}}, "expected gravity = {uniform = [a, b]}"),
         ({"gravity": "low"}, "expected gravity as a number"),
     ],
