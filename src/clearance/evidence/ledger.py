@@ -13,6 +13,7 @@ import datetime as _dt
 import json
 import os
 import sqlite3
+import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -313,7 +314,18 @@ class Ledger:
 
     def _check_format(self) -> None:
         try:
-            row = self.conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+            row = self._format_row()
+        except sqlite3.OperationalError as exc:
+            if "no such table" in str(exc):  # an SQLite file without our tables: another kind
+                row = None
+            else:
+                # Busy or momentarily unopenable (a WAL another process is just checkpointing):
+                # once more after a pause, then say what it was — not "a file of another kind".
+                time.sleep(0.5)
+                try:
+                    row = self._format_row()
+                except sqlite3.OperationalError as again:
+                    raise LedgerError(expected("a readable ledger", f"{self.path} ({again})")) from None
         except sqlite3.DatabaseError:
             row = None
         if row is None and not self.readonly and self._holds_nothing():
@@ -338,6 +350,10 @@ class Ledger:
             for c in self.campaigns():  # every old row is checked before it is migrated
                 self.verify(c.id)
             migrate(self)
+
+    def _format_row(self) -> sqlite3.Row | None:
+        row: sqlite3.Row | None = self.conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+        return row
 
     def _holds_nothing(self) -> bool:
         try:
