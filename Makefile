@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml constraints.txt Makefile
 	@# pygame and pygame-ce both install the package pygame/; clearance (like gymnasium >= 1.3)
 	@# uses pygame-ce, so a pygame left in an older .venv is removed before they can clash.
 	-$(BIN)/python -m pip uninstall --quiet --yes pygame 2>/dev/null
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco]" -c constraints.txt
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco,highway]" -c constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -41,7 +41,7 @@ test: $(STAMP) browser
 test-lowest: browser
 	test -x .venv-lowest/bin/python || $(PYTHON) -m venv .venv-lowest
 	-.venv-lowest/bin/python -m pip uninstall --quiet --yes pygame 2>/dev/null
-	.venv-lowest/bin/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco]" -c constraints-lowest.txt
+	.venv-lowest/bin/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco,highway]" -c constraints-lowest.txt
 	.venv-lowest/bin/python -m pytest -q
 
 bench: $(STAMP)

@@ -148,3 +148,36 @@ def test_mujoco_randomization_changes_outcomes_and_is_restored():
                            simulators=[sim]))
     assert [r.reward for r in changed] != [r.reward for r in fresh]
     assert [(r.reward, r.length, r.record) for r in reused] == [(r.reward, r.length, r.record) for r in fresh]
+
+
+def test_highway_config_and_vehicle_behaviour_change_outcomes_and_are_restored():
+    """highway-env's settings (``config.*``, read at reset) and the other vehicles' behaviour
+    (``vehicles.*``, set on each after the reset that creates them) change a rollout; the same
+    slot reused for nominal reproduces the nominal rollouts exactly (the config was restored)."""
+    pytest.importorskip("highway_env")
+    d = GymDomain("highway_env:highway-fast-v0")
+    assert {"config.vehicles_density", "vehicles.TIME_WANTED", "vehicles.POLITENESS"} <= set(d.parameter_ranges())
+    assert "info.crashed.sum" in d.outcome_quantities
+    spec = SafetySpec("never crashed", (Constraint("no crash", "info.crashed.sum", "max", 0.0),))
+    faster = _Fn(lambda o: np.full(len(o), 3.0))  # highway-env's FASTER: always speeding up
+    nominal = d.resolve_conditions(d.presets()["nominal"])
+    dense = d.resolve_conditions(ConditionDistribution("dense", {"config.vehicles_density": Fixed(2.5),
+                                                                 "vehicles.TIME_WANTED": Fixed(0.2)}))
+    task = RolloutTask(d, faster, nominal, spec, master_seed=2, batch_size=1)
+    fresh = run_inline(task, range(2))
+    sim = d.make_simulator()
+    changed = list(simulate(RolloutTask(d, faster, dense, spec, master_seed=2, batch_size=1), range(2),
+                            simulators=[sim]))
+    assert sim.env.unwrapped.config["vehicles_density"] == 2.5
+    assert all(v.TIME_WANTED == 0.2 for v in sim.env.unwrapped.road.vehicles[1:])
+    reused = list(simulate(task, range(2), simulators=[sim]))
+    assert [(r.reward, r.length) for r in changed] != [(r.reward, r.length) for r in fresh]
+    assert [(r.reward, r.length, r.record) for r in reused] == [(r.reward, r.length, r.record) for r in fresh]
+    assert sim.env.unwrapped.config["vehicles_density"] == 1
+
+
+def test_config_and_vehicle_parameters_exist_only_where_the_env_has_them():
+    d = GymDomain("CartPole-v1")
+    assert not [k for k in d.parameter_ranges() if k.startswith(("config.", "vehicles."))]
+    with pytest.raises(ConfigError, match="condition parameters among"):
+        d.resolve_conditions(ConditionDistribution("x", {"config.vehicles_density": Fixed(2.0)}))

@@ -7,6 +7,7 @@ from typing import Any
 import sys
 
 from clearance.cli.common import add_json_option, console, emit, positive_float
+from clearance.errors import ConfigError, expected
 
 
 def cmd_domains(args: argparse.Namespace) -> int:
@@ -15,9 +16,12 @@ def cmd_domains(args: argparse.Namespace) -> int:
     from clearance.domains.probed import check_in_child, is_probed
     from clearance.domains.registry import entry_point_domains
 
-    names = list_domains() + ([args.domain] if args.domain and args.domain not in list_domains() else [])
+    if args.name and args.domain and args.name != args.domain:
+        raise ConfigError(expected("one domain to describe", f"{args.name!r} and --domain {args.domain!r}"))
+    named = args.name or args.domain
+    names = [named] if named else list_domains()
     plugins = entry_point_domains()
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in names:
         d = get_domain(name)
         if args.check and is_probed(d):
@@ -39,16 +43,41 @@ def cmd_domains(args: argparse.Namespace) -> int:
     def table() -> None:
         from rich.table import Table
 
-        t = Table(title="domains (use --domain NAME or --domain module:factory)")
+        t = Table(title="domains (`clearance domains NAME` describes one: its quantities and parameters)")
         for col in ("domain", "from", "presets", "controllers", "default spec (all must hold)"):
             t.add_column(col)
         for r in rows:
             t.add_row(r["name"] + (" ✓" if r["checked"] else ""), r["source"], ", ".join(r["presets"]),
-                      ", ".join(r["controllers"]), "; ".join(r["spec"]))
+                      _names(r["controllers"]), "; ".join(r["spec"]))
         console().print(t)
+        if named:
+            _describe(rows[0])
 
     emit(args, {"domains": rows}, table)
     return 0
+
+
+def _names(names: list[str], most: int = 6) -> str:
+    """A list of names, shortened when long (the calibration domain has a hundred candidates)."""
+    return ", ".join(names) if len(names) <= most else f"{', '.join(names[:most])}, … ({len(names)} in all)"
+
+
+def _describe(row: dict[str, Any]) -> None:
+    """One domain in full: what a spec may name, what a conditions file may set, its action space."""
+    from rich.table import Table
+
+    out = console()
+    if row["description"]:
+        out.print(row["description"])
+    out.print(f"action space: {row['action_space'] or 'Box (action_dim of the domain)'}")
+    params = Table(title="condition parameters (a conditions TOML's keys; quote a key that holds a dot)")
+    params.add_column("parameter")
+    params.add_column("what it sets")
+    for k, d in row["parameters"].items():
+        params.add_row(k, d)
+    out.print(params)
+    out.print("outcome quantities (what a spec's `quantity` may name):")
+    out.print("  " + ", ".join(row["outcome_quantities"]), soft_wrap=False)
 
 
 def _default_spec_text(d: Any) -> list[str]:
@@ -64,7 +93,10 @@ def _default_spec_text(d: Any) -> list[str]:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this family's commands (each parser beside its handler, above)."""
     p = sub.add_parser("domains", help="list the domains, their presets, controllers and default specs")
-    p.add_argument("--domain", help="also describe this module:factory domain")
+    p.add_argument("name", nargs="?", metavar="NAME",
+                   help="describe this domain only (built-in, gym:ENV_ID or module:factory): its quantities, "
+                        "condition parameters and action space")
+    p.add_argument("--domain", help="the same as NAME")
     p.add_argument("--check", action="store_true",
                    help="check each domain against the protocol (check_domain: presets, controllers, "
                         "a short episode per preset, twice with the same seeds)")

@@ -51,14 +51,20 @@ class PredictController:
         self.model = model
         space = getattr(model, "observation_space", None)
         shape = getattr(space, "shape", None)
-        self.observation_dim = int(shape[0]) if shape and len(shape) == 1 else None
+        # The engine hands observations flattened (row-major); a matrix Box (highway-env's
+        # kinematics) goes back to its shape, as SB3's predict checks it.
+        self._shape = tuple(int(v) for v in shape) if shape else None
+        self.observation_dim = int(np.prod(self._shape)) if self._shape else None
         aspace = getattr(model, "action_space", None)
         ashape = getattr(aspace, "shape", None)
         self.action_dim = int(ashape[0]) if ashape and len(ashape) == 1 else None
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
             ) -> np.ndarray:
-        out = self.model.predict(np.asarray(observations, dtype=np.float32), deterministic=True)
+        obs = np.asarray(observations, dtype=np.float32)
+        if self._shape and len(self._shape) > 1:
+            obs = obs.reshape(len(obs), *self._shape)
+        out = self.model.predict(obs, deterministic=True)
         return np.asarray(out[0] if isinstance(out, tuple) else out)
 
 

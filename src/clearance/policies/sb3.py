@@ -175,13 +175,16 @@ def _activation(z: SB3Zip, default: str) -> str:
 
 def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
     """Check the spaces and extractors; return (action size, low, high)."""
-    obs_kind, obs_shape, _ = z.space("observation_space")
+    obs_kind, obs_shape, obs_space = z.space("observation_space")
     if obs_kind != "Box":
         raise ControllerLoadError(expected("a Box observation space (a vector)", f"{obs_kind or '?'} observations "
                                            f"in {z.path.name} (dict and discrete observations are not supported)"))
-    if not obs_shape or len(obs_shape) != 1:
-        raise ControllerLoadError(expected("vector observations (a 1-D Box)", f"observations of shape {obs_shape} "
-                                           f"in {z.path.name} (image observations are not supported)"))
+    # MlpPolicy flattens any Box (nn.Flatten: row-major, as the domain flattens what it
+    # observes); SB3 divides an image Box (3-D uint8) by 255 first and reads it with a CNN.
+    if not obs_shape or (len(obs_shape) == 3 and str(obs_space.get("dtype")) == "uint8"):
+        raise ControllerLoadError(expected("vector or matrix observations (a Box MlpPolicy flattens)",
+                                           f"observations of shape {obs_shape} in {z.path.name} "
+                                           "(image observations are not supported)"))
     act_kind, act_shape, space = z.space("action_space")
     if act_kind == "Discrete":
         n = discrete_n(space)
@@ -371,8 +374,8 @@ class TrustedSB3Controller:
         except Exception as exc:  # noqa: BLE001 - SB3 raises anything a pickle can
             raise ControllerLoadError(expected(f"a zip that {algo.__name__}.load reads",
                                                f"{z.path.name} ({exc.__class__.__name__}: {str(exc)[:200]})")) from None
-        self.observation_dim = int(self.model.observation_space.shape[0])
-        self.action_dim = int(self.model.action_space.shape[0])
+        self.observation_dim = int(np.prod(self.model.observation_space.shape))
+        self.action_dim = int(self.model.action_space.shape[0]) if self.model.action_space.shape else 1
         self._recurrent = algo.__name__ == "RecurrentPPO"
         self._states: dict[int, Any] = {}
         if self._recurrent:
@@ -384,7 +387,7 @@ class TrustedSB3Controller:
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None,
             slots: Sequence[int] | None = None) -> np.ndarray:
-        obs = np.asarray(observations, dtype=np.float32)
+        obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
         if not self._recurrent:
             actions, _ = self.model.predict(obs, deterministic=True)
             return np.asarray(actions)

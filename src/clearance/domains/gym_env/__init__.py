@@ -12,9 +12,16 @@ highway-env's ``crashed``): ``info.KEY.sum``, ``info.KEY.max``, ``info.KEY.final
 
 **Operating conditions** (a conditions TOML, keys quoted where they hold a dot):
 
-- ``"attr.NAME"``: an attribute of ``env.unwrapped`` set after ``make`` and reset (CartPole's
+- ``"attr.NAME"``: an attribute of ``env.unwrapped`` set before each reset (CartPole's
   ``length``, ``masspole``, ``force_mag``), restored to its default before the next rollout,
   so a reused slot never accumulates changes; only numeric attributes the environment has;
+- ``"config.NAME"``: a numeric entry of ``env.unwrapped.config`` (highway-env's convention:
+  ``vehicles_density``, ``vehicles_count``, ``lanes_count``), set before the reset that reads
+  it and restored to its default before the next rollout;
+- ``"vehicles.NAME"``: a behaviour parameter of every vehicle the agent does not control
+  (highway-env's ``road.vehicles``: the IDM's ``TIME_WANTED``, ``DISTANCE_WANTED``,
+  ``COMFORT_ACC_MAX``, ``POLITENESS``, …), set on each of them after the reset that creates
+  them (vehicles added later in the episode keep their class's values);
 - ``"make.NAME"``: a keyword argument of ``gymnasium.make`` (LunarLander's ``gravity``,
   ``enable_wind``), one environment built per distinct value and kept in the slot;
 - MuJoCo environments (``pip install 'clearance[mujoco]'``): ``mujoco.body_mass``,
@@ -78,11 +85,45 @@ def _make(env_id: str, render_mode: str | None = None, **kwargs: Any) -> Any:
 
 def _numeric_attributes(env: Any) -> dict[str, float]:
     """env.unwrapped's public numeric attributes (ints, floats, bools): what a condition may set."""
-    out = {}
-    for name, value in vars(env.unwrapped).items():
-        if not name.startswith("_") and isinstance(value, (int, float, np.number)) and not isinstance(value, np.ndarray):
-            out[name] = float(value)
-    return out
+    return _numeric(vars(env.unwrapped))
+
+
+def _numeric(values: Mapping[str, Any], upper: bool = False) -> dict[str, float]:
+    return {k: float(v) for k, v in values.items() if isinstance(k, str) and not k.startswith("_")
+            and (k.isupper() or not upper) and isinstance(v, (int, float, np.number)) and not isinstance(v, np.ndarray)}
+
+
+def _config(env: Any) -> dict[str, Any]:
+    """A copy of env.unwrapped.config (highway-env's settings, read at each reset), else {}."""
+    config = getattr(env.unwrapped, "config", None)
+    return dict(config) if isinstance(config, dict) else {}
+
+
+def _other_vehicles(env: Any) -> list[Any]:
+    """The vehicles on env.unwrapped.road that the agent does not control (highway-env), else []."""
+    road = getattr(env.unwrapped, "road", None)
+    ours = {id(v) for v in getattr(env.unwrapped, "controlled_vehicles", ())}
+    return [v for v in getattr(road, "vehicles", ()) if id(v) not in ours]
+
+
+def _vehicle_parameters(env: Any) -> dict[str, float]:
+    """The numeric behaviour constants (upper-case class attributes) of the other vehicles' class."""
+    others = _other_vehicles(env)
+    if not others:
+        return {}
+    cls = type(others[0])
+    return _numeric({k: getattr(cls, k) for k in dir(cls)}, upper=True)
+
+
+def _typed(default: Any, value: Any) -> Any:
+    """A condition's float in its default's type: a bool is value ≠ 0; where the default is an
+    int, a whole value is an int (``lanes_count``) and any other stays a float (highway-env's
+    ``vehicles_density`` defaults to the int 1 and means a real number)."""
+    if isinstance(default, (bool, np.bool_)):
+        return bool(value != 0)
+    if isinstance(default, (int, np.integer)):
+        return int(value) if float(value).is_integer() else float(value)
+    return type(default)(value)
 
 
 def _model_array(model: Any, path: str) -> Any:
@@ -117,27 +158,35 @@ class GymSimulator:
 
     def __init__(self, domain: GymDomain, render_mode: str | None = None) -> None:
         self.domain, self.render_mode = domain, render_mode
-        self._envs: dict[tuple, tuple[Any, dict[str, Any]]] = {}
+        self._envs: dict[tuple, tuple[Any, dict[str, Any], dict[str, Any]]] = {}
 
     def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
         kwargs = {k[5:]: v for k, v in sorted(conditions.items()) if k.startswith("make.")}
         key = tuple(sorted(kwargs.items()))
         if key not in self._envs:
             env = _make(self.domain.env_id, self.render_mode, **kwargs)
-            self._envs[key] = (env, dict(vars(env.unwrapped)))
+            self._envs[key] = (env, dict(vars(env.unwrapped)), _config(env))
             self._model_defaults = _model_arrays(env)
-        self.env, defaults = self._envs[key]
+        self.env, defaults, config = self._envs[key]
         for name in self.domain.attributes:  # restore, then apply: a reused slot accumulates nothing
             setattr(self.env.unwrapped, name, defaults[name])
+        if config:
+            self.env.unwrapped.config.update(config)
         _scale_model(self.env, self._model_defaults, conditions)
         for k, v in conditions.items():
             if k.startswith("attr."):
-                setattr(self.env.unwrapped, k[5:], type(defaults[k[5:]])(v))
+                setattr(self.env.unwrapped, k[5:], _typed(defaults[k[5:]], v))
+            elif k.startswith("config."):
+                self.env.unwrapped.config[k[7:]] = _typed(config[k[7:]], v)
         self._noise = float(conditions.get("obs_noise", 0.0))
         self._gain, self._bias = float(conditions.get("action_gain", 1.0)), float(conditions.get("action_bias", 0.0))
         self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
         self._rng = noise_rng
         obs, info = self.env.reset(seed=int(env_seed))
+        behaviour = {k[9:]: float(v) for k, v in conditions.items() if k.startswith("vehicles.")}
+        for vehicle in _other_vehicles(self.env) if behaviour else ():
+            for name, value in behaviour.items():  # an instance attribute: the class keeps its own
+                setattr(vehicle, name, _typed(getattr(vehicle, name), value))
         self.steps, self.reward = 0, 0.0
         self.end_reason: str | None = None
         self.terminated = self.truncated = False
@@ -197,7 +246,7 @@ class GymSimulator:
         return self.env.render()
 
     def close(self) -> None:
-        for env, _ in self._envs.values():
+        for env, _, _ in self._envs.values():
             env.close()
 
 
@@ -246,6 +295,8 @@ class GymDomain:
             self.mujoco = bool(_model_arrays(env))
             self.attributes = tuple(sorted(self._defaults))
             env.reset(seed=0)
+            self._config = _numeric(_config(env))
+            self._vehicles = _vehicle_parameters(env)
             _, _, _, _, info = env.step(env.action_space.sample())
             self.info_keys = tuple(sorted(k for k, v in (info or {}).items()
                                           if isinstance(k, str) and isinstance(v, (bool, int, float, np.number))))
@@ -264,9 +315,13 @@ class GymDomain:
     def parameter_ranges(self) -> Mapping[str, ParameterRange]:
         attrs = {f"attr.{k}": ParameterRange(description=f"env.unwrapped.{k} (default {v:g})")
                  for k, v in self._defaults.items()}
+        config = {f"config.{k}": ParameterRange(description=f"env.unwrapped.config[{k!r}] (default {v:g})")
+                  for k, v in self._config.items()}
+        vehicles = {f"vehicles.{k}": ParameterRange(description=f"{k} of every other vehicle (default {v:g})")
+                    for k, v in self._vehicles.items()}
         mujoco = {k: ParameterRange(0.0, 100.0, open_low=True, description=d) for k, (_, d) in MUJOCO.items()
                   } if self.mujoco else {}
-        return {**GENERIC, **attrs, **mujoco}
+        return {**GENERIC, **attrs, **config, **vehicles, **mujoco}
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         made: dict[str, Any] = {k: m for k, m in dist.marginals.items() if k.startswith("make.")}
@@ -289,7 +344,7 @@ class GymDomain:
         raise ConfigError(expected(
             f"--spec FILE for {self.name} (clearance knows nothing of what is safe in it), e.g. "
             '[[constraint]] name = "upright" quantity = "obs.2.max_abs" abs_max = 0.2 — '
-            f"`clearance domains --domain {self.name}` lists the quantities", "no --spec"))
+            f"`clearance domains {self.name}` lists the quantities", "no --spec"))
 
     def make_simulator(self, render_mode: str | None = None) -> GymSimulator:
         return GymSimulator(self, render_mode)
