@@ -11,7 +11,7 @@ Then, from the checkout (the spec and conditions beside this script):
 
     clearance validate --controller examples/highway/dqn-highway-fast.zip \\
         --domain gym:highway_env:highway-fast-v0 --spec examples/specs/highway.toml \\
-        --conditions examples/highway/dense-traffic.toml
+        --conditions examples/conditions/highway_dense_traffic.toml
 """
 
 from __future__ import annotations

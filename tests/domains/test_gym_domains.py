@@ -181,3 +181,30 @@ def test_config_and_vehicle_parameters_exist_only_where_the_env_has_them():
     assert not [k for k in d.parameter_ranges() if k.startswith(("config.", "vehicles."))]
     with pytest.raises(ConfigError, match="condition parameters among"):
         d.resolve_conditions(ConditionDistribution("x", {"config.vehicles_density": Fixed(2.0)}))
+
+
+def test_the_driving_examples_dqn_rows_are_sb3s_own_predict_loop():
+    """The committed highway-env agent (SB3 DQN, a 5×5 kinematics observation that MlpPolicy
+    flattens), read without unpickling: each nominal row's return and length equal SB3's
+    ``predict(deterministic=True)`` loop on the row's recorded env seed."""
+    pytest.importorskip("highway_env")
+    sb3 = pytest.importorskip("stable_baselines3")
+    from clearance.policies.loader import load_controller_here
+
+    zip_path = "examples/highway/dqn-highway-fast.zip"
+    d = GymDomain("highway_env:highway-fast-v0")
+    spec = SafetySpec("never crashed", (Constraint("no crash", "info.crashed.sum", "max", 0.0),))
+    controller = load_controller_here(zip_path, d).controller
+    rows = run_inline(RolloutTask(d, controller, d.resolve_conditions(d.presets()["nominal"]), spec,
+                                  master_seed=5, batch_size=2), range(3))
+    model = sb3.DQN.load(zip_path, device="cpu")
+    env = gym.make("highway_env:highway-fast-v0")
+    for row in rows:
+        obs, _ = env.reset(seed=row.seed)
+        total, steps, done, crashed = 0.0, 0, False, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, term, trunc, info = env.step(int(action))
+            total, steps, done, crashed = total + float(r), steps + 1, term or trunc, crashed or info["crashed"]
+        assert (row.reward, row.length) == (total, steps)
+        assert row.safe is not crashed
