@@ -25,12 +25,13 @@ observations and actions through shared memory: the goal is ≥ 0.85× the env-b
 Steps/s is environment steps per wall-clock second; the mean episode length of each arm is
 printed beside it (equal for arms 1 and 3 by construction).
 
-    .venv/bin/python bench/throughput.py [--model models/ppo-1M.zip] [--rollouts 400] [--repeats 3]
+    .venv/bin/python bench/throughput.py [--model models/ppo-1M.zip] [--rollouts 400] [--repeats 3] [--arms 400,random]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -196,7 +197,10 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--arms", default="", help="only the arms whose names contain one of these comma-separated "
+                    "words (e.g. '400,random'); the ratios of the arms run are printed")
     args = ap.parse_args()
+    wanted = [w.strip() for w in args.arms.split(",") if w.strip()]
     model = find_model(args.model)
     print(f"model {model}, nominal conditions, {args.rollouts} rollouts per validate arm, "
           f"{args.eval_episodes} episodes for evaluate_policy, {args.repeats} repeats (median), "
@@ -231,12 +235,20 @@ def main() -> None:
             ("random controller", lambda: run_validate(model, args.rollouts, args.workers, random_controller(),
                                                       batch_size=32)),
         ):
+            if wanted and not any(w in name for w in wanted):
+                continue
             rate, length = fn()
             arms[name].append(rate)
             lengths[name].append(length)
-    med = {k: statistics.median(v) for k, v in arms.items()}
+    med = {k: statistics.median(v) if v else math.nan for k, v in arms.items()}
     for k in arms:
-        print(f"{k:26s} {med[k]:9.0f} steps/s   (mean episode length {statistics.median(lengths[k]):.0f})")
+        if arms[k]:
+            print(f"{k:26s} {med[k]:9.0f} steps/s   (mean episode length {statistics.median(lengths[k]):.0f})")
+    ratios(med)
+
+
+def ratios(med: dict[str, float]) -> None:
+    """The goals' ratios of the medians (nan where an arm was not run)."""
     r_env = med["validate --fixed"] / med["env-bound limit"]
     r_eval = med["validate --fixed"] / med["evaluate_policy (1 env)"]
     print(f"validate / env-bound limit  = {r_env:.2f}x   (goal ≥ 0.85; the replay lookup costs about what the "

@@ -27,6 +27,13 @@ things in a plain numpy forward pass are not:
   rint, and exact power-of-two scaling), each correctly rounded in any SIMD width, in a
   fixed order (Cody–Waite reduction, then a Taylor polynomial by Horner's rule).
 
+The element-wise steps (each row's grid and rounding, exp, tanh) run in one call each of a C
+build of this very code (``_portable.c``, compiled without fused multiply-add or fast-math,
+constants from here) where ``pip install`` found a compiler; without it numpy computes them,
+with the same bits (``tests/policies/test_portable_kernel.py`` compares the two on every special
+value), slower: ~30 small numpy calls a layer cost the [400, 300] arm of ``bench/throughput.py``
+0.83× the random controller, one C call a step gives the plain BLAS pass's 0.92×.
+
 ``einsum-1`` is the arithmetic of campaigns recorded before it (no ``forward`` in their
 controller record): kept so that ``clearance audit`` re-simulates them as they ran.
 """
@@ -35,6 +42,7 @@ from __future__ import annotations
 
 import math
 from decimal import Decimal, localcontext
+from typing import Any
 
 import numpy as np
 
@@ -57,6 +65,22 @@ with localcontext() as _ctx:
 _EXP = [1.0 / math.factorial(k) for k in range(5, -1, -1)]
 
 
+def _kernel() -> Any:
+    """The C build of this module's element-wise work (``_portable.c``: the same operations in
+    the same order, so the same bits), configured with these constants; None where no compiler
+    built it, and then numpy computes every step."""
+    try:
+        from clearance.policies import _portable  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    _portable.set_constants(_TABLE, _INV, _HI, _LO, np.array(_EXP))
+    return _portable
+
+
+#: The C kernel or None (tests set it to None to compare the two, bit for bit).
+KERNEL = _kernel()
+
+
 def _horner(coefficients: list[float], r: np.ndarray) -> np.ndarray:
     p = np.multiply(r, coefficients[0])
     for c in coefficients[1:-1]:
@@ -71,7 +95,13 @@ def exp(x: np.ndarray) -> np.ndarray:
     (Cody–Waite), e^r by its Taylor polynomial to degree 5, times the table's 2^(j/64) and 2^q
     exactly (``ldexp``; n = 64 q + j). x is clipped to [−708, 709], where e^x is a normal
     number: below, the result is e^−708 ≈ 3e−308 instead of a subnormal or 0."""
-    return _exp(np.clip(np.asarray(x, dtype=np.float64), -708.0, 709.0))
+    if KERNEL is not None:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        out = np.empty_like(x)
+        KERNEL.exp_into(x, out)
+        return out
+    x = np.maximum(np.asarray(x, dtype=np.float64), -708.0)  # two ufuncs: np.clip's wrapper costs more
+    return _exp(np.minimum(x, 709.0, out=x))
 
 
 def _exp(x: np.ndarray) -> np.ndarray:
@@ -92,6 +122,11 @@ def tanh(x: np.ndarray) -> np.ndarray:
     """tanh x = (1 − t) / (1 + t) with t = e^(−2 min(|x|, 20)), the sign restored (tanh 20 is 1
     in float64). Absolute error ≲ 3e-16 (relative to tanh x it grows as |x| → 0: 1e-13 at
     |x| = 1e-3), far inside float32's."""
+    if KERNEL is not None:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        out = np.empty_like(x)
+        KERNEL.tanh_into(x, out)
+        return out
     x = np.asarray(x, dtype=np.float64)
     t = np.abs(x)
     np.minimum(t, 20.0, out=t)  # tanh 20 is 1 in float64
@@ -126,21 +161,28 @@ class Weights:
 def _grid(a: np.ndarray, axis: int, bits: int, nonnegative: bool = False) -> np.ndarray:
     """1.5·2^52·g for the grid g = 2^(e − bits) of ``a``'s power-of-two scale 2^e along ``axis``
     (``nonnegative``: ``a`` ≥ 0, a ReLU's output, so no ``abs`` is needed)."""
-    _, e = np.frexp(np.max(a if nonnegative else np.abs(a), axis=axis, keepdims=True))  # |a| < 2^e
+    _, e = np.frexp((a if nonnegative else np.abs(a)).max(axis=axis, keepdims=True))  # |a| < 2^e
     return np.ldexp(1.5, np.maximum(e, -960) + (52 - bits))  # (subnormal rows: keep it finite)
 
 
-def matmul(x: np.ndarray, weights: Weights, forward: str = PORTABLE, nonnegative: bool = False) -> np.ndarray:
+def matmul(x: np.ndarray, weights: Weights, forward: str = PORTABLE, nonnegative: bool = False,
+           overwrite: bool = False) -> np.ndarray:
     """x (B, in) @ W (in, out), row by row the same in any batch, on any machine.
 
     Each row of x and each column of W is rounded to ``bits`` + 1 significant bits on its own
     power-of-two grid (21 + 1 for in ≤ 512: 2^-22 of the row's or column's largest entry,
     float32's accuracy, the precision SB3 runs the network in), then multiplied in one
-    BLAS call in which every sum is exact, so its kernel, order and FMA use cannot change a bit."""
+    BLAS call in which every sum is exact, so its kernel, order and FMA use cannot change a bit.
+    ``overwrite``: x is the caller's scratch (a hidden layer's output), rounded in place."""
     if forward == LEGACY:
         return np.einsum("bi,io->bo", x, weights.w)
+    if KERNEL is not None:
+        ours = overwrite and x.dtype == np.float64 and x.flags.c_contiguous
+        q = x if ours else np.array(x, dtype=np.float64, order="C")
+        KERNEL.round_rows(q, q.shape[0], q.shape[1], weights.bits)
+        return q @ weights.rounded
     c = _grid(x, 1, weights.bits, nonnegative)
-    q = x + c
+    q = np.add(x, c, out=x if overwrite else None)
     q -= c
     return q @ weights.rounded
 
