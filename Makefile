@@ -2,6 +2,8 @@
 # Both create .venv and install the dependencies on first use, at the exact versions of
 # constraints.txt (pyproject.toml declares ranges, as a library does); `make test` also
 # installs Debian's chromium (for the browser test of the HTML reports) when missing.
+# The install compiles policies/_portable.c (the portable forward pass's element-wise steps)
+# with the machine's C compiler; without one it goes on, and numpy computes the same bits.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
@@ -11,7 +13,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: demo test test-lowest bench install browser clean
 
-$(STAMP): pyproject.toml constraints.txt Makefile
+$(STAMP): pyproject.toml constraints.txt Makefile src/clearance/policies/_portable.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	@# pygame and pygame-ce both install the package pygame/; clearance (like gymnasium >= 1.3)
 	@# uses pygame-ce, so a pygame left in an older .venv is removed before they can clash.
