@@ -3,10 +3,13 @@ its own episode under nominal, the quantities a spec may name, conditions on unw
 attributes and generic perturbations, restored between rollouts."""
 
 import json
+import math
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from clearance.conditions import ConditionDistribution, Fixed, Uniform
 from clearance.domains.gym_env import GymDomain
@@ -208,3 +211,55 @@ def test_the_driving_examples_dqn_rows_are_sb3s_own_predict_loop():
             total, steps, done, crashed = total + float(r), steps + 1, term or trunc, crashed or info["crashed"]
         assert (row.reward, row.length) == (total, steps)
         assert row.safe is not crashed
+
+
+def test_clearance_domains_name_describes_one_domain():
+    proc = run_cli("domains", "gym:CartPole-v1", timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    for fragment in ("gym:CartPole-v1", "Discrete(2)", "attr.length", "obs_noise", "obs.2.max_abs"):
+        assert fragment in proc.stdout, fragment
+    assert "lunar-lander" not in proc.stdout  # only the one named
+    code, out = run_json_domains("gym:CartPole-v1")
+    assert code == 0 and [d["name"] for d in out["domains"]] == ["gym:CartPole-v1"]
+    assert "attr.length" in out["domains"][0]["parameters"]
+    assert_one_line_error(run_cli("domains", "cart-pole", "--domain", "lunar-lander", timeout=60), 2,
+                          "one domain to describe")
+
+
+def run_json_domains(name):
+    proc = run_cli("domains", name, "--json", timeout=120)
+    return proc.returncode, json.loads(proc.stdout)
+
+
+def _reference_info_statistics(infos, key):
+    """The running sum, max and final value, one step at a time (what each step once did)."""
+    total, peak, final = 0.0, -math.inf, None
+    for info in infos:
+        v = info.get(key) if isinstance(info, dict) else None
+        if isinstance(v, (bool, int, float, np.number)):
+            total += float(v)
+            peak = max(peak, float(v))
+            final = float(v)
+    return total, (peak if final is not None else None), final
+
+
+_INFO_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1e308, -1e-320, math.nan]),
+    st.integers(-2**60, 2**60), st.booleans(), st.none(), st.just("text"),
+    st.floats(width=32).map(np.float32), st.integers(-100, 100).map(np.int64))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(
+    st.lists(st.one_of(st.dictionaries(st.sampled_from(["cost", "other"]), _INFO_VALUES, max_size=2), st.just(None)),
+             max_size=40),
+    st.lists(st.builds(lambda v: {"cost": v}, st.one_of(  # every step a number: the numpy path
+        st.floats(allow_nan=True), st.sampled_from([0.0, -0.0, -1e-320]), st.booleans(), st.integers(-2**53, 2**53))),
+        max_size=40)))
+def test_info_statistics_are_the_running_ones_bit_for_bit(infos):
+    """The end-of-episode statistics (numpy for an all-number column) equal a step-by-step
+    running sum, max and final value: the same bits, −0.0 and NaN included."""
+    from clearance.domains.gym_env import _info_statistics
+
+    got, want = _info_statistics(infos, "cost"), _reference_info_statistics(infos, "cost")
+    assert [repr(v) for v in got] == [repr(v) for v in want]

@@ -77,7 +77,9 @@ def _make(env_id: str, render_mode: str | None = None, **kwargs: Any) -> Any:
     if render_mode is not None:  # not every environment takes the keyword
         kwargs = {**kwargs, "render_mode": render_mode}
     try:
-        return gym.make(env_id, **kwargs)
+        # Without Gymnasium's passive checker: it only warns about a first reset and step the
+        # domain checks itself, and then costs a wrapper's call on every step.
+        return gym.make(env_id, disable_env_checker=True, **kwargs)
     except Exception as exc:  # noqa: BLE001 - an unknown id, a missing extra, a bad keyword
         raise ConfigError(expected(f"a Gymnasium environment gym.make({env_id!r}{', …' if kwargs else ''}) builds",
                                    f"{exc.__class__.__name__}: {str(exc)[:200]}")) from None
@@ -193,7 +195,9 @@ class GymSimulator:
         # The true observations, kept as they come; their statistics are taken once, at the end
         # (a step then costs a list append: CartPole's step itself is ~10 µs).
         self._seen: list[Any] = [obs]
-        self._info: dict[str, list[Any]] = {k: [0.0, -math.inf, None] for k in self.domain.info_keys}  # sum, max, final
+        self._infos: list[Any] = []  # each step's info, read once at the end (Hopper reports 8 keys a step)
+        box = self.env.action_space  # through three wrappers' properties: looked up once, not every step
+        self._box = (box.shape, box.dtype) if self.domain.action_space.kind == "box" else None
         return self._observe(obs)
 
     def _observe(self, obs: Any) -> np.ndarray:
@@ -203,11 +207,12 @@ class GymSimulator:
         return seen
 
     def _apply(self, action: np.ndarray) -> Any:
-        space = self.domain.action_space
-        if space.kind == "discrete":
+        if self._box is None:
             return int(action[0])
-        box = self.env.action_space
-        return (np.asarray(action, dtype=np.float64) * self._gain + self._bias).reshape(box.shape).astype(box.dtype)
+        shape, dtype = self._box
+        if self._gain == 1.0 and self._bias == 0.0:  # gain·a + bias in one call: a, its −0.0 made +0.0
+            return np.add(action, dtype.type(0.0), dtype=dtype).reshape(shape)
+        return (np.asarray(action, dtype=np.float64) * self._gain + self._bias).reshape(shape).astype(dtype)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
         applied = self._apply(action)
@@ -218,12 +223,7 @@ class GymSimulator:
         self.steps += 1
         self.reward += float(reward)
         self._seen.append(obs)
-        for k, acc in self._info.items():
-            v = info.get(k) if isinstance(info, dict) else None
-            if isinstance(v, (bool, int, float, np.number)):
-                acc[0] += float(v)
-                acc[1] = max(acc[1], float(v))
-                acc[2] = float(v)
+        self._infos.append(info)
         self.terminated, self.truncated = bool(terminated), bool(truncated)
         if terminated or truncated:
             self.end_reason = "rest" if terminated else "timeout"
@@ -237,9 +237,9 @@ class GymSimulator:
         for i in range(true.shape[1]):
             record.update({f"obs.{i}.max_abs": float(peak[i]), f"obs.{i}.min": float(low[i]),
                            f"obs.{i}.max": float(high[i]), f"obs.{i}.final": float(final[i])})
-        for k, (total, peak, final) in self._info.items():
-            record.update({f"info.{k}.sum": total, f"info.{k}.max": peak if final is not None else None,
-                           f"info.{k}.final": final})
+        for k in self.domain.info_keys:
+            total, peak, final = _info_statistics(self._infos, k)
+            record.update({f"info.{k}.sum": total, f"info.{k}.max": peak, f"info.{k}.final": final})
         return EpisodeOutcome(record=record, reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
 
     def render(self) -> Any:
@@ -248,6 +248,37 @@ class GymSimulator:
     def close(self) -> None:
         for env, _, _ in self._envs.values():
             env.close()
+
+
+def _info_statistics(infos: Sequence[Any], key: str) -> tuple[float, float | None, float | None]:
+    """Sum, max and final value of ``info[key]`` over the steps where it is a number (the
+    others are skipped; max and final are None when there was none), read once at the end of
+    the episode. The sum adds in step order from 0.0, one addition at a time (not Python's
+    ``sum``, which compensates from 3.12 on); the max is the first largest, NaN skipped, as a
+    running ``max(peak, v)`` from −inf keeps it."""
+    column = [info.get(key) for info in infos] if all(type(i) is dict for i in infos) else None
+    if column and _FAST.issuperset(map(type, column)):  # every step a plain number: numpy, once
+        seen = np.array(column, dtype=np.float64)
+        total = float(np.add.accumulate(np.concatenate(([0.0], seen)))[-1])  # sequential, as the loop below
+        numbers = seen[~np.isnan(seen)]
+        if not len(numbers):
+            return total, -math.inf, float(seen[-1])
+        peak = numbers.max()
+        if peak == 0.0:  # the first largest, as max() keeps it: +0.0 or −0.0
+            peak = numbers[np.flatnonzero(numbers == 0.0)[0]]
+        return total, float(peak), float(seen[-1])
+    values = [float(v) for info in infos if isinstance(info, dict)
+              and isinstance(v := info.get(key), (bool, int, float, np.number))]
+    if not values:
+        return 0.0, None, None
+    total = 0.0
+    for v in values:
+        total += v
+    return total, max((v for v in values if v == v), default=-math.inf), values[-1]
+
+
+#: The value types read in one numpy conversion (every other number goes through float()).
+_FAST = frozenset({float, int, bool, np.float64, np.float32, np.int64, np.int32, np.bool_})
 
 
 class RandomAction:
