@@ -263,3 +263,38 @@ def test_info_statistics_are_the_running_ones_bit_for_bit(infos):
 
     got, want = _info_statistics(infos, "cost"), _reference_info_statistics(infos, "cost")
     assert [repr(v) for v in got] == [repr(v) for v in want]
+
+
+@pytest.mark.parametrize("env_id,algo", [("Hopper-v5", "PPO"), ("Pendulum-v1", "SAC")])
+def test_continuous_rows_are_sb3s_own_predict_loop(tmp_path, env_id, algo):
+    """A MuJoCo env and a squashed-Gaussian SAC: with SB3's own loader (``--trust-model-code``,
+    one row a call) each nominal row is SB3's ``predict(deterministic=True)`` loop on the row's
+    seed, bit for bit (the same physics binary, the same actions); read without unpickling (the numpy forward,
+    float64 instead of torch's float32) the same episodes to within float32's accuracy."""
+    if env_id.startswith("Hopper"):
+        pytest.importorskip("mujoco")
+    sb3 = pytest.importorskip("stable_baselines3")
+    from clearance.policies.loader import load_controller_here
+
+    model = getattr(sb3, algo)("MlpPolicy", gym.make(env_id), seed=1, device="cpu")
+    model.save(tmp_path / "m.zip")
+    d = GymDomain(env_id)
+    spec = SafetySpec("any", (Constraint("len", "length", "min", 0.0),))
+    nominal = d.resolve_conditions(d.presets()["nominal"])
+    source = f"sb3:{tmp_path / 'm.zip'}"
+    # SB3's torch forward is not batch-invariant (a batch of 2 and a single row differ in the last
+    # bits), so its own loader runs one row a call here, as its predict loop does.
+    trusted, numpy_rows = (run_inline(RolloutTask(d, load_controller_here(source, d, trust_model_code=trust).controller,
+                                                  nominal, spec, master_seed=4, batch_size=batch), range(2))
+                           for trust, batch in ((True, 1), (False, 2)))
+    env = gym.make(env_id)
+    for t_row, n_row in zip(trusted, numpy_rows):
+        obs, _ = env.reset(seed=t_row.seed)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, term, trunc, _ = env.step(action)
+            total, steps, done = total + float(r), steps + 1, term or trunc
+        assert (t_row.reward, t_row.length) == (total, steps)
+        assert n_row.seed == t_row.seed and n_row.length == steps
+        assert n_row.reward == pytest.approx(total, rel=1e-4, abs=1e-4)
