@@ -16,7 +16,25 @@ from clearance.policies import arithmetic
 
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 
-pytestmark = pytest.mark.skipif(arithmetic.KERNEL is None, reason="the C kernel is not built here (no compiler)")
+#: NaN and ±inf inputs make numpy warn (a NaN cast to int, an inf times 0 in the product): expected here.
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+needs_kernel = pytest.mark.skipif(arithmetic.KERNEL is None, reason="the C kernel is not built here (no compiler)")
+
+
+def _can_compile() -> bool:
+    import shutil
+    import sysconfig
+
+    include = Path(sysconfig.get_paths()["include"]) / "Python.h"
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    return bool(shutil.which(compiler) or shutil.which("cc")) and include.is_file()
+
+
+@pytest.mark.skipif(not _can_compile(), reason="no C compiler or Python headers: numpy computes the same bits")
+def test_the_kernel_is_built_where_a_compiler_is():
+    """`make` (pip install) compiles the kernel wherever it can, so the comparisons below are
+    not skipped there: a build that silently failed would otherwise leave them unrun."""
+    assert arithmetic.KERNEL is not None, "policies/_portable.c was not built: reinstall (make install)"
 
 
 @pytest.fixture
@@ -47,6 +65,7 @@ def _same_bits(a, b):
     assert a.tobytes() == b.tobytes(), np.flatnonzero(a.view(np.uint64) != b.view(np.uint64))[:10]
 
 
+@needs_kernel
 @pytest.mark.parametrize("fn", [arithmetic.exp, arithmetic.tanh, arithmetic.sigmoid])
 def test_transcendentals_have_numpys_bits(fn, numpy_only):
     rng = np.random.default_rng(11)
@@ -58,6 +77,7 @@ def test_transcendentals_have_numpys_bits(fn, numpy_only):
     _same_bits(fn(x.reshape(50, 100)[:, ::3]), numpy_only(fn, x.reshape(50, 100)[:, ::3]))  # a strided view
 
 
+@needs_kernel
 @pytest.mark.parametrize("inner", [1, 7, 8, 300, 513])
 def test_the_exact_products_rounding_has_numpys_bits(inner, numpy_only):
     rng = np.random.default_rng(inner)
@@ -75,6 +95,7 @@ def test_the_exact_products_rounding_has_numpys_bits(inner, numpy_only):
     _same_bits(arithmetic.matmul(x.astype(np.float32), w), numpy_only(arithmetic.matmul, x.astype(np.float32), w))
 
 
+@needs_kernel
 def test_every_fixture_networks_forward_pass_has_numpys_bits(numpy_only):
     """Each SB3 fixture read without unpickling (MLPs of every activation, the LSTM), loaded
     twice (a recurrent one keeps state), over three calls."""
