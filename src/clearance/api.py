@@ -30,7 +30,7 @@ from clearance.policies.base import LoadedController, sha256_text
 from clearance.policies.loader import as_controller, load_controller
 from clearance.rollout.backend import Backend
 from clearance.safety import SafetySpec, load_spec_toml
-from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule
+from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule, capped_min_rollouts
 
 if TYPE_CHECKING:
     from clearance.search.estimate import EstimateResult
@@ -132,7 +132,7 @@ def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max
         raise InvalidInputError(expected("a bayes rule", base.name))
     return BayesianRule(p0=base.p0, tau_accept=base.tau_accept, tau_reject=base.tau_reject,
                         prior=BetaPrior(base.prior.alpha, base.prior.beta),
-                        min_rollouts=base.min_rollouts if min_rollouts is None else min_rollouts,
+                        min_rollouts=capped_min_rollouts(min_rollouts, base.min_rollouts, max_rollouts),
                         max_rollouts=base.max_rollouts if max_rollouts is None else max_rollouts)
 
 

@@ -51,6 +51,20 @@ def test_fixed_n_needs_no_n_min_above_it():
                                   "--min-rollouts", "20"), 2, "min rollouts ≤ max rollouts = 10, got 20")
 
 
+def test_fixed_n_needs_no_n_min_above_it_in_the_api_too():
+    """The Python API caps the default N_min at N_max as the CLI does (one rule: capped_min_rollouts)."""
+    import clearance
+    from clearance.errors import InvalidInputError
+    from clearance.stats import capped_min_rollouts
+
+    verdict = clearance.validate("tuned-heuristic", fixed=True, max_rollouts=6, workers=1)
+    assert verdict.trials == 6
+    with pytest.raises(InvalidInputError, match="min rollouts ≤ max rollouts = 6, got 20"):
+        clearance.validate("tuned-heuristic", max_rollouts=6, min_rollouts=20, workers=1)
+    assert [capped_min_rollouts(None, 30, n) for n in (10, 30, 100, 0, None)] == [10, 30, 30, 1, 30]
+    assert capped_min_rollouts(20, 30, 10) == 20  # given: kept, and refused by the rule
+
+
 def test_norm_obs_that_is_not_a_bool_is_one_line():
     from clearance.errors import ControllerLoadError
     from clearance.policies.checkpoint import _normalize_obs

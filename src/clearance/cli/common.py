@@ -139,7 +139,7 @@ def rule_file_rule(args: argparse.Namespace) -> DecisionRule | None:
 def posterior_rule_from_args(args: argparse.Namespace) -> PosteriorRule:
     """The paper's rule from the options, or the rule of ``--rule-file`` if it reports q_n
     (a bayes rule or a boundary table): the rules a campaign and the posterior commands use."""
-    from clearance.stats import BayesianRule, BetaPrior, PosteriorRule
+    from clearance.stats import BayesianRule, BetaPrior, PosteriorRule, capped_min_rollouts
 
     from_file = rule_file_rule(args)
     if from_file is not None:
@@ -147,17 +147,13 @@ def posterior_rule_from_args(args: argparse.Namespace) -> PosteriorRule:
             raise InvalidInputError(expected("a bayes or boundary rule file for this command", from_file.name))
         return from_file
     n_max = rule_option(args, "max_rollouts")
-    # The default N_min (30) is capped at N_max: `--fixed --max-rollouts 10` is a campaign of 10,
-    # not an error about a 30 the user never typed. A given --min-rollouts is checked as given.
-    n_min = getattr(args, "min_rollouts", None)
-    if n_min is None and isinstance(n_max, int) and not isinstance(n_max, bool):
-        n_min = min(RULE_DEFAULTS["min_rollouts"], max(1, n_max))
+    n_min = capped_min_rollouts(getattr(args, "min_rollouts", None), int(RULE_DEFAULTS["min_rollouts"]), n_max)
     return BayesianRule(
         p0=rule_option(args, "p0"),
         tau_accept=rule_option(args, "tau_accept"),
         tau_reject=rule_option(args, "tau_reject"),
         prior=BetaPrior(rule_option(args, "prior_alpha"), rule_option(args, "prior_beta")),
-        min_rollouts=rule_option(args, "min_rollouts") if n_min is None else n_min,
+        min_rollouts=n_min,
         max_rollouts=n_max,
     )
 

@@ -39,6 +39,7 @@ from clearance.stats.rules import (
     SPRTRule,
     SuccessRunRule,
     Thresholds,
+    capped_min_rollouts,
     rule_from_description,
     success_run_length,
 )

@@ -173,6 +173,17 @@ def _check_horizon(min_rollouts: object, max_rollouts: object) -> tuple[int, int
     return n_min, n_max
 
 
+def capped_min_rollouts(given: int | None, default: int, max_rollouts: object) -> int:
+    """N_min when none was given: the default capped at N_max, so a campaign of 10 rollouts is
+    not refused over a default N_min of 30 its user never typed; a given N_min is kept as given
+    (and checked against N_max with the rule)."""
+    if given is not None:
+        return given
+    if isinstance(max_rollouts, int) and not isinstance(max_rollouts, bool):
+        return min(default, max(1, max_rollouts))
+    return default
+
+
 class PosteriorRule(DecisionRule):
     """A rule that carries a Beta prior, so a campaign it decides reports q_n = P(p ≥ p0 | evidence)
     whatever decides it: the paper's rule (q_n against τ_A, τ_R) or a boundary table. These are
