@@ -268,7 +268,7 @@ def test_info_statistics_are_the_running_ones_bit_for_bit(infos):
 @pytest.mark.parametrize("env_id,algo", [("Hopper-v5", "PPO"), ("Pendulum-v1", "SAC")])
 def test_continuous_rows_are_sb3s_own_predict_loop(tmp_path, env_id, algo):
     """A MuJoCo env and a squashed-Gaussian SAC: with SB3's own loader (``--trust-model-code``,
-    one row a call) each nominal row is SB3's ``predict(deterministic=True)`` loop on the row's
+    which calls it one row at a time in any batch) each nominal row is SB3's ``predict(deterministic=True)`` loop on the row's
     seed, bit for bit (the same physics binary, the same actions); read without unpickling (the numpy forward,
     float64 instead of torch's float32) the same episodes to within float32's accuracy."""
     if env_id.startswith("Hopper"):
@@ -282,11 +282,9 @@ def test_continuous_rows_are_sb3s_own_predict_loop(tmp_path, env_id, algo):
     spec = SafetySpec("any", (Constraint("len", "length", "min", 0.0),))
     nominal = d.resolve_conditions(d.presets()["nominal"])
     source = f"sb3:{tmp_path / 'm.zip'}"
-    # SB3's torch forward is not batch-invariant (a batch of 2 and a single row differ in the last
-    # bits), so its own loader runs one row a call here, as its predict loop does.
     trusted, numpy_rows = (run_inline(RolloutTask(d, load_controller_here(source, d, trust_model_code=trust).controller,
-                                                  nominal, spec, master_seed=4, batch_size=batch), range(2))
-                           for trust, batch in ((True, 1), (False, 2)))
+                                                  nominal, spec, master_seed=4, batch_size=2), range(2))
+                           for trust in (True, False))
     env = gym.make(env_id)
     for t_row, n_row in zip(trusted, numpy_rows):
         obs, _ = env.reset(seed=t_row.seed)

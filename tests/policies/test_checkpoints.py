@@ -275,6 +275,31 @@ def test_stateful_evidence_is_the_same_row_for_row_whatever_the_batch(lander):
     assert rows(1) == rows(5) == rows(16)
 
 
+def test_trusted_evidence_is_the_same_row_for_row_whatever_the_batch(lander, tmp_path):
+    """SB3's own loader (``--trust-model-code``) gives each row the same bits in any batch layout:
+    torch's forward is not batch-invariant, so it runs one row a call. Before, an honest campaign
+    with 2 workers audited FAILED with 2 workers (and clean with 1): rewards differed in the 9th digit."""
+    from clearance.domains import load_conditions
+    from clearance.rollout.engine import RolloutTask, run_inline
+
+    loaded = load_controller_here(f"sb3:{FIX / 'ppo-tanh.zip'}", lander, trust_model_code=True)
+    conditions = load_conditions(lander, "paper")
+
+    def rows(batch: int):
+        task = RolloutTask(domain=lander, controller=loaded.controller, conditions=conditions,
+                           spec=lander.default_spec(), master_seed=3, batch_size=batch)
+        return [(r.index, r.safe, r.reward, r.length, r.record) for r in run_inline(task, range(6))]
+
+    assert rows(1) == rows(4) == rows(6)
+    ledger = tmp_path / "t.sqlite"
+    source = f"sb3:{FIX / 'ppo-tanh.zip'}"
+    proc = run_cli("validate", "--controller", source, "--trust-model-code", "--fixed", "--max-rollouts", "8",
+                   "--ledger", str(ledger), "--workers", "2", "--quiet")
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    audit = run_cli("audit", str(ledger), "--all", "--trust-model-code", "--controller", source, "--workers", "2")
+    assert audit.returncode == 0 and "AUDIT CLEAN" in audit.stdout, audit.stdout + audit.stderr
+
+
 def test_trusted_loading_reads_gym_era_zips_without_gym():
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-sb3-1.0-gym.zip'}", "--trust-model-code",
                    "--max-rollouts", "2", "--min-rollouts", "1", "--fixed", "--quiet")

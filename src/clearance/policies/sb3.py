@@ -358,7 +358,8 @@ class TrustedSB3Controller:
 
     The algorithm class comes from the zip's policy class (sb3-contrib's when it saved it);
     the spaces are passed as ``custom_objects`` so a gym-era zip loads without gym. A
-    recurrent policy keeps SB3's LSTM state per slot and passes its episode starts.
+    recurrent policy keeps SB3's LSTM state per slot and passes its episode starts. Every call
+    runs one row at a time (see ``act``): torch's forward is not batch-invariant.
     """
 
     def __init__(self, path: str | Path, domain: Any = None) -> None:
@@ -389,8 +390,12 @@ class TrustedSB3Controller:
             slots: Sequence[int] | None = None) -> np.ndarray:
         obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
         if not self._recurrent:
-            actions, _ = self.model.predict(obs, deterministic=True)
-            return np.asarray(actions)
+            # One row a call, as SB3's own predict loop runs: torch's forward is not batch-invariant
+            # (a row alone and the same row in a batch of 4 differ in the last bits), so a batch
+            # would make each row's evidence depend on which rollouts shared its batch, and an audit
+            # with another worker layout would report honest rows as changed.
+            return np.concatenate([np.asarray(self.model.predict(row, deterministic=True)[0]).reshape(1, -1)
+                                   for row in obs[:, None]])
         out = []
         for b, s in enumerate(slots if slots is not None else range(len(obs))):
             state = self._states.get(s)
