@@ -45,7 +45,8 @@ class _FunctionController:
 
 class PredictController:
     """Anything with SB3's ``predict(observation, deterministic=True) -> (actions, state)``:
-    an SB3 model in memory, an imitation policy, an RL Zoo wrapper."""
+    an SB3 model in memory, an imitation policy, an RL Zoo wrapper — called with one observation
+    (a batch of one) at a time."""
 
     def __init__(self, model: Any) -> None:
         self.model = model
@@ -64,8 +65,13 @@ class PredictController:
         obs = np.asarray(observations, dtype=np.float32)
         if self._shape and len(self._shape) > 1:
             obs = obs.reshape(len(obs), *self._shape)
-        out = self.model.predict(obs, deterministic=True)
-        return np.asarray(out[0] if isinstance(out, tuple) else out)
+        # One observation a call, as SB3's predict loop makes them: a torch policy's forward is not
+        # batch-invariant, and a row's evidence must not depend on which rollouts shared its batch.
+        rows = []
+        for row in obs[:, None]:
+            out = self.model.predict(row, deterministic=True)
+            rows.append(np.asarray(out[0] if isinstance(out, tuple) else out).reshape(1, -1))
+        return np.concatenate(rows) if rows else np.zeros((0, 1))
 
 
 def as_controller(obj: Any, *, functions: bool = False) -> Any | None:
