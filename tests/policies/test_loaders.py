@@ -192,3 +192,25 @@ def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
     assert code in (0, 1, 3) and out["rollouts_computed"] == 24
     assert time.monotonic() - t0 < 120
     assert set(threads.read_text().split()) == {"1"}
+
+
+def test_a_predict_object_is_called_one_observation_at_a_time():
+    """A predict-object whose answer depends on its batch (as a torch forward's last bits can)
+    gives each row the same action in any batch: it is called with one observation a call."""
+    import numpy as np
+
+    from clearance.policies.loader import PredictController
+
+    class BatchDependent:
+        calls: list[int] = []
+
+        def predict(self, observation, deterministic=True):
+            self.calls.append(len(observation))
+            return np.tile(observation.mean(axis=0)[:2], (len(observation), 1)), None
+
+    model = BatchDependent()
+    obs = np.random.default_rng(0).normal(size=(5, 8)).astype(np.float32)
+    together = PredictController(model).act(obs)
+    alone = np.concatenate([PredictController(model).act(obs[i:i + 1]) for i in range(5)])
+    assert together.tobytes() == alone.tobytes() and together.shape == (5, 2)
+    assert set(model.calls) == {1}
