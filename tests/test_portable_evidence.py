@@ -84,7 +84,21 @@ def test_an_audit_difference_says_whether_the_machines_differ(tmp_path):
     from clearance._machine import library_versions
 
     here = library_versions()
-    assert "not a portability gap" in machine_note(here)
+    assert "not a portability gap" in machine_note(here) and "batch" not in machine_note(here, "sb3")
+    assert "rows depend on their batch" in machine_note(here, "module")
     other = {**here, "machine": "another CPU; x86_64; numpy SIMD X86_V2; openblas (Prescott)"}
     assert "machine: recorded 'another CPU" in machine_note(other)
     assert "recorded no machine" in machine_note({k: v for k, v in here.items() if k != "machine"} | {"numpy": "1"})
+
+
+def test_a_batch_coupled_user_controller_audits_with_the_reason(tmp_path):
+    """User code whose rows depend on their batch (torch on the whole batch, here openly) is
+    recorded as it ran; an audit in another batch layout differs, and says why that may be."""
+    ledger = tmp_path / "l.sqlite"
+    source = "tests.policies.user_controllers:BatchCoupled"
+    proc = run_cli("validate", "--controller", source, "--fixed", "--max-rollouts", "6", "--ledger", str(ledger),
+                   "--workers", "2", "--batch-size", "3", "--quiet", timeout=300)
+    assert proc.returncode in (0, 1, 3), proc.stderr
+    audit = run_cli("audit", str(ledger), "--all", "--controller", source, "--workers", "1", timeout=300)
+    assert "AUDIT FAILED" in audit.stdout, audit.stdout + audit.stderr
+    assert "rows depend on their batch" in " ".join(audit.stdout.split())

@@ -76,22 +76,26 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
         if mismatches:
-            mismatches.append(machine_note(campaign.versions))
+            mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
         ledger.add_audit(campaign.id, indices, mismatches)
         if not mismatches and len(indices) == len(recorded):  # every row re-simulated: verified
             ledger.mark_verified(campaign.id)
     return AuditResult(campaign.id, indices, mismatches)
 
 
-def machine_note(versions: dict[str, str]) -> str:
+def machine_note(versions: dict[str, str], controller_kind: str | None = None) -> str:
     """Whether the audit ran where the campaign did: a difference on another machine or with
-    other library versions may be a portability gap; on the same one, it is not."""
+    other library versions may be a portability gap; on the same one, it is not — though user
+    code that computes a batch's rows together (torch on the whole batch) makes each row depend
+    on which rollouts shared its batch, which no audit layout reproduces."""
     from clearance._machine import library_versions, machine_record
 
     here = library_versions()
     keys = [k for k in ("machine", "numpy", "scipy", "gymnasium", "box2d", "python") if versions.get(k) != here.get(k)]
     if not keys:
-        return "same machine and library versions as the campaign: these differences are not a portability gap"
+        batch = ("; a module:callable controller whose rows depend on their batch (torch on the whole batch) "
+                 "also does this: such a controller must compute each row alone") if controller_kind == "module" else ""
+        return "same machine and library versions as the campaign: these differences are not a portability gap" + batch
     if "machine" not in versions:
         return f"the campaign recorded no machine (recorded before clearance did); here: {machine_record()}"
     return "; ".join(f"{k}: recorded {versions.get(k)!r}, here {here.get(k)!r}" for k in keys)
