@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 from typing import Any, Generic, TypeVar
 
 import numpy as np
-from scipy import stats
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
@@ -150,6 +149,8 @@ def fixed_n_test(p0: float, alpha: float, p1: float, power: float, limit: int = 
     >>> (t.rollouts, t.max_failures)
     (124, 2)
     """
+    from scipy import stats  # here, not at import: scipy.stats costs every CLI call ~0.45 s
+
     p0, alpha, p1, power = (check_open_unit(k, v) for k, v in
                             (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
     limit = check_count("limit", limit, minimum=1)

@@ -39,7 +39,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy import optimize
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
@@ -206,6 +205,8 @@ class _Dual:
                 return
 
     def _model_maximum(self) -> tuple[float, tuple[float, float]]:
+        from scipy import optimize  # here, not at import: scipy.optimize costs every CLI call ~0.14 s
+
         # maximise t subject to t ≤ c_k + λ·d_k for every plane; variables (t, λ0, λ1).
         planes = np.array(self.planes)
         a_ub = np.column_stack([np.ones(len(planes)), -planes[:, 1], -planes[:, 2]])

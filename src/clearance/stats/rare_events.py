@@ -19,7 +19,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import norm
 
 from clearance.errors import InvalidInputError, expected
 
@@ -101,6 +100,8 @@ def importance_sampling_estimate(failed: np.ndarray, log_weights: np.ndarray, co
                                              "the budget ended before the proposal stopped adapting"))
     p = total / n
     se = float(np.std(contributions, ddof=1) / math.sqrt(n)) if n > 1 else math.inf
+    from scipy.stats import norm  # here, not at import: scipy.stats costs every CLI call ~0.45 s
+
     z = float(norm.ppf(0.5 + confidence / 2))
     plain = p * (1 - p) / se**2 if se > 0 else math.inf
     return RareEventEstimate(p, se, se / p, (max(0.0, p - z * se), min(1.0, p + z * se)), confidence, n,

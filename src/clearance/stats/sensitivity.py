@@ -15,7 +15,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import bootstrap, sobol_indices
 
 from clearance.errors import InvalidInputError, expected
 
@@ -33,6 +32,8 @@ class SobolIndices:
 
 
 def _indices(f_a: np.ndarray, f_b: np.ndarray, f_ab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from scipy.stats import sobol_indices  # here, not at import: scipy.stats costs every CLI call ~0.45 s
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         res = sobol_indices(func={"f_A": f_a[None, :], "f_B": f_b[None, :], "f_AB": f_ab[:, None, :]}, n=f_a.size)
@@ -50,6 +51,8 @@ def sobol_from_design(f_a: np.ndarray, f_b: np.ndarray, f_ab: np.ndarray, rng: n
     >>> [round(float(v), 1) for v in s.total]
     [1.0, 0.0]
     """
+    from scipy.stats import bootstrap  # here, not at import: scipy.stats costs every CLI call ~0.45 s
+
     f_a, f_b, f_ab = (np.asarray(v, dtype=float) for v in (f_a, f_b, f_ab))
     n = f_a.size
     if f_a.shape != (n,) or f_b.shape != (n,) or f_ab.ndim != 2 or f_ab.shape[1] != n or n < 8:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scipy import optimize, special, stats
+from scipy import special
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
@@ -61,6 +61,8 @@ def separation(p0: float, alpha: float, power: float, rollouts: int) -> Separati
     >>> s.max_failures, round(s.p1_fixed_n, 4) <= 0.99
     (2, True)
     """
+    from scipy import optimize, stats  # here, not at import: they cost every CLI call ~0.6 s
+
     p0, alpha, power = (check_open_unit(k, v) for k, v in (("p0", p0), ("alpha", alpha), ("power", power)))
     n = check_count("rollouts", rollouts, minimum=1)
     if n > MAX_HORIZON:

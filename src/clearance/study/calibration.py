@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats as sps
 
 from clearance.domains.calibration import NOISE_CHILD
 from clearance.rollout.seeds import candidate_master_seed
@@ -40,6 +39,8 @@ def draws(master_seed: int, start: int, stop: int) -> np.ndarray:
 
 def interval(hits: int, trials: int, level: float = LEVEL) -> tuple[float, float]:
     """The exact (Clopper–Pearson) two-sided interval of a binomial proportion."""
+    from scipy import stats as sps  # here, not at import: scipy.stats costs every CLI call ~0.45 s
+
     tail = (1.0 - level) / 2.0
     lo = 0.0 if hits == 0 else float(sps.beta.ppf(tail, hits, trials - hits + 1))
     hi = 1.0 if hits == trials else float(sps.beta.ppf(1.0 - tail, hits + 1, trials - hits))
