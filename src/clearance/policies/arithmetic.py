@@ -81,6 +81,14 @@ def _kernel() -> Any:
 KERNEL = _kernel()
 
 
+def _elementwise(kernel_function: Any, x: np.ndarray) -> np.ndarray:
+    """One of the kernel's element-wise functions of x into a new float64 array."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    out = np.empty_like(x)
+    kernel_function(x, out)
+    return out
+
+
 def _horner(coefficients: list[float], r: np.ndarray) -> np.ndarray:
     p = np.multiply(r, coefficients[0])
     for c in coefficients[1:-1]:
@@ -96,10 +104,7 @@ def exp(x: np.ndarray) -> np.ndarray:
     exactly (``ldexp``; n = 64 q + j). x is clipped to [−708, 709], where e^x is a normal
     number: below, the result is e^−708 ≈ 3e−308 instead of a subnormal or 0."""
     if KERNEL is not None:
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        out = np.empty_like(x)
-        KERNEL.exp_into(x, out)
-        return out
+        return _elementwise(KERNEL.exp_into, x)
     x = np.maximum(np.asarray(x, dtype=np.float64), -708.0)  # two ufuncs: np.clip's wrapper costs more
     return _exp(np.minimum(x, 709.0, out=x))
 
@@ -123,10 +128,7 @@ def tanh(x: np.ndarray) -> np.ndarray:
     in float64). Absolute error ≲ 3e-16 (relative to tanh x it grows as |x| → 0: 1e-13 at
     |x| = 1e-3), far inside float32's."""
     if KERNEL is not None:
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        out = np.empty_like(x)
-        KERNEL.tanh_into(x, out)
-        return out
+        return _elementwise(KERNEL.tanh_into, x)
     x = np.asarray(x, dtype=np.float64)
     t = np.abs(x)
     np.minimum(t, 20.0, out=t)  # tanh 20 is 1 in float64

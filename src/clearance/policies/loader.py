@@ -29,6 +29,7 @@ from clearance._imports import import_attribute
 from clearance.policies import checkpoint
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported
+from clearance.policies.sb3 import predict_rows
 
 if TYPE_CHECKING:
     from clearance.domains.base import Domain
@@ -62,16 +63,7 @@ class PredictController:
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None
             ) -> np.ndarray:
-        obs = np.asarray(observations, dtype=np.float32)
-        if self._shape and len(self._shape) > 1:
-            obs = obs.reshape(len(obs), *self._shape)
-        # One observation a call, as SB3's predict loop makes them: a torch policy's forward is not
-        # batch-invariant, and a row's evidence must not depend on which rollouts shared its batch.
-        rows = []
-        for row in obs[:, None]:
-            out = self.model.predict(row, deterministic=True)
-            rows.append(np.asarray(out[0] if isinstance(out, tuple) else out).reshape(1, -1))
-        return np.concatenate(rows) if rows else np.zeros((0, 1))
+        return predict_rows(self.model, observations, self._shape)
 
 
 def as_controller(obj: Any, *, functions: bool = False) -> Any | None:

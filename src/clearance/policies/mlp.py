@@ -29,12 +29,6 @@ from clearance.errors import ControllerLoadError, expected
 from clearance.policies import arithmetic
 
 FORMAT = "clearance-mlp"
-
-
-def _relu(x: np.ndarray) -> np.ndarray:
-    return np.maximum(x, 0.0)
-
-
 #: Element-wise (so row-independent) activations, as torch.nn defines them (LeakyReLU's
 #: default slope 0.01, GELU's exact erf form, Hardtanh's default ±1 unless a layer says
 #: ``hardtanh:LIMIT`` — SAC's gSDE clips its mean with ±clip_mean). Transcendentals come from
@@ -42,7 +36,7 @@ def _relu(x: np.ndarray) -> np.ndarray:
 #: the legacy arithmetic use numpy's own (``LEGACY_ACTIVATIONS``).
 ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "tanh": arithmetic.tanh,
-    "relu": _relu,
+    "relu": lambda x: np.maximum(x, 0.0),
     "identity": lambda x: x,
     "elu": lambda x: np.where(x > 0, x, arithmetic.exp(np.minimum(x, 0.0)) - 1.0),
     "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
@@ -151,7 +145,7 @@ class MLPPolicy:
         for k, ((weights, b), f, nonnegative) in enumerate(zip(self._weights, self._activations, self._nonnegative)):
             x = arithmetic.matmul(x, weights, self.forward, nonnegative, overwrite=k > 0)  # x is ours after layer 0
             x += b
-            x = np.maximum(x, 0.0, out=x) if f is _relu else f(x)
+            x = f(x)
         if self.output == "clip":
             return np.clip(x, self.action_low, self.action_high)
         if self.output == "argmax":  # comparisons only: exact in any arithmetic

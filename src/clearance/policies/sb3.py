@@ -203,6 +203,22 @@ def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
     return n_act, _parse_floats(space.get("low"), n_act), _parse_floats(space.get("high"), n_act)
 
 
+def predict_rows(model: Any, observations: np.ndarray, shape: Sequence[int] | None = None) -> np.ndarray:
+    """``model.predict(obs, deterministic=True)`` for each row alone, as SB3's own loop calls it:
+    torch's forward is not batch-invariant (a row alone and the same row in a batch of four
+    differ in the last bits), so a batched call would make each row's evidence depend on which
+    rollouts shared its batch, and an audit in another layout would report honest rows as
+    changed. ``shape``: the model's observation shape (the engine hands rows flattened)."""
+    obs = np.asarray(observations, dtype=np.float32)
+    if shape is not None and len(shape) > 1:
+        obs = obs.reshape(len(obs), *shape)
+    rows = []
+    for row in obs[:, None]:
+        out = model.predict(row, deterministic=True)
+        rows.append(np.asarray(out[0] if isinstance(out, tuple) else out).reshape(1, -1))
+    return np.concatenate(rows) if rows else np.zeros((0, 1))
+
+
 def discrete_n(space: dict[str, Any]) -> int | None:
     """n of a Discrete space as SB3 writes it (an int, or its text: '4'); None if it is neither."""
     n = space.get("n")
@@ -359,7 +375,7 @@ class TrustedSB3Controller:
     The algorithm class comes from the zip's policy class (sb3-contrib's when it saved it);
     the spaces are passed as ``custom_objects`` so a gym-era zip loads without gym. A
     recurrent policy keeps SB3's LSTM state per slot and passes its episode starts. Every call
-    runs one row at a time (see ``act``): torch's forward is not batch-invariant.
+    runs one row at a time (``predict_rows``): torch's forward is not batch-invariant.
     """
 
     def __init__(self, path: str | Path, domain: Any = None) -> None:
@@ -388,14 +404,9 @@ class TrustedSB3Controller:
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None,
             slots: Sequence[int] | None = None) -> np.ndarray:
-        obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
         if not self._recurrent:
-            # One row a call, as SB3's own predict loop runs: torch's forward is not batch-invariant
-            # (a row alone and the same row in a batch of 4 differ in the last bits), so a batch
-            # would make each row's evidence depend on which rollouts shared its batch, and an audit
-            # with another worker layout would report honest rows as changed.
-            return np.concatenate([np.asarray(self.model.predict(row, deterministic=True)[0]).reshape(1, -1)
-                                   for row in obs[:, None]])
+            return predict_rows(self.model, observations, self.model.observation_space.shape)
+        obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
         out = []
         for b, s in enumerate(slots if slots is not None else range(len(obs))):
             state = self._states.get(s)
