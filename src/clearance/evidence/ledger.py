@@ -21,7 +21,7 @@ from typing import IO, TYPE_CHECKING, Any
 
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
-from clearance.evidence.chain import audit_digest, campaign_digest, row_digest, seal_digest, verify_campaign
+from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
 
@@ -548,58 +548,16 @@ class Ledger:
             )
 
     def add_audit(self, campaign_id: int, checked: list[int], mismatches: list[str]) -> None:
-        """Record an audit (``clearance audit``): which rows were re-simulated, what differed;
-        chained to the campaign's previous audit and bound to its rows' chain head."""
-        self.verify(campaign_id)
-        previous, _ = self._audit_chain(campaign_id)
-        head = self._rows_head(campaign_id)
-        at, checked_json, mismatches_json = _now(), canonical_json(checked), canonical_json(mismatches)
-        digest = audit_digest(previous, head, at, checked_json, mismatches_json)
-        self.conn.execute("INSERT INTO audits (campaign_id, at, checked_json, mismatches_json, head, digest) "
-                          "VALUES (?, ?, ?, ?, ?, ?)", (campaign_id, at, checked_json, mismatches_json, head, digest))
+        """Record an audit (``clearance audit``), chained: ``evidence/audits.py``."""
+        from clearance.evidence.audits import add_audit
 
-    def _rows_head(self, campaign_id: int) -> str:
-        row = self.conn.execute("SELECT digest FROM rollouts WHERE campaign_id = ? ORDER BY seq DESC LIMIT 1",
-                                (campaign_id,)).fetchone()
-        return str(row[0]) if row else str(self._campaign_row(campaign_id)["digest"])
-
-    def _campaign_row(self, campaign_id: int) -> sqlite3.Row:
-        return self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
-
-    def _audit_chain(self, campaign_id: int) -> tuple[str, list[sqlite3.Row]]:
-        """The digest the next audit chains from, and the campaign's audit rows, checked:
-        unchained rows (recorded before schema 4) may only precede the chained ones."""
-        try:
-            rows = self.conn.execute("SELECT * FROM audits WHERE campaign_id = ? ORDER BY rowid",
-                                     (campaign_id,)).fetchall()
-        except sqlite3.OperationalError:  # a ledger that was never audited (schema 1)
-            rows = []
-        if (self.schema_version or 1) < 4:  # read, not migrated: nothing is chained yet
-            return "", rows
-        previous = str(self._campaign_row(campaign_id)["digest"])
-        chained = False
-        for row in rows:
-            digest = row["digest"] if "digest" in row.keys() else None
-            if digest is None and not chained:
-                continue
-            want = audit_digest(previous, str(row["head"]), row["at"], row["checked_json"], row["mismatches_json"])
-            if digest != want:
-                raise LedgerError(expected(f"an untampered audit record ({self.path}, campaign {campaign_id})",
-                                           f"the audit of {row['at']} changed, inserted or removed"))
-            previous, chained = digest, True
-        return previous, rows
+        add_audit(self, campaign_id, checked, mismatches)
 
     def last_audit(self, campaign_id: int) -> dict[str, Any] | None:
-        """The campaign's latest audit (checked), with ``chained`` (recorded under schema ≥ 4) and
-        ``current`` (it re-simulated the rows as they are now, not fewer or other ones)."""
-        _, rows = self._audit_chain(campaign_id)
-        if not rows:
-            return None
-        row = rows[-1]
-        chained = (self.schema_version or 1) >= 4 and row["digest"] is not None
-        return {"at": row["at"], "checked": json.loads(row["checked_json"]),
-                "mismatches": json.loads(row["mismatches_json"]), "chained": chained,
-                "current": chained and row["head"] == self._rows_head(campaign_id)}
+        """The campaign's latest audit, checked: ``evidence/audits.py``."""
+        from clearance.evidence.audits import last_audit
+
+        return last_audit(self, campaign_id)
 
     def count(self, campaign_id: int) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchone()[0])
