@@ -14,6 +14,8 @@ RANK = {
     "rollout": 5,
     "train": 6,
     "campaign": 7, "replay": 7, "audit": 7,
+    # One pipeline for every command: inputs resolved from plain values (the CLI and the API alike).
+    "runs": 7.8,
     # Searches run campaigns of their own (falsify, estimate, sensitivity); the study runs them.
     "search": 7.5,
     "study": 8, "api": 8, "selection": 8, "integrations": 9,

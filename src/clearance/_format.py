@@ -19,3 +19,10 @@ def fmt_prob(x: float, complement: float | None = None) -> str:
             return f"1 − {eps:.3g}"
         return "1" if x == 1.0 and complement is None else "1 − <1e-300"
     return f"{x:.4f}"
+
+
+def escape_terminal(text: object) -> str:
+    """User text (a path, a name, a message quoting them) safe to print on a terminal: control
+    characters (ESC, CR, BEL, backspace …) are shown as ``\\xNN`` escapes, so a ledger path or a
+    conditions name cannot move the cursor, recolour or overwrite what clearance printed."""
+    return "".join(ch if ch.isprintable() or ch in "\t" else ascii(ch)[1:-1] for ch in str(text))

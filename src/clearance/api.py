@@ -7,14 +7,13 @@
 >>> verdict.inconclusive, round(verdict.approval_probability, 4)                            # doctest: +SKIP
 (True, 0.8779)
 
-``clearance validate --json`` prints ``Verdict.to_dict()`` of the same arguments: the CLI
-builds its campaign through the same settings and serializes through this class.
+``clearance validate --json`` prints ``Verdict.to_dict()`` of the same arguments: the CLI and
+this module resolve their inputs in one pipeline (``clearance.runs``) and serialize through
+this class.
 """
 
 from __future__ import annotations
 
-import inspect
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,14 +21,12 @@ from typing import TYPE_CHECKING, Any
 
 from clearance._json import SCHEMA_VERSION
 from clearance.campaign import CampaignSettings, CampaignSummary, Progress, run_campaign
-from clearance.conditions import ConditionDistribution
-from clearance.domains import Domain, get_domain, load_conditions
-from clearance.errors import ControllerLoadError, InvalidInputError, expected
+from clearance.domains import Domain
+from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
-from clearance.policies.base import LoadedController, sha256_text
-from clearance.policies.loader import as_controller, load_controller
-from clearance.rollout.backend import Backend
-from clearance.safety import SafetySpec, load_spec_toml
+from clearance.runs.backend import make_backend
+from clearance.runs.inputs import CampaignInputs, resolve_inputs
+from clearance.runs.objects import controller_from_object
 from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule, capped_min_rollouts
 
 if TYPE_CHECKING:
@@ -91,27 +88,6 @@ class Verdict:
         return {"schema_version": SCHEMA_VERSION, "command": "validate", **kept}
 
 
-def _domain(domain: str | Domain) -> tuple[Domain, str]:
-    if isinstance(domain, str):
-        return get_domain(domain), domain
-    if isinstance(domain, Domain):
-        return domain, domain.name
-    raise InvalidInputError(expected("a domain name, module:factory or a Domain object", type(domain).__name__))
-
-
-def _conditions(domain: Domain, conditions: str | ConditionDistribution | None) -> ConditionDistribution:
-    if isinstance(conditions, ConditionDistribution):
-        return domain.resolve_conditions(conditions)
-    chosen = conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
-    return load_conditions(domain, str(chosen))
-
-
-def _spec(domain: Domain, spec: str | Path | SafetySpec | None) -> SafetySpec:
-    if spec is None:
-        return domain.default_spec()
-    return spec if isinstance(spec, SafetySpec) else load_spec_toml(spec)
-
-
 def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max_rollouts: int | None
           ) -> PosteriorRule:
     given: Any = rule
@@ -136,117 +112,26 @@ def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max
                         max_rollouts=base.max_rollouts if max_rollouts is None else max_rollouts)
 
 
-def controller_from_object(obj: Any, domain: Domain, vecnormalize: Any = None) -> LoadedController:
-    """A controller given as a Python object, with an identity computed from what it is.
-
-    An SB3 model (``.policy`` and ``.save``) is exported to our numpy format on the fly and
-    hashed from its weights: its evidence is then bitwise the same as from its zip. A model
-    trained behind ``VecNormalize`` is validated behind its statistics, as its folder would be:
-    ``vecnormalize`` (a ``VecNormalize``, or the path of its ``vecnormalize.pkl``), else the
-    model's own ``get_vec_normalize_env()`` — never on raw observations. A
-    Controller, an object with ``predict``, or a function is used as it is, identified by
-    its class's source code (declare ``clearance_identity`` to cover the files it reads).
-    """
-    if hasattr(obj, "policy") and callable(getattr(obj, "save", None)) and hasattr(obj, "observation_space"):
-        from clearance.policies.sb3 import read_sb3_zip
-
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "model.zip"
-            obj.save(path)
-            policy = read_sb3_zip(path, name=type(obj).__name__)
-        digest = policy_digest(policy)
-        stats = _statistics(obj, vecnormalize)
-        if stats is not None and stats.norm_obs:
-            from clearance.policies.wrappers import NormalizeObservations
-
-            policy = NormalizeObservations(policy, stats.mean, stats.var, stats.epsilon, stats.clip_obs)
-            digest = sha256_text(digest + stats.mean.tobytes().hex() + stats.var.tobytes().hex()
-                                 + repr((stats.epsilon, stats.clip_obs)))
-        return LoadedController(policy, type(obj).__name__, digest, f"<{type(obj).__name__} in memory>", "sb3-memory",
-                                {} if stats is None else {"vecnormalize": "in memory"})
-    if vecnormalize is not None:
-        raise ControllerLoadError(expected("vecnormalize= only with an SB3 model", type(obj).__name__))
-    controller = as_controller(obj, functions=True)
-    if controller is None:
-        raise ControllerLoadError(expected("a Controller, an object with predict(obs, deterministic=True), a function "
-                                           "or a controller specification", type(obj).__name__))
-    source_of = obj if inspect.isfunction(obj) else type(obj)
-    try:
-        source = inspect.getsource(source_of)
-    except (OSError, TypeError):
-        source = repr(source_of)
-    name = getattr(obj, "name", None) or getattr(source_of, "__name__", type(obj).__name__)
-    options = {"identity": "declared"} if getattr(obj, "clearance_identity", None) is not None else {}
-    digest = sha256_text(source + str(getattr(obj, "clearance_identity", "")))
-    return LoadedController(controller, str(name), digest, f"<{source_of.__qualname__} in memory>", "object", options)
+def _inputs(controller: Any, domain: str | Domain | None, conditions: Any, spec: Any, trust_model_code: bool,
+            vecnormalize: Any) -> CampaignInputs:
+    return resolve_inputs(controller, domain=domain, conditions=conditions, spec=spec,
+                          trust_model_code=trust_model_code, vecnormalize=vecnormalize)
 
 
-def _statistics(model: Any, vecnormalize: Any) -> Any:
-    """The observation statistics an in-memory SB3 model was trained behind, or None."""
-    from clearance.policies.vecnormalize import read_statistics, statistics_of
-
-    if isinstance(vecnormalize, (str, Path)):
-        return read_statistics(vecnormalize)
-    source = vecnormalize if vecnormalize is not None else getattr(model, "get_vec_normalize_env", lambda: None)()
-    return None if source is None else statistics_of(source, f"the {type(source).__name__} of the model")
-
-
-def policy_digest(policy: Any) -> str:
-    """SHA-256 of an MLP's arrays and output mapping: the identity of weights, wherever they came from."""
-    import hashlib
-
-    import numpy as np
-
-    h = hashlib.sha256()
-    for w, b, act in policy._raw:
-        h.update(np.ascontiguousarray(w, np.float32).tobytes() + np.ascontiguousarray(b, np.float32).tobytes())
-        h.update(act.encode())
-    h.update(policy.output.encode() + policy.action_low.tobytes() + policy.action_high.tobytes())
-    return h.hexdigest()
-
-
-def _loaded(controller: Any, domain: Domain, trust_model_code: bool, vecnormalize: Any) -> LoadedController:
-    if isinstance(controller, LoadedController):
-        return controller
-    if isinstance(controller, (str, Path)):
-        return load_controller(str(controller), domain, trust_model_code=trust_model_code,
-                               vecnormalize=None if vecnormalize is None else str(vecnormalize))
-    return controller_from_object(controller, domain, vecnormalize)
-
-
-def _backend(backend: Any, workers: int | None, stall_timeout: float) -> Any:
-    if backend in (None, "local"):
-        return None
-    if backend == "ray":
-        from clearance.rollout.ray_backend import RayBackend, import_ray
-
-        import_ray()
-        ray = RayBackend(num_cpus=workers, stall_timeout=stall_timeout)
-        ray.preflight()
-        return ray
-    if isinstance(backend, Backend):
-        return backend
-    raise InvalidInputError(expected("backend 'local', 'ray' or an object with run(task, indices, should_stop)",
-                                     repr(backend)[:60]))
-
-
-def settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+def settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,
              spec: Any = None, rule: Any = None, seed: int = 0, fixed: bool = False,
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
              trust_model_code: bool = False, vecnormalize: Any = None) -> CampaignSettings:
-    """The campaign :func:`validate` runs (the CLI builds its own through the same pieces)."""
-    d, domain_ref = _domain(domain)
-    dist = _conditions(d, conditions)
-    safety = _spec(d, spec)
-    safety.check_quantities(d.outcome_quantities)
+    """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``)."""
     chosen_rule = _rule(rule, min_rollouts, max_rollouts)
-    loaded = _loaded(controller, d, trust_model_code, vecnormalize)
-    return CampaignSettings(domain=d, controller=loaded, conditions=dist, spec=safety, rule=chosen_rule,
-                            master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size, on_error=on_error,
-                            ledger=ledger, resume=resume, campaign_id=campaign_id, domain_ref=domain_ref,
-                            backend=_backend(backend, workers, stall_timeout), stall_timeout=stall_timeout)
+    got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
+    return CampaignSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
+                            rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size,
+                            on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
+                            domain_ref=got.domain_ref, backend=make_backend(backend, workers, stall_timeout),
+                            stall_timeout=stall_timeout)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -260,7 +145,7 @@ def _stderr_progress() -> Callable[[Progress], None]:
     return show
 
 
-def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+def validate(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,
              spec: Any = None, rule: Any = None, seed: int = 0, fixed: bool = False,
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
              resume: bool = False, workers: int | None = None, backend: Any = "local",
@@ -273,8 +158,9 @@ def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
             Controller object, a function ``f(observations) -> actions``, or any object with
             ``predict(obs, deterministic=True)`` (an SB3 model in memory is exported to the numpy
             format on the fly and hashed from its weights).
-        domain: a domain name, ``module:factory``, or a Domain object.
-        conditions: a preset name, a TOML file, or a ConditionDistribution.
+        domain: a domain name, ``module:factory``, or a Domain object (None: the environment an RL
+            Zoo run was trained on, else the lander — its discrete twin for discrete actions — as on the CLI).
+        conditions: a preset name, a TOML file, or a ConditionDistribution (None: the domain's default).
         spec: None (the domain's default safety spec), a TOML file, or a SafetySpec.
         rule: None (the paper's rule), a BayesianRule, a BoundaryRule, or a rule file from ``clearance design``.
         seed: the campaign's master seed; rollout i draws from SeedSequence(seed, spawn_key=(i,)).
@@ -309,7 +195,7 @@ def validate(controller: Any, *, domain: str | Domain = "lunar-lander", conditio
     return Verdict.from_summary(summary, s.rule)
 
 
-def search_settings(controller: Any, *, domain: str | Domain = "lunar-lander", conditions: Any = "paper",
+def search_settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,
                     spec: Any = None, seed: int = 0, ledger: str | Path | None = None, workers: int | None = None,
                     backend: Any = "local", batch_size: int | None = None, stall_timeout: float = 600.0,
                     trust_model_code: bool = False, vecnormalize: Any = None) -> SearchSettings:
@@ -317,11 +203,11 @@ def search_settings(controller: Any, *, domain: str | Domain = "lunar-lander", c
     without a rule: a search decides nothing)."""
     from clearance.search.runner import SearchSettings
 
-    d, domain_ref = _domain(domain)
-    return SearchSettings(domain=d, controller=_loaded(controller, d, trust_model_code, vecnormalize),
-                          conditions=_conditions(d, conditions), spec=_spec(d, spec), master_seed=seed,
-                          workers=workers, batch_size=batch_size, backend=_backend(backend, workers, stall_timeout),
-                          ledger=ledger, domain_ref=domain_ref, stall_timeout=stall_timeout)
+    got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
+    return SearchSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
+                          master_seed=seed, workers=workers, batch_size=batch_size,
+                          backend=make_backend(backend, workers, stall_timeout), ledger=ledger,
+                          domain_ref=got.domain_ref, stall_timeout=stall_timeout)
 
 
 def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", **options: Any) -> FalsifyResult:

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from clearance import __version__
+from clearance._format import escape_terminal
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
 from clearance.cli import design, domains, evidence, search, select, stats, validate, zoo
 
@@ -94,10 +95,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_RUNTIME_FAILURE
         return code
     except _UsageError as exc:
-        print(str(exc), file=sys.stderr)
+        print(escape_terminal(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ClearanceError as exc:
-        print(f"clearance: {exc}", file=sys.stderr)
+        print(f"clearance: {escape_terminal(exc)}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt as exc:
         what = f" ({exc})" if str(exc) else ""

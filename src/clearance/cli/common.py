@@ -214,7 +214,9 @@ def escape(text: str) -> str:
     """User text (names, paths, reprs) printed through rich without being read as markup."""
     from rich.markup import escape as rich_escape
 
-    return rich_escape(str(text))
+    from clearance._format import escape_terminal
+
+    return rich_escape(escape_terminal(text))
 
 
 def console() -> Console:

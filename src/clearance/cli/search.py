@@ -27,8 +27,8 @@ def _settings(args: argparse.Namespace) -> SearchSettings:
 
     resolve_zoo_options(args)
     check_ledger_target(args)
-    domain, conditions, spec, controller = load_campaign_inputs(args)
-    return SearchSettings(domain=domain, controller=controller, conditions=conditions, spec=spec,
+    got = load_campaign_inputs(args)
+    return SearchSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
                           master_seed=args.seed, workers=args.workers, batch_size=args.batch_size,
                           backend=make_backend(args), ledger=args.ledger, domain_ref=args.domain,
                           stall_timeout=args.stall_timeout)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from clearance._format import escape_terminal
 from clearance.cli.summary import append_summary_markdown, check_summary_target
 from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
 from clearance.errors import InvalidInputError, expected
@@ -34,81 +35,25 @@ from clearance.cli.common import (
 if TYPE_CHECKING:
     from clearance.campaign import CampaignSettings, CampaignSummary
     from clearance.campaign import Progress as CampaignProgress
-    from clearance.conditions import ConditionDistribution
-    from clearance.domains.base import Domain
-    from clearance.policies.base import LoadedController
-    from clearance.rollout.ray_backend import RayBackend
-    from clearance.safety import SafetySpec
+    from clearance.runs.inputs import CampaignInputs
     from clearance.stats import BayesianRule, PosteriorRule
 
 
-def load_campaign_inputs(args: argparse.Namespace
-                          ) -> tuple[Domain, ConditionDistribution, SafetySpec, LoadedController]:
-    from clearance.domains import get_domain, load_conditions
-    from clearance.policies import load_controller
-    from clearance.safety import load_spec_toml
+def load_campaign_inputs(args: argparse.Namespace) -> CampaignInputs:
+    """The options' values through the one pipeline the API uses (``runs.inputs``)."""
+    from clearance.runs.inputs import resolve_inputs
 
-    domain = get_domain(args.domain or _domain_of_run(args) or "lunar-lander")
-    domain, args.domain = discrete_variant_for(args, domain)
-    chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
-    conditions = load_conditions(domain, chosen)
-    spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
-    spec.check_quantities(domain.outcome_quantities)
-    controller = load_controller(args.controller, domain, trust_model_code=args.trust_model_code,
-                                 vecnormalize=getattr(args, "vecnormalize", None),
-                                 call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30))
-    return domain, conditions, spec, controller
+    quiet = getattr(args, "quiet", False) or getattr(args, "verbosity", 0) < 0
+    got = resolve_inputs(args.controller, domain=args.domain, conditions=args.conditions, spec=args.spec,
+                         trust_model_code=args.trust_model_code, vecnormalize=getattr(args, "vecnormalize", None),
+                         call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30),
+                         notes=None if quiet else _note)
+    args.domain = got.domain_ref
+    return got
 
 
-def _domain_of_run(args: argparse.Namespace) -> str | None:
-    """Without --domain, an RL Zoo run folder validates on its environment's domain (args.yml):
-    the built-in one (the lander, cart-pole), else ``gym:ID`` — or the newest version of it
-    whose spaces agree (RL Zoo's Hopper-v3 → Hopper-v5). An older id is said in one line."""
-    from clearance.cli.zoo_run import domain_of_env
-    from clearance.domains import get_domain
-    from clearance.policies import checkpoint
-
-    path = Path(args.controller)
-    if args.domain is not None or not (path.is_dir() and checkpoint.is_zoo_run(path)):
-        return None
-    try:
-        env_id = checkpoint.from_run_folder(path).env_id
-    except InvalidInputError:
-        return None  # the load that follows says what is wrong with the folder
-    name = domain_of_env(env_id)
-    if name is None and env_id:
-        from clearance.cli.zoo_run import gym_domain_of_run
-
-        gym_name, note = gym_domain_of_run(env_id, checkpoint.from_run_folder(path).zip)
-        if note and not args.quiet:
-            print(f"clearance: {note}", file=sys.stderr)
-        return gym_name
-    current = getattr(get_domain(name), "env_id", None) if name else None
-    if name and current and env_id and env_id.rpartition("-")[0] + "-" != current.rpartition("-")[0] + "-":
-        current = None  # LunarLanderContinuous-v2 is LunarLander-v3's continuous variant: no line
-    if name and current and env_id != current and not args.quiet:
-        print(f"clearance: {env_id} (the run's environment) is validated as {current}, the version Gymnasium has "
-              f"now (domain {name})", file=sys.stderr)
-    return name
-
-
-def discrete_variant_for(args: argparse.Namespace, domain: Domain) -> tuple[Domain, str]:
-    """Without --domain, a discrete-action controller (one that declares ``Discrete(n)``) is
-    validated on the domain's discrete twin (``lunar-lander-discrete``), said in one line."""
-    from clearance.domains import get_domain
-    from clearance.policies.loader import controller_space
-
-    name = args.domain or domain.name
-    twin = getattr(domain, "discrete_variant", None)
-    if args.domain is not None or not twin:
-        return domain, name
-    space = controller_space(args.controller, domain, args.trust_model_code)
-    if space is None or space.get("kind") != "discrete":
-        return domain, name
-    if not getattr(args, "quiet", False):
-        print(f"clearance: {args.controller} gives discrete actions ({space.get('n')} choices): validating on "
-              f"{twin} (the same conditions and spec; --domain chooses otherwise)", file=sys.stderr)
-    return get_domain(twin), twin
+def _note(line: str) -> None:
+    print(f"clearance: {escape_terminal(line)}", file=sys.stderr)
 
 
 def _describe_inputs(settings: Any) -> None:
@@ -156,16 +101,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     check_ledger_target(args)
     if args.summary_md:
         check_summary_target(Path(args.summary_md))
-    domain, conditions, spec, controller = load_campaign_inputs(args)
+    got = load_campaign_inputs(args)
     settings = CampaignSettings(
-        domain=domain, controller=controller, conditions=conditions, spec=spec, rule=rule,
+        domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
         domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
     )
     if args.verbosity > 0:
         _describe_inputs(settings)
-    summary = _run_with_progress(settings, quiet=args.quiet or args.verbosity < 0, label=controller.name)
+    summary = _run_with_progress(settings, quiet=args.quiet or args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
         summary.payload["calibration"] = calibration
     verdict = Verdict.from_summary(summary, rule)
@@ -201,19 +146,12 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
                                      "or HOST:PORT; default RAY_ADDRESS, else local")
 
 
-def make_backend(args: argparse.Namespace) -> RayBackend | None:
+def make_backend(args: argparse.Namespace) -> Any:
     """``--backend local`` (default: worker processes here) or ``--backend ray [--address …]``."""
-    if getattr(args, "backend", "local") == "ray":
-        from clearance.rollout.ray_backend import RayBackend, import_ray
+    from clearance.runs.backend import make_backend as build
 
-        import_ray()  # a clear error before any work when the extra is missing
-        backend = RayBackend(address=args.address, num_cpus=args.workers,
-                             stall_timeout=getattr(args, "stall_timeout", None) or 600.0)
-        backend.preflight()  # an unreachable or missing cluster is refused before any work
-        return backend
-    if getattr(args, "address", None):
-        raise InvalidInputError(expected("--address only with --backend ray", args.address))
-    return None
+    return build(getattr(args, "backend", "local"), args.workers, getattr(args, "stall_timeout", None),
+                 getattr(args, "address", None))
 
 
 def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -> CampaignSummary:

@@ -61,6 +61,11 @@ def entry_point_domains() -> dict[str, metadata.EntryPoint]:
     return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def in_process_domains() -> list[str]:
+    """The domains built in this process without a probe: the built-ins and ``register_domain``'s."""
+    return sorted(_BUILTIN)
+
+
 def list_domains() -> list[str]:
     """Every domain name ``get_domain`` finds: built-ins, registered, from entry points."""
     return sorted(set(_BUILTIN) | set(entry_point_domains()))

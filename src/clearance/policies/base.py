@@ -21,7 +21,7 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -64,6 +64,10 @@ class LoadedController:
     kind: str  # builtin | exported | sb3 | onnx | module
     #: How it was loaded, beyond the spec (``vecnormalize`` file, ``frame_stack``, ``identity``…).
     options: dict[str, str] = field(default_factory=dict)
+    #: What a probed controller (a ``ControllerRef``) declared in its probe: (observation size,
+    #: action size, action space as JSON). None for a controller loaded here, which declares
+    #: them itself.
+    declared: tuple[int | None, int | None, dict[str, Any] | None] | None = field(default=None, repr=False)
 
     def describe(self) -> dict[str, str]:
         # The ledger's controller_json keeps the key "spec" (schema 1–3 ledgers all hold it).

@@ -64,7 +64,9 @@ def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | Non
     limit_threads()
     from clearance.policies.loader import declared_space, load_controller_here
 
-    loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize)
+    # The parent checks the answer against the domain (check_fits): a controller that declares
+    # discrete actions is answered, so the parent can choose the domain's discrete twin.
+    loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
     c = loaded.controller
     return [loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
             getattr(c, "action_dim", None), dict(loaded.options), declared_space(c)]

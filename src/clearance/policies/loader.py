@@ -107,14 +107,15 @@ def runs_user_code(source: str, trust_model_code: bool) -> bool:
 
 def load_controller(source: str, domain: Domain, *, trust_model_code: bool = False,
                     vecnormalize: str | None = None, call_timeout: float | None = None,
-                    memory_limit: int | None = None) -> LoadedController:
+                    memory_limit: int | None = None, check: bool = True) -> LoadedController:
     """The controller ``source`` with its identity, for the deciding process.
 
     Built-in, exported and plain SB3 controllers are our own code and load here. A
     controller that runs user code is probed in a child process and comes back as a
     :class:`ControllerRef` that each worker loads itself (``policies/isolated.py``).
     ``vecnormalize`` names a statistics file for an SB3 zip (else it is found where RL Zoo
-    puts it).
+    puts it). ``check=False`` leaves checking that it fits the domain to the caller
+    (``check_fits``), who may choose another domain from what it declares.
     """
     if not isinstance(source, str) or not source:
         raise ControllerLoadError(expected("a controller specification", source))
@@ -123,13 +124,15 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
     # A plug-in domain's built-in controller is its code too: probed and run like user code.
     builtin = source in domain.builtin_controllers()
     if (builtin and not is_probed(domain)) or (not builtin and not runs_user_code(source, trust_model_code)):
-        return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize)
+        return load_controller_here(source, domain, trust_model_code=trust_model_code, vecnormalize=vecnormalize,
+                                    check=check)
     from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 
     name, sha, kind, obs_dim, act_dim, options, space = probe(source, domain, trust_model_code, vecnormalize)
     ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
-    loaded = LoadedController(ref, name, sha, source, kind, options)
-    check_dims(name, obs_dim, act_dim, domain, space)
+    loaded = LoadedController(ref, name, sha, source, kind, options, declared=(obs_dim, act_dim, space))
+    if check:
+        check_fits(loaded, domain)
     return loaded
 
 
@@ -151,7 +154,7 @@ def builtin_identity(factory: Any) -> str:
 
 
 def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool = False,
-                         vecnormalize: str | None = None) -> LoadedController:
+                         vecnormalize: str | None = None, check: bool = True) -> LoadedController:
     """Load ``source`` in this process (workers, probes, and our own controllers)."""
     if not isinstance(source, str) or not source:
         raise ControllerLoadError(expected("a controller specification", source))
@@ -197,7 +200,8 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
         raise ControllerLoadError(expected(
             f"a built-in controller among {sorted(builtins)}, an exported policy directory, an RL Zoo run folder, "
             "sb3:PATH.zip, onnx:PATH.onnx or module:callable", source))
-    check_fits(loaded, domain)
+    if check:
+        check_fits(loaded, domain)
     network = numpy_forward(loaded.controller)
     if network is not None:
         loaded.options["forward"] = network.forward
@@ -333,6 +337,10 @@ def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_mod
 def check_fits(loaded: LoadedController, domain: Any) -> None:
     """Refuse a controller whose observation or action size, or declared action space (discrete
     or continuous), does not fit the domain."""
+    if loaded.declared is not None:
+        obs_dim, act_dim, space = loaded.declared
+        check_dims(loaded.name, obs_dim, act_dim, domain, space)
+        return
     c = loaded.controller
     check_dims(loaded.name, getattr(c, "observation_dim", None), getattr(c, "action_dim", None), domain,
                declared_space(c))
