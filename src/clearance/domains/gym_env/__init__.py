@@ -40,6 +40,8 @@ refuses with an example. End reasons: ``rest`` when the environment terminated t
 
 from __future__ import annotations
 
+import functools
+
 import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -381,7 +383,10 @@ class GymDomain:
         return GymSimulator(self, render_mode)
 
     def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
-        return {"random": lambda: RandomAction(self.action_space, self._low, self._high)}
+        # A partial, not a lambda: the identity of a built-in that is not a class is its factory's
+        # repr, and a lambda's repr holds a memory address (another identity in every process,
+        # so a gym campaign of `random` could never be resumed, nor its CLI and API runs agree).
+        return {"random": functools.partial(RandomAction, self.action_space, self._low, self._high)}
 
 
 def gym_domain(spec: str) -> GymDomain:
