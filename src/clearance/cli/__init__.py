@@ -27,6 +27,7 @@ from typing import NoReturn
 
 from clearance import __version__
 from clearance._format import escape_terminal
+from clearance.cli.output import flush_all, silence
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
 from clearance.cli import design, domains, evidence, search, select, stats, validate, zoo
 
@@ -89,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_BAD_INPUT
         try:
             code = int(args.func(args))
+            flush_all()  # a reader that closed the pipe changes nothing: the code is the decision's
         except SystemExit as exc:  # nothing but argparse may end the gate through SystemExit
             print(f"clearance: expected the command to finish, got a SystemExit({exc.code!r}); no decision",
                   file=sys.stderr)
@@ -105,7 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"clearance: interrupted{what}: finished rollouts are in the ledger (status interrupted); run the same "
               "command with --resume to continue", file=sys.stderr)
         return EXIT_RUNTIME_FAILURE
-    except BrokenPipeError:
+    except BrokenPipeError:  # a write outside cli/output.py met a closed reader: no decision was printed
+        silence(sys.stdout)
         return EXIT_RUNTIME_FAILURE
     except Exception as exc:  # a bug, not bad input: still one line, and never a passing exit code
         import os

@@ -201,7 +201,9 @@ def versioned(args: argparse.Namespace, payload: dict[str, Any]) -> dict[str, An
 
 def emit(args: argparse.Namespace, payload: dict[str, Any], table: Callable[[], None]) -> None:
     if getattr(args, "json", False):
-        sys.stdout.write(json.dumps(versioned(args, payload), indent=2, default=json_default) + "\n")
+        from clearance.cli.output import write
+
+        write(sys.stdout, json.dumps(versioned(args, payload), indent=2, default=json_default) + "\n")
     elif getattr(args, "verbosity", 0) >= 0 or getattr(args, "command", None) in DECIDING:
         table()
 
@@ -220,9 +222,9 @@ def escape(text: str) -> str:
 
 
 def console() -> Console:
-    from rich.console import Console
+    from clearance.cli.output import make_console
 
-    return Console(highlight=False)
+    return make_console()
 
 
 def decision_style(decision: str) -> str:
@@ -285,6 +287,6 @@ def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:
 
 
 def console_err() -> Console:
-    from rich.console import Console
+    from clearance.cli.output import make_console
 
-    return Console(stderr=True, highlight=False)
+    return make_console(stderr=True)

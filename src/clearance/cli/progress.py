@@ -15,6 +15,8 @@ import sys
 import time
 from typing import Any, TextIO
 
+from clearance.cli.output import write
+
 #: Seconds between two progress lines (``CLEARANCE_PROGRESS_SECONDS`` overrides; 0: every rollout).
 DEFAULT_INTERVAL = 5.0
 
@@ -58,8 +60,8 @@ class ProgressLine:
         else:
             eta = "ETA —"
         q = f"{p.approval_probability:.4f}" if p.n else "—"
-        print(f"clearance: n {p.n}/{p.max_rollouts}  S {p.successes}  F {p.failures}  q {q}  {p.decision}"
-              f"  · {rate:.1f} rollouts/s · {eta}", file=self.stream, flush=True)
+        write(self.stream, f"clearance: n {p.n}/{p.max_rollouts}  S {p.successes}  F {p.failures}  q {q}  "
+                           f"{p.decision}  · {rate:.1f} rollouts/s · {eta}\n")
 
 
 class SearchLine(ProgressLine):
@@ -78,5 +80,5 @@ class SearchLine(ProgressLine):
     def _print(self, p: Any, now: float) -> None:
         rollouts, failures, budget = p
         rate = rollouts / max(now - self.t0, 1e-9)
-        print(f"clearance: {self.what} {rollouts}/{budget} rollouts · {failures} failures · {rate:.1f} rollouts/s",
-              file=self.stream, flush=True)
+        write(self.stream, f"clearance: {self.what} {rollouts}/{budget} rollouts · {failures} failures · "
+                           f"{rate:.1f} rollouts/s\n")

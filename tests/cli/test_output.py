@@ -1,0 +1,79 @@
+"""What the CLI writes: the exit code survives the pipe (a reader that stops reading, ``| head -1``, never
+decision's exit code, on stdout or on stderr. These run the real process: the pipe is the point."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+
+import pytest
+
+from tests.cli.helpers import CLEARANCE
+
+VALIDATE_APPROVE = ["validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "60",
+                    "--workers", "1"]
+VALIDATE_REJECT = ["validate", "--controller", "random", "--max-rollouts", "30", "--workers", "1"]
+POSTERIOR_APPROVE = ["posterior", "--successes", "100", "--trials", "100"]
+POSTERIOR_REJECT = ["posterior", "--successes", "50", "--trials", "100"]
+SELECT = ["select", "candidate-1", "candidate-2", "candidate-3", "candidate-4", "--domain", "calibration",
+          "--conditions", "p0.99", "--max-rollouts", "300", "--workers", "1"]
+
+
+def run_into_closed_pipe(argv: list[str], stream: str = "stdout") -> subprocess.CompletedProcess:
+    """``argv`` with ``stream`` a pipe whose reader has already gone: every write meets EPIPE."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        pipes = {"stdout": write, "stderr": subprocess.DEVNULL} if stream == "stdout" else \
+            {"stdout": subprocess.DEVNULL, "stderr": write}
+        env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "CLEARANCE_PROGRESS_SECONDS": "0"}
+        return subprocess.run([CLEARANCE, *argv], timeout=300, env=env, **pipes)
+    finally:
+        os.close(write)
+
+
+def head_1(argv: list[str]) -> tuple[int, str]:
+    """``clearance ARGV | head -1`` in bash, with clearance's own exit status."""
+    import shlex
+
+    line = f"{shlex.quote(CLEARANCE)} {' '.join(map(shlex.quote, argv))} | head -1; exit ${{PIPESTATUS[0]}}"
+    proc = subprocess.run(["bash", "-c", line], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+    return proc.returncode, proc.stdout
+
+
+@pytest.mark.parametrize(("argv", "code"), [(VALIDATE_APPROVE, 0), (VALIDATE_REJECT, 1), (POSTERIOR_APPROVE, 0),
+                                            (POSTERIOR_REJECT, 1)])
+def test_a_closed_stdout_keeps_the_decisions_exit_code(argv, code):
+    assert run_into_closed_pipe(argv).returncode == code
+    assert run_into_closed_pipe([*argv, "--json"]).returncode == code
+
+
+def test_a_closed_stderr_keeps_the_decisions_exit_code():
+    assert run_into_closed_pipe(VALIDATE_APPROVE, "stderr").returncode == 0
+
+
+def test_head_1_shows_the_verdict_and_keeps_the_code():
+    code, first = head_1(["-q", *VALIDATE_APPROVE])
+    assert code == 0 and first.startswith("APPROVE"), (code, first)
+    code, first = head_1(POSTERIOR_REJECT)
+    assert code == 1, (code, first)
+
+
+def test_select_through_a_closed_pipe_keeps_its_code():
+    open_code = subprocess.run([CLEARANCE, *SELECT], capture_output=True, timeout=300).returncode
+    assert open_code in (0, 1, 3)
+    assert run_into_closed_pipe(SELECT).returncode == open_code
+
+
+def test_tables_are_not_cut_without_a_terminal(capsys, monkeypatch):
+    # rich cut them at 80 columns in a CI log (`expert-heuris…`); COLUMNS still sets a width.
+    from clearance.cli import main
+
+    monkeypatch.delenv("COLUMNS", raising=False)
+    assert main(["domains"]) == 0
+    out = capsys.readouterr().out
+    assert "lunar-lander-discrete" in out and "expert-heuristic-2" in out and "heuris…" not in out
+    monkeypatch.setenv("COLUMNS", "80")
+    assert main(["domains"]) == 0
+    assert max(len(line) for line in capsys.readouterr().out.splitlines()) <= 80
