@@ -27,12 +27,12 @@ def test_the_readme_script_validates_an_sb3_model_from_memory():
     proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     decision, counts = proc.stdout.split()[:2]
-    assert decision in ("approve", "reject", "continue") and counts.endswith("/40")
+    assert (decision, counts) == ("approve", "58/58")  # the example runs to a decision
 
 
 def test_to_dict_is_what_the_cli_prints_for_the_same_arguments():
-    verdict = clearance.validate("tuned-heuristic", conditions="nominal", max_rollouts=40, seed=3)
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "40",
+    verdict = clearance.validate("tuned-heuristic", conditions="nominal", max_rollouts=40, allow_no_approval=True, seed=3)
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "40", "--allow-no-approval",
                    "--seed", "3", "--json")
     cli = json.loads(proc.stdout)
     ours = verdict.to_dict()
@@ -46,8 +46,8 @@ def test_an_sb3_model_in_memory_gives_the_evidence_of_its_zip():
     sb3 = pytest.importorskip("stable_baselines3")
     zip_path = ROOT / "models" / "bc-lowstd-ppo-500k.zip"
     model = sb3.PPO.load(zip_path, device="cpu")
-    from_memory = clearance.validate(model, max_rollouts=20, min_rollouts=20, fixed=True, seed=9)
-    from_zip = clearance.validate(f"sb3:{zip_path}", max_rollouts=20, min_rollouts=20, fixed=True, seed=9)
+    from_memory = clearance.validate(model, max_rollouts=20, allow_no_approval=True, min_rollouts=20, fixed=True, seed=9)
+    from_zip = clearance.validate(f"sb3:{zip_path}", max_rollouts=20, allow_no_approval=True, min_rollouts=20, fixed=True, seed=9)
     rows = lambda v: [(r.index, r.safe, r.reward, r.length) for r in v.rollouts]  # noqa: E731
     assert rows(from_memory) == rows(from_zip)
     assert from_memory.to_dict()["controller"]["kind"] == "sb3-memory"
@@ -62,7 +62,7 @@ def test_functions_and_predict_objects_are_controllers():
             return np.zeros((len(observation), 2)), None
 
     for c in (hover, Predictor()):
-        v = clearance.validate(c, conditions="nominal", max_rollouts=40)
+        v = clearance.validate(c, conditions="nominal", max_rollouts=40, allow_no_approval=True)
         assert v.decision == "reject" and v.to_dict()["errored_rollouts"] == 0
 
 
@@ -96,7 +96,7 @@ def test_the_callback_fills_its_history_and_sb3s_log_during_a_short_ppo_run(tmp_
     model = sb3.PPO("MlpPolicy", gym.make("LunarLander-v3", continuous=True), n_steps=128, batch_size=64,
                     seed=0, device="cpu")
     model.set_logger(configure(str(tmp_path), ["csv"]))
-    cb = ClearanceCallback(every=128, rollouts=10, conditions="nominal", seed=1, workers=1)
+    cb = ClearanceCallback(every=128, rollouts=10, conditions="nominal", seed=1, workers=1, allow_no_approval=True)
     model.learn(384, callback=cb)
     assert len(cb.history) >= 2 and all(v.trials == 10 for v in cb.history)
     assert cb.timesteps == sorted(cb.timesteps)
@@ -149,7 +149,7 @@ def test_an_in_memory_model_trained_behind_vecnormalize_is_validated_behind_it(t
     model.save(run / "LunarLanderContinuous-v3.zip")
     env.save(run / "LunarLanderContinuous-v3" / "vecnormalize.pkl")
     (run / "LunarLanderContinuous-v3" / "config.yml").write_text(yaml.dump({"normalize": True}))
-    kw = dict(conditions="nominal", seed=3, fixed=True, max_rollouts=8, min_rollouts=8, workers=1)
+    kw = dict(conditions="nominal", seed=3, fixed=True, max_rollouts=8, allow_no_approval=True, min_rollouts=8, workers=1)
     in_memory, folder = clearance.validate(model, **kw), clearance.validate(str(run), **kw)
     rows = lambda v: [(r.safe, r.reward, r.length) for r in sorted(v.rollouts, key=lambda r: r.index)]  # noqa: E731
     assert rows(in_memory) == rows(folder)

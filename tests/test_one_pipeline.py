@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = ROOT / "tests" / "fixtures" / "checkpoints"
 VOLATILE = {"wall_seconds", "rollouts_computed_now", "steps"}
 SMALL = {"max_rollouts": 4, "min_rollouts": 4, "fixed": True, "workers": 1, "seed": 5}
-SMALL_ARGV = ["--max-rollouts", "4", "--min-rollouts", "4", "--fixed", "--workers", "1", "--seed", "5"]
+SMALL_ARGV = ["--max-rollouts", "4", "--allow-no-approval", "--min-rollouts", "4", "--fixed", "--workers", "1", "--seed", "5"]
 
 CASES = {
     "discrete sb3 zip, no --domain": (f"sb3:{CHECKPOINTS / 'dqn-relu.zip'}", {}),

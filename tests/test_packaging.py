@@ -85,7 +85,7 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
                          capture_output=True, text=True, timeout=900)
     assert pip.returncode == 0, pip.stderr[-2000:]
     run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",
-                          "--max-rollouts", "30", "--json"], capture_output=True, text=True, timeout=300,
+                          "--max-rollouts", "30", "--allow-no-approval", "--json"], capture_output=True, text=True, timeout=300,
                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
     assert run.returncode in (0, 1, 3), run.stderr
     assert '"decision"' in run.stdout

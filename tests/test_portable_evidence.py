@@ -69,7 +69,7 @@ def test_the_legacy_forward_pass_does_not_and_so_this_test_could_fail():
 def test_a_campaign_audits_clean_in_a_baseline_process_and_records_its_machine(tmp_path):
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-tanh.zip'}", "--conditions", "paper", "--fixed",
-                   "--max-rollouts", "16", "--seed", "3", "--ledger", str(ledger), "--quiet", timeout=300)
+                   "--max-rollouts", "16", "--allow-no-approval", "--seed", "3", "--ledger", str(ledger), "--quiet", timeout=300)
     assert proc.returncode in (0, 1, 3), proc.stderr
     audit = run_cli("audit", str(ledger), "--all", "--json", env=BASELINE, timeout=300)
     assert audit.returncode == 0 and json.loads(audit.stdout)["clean"], audit.stdout + audit.stderr
@@ -96,7 +96,7 @@ def test_a_batch_coupled_user_controller_audits_with_the_reason(tmp_path):
     recorded as it ran; an audit in another batch layout differs, and says why that may be."""
     ledger = tmp_path / "l.sqlite"
     source = "tests.policies.user_controllers:BatchCoupled"
-    proc = run_cli("validate", "--controller", source, "--fixed", "--max-rollouts", "6", "--ledger", str(ledger),
+    proc = run_cli("validate", "--controller", source, "--fixed", "--max-rollouts", "6", "--allow-no-approval", "--ledger", str(ledger),
                    "--workers", "2", "--batch-size", "3", "--quiet", timeout=300)
     assert proc.returncode in (0, 1, 3), proc.stderr
     audit = run_cli("audit", str(ledger), "--all", "--controller", source, "--workers", "1", timeout=300)

@@ -1,11 +1,15 @@
 """The Python API: one call validates a controller and returns a :class:`Verdict`.
 
 >>> import clearance
->>> verdict = clearance.validate("tuned-heuristic", conditions="nominal", max_rollouts=40)  # doctest: +SKIP
->>> verdict.decision, verdict.successes, verdict.trials                                      # doctest: +SKIP
-('continue', 40, 40)
->>> verdict.inconclusive, round(verdict.approval_probability, 4)                            # doctest: +SKIP
-(True, 0.8779)
+>>> verdict = clearance.validate("tuned-heuristic", conditions="nominal")  # doctest: +SKIP
+>>> verdict.decision, verdict.successes, verdict.trials, verdict.stopping_time  # doctest: +SKIP
+('approve', 58, 58, 58)
+>>> round(verdict.approval_probability, 4)                                   # doctest: +SKIP
+0.9515
+
+A rule under which no outcome can approve is refused before any rollout (``max_rollouts=40``:
+even 40 safe of 40 give q = 0.878 < τ_A; the message names N_max = 58, the smallest that can);
+``allow_no_approval=True`` runs such a measurement anyway.
 
 ``clearance validate --json`` prints ``Verdict.to_dict()`` of the same arguments: the CLI and
 this module resolve their inputs in one pipeline (``clearance.runs``) and serialize through
@@ -88,8 +92,9 @@ class Verdict:
         return {"schema_version": SCHEMA_VERSION, "command": "validate", **kept}
 
 
-def _rule(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max_rollouts: int | None
-          ) -> PosteriorRule:
+def rule_for(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, max_rollouts: int | None
+             ) -> PosteriorRule:
+    """The campaign rule of :func:`validate`'s ``rule``, ``min_rollouts`` and ``max_rollouts``."""
     given: Any = rule
     if isinstance(rule, (str, Path)):
         from clearance.rulefile import load_rule_file
@@ -123,15 +128,16 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
-             trust_model_code: bool = False, vecnormalize: Any = None) -> CampaignSettings:
+             trust_model_code: bool = False, vecnormalize: Any = None, allow_no_approval: bool = False
+             ) -> CampaignSettings:
     """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``)."""
-    chosen_rule = _rule(rule, min_rollouts, max_rollouts)
+    chosen_rule = rule_for(rule, min_rollouts, max_rollouts)
     got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
     return CampaignSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
                             rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size,
                             on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
                             domain_ref=got.domain_ref, backend=make_backend(backend, workers, stall_timeout),
-                            stall_timeout=stall_timeout)
+                            stall_timeout=stall_timeout, allow_no_approval=allow_no_approval)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -172,7 +178,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         backend: ``"local"``, ``"ray"``, or a backend object with ``run(task, indices, should_stop)``.
         progress: True for a progress line on stderr, or a callable receiving each Progress.
         **options: ``batch_size``, ``on_error``, ``campaign_id``, ``stall_timeout``,
-            ``trust_model_code``, ``vecnormalize`` (as the CLI options of those names; for an in-memory
+            ``trust_model_code``, ``vecnormalize``, ``allow_no_approval`` (as the CLI options of those
+            names: a rule under which no outcome approves is refused unless ``allow_no_approval``; for an in-memory
             SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``).
 
     Returns:

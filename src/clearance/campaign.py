@@ -31,6 +31,7 @@ from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
+from clearance.stats.boundary import check_can_approve
 from clearance.stats.sequential import stops
 
 ON_ERROR = ("fail", "abort")
@@ -62,6 +63,9 @@ class CampaignSettings:
     #: Pause once this many rollouts are in, undecided (``clearance select`` gives a candidate a
     #: few rollouts at a time); the campaign is then ``paused`` and a resume continues it.
     stop_after: int | None = None
+    #: Run even when no outcome can approve under the rule and N_max (a measurement, not a gate):
+    #: without it such a campaign is refused before its first rollout.
+    allow_no_approval: bool = False
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -78,6 +82,8 @@ class CampaignSettings:
         if self.stop_after is not None and (self.fixed or int(self.stop_after) < 1):
             raise InvalidInputError(expected("a pause after ≥ 1 rollouts of a sequential campaign", self.stop_after))
         self.spec.check_quantities(self.domain.outcome_quantities)
+        if not self.allow_no_approval:
+            check_can_approve(self.rule, fixed=self.fixed)
         if self.domain_ref is None:
             self.domain_ref = self.domain.name
 

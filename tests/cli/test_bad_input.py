@@ -10,7 +10,7 @@ import pytest
 from clearance.evidence import Ledger
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
-FAST = ["--min-rollouts", "5", "--max-rollouts", "8", "--workers", "1", "--quiet"]
+FAST = ["--min-rollouts", "5", "--max-rollouts", "8", "--allow-no-approval", "--workers", "1", "--quiet"]
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ SCHEMA = json.loads(resources.files("clearance").joinpath("schemas/output-v1.jso
 @pytest.fixture(scope="module")
 def ledger(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("ci") / "l.sqlite"
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--fixed", "--ledger",
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--allow-no-approval", "--fixed", "--ledger",
                    str(path), "--quiet")
     assert proc.returncode in (0, 1, 3), proc.stderr
     return path
@@ -84,7 +84,7 @@ def test_quiet_and_verbose():
 def test_summary_md_appends_a_markdown_verdict(tmp_path):
     summary = tmp_path / "summary.md"
     summary.write_text("# job summary\n\nearlier step\n\n")
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--summary-md", str(summary),
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--allow-no-approval", "--summary-md", str(summary),
                    "--quiet")
     text = summary.read_text()
     assert text.startswith("# job summary\n\nearlier step")  # nothing lost
@@ -109,7 +109,7 @@ def test_parquet_and_jsonl_exports_round_trip_the_row_count(ledger, tmp_path):
 
 def test_compare_ranks_campaigns_side_by_side(ledger, tmp_path):
     strong = tmp_path / "strong.sqlite"
-    run_cli("validate", "--controller", "expert-heuristic", "--max-rollouts", "40", "--fixed", "--ledger", str(strong),
+    run_cli("validate", "--controller", "expert-heuristic", "--max-rollouts", "40", "--allow-no-approval", "--fixed", "--ledger", str(strong),
             "--quiet", "--seed", "5")
     out = _json("compare", str(ledger), str(strong), "--out", str(tmp_path / "compare.html"))
     rows = out["campaigns"]

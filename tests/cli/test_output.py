@@ -1,5 +1,6 @@
 """What the CLI writes: the exit code survives the pipe (a reader that stops reading, ``| head -1``, never
-decision's exit code, on stdout or on stderr. These run the real process: the pipe is the point."""
+changes a decision's exit code, on stdout or on stderr: these run the real process, the pipe is the point),
+and tables are not cut without a terminal."""
 
 from __future__ import annotations
 

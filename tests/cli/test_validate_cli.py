@@ -2,7 +2,7 @@ import hashlib
 
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
-FAST = ["--min-rollouts", "5", "--max-rollouts", "12", "--workers", "2", "--quiet"]
+FAST = ["--min-rollouts", "5", "--max-rollouts", "12", "--allow-no-approval", "--workers", "2", "--quiet"]
 
 
 def test_validate_end_to_end_json(tmp_path):

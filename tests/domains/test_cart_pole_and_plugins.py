@@ -44,7 +44,7 @@ def test_user_domain_example_runs_unchanged():
     # The README's example: a domain module of the user's, no change to clearance.
     code, out = run_json("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller",
                          "examples.pendulum_domain:EnergyPD", "--conditions", "nominal", "--fixed",
-                         "--max-rollouts", "40", "--min-rollouts", "10", "--quiet")
+                         "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "10", "--quiet")
     assert out["domain"] == "pendulum" and out["trials"] == 40 and out["successes"] >= 35
     code, out = run_json("domains", "--domain", "examples.pendulum_domain:make_domain")
     assert "pendulum" in [d["name"] for d in out["domains"]] or any(
@@ -54,7 +54,7 @@ def test_user_domain_example_runs_unchanged():
 def test_user_domain_report_and_replay(tmp_path):
     ledger = tmp_path / "l.sqlite"
     run_json("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
-             "--conditions", "windy", "--max-rollouts", "30", "--min-rollouts", "30", "--ledger", str(ledger), "--quiet")
+             "--conditions", "windy", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30", "--ledger", str(ledger), "--quiet")
     assert run_cli("report", str(ledger), "--out", str(tmp_path / "r.html")).returncode == 0
     # The ledger names a module: replay imports it only when the user names it too.
     assert_one_line_error(run_cli("replay", str(ledger), "--index", "2"), 2,
@@ -76,7 +76,7 @@ def test_bad_domains(tmp_path):
     assert_one_line_error(run_cli("validate", "--domain", "cart-pole", "--controller", "pd", "--spec", str(spec)), 2,
                           "expected spec quantities among", "'x'")
     assert_one_line_error(run_cli("validate", "--domain", "tests.domains.bad_domains:forgetful", "--controller",
-                                  "zero", "--max-rollouts", "5", "--min-rollouts", "5", "--quiet"), 2,
+                                  "zero", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet"), 2,
                           "expected outcome records holding 'x'")
 
 
@@ -110,7 +110,7 @@ def test_an_entry_point_domain_is_listed_checked_and_validated(tmp_path):
     rows = {d["name"]: d for d in __import__("json").loads(listed.stdout)["domains"]}
     assert rows["pendulum"]["source"] == "entry point examples.pendulum_domain:make_domain"
     assert rows["pendulum"]["checked"] and rows["lunar-lander"]["checked"]
-    run = _run_cli("validate", "--domain", "pendulum", "--controller", "energy-pd", "--max-rollouts", "40",
+    run = _run_cli("validate", "--domain", "pendulum", "--controller", "energy-pd", "--max-rollouts", "40", "--allow-no-approval",
                    "--json", env=env)
     assert run.returncode in (0, 1, 3), run.stderr
     assert __import__("json").loads(run.stdout)["domain"] == "pendulum"

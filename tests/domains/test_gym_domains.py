@@ -36,7 +36,7 @@ def test_nominal_is_gymnasiums_own_episode_row_for_row(tmp_path):
     spec.write_text('[[constraint]]\nname = "pole"\nquantity = "obs.2.max_abs"\nabs_max = 0.2\n')
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "tests.policies.discrete_controllers:cart_push",
-                   "--spec", str(spec), "--fixed", "--max-rollouts", "8", "--ledger", str(ledger), "--json", "--quiet",
+                   "--spec", str(spec), "--fixed", "--max-rollouts", "8", "--allow-no-approval", "--ledger", str(ledger), "--json", "--quiet",
                    timeout=180)
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert json.loads(proc.stdout)["domain"] == "gym:CartPole-v1"
@@ -54,7 +54,7 @@ def test_nominal_is_gymnasiums_own_episode_row_for_row(tmp_path):
 
 
 def test_without_a_spec_it_refuses_with_an_example():
-    proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "random", "--max-rollouts", "5",
+    proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "random", "--max-rollouts", "5", "--allow-no-approval",
                    timeout=120)
     assert_one_line_error(proc, 2, "--spec FILE for gym:CartPole-v1", "obs.2.max_abs", "clearance domains")
 

@@ -9,7 +9,7 @@ import pytest
 from tests.cli.helpers import assert_one_line_error, run_cli
 from tests.domains.test_cart_pole_and_plugins import _plugin_path
 
-VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--min-rollouts", "5", "--quiet"]
+VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--allow-no-approval", "--min-rollouts", "5", "--quiet"]
 
 
 @pytest.mark.parametrize("factory", ["exits_in_factory", "exits_in_presets", "exits_in_resolve"])
@@ -38,7 +38,7 @@ def test_domains_check_has_a_time_limit():
 def test_a_plug_in_domain_still_validates_and_replays(tmp_path):
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
-                   "--max-rollouts", "20", "--min-rollouts", "5", "--quiet", "--ledger", str(ledger), timeout=120)
+                   "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--quiet", "--ledger", str(ledger), timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
     replay = run_cli("replay", str(ledger), "--index", "1", "--domain", "examples.pendulum_domain:make_domain",
                      "--out", str(tmp_path / "r.gif"), timeout=120)
@@ -54,7 +54,7 @@ def test_a_domain_without_built_in_controllers_is_checked_and_validated():
     listed = run_cli("domains", "--domain", "tests.domains.bad_domains:no_builtins", "--check", timeout=120)
     assert listed.returncode == 0, listed.stderr
     proc = run_cli("validate", "--domain", "tests.domains.bad_domains:no_builtins", "--controller",
-                   "tests.fakes:ZeroController", "--max-rollouts", "6", "--min-rollouts", "6", "--quiet", timeout=120)
+                   "tests.fakes:ZeroController", "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6", "--quiet", timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
 
 

@@ -14,7 +14,7 @@ from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, s
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
 REPO = Path(__file__).resolve().parents[2]
-ARGS = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "40", "--min-rollouts", "30",
+ARGS = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "30",
         "--seed", "4", "--workers", "1", "--quiet"]
 
 
@@ -170,7 +170,7 @@ def test_audit_refuses_a_changed_controller(tmp_path):
     policy = tmp_path / "policy"
     shutil.copytree(src, policy)
     ledger = tmp_path / "p.sqlite"
-    run_cli("validate", "--controller", str(policy), "--max-rollouts", "30", "--workers", "1", "--ledger", str(ledger))
+    run_cli("validate", "--controller", str(policy), "--max-rollouts", "30", "--allow-no-approval", "--workers", "1", "--ledger", str(ledger))
     meta = json.loads((policy / "policy.json").read_text())
     meta["name"] = "swapped"
     (policy / "policy.json").write_text(json.dumps(meta))

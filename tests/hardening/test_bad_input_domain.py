@@ -11,7 +11,7 @@ from clearance.evidence import Ledger
 from tests.cli.helpers import assert_one_line_error, run_cli
 
 BIG = "1" + "0" * 400
-FAST = ["--max-rollouts", "5", "--min-rollouts", "5", "--workers", "1", "--quiet"]
+FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1", "--quiet"]
 
 
 @pytest.mark.parametrize(("flag", "text", "where"), [
@@ -43,11 +43,11 @@ def test_a_domain_breaking_its_protocol_is_the_domains_error(tmp_path, factory, 
 
 
 def test_fixed_n_needs_no_n_min_above_it():
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--json",
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--allow-no-approval", "--json",
                    "--quiet", "--workers", "1")
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert json.loads(proc.stdout)["trials"] == 10
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10",
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10", "--allow-no-approval",
                                   "--min-rollouts", "20"), 2, "min rollouts ≤ max rollouts = 10, got 20")
 
 
@@ -57,10 +57,10 @@ def test_fixed_n_needs_no_n_min_above_it_in_the_api_too():
     from clearance.errors import InvalidInputError
     from clearance.stats import capped_min_rollouts
 
-    verdict = clearance.validate("tuned-heuristic", fixed=True, max_rollouts=6, workers=1)
+    verdict = clearance.validate("tuned-heuristic", fixed=True, max_rollouts=6, allow_no_approval=True, workers=1)
     assert verdict.trials == 6
     with pytest.raises(InvalidInputError, match="min rollouts ≤ max rollouts = 6, got 20"):
-        clearance.validate("tuned-heuristic", max_rollouts=6, min_rollouts=20, workers=1)
+        clearance.validate("tuned-heuristic", max_rollouts=6, allow_no_approval=True, min_rollouts=20, workers=1)
     assert [capped_min_rollouts(None, 30, n) for n in (10, 30, 100, 0, None)] == [10, 30, 30, 1, 30]
     assert capped_min_rollouts(20, 30, 10) == 20  # given: kept, and refused by the rule
 
@@ -80,7 +80,7 @@ def test_a_parquet_column_of_mixed_kinds_is_written_as_json_text(tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     ledger, out = tmp_path / "l.sqlite", tmp_path / "rows.parquet"
     proc = run_cli("validate", "--domain", "tests.domains.bad_domains:mixed_record", "--controller", "zero",
-                   "--max-rollouts", "20", "--min-rollouts", "20", "--fixed", "--quiet", "--ledger", str(ledger))
+                   "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "20", "--fixed", "--quiet", "--ledger", str(ledger))
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert run_cli("ledger", str(ledger), "--export", str(out)).returncode == 0
     column = pq.read_table(out).column("touchdown.x").to_pylist()

@@ -9,7 +9,7 @@ import pytest
 
 from tests.cli.helpers import assert_one_line_error, run_cli
 
-FAST = ["--max-rollouts", "5", "--min-rollouts", "5", "--workers", "1"]
+FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1"]
 
 
 @pytest.mark.parametrize(("args", "fragment"), [

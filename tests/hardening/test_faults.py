@@ -13,7 +13,7 @@ import pytest
 from clearance.evidence import Ledger
 from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli, run_json
 
-ARGS = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--fixed", "--max-rollouts", "48",
+ARGS = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--fixed", "--max-rollouts", "48", "--allow-no-approval",
         "--min-rollouts", "10", "--seed", "9", "--workers", "2", "--quiet", "--json"]
 
 
@@ -92,7 +92,7 @@ def test_a_dying_worker_stops_cleanly_and_resumes(tmp_path):
     # ends only its own process (tests/hardening/test_trust.py).
     args = ["validate", "--controller", "tuned-heuristic", "--domain",
             "tests.hardening.crashing_controllers:lander_dying_in_worker", "--fixed",
-            "--max-rollouts", "20", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path)]
+            "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path)]
     proc = run_cli(*args, env=env, timeout=120)
     assert_one_line_error(proc, 4, "worker", "--resume")
     with Ledger(path, create=False, readonly=True) as led:
@@ -106,7 +106,7 @@ def test_second_writer_is_refused(tmp_path):
     path = tmp_path / "l.sqlite"
     holder = Ledger(path)
     try:
-        proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--min-rollouts", "5",
+        proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5",
                        "--ledger", str(path), "--quiet")
         assert_one_line_error(proc, 2, "expected a ledger no other process is writing")
         # reading while it is held is fine
@@ -117,7 +117,7 @@ def test_second_writer_is_refused(tmp_path):
 
 def test_corrupted_ledger_is_reported_not_extended(tmp_path):
     path = tmp_path / "l.sqlite"
-    run_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--min-rollouts", "30",
+    run_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
              "--fixed", "--ledger", str(path), "--quiet")
     with Ledger(path) as led:
         led.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
@@ -126,7 +126,7 @@ def test_corrupted_ledger_is_reported_not_extended(tmp_path):
         data[i] = 0xA5
     path.write_bytes(bytes(data))
     before = path.read_bytes()
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--min-rollouts", "30",
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
                    "--fixed", "--ledger", str(path), "--resume", "--quiet")
     assert_one_line_error(proc, 2, str(path))
     assert path.read_bytes() == before
@@ -173,10 +173,10 @@ def test_untrusted_sb3_zip_runs_no_code(tmp_path):
     assert marker.exists()
     marker.unlink()
 
-    proc = run_cli("validate", "--controller", f"sb3:{evil}", "--max-rollouts", "5", "--min-rollouts", "5", "--quiet")
+    proc = run_cli("validate", "--controller", f"sb3:{evil}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet")
     assert proc.returncode in (0, 1, 3), proc.stderr  # loads from weights and readable JSON only
     assert not marker.exists()
-    proc = run_cli("validate", "--controller", f"sb3:{evil_weights}", "--max-rollouts", "5", "--min-rollouts", "5")
+    proc = run_cli("validate", "--controller", f"sb3:{evil_weights}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "weights_only=True")
     assert not marker.exists()
 
@@ -193,7 +193,7 @@ def test_exported_format_never_unpickles(tmp_path):
     with zipfile.ZipFile(d / "policy.npz", "w") as z:
         z.write(d / "tmp.npy", "w0.npy")
         z.write(d / "tmp.npy", "b0.npy")
-    proc = run_cli("validate", "--controller", str(d), "--max-rollouts", "5", "--min-rollouts", "5")
+    proc = run_cli("validate", "--controller", str(d), "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "without pickled objects")
     assert not (tmp_path / "pwned").exists()
 
@@ -235,7 +235,7 @@ def test_a_hung_worker_stops_the_campaign_instead_of_hanging_it(tmp_path):
     path = tmp_path / "h.sqlite"
     t0 = time.time()
     proc = run_cli("validate", "--controller", "tests.hardening.crashing_controllers:HangsInWorker", "--fixed",
-                   "--max-rollouts", "20", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path),
+                   "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path),
                    "--stall-timeout", "3", env={"CLEARANCE_TEST_PARENT": "-1"}, timeout=120)
     assert_one_line_error(proc, 4, "no rollout finished for", "--resume")
     assert time.time() - t0 < 60

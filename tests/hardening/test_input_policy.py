@@ -75,12 +75,12 @@ def _zoo_folder(tmp_path, config_text):
 def test_a_billion_laughs_config_is_refused_fast(tmp_path):
     run = _zoo_folder(tmp_path, BILLION_LAUGHS)
     t0 = time.perf_counter()
-    assert_one_line_error(run_cli("validate", "--controller", str(run), "--max-rollouts", "1", "--min-rollouts", "1",
+    assert_one_line_error(run_cli("validate", "--controller", str(run), "--max-rollouts", "1", "--allow-no-approval", "--min-rollouts", "1",
                                   timeout=60), 2, "aliases are expanded")
     assert time.perf_counter() - t0 < 30
 
 
 def test_a_deeply_nested_config_is_refused(tmp_path):
     run = _zoo_folder(tmp_path, "a: " + "[" * 200_000 + "]" * 200_000 + "\n")
-    assert_one_line_error(run_cli("validate", "--controller", str(run), "--max-rollouts", "1", "--min-rollouts", "1",
+    assert_one_line_error(run_cli("validate", "--controller", str(run), "--max-rollouts", "1", "--allow-no-approval", "--min-rollouts", "1",
                                   timeout=60), 2, "nested at most 64 deep")

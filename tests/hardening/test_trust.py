@@ -16,7 +16,7 @@ from clearance.evidence import Ledger
 from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli
 
 HOSTILE = "tests.hardening.hostile_controllers:Hostile"
-BASE = ["validate", "--controller", HOSTILE, "--conditions", "paper", "--max-rollouts", "40", "--min-rollouts", "10",
+BASE = ["validate", "--controller", HOSTILE, "--conditions", "paper", "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "10",
         "--quiet"]
 
 
@@ -110,7 +110,7 @@ def test_markup_in_names_is_printed_as_text(tmp_path):
     meta = json.loads((dst / "policy.json").read_text())
     meta["name"] = "ppo[/] [link=https://example.invalid]x[/link]"
     (dst / "policy.json").write_text(json.dumps(meta))
-    proc = run_cli("validate", "--controller", str(dst), "--max-rollouts", "30", "--workers", "1", timeout=120)
+    proc = run_cli("validate", "--controller", str(dst), "--max-rollouts", "30", "--allow-no-approval", "--workers", "1", timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert "ppo[/] [link=https://example.invalid]x[/link]" in proc.stdout.replace("\n", "")
 

@@ -131,7 +131,7 @@ def test_a_hostile_statistics_pickle_is_refused_before_it_runs(tmp_path):
             return (open, (str(marker), "w"))
 
     (run / ENV / "vecnormalize.pkl").write_bytes(pickle.dumps({"obs_rms": Evil()}))
-    proc = run_cli("validate", "--controller", str(run), "--max-rollouts", "2", "--min-rollouts", "1", "--quiet")
+    proc = run_cli("validate", "--controller", str(run), "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--quiet")
     assert_one_line_error(proc, 2, "a reference to io.open", "--trust-model-code")
     assert not marker.exists()
 
@@ -140,7 +140,7 @@ def test_normalize_without_statistics_is_refused_never_run_raw(tmp_path):
     run = tmp_path / "run"
     shutil.copytree(ZOO, run)
     (run / ENV / "vecnormalize.pkl").unlink()
-    proc = run_cli("validate", "--controller", str(run), "--max-rollouts", "2", "--min-rollouts", "1", "--quiet")
+    proc = run_cli("validate", "--controller", str(run), "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--quiet")
     assert_one_line_error(proc, 2, "vecnormalize.pkl", "raw observations")
 
 
@@ -205,7 +205,7 @@ def test_frame_stack_matches_vecframestack_semantics():
 
 
 def _validate(controller: str, *extra: str) -> dict:
-    proc = run_cli("validate", "--controller", controller, "--conditions", "paper", "--fixed", "--max-rollouts", "40",
+    proc = run_cli("validate", "--controller", controller, "--conditions", "paper", "--fixed", "--max-rollouts", "40", "--allow-no-approval",
                    "--seed", "5", "--json", *extra, timeout=600)
     assert proc.returncode in (0, 1, 3), proc.stderr
     return json.loads(proc.stdout)
@@ -242,7 +242,7 @@ def test_resume_refuses_an_adapter_whose_declared_file_changed(tmp_path):
     shutil.copy(FIX / "lander.onnx", model)
     ledger = tmp_path / "l.sqlite"
     env = {"CLEARANCE_TEST_MODEL_FILE": str(model)}
-    args = ["validate", "--controller", "tests.policies.checkpoint_adapters:OnnxAdapter", "--max-rollouts", "40",
+    args = ["validate", "--controller", "tests.policies.checkpoint_adapters:OnnxAdapter", "--max-rollouts", "40", "--allow-no-approval",
             "--fixed", "--ledger", str(ledger), "--quiet"]
     first = run_cli(*args, env=env)
     assert first.returncode in (0, 1, 3), first.stderr
@@ -253,7 +253,7 @@ def test_resume_refuses_an_adapter_whose_declared_file_changed(tmp_path):
 
 def test_resume_refuses_an_adapter_that_declares_no_identity(tmp_path):
     ledger = tmp_path / "l.sqlite"
-    args = ["validate", "--controller", "tests.policies.user_controllers:Hover", "--max-rollouts", "40",
+    args = ["validate", "--controller", "tests.policies.user_controllers:Hover", "--max-rollouts", "40", "--allow-no-approval",
             "--fixed", "--ledger", str(ledger), "--quiet"]
     run_cli(*args)
     assert_one_line_error(run_cli(*args, "--resume"), 2, "declares its identity", "CLEARANCE_IDENTITY")
@@ -293,7 +293,7 @@ def test_trusted_evidence_is_the_same_row_for_row_whatever_the_batch(lander, tmp
     assert rows(1) == rows(4) == rows(6)
     ledger = tmp_path / "t.sqlite"
     source = f"sb3:{FIX / 'ppo-tanh.zip'}"
-    proc = run_cli("validate", "--controller", source, "--trust-model-code", "--fixed", "--max-rollouts", "8",
+    proc = run_cli("validate", "--controller", source, "--trust-model-code", "--fixed", "--max-rollouts", "8", "--allow-no-approval",
                    "--ledger", str(ledger), "--workers", "2", "--quiet")
     assert proc.returncode in (0, 1, 3), proc.stderr
     audit = run_cli("audit", str(ledger), "--all", "--trust-model-code", "--controller", source, "--workers", "2")
@@ -302,7 +302,7 @@ def test_trusted_evidence_is_the_same_row_for_row_whatever_the_batch(lander, tmp
 
 def test_trusted_loading_reads_gym_era_zips_without_gym():
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-sb3-1.0-gym.zip'}", "--trust-model-code",
-                   "--max-rollouts", "2", "--min-rollouts", "1", "--fixed", "--quiet")
+                   "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--fixed", "--quiet")
     assert proc.returncode in (0, 1, 3) and "Traceback" not in proc.stderr, proc.stderr
 
 
@@ -313,5 +313,5 @@ def test_trusted_loading_failures_are_exit_2():
     except ImportError:
         pass
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'tqc-relu.zip'}", "--trust-model-code",
-                   "--max-rollouts", "2", "--min-rollouts", "1", "--quiet")
+                   "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--quiet")
     assert_one_line_error(proc, 2, "sb3_contrib")

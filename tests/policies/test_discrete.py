@@ -30,7 +30,7 @@ def test_a_discrete_sb3_policy_is_sb3s_predict(family):
 
 
 def test_without_domain_a_discrete_controller_validates_on_the_discrete_lander():
-    proc = run_cli("validate", "--controller", f"sb3:{FIX / 'dqn-relu.zip'}", "--max-rollouts", "8",
+    proc = run_cli("validate", "--controller", f"sb3:{FIX / 'dqn-relu.zip'}", "--max-rollouts", "8", "--allow-no-approval",
                    "--min-rollouts", "8", "--workers", "1", "--json")
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert json.loads(proc.stdout)["domain"] == "lunar-lander-discrete"
@@ -62,7 +62,7 @@ def test_the_engine_gains_scale_the_discrete_engines():
 def test_an_action_outside_the_space_is_the_controllers_error(tmp_path):
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--domain", "lunar-lander-discrete", "--controller",
-                   "tests.policies.discrete_controllers:OutOfSpace", "--max-rollouts", "6", "--min-rollouts", "6",
+                   "tests.policies.discrete_controllers:OutOfSpace", "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6",
                    "--fixed", "--workers", "1", "--quiet", "--ledger", str(ledger))
     assert proc.returncode == 1, proc.stderr  # errored rollouts are unsafe: reject
     with Ledger(ledger, create=False, readonly=True) as led:
@@ -72,7 +72,7 @@ def test_an_action_outside_the_space_is_the_controllers_error(tmp_path):
 
 def test_integer_actions_from_a_plain_function():
     proc = run_cli("validate", "--domain", "lunar-lander-discrete", "--controller",
-                   "tests.policies.discrete_controllers:integer_engines", "--max-rollouts", "4", "--min-rollouts", "4",
+                   "tests.policies.discrete_controllers:integer_engines", "--max-rollouts", "4", "--allow-no-approval", "--min-rollouts", "4",
                    "--fixed", "--workers", "1", "--json")
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert json.loads(proc.stdout)["errored_rollouts"] == 0
@@ -110,14 +110,14 @@ def test_rl_zoos_algo_env_folder_names_the_run_and_its_environment(tmp_path):
     logs = tmp_path / "logs"
     _zoo_run(logs, "dqn", "LunarLander-v2", 1, "ppo-discrete.zip")
     _zoo_run(logs, "dqn", "LunarLander-v2", 2, "dqn-relu.zip")
-    proc = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--max-rollouts", "6",
+    proc = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--max-rollouts", "6", "--allow-no-approval",
                    "--min-rollouts", "6", "--workers", "1", "--json")
     assert proc.returncode in (0, 1, 3), proc.stderr
     out = json.loads(proc.stdout)
     assert out["domain"] == "lunar-lander-discrete" and out["controller"]["spec"].endswith("LunarLander-v2_2")
     assert "LunarLander-v2 (the run's environment) is validated as LunarLander-v3" in proc.stderr
     first = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--exp-id", "1",
-                    "--max-rollouts", "6", "--min-rollouts", "6", "--workers", "1", "--json")
+                    "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6", "--workers", "1", "--json")
     assert json.loads(first.stdout)["controller"]["spec"].endswith("LunarLander-v2_1"), first.stderr
     missing = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--exp-id", "7")
     assert missing.returncode == 2 and "--exp-id among [1, 2]" in missing.stderr
@@ -140,11 +140,11 @@ def test_a_run_of_another_environment_validates_on_its_gym_domain(tmp_path):
 
     shutil.copy(tmp_path / "pendulum.zip", good / "Pendulum-v0.zip")
     spec = Path(__file__).resolve().parents[2] / "examples" / "specs" / "pendulum.toml"
-    proc = run_cli("validate", "--controller", str(good), "--spec", str(spec), "--max-rollouts", "4", "--min-rollouts",
+    proc = run_cli("validate", "--controller", str(good), "--spec", str(spec), "--max-rollouts", "4", "--allow-no-approval", "--min-rollouts",
                    "4", "--workers", "1", "--json", timeout=180)
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert json.loads(proc.stdout)["domain"] == "gym:Pendulum-v1"
     assert "Pendulum-v0 (the run's environment) is validated as Pendulum-v1" in proc.stderr
     bad = run_cli("validate", "--algo", "ppo", "--env", "Pendulum-v0", "-f", str(logs), "--spec", str(spec),
-                  "--max-rollouts", "4", timeout=180)
+                  "--max-rollouts", "4", "--allow-no-approval", timeout=180)
     assert bad.returncode == 2 and "that builds with the run's spaces" in bad.stderr, bad.stderr

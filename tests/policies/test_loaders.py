@@ -187,7 +187,7 @@ def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
     threads = tmp_path / "threads.txt"
     t0 = time.monotonic()
     code, out = run_json("validate", "--controller", "tests.policies.torch_controllers:TorchActor", "--fixed",
-                         "--max-rollouts", "24", "--min-rollouts", "10", "--workers", "2", "--stall-timeout", "60",
+                         "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "10", "--workers", "2", "--stall-timeout", "60",
                          env={"CLEARANCE_TEST_THREADS_FILE": str(threads)}, timeout=180)
     assert code in (0, 1, 3) and out["rollouts_computed"] == 24
     assert time.monotonic() - t0 < 120

@@ -50,7 +50,7 @@ def test_ray_sequential_stops_and_decides_like_local(tmp_path, local_ray):
 
 def test_unreachable_address_is_one_line(tmp_path):
     proc = run_cli("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--address", "127.0.0.1:1",
-                   "--max-rollouts", "5", "--min-rollouts", "5", "--quiet", timeout=180,
+                   "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet", timeout=180,
                    env={"RAY_gcs_rpc_server_connect_timeout_s": "3"})
     assert_one_line_error(proc, 2, "expected a reachable Ray cluster at 127.0.0.1:1")
 
@@ -133,7 +133,7 @@ def test_stale_cluster_file_starts_a_private_ray_and_auto_is_refused_at_once(sta
 
     root, stale = stale_cluster
     env = {"RAY_TMPDIR": str(root)}
-    base = ("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--fixed", "--max-rollouts", "8",
+    base = ("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--fixed", "--max-rollouts", "8", "--allow-no-approval",
             "--min-rollouts", "8", "--workers", "1", "--quiet")
     t0 = time.monotonic()
     proc = run_cli(*base, "--address", "auto", timeout=60, env=env)

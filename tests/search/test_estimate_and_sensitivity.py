@@ -97,3 +97,26 @@ def test_the_design_reuses_the_nuisance_and_audits_clean(tmp_path):
         sensitivity(settings(), base_samples=12)
     audit = audit_ledger(path, sample=None, workers=1)
     assert audit.clean and len(audit.checked) == len(result.results)
+
+
+def test_an_estimate_that_ends_while_adapting_says_what_it_spent(tmp_path):
+    # The budget ran out during adaptation: it said "NO ESTIMATE after 0 rollouts (0 failures)"
+    # although every rollout spent (and its failures) was in the ledger.
+    domain = ThresholdDomain(limit=0.98)
+    result = estimate(settings(domain, seed=1, ledger=tmp_path / "l.db"), target_rse=0.1, budget=400, stage_size=200)
+    d = result.describe()
+    assert d["estimate"] is None and d["spent"] == 400 == result.spent
+    assert d["failures_seen"] == sum(not r.safe for r in result.results) > 0
+    assert d["spending"].startswith(f"400 rollouts spent ({d['failures_seen']} failures) in 2 stages, 2 adapting")
+    with Ledger(tmp_path / "l.db", create=False) as ledger:
+        assert len(list(ledger.rollouts(result.campaign_id))) == 400
+
+
+def test_estimate_options_are_refused_before_any_rollout(tmp_path, capsys):
+    from clearance.cli import main
+
+    ledger = tmp_path / "l.db"
+    assert main(["estimate", "--controller", "tuned-heuristic", "--confidence", "1.5", "--ledger", str(ledger)]) == 2
+    assert "confidence level in (0, 1)" in capsys.readouterr().err and not ledger.exists()
+    assert main(["estimate", "--controller", "tuned-heuristic", "--method", "subset"]) == 2
+    assert "expected one of" in capsys.readouterr().err  # offered only where it runs: not in --help's choices

@@ -130,14 +130,15 @@ def test_train_validates_each_checkpoint_with_the_callback_and_the_verdict_is_th
     out = tmp_path / "zoo"
     cfg = TrainConfig(algo="ppo", timesteps=1536, checkpoint_every=1024, conditions="nominal", seed=5, out=out,
                       n_envs=2, hyperparameters={"n_steps": 128}, snapshot_every=10**9)
-    validator = ClearanceCallback(every=1024, rollouts=6, conditions="nominal", seed=11, workers=1)
+    validator = ClearanceCallback(every=1024, rollouts=6, conditions="nominal", seed=11, workers=1,
+                                  allow_no_approval=True)
     cks = train(cfg, show_progress=False, validator=validator)["runs"]["ppo"]["checkpoints"]
     assert [c["nominal_timesteps"] for c in cks] == [1024, 1536]  # the last, partial checkpoint too
     assert validator.timesteps == [c["timesteps"] for c in cks]
     for ck in cks:
         v = ck["validation"]
         assert (v["rollouts"], v["seed"], v["conditions"], v["trials"]) == (6, 11, "nominal", 6)
-        again = clearance.validate(str(out / ck["dir"]), conditions="nominal", seed=11, fixed=True, max_rollouts=6,
+        again = clearance.validate(str(out / ck["dir"]), conditions="nominal", seed=11, fixed=True, max_rollouts=6, allow_no_approval=True,
                                    min_rollouts=6, workers=1)
         # The mean reward tells the saved policy from the one that collected the last steps.
         assert (again.decision, again.successes, again.approval_probability, again.to_dict()["mean_reward"]) == (

@@ -94,8 +94,9 @@ def _print_falsify(p: dict[str, Any], args: argparse.Namespace) -> None:
 
 
 def cmd_estimate(args: argparse.Namespace) -> int:
-    from clearance.search.estimate import estimate
+    from clearance.search.estimate import check_estimate_options, estimate
 
+    check_estimate_options(args.method, args.target_rse, args.confidence)  # before the ledger is touched
     s = _settings(args)
     line = _progress(args, "estimate")
     result = estimate(s, method=args.method, target_rse=args.target_rse, budget=args.budget,
@@ -110,12 +111,12 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 def _print_estimate(p: dict[str, Any]) -> None:
     c = console()
     if p["estimate"] is None:
-        c.print(f"[yellow]NO ESTIMATE[/] after {p['rollouts']} rollouts ({p['failures']} failures): {escape(p['note'])}")
+        c.print(f"[yellow]NO ESTIMATE[/]: {escape(p['spending'])}; {escape(p['note'])}")
         return
     lo, hi = p["confidence_interval"]
     c.print(f"P(fail) ≈ {p['estimate']:.3g}  [{lo:.3g}, {hi:.3g}] ({p['confidence']:.0%} interval), relative standard "
             f"error {p['relative_standard_error']:.3f} ({p['method']})")
-    c.print(f"rollouts {p['rollouts']}, failures {p['failures']}, effective failures {p['effective_failures']:.1f}; "
+    c.print(f"{escape(p['spending'])}: failures {p['failures']}, effective failures {p['effective_failures']:.1f}; "
             f"plain sampling needs {p['plain_rollouts_for_same_error']:.0f} for this error (×{p['gain']:.2f})")
     if p["note"]:
         c.print(f"[yellow]{escape(p['note'])}[/]")
@@ -188,9 +189,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("estimate", help="P(fail) under G by importance sampling, to a target relative error")
     _common(p, 20000, "rollouts at most (default 20000)")
-    p.add_argument("--method", choices=[*ESTIMATE_METHODS, "subset"], default=ESTIMATE_METHODS[0],
-                   help="is-ce (importance sampling, cross-entropy proposal; default) or mc (plain sampling); "
-                        "subset is refused, with the reason")
+    p.add_argument("--method", choices=list(ESTIMATE_METHODS), default=ESTIMATE_METHODS[0],
+                   help="is-ce (importance sampling, cross-entropy proposal; default) or mc (plain sampling)")
     p.add_argument("--target-rse", type=float_arg, default=0.2, help="relative standard error to stop at (default 0.2)")
     p.add_argument("--stage-size", type=int_arg, default=200, help="rollouts per stage (default 200)")
     p.add_argument("--confidence", type=float_arg, default=0.95, help="interval level (default 0.95)")

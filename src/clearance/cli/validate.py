@@ -107,6 +107,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
         domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
+        allow_no_approval=args.allow_no_approval,
     )
     if args.verbosity > 0:
         _describe_inputs(settings)
@@ -261,6 +262,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--calibrate-alpha", type=float_arg, metavar="ALPHA",
                    help="replace τ_A by the smallest value whose exact false-approval rate is ≤ ALPHA")
     p.add_argument("--fixed", action="store_true", help="run all N_max rollouts; decide once at N_max")
+    p.add_argument("--allow-no-approval", action="store_true",
+                   help="run even when no outcome can approve under the rule and N_max (a measurement, not a "
+                        "gate); without it such a rule is refused before any rollout, naming the N_max that can")
     p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=int_arg, default=None,
                    help="environments stepped together per worker (default 32 for a neural network — each step "

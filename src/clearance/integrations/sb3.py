@@ -42,23 +42,31 @@ class ClearanceCallback(BaseCallback):
             ``learn``, after the policy update, so the policy validated is the one a checkpoint
             saved at that step count holds.
         rollouts: N_max of each validation.
-        conditions: operating conditions (a preset or TOML file of ``domain``).
+        conditions: operating conditions (a preset or TOML file of ``domain``; None: the domain's default,
+            ``paper`` on the lander).
         seed: master seed, the same for every validation (common seeds).
         fixed: run all ``rollouts`` and decide at N_max (True), or stop at the sequential rule's
             stopping time (False).
         stop_on_approve: end training at the first approve.
         save_path: where to save the first approved model (``model.save``).
-        domain, rule, workers: as :func:`clearance.validate`.
+        domain: as :func:`clearance.validate`; None (default): the environment the model trains on
+            (``model.get_env()``'s id: the lander — its discrete twin for a discrete model —, a
+            built-in domain of that id, else ``gym:ID``).
+        spec: the safety spec (a TOML file or a SafetySpec; None: the domain's default; a ``gym:``
+            domain needs one).
+        rule, workers: as :func:`clearance.validate`. The rule is checked when the callback is made:
+            one under which no outcome approves is refused then, not after training started, unless
+            ``allow_no_approval`` (each validation is then a measurement: q and the safe rate logged).
         select: judge the j-th validation by the optimal table for α / (j (j+1)) (see the module);
             ``rollouts`` is then that table's horizon, and ``rule`` and ``fixed`` do not apply.
         alpha, p0, p1, power: the selection's family-wise α and each table's requirements.
     """
 
-    def __init__(self, every: int, rollouts: int = 100, conditions: str = "paper", seed: int = 0,
+    def __init__(self, every: int, rollouts: int = 100, conditions: str | None = None, seed: int = 0,
                  fixed: bool = True, stop_on_approve: bool = False, save_path: str | Path | None = None,
-                 domain: str = "lunar-lander", rule: Any = None, workers: int | None = None, verbose: int = 0,
+                 domain: str | None = None, rule: Any = None, workers: int | None = None, verbose: int = 0,
                  select: bool = False, alpha: float = 0.05, p0: float = 0.95, p1: float = 0.99,
-                 power: float = 0.8) -> None:
+                 power: float = 0.8, spec: Any = None, allow_no_approval: bool = False) -> None:
         super().__init__(verbose)
         from clearance.errors import InvalidInputError, expected
 
@@ -69,23 +77,54 @@ class ClearanceCallback(BaseCallback):
                                              rule))
         self.select = select
         self.requirements = {"alpha": alpha, "p0": p0, "p1": p1, "power": power}
+        self.rollouts = rollouts
+        self.fixed = fixed
+        self.rule = rule
+        self.allow_no_approval = allow_no_approval
+        self._check_settings()
         #: The selection: the first approved checkpoint {"timesteps", "candidate", "alpha_share", "verdict"}.
         self.selected: dict[str, Any] | None = None
         self.alpha_shares: list[float] = []
         self.every = every
-        self.rollouts = rollouts
         self.conditions = conditions
         self.seed = seed
-        self.fixed = fixed
         self.stop_on_approve = stop_on_approve
         self.save_path = Path(save_path) if save_path is not None else None
         self.domain = domain
-        self.rule = rule
+        self.spec = spec
         self.workers = workers
         self.history: list[Verdict] = []
         self.timesteps: list[int] = []
         self._next = every
         self._stop = False
+
+    def _check_settings(self) -> None:
+        """Refuse now, before any training, what would fail at the first validation: requirements
+        outside (0, 1), and a rule under which no outcome approves (``stop_on_approve`` would
+        never stop)."""
+        from clearance.api import rule_for
+        from clearance.stats._checks import check_count, check_open_unit
+        from clearance.stats.boundary import check_can_approve
+
+        for name, value in self.requirements.items():
+            check_open_unit(name, value)
+        check_count("rollouts", self.rollouts, minimum=1)
+        if not self.select and not self.allow_no_approval:
+            check_can_approve(rule_for(self.rule, min(self.rollouts, 30) if self.rule is None else None,
+                                       self.rollouts), fixed=self.fixed)
+
+    def _domain(self) -> str | None:
+        """``domain``, else the one of the environment the model trains on."""
+        if self.domain is not None:
+            return self.domain
+        from clearance.runs.run_domain import domain_of_training_env
+
+        env = self.model.get_env() if self.model is not None else None
+        try:
+            spec = env.get_attr("spec", [0])[0] if env is not None else None
+        except (AttributeError, IndexError):
+            spec = None
+        return domain_of_training_env(getattr(spec, "id", None))
 
     def _on_training_start(self) -> None:
         # The next multiple of ``every`` above the model's step count (a resumed model, or
@@ -114,13 +153,14 @@ class ClearanceCallback(BaseCallback):
         """Validate the policy as it is now; log it, keep it in ``history``, save it at the
         first approve and ask training to stop when ``stop_on_approve``."""
         if self.select:
-            verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
-                               rule=self._selection_rule(len(self.history) + 1), workers=self.workers)
-        else:
-            verdict = validate(self.model, domain=self.domain, conditions=self.conditions, seed=self.seed,
-                               fixed=self.fixed, rule=self.rule, max_rollouts=self.rollouts,
-                               min_rollouts=min(self.rollouts, 30) if self.rule is None else None,
+            verdict = validate(self.model, domain=self._domain(), conditions=self.conditions, seed=self.seed,
+                               spec=self.spec, rule=self._selection_rule(len(self.history) + 1),
                                workers=self.workers)
+        else:
+            verdict = validate(self.model, domain=self._domain(), conditions=self.conditions, seed=self.seed,
+                               spec=self.spec, fixed=self.fixed, rule=self.rule, max_rollouts=self.rollouts,
+                               min_rollouts=min(self.rollouts, 30) if self.rule is None else None,
+                               workers=self.workers, allow_no_approval=self.allow_no_approval)
         self.history.append(verdict)
         self.timesteps.append(int(self.num_timesteps))
         safe_rate = verdict.successes / verdict.trials if verdict.trials else 0.0
@@ -157,7 +197,7 @@ class ClearanceCallback(BaseCallback):
         if self.timesteps[-1:] != [int(self.num_timesteps)]:
             self.validate_now()
         v = self.history[-1]
-        record = {"conditions": self.conditions, "seed": self.seed, "rollouts": self.rollouts,
+        record = {"conditions": v.to_dict()["conditions"], "seed": self.seed, "rollouts": self.rollouts,
                   "fixed": self.fixed and not self.select, "decision": v.decision, "successes": v.successes,
                   "trials": v.trials, "approval_probability": v.approval_probability,
                   "false_approval_risk": v.false_approval_risk, "mean_reward": v.to_dict()["mean_reward"]}

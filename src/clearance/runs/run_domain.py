@@ -30,6 +30,16 @@ def domain_of_env(env_id: str | None) -> str | None:
     return None
 
 
+def domain_of_training_env(env_id: str | None) -> str | None:
+    """The domain a model trained on Gymnasium's ``env_id`` validates on: clearance's built-in one
+    (None for the lander: the default, whose discrete twin a discrete model then gets), else
+    ``gym:ENV_ID``; None when the id is unknown."""
+    name = domain_of_env(env_id)
+    if name == "lunar-lander" or not env_id:
+        return None
+    return name or f"gym:{env_id}"
+
+
 def _spaces_of_zip(zip_path: Path) -> tuple[int | None, str, int | None]:
     """(observation size, action kind, action size or n) an SB3 zip records, read without unpickling."""
     from clearance.policies.sb3 import discrete_n, open_sb3_zip

@@ -63,6 +63,25 @@ class EstimateResult:
         return self.estimate.refusal is None and rse is not None and rse <= self.target_rse
 
     @property
+    def spent(self) -> int:
+        """Every rollout this estimate computed (all in the ledger), the adaptation stages' too."""
+        return len(self.results)
+
+    @property
+    def failures_seen(self) -> int:
+        """Failures among every rollout spent (the estimate's own are ``estimate.failures``)."""
+        return sum(not r.safe for r in self.results)
+
+    def spending(self) -> str:
+        """What was spent, in one phrase: rollouts, failures, stages, and how many the estimate used."""
+        adapting = sum(1 for st in self.stages if st.get("adapting"))
+        used = self.estimate.rollouts
+        return (f"{self.spent} rollouts spent ({self.failures_seen} failures) in {len(self.stages)} stages"
+                + (f", {adapting} adapting the proposal" if adapting else "")
+                + f"; {used} drawn from the {'frozen proposal' if self.method == 'is-ce' else 'distribution G'} "
+                  "make the estimate")
+
+    @property
     def gain(self) -> float | None:
         """Plain-sampling rollouts for the same standard error per rollout spent, adaptation
         included (about 1 for ``mc``)."""
@@ -90,23 +109,29 @@ class EstimateResult:
         plain_target = (rollouts_for_relative_error(e.estimate, self.target_rse)
                         if e.estimate is not None and 0 < e.estimate < 1 else None)
         return {"method": self.method, "target_rse": self.target_rse, "target_reached": self.target_reached,
-                **e.describe(), "gain": self.gain, "plain_rollouts_for_target": plain_target, "note": self.note(),
+                **e.describe(), "failures_seen": self.failures_seen, "spending": self.spending(),
+                "gain": self.gain, "plain_rollouts_for_target": plain_target, "note": self.note(),
                 "stages": self.stages, "campaign_id": self.campaign_id, "ledger": self.ledger}
+
+
+def check_estimate_options(method: str, target_rse: float, confidence: float, defensive: float = DEFENSIVE) -> None:
+    """Refuse, before any rollout, what the estimate cannot use."""
+    if method == "subset":
+        raise InvalidInputError(expected(
+            "method is-ce or mc (subset simulation is not offered: its Markov-chain steps need the outcome to "
+            "be a function of ζ, and the nuisance — seeds, noise — makes it not)", method))
+    if method not in ESTIMATE_METHODS:
+        raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
+    for what, value in (("a target relative standard error", target_rse), ("a confidence level", confidence),
+                        ("a defensive share of G", defensive)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+            raise InvalidInputError(expected(f"{what} in (0, 1)", value))
 
 
 def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
              stage_size: int = STAGE_SIZE, confidence: float = CONFIDENCE, defensive: float = DEFENSIVE,
              progress: SearchProgress = None) -> EstimateResult:
-    if method == "subset":
-        raise InvalidInputError(expected(
-            "--method is-ce or mc (subset simulation is not offered: its Markov-chain steps need the outcome to "
-            "be a function of ζ, and the nuisance — seeds, noise — makes it not)", method))
-    if method not in ESTIMATE_METHODS:
-        raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
-    if not 0 < target_rse < 1:
-        raise InvalidInputError(expected("a target relative standard error in (0, 1)", target_rse))
-    if not 0 < defensive < 1:
-        raise InvalidInputError(expected("a defensive share of G in (0, 1)", defensive))
+    check_estimate_options(method, target_rse, confidence, defensive)
     budget = check_budget(budget, least=2)
     stage_size = check_budget(stage_size, least=2)
     space = SearchSpace.of(s.conditions)

@@ -4,7 +4,7 @@ Imports only numpy and scipy (and ``clearance.errors``, which imports nothing); 
 checks that importing it loads neither gymnasium nor torch.
 """
 
-from clearance.stats.boundary import ApprovalBoundary, approval_boundary
+from clearance.stats.boundary import ApprovalBoundary, approval_boundary, first_approval, smallest_approving_horizon
 from clearance.stats.design import (
     Design,
     DesignRequirements,
@@ -74,6 +74,8 @@ __all__ = [
     "SuccessRunRule",
     "Thresholds",
     "approval_boundary",
+    "first_approval",
+    "smallest_approving_horizon",
     "approval_probability",
     "calibrate_tau_accept",
     "design_rule",
