@@ -105,6 +105,27 @@ def test_the_callback_fills_its_history_and_sb3s_log_during_a_short_ppo_run(tmp_
     assert any(logged), logged
 
 
+def test_the_callback_validates_on_the_env_it_trains_on(tmp_path):
+    # A CartPole PPO with the callback ended in a traceback (matmul … size 4 is different from 8):
+    # the callback validated on the lander whatever the model trained on.
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.logger import configure
+
+    from clearance.integrations.sb3 import ClearanceCallback
+
+    model = sb3.PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=32, seed=0, device="cpu")
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    cb = ClearanceCallback(every=64, rollouts=5, seed=1, workers=1, allow_no_approval=True)
+    model.learn(128, callback=cb)
+    assert cb.history and all(v.to_dict()["domain"] == "cart-pole" and v.trials == 5 for v in cb.history)
+    spec = ROOT / "examples" / "specs" / "cartpole.toml"
+    cb = ClearanceCallback(every=64, rollouts=5, seed=1, workers=1, allow_no_approval=True,
+                           domain="gym:CartPole-v1", spec=spec)
+    model.learn(64, callback=cb)
+    assert cb.history[-1].to_dict()["domain"] == "gym:CartPole-v1"
+    assert cb.history[-1].to_dict()["spec"] == "upright"  # the name examples/specs/cartpole.toml gives it
+
+
 def test_the_callback_selects_among_checkpoints_with_alpha_spending(tmp_path):
     """select=True: the j-th validation is judged by the optimal table for α/(j(j+1)), so the run's
     shares sum below α; an untrained policy is rejected each time and nothing is selected."""
