@@ -210,6 +210,7 @@ def _payload(s: SelectSettings, rule: PosteriorRule, method: str, bound: float, 
         decision = "approve" if chosen is not None else "continue"
     return {
         "decision": decision, "goal": s.goal, "chosen": None if chosen is None else s.candidates[chosen].name,
+        "domain": s.domain_ref or s.domain.name, "conditions": s.conditions.name, "spec": s.spec.name,
         "candidates": rows, "total_rollouts": turns.spent,
         "expected_rollouts_to_decide_all": to_decide_all,
         "saving": (1.0 - turns.spent / to_decide_all) if to_decide_all > 0 else None,

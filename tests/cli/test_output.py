@@ -78,3 +78,19 @@ def test_tables_are_not_cut_without_a_terminal(capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "80")
     assert main(["domains"]) == 0
     assert max(len(line) for line in capsys.readouterr().out.splitlines()) <= 80
+
+
+def test_the_verdicts_headline_names_domain_conditions_and_spec(capsys, tmp_path):
+    # The same model can be approved on one domain and rejected on another: the first line says which.
+    from clearance.cli import main
+
+    argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--workers", "1", "-q"]
+    assert main(argv) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("APPROVE  tuned-heuristic on lunar-lander under nominal, spec paper ("), first
+    assert main([*argv, "--p0", "0.9"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "spec paper, rule p0 = 0.9, τ_A = 0.95" in first, first
+    summary = tmp_path / "summary.md"
+    assert main([*argv, "--summary-md", str(summary)]) == 0
+    assert "lunar-lander under `nominal`, spec `paper`" in summary.read_text()

@@ -119,7 +119,8 @@ def print_selection(p: dict[str, Any]) -> None:
     c = console()
     d = p["decision"]
     head = f"[{decision_style(d)}]{d.upper()}[/]"
-    c.print(f"{head}  chosen: {escape(p['chosen'] or 'none')} (goal {p['goal']}, {p['total_rollouts']} rollouts"
+    c.print(f"{head}  chosen: {escape(p['chosen'] or 'none')} on {escape(p['domain'])} under {escape(p['conditions'])}, "
+            f"spec {escape(p['spec'])} (goal {p['goal']}, {p['total_rollouts']} rollouts"
             + (", budget exhausted" if p["budget_exhausted"] else "") + ")")
     t = Table(title="Candidates")
     for col in ("candidate", "S / n", "q", "decision", "P(best)", "rollouts"):

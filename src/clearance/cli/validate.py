@@ -182,6 +182,21 @@ def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -
         return run_campaign(settings, progress=update)
 
 
+def headline(p: dict[str, Any]) -> str:
+    """What was asked, in the verdict's first line: the controller on which domain, under which
+    conditions, judged by which spec — and the rule when it is not the paper's (the same model
+    can be approved on one domain and rejected on another; the headline must say which)."""
+    from clearance.stats import BayesianRule
+    from clearance.stats.rules import rule_from_description
+
+    rule = rule_from_description(p["rule"])
+    paper = BayesianRule(min_rollouts=rule.min_rollouts, max_rollouts=rule.max_rollouts)
+    text = f"{p['controller']['name']} on {p['domain']} under {p['conditions']}, spec {p['spec']}"
+    if rule != paper:
+        text += f", rule p0 = {rule.p0:g}, {rule.thresholds_text()}"  # type: ignore[attr-defined]
+    return text
+
+
 def print_validation(p: dict[str, Any]) -> None:
     from rich.table import Table
 
@@ -191,8 +206,8 @@ def print_validation(p: dict[str, Any]) -> None:
     d = p["decision"]
     mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
     label = "INCONCLUSIVE (continue)" if p.get("inconclusive") else d.upper()
-    c.print(f"[{decision_style(d)}]{label}[/]  {escape(p['controller']['name'])} under {escape(p['conditions'])} "
-            f"({mode}, N_π = {p['stopping_time']}, seed {p['master_seed']})")
+    c.print(f"[{decision_style(d)}]{label}[/]  {escape(headline(p))} ({mode}, N_π = {p['stopping_time']}, "
+            f"seed {p['master_seed']})")
     if p.get("inconclusive"):
         c.print(f"N_max = {p['rule']['max_rollouts']} was reached without a decision: the evidence neither approves "
                 "nor rejects; more rollouts or a designed rule (clearance design) can settle it.")
