@@ -31,6 +31,7 @@ from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
+from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.stats.boundary import check_can_approve
 from clearance.stats.sequential import stops
 
@@ -71,12 +72,10 @@ class CampaignSettings:
         self.master_seed = check_master_seed(self.master_seed)
         if self.on_error not in ON_ERROR:
             raise InvalidInputError(expected(f"on-error among {list(ON_ERROR)}", self.on_error))
-        if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) < 1):
-            raise InvalidInputError(expected("workers ≥ 1", self.workers))
+        self.workers = check_workers(self.workers)
+        self.batch_size = check_batch_size(self.batch_size)
         if not self.stall_timeout > 0:
             raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
-        if self.batch_size is not None and (isinstance(self.batch_size, bool) or int(self.batch_size) < 1):
-            raise InvalidInputError(expected("batch size ≥ 1", self.batch_size))
         if self.resume and self.ledger is None:
             raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
         if self.stop_after is not None and (self.fixed or int(self.stop_after) < 1):

@@ -54,6 +54,35 @@ def int_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(expected("an integer", text)) from None
 
 
+def bounded_int(least: int, most: int | None = None) -> Callable[[str], int]:
+    """An argparse type: an integer in least … most (most None: no upper bound), refused in one
+    line otherwise (``--workers 0``, ``--batch-size 1000000000``)."""
+    what = f"an integer ≥ {least}" if most is None else f"an integer in {least} … {most}"
+
+    def parse(text: str) -> int:
+        value = int_arg(text)
+        if value < least or (most is not None and value > most):
+            raise argparse.ArgumentTypeError(expected(what, text))
+        return value
+
+    parse.__name__ = "integer"  # argparse names the type in its own messages
+    return parse
+
+
+def workers_arg(text: str) -> int:
+    """``--workers``: 1 … MAX_WORKERS (``rollout/limits.py``)."""
+    from clearance.rollout.limits import MAX_WORKERS
+
+    return bounded_int(1, MAX_WORKERS)(text)
+
+
+def batch_size_arg(text: str) -> int:
+    """``--batch-size``: 1 … MAX_BATCH_SIZE (``rollout/limits.py``)."""
+    from clearance.rollout.limits import MAX_BATCH_SIZE
+
+    return bounded_int(1, MAX_BATCH_SIZE)(text)
+
+
 def parse_p_grid(text: str) -> list[float]:
     """``START:STOP:STEP`` (STOP included) → list of p in [0, 1]."""
     parts = text.split(":")
@@ -256,6 +285,9 @@ def check_new_output(path: Path, force: bool, what: str) -> None:
     existing file is replaced only with --force."""
     if path.is_dir():
         raise InvalidInputError(expected(f"a file path for the {what}", f"the directory {path}"))
+    if path.exists() and not path.is_file():
+        # A FIFO would hang the command (no reader); a device node would be replaced by the atomic rename.
+        raise InvalidInputError(expected(f"a regular file path for the {what}", f"{path} ({_file_kind(path)})"))
     if path.exists() and is_ledger(path):
         raise InvalidInputError(expected(f"a {what} path that is not a ledger", str(path)))
     if not path.parent.is_dir():
@@ -274,6 +306,14 @@ def check_new_output(path: Path, force: bool, what: str) -> None:
             writable = False
     if not writable:
         raise InvalidInputError(expected(f"a writable path for the {what}", str(path)))
+
+
+def _file_kind(path: Path) -> str:
+    import stat
+
+    mode = path.stat().st_mode
+    return ("a FIFO" if stat.S_ISFIFO(mode) else "a character device" if stat.S_ISCHR(mode) else
+            "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
 
 
 def write_json_atomically(path: Path, payload: dict[str, Any]) -> None:

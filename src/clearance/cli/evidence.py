@@ -9,6 +9,8 @@ from typing import Any
 
 from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
 from clearance.cli.common import (
+    workers_arg,
+    bounded_int,
     add_json_option,
     check_output_beside_ledger,
     console,
@@ -184,7 +186,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("ledger")
     p.add_argument("--campaign", type=int_arg, help="campaign id (default: the last)")
     p.add_argument("--out", required=True, help="report.html")
-    p.add_argument("--stills", type=int_arg, default=3,
+    p.add_argument("--stills", type=bounded_int(0, 100), default=3,
                    help="replay the first N failed rollouts for a still of each (default 3; 0: none; never for "
                         "controllers that run user code)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
@@ -205,7 +207,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     how.add_argument("--sample", type=int_arg, help="rows drawn at random (default 20)")
     how.add_argument("--all", action="store_true", help="every row")
     p.add_argument("--seed", type=int_arg, help="seed of the row draw (default: fresh OS entropy)")
-    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--trust-model-code", action="store_true", help="as the campaign was run")
     add_ledger_code_options(p)
     add_json_option(p)
@@ -217,7 +219,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--campaign", type=int_arg)
     p.add_argument("--out", help="rollout.gif")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
-    p.add_argument("--every", type=int_arg, default=2, help="keep a frame every N steps (default 2)")
+    p.add_argument("--every", type=bounded_int(1), default=2, help="keep a frame every N steps (default 2)")
     p.add_argument("--trust-model-code", action="store_true")
     add_ledger_code_options(p)
     add_json_option(p)

@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from clearance.cli.common import add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
+from clearance.cli.common import workers_arg, batch_size_arg, bounded_int, add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
 from clearance.cli.validate import add_backend_options, add_input_options, check_ledger_target, load_campaign_inputs, \
     make_backend
 from clearance.cli.zoo_run import resolve_zoo_options
@@ -159,8 +159,8 @@ def _common(p: argparse.ArgumentParser, budget: int | None, budget_help: str = "
     add_input_options(p)
     if budget is not None:
         p.add_argument("--budget", type=int_arg, default=budget, help=budget_help)
-    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--batch-size", type=int_arg, default=None, help="environments stepped together per worker")
+    p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--batch-size", type=batch_size_arg, default=None, help="environments stepped together per worker")
     add_backend_options(p)
     p.add_argument("--stall-timeout", type=float_arg, default=600.0,
                    help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
@@ -180,7 +180,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=list(METHODS), default=METHODS[0],
                    help="thompson (default: Thompson sampling on a fit of the margin), cma (CMA-ES), cem "
                         "(cross-entropy), sobol, random (plain sampling from G)")
-    p.add_argument("--generation-size", type=int_arg, default=None,
+    p.add_argument("--generation-size", type=bounded_int(2, 100_000), default=None,
                    help="rollouts per generation (default: the method's own)")
     p.add_argument("--emit-conditions", metavar="FILE",
                    help="write a conditions TOML concentrated on the failure region found")

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance.cli.common import (
+    workers_arg,
     DECISION_EXIT,
     add_json_option,
     console,
@@ -169,7 +170,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int_arg, default=0, help="master seed (default 0)")
     p.add_argument("--independent-seeds", action="store_true",
                    help="a master seed per candidate instead of common seeds (the guarantee is the same)")
-    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--trust-model-code", action="store_true", help="load SB3 zips with SB3's own loader")
     add_backend_options(p)
     add_json_option(p)

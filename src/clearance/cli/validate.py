@@ -14,6 +14,8 @@ from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
 from clearance.errors import InvalidInputError, expected
 from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 from clearance.cli.common import (
+    workers_arg,
+    batch_size_arg,
     DECISION_EXIT,
     versioned,
     check_new_output,
@@ -243,6 +245,18 @@ def print_validation(p: dict[str, Any]) -> None:
     c.print(t)
 
 
+#: The most address space (GiB) a controller process may be given: 64 TiB, above any machine's memory
+#: and below the 47-bit user address space (1e30 GiB was an overflow, exit 4, not a limit).
+MAX_CONTROLLER_GIB = 65536.0
+
+
+def memory_gib(text: str) -> float:
+    value = positive_float(text)
+    if value > MAX_CONTROLLER_GIB:
+        raise argparse.ArgumentTypeError(expected(f"a number of GiB in (0, {MAX_CONTROLLER_GIB:g}]", text))
+    return value
+
+
 def add_input_options(p: argparse.ArgumentParser) -> None:
     """What a campaign runs: controller, domain, conditions, spec and how user code is held
     (read by ``load_campaign_inputs``; ``validate``, ``falsify``, ``estimate``, ``sensitivity``)."""
@@ -259,7 +273,7 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller-timeout", type=positive_float, default=CALL_TIMEOUT, metavar="SECONDS",
                    help="a controller in its own process (module:callable, ONNX, --trust-model-code) that takes "
                         f"longer over one batched call is killed; its rollouts end in error (default {CALL_TIMEOUT:g})")
-    p.add_argument("--controller-memory", type=positive_float, default=MEMORY_LIMIT / 2**30, metavar="GIB",
+    p.add_argument("--controller-memory", type=memory_gib, default=MEMORY_LIMIT / 2**30, metavar="GIB",
                    help="address space such a controller process may add; an allocation beyond it is the "
                         f"controller's error (default {MEMORY_LIMIT / 2**30:g})")
     p.add_argument("--vecnormalize", metavar="FILE",
@@ -280,8 +294,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-no-approval", action="store_true",
                    help="run even when no outcome can approve under the rule and N_max (a measurement, not a "
                         "gate); without it such a rule is refused before any rollout, naming the N_max that can")
-    p.add_argument("--workers", type=int_arg, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--batch-size", type=int_arg, default=None,
+    p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--batch-size", type=batch_size_arg, default=None,
                    help="environments stepped together per worker (default 32 for a neural network — each step "
                         "of the batch is one call of it —, 16 otherwise; the evidence is the same)")
     add_backend_options(p)

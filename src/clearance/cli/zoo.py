@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 from clearance.cli.common import (
+    workers_arg,
     versioned,
     int_arg,
     json_default,
@@ -244,7 +245,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--conditions", default="paper")
     p.add_argument("--out", default="study", help="output directory (default study/); its ledger is reused")
     p.add_argument("--reference-rollouts", type=int_arg, default=1000)
-    p.add_argument("--workers", type=int_arg)
+    p.add_argument("--workers", type=workers_arg)
     p.add_argument("--seed", type=int_arg, default=0)
     p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")
     p.add_argument("--falsify-budget", type=int_arg, default=1000,

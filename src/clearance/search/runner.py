@@ -50,7 +50,13 @@ class SearchSettings:
     stall_timeout: float = 600.0
 
     def __post_init__(self) -> None:
+        from clearance.rollout.limits import check_batch_size, check_workers
+
         self.master_seed = check_master_seed(self.master_seed)
+        self.workers = check_workers(self.workers)
+        self.batch_size = check_batch_size(self.batch_size)
+        if not self.stall_timeout > 0:
+            raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
         self.spec.check_quantities(self.domain.outcome_quantities)
         if self.domain_ref is None:
             self.domain_ref = self.domain.name

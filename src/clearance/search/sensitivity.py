@@ -90,11 +90,16 @@ def design_rows(space: SearchSpace, n: int, rng: np.random.Generator) -> tuple[l
     return points, nuisance
 
 
+#: 2^20 base samples are ~10^7 rollouts for a handful of parameters: beyond any budget a Sobol'
+#: analysis needs (2^40 was accepted and failed allocating its design).
+MAX_BASE_SAMPLES = 1 << 20
+
+
 def sensitivity(s: SearchSettings, *, base_samples: int = 256, confidence: float = 0.95,
                 progress: SearchProgress = None) -> SensitivityResult:
     if isinstance(base_samples, bool) or not isinstance(base_samples, int) or base_samples < 8 or \
-            base_samples & (base_samples - 1):
-        raise InvalidInputError(expected("--base-samples a power of 2, at least 8", base_samples))
+            base_samples & (base_samples - 1) or base_samples > MAX_BASE_SAMPLES:
+        raise InvalidInputError(expected(f"--base-samples a power of 2 in 8 … {MAX_BASE_SAMPLES}", base_samples))
     space = SearchSpace.of(s.conditions)
     d = space.dim
     total = base_samples * (d + 3)
