@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 
 import pytest
 
@@ -25,7 +26,7 @@ CASES = {
     "sensitivity --base-samples 2**40": (["sensitivity", "--controller", "random", "--base-samples", str(2**40)],
                                          "a power of 2 in 8 … 1048576"),
     "--json-out onto a FIFO": (["validate", "--controller", "random", "--json-out", "{fifo}"], "(a FIFO)"),
-    "--json-out --force onto a device": (["validate", "--controller", "random", "--json-out", os.devnull, "--force"],
+    "--json-out --force onto a device": (["validate", "--controller", "random", "--json-out", "{device}", "--force"],
                                          "(a character device)"),
 }
 
@@ -37,11 +38,18 @@ def test_one_line_exit_2(case, tmp_path, capsys):
     ledger.write_bytes(b"")
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
-    argv = [a.format(ledger=ledger, fifo=fifo) for a in argv]
+    device = tmp_path / "null"  # our own node: a regression must not replace the machine's /dev/null
+    if "{device}" in argv:
+        try:
+            os.mknod(device, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+        except PermissionError:
+            pytest.skip("making a device node needs root")
+    argv = [a.format(ledger=ledger, fifo=fifo, device=device) for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "expected" in err and fragment in err, err
-    assert os.path.exists(os.devnull) and not os.path.isfile(os.devnull)  # the device node is still a device
+    if device.exists():
+        assert stat.S_ISCHR(device.stat().st_mode)  # still a device node, not a file in its place
 
 
 def test_terminal_escapes_in_names_are_shown_not_obeyed(tmp_path, capsys):
