@@ -32,7 +32,8 @@ def ledgers(tmp_path_factory):
     for label, workers, batch in (("w1b16", 1, 16), ("w2b16", 2, 16), ("w1b1", 1, 1)):
         s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
                              spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40),
-                             master_seed=5, fixed=True, workers=workers, batch_size=batch, ledger=tmp / f"{label}.sqlite")
+                             master_seed=5, fixed=True, workers=workers, batch_size=batch, ledger=tmp / f"{label}.sqlite",
+                             allow_no_approval=True)
         run_campaign(s)
         out[label] = tmp / f"{label}.sqlite"
     return out
@@ -59,7 +60,8 @@ def test_ppo_rows_on_ray_equal_the_local_ones(ledgers, tmp_path):
     d = get_domain()
     s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
                          spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40), master_seed=5,
-                         fixed=True, backend=RayBackend(chunk_size=7, num_cpus=2), ledger=tmp_path / "ray.sqlite")
+                         fixed=True, backend=RayBackend(chunk_size=7, num_cpus=2), ledger=tmp_path / "ray.sqlite",
+                         allow_no_approval=True)
     try:
         run_campaign(s)
     finally:

@@ -19,7 +19,7 @@ from clearance.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = ROOT / "tests" / "fixtures" / "checkpoints"
 VOLATILE = {"wall_seconds", "rollouts_computed_now", "steps"}
-SMALL = {"max_rollouts": 4, "min_rollouts": 4, "fixed": True, "workers": 1, "seed": 5}
+SMALL = {"max_rollouts": 4, "min_rollouts": 4, "fixed": True, "workers": 1, "seed": 5, "allow_no_approval": True}
 SMALL_ARGV = ["--max-rollouts", "4", "--allow-no-approval", "--min-rollouts", "4", "--fixed", "--workers", "1", "--seed", "5"]
 
 CASES = {

@@ -21,7 +21,7 @@ SMALL = BayesianRule(min_rollouts=10, max_rollouts=40)
 def settings(**kw):
     d = get_domain()
     base = dict(domain=d, controller=load_controller("tuned-heuristic", d), conditions=load_conditions(d, "paper"),
-                spec=d.default_spec(), rule=SMALL, master_seed=1, workers=1)
+                spec=d.default_spec(), rule=SMALL, master_seed=1, workers=1, allow_no_approval=True)
     base.update(kw)
     return CampaignSettings(**base)
 

@@ -38,7 +38,7 @@ def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_pa
         _json("predict", "--successes", "40", "--trials", "41"),
         _json("plan"),
         _json("design", "--max-budget", "120", "--power", "0.3"),
-        _json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30"),
+        _json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval"),
         _json("ledger", str(ledger)),
         _json("ledger", str(ledger), "--export", str(tmp_path / "rows.jsonl")),
         _json("report", str(ledger), "--out", str(tmp_path / "r.html")),
@@ -77,7 +77,8 @@ def test_without_a_tty_progress_lines_go_to_stderr():
 def test_quiet_and_verbose():
     quiet = run_cli("-q", "posterior", "--successes", "98", "--trials", "100")
     assert quiet.returncode == 3 and quiet.stdout == "" and quiet.stderr == ""
-    verbose = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "-q")
+    verbose = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval",
+                      "-q")
     assert "sha256" in verbose.stderr and "INCONCLUSIVE" in verbose.stdout or "APPROVE" in verbose.stdout
 
 

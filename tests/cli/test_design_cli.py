@@ -134,6 +134,6 @@ def test_validate_calibrate_alpha_and_inconclusive():
     assert cal["given_tau_accept"] == 0.95
     if v["decision"] == "continue":
         assert code == 3 and v["inconclusive"] is True
-    code, v = run_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--min-rollouts", "5",
+    code, v = run_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5",
                        "--workers", "1")
     assert (code, v["decision"], v["inconclusive"]) == (3, "continue", True)

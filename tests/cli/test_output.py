@@ -13,7 +13,7 @@ from tests.cli.helpers import CLEARANCE
 
 VALIDATE_APPROVE = ["validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "60",
                     "--workers", "1"]
-VALIDATE_REJECT = ["validate", "--controller", "random", "--max-rollouts", "30", "--workers", "1"]
+VALIDATE_REJECT = ["validate", "--controller", "random", "--max-rollouts", "60", "--workers", "1"]
 POSTERIOR_APPROVE = ["posterior", "--successes", "100", "--trials", "100"]
 POSTERIOR_REJECT = ["posterior", "--successes", "50", "--trials", "100"]
 SELECT = ["select", "candidate-1", "candidate-2", "candidate-3", "candidate-4", "--domain", "calibration",

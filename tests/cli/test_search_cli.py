@@ -34,7 +34,7 @@ def test_falsify_finds_records_and_emits(tmp_path, spread):
     assert stress.is_file() and "truncnormal" in stress.read_text()
     # The emitted conditions validate like any file; the search campaign is no evidence.
     proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(stress),
-                   "--max-rollouts", "50", "--workers", "1", "-q")
+                   "--max-rollouts", "50", "--allow-no-approval", "--workers", "1", "-q")
     assert proc.returncode in (0, 1, 3), proc.stderr
     proc = run_cli("validate", *_args(spread, "--ledger", str(ledger), "--resume"))
     assert_one_line_error(proc, 2, "no approval evidence")

@@ -198,7 +198,7 @@ def test_disk_full_mid_campaign_is_exit_4_with_a_resume_hint(tmp_path, monkeypat
     d = get_domain()
     s = CampaignSettings(domain=d, controller=load_controller("tuned-heuristic", d),
                          conditions=load_conditions(d, "paper"), spec=d.default_spec(),
-                         rule=BayesianRule(min_rollouts=10, max_rollouts=20), fixed=True, workers=1,
+                         rule=BayesianRule(min_rollouts=10, max_rollouts=20), fixed=True, workers=1, allow_no_approval=True,
                          ledger=tmp_path / "l.sqlite")
     with pytest.raises(RuntimeFailure, match=r"disk full at row 7: free space and run the same command with --resume"):
         run_campaign(s)

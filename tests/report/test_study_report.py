@@ -122,7 +122,7 @@ def test_report_escapes_user_strings(tmp_path):
     evil = LoadedController(TunedHeuristicController(), "<script>alert(1)</script>", "0" * 64, "<img src=x onerror=1>",
                             "builtin")
     run_campaign(CampaignSettings(domain=d, controller=evil, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
-                                  rule=BayesianRule(min_rollouts=3, max_rollouts=6), ledger=tmp_path / "l.sqlite",
+                                  rule=BayesianRule(min_rollouts=3, max_rollouts=6), ledger=tmp_path / "l.sqlite", allow_no_approval=True,
                                   workers=1))
     text = write_report(tmp_path / "l.sqlite", tmp_path / "r.html").read_text()
     assert "<script>" not in text and "&lt;script&gt;alert(1)&lt;/script&gt;" in text

@@ -30,7 +30,7 @@ def settings(tmp_path, name, **kw):
     return CampaignSettings(domain=d, controller=load_controller("tuned-heuristic", d),
                             conditions=load_conditions(d, "paper"), spec=d.default_spec(),
                             rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3,
-                            ledger=tmp_path / name, **kw)
+                            ledger=tmp_path / name, allow_no_approval=True, **kw)
 
 
 @pytest.mark.slow
@@ -73,7 +73,7 @@ def test_a_lost_ray_worker_is_rerun(tmp_path, local_ray):
     dying = LoadedController(DiesOnceInRayWorker(str(flag), os.getpid()), "tuned-heuristic", "1" * 64, "x", "builtin")
     calm = LoadedController(DiesOnceInRayWorker("", os.getpid()), "tuned-heuristic", "1" * 64, "x", "builtin")
     base = dict(domain=d, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
-                rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True)
+                rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True, allow_no_approval=True)
     run_campaign(CampaignSettings(controller=dying, backend=local_ray, ledger=tmp_path / "ray.sqlite", **base))
     assert not flag.exists(), "the fault was never triggered"
     run_campaign(CampaignSettings(controller=calm, workers=1, ledger=tmp_path / "local.sqlite", **base))
@@ -158,7 +158,7 @@ def test_stall_timeout_applies_on_ray(tmp_path, local_ray):
     d = get_domain()
     stuck = LoadedController(HangsInRayWorker(os.getpid()), "stuck", "2" * 64, "x", "builtin")
     s = CampaignSettings(domain=d, controller=stuck, conditions=load_conditions(d, "paper"), spec=d.default_spec(),
-                         rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True,
+                         rule=BayesianRule(min_rollouts=10, max_rollouts=24), master_seed=3, fixed=True, allow_no_approval=True,
                          backend=RayBackend(chunk_size=4, stall_timeout=3), ledger=tmp_path / "stuck.sqlite")
     t0 = time.monotonic()
     with pytest.raises(RuntimeFailure, match="no chunk finished for 3 s"):

@@ -89,13 +89,15 @@ def resolve_inputs(source: Any, *, domain: str | Domain | None = None,
     """Resolve a campaign's inputs; ``notes`` receives the one-line remarks a user should see
     (the discrete twin chosen, an older environment version mapped to the current one)."""
     base, domain_ref = resolve_domain(domain, source, notes=notes)
+    # Conditions and spec first: a bad file is refused before any controller code is probed.
+    dist, safety = resolve_conditions(base, conditions), resolve_spec(base, spec)
     chosen, loaded = _controller_and_domain(source, base, twin_allowed=domain is None, trust=trust_model_code,
                                             vecnormalize=vecnormalize, call_timeout=call_timeout,
                                             memory_limit=memory_limit, notes=notes)
-    if chosen is not base:
+    if chosen is not base:  # the discrete twin: the same conditions and spec, resolved on it
         domain_ref = chosen.name
-    return CampaignInputs(domain=chosen, domain_ref=domain_ref, conditions=resolve_conditions(chosen, conditions),
-                          spec=resolve_spec(chosen, spec), controller=loaded)
+        dist, safety = resolve_conditions(chosen, conditions), resolve_spec(chosen, spec)
+    return CampaignInputs(domain=chosen, domain_ref=domain_ref, conditions=dist, spec=safety, controller=loaded)
 
 
 def _controller_and_domain(source: Any, base: Domain, *, twin_allowed: bool, trust: bool, vecnormalize: Any,
