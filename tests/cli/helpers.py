@@ -1,19 +1,76 @@
-"""Run the real console script, as a user would."""
+"""Run the command line as a user would: in this process (``main(argv)``, the default: a CLI
+test pays no interpreter start-up), or as the real console script (``run_process``) where the
+test is about the process itself — exit codes set by signals, a child's output on the gate's
+file descriptors, a hang, a pipe."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 CLEARANCE = str(Path(sys.executable).with_name("clearance"))
+#: What every run sees, in process or not: no display, a fixed terminal width.
+BASE_ENV = {"SDL_VIDEODRIVER": "dummy", "COLUMNS": "120"}
 
 
-def run_cli(*args: str, timeout: float = 300, cwd: str | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
-    full_env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "COLUMNS": "120", **(env or {})}
+def run_process(*args: str, timeout: float = 300, cwd: str | None = None, env: dict | None = None
+                ) -> subprocess.CompletedProcess:
+    """The real console script in its own process."""
+    full_env = {**os.environ, **BASE_ENV, **(env or {})}
     return subprocess.run([CLEARANCE, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=full_env)
+
+
+def run_cli(*args: str, timeout: float = 300, cwd: str | None = None, env: dict | None = None,
+            process: bool = False) -> subprocess.CompletedProcess:
+    """``clearance ARGS`` through ``clearance.cli.main`` in this process (``process=True``: its own
+    process), with what a user sees: the exit code, stdout and stderr."""
+    if process:
+        return run_process(*args, timeout=timeout, cwd=cwd, env=env)
+    from clearance.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    with _environment({**BASE_ENV, **(env or {})}), _directory(cwd), contextlib.redirect_stdout(out), \
+            contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        finally:
+            for sig, handler in handlers.items():  # main() installs its own; the test process keeps pytest's
+                signal.signal(sig, handler)
+    return subprocess.CompletedProcess([CLEARANCE, *args], code, out.getvalue(), err.getvalue())
+
+
+@contextlib.contextmanager
+def _environment(values: dict):
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update({k: str(v) for k, v in values.items()})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _directory(cwd):
+    if cwd is None:
+        yield
+        return
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        yield
+    finally:
+        os.chdir(here)
 
 
 def run_json(*args: str, **kw) -> tuple[int, dict]:
@@ -41,3 +98,8 @@ def assert_matches_output_schema(payload: dict) -> None:
     schema = json.loads(resources.files("clearance").joinpath("schemas/output-v1.json").read_text())
     errors = [e.message for e in jsonschema.Draft202012Validator(schema).iter_errors(payload)]
     assert not errors, (payload.get("command"), errors[:3])
+
+
+def run_process_json(*args: str, **kw) -> tuple[int, dict]:
+    """``run_json`` in the console script's own process."""
+    return run_json(*args, process=True, **kw)

@@ -94,7 +94,7 @@ def test_bad_validate_inputs(tmp_path):
          "expected an existing ledger to resume"),
         (["--controller", "tuned-heuristic", "--resume"], "expected --ledger PATH with --resume"),
         (["--controller", "tuned-heuristic", "--seed", "-1"], "master seed"),
-        (["--controller", "tuned-heuristic", "--workers", "0"], "workers ≥ 1"),
+        (["--controller", "tuned-heuristic", "--workers", "0"], "--workers: expected an integer in 1 … 1024"),
         (["--controller", "tuned-heuristic", "--on-error", "ignore"], "expected one of"),
         (["--controller", "tuned-heuristic", "--domain", "mars"], "expected a domain among"),
     ]

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.cli.helpers import assert_one_line_error, run_process
 from tests.domains.test_cart_pole_and_plugins import _plugin_path
 
 VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--allow-no-approval", "--min-rollouts", "5", "--quiet"]
@@ -14,7 +14,7 @@ VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--all
 
 @pytest.mark.parametrize("factory", ["exits_in_factory", "exits_in_presets", "exits_in_resolve"])
 def test_a_domain_exiting_0_ends_its_child_not_the_gate(factory):
-    proc = run_cli(*VALIDATE, "--domain", f"tests.domains.bad_domains:{factory}", timeout=120)
+    proc = run_process(*VALIDATE, "--domain", f"tests.domains.bad_domains:{factory}", timeout=120)
     assert_one_line_error(proc, 2, "without an answer")
 
 
@@ -22,14 +22,14 @@ def test_an_entry_point_factory_exiting_0_is_not_the_gates_exit(tmp_path):
     env = _plugin_path(tmp_path)
     (next(tmp_path.glob("*.dist-info")) / "entry_points.txt").write_text(
         "[clearance.domains]\nexiting = tests.domains.bad_domains:exits_in_factory\n")
-    assert_one_line_error(run_cli(*VALIDATE, "--domain", "exiting", env=env, timeout=120), 2, "exiting")
-    listed = run_cli("domains", "--json", env=env, timeout=120)
+    assert_one_line_error(run_process(*VALIDATE, "--domain", "exiting", env=env, timeout=120), 2, "exiting")
+    listed = run_process("domains", "--json", env=env, timeout=120)
     assert_one_line_error(listed, 2, "without an answer")
 
 
 def test_domains_check_has_a_time_limit():
     t0 = time.monotonic()
-    proc = run_cli("domains", "--domain", "tests.domains.bad_domains:hangs_in_step", "--check", "--timeout", "3",
+    proc = run_process("domains", "--domain", "tests.domains.bad_domains:hangs_in_step", "--check", "--timeout", "3",
                    timeout=120)
     assert_one_line_error(proc, 2, "within 3 s")
     assert time.monotonic() - t0 < 30
@@ -37,10 +37,10 @@ def test_domains_check_has_a_time_limit():
 
 def test_a_plug_in_domain_still_validates_and_replays(tmp_path):
     ledger = tmp_path / "l.sqlite"
-    proc = run_cli("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
+    proc = run_process("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
                    "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--quiet", "--ledger", str(ledger), timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
-    replay = run_cli("replay", str(ledger), "--index", "1", "--domain", "examples.pendulum_domain:make_domain",
+    replay = run_process("replay", str(ledger), "--index", "1", "--domain", "examples.pendulum_domain:make_domain",
                      "--out", str(tmp_path / "r.gif"), timeout=120)
     assert replay.returncode == 0, replay.stderr
     assert (tmp_path / "r.gif").stat().st_size > 0
@@ -51,9 +51,9 @@ def test_a_domain_without_built_in_controllers_is_checked_and_validated():
     from tests.domains.bad_domains import no_builtins
 
     check_domain(no_builtins())
-    listed = run_cli("domains", "--domain", "tests.domains.bad_domains:no_builtins", "--check", timeout=120)
+    listed = run_process("domains", "--domain", "tests.domains.bad_domains:no_builtins", "--check", timeout=120)
     assert listed.returncode == 0, listed.stderr
-    proc = run_cli("validate", "--domain", "tests.domains.bad_domains:no_builtins", "--controller",
+    proc = run_process("validate", "--domain", "tests.domains.bad_domains:no_builtins", "--controller",
                    "tests.fakes:ZeroController", "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6", "--quiet", timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.cli.helpers import assert_one_line_error, run_process
 
 FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1"]
 
@@ -24,7 +24,7 @@ FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--
     (["validate", "--controller", "tuned-heuristic", "--campaign", "3", *FAST], "--campaign only with --resume"),
 ])
 def test_hostile_numbers_are_one_line(args, fragment):
-    assert_one_line_error(run_cli(*args, timeout=60), 2, fragment)
+    assert_one_line_error(run_process(*args, timeout=60), 2, fragment)
 
 
 def _nested(depth: int) -> str:
@@ -34,13 +34,13 @@ def _nested(depth: int) -> str:
 def test_deep_nesting_is_one_line(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text("x = " + _nested(5000) + "\n")
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--spec", str(spec), *FAST), 2,
+    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", "--spec", str(spec), *FAST), 2,
                           "nested")
     policy = tmp_path / "policy"
     policy.mkdir()
     (policy / "policy.json").write_text(_nested(100_000))
     (policy / "policy.npz").write_bytes(b"")
-    assert_one_line_error(run_cli("validate", "--controller", str(policy), *FAST), 2, "nested")
+    assert_one_line_error(run_process("validate", "--controller", str(policy), *FAST), 2, "nested")
 
 
 def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path):
@@ -49,13 +49,13 @@ def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path):
         zf.writestr("data", b" " * (80 << 20))  # 80 MiB of spaces: a few hundred KB deflated
         zf.writestr("policy.pth", b"x")
     assert bomb.stat().st_size < 1 << 20
-    assert_one_line_error(run_cli("validate", "--controller", f"sb3:{bomb}", *FAST), 2, "inflates to ≤ 64 MiB")
+    assert_one_line_error(run_process("validate", "--controller", f"sb3:{bomb}", *FAST), 2, "inflates to ≤ 64 MiB")
 
 
 @pytest.fixture
 def ledger(tmp_path):
     path = tmp_path / "l.sqlite"
-    proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(path))
+    proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(path))
     assert proc.returncode in (0, 1, 3), proc.stderr
     return path
 
@@ -66,17 +66,17 @@ def test_outputs_never_overwrite_evidence(ledger, tmp_path):
                  ["report", str(ledger), "--out", str(ledger), "--force"],
                  ["ledger", str(ledger), "--export", str(ledger)],
                  ["replay", str(ledger), "--index", "0", "--out", str(ledger), "--force"]):
-        assert_one_line_error(run_cli(*args), 2, "other than the ledger")
+        assert_one_line_error(run_process(*args), 2, "other than the ledger")
     assert ledger.read_bytes() == before
     other = tmp_path / "other.html"
     other.write_text("keep me")
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(other)), 2, "--force")
+    assert_one_line_error(run_process("report", str(ledger), "--out", str(other)), 2, "--force")
     assert other.read_text() == "keep me"
-    assert run_cli("report", str(ledger), "--out", str(other), "--force").returncode == 0
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
+    assert run_process("report", str(ledger), "--out", str(other), "--force").returncode == 0
+    assert_one_line_error(run_process("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
                           "an existing directory")
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")
-    assert_one_line_error(run_cli("report", str(ledger), "--out", "/proc/clearance-report.html"), 2,
+    assert_one_line_error(run_process("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")
+    assert_one_line_error(run_process("report", str(ledger), "--out", "/proc/clearance-report.html"), 2,
                           "a writable path")
 
 
@@ -89,7 +89,7 @@ def test_a_second_writer_through_a_symlink_is_refused(ledger, tmp_path):
         fcntl.lockf(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         pid = os.fork()
         if pid == 0:  # the child holds nothing: it asks clearance through the link
-            proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(link), "--resume")
+            proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(link), "--resume")
             os._exit(0 if proc.returncode == 2 and "locked by another" in proc.stderr else 1)
         _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
@@ -98,7 +98,7 @@ def test_a_second_writer_through_a_symlink_is_refused(ledger, tmp_path):
 def test_a_fifo_is_not_a_ledger(tmp_path):
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(fifo),
+    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(fifo),
                                   timeout=30), 2, "FIFO")
 
 
@@ -110,15 +110,15 @@ def test_invalid_json_in_a_ledger_is_one_line(ledger, table, column, value):
     with sqlite3.connect(ledger) as conn:
         conn.execute(f"UPDATE {table} SET {column} = ?", (value,))
     for args in (["ledger", str(ledger)], ["report", str(ledger), "--out", str(ledger) + ".html"]):
-        assert_one_line_error(run_cli(*args), 2, "untampered ledger")
+        assert_one_line_error(run_process(*args), 2, "untampered ledger")
 
 
 def test_json_out_is_the_verdict_written_whole(tmp_path):
     out = tmp_path / "verdict.json"
-    proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json", "--json-out", str(out))
+    proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json", "--json-out", str(out))
     assert json.loads(out.read_text()) == json.loads(proc.stdout)
     assert not list(tmp_path.glob(".*.tmp"))
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
+    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
                                   str(tmp_path / "missing" / "v.json")), 2, "an existing directory")
 
 
@@ -134,13 +134,13 @@ def test_no_output_flag_writes_over_a_ledger_or_an_existing_file(ledger, tmp_pat
         for args in (["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target)],
                      ["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target), "--force"],
                      ["design", "--max-budget", "200", "--out", str(target), "--force"]):
-            assert_one_line_error(run_cli(*args), 2, "not a ledger")
+            assert_one_line_error(run_process(*args), 2, "not a ledger")
     assert ledger.read_bytes() == before
     verdict = tmp_path / "verdict.json"
     verdict.write_text("{}")
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
+    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
                           2, "--force")
     assert verdict.read_text() == "{}"
-    assert run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict),
+    assert run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict),
                    "--force").returncode in (0, 1, 3)
     assert json.loads(verdict.read_text())["command"] == "validate"

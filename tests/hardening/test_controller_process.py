@@ -7,14 +7,14 @@ import json
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import run_process
 
 RUN = ["validate", "--conditions", "paper", "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "24", "--fixed", "--json",
        "--quiet", "--workers", "1"]
 
 
 def _run(controller, *extra, mode=""):
-    proc = run_cli(*RUN, "--controller", controller, *extra, env={"CLEARANCE_HOSTILE": mode}, timeout=180)
+    proc = run_process(*RUN, "--controller", controller, *extra, env={"CLEARANCE_HOSTILE": mode}, timeout=180)
     assert proc.returncode in (0, 1, 3), proc.stderr
     return proc
 
@@ -47,7 +47,7 @@ def test_a_controller_cannot_write_results_to_the_worker(honest):
 
 def _errors_of(tmp_path, flag, value, mode):
     ledger = tmp_path / "l.sqlite"
-    proc = run_cli(*RUN, "--controller", "tests.hardening.hostile_controllers:Greedy", flag, value,
+    proc = run_process(*RUN, "--controller", "tests.hardening.hostile_controllers:Greedy", flag, value,
                    "--ledger", str(ledger), env={"CLEARANCE_HOSTILE": mode}, timeout=180)
     assert proc.returncode == 1, proc.stderr  # the errored rollouts count unsafe: reject
     with Ledger(ledger, create=False, readonly=True) as led:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_process, run_process_json
 
 ARGS = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--fixed", "--max-rollouts", "48", "--allow-no-approval",
         "--min-rollouts", "10", "--seed", "9", "--workers", "2", "--quiet", "--json"]
@@ -93,12 +93,12 @@ def test_a_dying_worker_stops_cleanly_and_resumes(tmp_path):
     args = ["validate", "--controller", "tuned-heuristic", "--domain",
             "tests.hardening.crashing_controllers:lander_dying_in_worker", "--fixed",
             "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path)]
-    proc = run_cli(*args, env=env, timeout=120)
+    proc = run_process(*args, env=env, timeout=120)
     assert_one_line_error(proc, 4, "worker", "--resume")
     with Ledger(path, create=False, readonly=True) as led:
         assert led.campaign().status == "failed" and led.campaign().decision is None
     flag.unlink()
-    proc = run_cli(*args, "--resume", env=env, timeout=120)
+    proc = run_process(*args, "--resume", env=env, timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
 
 
@@ -106,18 +106,18 @@ def test_second_writer_is_refused(tmp_path):
     path = tmp_path / "l.sqlite"
     holder = Ledger(path)
     try:
-        proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5",
+        proc = run_process("validate", "--controller", "tuned-heuristic", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5",
                        "--ledger", str(path), "--quiet")
         assert_one_line_error(proc, 2, "expected a ledger no other process is writing")
         # reading while it is held is fine
-        assert run_cli("ledger", str(path)).returncode == 0
+        assert run_process("ledger", str(path)).returncode == 0
     finally:
         holder.close()
 
 
 def test_corrupted_ledger_is_reported_not_extended(tmp_path):
     path = tmp_path / "l.sqlite"
-    run_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
+    run_process_json("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
              "--fixed", "--ledger", str(path), "--quiet")
     with Ledger(path) as led:
         led.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
@@ -126,7 +126,7 @@ def test_corrupted_ledger_is_reported_not_extended(tmp_path):
         data[i] = 0xA5
     path.write_bytes(bytes(data))
     before = path.read_bytes()
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
+    proc = run_process("validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval", "--min-rollouts", "30",
                    "--fixed", "--ledger", str(path), "--resume", "--quiet")
     assert_one_line_error(proc, 2, str(path))
     assert path.read_bytes() == before
@@ -173,10 +173,10 @@ def test_untrusted_sb3_zip_runs_no_code(tmp_path):
     assert marker.exists()
     marker.unlink()
 
-    proc = run_cli("validate", "--controller", f"sb3:{evil}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet")
+    proc = run_process("validate", "--controller", f"sb3:{evil}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet")
     assert proc.returncode in (0, 1, 3), proc.stderr  # loads from weights and readable JSON only
     assert not marker.exists()
-    proc = run_cli("validate", "--controller", f"sb3:{evil_weights}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
+    proc = run_process("validate", "--controller", f"sb3:{evil_weights}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "weights_only=True")
     assert not marker.exists()
 
@@ -193,7 +193,7 @@ def test_exported_format_never_unpickles(tmp_path):
     with zipfile.ZipFile(d / "policy.npz", "w") as z:
         z.write(d / "tmp.npy", "w0.npy")
         z.write(d / "tmp.npy", "b0.npy")
-    proc = run_cli("validate", "--controller", str(d), "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
+    proc = run_process("validate", "--controller", str(d), "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "without pickled objects")
     assert not (tmp_path / "pwned").exists()
 
@@ -234,7 +234,7 @@ def _state(pid: int) -> str:
 def test_a_hung_worker_stops_the_campaign_instead_of_hanging_it(tmp_path):
     path = tmp_path / "h.sqlite"
     t0 = time.time()
-    proc = run_cli("validate", "--controller", "tests.hardening.crashing_controllers:HangsInWorker", "--fixed",
+    proc = run_process("validate", "--controller", "tests.hardening.crashing_controllers:HangsInWorker", "--fixed",
                    "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--workers", "2", "--quiet", "--ledger", str(path),
                    "--stall-timeout", "3", env={"CLEARANCE_TEST_PARENT": "-1"}, timeout=120)
     assert_one_line_error(proc, 4, "no rollout finished for", "--resume")

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_cli
+from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_process
 
 HOSTILE = "tests.hardening.hostile_controllers:Hostile"
 BASE = ["validate", "--controller", HOSTILE, "--conditions", "paper", "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "10",
@@ -32,7 +32,7 @@ def test_a_controller_cannot_end_the_gate_with_exit_0(tmp_path, mode, workers):
     """The controller's exit ends only its own process: its rollouts are recorded as errors
     (unsafe), the campaign goes on and rejects."""
     ledger = tmp_path / "l.sqlite"
-    proc = run_cli(*BASE, "--workers", workers, "--ledger", str(ledger), env={"CLEARANCE_HOSTILE": mode}, timeout=120)
+    proc = run_process(*BASE, "--workers", workers, "--ledger", str(ledger), env={"CLEARANCE_HOSTILE": mode}, timeout=120)
     assert proc.returncode == 1, proc.stderr
     with Ledger(ledger, create=False, readonly=True) as led:
         rows = list(led.rollouts(led.campaign().id))
@@ -41,12 +41,12 @@ def test_a_controller_cannot_end_the_gate_with_exit_0(tmp_path, mode, workers):
 
 
 def test_exit_at_import_is_a_load_error_not_a_pass(tmp_path):
-    proc = run_cli(*BASE, "--workers", "1", env={"CLEARANCE_HOSTILE": "exit-at-import"}, timeout=120)
+    proc = run_process(*BASE, "--workers", "1", env={"CLEARANCE_HOSTILE": "exit-at-import"}, timeout=120)
     assert_one_line_error(proc, 2, "SystemExit")
 
 
 def test_controller_output_never_reaches_stdout(tmp_path):
-    proc = run_cli(*BASE, "--workers", "1", "--json", env={"CLEARANCE_HOSTILE": "print"}, timeout=120)
+    proc = run_process(*BASE, "--workers", "1", "--json", env={"CLEARANCE_HOSTILE": "print"}, timeout=120)
     assert proc.returncode in (0, 1, 3), proc.stderr
     payload = json.loads(proc.stdout)  # one parseable object, nothing before or after it
     assert payload["trials"] >= 10
@@ -57,7 +57,7 @@ def test_controller_output_never_reaches_stdout(tmp_path):
 def test_a_stuck_single_worker_ends_within_the_stall_timeout(tmp_path, mode):
     ledger = tmp_path / "l.sqlite"
     t0 = time.monotonic()
-    proc = run_cli(*BASE, "--workers", "1", "--stall-timeout", "3", "--ledger", str(ledger),
+    proc = run_process(*BASE, "--workers", "1", "--stall-timeout", "3", "--ledger", str(ledger),
                    env={"CLEARANCE_HOSTILE": mode}, timeout=60)
     assert time.monotonic() - t0 < 3 + 15
     assert_one_line_error(proc, 4, "no rollout finished")
@@ -92,7 +92,7 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
     # No worker outlives the interrupted run.
     ps = subprocess.run(["pgrep", "-f", str(ledger)], capture_output=True, text=True)
     assert ps.stdout.strip() == ""
-    done = run_cli(*args, "--resume", timeout=300)
+    done = run_process(*args, "--resume", timeout=300)
     assert done.returncode in (0, 1, 3), done.stderr
     assert status_of(ledger)[1] == 400
 
@@ -110,7 +110,7 @@ def test_markup_in_names_is_printed_as_text(tmp_path):
     meta = json.loads((dst / "policy.json").read_text())
     meta["name"] = "ppo[/] [link=https://example.invalid]x[/link]"
     (dst / "policy.json").write_text(json.dumps(meta))
-    proc = run_cli("validate", "--controller", str(dst), "--max-rollouts", "30", "--allow-no-approval", "--workers", "1", timeout=120)
+    proc = run_process("validate", "--controller", str(dst), "--max-rollouts", "30", "--allow-no-approval", "--workers", "1", timeout=120)
     assert proc.returncode == 1, proc.stderr
     assert "ppo[/] [link=https://example.invalid]x[/link]" in proc.stdout.replace("\n", "")
 

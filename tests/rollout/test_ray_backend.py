@@ -5,7 +5,7 @@ from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
 from clearance.campaign import CampaignSettings, run_campaign
-from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.cli.helpers import assert_one_line_error, run_process
 
 ray = pytest.importorskip("ray")
 
@@ -49,14 +49,14 @@ def test_ray_sequential_stops_and_decides_like_local(tmp_path, local_ray):
 
 
 def test_unreachable_address_is_one_line(tmp_path):
-    proc = run_cli("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--address", "127.0.0.1:1",
+    proc = run_process("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--address", "127.0.0.1:1",
                    "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet", timeout=180,
                    env={"RAY_gcs_rpc_server_connect_timeout_s": "3"})
     assert_one_line_error(proc, 2, "expected a reachable Ray cluster at 127.0.0.1:1")
 
 
 def test_address_without_ray_backend():
-    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--address", "auto"), 2,
+    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", "--address", "auto"), 2,
                           "expected --address only with --backend ray")
 
 
@@ -136,11 +136,11 @@ def test_stale_cluster_file_starts_a_private_ray_and_auto_is_refused_at_once(sta
     base = ("validate", "--controller", "tuned-heuristic", "--backend", "ray", "--fixed", "--max-rollouts", "8", "--allow-no-approval",
             "--min-rollouts", "8", "--workers", "1", "--quiet")
     t0 = time.monotonic()
-    proc = run_cli(*base, "--address", "auto", timeout=60, env=env)
+    proc = run_process(*base, "--address", "auto", timeout=60, env=env)
     assert_one_line_error(proc, 2, f"a reachable Ray cluster at {stale}", "--address auto", "ray_current_cluster")
     assert time.monotonic() - t0 < 30
     environ = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    proc = run_cli(*base, timeout=240, env={**environ, **env})
+    proc = run_process(*base, timeout=240, env={**environ, **env})
     assert proc.returncode in (0, 1, 3), proc.stderr
     assert "Traceback" not in proc.stderr
 
