@@ -296,3 +296,21 @@ def test_continuous_rows_are_sb3s_own_predict_loop(tmp_path, env_id, algo):
         assert (t_row.reward, t_row.length) == (total, steps)
         assert n_row.seed == t_row.seed and n_row.length == steps
         assert n_row.reward == pytest.approx(total, rel=1e-4, abs=1e-4)
+
+
+@pytest.mark.parametrize(("env_id", "fragment"), [("LyingTerminated-v0", "terminated as a bool"),
+                                                   ("LyingObservation-v0", "a numeric observation"),
+                                                   ("LyingReward-v0", "a number as the reward")])
+def test_an_env_that_breaks_the_step_protocol_is_the_domains_error(env_id, fragment, tmp_path, capsys):
+    # They were the controller's unsafe rollouts (REJECT), and a reward of '1.0' was coerced and approved.
+    from clearance.cli import main
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[[constraint]]\nname = "long"\nquantity = "length"\nmin = 1\n')
+    argv = ["validate", "--domain", f"gym:tests.domains.lying_envs:{env_id}", "--controller", "random", "--spec",
+            str(spec), "--workers", "1", "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and fragment in err and env_id in err, err
+    honest = [a.replace(env_id, "LyingNone-v0") for a in argv]
+    assert main(honest) == 0  # the same env without the lie: 58 safe rollouts approve

@@ -210,6 +210,8 @@ class _Batch:
             try:
                 obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
                 obs = np.asarray(obs, dtype=np.float32)
+            except DomainError:  # the domain broke its protocol: its error, not this rollout's
+                raise
             except Exception as exc:  # the rollout is recorded, never dropped
                 self.out.append(_error_result(task, slot, describe_exception(exc)))
                 continue
@@ -277,6 +279,8 @@ class _Batch:
             if failure is None:
                 try:
                     slot.obs, done = slot.sim.step(actions[j])
+                except DomainError:
+                    raise
                 except Exception as exc:
                     failure = describe_exception(exc)
             if failure is not None:

@@ -50,7 +50,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
-from clearance.errors import ConfigError, expected
+from clearance.errors import DomainError, ConfigError, expected
 from clearance.safety import SafetySpec
 
 PREFIX = "gym:"
@@ -187,6 +187,7 @@ class GymSimulator:
         self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
         self._rng = noise_rng
         obs, info = self.env.reset(seed=int(env_seed))
+        _check_observation(self.domain.env_id, obs, "reset()")
         behaviour = {k[9:]: float(v) for k, v in conditions.items() if k.startswith("vehicles.")}
         for vehicle in _other_vehicles(self.env) if behaviour else ():
             for name, value in behaviour.items():  # an instance attribute: the class keeps its own
@@ -222,6 +223,7 @@ class GymSimulator:
             self._pending.append(applied)
             applied = self._pending.pop(0)
         obs, reward, terminated, truncated, info = self.env.step(applied)
+        _check_step(self.domain.env_id, obs, reward, terminated, truncated)
         self.steps += 1
         self.reward += float(reward)
         self._seen.append(obs)
@@ -250,6 +252,41 @@ class GymSimulator:
     def close(self) -> None:
         for env, _, _ in self._envs.values():
             env.close()
+
+
+def _check_observation(env_id: str, obs: Any, where: str) -> None:
+    """Numbers, as Gymnasium's Box promises: an observation of strings is the environment's
+    error, never a rollout the controller failed (nor one float() quietly reads)."""
+    if isinstance(obs, np.ndarray) and obs.dtype.kind in "biuf":
+        return
+    try:
+        kind = np.asarray(obs).dtype.kind
+    except (TypeError, ValueError):
+        kind = "O"
+    if kind not in "biuf":
+        raise DomainError(expected(f"a numeric observation from {env_id}'s {where}", f"{type(obs).__name__} "
+                                   f"{repr(obs)[:60]}"))
+
+
+_FLAG_TYPES = frozenset({bool, np.bool_})
+_REWARD_TYPES = frozenset({int, float, np.float64, np.float32, np.float16, np.int64, np.int32})
+
+
+def _check_step(env_id: str, obs: Any, reward: Any, terminated: Any, truncated: Any) -> None:
+    """What Gymnasium's step() promises (its env checker's own tests): terminated and truncated
+    are booleans, the reward a real number (not a string float() would coerce). A step that
+    breaks it is the domain's error (exit 2, named), never the controller's unsafe rollout."""
+    if type(terminated) in _FLAG_TYPES and type(truncated) in _FLAG_TYPES and type(reward) in _REWARD_TYPES \
+            and type(obs) is np.ndarray and obs.dtype.kind in "biuf":
+        return  # every step of an honest env: five lookups, no call
+    for name, flag in (("terminated", terminated), ("truncated", truncated)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise DomainError(expected(f"{name} as a bool from {env_id}'s step()",
+                                       f"{type(flag).__name__} {repr(flag)[:60]}"))
+    if isinstance(reward, (bool, np.bool_)) or not isinstance(reward, (int, float, np.integer, np.floating)):
+        raise DomainError(expected(f"a number as the reward of {env_id}'s step()",
+                                   f"{type(reward).__name__} {repr(reward)[:60]}"))
+    _check_observation(env_id, obs, "step()")
 
 
 def _info_statistics(infos: Sequence[Any], key: str) -> tuple[float, float | None, float | None]:
