@@ -4,3 +4,10 @@ import os
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# The ledger key of the suite's own: never the developer's ~/.config/clearance/key, and one key
+# for every process the suite starts (their ledgers are keyed with it). Made before any test runs.
+if "CLEARANCE_KEY_FILE" not in os.environ:
+    import tempfile
+
+    os.environ["CLEARANCE_KEY_FILE"] = os.path.join(tempfile.mkdtemp(prefix="clearance-test-key-"), "key")

@@ -79,6 +79,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
         ledger.add_audit(campaign.id, indices, mismatches)
         if not mismatches and len(indices) == len(recorded):  # every row re-simulated: verified
+            ledger.adopt(campaign.id)  # and vouched for: an unkeyed campaign is keyed now
             ledger.mark_verified(campaign.id)
     return AuditResult(campaign.id, indices, mismatches)
 

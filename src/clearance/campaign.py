@@ -67,6 +67,9 @@ class CampaignSettings:
     #: Run even when no outcome can approve under the rule and N_max (a measurement, not a gate):
     #: without it such a campaign is refused before its first rollout.
     allow_no_approval: bool = False
+    #: Resume a campaign this user's key cannot authenticate (unkeyed, or keyed with another key):
+    #: the study builds on its committed ledgers; the gate never does.
+    accept_unkeyed: bool = False
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -223,7 +226,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
             on_error=s.on_error, versions=software_versions())
         return cid, {}
     _check_resumable_identity(s.controller)
-    campaign = ledger.find_resumable(identity_of(s), s.campaign_id)
+    campaign = ledger.find_resumable(identity_of(s), s.campaign_id, accept_unkeyed=s.accept_unkeyed)
     match_forward(s.controller, campaign.controller)  # a campaign's evidence stays in one arithmetic
     if campaign.on_error != s.on_error:
         raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",

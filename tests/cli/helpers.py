@@ -30,7 +30,7 @@ def run_cli(*args: str, timeout: float = 300, cwd: str | None = None, env: dict 
             process: bool = False) -> subprocess.CompletedProcess:
     """``clearance ARGS`` through ``clearance.cli.main`` in this process (``process=True``: its own
     process), with what a user sees: the exit code, stdout and stderr."""
-    if process:
+    if process or "PYTHONPATH" in (env or {}):  # PYTHONPATH is read when an interpreter starts
         return run_process(*args, timeout=timeout, cwd=cwd, env=env)
     from clearance.cli import main
 

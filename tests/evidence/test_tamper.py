@@ -75,9 +75,18 @@ def test_campaign_edits_are_refused(rejected, column, value):
     assert_one_line_error(run_cli("ledger", str(ledger)), 2, "untampered ledger")
 
 
-def forge_consistently(ledger):
+def retag(conn, key):
+    """What only the holder of the ledger key can do: tag the (recomputed) chain with it."""
+    crow = conn.execute("SELECT * FROM campaigns").fetchone()
+    conn.execute("UPDATE campaigns SET tag = ?", (key.tag("campaign", crow["digest"], crow["seal"]),))
+    for row in conn.execute("SELECT idx, digest FROM rollouts").fetchall():
+        conn.execute("UPDATE rollouts SET tag = ? WHERE idx = ?", (key.tag("row", row["digest"]), row["idx"]))
+
+
+def forge_consistently(ledger, key=None):
     """What a forger who read our code does: flip every failure to a pass and recompute the
-    whole chain and seal. Only re-simulation can tell."""
+    whole chain and seal (``key``: an insider who holds the ledger key, and tags it too).
+    Without the key the tags tell; with it, only re-simulation can."""
     conn = sqlite3.connect(ledger)
     conn.row_factory = sqlite3.Row
     with conn:
@@ -93,13 +102,25 @@ def forge_consistently(ledger):
         n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
         seal = seal_digest(crow["digest"], head, crow["status"], "approve", crow["stopping_time"], crow["summary_json"])
         conn.execute("UPDATE campaigns SET decision = 'approve', seal = ?", (f"{n}:{seal}",))
+        if key is not None:
+            retag(conn, key)
     conn.close()
 
 
-def test_a_forged_consistent_ledger_passes_the_chain_but_not_the_audit(rejected):
+def test_a_forged_consistent_ledger_without_the_key_is_refused_on_every_read(rejected):
     ledger, _ = rejected
-    forge_consistently(ledger)
-    assert run_cli("ledger", str(ledger)).returncode == 0  # self-consistent: the chain cannot tell
+    forge_consistently(ledger)  # the unkeyed chain recomputed: it used to pass every read
+    assert_one_line_error(run_cli("ledger", str(ledger)), 2, "key's tag")
+    assert_one_line_error(run_cli(*ARGS, "--ledger", str(ledger), "--resume"), 2, "key's tag")
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(ledger.parent / "r.html")), 2, "key's tag")
+
+
+def test_a_forged_consistent_ledger_passes_the_chain_but_not_the_audit(rejected):
+    from clearance.evidence.keys import load_key
+
+    ledger, _ = rejected
+    forge_consistently(ledger, key=load_key())  # an insider with the key: chain and tags consistent
+    assert run_cli("ledger", str(ledger)).returncode == 0  # self-consistent: only re-simulation can tell
     code, out = run_json("audit", str(ledger), "--all")
     assert code == 4 and not out["clean"]
     assert any("safe: recorded True, re-simulated False" in m for m in out["mismatches"])
@@ -118,7 +139,7 @@ def test_a_schema_1_ledger_is_verified_then_chained(rejected):
     code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: migrates, then audits
     assert code == 0 and out["clean"]
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "5"
         assert conn.execute("SELECT COUNT(*) FROM rollouts WHERE digest IS NULL").fetchone()[0] == 0
     edit(ledger, "UPDATE rollouts SET reward = reward + 1 WHERE idx = 3")
     assert_one_line_error(run_cli("ledger", str(ledger)), 2, "row 3")
@@ -142,7 +163,7 @@ def test_a_schema_2_ledger_reads_as_it_is_and_a_writer_renames_its_record_column
     code, out = run_json("audit", str(ledger), "--sample", "5")  # a writer: verifies, migrates, audits
     assert code == 0 and out["clean"]
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "5"
         assert conn.execute("SELECT idx, digest FROM rollouts ORDER BY idx").fetchall() == digests
         names = [r[1] for r in conn.execute("PRAGMA table_info(rollouts)")]
     assert "record_json" in names and "touchdown_json" not in names
@@ -255,7 +276,7 @@ def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
     code, listing = run_json("ledger", str(ledger))  # the writer above migrated it: still unverified
     assert listing["campaigns"][0]["status"] == "unverified"
     with sqlite3.connect(ledger) as conn:
-        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "4"
+        assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "5"
     compare = run_cli("compare", str(ledger))
     assert compare.returncode == 0 and "(unverified)" in compare.stdout
     report = Path(str(ledger) + ".html")
@@ -311,13 +332,16 @@ def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, t
         n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
         seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
         conn.execute("UPDATE campaigns SET digest = ?, seal = ?", (base, f"{n}:{seal}"))
-    env = {"PYTHONPATH": str(tmp_path)}
-    assert run_cli("ledger", str(ledger), env=env).returncode == 0
+        from clearance.evidence.keys import load_key
+
+        retag(conn, load_key())  # the key's holder: what remains is audit's refusal to import
+    env = {"PYTHONPATH": str(tmp_path)}  # a process of its own: PYTHONPATH is read at start-up
+    assert run_cli("ledger", str(ledger), env=env, process=True).returncode == 0
     for cmd in (["audit", str(ledger)], ["replay", str(ledger), "--index", "0"]):
-        assert_one_line_error(run_cli(*cmd, env=env), 2, "--domain evil_domain:make_domain on the command line",
-                              "--trust-ledger-code")
+        assert_one_line_error(run_cli(*cmd, env=env, process=True), 2,
+                              "--domain evil_domain:make_domain on the command line", "--trust-ledger-code")
     assert not marker.exists()
-    proc = run_cli("audit", str(ledger), "--domain", "evil_domain:make_domain", env=env)
+    proc = run_cli("audit", str(ledger), "--domain", "evil_domain:make_domain", env=env, process=True)
     assert proc.returncode != 0 and marker.exists()  # named by the user: imported (and its exit is not a pass)
 
 
@@ -366,7 +390,7 @@ def test_audit_records_are_chained(rejected):
     # An inserted audit claiming every row clean, with a made-up digest
     with sqlite3.connect(ledger) as conn:
         conn.execute("INSERT INTO audits SELECT campaign_id, at, '[0,1,2,3,4,5,6,7,8,9]', '[]', head, "
-                     "'0000' FROM audits WHERE rowid = ?", (r2,))
+                     "'0000', tag FROM audits WHERE rowid = ?", (r2,))
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
     edit(ledger, "DELETE FROM audits WHERE rowid > ?", r2)
     assert _last_audit(ledger)["chained"]

@@ -39,18 +39,20 @@ def cmd_ledger(args: argparse.Namespace) -> int:
             return 0
         rows: list[dict[str, Any]] = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
                  "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
-                 "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at}
+                 "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at,
+                 "keyed": c.keyed}
                 for c in campaigns]
 
     def table() -> None:
         from rich.table import Table
 
         t = Table(title=str(path))
-        for col in ("id", "controller", "conditions", "mode", "seed", "status", "decision", "N_π", "rollouts"):
+        for col in ("id", "controller", "conditions", "mode", "seed", "status", "decision", "N_π", "rollouts", "key"):
             t.add_column(col)
         for r in rows:
-            t.add_row(str(r["id"]), r["controller"], str(r["conditions"]), r["mode"], str(r["seed"]), r["status"],
-                      str(r["decision"] or "—"), str(r["stopping_time"] or "—"), str(r["rollouts"]))
+            t.add_row(str(r["id"]), escape(r["controller"]), escape(str(r["conditions"])), r["mode"], str(r["seed"]),
+                      r["status"], str(r["decision"] or "—"), str(r["stopping_time"] or "—"), str(r["rollouts"]),
+                      r["keyed"])
         console().print(t)
 
     emit(args, {"ledger": str(path), "campaigns": rows}, table)

@@ -30,8 +30,10 @@ def add_audit(ledger: Ledger, campaign_id: int, checked: list[int], mismatches: 
     head = _rows_head(ledger, campaign_id)
     at, checked_json, mismatches_json = _now(), canonical_json(checked), canonical_json(mismatches)
     digest = audit_digest(previous, head, at, checked_json, mismatches_json)
-    ledger.conn.execute("INSERT INTO audits (campaign_id, at, checked_json, mismatches_json, head, digest) "
-                        "VALUES (?, ?, ?, ?, ?, ?)", (campaign_id, at, checked_json, mismatches_json, head, digest))
+    tag = ledger.key().tag("audit", digest) if ledger.keyed(campaign_id) else None
+    ledger.conn.execute("INSERT INTO audits (campaign_id, at, checked_json, mismatches_json, head, digest, tag) "
+                        "VALUES (?, ?, ?, ?, ?, ?, ?)", (campaign_id, at, checked_json, mismatches_json, head, digest,
+                                                         tag))
 
 
 def _rows_head(ledger: Ledger, campaign_id: int) -> str:
@@ -55,6 +57,7 @@ def _audit_chain(ledger: Ledger, campaign_id: int) -> tuple[str, list[sqlite3.Ro
     if (ledger.schema_version or 1) < 4:  # read, not migrated: nothing is chained yet
         return "", rows
     previous = str(_campaign_row(ledger, campaign_id)["digest"])
+    keyed = ledger.keyed(campaign_id)
     chained = False
     for row in rows:
         digest = row["digest"] if "digest" in row.keys() else None
@@ -64,6 +67,9 @@ def _audit_chain(ledger: Ledger, campaign_id: int) -> tuple[str, list[sqlite3.Ro
         if digest != want:
             raise LedgerError(expected(f"an untampered audit record ({ledger.path}, campaign {campaign_id})",
                                        f"the audit of {row['at']} changed, inserted or removed"))
+        if keyed and not ledger.key().verifies(row["tag"], "audit", digest):
+            raise LedgerError(expected(f"an audit record carrying its key's tag ({ledger.path}, campaign "
+                                       f"{campaign_id})", f"the audit of {row['at']} without it (forged?)"))
         previous, chained = digest, True
     return previous, rows
 

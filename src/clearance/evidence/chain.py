@@ -83,6 +83,10 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
     sealed_at, _, seal = ((crow["seal"] or "") if chained else "").partition(":")
     heads = {0: head}  # the chain's head after k rows, for the seal
     order = "seq" if chained else "idx"
+    key = ledger.key() if ledger.keyed(c.id) else None
+    if key is not None and not key.verifies(crow["tag"], "campaign", crow["digest"], crow["seal"] or ""):
+        raise _bad(ledger, c.id, "a keyed campaign whose seal does not carry its key's tag (forged, or its chain "
+                                 "recomputed without the key)")
     for k, row in enumerate(conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
         where = f"row {row['idx']}"
         try:
@@ -102,6 +106,9 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
                 raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
             head = row["digest"]
             heads[k + 1] = head
+            if key is not None and not key.verifies(row["tag"], "row", head):
+                raise _bad(ledger, c.id, f"{where} (written {k + 1}th) without its key's tag (forged, or the chain "
+                                         "recomputed without the key)")
     if chained:
         # Rows may follow the seal (status "running" is sealed at creation); the seal binds the
         # status and decision to the chain as it was when they were recorded.

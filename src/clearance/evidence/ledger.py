@@ -22,6 +22,7 @@ from typing import IO, TYPE_CHECKING, Any
 from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
+from clearance.evidence.keys import KEY_ENV, Key, load_key
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
 
@@ -52,7 +53,9 @@ CREATE TABLE IF NOT EXISTS campaigns (
     stopping_time INTEGER,
     summary_json TEXT,
     digest TEXT,
-    seal TEXT
+    seal TEXT,
+    key_id TEXT,
+    tag TEXT
 );
 CREATE TABLE IF NOT EXISTS audits (
     campaign_id INTEGER NOT NULL REFERENCES campaigns(id),
@@ -60,7 +63,8 @@ CREATE TABLE IF NOT EXISTS audits (
     checked_json TEXT NOT NULL,
     mismatches_json TEXT NOT NULL,
     head TEXT,
-    digest TEXT
+    digest TEXT,
+    tag TEXT
 );
 CREATE TABLE IF NOT EXISTS rollouts (
     campaign_id INTEGER NOT NULL REFERENCES campaigns(id),
@@ -78,6 +82,7 @@ CREATE TABLE IF NOT EXISTS rollouts (
     extra_json TEXT,
     seq INTEGER,
     digest TEXT,
+    tag TEXT,
     PRIMARY KEY (campaign_id, idx)
 ) WITHOUT ROWID;
 """
@@ -145,6 +150,10 @@ class Campaign:
     summary: dict[str, Any] | None
     created_at: str
     updated_at: str
+    #: How its chain is keyed (``evidence/keys.py``): ``verified`` (this user's key: every row,
+    #: the seal and the audits carry tags that verify), ``another key`` (keyed, not checkable
+    #: here) or ``unkeyed`` (written before keys: only the SHA-256 chain and audit vouch for it).
+    keyed: str = "unkeyed"
 
     @property
     def controller_name(self) -> str:
@@ -183,6 +192,9 @@ class Ledger:
         #: Per campaign: (next seq, digest of the last row), and the campaigns verified this open.
         self._heads: dict[int, tuple[int, str]] = {}
         self._verified: set[int] = set()
+        #: This user's key, once a write or a keyed read needs it; per campaign, whether it is keyed with it.
+        self._key: Key | None = None
+        self._keyed: dict[int, bool] = {}
         if str(path) == ":memory:":
             # Evidence kept for this process only (validate without --ledger).
             self.path = Path(":memory:")
@@ -387,9 +399,35 @@ class Ledger:
         cid = int(cur.lastrowid or 0)  # an INSERT always sets it
         row = self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (cid,)).fetchone()
         digest = campaign_digest(row)
-        self.conn.execute("UPDATE campaigns SET digest = ?, seal = ? WHERE id = ?",
-                          (digest, f"0:{seal_digest(digest, digest, 'running', None, None, None)}", cid))
+        seal = f"0:{seal_digest(digest, digest, 'running', None, None, None)}"
+        key = self.key()
+        self.conn.execute("UPDATE campaigns SET digest = ?, seal = ?, key_id = ?, tag = ? WHERE id = ?",
+                          (digest, seal, key.id, key.tag("campaign", digest, seal), cid))
+        self._keyed[cid] = True
+        self._verified.add(cid)
         return cid
+
+    def key(self) -> Key:
+        """This user's ledger key (``evidence/keys.py``), loaded on the first write that needs it."""
+        if self._key is None:
+            self._key = load_key()
+        return self._key
+
+    def keyed(self, campaign_id: int) -> bool:
+        """Whether the campaign's rows and seal are tagged with this user's key (checked on read)."""
+        if campaign_id not in self._keyed:
+            if (self.schema_version or 1) < 5:
+                self._keyed[campaign_id] = False
+                return False
+            row = self.conn.execute("SELECT key_id FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
+            try:
+                mine = self.key().id
+            except LedgerError:
+                if not self.readonly:
+                    raise
+                mine = None  # a reader without a usable key sees keyed campaigns as keyed with another key
+            self._keyed[campaign_id] = bool(row and row[0]) and row[0] == mine
+        return self._keyed[campaign_id]
 
     def campaign(self, campaign_id: int | None = None) -> Campaign:
         """A campaign by id, or the most recent one."""
@@ -417,6 +455,8 @@ class Ledger:
         campaign = self._campaign(row)
         if self.schema_version == 1:
             campaign.status = UNVERIFIED
+        key_id = row["key_id"] if "key_id" in row.keys() else None
+        campaign.keyed = "unkeyed" if not key_id else "verified" if self.keyed(row["id"]) else "another key"
         return campaign
 
     def mark_verified(self, campaign_id: int) -> None:
@@ -425,6 +465,26 @@ class Ledger:
         if c.status == UNVERIFIED:
             self.set_status(campaign_id, "decided" if c.decision in ("approve", "reject") else "undecided",
                             decision=c.decision, stopping_time=c.stopping_time, summary=c.summary)
+
+    def adopt(self, campaign_id: int) -> None:
+        """Key an unkeyed campaign with this user's key — only after ``clearance audit`` re-simulated
+        every one of its rows clean, which is what vouches for them (a migrated or pre-key campaign
+        becomes resumable evidence this way, never by being opened)."""
+        row = self.conn.execute("SELECT digest, seal, key_id FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
+        if row is None or row["key_id"] or (self.schema_version or 1) < 5:
+            return
+        key = self.key()
+        with self.conn:
+            self.conn.execute("BEGIN IMMEDIATE")
+            for r in self.conn.execute("SELECT idx, digest FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchall():
+                self.conn.execute("UPDATE rollouts SET tag = ? WHERE campaign_id = ? AND idx = ?",
+                                  (key.tag("row", r["digest"]), campaign_id, r["idx"]))
+            for a in self.conn.execute("SELECT rowid, digest FROM audits WHERE campaign_id = ? AND digest IS NOT NULL",
+                                       (campaign_id,)).fetchall():
+                self.conn.execute("UPDATE audits SET tag = ? WHERE rowid = ?", (key.tag("audit", a["digest"]), a["rowid"]))
+            self.conn.execute("UPDATE campaigns SET key_id = ?, tag = ? WHERE id = ?",
+                              (key.id, key.tag("campaign", row["digest"], row["seal"] or ""), campaign_id))
+        self._keyed[campaign_id] = True
 
     @staticmethod
     def _campaign(row: sqlite3.Row) -> Campaign:
@@ -446,8 +506,11 @@ class Ledger:
             created_at=row["created_at"], updated_at=row["updated_at"],
         )
 
-    def find_resumable(self, identity: Mapping[str, Any], campaign_id: int | None = None) -> Campaign:
-        """The campaign to resume; refuses with the first part of the identity that differs."""
+    def find_resumable(self, identity: Mapping[str, Any], campaign_id: int | None = None, *,
+                       accept_unkeyed: bool = False) -> Campaign:
+        """The campaign to resume; refuses with the first part of the identity that differs, and
+        (unless ``accept_unkeyed``) a campaign whose rows this user's key cannot authenticate:
+        a forger who recomputed the unkeyed chain must not get evidence built on."""
         row = (self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC LIMIT 1").fetchone()
                if campaign_id is None else
                self.conn.execute("SELECT * FROM campaigns WHERE id = ?", (int(campaign_id),)).fetchone())
@@ -467,15 +530,23 @@ class Ledger:
             label, want, have = difference
             raise LedgerError(expected(f"the same {label} as campaign {row['id']} to resume it",
                                        f"a different one ({_short(want)} vs {_short(have)})"))
-        return self._campaign(row)
+        shown = self._shown(row)
+        if shown.keyed != "verified" and not accept_unkeyed:
+            raise LedgerError(expected(
+                f"a campaign keyed with this user's key to resume (campaign {row['id']} of {self.path} is "
+                f"{shown.keyed}: its rows cannot be authenticated here; {KEY_ENV} names the key it was written "
+                "with, `clearance audit` re-simulates it, or start a new campaign)", shown.keyed))
+        return shown
 
-    def find_matching(self, identity: Mapping[str, Any]) -> Campaign | None:
-        """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies)."""
+    def find_matching(self, identity: Mapping[str, Any], *, accept_unkeyed: bool = False) -> Campaign | None:
+        """The newest campaign whose whole identity equals ``identity``, if any (for incremental studies
+        and selections); one this user's key cannot authenticate only with ``accept_unkeyed``."""
         for row in self.conn.execute("SELECT * FROM campaigns ORDER BY id DESC").fetchall():
             if row["mode"] not in SEARCH_MODES and _first_difference(row, identity) is None:
                 self.verify(row["id"])
                 campaign = self._shown(row)
-                if campaign.status != UNVERIFIED:  # unverified evidence is never built on
+                authentic = campaign.keyed == "verified" or accept_unkeyed
+                if campaign.status != UNVERIFIED and authentic:  # unverified evidence is never built on
                     return campaign
         return None
 
@@ -492,11 +563,12 @@ class Ledger:
         summary_json = canonical_json(summary) if summary is not None else None
         base = self.conn.execute("SELECT digest FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()[0]
         n, head = self._head(campaign_id)
+        seal = f"{n}:{seal_digest(base, head, status, decision, stopping_time, summary_json)}"
+        tag = self.key().tag("campaign", base, seal) if self.keyed(campaign_id) else None
         self.conn.execute(
             "UPDATE campaigns SET status = ?, decision = ?, stopping_time = ?, summary_json = ?, updated_at = ?, "
-            "seal = ? WHERE id = ?",
-            (status, decision, stopping_time, summary_json, _now(),
-             f"{n}:{seal_digest(base, head, status, decision, stopping_time, summary_json)}", campaign_id),
+            "seal = ?, tag = ? WHERE id = ?",
+            (status, decision, stopping_time, summary_json, _now(), seal, tag, campaign_id),
         )
 
     def _head(self, campaign_id: int) -> tuple[int, str]:
@@ -521,8 +593,9 @@ class Ledger:
                   r.error, canonical_json(r.extra) if r.extra else None)
         seq, head = self._head(campaign_id)
         digest = row_digest(head, values[1:])
-        self.conn.execute("INSERT INTO rollouts VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                          (*values, seq, digest))
+        tag = self.key().tag("row", digest) if self.keyed(campaign_id) else None
+        self.conn.execute("INSERT INTO rollouts VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                          (*values, seq, digest, tag))
         self._heads[campaign_id] = (seq + 1, digest)
 
     def add_rollouts(self, campaign_id: int, results: Iterable[RolloutResult]) -> None:

@@ -17,6 +17,10 @@ interrupted at any point leaves the old ledger as it was.
   previous one and binds the rows' chain head it re-simulated (``chain.audit_digest``).
   Audits recorded before are *not* chained by the migration (that would launder an inserted
   one): readers show them as unchained, and only a new ``clearance audit`` counts.
+- 4 → 5: the keyed chain (``keys.py``): ``campaigns.key_id`` and ``tag``, ``rollouts.tag``,
+  ``audits.tag``. Campaigns written before stay unkeyed (NULL): the migration cannot key them
+  without vouching for rows it did not write; they read as ``unkeyed``. (Tags found in a
+  ledger that says it is older were left by a downgrade: cleared, never trusted.)
 
 A reader of an older ledger does not migrate it: ``Ledger.select_rollouts`` names the old
 column ``record_json`` in its queries.
@@ -32,7 +36,7 @@ if TYPE_CHECKING:
     from clearance.evidence.ledger import Ledger
 
 #: The schema this version of clearance writes.
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 #: The oldest schema it reads (and migrates when it writes).
 OLDEST_SCHEMA_VERSION = 1
 #: The status of a campaign that came from an unchained ledger, until a full audit.
@@ -56,6 +60,7 @@ def migrate(ledger: Ledger) -> None:
         if (ledger.schema_version or 1) < 3:
             conn.execute("ALTER TABLE rollouts RENAME COLUMN touchdown_json TO record_json")
         _chain_audits(ledger)
+        _key_columns(ledger)
         conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
     ledger.schema_version = SCHEMA_VERSION
 
@@ -88,3 +93,16 @@ def _chain_audits(ledger: Ledger) -> None:
     for col in ("head", "digest"):
         if col not in have:
             conn.execute(f"ALTER TABLE audits ADD COLUMN {col} TEXT")
+
+
+def _key_columns(ledger: Ledger) -> None:
+    """Schema 4 → 5: the tag columns of the keyed chain, NULL (unkeyed) for what is there."""
+    conn = ledger.conn
+    for table, cols in (("campaigns", ("key_id", "tag")), ("rollouts", ("tag",)), ("audits", ("tag",))):
+        have = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
+        for col in cols:
+            if col not in have:
+                conn.execute(f"ALTER TABLE {table} ADD COLUMN {col} TEXT")
+        # A ledger that says it is older than 5 but holds tags was downgraded (its chain may have
+        # been rewritten since): none of them is vouched for, so none is kept.
+        conn.execute(f"UPDATE {table} SET {', '.join(f'{c} = NULL' for c in cols)}")

@@ -139,9 +139,9 @@ def reference_counts(ledger_path: Path, name: str, conditions: str = "paper") ->
 def _campaign(ledger_path: Path, base: dict[str, Any], **kw: Any) -> tuple[dict[str, Any], list[RolloutResult]]:
     # The study measures rules and controllers: a reference campaign of fixed N under a table that
     # cannot approve at N is a measurement, not a gate.
-    settings = CampaignSettings(**base, **kw, ledger=ledger_path, allow_no_approval=True)
+    settings = CampaignSettings(**base, **kw, ledger=ledger_path, allow_no_approval=True, accept_unkeyed=True)
     with Ledger(ledger_path) as ledger:
-        match = ledger.find_matching(identity_of(settings))
+        match = ledger.find_matching(identity_of(settings), accept_unkeyed=True)
     if match is not None:
         settings.resume, settings.campaign_id = True, match.id
     summary = run_campaign(settings)
