@@ -33,7 +33,7 @@ from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.stats.boundary import check_can_approve
-from clearance.stats.sequential import stops
+from clearance.stats.sequential import campaign_decision, stops
 
 ON_ERROR = ("fail", "abort")
 
@@ -342,20 +342,14 @@ class _OrderedEvidence:
 def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[RolloutResult],
               ledger_rows: int) -> dict[str, Any]:
     rule = s.rule
-    n_used = state.n if s.fixed else (state.stopping_time or state.n)
+    decided = campaign_decision(rule, [int(state.by_index[i].safe) for i in range(state.n)], fixed=s.fixed)
+    n_used, successes = decided.trials, decided.successes
     used = [state.by_index[i] for i in range(n_used)]
-    successes = sum(r.safe for r in used)
     failures = n_used - successes
     post = rule.prior.update(successes, n_used)
     q = post.approval_probability(rule.p0)
     seq = run_sequential(rule, [int(r.safe) for r in used])
-    stopping_time: int | None
-    if s.fixed:
-        # The fixed-N decision: the same thresholds applied once, at N_max.
-        decision = rule.decide(successes, n_used).value
-        stopping_time = n_used
-    else:
-        decision, stopping_time = seq.decision.value, seq.stopping_time
+    decision, stopping_time = decided.decision.value, decided.stopping_time
     names = s.spec.names
     pass_rates = {c: (sum(r.flags.get(c, False) for r in used) / n_used if n_used else None) for c in names}
     end_reasons = dict(sorted(Counter(r.end_reason for r in used).items()))

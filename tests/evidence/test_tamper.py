@@ -83,6 +83,22 @@ def retag(conn, key):
         conn.execute("UPDATE rollouts SET tag = ? WHERE idx = ?", (key.tag("row", row["digest"]), row["idx"]))
 
 
+def summarize_consistently(conn):
+    """The forger's summary: decision, stopping time, S and n as the flipped rows give them (read
+    from our code: every reader recomputes them from the rows)."""
+    from clearance.stats.rules import rule_from_description
+    from clearance.stats.sequential import campaign_decision
+
+    crow = conn.execute("SELECT * FROM campaigns").fetchone()
+    outcomes = [r[0] for r in conn.execute("SELECT safe FROM rollouts ORDER BY idx")]
+    got = campaign_decision(rule_from_description(json.loads(crow["rule_json"])), outcomes,
+                            fixed=crow["mode"] == "fixed")
+    summary = {**json.loads(crow["summary_json"]), "successes": got.successes, "trials": got.trials,
+               "decision": got.decision.value}
+    conn.execute("UPDATE campaigns SET decision = ?, stopping_time = ?, summary_json = ?",
+                 (got.decision.value, got.stopping_time, json.dumps(summary, sort_keys=True, separators=(",", ":"))))
+
+
 def forge_consistently(ledger, key=None):
     """What a forger who read our code does: flip every failure to a pass and recompute the
     whole chain and seal (``key``: an insider who holds the ledger key, and tags it too).
@@ -94,14 +110,16 @@ def forge_consistently(ledger, key=None):
             flags = dict.fromkeys(json.loads(row["flags_json"]), True)
             conn.execute("UPDATE rollouts SET safe = 1, end_reason = 'rest', flags_json = ? WHERE idx = ?",
                          (json.dumps(flags, sort_keys=True, separators=(",", ":")), row["idx"]))
+        summarize_consistently(conn)
         crow = conn.execute("SELECT * FROM campaigns").fetchone()
         head = crow["digest"]
         for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
             head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
             conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
         n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
-        seal = seal_digest(crow["digest"], head, crow["status"], "approve", crow["stopping_time"], crow["summary_json"])
-        conn.execute("UPDATE campaigns SET decision = 'approve', seal = ?", (f"{n}:{seal}",))
+        seal = seal_digest(crow["digest"], head, crow["status"], crow["decision"], crow["stopping_time"],
+                           crow["summary_json"])
+        conn.execute("UPDATE campaigns SET seal = ?", (f"{n}:{seal}",))
         if key is not None:
             retag(conn, key)
     conn.close()
@@ -267,7 +285,8 @@ def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
             conn.execute("UPDATE rollouts SET safe = 1, end_reason = 'rest', flags_json = ? WHERE idx = ?",
                          (json.dumps(dict.fromkeys(json.loads(flags), True), sort_keys=True, separators=(",", ":")),
                           idx))
-        conn.execute("UPDATE campaigns SET decision = 'approve'")
+        conn.row_factory = sqlite3.Row
+        summarize_consistently(conn)
     downgrade_to_schema_1(ledger)
     code, listing = run_json("ledger", str(ledger))  # read-only: not migrated, shown unverified
     assert listing["campaigns"][0]["status"] == "unverified"
@@ -281,7 +300,7 @@ def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
     assert compare.returncode == 0 and "(unverified)" in compare.stdout
     report = Path(str(ledger) + ".html")
     assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
-    assert "UNVERIFIED APPROVE" in report.read_text()
+    assert "UNVERIFIED" in report.read_text()
     code, out = run_json("audit", str(ledger), "--all")
     assert code == 4 and not out["clean"]
     assert run_json("ledger", str(ledger))[1]["campaigns"][0]["status"] == "unverified"
@@ -352,6 +371,28 @@ def test_the_audit_compares_floats_by_their_bits_and_nan_as_itself():
     assert same_bits({"x": nan, "v": [1.0, nan]}, {"x": -nan, "v": [1.0, float("nan")]})
     assert not same_bits(0.0, -0.0) and not same_bits({"x": 1.0}, {"x": 1.0 + 2 ** -52})
     assert same_bits({"a": [1, 2]}, {"a": [1, 2]}) and not same_bits({"a": 1}, {"b": 1})
+
+
+def test_a_stored_decision_its_rows_do_not_give_is_refused_on_every_read(rejected):
+    """Decisions come from rows: an approve written over a reject (with the key's holder re-sealing
+    it), or a summary claiming 1000/1000 over 40 rows, is refused by ledger, report, compare, resume."""
+    from clearance.evidence.keys import load_key
+
+    ledger, _ = rejected
+    with sqlite3.connect(ledger) as conn:
+        conn.row_factory = sqlite3.Row
+        crow = conn.execute("SELECT * FROM campaigns").fetchone()
+        summary = {**json.loads(crow["summary_json"]), "successes": 1000, "trials": 1000}
+        summary_json = json.dumps(summary, sort_keys=True, separators=(",", ":"))
+        n, head = conn.execute("SELECT COUNT(*), (SELECT digest FROM rollouts ORDER BY seq DESC LIMIT 1) "
+                               "FROM rollouts").fetchone()
+        seal = f"{n}:{seal_digest(crow['digest'], head, crow['status'], 'approve', crow['stopping_time'], summary_json)}"
+        conn.execute("UPDATE campaigns SET decision = 'approve', summary_json = ?, seal = ?", (summary_json, seal))
+        retag(conn, load_key())
+    for argv in (["ledger", str(ledger)], ["compare", str(ledger)], ["report", str(ledger), "--out",
+                                                                      str(ledger.parent / "r.html")],
+                 [*ARGS, "--ledger", str(ledger), "--resume"]):
+        assert_one_line_error(run_cli(*argv), 2, "a stored decision its rows do not give")
 
 
 def test_audit_seed_must_be_a_seed(rejected):

@@ -87,6 +87,7 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
     if key is not None and not key.verifies(crow["tag"], "campaign", crow["digest"], crow["seal"] or ""):
         raise _bad(ledger, c.id, "a keyed campaign whose seal does not carry its key's tag (forged, or its chain "
                                  "recomputed without the key)")
+    safe: dict[int, bool] = {}
     for k, row in enumerate(conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
         where = f"row {row['idx']}"
         try:
@@ -101,6 +102,7 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
             raise _bad(ledger, c.id, f"{where} whose safe flag is not all of its constraint flags")
         if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
             raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")
+        safe[row["idx"]] = bool(row["safe"])
         if chained:
             if row["seq"] != k or row["digest"] != row_digest(head, tuple(row[col] for col in ROW_COLUMNS)):
                 raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
@@ -116,3 +118,33 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
         if at not in heads or seal != seal_digest(crow["digest"], heads[at], crow["status"], crow["decision"],
                                                   crow["stopping_time"], crow["summary_json"]):
             raise _bad(ledger, c.id, "a status, decision or summary changed after it was recorded")
+    check_decision(ledger, c, safe)
+
+
+#: Statuses whose stored decision and summary were computed from the rows they are sealed with.
+SUMMARIZED = ("decided", "undecided", "paused", "unverified")
+
+
+def check_decision(ledger: Ledger, c: Campaign, safe: dict[int, bool]) -> None:
+    """The stored decision, stopping time, S and n must be what the rows give under the rule
+    (``stats.sequential.campaign_decision``): a summary is never believed over its rows, so a
+    forged decision (an approve with no rows, a reject turned approve) is refused on every read."""
+    if c.is_search or c.status not in SUMMARIZED or c.summary is None or c.decision is None:
+        return
+    from clearance.stats.sequential import campaign_decision
+
+    prefix: list[int] = []
+    while len(prefix) in safe:
+        prefix.append(int(safe[len(prefix)]))
+    try:
+        rule = c.decision_rule()
+    except (LedgerError, TypeError, ValueError, KeyError) as exc:
+        raise _bad(ledger, c.id, f"a rule that does not parse ({exc.__class__.__name__})") from None
+    got = campaign_decision(rule, prefix, fixed=c.mode == "fixed")
+    s = c.summary
+    stored = (c.decision, s.get("successes"), s.get("trials"))
+    if stored != (got.decision.value, got.successes, got.trials):
+        raise _bad(ledger, c.id, f"a stored decision its rows do not give ({c.decision} at n = {s.get('trials')}, "
+                                 f"S = {s.get('successes')}; the rows give {got.decision.value} at n = {got.trials}, "
+                                 f"S = {got.successes})")
+

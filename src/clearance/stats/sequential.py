@@ -116,3 +116,33 @@ def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> Sequential
         trajectory=trajectory,
         outcomes_ignored=len(y) - stop,
     )
+
+
+@dataclass(frozen=True)
+class CampaignDecision:
+    """What a campaign's outcomes give under its rule: the numbers a stored summary must match."""
+
+    decision: Decision
+    stopping_time: int | None
+    successes: int
+    trials: int
+
+
+def campaign_decision(rule: DecisionRule, outcomes: Iterable[object], *, fixed: bool) -> CampaignDecision:
+    """The decision of a campaign over its outcomes Y_1, Y_2, … in index order (the contiguous
+    prefix recorded so far): sequential, the rule run to its stopping time (eq:stopping_time);
+    fixed, the same thresholds applied once to every outcome up to N_max. The one
+    implementation a campaign decides by and every reader recomputes a stored decision with.
+
+    >>> from clearance.stats.rules import BayesianRule
+    >>> d = campaign_decision(BayesianRule(), [1] * 20 + [0] * 20, fixed=False)
+    >>> d.decision.value, d.stopping_time, d.successes, d.trials
+    ('reject', 30, 20, 30)
+    """
+    y = as_outcomes(outcomes)[: rule.max_rollouts]
+    if fixed:
+        n, s = len(y), int(y.sum())
+        return CampaignDecision(rule.decide(s, n) if n else Decision.CONTINUE, n, s, n)
+    seq = run_sequential(rule, y)
+    trials = seq.stopping_time if seq.stopping_time is not None else len(y)
+    return CampaignDecision(seq.decision, seq.stopping_time, int(y[:trials].sum()), trials)
