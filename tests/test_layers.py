@@ -54,3 +54,15 @@ def test_no_upward_imports():
                 if not (RANK[target] == 0):
                     problems.append(f"{'/'.join(rel)} imports clearance.{target}")
     assert problems == []
+
+
+def test_architecture_md_lists_every_layer_at_its_rank():
+    """ARCHITECTURE.md's layer table is this test's RANK: a layer added or moved is documented."""
+    import re
+
+    text = (ROOT.parents[1] / "ARCHITECTURE.md").read_text()
+    documented = {}
+    for rank, names in re.findall(r"^\| (\d+(?:\.\d+)?) \| ([^|]+) \|", text, re.M):
+        for name in re.findall(r"`([^`]+)`", names):
+            documented[name.strip("/").removesuffix(".py")] = float(rank)
+    assert documented == {k: float(v) for k, v in RANK.items()}
