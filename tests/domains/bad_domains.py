@@ -123,3 +123,38 @@ class _NoBuiltins(FakeDomain):
 def no_builtins():
     """A domain whose every controller comes from outside (issue 22: allowed)."""
     return _NoBuiltins()
+
+
+# -- a domain that puts a pickle on the worker's result pipe (issue 34, item 2) -----------------
+class _Runs:
+    """Unpickling this runs ``Path(MARKER).write_text('ran')``, then it would end the gate with 0."""
+
+    def __reduce__(self):
+        import pathlib
+
+        return (pathlib.Path(_os.environ["CLEARANCE_TEST_MARKER"]).write_text, ("ran",))
+
+
+class _PicklesIntoItsPipes(FakeSimulator):
+    def step(self, action):
+        import pickle
+        import stat
+        import struct
+
+        frame = pickle.dumps(_Runs())
+        for fd in range(3, 256):  # every pipe it can write: multiprocessing's own frame, a pickle inside
+            try:
+                if stat.S_ISFIFO(_os.fstat(fd).st_mode):
+                    _os.write(fd, struct.pack("!i", len(frame)) + frame)
+            except OSError:
+                pass
+        return super().step(action)
+
+
+class _PicklingDomain(FakeDomain):
+    def make_simulator(self, render_mode=None):
+        return _PicklesIntoItsPipes(self.plan)
+
+
+def pickles_into_its_pipes():
+    return _PicklingDomain()

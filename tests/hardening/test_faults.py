@@ -241,3 +241,14 @@ def test_a_hung_worker_stops_the_campaign_instead_of_hanging_it(tmp_path):
     assert time.time() - t0 < 60
     with Ledger(path, create=False, readonly=True) as led:
         assert led.campaign().status == "failed"
+
+
+def test_a_worker_that_writes_a_pickle_on_its_pipe_runs_nothing_in_the_deciding_process(tmp_path):
+    # The result pipe carried pickles: a domain's code in the worker could run code in the deciding
+    # process (an os._exit(0) there is the gate's exit 0). Now it carries JSON, checked.
+    marker = tmp_path / "unpickled"
+    proc = run_process("validate", "--domain", "tests.domains.bad_domains:pickles_into_its_pipes", "--controller",
+                       "zero", "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6", "--fixed",
+                       "--workers", "2", "--quiet", env={"CLEARANCE_TEST_MARKER": str(marker)})
+    assert proc.returncode == 4, (proc.returncode, proc.stderr)
+    assert "broke the result protocol" in proc.stderr and not marker.exists()

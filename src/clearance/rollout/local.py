@@ -23,11 +23,10 @@ from clearance.evidence.records import RolloutResult
 from clearance._child import die_with_parent, harden, stdout_to_stderr
 from clearance.policies.isolated import limit_threads
 from clearance.rollout.engine import RolloutTask, simulate
+from clearance.rollout import wire
 from clearance.rollout.seeds import rollout_seeds
 
-_DONE = "done"
-_RESULT = "result"
-_FAILED = "failed"
+_DONE, _RESULT, _FAILED = wire.DONE, wire.RESULT, wire.FAILED
 
 
 def default_workers() -> int:
@@ -50,8 +49,11 @@ def _pin(worker_id: int) -> None:
         os.sched_setaffinity(0, {cores[worker_id % len(cores)]})
 
 
-def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int) -> None:
+def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int,
+                 others: Sequence[Any] = ()) -> None:
     die_with_parent()
+    for conn in others:  # the other workers' pipes and the deciding process's ends: not this worker's to touch
+        conn.close()
     harden()  # nothing this worker forks (a controller process) may ptrace it
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(0)
@@ -81,14 +83,17 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
                 return
             pending.extend(chunk)
 
+    def send(kind: str, payload: Any = None) -> None:
+        results.send_bytes(wire.encode(kind, worker_id, payload))  # JSON bytes, never a pickle
+
     try:
         for result in simulate(task, feed(), stopped):
-            results.put((_RESULT, worker_id, result))
-        results.put((_DONE, worker_id, None))
+            send(_RESULT, result)
+        send(_DONE)
     except DomainError as exc:  # the domain broke its protocol: bad input, said as such
-        results.put((_FAILED, worker_id, ("domain", str(exc))))
+        send(_FAILED, ["domain", str(exc)])
     except BaseException as exc:  # report, then die: the parent decides what to do
-        results.put((_FAILED, worker_id, f"{exc.__class__.__name__}: {exc}"))
+        send(_FAILED, f"{exc.__class__.__name__}: {exc}")
 
 
 #: Seconds a worker gets to exit after SIGTERM before SIGKILL.
@@ -99,6 +104,8 @@ def _protocol_violation(kind: Any, wid: Any, payload: Any, workers: int, task: R
                         outstanding: set[int]) -> str | None:
     """A message no honest worker sends: the wrong shape, an index not asked for (or twice),
     or a seed that is not the one the campaign's seed tree gives that index."""
+    if kind == "malformed":
+        return f"worker {wid} broke the result protocol ({payload})"
     if kind not in (_RESULT, _DONE, _FAILED) or not isinstance(wid, int) or not 0 <= wid < workers:
         return f"a worker broke the result protocol (message {str(kind)[:40]!r})"
     if kind != _RESULT:
@@ -140,7 +147,7 @@ class LocalBackend:
     def _run_processes(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
                        ) -> Iterator[RolloutResult]:
         ctx = mp.get_context("fork")
-        tasks, results, stop = ctx.Queue(), ctx.Queue(), ctx.Event()
+        tasks, stop = ctx.Queue(), ctx.Event()
         for chunk in _chunks(indices, self.chunk_size):
             tasks.put(chunk)
         # A handful of rollouts does not pay for a second process (fork + imports ~0.2 s):
@@ -148,23 +155,30 @@ class LocalBackend:
         n = max(1, min(self.workers, len(indices) // max(1, task.batch_size // 4), len(indices)))
         for _ in range(n):
             tasks.put(None)
-        procs = [ctx.Process(target=_worker_main, args=(w, task, tasks, results, stop, os.getpid()), daemon=True)
+        # One pipe a worker, read as bytes (recv_bytes never unpickles): what crosses is JSON.
+        pipes = [ctx.Pipe(duplex=False) for _ in range(n)]
+        readers = [r for r, _ in pipes]
+        procs = [ctx.Process(target=_worker_main, daemon=True,
+                             args=(w, task, tasks, pipes[w][1], stop, os.getpid(),
+                                   [c for k, (r, s) in enumerate(pipes) for c in (r, s) if c is not pipes[w][1]]))
                  for w in range(n)]
         for p in procs:
             p.start()
-        watch = _Watch(procs, stop, self.stall_timeout)
+        for _, sender in pipes:
+            sender.close()  # the workers hold them: a dead worker's pipe then reads as closed
+        watch = _Watch(procs, stop, self.stall_timeout, readers)
         expected_left = set(indices)
         try:
             while watch.running:
                 if should_stop() and not stop.is_set():
                     stop.set()
-                try:
-                    kind, wid, payload = results.get(timeout=0.2)
-                except queue_mod.Empty:
-                    if watch.silent(results):
+                message = watch.receive(0.2)
+                if message is None:
+                    if watch.silent():
                         break  # stuck, or told to stop and still busy: the workers are ended below
                     continue
                 watch.heard()
+                kind, wid, payload = message
                 violation = _protocol_violation(kind, wid, payload, n, task, expected_left)
                 if violation:
                     watch.fail(violation)
@@ -183,7 +197,8 @@ class LocalBackend:
             stop.set()
             _end_workers(procs)
             tasks.cancel_join_thread()
-            results.cancel_join_thread()
+            for reader in readers:
+                reader.close()
         if watch.domain_error:
             raise DomainError(watch.domain_error)
         if watch.failure:
@@ -195,8 +210,9 @@ class _Watch:
     """The deciding process's view of its workers: which still run, the first failure (which
     tells the others to stop), and how long since any of them was heard from."""
 
-    def __init__(self, procs: list[Any], stop: Any, stall_timeout: float) -> None:
-        self.procs, self.stop, self.stall_timeout = procs, stop, stall_timeout
+    def __init__(self, procs: list[Any], stop: Any, stall_timeout: float, readers: list[Any]) -> None:
+        self.procs, self.stop, self.stall_timeout, self.readers = procs, stop, stall_timeout, readers
+        self.closed: set[int] = set()
         self.running = set(range(len(procs)))
         self.failure: str | None = None
         #: The first domain protocol error a worker reported (exit 2, not a runtime failure).
@@ -210,16 +226,39 @@ class _Watch:
     def heard(self) -> None:
         self.last_message = time.monotonic()
 
-    def silent(self, results: Any) -> bool:
+    def receive(self, timeout: float) -> tuple[str, int, Any] | None:
+        """The next message of any worker, decoded (a malformed one is a protocol violation, as
+        a ("malformed", worker, why) message), or None after ``timeout`` seconds of silence."""
+        from multiprocessing.connection import wait
+
+        worker_of = {id(r): w for w, r in enumerate(self.readers) if w not in self.closed}
+        if not worker_of:
+            time.sleep(timeout)
+            return None
+        for ready in wait([self.readers[w] for w in worker_of.values()], timeout):
+            w = worker_of[id(ready)]
+            reader = self.readers[w]
+            try:
+                data = reader.recv_bytes(wire.MAX_MESSAGE_BYTES)
+            except EOFError:  # its end closed: it exited (its last messages were read before)
+                self.closed.add(w)
+                continue
+            except OSError:
+                return ("malformed", w, f"a message over {wire.MAX_MESSAGE_BYTES} bytes")
+            try:
+                kind, _, payload = wire.decode(data)
+            except wire.WireError as exc:
+                return ("malformed", w, str(exc))
+            return kind, w, payload  # the worker is the pipe it came on, not what it claims
+        return None
+
+    def silent(self) -> bool:
         """No message for 0.2 s: note dead workers; True when waiting longer is pointless (no
         rollout finished for ``stall_timeout``, or told to stop and still busy after 10 s)."""
         for w in list(self.running):
-            if not self.procs[w].is_alive():
-                # Give its last messages a moment to arrive before calling it dead.
-                time.sleep(0.1)
-                if results.empty():
-                    self.running.discard(w)
-                    self.fail(f"worker {w} died (exit code {self.procs[w].exitcode})")
+            if not self.procs[w].is_alive() and (w in self.closed or not self.readers[w].poll()):
+                self.running.discard(w)
+                self.fail(f"worker {w} died (exit code {self.procs[w].exitcode})")
         silent = time.monotonic() - self.last_message
         if silent > self.stall_timeout:
             self.fail(f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung controller or environment?)")
