@@ -84,9 +84,27 @@ def test_resume_refuses_a_different_rule(tmp_path):
     path = tmp_path / "r.sqlite"
     run_campaign(settings(ledger=path))
     with pytest.raises(LedgerError, match="expected the same decision rule"):
-        run_campaign(settings(ledger=path, resume=True, rule=BayesianRule(min_rollouts=10, max_rollouts=41)))
+        run_campaign(settings(ledger=path, resume=True, rule=BayesianRule(p0=0.9, min_rollouts=10, max_rollouts=40)))
+    with pytest.raises(LedgerError, match="expected the same decision rule"):  # a shorter N_max is another rule
+        run_campaign(settings(ledger=path, resume=True, rule=BayesianRule(min_rollouts=10, max_rollouts=39)))
     with pytest.raises(LedgerError, match="expected the same master seed"):
         run_campaign(settings(ledger=path, resume=True, master_seed=2))
+
+
+def test_resume_with_only_a_larger_n_max_continues_the_same_evidence(tmp_path):
+    # It was refused as another rule, and the rollouts of a rule that could not approve were lost.
+    path = tmp_path / "r.sqlite"
+    first = run_campaign(settings(ledger=path, fixed=True)).payload  # 40 rollouts: cannot approve
+    longer = BayesianRule(min_rollouts=10, max_rollouts=100)
+    resumed = run_campaign(settings(ledger=path, fixed=True, resume=True, rule=longer, allow_no_approval=False))
+    fresh = run_campaign(settings(ledger=tmp_path / "fresh.sqlite", fixed=True, rule=longer))
+    assert resumed.payload["rollouts_computed_now"] == 60 and first["rollouts_computed"] == 40
+    assert {k: resumed.payload[k] for k in ("decision", "successes", "trials")} == \
+        {k: fresh.payload[k] for k in ("decision", "successes", "trials")}
+    assert [r.seed for r in resumed.results] == [r.seed for r in fresh.results]
+    with Ledger(path, create=False) as led:
+        old, new = led.campaigns()
+        assert old.summary["trials"] == 40 and new.rule["max_rollouts"] == 100  # the old campaign as it was
 
 
 def test_resume_of_a_finished_campaign_recomputes_nothing(tmp_path):

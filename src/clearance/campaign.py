@@ -220,13 +220,15 @@ class _Tally:
 def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, RolloutResult]]:
     """The campaign to add to (resumed: its identity, on-error and seeds checked) and its rows."""
     if not s.resume:
-        cid = ledger.create_campaign(
-            domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
-            conditions=s.conditions.describe(), rule=s.rule.describe(), mode=s.mode, master_seed=s.master_seed,
-            on_error=s.on_error, versions=software_versions())
-        return cid, {}
+        return _create(s, ledger), {}
     _check_resumable_identity(s.controller)
-    campaign = ledger.find_resumable(identity_of(s), s.campaign_id, accept_unkeyed=s.accept_unkeyed)
+    try:
+        campaign = ledger.find_resumable(identity_of(s), s.campaign_id, accept_unkeyed=s.accept_unkeyed)
+    except LedgerError:
+        extended = _extended(s, ledger)
+        if extended is None:
+            raise
+        return extended
     match_forward(s.controller, campaign.controller)  # a campaign's evidence stays in one arithmetic
     if campaign.on_error != s.on_error:
         raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
@@ -234,6 +236,37 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
     known = {r.index: r for r in ledger.rollouts(campaign.id)}
     check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values())
     return campaign.id, known
+
+
+def _create(s: CampaignSettings, ledger: Ledger) -> int:
+    return ledger.create_campaign(
+        domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
+        conditions=s.conditions.describe(), rule=s.rule.describe(), mode=s.mode, master_seed=s.master_seed,
+        on_error=s.on_error, versions=software_versions())
+
+
+def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, RolloutResult]] | None:
+    """``--resume`` with only a larger N_max: the same evidence, continued. A new campaign under the
+    longer rule starts with the old campaign's rows (the same seeds: rollout i depends only on the
+    master seed and i), and its decision is recomputed over them; the old campaign stays as it was.
+    None when the rule differs in more than N_max (the caller's refusal stands)."""
+    previous = ledger.campaign(s.campaign_id) if s.campaign_id is not None else None
+    try:
+        stored = (previous or ledger.campaign()).decision_rule()
+    except LedgerError:
+        return None
+    extended_rule = getattr(stored, "with_max_rollouts", None)
+    if stored.max_rollouts >= s.rule.max_rollouts or extended_rule is None or extended_rule(s.rule.max_rollouts) != s.rule:
+        return None
+    shorter = {**identity_of(s), "rule_json": stored.describe()}
+    campaign = ledger.find_resumable(shorter, s.campaign_id, accept_unkeyed=s.accept_unkeyed)
+    if campaign.on_error != s.on_error:
+        return None
+    known = {r.index: r for r in ledger.rollouts(campaign.id)}
+    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values())
+    cid = _create(s, ledger)
+    ledger.add_rollouts(cid, [known[i] for i in sorted(known)])
+    return cid, known
 
 
 def batch_size_for(s: CampaignSettings) -> int:
