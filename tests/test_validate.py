@@ -146,3 +146,19 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
                          timeout=300)
     assert out.returncode in (0, 1, 3), out.stderr
     assert rows(killed) == rows(ref)
+
+
+@pytest.mark.parametrize(("controller", "conditions"), [("random", "paper"), ("tuned-heuristic", "nominal")])
+def test_rollouts_computed_are_about_the_rollouts_needed(controller, conditions):
+    # The demo computed 97 rollouts for a decision at n = 30, highway-env 68: every slot of every
+    # worker's batch ran ahead of the evidence. Indices are now handed out only below the earliest n
+    # at which the rule could stop, plus one a worker; the evidence is the same.
+    import clearance
+
+    verdict = clearance.validate(controller, conditions=conditions, workers=2)
+    computed = verdict.to_dict()["rollouts_computed"]
+    assert verdict.decision in ("approve", "reject") and verdict.trials <= computed <= verdict.trials + 2
+    fixed = clearance.validate(controller, conditions=conditions, workers=1, fixed=True, max_rollouts=verdict.trials,
+                               min_rollouts=verdict.trials, allow_no_approval=True, batch_size=1)
+    assert [r.seed for r in verdict.rollouts[:verdict.trials]] == [r.seed for r in fixed.rollouts]
+    assert [r.safe for r in verdict.rollouts[:verdict.trials]] == [r.safe for r in fixed.rollouts]

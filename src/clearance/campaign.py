@@ -32,7 +32,7 @@ from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.rollout.limits import check_batch_size, check_workers
-from clearance.stats.boundary import check_can_approve
+from clearance.stats.boundary import check_can_approve, earliest_stop
 from clearance.stats.sequential import campaign_decision, stops
 
 ON_ERROR = ("fail", "abort")
@@ -288,7 +288,9 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
     backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
     stop = False
     try:
-        for result in backend.run(task, todo, lambda: stop):
+        run = backend.run(task, todo, lambda: stop, state.frontier) if isinstance(backend, LocalBackend) else \
+            backend.run(task, todo, lambda: stop)
+        for result in run:
             _admit(s, ledger, cid, result, tally, len(todo))
             if s.on_error == "abort" and result.errored:
                 tally.aborted = tally.aborted or result
@@ -350,6 +352,7 @@ class _OrderedEvidence:
         self.decision = Decision.CONTINUE
         self.stopping_time: int | None = None
         self.done = False
+        self._frontier: tuple[tuple[int, int], int] | None = None
         for r in sorted(known.values(), key=lambda r: r.index):
             self.add(r)
 
@@ -364,6 +367,17 @@ class _OrderedEvidence:
                     self.stopping_time, self.decision = self.n, d
                 if not self.fixed or self.n == self.rule.max_rollouts:
                     self.done = True
+
+    def frontier(self, workers: int) -> int:
+        """The first index not worth starting yet: the rollouts up to the earliest n at which the
+        rule could stop (``stats.boundary.earliest_stop``), and one more per worker to keep each
+        busy while the contiguous prefix fills (the look-ahead; evidence does not depend on it).
+        A fixed campaign needs every rollout."""
+        if self.fixed:
+            return self.rule.max_rollouts
+        if self._frontier is None or self._frontier[0] != (self.successes, self.n):  # moves only with the prefix
+            self._frontier = ((self.successes, self.n), earliest_stop(self.rule, self.successes, self.n))
+        return self._frontier[1] + workers
 
     def progress(self, computed: int) -> Progress:
         q = self.rule.statistic(self.successes, self.n) if self.n else float("nan")

@@ -142,12 +142,18 @@ def _finished_result(task: RolloutTask, slot: _Slot) -> RolloutResult:
     )
 
 
+#: What a lazy index stream yields when no index is there yet (a worker whose deciding process
+#: hands out indices as the evidence needs them): the slot waits, the others keep stepping.
+PENDING = -1
+
+
 def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[], bool] = lambda: False,
              simulators: list[Any] | None = None) -> Iterator[RolloutResult]:
     """Run rollouts ``indices`` with up to ``task.batch_size`` concurrent slots; yield each as it ends.
 
     ``indices`` may be a lazy iterator (a worker pulling chunks): a slot asks for the next
-    index only when it is free. ``simulators`` lets a caller reuse environment slots.
+    index only when it is free, and one that gets ``PENDING`` stays idle (asked again after the
+    next step) while the other slots step on. ``simulators`` lets a caller reuse environment slots.
     """
     n_slots = min(task.batch_size, len(indices)) if isinstance(indices, Sized) else task.batch_size
     if n_slots == 0:
@@ -160,9 +166,15 @@ def simulate(task: RolloutTask, indices: Iterable[int], should_stop: Callable[[]
     active = [s for s in slots if run.start(s)]
     yield from run.drain()
     batch = np.empty((len(slots), task.domain.observation_dim), dtype=np.float32)
-    while active:
+    while active or (run.idle and not run.exhausted):
         if should_stop():
             return
+        if run.idle and not run.exhausted:
+            active += run.restart_idle()
+            yield from run.drain()
+        if not active:
+            time.sleep(0.0005)  # every slot waits for an index: the deciding process releases them
+            continue
         screened = run.screen(active, batch)
         active = run.step(active, batch) if screened is None else screened
         yield from run.drain()
@@ -194,6 +206,9 @@ class _Batch:
         space = action_space_of(task.domain)
         self.choices = space.n if space is not None and space.kind == "discrete" else 0
         self.out: list[RolloutResult] = []
+        #: Slots without a rollout because no index was there yet (PENDING), and whether the stream ended.
+        self.idle: list[_Slot] = []
+        self.exhausted = False
 
     def drain(self) -> list[RolloutResult]:
         out, self.out = self.out, []
@@ -203,6 +218,10 @@ class _Batch:
         """Start the next queued rollout in ``slot``; False when the queue is empty."""
         task = self.task
         while (index := next(self.queue, None)) is not None:
+            if index == PENDING:
+                slot.index = -1
+                self.idle.append(slot)
+                return False
             slot.index = index
             slot.t0 = time.perf_counter()
             slot.seeds = rollout_seeds(task.master_seed, task.seed_index(index))
@@ -234,7 +253,20 @@ class _Batch:
             except Exception as exc:
                 self.out.append(_error_result(task, slot, "controller reset raised " + describe_exception(exc)))
         slot.index = -1
+        self.exhausted = True
         return False
+
+    def restart_idle(self) -> list[_Slot]:
+        """Start what can be started in the idle slots now; the ones still waiting stay idle."""
+        waiting, self.idle = self.idle, []
+        started = []
+        for k, slot in enumerate(waiting):
+            if self.start(slot):
+                started.append(slot)
+            elif not self.exhausted and slot in self.idle:  # PENDING: the rest wait too, not asked again now
+                self.idle.extend(waiting[k + 1:])
+                break
+        return started
 
     def screen(self, active: list[_Slot], batch: np.ndarray) -> list[_Slot] | None:
         """Gather the observations into ``batch``; check them for the whole batch at once (one

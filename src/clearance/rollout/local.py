@@ -22,7 +22,7 @@ from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
 from clearance._child import die_with_parent, harden, stdout_to_stderr
 from clearance.policies.isolated import limit_threads
-from clearance.rollout.engine import RolloutTask, simulate
+from clearance.rollout.engine import PENDING, RolloutTask, simulate
 from clearance.rollout import wire
 from clearance.rollout.seeds import rollout_seeds
 
@@ -69,6 +69,7 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
     def stopped() -> bool:
         return stop.is_set() or os.getppid() != parent
 
+
     def feed() -> Iterator[int]:
         # A lazy index stream: pull the next chunk only when a slot needs an index.
         while not stopped():
@@ -76,8 +77,9 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
                 yield pending.pop(0)
                 continue
             try:
-                chunk = tasks.get(timeout=0.05)
+                chunk = tasks.get_nowait()
             except queue_mod.Empty:
+                yield PENDING  # nothing released yet: this slot waits, the others step on
                 continue
             if chunk is None:
                 return
@@ -133,28 +135,30 @@ class LocalBackend:
         #: environment): the campaign stops with exit 4 instead of hanging a deployment gate.
         self.stall_timeout = stall_timeout
 
-    def run(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
-            ) -> Iterator[RolloutResult]:
+    def run(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool],
+            frontier: Callable[[int], int] | None = None) -> Iterator[RolloutResult]:
         """Yield results as they finish (any order). Stops early once ``should_stop()``.
 
+        ``frontier(workers)``, when given, is the first index not worth starting yet (the rule
+        cannot stop before the rollouts below it are in): indices are handed to the workers only
+        below it, so a slow environment computes about as many rollouts as the decision needs.
         Always in worker processes, one worker included: the controller's code never runs in
         the process that decides, and the stall watchdog covers every layout.
         """
         if not indices:
             return
-        yield from self._run_processes(task, indices, should_stop)
+        yield from self._run_processes(task, indices, should_stop, frontier)
 
-    def _run_processes(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool]
-                       ) -> Iterator[RolloutResult]:
+    def _run_processes(self, task: RolloutTask, indices: Sequence[int], should_stop: Callable[[], bool],
+                       frontier: Callable[[int], int] | None) -> Iterator[RolloutResult]:
         ctx = mp.get_context("fork")
         tasks, stop = ctx.Queue(), ctx.Event()
-        for chunk in _chunks(indices, self.chunk_size):
-            tasks.put(chunk)
         # A handful of rollouts does not pay for a second process (fork + imports ~0.2 s):
         # one worker per batch_size/4 rollouts, at most ``workers``.
         n = max(1, min(self.workers, len(indices) // max(1, task.batch_size // 4), len(indices)))
-        for _ in range(n):
-            tasks.put(None)
+        feed = _Feed(tasks, _chunks(indices, 1 if frontier else self.chunk_size), n,
+                     (lambda: frontier(n)) if frontier else None)
+        feed.release()
         # One pipe a worker, read as bytes (recv_bytes never unpickles): what crosses is JSON.
         pipes = [ctx.Pipe(duplex=False) for _ in range(n)]
         readers = [r for r, _ in pipes]
@@ -172,6 +176,7 @@ class LocalBackend:
             while watch.running:
                 if should_stop() and not stop.is_set():
                     stop.set()
+                feed.release()
                 message = watch.receive(0.2)
                 if message is None:
                     if watch.silent():
@@ -204,6 +209,26 @@ class LocalBackend:
         if watch.failure:
             raise RuntimeFailure(f"expected the rollout workers to finish, got {watch.failure}; "
                                  "finished rollouts are in the ledger, continue with --resume")
+
+
+class _Feed:
+    """The indices handed to the workers: every chunk at once, or (with a frontier) only those
+    below it, released as the evidence moves it; the workers' end markers follow the last chunk."""
+
+    def __init__(self, tasks: Any, chunks: list[list[int]], workers: int, frontier: Callable[[], int] | None) -> None:
+        self.tasks, self.chunks, self.workers, self.frontier = tasks, chunks, workers, frontier
+        self.released = 0
+
+    def release(self) -> None:
+        if self.released == len(self.chunks):
+            return
+        limit = self.frontier() if self.frontier is not None else None
+        while self.released < len(self.chunks) and (limit is None or self.chunks[self.released][0] < limit):
+            self.tasks.put(self.chunks[self.released])
+            self.released += 1
+        if self.released == len(self.chunks):
+            for _ in range(self.workers):
+                self.tasks.put(None)
 
 
 class _Watch:

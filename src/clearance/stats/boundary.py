@@ -115,3 +115,20 @@ def check_can_approve(rule: DecisionRule, *, fixed: bool = False) -> None:
            else "no N_max can: a lower p0 or τ_A, or another table, can")
     raise InvalidInputError(expected(f"a rule under which some outcome approves ({fix}; `clearance boundary` "
                                      "shows each n)", f"N_max = {n}: {why}"))
+
+
+def earliest_stop(rule: DecisionRule, successes: int, trials: int) -> int:
+    """The smallest n > ``trials`` at which the rule could stop, whatever the next outcomes, given
+    S = ``successes`` of ``trials`` (N_max when no earlier n can): the rollouts beyond it are
+    needed only if it does not stop there. The rule is monotone in S, so the all-safe path
+    decides whether it can approve at n, and the all-unsafe path whether it can reject.
+
+    >>> from clearance.stats.rules import BayesianRule
+    >>> earliest_stop(BayesianRule(), 0, 0), earliest_stop(BayesianRule(), 30, 30)  # 30/30: four failures reject at 34
+    (30, 34)
+    """
+    th = rule.thresholds()
+    n = np.arange(trials + 1, rule.max_rollouts + 1)
+    can = (th.approve_min[n] <= successes + (n - trials)) | (th.reject_max[n] >= successes)
+    hits = np.flatnonzero(can)
+    return int(n[hits[0]]) if hits.size else rule.max_rollouts
