@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test test-lowest bench install browser clean
+.PHONY: demo test test-lowest bench install browser clean docs
 
 $(STAMP): pyproject.toml constraints.txt Makefile src/clearance/policies/_portable.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -46,9 +46,13 @@ test-lowest: browser
 	.venv-lowest/bin/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco,highway]" -c constraints-lowest.txt
 	.venv-lowest/bin/python -m pytest -q
 
+# The documentation site (docs/, mkdocs-material + mkdocstrings) into site/, warnings as errors.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 bench: $(STAMP)
 	$(BIN)/python bench/oc.py
 	$(BIN)/python bench/throughput.py
 
 clean:
-	rm -rf $(VENV) .venv-lowest .pytest_cache .hypothesis test-artifacts
+	rm -rf $(VENV) .venv-lowest .pytest_cache .hypothesis test-artifacts site

@@ -171,7 +171,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         rule: None (the paper's rule), a BayesianRule, a BoundaryRule, or a rule file from ``clearance design``.
         seed: the campaign's master seed; rollout i draws from SeedSequence(seed, spawn_key=(i,)).
         fixed: run all N_max rollouts and decide once (else stop at the sequential stopping time).
-        max_rollouts, min_rollouts: override the rule's N_max and N_min.
+        max_rollouts: override the rule's N_max.
+        min_rollouts: override the rule's N_min.
         ledger: an SQLite evidence ledger to write (None: in memory only).
         resume: continue the ledger's last campaign of this controller and settings.
         workers: worker processes (default: all cores).
