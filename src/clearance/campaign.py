@@ -250,10 +250,9 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     longer rule starts with the old campaign's rows (the same seeds: rollout i depends only on the
     master seed and i), and its decision is recomputed over them; the old campaign stays as it was.
     None when the rule differs in more than N_max (the caller's refusal stands)."""
-    previous = ledger.campaign(s.campaign_id) if s.campaign_id is not None else None
     try:
-        stored = (previous or ledger.campaign()).decision_rule()
-    except LedgerError:
+        stored = ledger.campaign(s.campaign_id).decision_rule()
+    except LedgerError:  # no such campaign, or a search: the caller's refusal says so
         return None
     extended_rule = getattr(stored, "with_max_rollouts", None)
     if stored.max_rollouts >= s.rule.max_rollouts or extended_rule is None or extended_rule(s.rule.max_rollouts) != s.rule:

@@ -73,7 +73,8 @@ def _result(p: Any) -> RolloutResult:
         raise WireError("a result whose reward, wall time or end reason is not a number or a short text")
     if p["error"] is not None and not _text(p["error"]):
         raise WireError("a result whose error is not a short text")
-    if not (_mapping(p["record"], lambda v: v is None or _number(v)) and _mapping(p["flags"], lambda v: type(v) is bool)
+    if not (_mapping(p["record"], lambda v: v is None or type(v) is bool or _number(v))
+            and _mapping(p["flags"], lambda v: type(v) is bool)
             and _mapping(p["conditions"], _value) and _mapping(p["extra"], _value)):
         raise WireError("a result whose record, flags, conditions or extra are not mappings of plain values")
     if p["safe"] != all(p["flags"].values()):
