@@ -109,6 +109,10 @@ def compare(recorded: RolloutResult, replayed: RolloutResult | None) -> list[str
     out = []
     for field in FIELDS:
         a, b = getattr(recorded, field), getattr(replayed, field)
+        if field == "record" and isinstance(a, dict) and isinstance(b, dict) and a.keys() < b.keys():
+            # Quantities a later version adds to a domain's record (gym's last_reward, obs.i.tail_*)
+            # are not in rows recorded before it: what was recorded must re-simulate, bit for bit.
+            b = {k: b[k] for k in a}
         if not same_bits(a, b):
             out.append(f"row {recorded.index} {field}: recorded {_short(a)}, re-simulated {_short(b)}")
     return out

@@ -455,3 +455,18 @@ def test_an_audit_from_before_schema_4_proves_nothing(rejected):
     assert "proves nothing" in report.read_text()
     assert _audit_in_process(ledger).clean  # a writer: migrates to 4, then a chained audit
     assert _last_audit(ledger)["chained"]
+
+
+def test_a_row_recorded_before_a_quantity_was_added_still_audits_clean():
+    # gym's record gained last_reward and obs.i.tail_*: a row recorded before has fewer keys, and
+    # what it recorded must still re-simulate bit for bit; a key missing from the replay is a mismatch.
+    from clearance.audit import compare
+    from clearance.evidence.records import RolloutResult
+
+    def row(record):
+        return RolloutResult(index=0, seed=1, conditions={}, record=record, flags={"a": True}, safe=True,
+                             reward=1.0, length=3, end_reason="truncated", wall_seconds=0.1)
+
+    assert compare(row({"return": 1.0}), row({"return": 1.0, "last_reward": 0.5})) == []
+    assert compare(row({"return": 1.0}), row({"return": 2.0, "last_reward": 0.5}))  # what was recorded differs
+    assert compare(row({"return": 1.0, "last_reward": 0.5}), row({"return": 1.0}))  # a recorded key is gone

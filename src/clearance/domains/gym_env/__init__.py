@@ -5,9 +5,11 @@ followed by the controller's actions, so a plain Gymnasium loop with the same po
 gives the same return (``env.step`` is the same binary), and anyone can re-run a row.
 
 **Episode quantities** a spec may name, for every environment: ``return``, ``length``,
-``terminated``, ``truncated`` (1 or 0); per observation component i (the observation
-flattened): ``obs.i.max_abs``, ``obs.i.min``, ``obs.i.max``, ``obs.i.final`` of the true
-observations; per numeric ``info`` key the first step reports (Safety-Gymnasium's ``cost``,
+``terminated``, ``truncated`` (1 or 0), ``last_reward`` (the final step's reward: what tells
+a BipedalWalker's fall, −100, from its finish — both terminate); per observation component i
+(the observation flattened): ``obs.i.max_abs``, ``obs.i.min``, ``obs.i.max``, ``obs.i.final`` of
+the true observations, and ``obs.i.tail_min``, ``obs.i.tail_max``, ``obs.i.tail_max_abs`` over the
+last quarter of the episode's steps (a state *held* at the end: Pendulum upright and still); per numeric ``info`` key the first step reports (Safety-Gymnasium's ``cost``,
 highway-env's ``crashed``): ``info.KEY.sum``, ``info.KEY.max``, ``info.KEY.final``.
 
 **Operating conditions** (a conditions TOML, keys quoted where they hold a dot):
@@ -192,7 +194,7 @@ class GymSimulator:
         for vehicle in _other_vehicles(self.env) if behaviour else ():
             for name, value in behaviour.items():  # an instance attribute: the class keeps its own
                 setattr(vehicle, name, _typed(getattr(vehicle, name), value))
-        self.steps, self.reward = 0, 0.0
+        self.steps, self.reward, self.last_reward = 0, 0.0, 0.0
         self.end_reason: str | None = None
         self.terminated = self.truncated = False
         # The true observations, kept as they come; their statistics are taken once, at the end
@@ -226,6 +228,7 @@ class GymSimulator:
         _check_step(self.domain.env_id, obs, reward, terminated, truncated)
         self.steps += 1
         self.reward += float(reward)
+        self.last_reward = float(reward)
         self._seen.append(obs)
         self._infos.append(info)
         self.terminated, self.truncated = bool(terminated), bool(truncated)
@@ -235,12 +238,17 @@ class GymSimulator:
 
     def outcome(self) -> EpisodeOutcome:
         record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
-                                           "terminated": float(self.terminated), "truncated": float(self.truncated)}
+                                           "terminated": float(self.terminated), "truncated": float(self.truncated),
+                                           "last_reward": self.last_reward}
         true = np.asarray(self._seen, dtype=np.float64).reshape(len(self._seen), -1)
         peak, low, high, final = np.abs(true).max(axis=0), true.min(axis=0), true.max(axis=0), true[-1]
+        tail = true[-max(1, len(true) // 4):]
+        t_low, t_high, t_peak = tail.min(axis=0), tail.max(axis=0), np.abs(tail).max(axis=0)
         for i in range(true.shape[1]):
             record.update({f"obs.{i}.max_abs": float(peak[i]), f"obs.{i}.min": float(low[i]),
-                           f"obs.{i}.max": float(high[i]), f"obs.{i}.final": float(final[i])})
+                           f"obs.{i}.max": float(high[i]), f"obs.{i}.final": float(final[i]),
+                           f"obs.{i}.tail_min": float(t_low[i]), f"obs.{i}.tail_max": float(t_high[i]),
+                           f"obs.{i}.tail_max_abs": float(t_peak[i])})
         for k in self.domain.info_keys:
             total, peak, final = _info_statistics(self._infos, k)
             record.update({f"info.{k}.sum": total, f"info.{k}.max": peak, f"info.{k}.final": final})
@@ -372,9 +380,10 @@ class GymDomain:
                                           if isinstance(k, str) and isinstance(v, (bool, int, float, np.number))))
         finally:
             env.close()
-        obs = [f"obs.{i}.{s}" for i in range(self.observation_dim) for s in ("max_abs", "min", "max", "final")]
+        obs = [f"obs.{i}.{s}" for i in range(self.observation_dim)
+               for s in ("max_abs", "min", "max", "final", "tail_min", "tail_max", "tail_max_abs")]
         info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
-        self.outcome_quantities = ("return", "length", "terminated", "truncated", *obs, *info_q)
+        self.outcome_quantities = ("return", "length", "terminated", "truncated", "last_reward", *obs, *info_q)
 
     def zero_action(self) -> Any:
         return 0 if self.action_space.kind == "discrete" else np.zeros(self.action_space.dim, dtype=np.float32)
