@@ -30,13 +30,15 @@ def run_cli(*args: str, timeout: float = 300, cwd: str | None = None, env: dict 
             process: bool = False) -> subprocess.CompletedProcess:
     """``clearance ARGS`` through ``clearance.cli.main`` in this process (``process=True``: its own
     process), with what a user sees: the exit code, stdout and stderr."""
-    if process or "PYTHONPATH" in (env or {}):  # PYTHONPATH is read when an interpreter starts
+    if process or env:
+        # An environment is read when a process starts (PYTHONPATH), and a user's module may read it
+        # at import (an adapter naming its model file): in this process that module is already imported.
         return run_process(*args, timeout=timeout, cwd=cwd, env=env)
     from clearance.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGHUP)}
-    with _environment({**BASE_ENV, **(env or {})}), _directory(cwd), contextlib.redirect_stdout(out), \
+    with _environment(BASE_ENV), _directory(cwd), contextlib.redirect_stdout(out), \
             contextlib.redirect_stderr(err):
         try:
             code = main(list(args))
