@@ -94,3 +94,26 @@ def test_the_verdicts_headline_names_domain_conditions_and_spec(capsys, tmp_path
     summary = tmp_path / "summary.md"
     assert main([*argv, "--summary-md", str(summary)]) == 0
     assert "lunar-lander under `nominal`, spec `paper`" in summary.read_text()
+
+
+def test_a_zoo_run_is_named_as_rl_zoo_names_it_and_compare_shows_every_campaign(tmp_path, capsys):
+    # Five agents all printed as `LunarLanderContinuous-v2_1`; `compare LEDGER` showed only its last campaign.
+    import json
+    from pathlib import Path
+
+    from clearance.cli import main
+
+    run = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints" / "rl-zoo" / "ppo" / "LunarLanderContinuous-v3_1"
+    ledger = tmp_path / "l.sqlite"
+    common = ["--max-rollouts", "6", "--min-rollouts", "6", "--fixed", "--allow-no-approval", "--workers", "1", "-q",
+              "--ledger", str(ledger)]
+    assert main(["validate", "--controller", str(run), *common]) == 3
+    assert capsys.readouterr().out.startswith("INCONCLUSIVE (continue)  ppo/LunarLanderContinuous-v3_1 on lunar-lander")
+    assert main(["validate", "--controller", "tuned-heuristic", *common]) == 3
+    capsys.readouterr()
+    assert main(["compare", str(ledger), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["campaigns"]
+    assert sorted(r["controller"] for r in rows) == ["ppo/LunarLanderContinuous-v3_1", "tuned-heuristic"]
+    assert main(["compare", f"{ledger}:1", "--json"]) == 0
+    assert [r["controller"] for r in json.loads(capsys.readouterr().out)["campaigns"]] == \
+        ["ppo/LunarLanderContinuous-v3_1"]

@@ -196,7 +196,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("compare", help="several campaigns side by side: decisions, posteriors, P(p ≥ p0), P(best)")
-    p.add_argument("ledgers", nargs="+", metavar="LEDGER[:ID]", help="a ledger (its last campaign) or LEDGER:ID")
+    p.add_argument("ledgers", nargs="+", metavar="LEDGER[:ID]", help="a ledger (every campaign in it) or LEDGER:ID")
     p.add_argument("--out", help="also write compare.html (self-contained)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)

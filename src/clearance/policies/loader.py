@@ -185,7 +185,9 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
         if len(files) > 1:
             loaded.options["external_data"] = ",".join(f.name for f in files[1:])
     elif path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
-        loaded = _load_checkpoint(source, checkpoint.from_run_folder(path), trust_model_code, domain, path.name)
+        # Named as RL Zoo names the run: algo/Env_N (every run of every algorithm is Env_1 otherwise).
+        name = f"{path.resolve().parent.name}/{path.name}"
+        loaded = _load_checkpoint(source, checkpoint.from_run_folder(path), trust_model_code, domain, name)
     elif path.is_dir():
         files = exported_files(path)
         missing = [f.name for f in files if not f.is_file()]

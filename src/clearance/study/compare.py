@@ -22,7 +22,7 @@ from clearance.stats import probability_best
 
 @dataclass(frozen=True)
 class CampaignRef:
-    """``LEDGER`` (its last campaign) or ``LEDGER:ID``."""
+    """``LEDGER`` (every campaign in it) or ``LEDGER:ID``."""
 
     ledger: Path
     campaign_id: int | None
@@ -73,10 +73,12 @@ def compare_campaigns(refs: list[CampaignRef]) -> list[dict[str, Any]]:
     campaigns (``evidence`` false) follow, unranked: they are no approval evidence."""
     if not refs:
         raise InvalidInputError(expected("at least one ledger to compare", "none"))
-    everything = []
+    everything: list[dict[str, Any]] = []
     for ref in refs:
         with Ledger(existing_ledger(ref.ledger), create=False, readonly=True) as ledger:
-            everything.append(_row(ref, ledger))
+            # A ledger named alone is every campaign in it (it was its last one only).
+            ids = [ref.campaign_id] if ref.campaign_id is not None else [c.id for c in ledger.campaigns()]
+            everything.extend(_row(CampaignRef(ref.ledger, i), ledger) for i in ids)
     rows = [r for r in everything if r["evidence"]]
     searches = [r for r in everything if not r["evidence"]]
     if not rows:
