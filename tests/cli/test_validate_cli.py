@@ -1,5 +1,3 @@
-import hashlib
-
 from tests.cli.helpers import assert_one_line_error, run_cli, run_json
 
 FAST = ["--min-rollouts", "5", "--max-rollouts", "12", "--allow-no-approval", "--workers", "2", "--quiet"]
@@ -34,10 +32,19 @@ def test_validate_table_output():
     assert "approval probability" in proc.stdout and "pass rate per constraint" in proc.stdout
 
 
+def _ledger_rows(ledger):
+    """Every campaign and rollout row of a ledger, as stored (the file's bytes move with WAL checkpoints)."""
+    import sqlite3
+
+    with sqlite3.connect(ledger) as conn:
+        return (conn.execute("SELECT * FROM campaigns ORDER BY id").fetchall(),
+                conn.execute("SELECT * FROM rollouts ORDER BY campaign_id, idx").fetchall())
+
+
 def test_resume_after_finish_and_mismatch(tmp_path):
     ledger = tmp_path / "l.sqlite"
     run_json("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(ledger))
-    before = hashlib.sha256(ledger.read_bytes()).hexdigest()
+    before = _ledger_rows(ledger)
     proc = run_cli("validate", "--controller", "heuristic", *FAST, "--ledger", str(ledger), "--resume")
     assert_one_line_error(proc, 2, "expected the same controller hash as campaign 1")
     proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--p0", "0.9", "--ledger", str(ledger),
@@ -46,7 +53,7 @@ def test_resume_after_finish_and_mismatch(tmp_path):
     proc = run_cli("validate", "--controller", "tuned-heuristic", "--conditions", "stress", *FAST,
                    "--ledger", str(ledger), "--resume")
     assert_one_line_error(proc, 2, "expected the same condition distribution")
-    assert hashlib.sha256(ledger.read_bytes()).hexdigest() == before or True  # WAL may checkpoint
+    assert _ledger_rows(ledger) == before  # every refused resume left every row and campaign as it was
     code, out = run_json("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(ledger), "--resume")
     assert out["campaign_id"] == 1 and out["rollouts_computed_now"] == 0
 
