@@ -194,7 +194,7 @@ class Ledger:
         self._verified: set[int] = set()
         #: This user's key, once a write or a keyed read needs it; per campaign, whether it is keyed with it.
         self._key: Key | None = None
-        self._keyed: dict[int, bool] = {}
+        self.keyed_cache: dict[int, bool] = {}  # filled by evidence/keyed.py
         if str(path) == ":memory:":
             # Evidence kept for this process only (validate without --ledger).
             self.path = Path(":memory:")
@@ -403,7 +403,7 @@ class Ledger:
         key = self.key()
         self.conn.execute("UPDATE campaigns SET digest = ?, seal = ?, key_id = ?, tag = ? WHERE id = ?",
                           (digest, seal, key.id, key.tag("campaign", digest, seal), cid))
-        self._keyed[cid] = True
+        self.keyed_cache[cid] = True
         self._verified.add(cid)
         return cid
 
@@ -414,20 +414,13 @@ class Ledger:
         return self._key
 
     def keyed(self, campaign_id: int) -> bool:
-        """Whether the campaign's rows and seal are tagged with this user's key (checked on read)."""
-        if campaign_id not in self._keyed:
-            if (self.schema_version or 1) < 5:
-                self._keyed[campaign_id] = False
-                return False
-            row = self.conn.execute("SELECT key_id FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
-            try:
-                mine = self.key().id
-            except LedgerError:
-                if not self.readonly:
-                    raise
-                mine = None  # a reader without a usable key sees keyed campaigns as keyed with another key
-            self._keyed[campaign_id] = bool(row and row[0]) and row[0] == mine
-        return self._keyed[campaign_id]
+        """Whether the campaign is tagged with this user's key (``evidence/keyed.py``; cached: every
+        row written asks)."""
+        if campaign_id in self.keyed_cache:
+            return self.keyed_cache[campaign_id]
+        from clearance.evidence.keyed import keyed
+
+        return keyed(self, campaign_id)
 
     def campaign(self, campaign_id: int | None = None) -> Campaign:
         """A campaign by id, or the most recent one."""
@@ -467,24 +460,10 @@ class Ledger:
                             decision=c.decision, stopping_time=c.stopping_time, summary=c.summary)
 
     def adopt(self, campaign_id: int) -> None:
-        """Key an unkeyed campaign with this user's key — only after ``clearance audit`` re-simulated
-        every one of its rows clean, which is what vouches for them (a migrated or pre-key campaign
-        becomes resumable evidence this way, never by being opened)."""
-        row = self.conn.execute("SELECT digest, seal, key_id FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
-        if row is None or row["key_id"] or (self.schema_version or 1) < 5:
-            return
-        key = self.key()
-        with self.conn:
-            self.conn.execute("BEGIN IMMEDIATE")
-            for r in self.conn.execute("SELECT idx, digest FROM rollouts WHERE campaign_id = ?", (campaign_id,)).fetchall():
-                self.conn.execute("UPDATE rollouts SET tag = ? WHERE campaign_id = ? AND idx = ?",
-                                  (key.tag("row", r["digest"]), campaign_id, r["idx"]))
-            for a in self.conn.execute("SELECT rowid, digest FROM audits WHERE campaign_id = ? AND digest IS NOT NULL",
-                                       (campaign_id,)).fetchall():
-                self.conn.execute("UPDATE audits SET tag = ? WHERE rowid = ?", (key.tag("audit", a["digest"]), a["rowid"]))
-            self.conn.execute("UPDATE campaigns SET key_id = ?, tag = ? WHERE id = ?",
-                              (key.id, key.tag("campaign", row["digest"], row["seal"] or ""), campaign_id))
-        self._keyed[campaign_id] = True
+        """Key an unkeyed campaign after a full clean audit (``evidence/keyed.py``)."""
+        from clearance.evidence.keyed import adopt
+
+        adopt(self, campaign_id)
 
     @staticmethod
     def _campaign(row: sqlite3.Row) -> Campaign:

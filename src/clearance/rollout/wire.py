@@ -10,6 +10,7 @@ before anything reads it. JSON keeps every float bit for bit (``repr`` round-tri
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
@@ -21,8 +22,7 @@ MAX_MESSAGE_BYTES = 16 << 20
 #: The longest string a message may carry (an error message, a condition's text value).
 MAX_TEXT = 20_000
 
-_FIELDS = ("index", "seed", "conditions", "record", "flags", "safe", "reward", "length", "end_reason",
-           "wall_seconds", "error", "extra")
+_FIELDS = tuple(f.name for f in dataclasses.fields(RolloutResult))  # the record's own fields, one source
 
 
 class WireError(ValueError):
