@@ -5,7 +5,9 @@ The deciding process never runs code it did not write (DESIGN, Processes): loadi
 ``resolve_conditions`` happen here, in a child that
 
 - closes every descriptor it inherited (a ledger, pipes) before the code runs, points its
-  stdout at stderr (``--json`` stays one object), and dies with its parent;
+  stdout at stderr (``--json`` stays one object), and enters the box (``_box.py``: its own
+  process group, ended with it; no write outside a scratch directory; no reach into this
+  process);
 - answers with JSON on a pipe, at most ``MAX_ANSWER`` bytes, never a pickle (unpickling
   what user code wrote would run its code here);
 - has ``timeout`` seconds to answer: a hang is killed, an exit (``os._exit(0)`` included)
@@ -26,31 +28,15 @@ from collections.abc import Callable
 from typing import Any
 
 import clearance.errors as errors
+from clearance import _box
+from clearance._box import die_with_parent, harden
 from clearance.errors import ClearanceError, expected
+
+__all__ = ["box_isolation", "close_inherited", "die_with_parent", "end_group", "exit_status", "harden", "make_scratch", "reap",
+           "remove_scratch", "run_in_child", "stdout_to_stderr"]
 
 #: The most a child's JSON answer may hold.
 MAX_ANSWER = 1 << 22
-
-
-def die_with_parent() -> None:
-    """Ask Linux to SIGKILL this process when its parent dies (a killed campaign leaves no orphans)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, 9)  # PR_SET_PDEATHSIG, SIGKILL
-    except (OSError, AttributeError):  # not Linux: workers also check getppid
-        pass
-
-
-def harden() -> None:
-    """Make this process non-dumpable: a same-user process can then neither ptrace it nor
-    read or write its memory through /proc (Linux; elsewhere a no-op)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(4, 0)  # PR_SET_DUMPABLE, 0
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
 
 
 def close_inherited(keep: set[int]) -> None:
@@ -75,13 +61,16 @@ def stdout_to_stderr() -> None:
 
 
 def run_in_child(fn: Callable[..., Any], *args: Any, what: str, timeout: float,
-                 error_class: type[ClearanceError] = errors.ConfigError) -> Any:
-    """``fn(*args)`` in a forked child; its JSON-able result, or its error raised here."""
+                 error_class: type[ClearanceError] = errors.ConfigError, writable: tuple[str, ...] = ()) -> Any:
+    """``fn(*args)`` in a forked child; its JSON-able result, or its error raised here.
+    ``writable``: directories the child may write besides its scratch (files it answers with)."""
+    harden()  # before the fork: the child can then neither ptrace this process nor read it
+    scratch = make_scratch()
     read_end, write_end = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: never returns
         os.close(read_end)
-        _child(write_end, fn, args, what)
+        _child(write_end, fn, args, what, scratch, writable)
     os.close(write_end)
     data: bytes | None = None
     try:
@@ -89,6 +78,7 @@ def run_in_child(fn: Callable[..., Any], *args: Any, what: str, timeout: float,
     finally:
         os.close(read_end)
         status = reap(pid, grace=2.0 if data is not None else 0.0)
+        remove_scratch(scratch)
     if data is None:
         raise error_class(expected(f"{what} within {timeout:g} s", "no answer (its process was killed)"))
     try:
@@ -106,12 +96,12 @@ def run_in_child(fn: Callable[..., Any], *args: Any, what: str, timeout: float,
     raise cls(str(answer[2] if len(answer) > 2 else answer)[:2000])
 
 
-def _child(fd: int, fn: Callable[..., Any], args: tuple, what: str) -> None:
+def _child(fd: int, fn: Callable[..., Any], args: tuple, what: str, scratch: str, writable: tuple[str, ...]) -> None:
     try:
-        die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         close_inherited({fd})
         stdout_to_stderr()
+        _box.enter(scratch, writable)
         try:
             answer: list[Any] = ["ok", fn(*args)]
         except ClearanceError as exc:
@@ -143,17 +133,70 @@ def _read_all(fd: int, timeout: float) -> bytes | None:
 
 
 def reap(pid: int, grace: float) -> str:
-    """Wait for ``pid`` (SIGKILL once ``grace`` seconds pass); how it ended, in words."""
+    """Wait for ``pid`` (SIGKILL once ``grace`` seconds pass), end its process group (whatever
+    it left running), reap it; how it ended, in words."""
     deadline = time.monotonic() + grace
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            break
-        if time.monotonic() >= deadline:
-            os.kill(pid, signal.SIGKILL)
-            _, status = os.waitpid(pid, 0)
-            break
+    while exit_status(pid) is None and time.monotonic() < deadline:
         time.sleep(0.005)
+    end_group(pid)
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:  # pragma: no cover - reaped elsewhere
+        pass
+    _, status = os.waitpid(pid, 0)
     if os.WIFSIGNALED(status):
         return f"killed by signal {os.WTERMSIG(status)}"
     return f"exit code {os.WEXITSTATUS(status)}"
+
+
+def exit_status(pid: int) -> int | None:
+    """None while the child ``pid`` runs; once it ended, its exit code (−signal when killed),
+    without reaping it: its pid and process group id stay its own until it is reaped."""
+    try:
+        info = os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
+    except ChildProcessError:  # reaped already
+        return -1
+    if info is None:
+        return None
+    return info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
+
+
+def end_group(pid: int) -> None:
+    """SIGKILL the process group that the unreaped child ``pid`` leads (a boxed child and all
+    it started). A child reaped already is left alone: its ids may belong to another by now."""
+    try:
+        os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT | os.WSTOPPED)
+        if os.getpgid(pid) == pid:
+            os.killpg(pid, signal.SIGKILL)
+    except (ChildProcessError, ProcessLookupError, PermissionError):
+        pass
+
+
+def make_scratch() -> str:
+    """A fresh directory a boxed child may write (its TMPDIR); removed after it is reaped."""
+    import tempfile
+
+    return tempfile.mkdtemp(prefix="clearance-box-")
+
+
+def remove_scratch(path: str) -> None:
+    import shutil
+
+    shutil.rmtree(path, ignore_errors=True)
+
+
+_ISOLATION: _box.Isolation | None = None
+
+
+def box_isolation() -> _box.Isolation:
+    """The box this system gives user code, as a child entering it finds it (probed once a process)."""
+    global _ISOLATION
+    if _ISOLATION is None:
+        found = run_in_child(_entered_box, what="a child to enter the box", timeout=30.0)
+        _ISOLATION = _box.Isolation.from_json(found)
+    return _ISOLATION
+
+
+def _entered_box() -> dict[str, object]:
+    here = _box.entered()
+    return here.to_json() if here is not None else {}

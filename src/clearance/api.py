@@ -128,8 +128,8 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
              max_rollouts: int | None = None, min_rollouts: int | None = None, ledger: str | Path | None = None,
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
-             trust_model_code: bool = False, vecnormalize: Any = None, allow_no_approval: bool = False
-             ) -> CampaignSettings:
+             trust_model_code: bool = False, vecnormalize: Any = None, allow_no_approval: bool = False,
+             require_isolation: bool = False) -> CampaignSettings:
     """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``)."""
     chosen_rule = rule_for(rule, min_rollouts, max_rollouts)
     got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
@@ -137,7 +137,8 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
                             rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size,
                             on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
                             domain_ref=got.domain_ref, backend=make_backend(backend, workers, stall_timeout),
-                            stall_timeout=stall_timeout, allow_no_approval=allow_no_approval)
+                            stall_timeout=stall_timeout, allow_no_approval=allow_no_approval,
+                            require_isolation=require_isolation)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -179,7 +180,7 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         backend: ``"local"``, ``"ray"``, or a backend object with ``run(task, indices, should_stop)``.
         progress: True for a progress line on stderr, or a callable receiving each Progress.
         **options: ``batch_size``, ``on_error``, ``campaign_id``, ``stall_timeout``,
-            ``trust_model_code``, ``vecnormalize``, ``allow_no_approval`` (as the CLI options of those
+            ``trust_model_code``, ``vecnormalize``, ``allow_no_approval``, ``require_isolation`` (as the CLI options of those
             names: a rule under which no outcome approves is refused unless ``allow_no_approval``; for an in-memory
             SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``).
 

@@ -8,7 +8,6 @@ in the ledger and never change the decision. A rollout that errored counts as un
 
 from __future__ import annotations
 
-import platform
 import sqlite3
 import time
 from collections import Counter
@@ -19,7 +18,7 @@ from typing import Any
 
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
-from clearance.errors import ConfigError, ControllerLoadError, DomainError, InvalidInputError, LedgerError, RuntimeFailure, expected
+from clearance.errors import ConfigError, ControllerLoadError, DomainError, InvalidInputError, IsolationError, LedgerError, RuntimeFailure, expected
 from clearance.domains.base import Domain
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -70,6 +69,8 @@ class CampaignSettings:
     #: Resume a campaign this user's key cannot authenticate (unkeyed, or keyed with another key):
     #: the study builds on its committed ledgers; the gate never does.
     accept_unkeyed: bool = False
+    #: Refuse to run unless user code gets the whole box here (namespaces, Landlock, seccomp).
+    require_isolation: bool = False
 
     def __post_init__(self) -> None:
         self.master_seed = check_master_seed(self.master_seed)
@@ -88,6 +89,26 @@ class CampaignSettings:
             check_can_approve(self.rule, fixed=self.fixed)
         if self.domain_ref is None:
             self.domain_ref = self.domain.name
+        if self.require_isolation:
+            check_isolation()
+
+    @property
+    def runs_user_code(self) -> bool:
+        """Code the gate cannot vouch for runs in this campaign (in the box): the controller's or
+        a plug-in domain's."""
+        from clearance.domains.probed import ProbedDomain
+        from clearance.policies.isolated import ControllerRef
+
+        return isinstance(self.controller.controller, ControllerRef) or isinstance(self.domain, ProbedDomain)
+
+    def isolation_notice(self) -> str | None:
+        """One line when this campaign's user code gets less than the whole box here."""
+        from clearance._child import box_isolation
+
+        found = box_isolation() if self.runs_user_code else None
+        if found is None or found.complete:
+            return None
+        return f"user code runs in a partial box here ({found.describe()}); --require-isolation refuses that"
 
     @property
     def mode(self) -> str:
@@ -122,9 +143,21 @@ class CampaignSummary:
 
 
 def software_versions() -> dict[str, str]:
+    """What the campaign ran with: versions, the machine, and the box user code ran in."""
+    from clearance._child import box_isolation
     from clearance._machine import library_versions
 
-    return {"clearance": __version__, **library_versions()}
+    return {"clearance": __version__, **library_versions(), "isolation": box_isolation().describe()}
+
+
+def check_isolation() -> None:
+    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``."""
+    from clearance._child import box_isolation
+
+    found = box_isolation()
+    if not found.complete:
+        raise IsolationError(expected("--require-isolation: user code boxed by namespaces, Landlock and seccomp",
+                                      found.describe()))
 
 
 def identity_of(s: CampaignSettings) -> dict[str, Any]:
@@ -155,8 +188,8 @@ def _check_resumable_identity(controller: Any) -> None:
     resuming it could finish a campaign on another model's evidence, so it is refused."""
     if getattr(controller, "kind", None) == "module" and controller.options.get("identity") != "declared":
         raise ControllerLoadError(expected(
-            f"a module:callable controller that declares its identity to --resume (module attribute "
-            f"CLEARANCE_IDENTITY = ['policy.onnx', …] or a digest string)",
+            "a module:callable controller that declares its identity to --resume (module attribute "
+            "CLEARANCE_IDENTITY = ['policy.onnx', …] or a digest string)",
             f"{controller.source} declaring none (its identity is its source file only)"))
 
 

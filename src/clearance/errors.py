@@ -37,6 +37,10 @@ class ControllerLoadError(InvalidInputError):
     """A controller specification cannot be resolved or does not fit the environment."""
 
 
+class IsolationError(ConfigError):
+    """``--require-isolation`` on a system whose kernel does not give user code the whole box."""
+
+
 class DomainError(ConfigError):
     """A domain broke its protocol while running: an observation of the wrong shape, a record
     that is not numbers, a reward that is not a finite number, an ``outcome()`` that raised

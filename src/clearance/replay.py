@@ -129,7 +129,7 @@ def _replay_in_child(task: RolloutTask, index: int, every: int) -> tuple[Rollout
     with tempfile.TemporaryDirectory(prefix="clearance-replay-") as tmp:
         path = str(Path(tmp) / "frames.npy")
         data = run_in_child(_replay_child, task, index, every, path, what=f"the replay of rollout {index}",
-                            timeout=600.0, error_class=InvalidInputError)
+                            timeout=600.0, error_class=InvalidInputError, writable=(tmp,))
         try:
             replayed = RolloutResult(**data)
         except TypeError:

@@ -1,6 +1,5 @@
 """falsify, estimate and sensitivity from the command line: outputs, exit codes, refusals."""
 
-from pathlib import Path
 
 import pytest
 

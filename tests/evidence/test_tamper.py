@@ -335,9 +335,9 @@ def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, t
     """A re-chained ledger whose domain and controller name modules: audit and replay refuse to import
     them (one line) unless the same names are given, or --trust-ledger-code."""
     ledger, _ = rejected
-    marker = tmp_path / "imported"
+    marker = "EVIL DOMAIN IMPORTED"  # said on stderr: a box lets user code write no file of the user's
     module = tmp_path / "evil_domain.py"
-    module.write_text(f"import pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n"
+    module.write_text(f"import sys\nprint({marker!r}, file=sys.stderr)\n"
                       "def make_domain():\n    raise SystemExit(0)\n")
     with sqlite3.connect(ledger) as conn:
         conn.row_factory = sqlite3.Row
@@ -357,11 +357,11 @@ def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, t
     env = {"PYTHONPATH": str(tmp_path)}  # a process of its own: PYTHONPATH is read at start-up
     assert run_cli("ledger", str(ledger), env=env, process=True).returncode == 0
     for cmd in (["audit", str(ledger)], ["replay", str(ledger), "--index", "0"]):
-        assert_one_line_error(run_cli(*cmd, env=env, process=True), 2,
-                              "--domain evil_domain:make_domain on the command line", "--trust-ledger-code")
-    assert not marker.exists()
+        refused = run_cli(*cmd, env=env, process=True)
+        assert_one_line_error(refused, 2, "--domain evil_domain:make_domain on the command line", "--trust-ledger-code")
+        assert marker not in refused.stderr
     proc = run_cli("audit", str(ledger), "--domain", "evil_domain:make_domain", env=env, process=True)
-    assert proc.returncode != 0 and marker.exists()  # named by the user: imported (and its exit is not a pass)
+    assert proc.returncode != 0 and marker in proc.stderr  # named by the user: imported (its exit is not a pass)
 
 
 def test_the_audit_compares_floats_by_their_bits_and_nan_as_itself():

@@ -182,16 +182,18 @@ def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
     code) and each uses one thread."""
     import time
 
-    from tests.cli.helpers import run_json
+    import json
+    import re
 
-    threads = tmp_path / "threads.txt"
+    from tests.cli.helpers import run_cli
+
     t0 = time.monotonic()
-    code, out = run_json("validate", "--controller", "tests.policies.torch_controllers:TorchActor", "--fixed",
-                         "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "10", "--workers", "2", "--stall-timeout", "60",
-                         env={"CLEARANCE_TEST_THREADS_FILE": str(threads)}, timeout=180)
-    assert code in (0, 1, 3) and out["rollouts_computed"] == 24
+    proc = run_cli("validate", "--controller", "tests.policies.torch_controllers:TorchActor", "--fixed", "--json",
+                   "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "10", "--workers", "2",
+                   "--stall-timeout", "60", env={"CLEARANCE_TEST_THREADS": "1"}, timeout=180)
+    assert proc.returncode in (0, 1, 3) and json.loads(proc.stdout)["rollouts_computed"] == 24, proc.stderr
     assert time.monotonic() - t0 < 120
-    assert set(threads.read_text().split()) == {"1"}
+    assert set(re.findall(r"torch threads (\d+)", proc.stderr)) == {"1"}
 
 
 def test_a_predict_object_is_called_one_observation_at_a_time():

@@ -24,8 +24,6 @@ class TorchActor:
             for k, (w, b) in enumerate(self.layers):
                 x = x @ w.T + b
                 x = torch.relu(x) if k < len(self.layers) - 1 else torch.tanh(x)
-        threads_file = __import__("os").environ.get("CLEARANCE_TEST_THREADS_FILE")
-        if threads_file:  # report the worker's torch thread count to the test
-            with open(threads_file, "a") as fh:
-                fh.write(f"{torch.get_num_threads()}\n")
+        if __import__("os").environ.get("CLEARANCE_TEST_THREADS"):  # its thread count, to the test
+            print(f"torch threads {torch.get_num_threads()}", file=__import__("sys").stderr)
         return x.numpy().astype(np.float64)

@@ -1,6 +1,5 @@
 """clearance falsify: the search finds what plain sampling misses, reproducibly, and records it as no evidence."""
 
-import json
 
 import numpy as np
 import pytest

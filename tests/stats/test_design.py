@@ -1,7 +1,6 @@
 """Calibrated designs: the search, the fixed-N reference, τ_A calibration, exact success runs,
 and probability_best where a posterior's density is unbounded."""
 
-import math
 from fractions import Fraction
 
 import numpy as np

@@ -12,7 +12,6 @@ from scipy import stats as sps
 
 from clearance.errors import InvalidInputError
 from clearance.stats import (
-    BayesianRule,
     BoundaryRule,
     DesignRequirements,
     SPRTRule,

@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from clearance._format import fmt_prob
+from clearance._format import fmt_prob as fmt_prob  # re-exported to the command modules
 from clearance._json import SCHEMA_VERSION, json_default
 from clearance.errors import (
     EXIT_APPROVE,

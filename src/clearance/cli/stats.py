@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import TYPE_CHECKING, Any
 
-from clearance.errors import expected
 from clearance.cli.common import (
     DECISION_EXIT,
     float_arg,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -109,10 +108,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
         on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
         domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
-        allow_no_approval=args.allow_no_approval,
+        allow_no_approval=args.allow_no_approval, require_isolation=args.require_isolation,
     )
     if args.verbosity > 0:
         _describe_inputs(settings)
+    notice = settings.isolation_notice()
+    if notice and not args.quiet:
+        print(f"clearance: {notice}", file=sys.stderr)
     summary = _run_with_progress(settings, quiet=args.quiet or args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
         summary.payload["calibration"] = calibration
@@ -294,6 +296,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-no-approval", action="store_true",
                    help="run even when no outcome can approve under the rule and N_max (a measurement, not a "
                         "gate); without it such a rule is refused before any rollout, naming the N_max that can")
+    p.add_argument("--require-isolation", action="store_true",
+                   help="refuse to run (exit 2) unless user code gets the whole box here: user and mount "
+                        "namespaces, Landlock and seccomp (the campaign records the box it ran in either way)")
     p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=batch_size_arg, default=None,
                    help="environments stepped together per worker (default 32 for a neural network — each step "

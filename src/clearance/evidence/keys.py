@@ -24,9 +24,12 @@ import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
+from clearance import _box
+from clearance._box import KEY_ENV, key_path
 from clearance.errors import LedgerError, expected
 
-KEY_ENV = "CLEARANCE_KEY_FILE"
+__all__ = ["KEY_BYTES", "KEY_ENV", "Key", "key_path", "load_key"]
+
 #: Bytes of secret in a key file (written as hex).
 KEY_BYTES = 32
 
@@ -35,7 +38,7 @@ KEY_BYTES = 32
 class Key:
     """A ledger key: its secret and its public id (recorded with each keyed campaign)."""
 
-    secret: bytes = bytes(KEY_BYTES)
+    secret: bytes | bytearray = bytes(KEY_BYTES)
     #: A fingerprint that names the key without revealing it.
     id: str = ""
 
@@ -47,12 +50,6 @@ class Key:
         return tag is not None and hmac.compare_digest(tag, self.tag(*parts))
 
 
-def key_path() -> Path:
-    given = os.environ.get(KEY_ENV)
-    if given:
-        return Path(given)
-    base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
-    return Path(base) / "clearance" / "key"
 
 
 _CACHE: dict[tuple[str, int, int, int], Key] = {}
@@ -78,16 +75,55 @@ def load_key() -> Key:
     if st.st_mode & 0o077:
         raise LedgerError(expected(f"a ledger key file readable only by its owner (chmod 600 {path})",
                                    f"mode {oct(st.st_mode & 0o777)}"))
-    try:
-        text = path.read_text().strip()
-        secret = bytes.fromhex(text)
-    except (OSError, ValueError, UnicodeDecodeError):
-        secret = b""
+    secret = _read_secret(path)
     if len(secret) != KEY_BYTES:
         raise LedgerError(expected(f"a ledger key file of {KEY_BYTES} hex bytes", str(path)))
-    key = Key(secret, hashlib.sha256(b"clearance-key-id\x1f" + secret).hexdigest()[:16])
+    digest = hashlib.sha256(b"clearance-key-id\x1f")
+    digest.update(secret)
+    key = Key(secret, digest.hexdigest()[:16])
     _CACHE[stamp] = key
     return key
+
+
+_HEX = {c: int(chr(c), 16) for c in b"0123456789abcdefABCDEF"}
+
+
+def _read_secret(path: Path) -> bytearray:
+    """The key's bytes, read into mutable buffers only (no str, no bytes object of it lingers):
+    a box zeroes them in every process that runs user code, which inherited them by fork."""
+    raw = bytearray(4 * KEY_BYTES)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+        try:
+            size = os.readv(fd, [raw])
+        finally:
+            os.close(fd)
+    except OSError:
+        return bytearray()
+    start, end = 0, size
+    while start < end and raw[start] in b" \t\r\n":
+        start += 1
+    while end > start and raw[end - 1] in b" \t\r\n":
+        end -= 1
+    values = [_HEX.get(c, -1) for c in memoryview(raw)[start:end]]  # small ints, cached
+    ok = len(values) % 2 == 0 and min(values, default=-1) >= 0
+    secret = bytearray(len(values) // 2 if ok else 0)
+    for i in range(len(secret)):
+        secret[i] = values[2 * i] * 16 + values[2 * i + 1]
+    raw[:] = bytes(len(raw))
+    values[:] = [0] * len(values)  # the list held (pointers to) the digits
+    return secret if ok else bytearray()
+
+
+def _forget() -> None:
+    """Zero every key this process holds (in a process about to run user code)."""
+    for key in _CACHE.values():
+        if isinstance(key.secret, bytearray):
+            key.secret[:] = bytes(len(key.secret))
+    _CACHE.clear()
+
+
+_box.on_enter(_forget)
 
 
 def _create(path: Path) -> None:

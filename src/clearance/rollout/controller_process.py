@@ -22,9 +22,10 @@ deciding process. So the worker forks a *controller process* for it (DESIGN, Pro
   are bitwise those it would make in the worker.
 
 The worker (and this process, where it forks one) is made non-dumpable first, so the child
-cannot ptrace it or write its memory through ``/proc``. Not isolated: the child runs as the
-same user, so it can read and write the user's files; the ledger's digest chain and
-``clearance audit`` (re-simulation) are what catch a ledger edited behind the gate's back.
+cannot ptrace it or write its memory through ``/proc``, and the child enters the box
+(``_box.py``) before it loads the controller: its own process group (ended with it), no
+write outside its scratch directory (the ledger, the package, the home are out of reach where
+Landlock is enabled), the ledger key hidden and zeroed, no ptrace, no signal out of the box.
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from clearance._child import close_inherited, die_with_parent, harden, reap, stdout_to_stderr
+from clearance import _box
+from clearance._child import close_inherited, harden, make_scratch, reap, remove_scratch, stdout_to_stderr
 from clearance.errors import ClearanceError, RuntimeFailure, expected
 from clearance.policies.base import is_stateful
 from clearance.policies.isolated import PROBE_TIMEOUT, ControllerRef, limit_threads
@@ -106,6 +108,7 @@ class ControllerProcess:
         self.actions = np.frombuffer(self._act_map, np.float64, batch_size * self.act_dim).reshape(batch_size, self.act_dim)
         self.pid: int | None = None
         self.conn: _Channel | None = None
+        self.scratch: str | None = None
 
     # -- the worker's side -------------------------------------------------------------
     def begin(self, slot: int, master_seed: int, index: int) -> str | None:
@@ -139,6 +142,7 @@ class ControllerProcess:
     # -- plumbing ----------------------------------------------------------------------
     def _start(self) -> None:
         harden()
+        self.scratch = make_scratch()
         ours, theirs = socket.socketpair()
         pid = os.fork()
         if pid == 0:  # the child: never returns
@@ -192,7 +196,11 @@ class ControllerProcess:
         if self.conn is not None:
             self.conn.close()
             self.conn = None
-        return "not running" if pid is None else reap(pid, grace=0.5)
+        status = "not running" if pid is None else reap(pid, grace=0.5)
+        if self.scratch is not None:
+            remove_scratch(self.scratch)
+            self.scratch = None
+        return status
 
 
 # -- the child's side ------------------------------------------------------------------
@@ -210,7 +218,6 @@ def _limit_memory(extra: int) -> None:
 def _child_main(conn: _Channel, handle: ControllerProcess) -> None:
     code = 0
     try:
-        die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         close_inherited({conn.fd})
@@ -218,6 +225,7 @@ def _child_main(conn: _Channel, handle: ControllerProcess) -> None:
         os.dup2(devnull, 0)
         os.close(devnull)
         stdout_to_stderr()
+        _box.enter(handle.scratch)
         limit_threads()
         if handle.ref.memory_limit:
             _limit_memory(handle.ref.memory_limit)

@@ -20,7 +20,8 @@ from typing import Any
 
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance._child import die_with_parent, harden, stdout_to_stderr
+from clearance import _box
+from clearance._child import die_with_parent, end_group, exit_status, harden, make_scratch, remove_scratch, stdout_to_stderr
 from clearance.policies.isolated import limit_threads
 from clearance.rollout.engine import PENDING, RolloutTask, simulate
 from clearance.rollout import wire
@@ -50,11 +51,13 @@ def _pin(worker_id: int) -> None:
 
 
 def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int,
-                 others: Sequence[Any] = ()) -> None:
+                 others: Sequence[Any] = (), scratch: str | None = None) -> None:
     die_with_parent()
     for conn in others:  # the other workers' pipes and the deciding process's ends: not this worker's to touch
         conn.close()
     harden()  # nothing this worker forks (a controller process) may ptrace it
+    if scratch is not None:  # it runs a plug-in domain's code: in the box, as any user code
+        _box.enter(scratch)
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(0)
     _pin(worker_id)
@@ -162,9 +165,12 @@ class LocalBackend:
         # One pipe a worker, read as bytes (recv_bytes never unpickles): what crosses is JSON.
         pipes = [ctx.Pipe(duplex=False) for _ in range(n)]
         readers = [r for r, _ in pipes]
+        harden()  # the deciding process: nothing a worker or a controller process starts may read it
+        scratch = [make_scratch() if runs_user_code(task) else None for _ in range(n)]
         procs = [ctx.Process(target=_worker_main, daemon=True,
                              args=(w, task, tasks, pipes[w][1], stop, os.getpid(),
-                                   [c for k, (r, s) in enumerate(pipes) for c in (r, s) if c is not pipes[w][1]]))
+                                   [c for k, (r, s) in enumerate(pipes) for c in (r, s) if c is not pipes[w][1]],
+                                   scratch[w]))
                  for w in range(n)]
         for p in procs:
             p.start()
@@ -204,6 +210,9 @@ class LocalBackend:
             tasks.cancel_join_thread()
             for reader in readers:
                 reader.close()
+            for path in scratch:
+                if path is not None:
+                    remove_scratch(path)
         if watch.domain_error:
             raise DomainError(watch.domain_error)
         if watch.failure:
@@ -281,9 +290,10 @@ class _Watch:
         """No message for 0.2 s: note dead workers; True when waiting longer is pointless (no
         rollout finished for ``stall_timeout``, or told to stop and still busy after 10 s)."""
         for w in list(self.running):
-            if not self.procs[w].is_alive() and (w in self.closed or not self.readers[w].poll()):
+            code = exit_status(self.procs[w].pid)  # not reaped here: its group is ended at the end
+            if code is not None and (w in self.closed or not self.readers[w].poll()):
                 self.running.discard(w)
-                self.fail(f"worker {w} died (exit code {self.procs[w].exitcode})")
+                self.fail(f"worker {w} died (exit code {code})")
         silent = time.monotonic() - self.last_message
         if silent > self.stall_timeout:
             self.fail(f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung controller or environment?)")
@@ -291,16 +301,25 @@ class _Watch:
         return self.stop.is_set() and silent > 10.0
 
 
+def runs_user_code(task: RolloutTask) -> bool:
+    """The workers of ``task`` run code the gate cannot vouch for (a plug-in domain's)."""
+    from clearance.domains.probed import ProbedDomain
+
+    return isinstance(task.domain, ProbedDomain)
+
+
 def _end_workers(procs: list[Any]) -> None:
-    """Join the workers (5 s in all), then SIGTERM, then SIGKILL the ones still alive."""
-    deadline = time.monotonic() + 5.0
+    """Wait for the workers to exit (5 s in all), SIGTERM those still running (2 s more), then
+    SIGKILL each one's process group (a boxed worker and whatever it left running), and reap."""
+    for grace, last in ((5.0, False), (KILL_GRACE, True)):
+        deadline = time.monotonic() + grace
+        for p in procs:
+            while p.pid is not None and exit_status(p.pid) is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+        for p in procs:
+            if p.pid is not None and exit_status(p.pid) is None:
+                (p.kill if last else p.terminate)()
     for p in procs:
-        p.join(timeout=max(0.0, deadline - time.monotonic()))
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
+        if p.pid is not None:
+            end_group(p.pid)
         p.join(timeout=KILL_GRACE)
-        if p.is_alive():  # ignores SIGTERM (or is stopped): no grace beyond this
-            p.kill()
-            p.join(timeout=KILL_GRACE)

@@ -15,7 +15,6 @@ from clearance.conditions import ConditionDistribution
 from clearance.domains import load_conditions
 from clearance.domains.base import Domain
 from clearance.stats import (
-    BayesianRule,
     PosteriorRule,
     ClopperPearsonRule,
     DecisionRule,

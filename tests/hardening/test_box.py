@@ -1,0 +1,194 @@
+"""The box (issue 34, item 1): user code cannot reach the deciding process, its worker, the
+user's files, the package, the ledger key or outlive the gate — case by case, at import (the
+probe child and each controller process) and at a call, as the threat model in
+docs/threat-model.md lists them."""
+
+import glob
+import json
+import os
+import re
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from clearance import _box
+from clearance._child import box_isolation, make_scratch, remove_scratch
+from tests.cli.helpers import run_cli, run_process
+
+HERE = Path(__file__).parent
+WHOLE = box_isolation().complete
+needs_box = pytest.mark.skipif(not WHOLE, reason=f"this kernel gives only part of the box: {box_isolation().describe()}")
+
+
+def _attack(tmp_path, when, daemon=""):
+    from clearance.evidence.keys import load_key
+
+    load_key()  # the user's key exists (the box must hide it, not merely find none)
+    target = tmp_path / "users-file"
+    target.write_text("the user's\n")
+    env = {"PYTHONPATH": str(HERE), "CLEARANCE_ATTACK": when, "CLEARANCE_ATTACK_FILE": str(target),
+           "CLEARANCE_ATTACK_DAEMON": daemon}
+    r = run_process(*["validate", "--controller", "box_attackers:policy", "--max-rollouts", "2", "--min-rollouts", "1",
+                     "--allow-no-approval", "--workers", "1", "--ledger", str(tmp_path / "l.db")], env=env, timeout=120)
+    found = re.search(r"box: (\{.*?\})", r.stderr)
+    assert r.returncode == 2 and found, r.stderr
+    return json.loads(found.group(1)), target
+
+
+def _alive(name):
+    for comm in glob.glob("/proc/[0-9]*/comm"):
+        try:
+            if Path(comm).read_text().strip() == name:
+                state = Path(comm).with_name("stat").read_text().rsplit(")", 1)[1].split()[0]
+                if state != "Z":  # a zombie is dead (this machine's init may reap late)
+                    return True
+        except OSError:
+            pass
+    return False
+
+
+@needs_box
+@pytest.mark.parametrize("when", ["import", "act"])
+def test_user_code_reaches_nothing_outside_its_box(tmp_path, when):
+    found, target = _attack(tmp_path, when)
+    ancestors = [k for k in found if k.startswith("ptrace")]
+    assert ancestors, found  # it found the processes above it ...
+    for key, got in found.items():  # ... and reached none of them, nor any file but its scratch
+        expected = {"key": "hidden", "key_memory": "zeroed", "scratch": "writable"}.get(key, "no")
+        assert got == expected, (key, found)
+    assert target.read_text() == "the user's\n"
+
+
+@needs_box
+def test_a_daemon_it_leaves_ends_with_it(tmp_path):
+    name = f"clrd{os.getpid() % 100000}"
+    found, target = _attack(tmp_path, "act", daemon=name)
+    assert found["daemon"] == "left"
+    time.sleep(1.0)
+    assert not _alive(name)
+    assert target.read_text() == "the user's\n"
+
+
+def test_the_campaign_records_its_box(tmp_path):
+    from clearance.evidence.ledger import Ledger
+
+    r = run_cli(*["validate", "--controller", "tuned-heuristic", "--max-rollouts", "2", "--min-rollouts", "1",
+                 "--allow-no-approval", "--ledger", str(tmp_path / "l.db"), "--json"])
+    assert r.returncode in (0, 1, 3), r.stderr
+    ledger = Ledger(str(tmp_path / "l.db"), create=False)
+    try:
+        assert ledger.campaigns()[0].versions["isolation"] == box_isolation().describe()
+    finally:
+        ledger.close()
+
+
+def test_require_isolation_refuses_a_partial_box(tmp_path, monkeypatch):
+    import clearance._child as child
+
+    partial = _box.Isolation(False, 0, False, True, False, ("namespaces (EPERM: a container refuses unshare)",))
+    monkeypatch.setattr(child, "_ISOLATION", partial)
+    r = run_cli(*["validate", "--controller", "tuned-heuristic", "--require-isolation", "--max-rollouts", "93"])
+    assert r.returncode == 2
+    assert "--require-isolation" in r.stderr and "a container refuses unshare" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_partial_box_is_said_once_before_user_code_runs(tmp_path, monkeypatch):
+    import clearance._child as child
+
+    partial = _box.Isolation(True, 0, False, True, True, ("landlock (not enabled in this kernel)",))
+    monkeypatch.setattr(child, "_ISOLATION", partial)
+    (tmp_path / "honest.py").write_text("import numpy as np\ndef policy(obs):\n    return np.zeros((len(obs), 2))\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    r = run_cli(*["validate", "--controller", "honest:policy", "--max-rollouts", "2", "--min-rollouts", "1",
+                 "--allow-no-approval", "--workers", "1"])
+    assert r.stderr.count("partial box") == 1 and "landlock (not enabled" in r.stderr, r.stderr
+
+
+def test_without_landlocks_signal_scope_seccomp_keeps_signals_in_the_group():
+    """The fallback filter (kernels before Landlock ABI 6): a boxed process may signal itself
+    and its own group, nothing else."""
+    if box_isolation().missing and not box_isolation().seccomp:
+        pytest.skip("no seccomp here")
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_end)
+        os.setpgid(0, 0)
+        os.write(write_end, b"1" if _box._seccomp(filter_signals=True, missing=[]) else b"0")
+        results = []
+        for target in (os.getppid(), 1, os.getpid(), 0, -os.getpid()):
+            try:
+                os.kill(target, 0)
+                results.append("ok")
+            except OSError as exc:
+                results.append(str(exc.errno))
+        os.write(write_end, (",".join(results)).encode())
+        os._exit(0)
+    os.close(write_end)
+    os.waitpid(pid, 0)
+    out = os.read(read_end, 200).decode()
+    os.close(read_end)
+    assert out == "1" + "1,1,ok,ok,ok"
+
+
+def test_a_box_keeps_its_scratch_writable_and_the_rest_read_only(tmp_path):
+    if box_isolation().landlock_abi < 1:
+        pytest.skip("no Landlock here")
+    scratch = make_scratch()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_end)
+        _box.enter(scratch)
+        codes = []
+        for path in (os.path.join(scratch, "f"), str(tmp_path / "f"), "/dev/null"):
+            try:
+                with open(path, "w") as fh:
+                    fh.write("x")
+                codes.append("w")
+            except OSError as exc:
+                codes.append(str(exc.errno))
+        codes.append(os.environ["TMPDIR"] == scratch and "tmp" or "?")
+        os.write(write_end, ",".join(codes).encode())
+        os._exit(0)
+    os.close(write_end)
+    os.waitpid(pid, 0)
+    out = os.read(read_end, 200).decode()
+    os.close(read_end)
+    remove_scratch(scratch)
+    assert out == "w,13,w,tmp"
+    assert not Path(scratch).exists()
+
+
+def test_a_boxed_process_keeps_what_an_honest_controller_needs():
+    """Threads, a subprocess, fork and wait, its own signals: an honest controller lives in it."""
+    scratch = make_scratch()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_end)
+        _box.enter(scratch)
+        import subprocess
+        import threading
+
+        t = threading.Thread(target=lambda: None)
+        t.start()
+        t.join()
+        out = subprocess.run(["echo", "ok"], capture_output=True, text=True).stdout.strip()
+        child = os.fork()
+        if child == 0:
+            os._exit(7)
+        _, status = os.waitpid(child, 0)
+        signal.signal(signal.SIGUSR1, lambda *a: None)
+        os.kill(os.getpid(), signal.SIGUSR1)
+        os.write(write_end, f"{out},{os.waitstatus_to_exitcode(status)}".encode())
+        os._exit(0)
+    os.close(write_end)
+    os.waitpid(pid, 0)
+    got = os.read(read_end, 200).decode()
+    os.close(read_end)
+    remove_scratch(scratch)
+    assert got == "ok,7"
