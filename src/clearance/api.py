@@ -120,7 +120,15 @@ def rule_for(rule: str | Path | PosteriorRule | None, min_rollouts: int | None, 
 def _inputs(controller: Any, domain: str | Domain | None, conditions: Any, spec: Any, trust_model_code: bool,
             vecnormalize: Any) -> CampaignInputs:
     return resolve_inputs(controller, domain=domain, conditions=conditions, spec=spec,
-                          trust_model_code=trust_model_code, vecnormalize=vecnormalize)
+                          trust_model_code=trust_model_code, vecnormalize=vecnormalize, notes=_remark)
+
+
+def _remark(line: str) -> None:
+    """What the CLI says on stderr before a campaign (a constraint that cannot decide, the
+    discrete twin chosen), said to a Python caller as a warning."""
+    import warnings
+
+    warnings.warn(line, UserWarning, stacklevel=4)
 
 
 def settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,

@@ -74,7 +74,18 @@ def _describe(spec: str) -> dict[str, Any]:
         "default_conditions": getattr(d, "default_conditions", None),
         "action_space": space.as_json() if (space := action_space_of(d)) is not None else None,
         "description": doc[0] if doc else "",
+        "quantity_ranges": {str(k): [float(lo), float(hi)] for k, (lo, hi) in d.quantity_ranges().items()}
+        if callable(getattr(d, "quantity_ranges", None)) else {},
     }
+
+
+def _quantity_ranges(data: Any) -> dict[str, tuple[float, float]]:
+    """What the child said each quantity's range is: pairs of numbers lo ≤ hi (anything else is dropped)."""
+    out: dict[str, tuple[float, float]] = {}
+    for k, v in (data.items() if isinstance(data, dict) else ()):
+        if (isinstance(v, list) and len(v) == 2 and all(type(x) in (int, float) for x in v) and v[0] <= v[1]):
+            out[str(k)] = (float(v[0]), float(v[1]))
+    return out
 
 
 def _spec_or_refusal(d: Any) -> dict[str, Any]:
@@ -117,6 +128,7 @@ class ProbedDomain:
             default = snap.get("default_conditions")
             self.default_conditions = default if isinstance(default, str) else None
             self.description = str(snap.get("description", ""))
+            self._quantity_ranges = _quantity_ranges(snap.get("quantity_ranges", {}))
             space = snap.get("action_space")
             self.action_space = ActionSpace.from_json(space) if space is not None else None
         except (KeyError, TypeError, AttributeError) as exc:
@@ -156,6 +168,9 @@ class ProbedDomain:
         if self._deciding():
             return {name: _not_here(name) for name in self._controllers}
         return self.real().builtin_controllers()
+
+    def quantity_ranges(self) -> dict[str, tuple[float, float]]:
+        return dict(self._quantity_ranges)
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         if not self._deciding():

@@ -26,6 +26,7 @@ from clearance.policies.base import LoadedController
 from clearance.policies.loader import check_fits, declared_space, load_controller, runs_user_code
 from clearance.runs.run_domain import domain_of_source
 from clearance.safety import SafetySpec, load_spec_toml
+from clearance.safety.check import SpecWarning, check_spec
 
 #: The domain a controller is validated on when neither ``--domain`` nor its run folder says.
 DEFAULT_DOMAIN = "lunar-lander"
@@ -74,11 +75,22 @@ def resolve_conditions(domain: Domain, conditions: str | Path | ConditionDistrib
     return load_conditions(domain, str(chosen))
 
 
-def resolve_spec(domain: Domain, spec: str | Path | SafetySpec | None) -> SafetySpec:
-    """A spec TOML or a SafetySpec (None: the domain's default), checked against the domain's quantities."""
+def resolve_spec(domain: Domain, spec: str | Path | SafetySpec | None, notes: Notes | None = None) -> SafetySpec:
+    """A spec TOML or a SafetySpec (None: the domain's default), checked against the domain's
+    quantities; ``notes`` hears of each constraint that cannot decide there (``spec_problems``)."""
     safety = domain.default_spec() if spec is None else spec if isinstance(spec, SafetySpec) else load_spec_toml(spec)
     safety.check_quantities(domain.outcome_quantities)
+    if notes is not None:
+        for problem in spec_problems(domain, safety):
+            notes(f"spec {safety.name}: {problem.line()}")
     return safety
+
+
+def spec_problems(domain: Domain, spec: SafetySpec) -> list[SpecWarning]:
+    """The constraints of ``spec`` that cannot fail or cannot pass on ``domain``, as far as the
+    ranges its quantities can take tell (a domain without ``quantity_ranges()`` tells nothing)."""
+    ranges = getattr(domain, "quantity_ranges", None)
+    return check_spec(spec, ranges()) if callable(ranges) else []
 
 
 def resolve_inputs(source: Any, *, domain: str | Domain | None = None,
@@ -90,7 +102,7 @@ def resolve_inputs(source: Any, *, domain: str | Domain | None = None,
     (the discrete twin chosen, an older environment version mapped to the current one)."""
     base, domain_ref = resolve_domain(domain, source, notes=notes)
     # Conditions and spec first: a bad file is refused before any controller code is probed.
-    dist, safety = resolve_conditions(base, conditions), resolve_spec(base, spec)
+    dist, safety = resolve_conditions(base, conditions), resolve_spec(base, spec, notes)
     chosen, loaded = _controller_and_domain(source, base, twin_allowed=domain is None, trust=trust_model_code,
                                             vecnormalize=vecnormalize, call_timeout=call_timeout,
                                             memory_limit=memory_limit, notes=notes)

@@ -54,6 +54,7 @@ from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
 from clearance.errors import DomainError, ConfigError, expected
 from clearance.safety import SafetySpec
+from clearance.safety.check import observation_ranges
 
 PREFIX = "gym:"
 GENERIC = {
@@ -359,6 +360,8 @@ class GymDomain:
                 raise ConfigError(expected("a Box observation space (Dict and Discrete observations are not read yet)",
                                            f"{type(obs_space).__name__} in {env_id}"))
             self.observation_dim = int(np.prod(obs_space.shape))
+            self._obs_low = np.broadcast_to(obs_space.low, obs_space.shape).ravel().astype(np.float64).tolist()
+            self._obs_high = np.broadcast_to(obs_space.high, obs_space.shape).ravel().astype(np.float64).tolist()
             if kind == "Discrete":
                 self.action_space = ActionSpace("discrete", n=int(act_space.n))
                 self._low = self._high = np.zeros(1)
@@ -384,6 +387,15 @@ class GymDomain:
                for s in ("max_abs", "min", "max", "final", "tail_min", "tail_max", "tail_max_abs")]
         info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
         self.outcome_quantities = ("return", "length", "terminated", "truncated", "last_reward", *obs, *info_q)
+
+    def quantity_ranges(self) -> dict[str, tuple[float, float]]:
+        """The values each outcome quantity can take: the observation quantities within the
+        observation space's bounds (the record holds the true observations, before sensor
+        noise), the flags 0 or 1. ``length`` and ``return`` are left out: a ``make.*``
+        keyword can move the time limit, and Gymnasium declares no reward bounds."""
+        ranges = observation_ranges(self._obs_low, self._obs_high)
+        ranges.update(terminated=(0.0, 1.0), truncated=(0.0, 1.0))
+        return ranges
 
     def zero_action(self) -> Any:
         return 0 if self.action_space.kind == "discrete" else np.zeros(self.action_space.dim, dtype=np.float32)
