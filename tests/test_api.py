@@ -118,12 +118,12 @@ def test_the_callback_validates_on_the_env_it_trains_on(tmp_path):
     cb = ClearanceCallback(every=64, rollouts=5, seed=1, workers=1, allow_no_approval=True)
     model.learn(128, callback=cb)
     assert cb.history and all(v.to_dict()["domain"] == "cart-pole" and v.trials == 5 for v in cb.history)
-    spec = ROOT / "examples" / "specs" / "cartpole.toml"
+    spec = ROOT / "src" / "clearance" / "examples" / "specs" / "cartpole.toml"
     cb = ClearanceCallback(every=64, rollouts=5, seed=1, workers=1, allow_no_approval=True,
                            domain="gym:CartPole-v1", spec=spec)
     model.learn(64, callback=cb)
     assert cb.history[-1].to_dict()["domain"] == "gym:CartPole-v1"
-    assert cb.history[-1].to_dict()["spec"] == "upright"  # the name examples/specs/cartpole.toml gives it
+    assert cb.history[-1].to_dict()["spec"] == "upright"  # the name example:cartpole gives it
 
 
 def test_the_callback_selects_among_checkpoints_with_alpha_spending(tmp_path):

@@ -27,7 +27,7 @@ CASES = {
     "rl zoo run folder": (str(CHECKPOINTS / "rl-zoo" / "ppo" / "LunarLanderContinuous-v3_1"), {}),
     "module:callable": ("tests.policies.user_controllers:Hover", {}),
     "onnx file": (f"onnx:{CHECKPOINTS / 'lander.onnx'}", {}),
-    "gym domain": ("random", {"domain": "gym:CartPole-v1", "spec": str(ROOT / "examples" / "specs" / "cartpole.toml")}),
+    "gym domain": ("random", {"domain": "gym:CartPole-v1", "spec": str(ROOT / "src" / "clearance" / "examples" / "specs" / "cartpole.toml")}),
     "plug-in domain": ("examples.pendulum_domain:EnergyPD",
                        {"domain": "examples.pendulum_domain:make_domain", "conditions": "nominal"}),
 }
@@ -98,7 +98,7 @@ def test_a_bare_zip_that_is_not_the_landers_asks_for_its_domain(tmp_path, capsys
     with pytest.raises(InvalidInputError, match="--domain cart-pole"):
         clearance.validate(source, **SMALL)
     code, out = cli_json(capsys, "--controller", source, "--domain", "gym:CartPole-v1", "--spec",
-                         str(ROOT / "examples" / "specs" / "cartpole.toml"), *SMALL_ARGV)
+                         str(ROOT / "src" / "clearance" / "examples" / "specs" / "cartpole.toml"), *SMALL_ARGV)
     assert out["domain"] == "gym:CartPole-v1" and out["trials"] == 4
 
 
@@ -109,7 +109,7 @@ def test_a_gym_builtins_identity_is_the_same_in_every_process():
     import sys
 
     code = ("from clearance.runs.inputs import resolve_inputs; "
-            "print(resolve_inputs('random', domain='gym:CartPole-v1', spec='examples/specs/cartpole.toml')"
+            "print(resolve_inputs('random', domain='gym:CartPole-v1', spec='example:cartpole')"
             ".controller.sha256)")
     digests = {subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                               check=True).stdout.strip() for _ in range(2)}

@@ -94,6 +94,29 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
                           timeout=600, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
     assert demo.returncode in (0, 1, 3), demo.stderr
     assert [v["controller"]["name"] for v in json.loads(demo.stdout)["demo"]] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
+    _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
+
+
+def _the_readme_commands_run_without_a_checkout(clearance, cwd):
+    """What the README names ships in the wheel: the example specs and conditions by name
+    (``example:cartpole``), the demo policies (``demo:NAME``), each giving its verdict."""
+    def run(*args):
+        return subprocess.run([str(clearance), *args], capture_output=True, text=True, timeout=600, cwd=cwd,
+                              env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+
+    listed = run("examples", "--json")
+    assert listed.returncode == 0, listed.stderr
+    names = {e["name"]: e["path"] for e in json.loads(listed.stdout)["examples"]}
+    assert {"example:cartpole", "example:hopper_randomized", "demo:ppo-4M"} <= set(names)
+    assert "site-packages" in names["example:cartpole"]
+    assert run("spec", "check", "example:cartpole", "--domain", "gym:CartPole-v1").returncode == 0
+    readme = run("validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--json")
+    assert readme.returncode == 0, readme.stderr  # the tuned heuristic lands under nominal
+    judged = run("validate", "--domain", "gym:CartPole-v1", "--controller", "random", "--spec", "example:cartpole",
+                 "--json")
+    assert judged.returncode == 1 and json.loads(judged.stdout)["spec"] == "upright", judged.stderr
+    approved = run("validate", "--controller", "demo:bc-expert2-ppo-250k", "--json")
+    assert approved.returncode == 0, approved.stderr
 
 
 def test_the_shipped_demo_checkpoints_are_the_studys_strongest():

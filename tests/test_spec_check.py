@@ -13,7 +13,7 @@ from clearance.safety.check import TOLERANCE, check_spec, observation_ranges
 from clearance.safety.spec import Constraint, SafetySpec
 from tests.cli.helpers import run_cli
 
-EXAMPLES = Path(__file__).parents[1] / "examples" / "specs"
+EXAMPLES = Path(__file__).parents[1] / "src" / "clearance" / "examples" / "specs"
 #: The shipped example specs and the domains their first line names (those installed here).
 SHIPPED = {"cartpole.toml": "gym:CartPole-v1", "mountaincar_continuous.toml": "gym:MountainCarContinuous-v0",
            "pendulum.toml": "gym:Pendulum-v1", "bipedal_walker.toml": "gym:BipedalWalker-v3"}
@@ -116,3 +116,25 @@ def test_the_api_warns_of_a_constraint_that_cannot_decide(tmp_path):
         settings("random", domain="gym:MountainCarContinuous-v0", spec=str(spec),
                            max_rollouts=2, min_rollouts=1, allow_no_approval=True)
     assert any("constraint speed cannot fail" in str(w.message) for w in caught)
+
+
+def test_examples_are_named_and_copied_without_a_checkout(tmp_path):
+    from clearance._files import examples
+
+    r = run_cli("examples", "--json")
+    listed = {e["name"] for e in json.loads(r.stdout)["examples"]}
+    assert {f"example:{n}" for n in examples("specs")} <= listed and "demo:bc-expert2-ppo-250k" in listed
+    assert run_cli("examples", "--copy", str(tmp_path / "mine")).returncode == 0
+    assert (tmp_path / "mine" / "cartpole.toml").read_text() == examples("specs")["cartpole"].read_text()
+    again = run_cli("examples", "--copy", str(tmp_path / "mine"))
+    assert again.returncode == 2 and "--force" in again.stderr
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["validate", "--controller", "tuned-heuristic", "--spec", "example:nope"], "shipped example specs"),
+    (["validate", "--controller", "tuned-heuristic", "--conditions", "example:nope"], "shipped example conditions"),
+    (["validate", "--controller", "demo:nope"], "shipped policies"),
+])
+def test_an_unknown_shipped_name_is_one_line(argv, fragment):
+    r = run_cli(*argv)
+    assert r.returncode == 2 and fragment in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -10,8 +10,8 @@ saves ``dqn-highway-fast-<steps>.zip`` every ``--every`` steps and continues fro
 Then, from the checkout (the spec and conditions beside this script):
 
     clearance validate --controller examples/highway/dqn-highway-fast.zip \\
-        --domain gym:highway_env:highway-fast-v0 --spec examples/specs/highway.toml \\
-        --conditions examples/conditions/highway_dense_traffic.toml
+        --domain gym:highway_env:highway-fast-v0 --spec example:highway \\
+        --conditions example:highway_dense_traffic
 """
 
 from __future__ import annotations

@@ -78,3 +78,58 @@ def write_text_atomically(path: str | Path, text: str) -> None:
     except OSError:
         tmp.unlink(missing_ok=True)
         raise
+
+
+#: ``--spec example:NAME`` / ``--conditions example:NAME``: a file shipped in the package.
+EXAMPLE_PREFIX = "example:"
+#: The kinds of shipped example, each a folder of TOML files in ``clearance/examples/``.
+EXAMPLE_KINDS = ("specs", "conditions")
+
+
+def examples(kind: str) -> dict[str, Path]:
+    """The shipped examples of ``kind`` (``specs`` or ``conditions``): name → file."""
+    from importlib.resources import files
+
+    folder = Path(str(files("clearance") / "examples" / kind))
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def example_file(kind: str, ref: str | Path) -> str | Path:
+    """``example:NAME`` → the shipped example file ``NAME`` of ``kind``; any other ``ref`` unchanged.
+
+    Raises:
+        InvalidInputError: no shipped example of that name (the names are listed).
+    """
+    if not (isinstance(ref, str) and ref.startswith(EXAMPLE_PREFIX)):
+        return ref
+    name, shipped = ref[len(EXAMPLE_PREFIX):].removesuffix(".toml"), examples(kind)
+    if name not in shipped:
+        raise InvalidInputError(expected(f"one of the shipped example {kind} {sorted(shipped)} "
+                                         f"(clearance examples lists them)", name))
+    return shipped[name]
+
+
+#: ``--controller demo:NAME``: a policy shipped in the package (exported numpy format).
+DEMO_PREFIX = "demo:"
+
+
+def demo_policies() -> dict[str, Path]:
+    """The policies shipped in the package (what ``clearance demo`` validates): name → folder."""
+    from importlib.resources import files
+
+    folder = Path(str(files("clearance") / "demo"))
+    return {p.name: p for p in sorted(folder.iterdir()) if (p / "policy.json").is_file()}
+
+
+def expand_source(source: object) -> object:
+    """``demo:NAME`` → the folder of that shipped policy; any other controller source unchanged.
+
+    Raises:
+        InvalidInputError: no shipped policy of that name (the names are listed).
+    """
+    if not (isinstance(source, str) and source.startswith(DEMO_PREFIX)):
+        return source
+    name, shipped = source[len(DEMO_PREFIX):], demo_policies()
+    if name not in shipped:
+        raise InvalidInputError(expected(f"one of the shipped policies {sorted(shipped)}", name))
+    return str(shipped[name])

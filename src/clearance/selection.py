@@ -68,6 +68,14 @@ class SelectSettings:
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
             raise InvalidInputError(expected("candidates with distinct names", dupes[0]))
+        # A candidate's campaign is found again by its identity: two with one identity would
+        # share (or swap) their evidence on resume, and one controller counted twice in k.
+        seen: dict[str, str] = {}
+        for c in self.candidates:
+            if c.sha256 in seen:
+                raise InvalidInputError(expected("candidates that are distinct controllers",
+                                                 f"{seen[c.sha256]} and {c.name} with one identity (sha256 {c.sha256[:16]}…)"))
+            seen[c.sha256] = c.name
         if self.goal not in GOALS:
             raise InvalidInputError(expected(f"a goal among {list(GOALS)}", self.goal))
         if self.batch < 1 or (self.budget is not None and self.budget < 1):

@@ -101,3 +101,17 @@ def test_candidates_from_a_zoo_folder_and_a_glob(tmp_path):
     assert [c["name"] for c in d["candidates"]] == ["PPO-1M", "PPO-2M"] and d["decision"] == "reject"
     code, g = run_json("select", str(zoo / "ppo-*"), "--workers", "1", "--max-rollouts", "200", "--budget", "20")
     assert len(g["candidates"]) == 2
+
+
+def test_two_candidates_with_one_identity_are_refused():
+    """Campaigns are found again by identity: two candidates with one would share (or swap) one
+    campaign on resume, and one controller would count twice in the family-wise bound."""
+    from clearance.domains import get_domain
+    from clearance.errors import InvalidInputError
+    from clearance.policies.base import LoadedController
+    from clearance.selection import SelectSettings
+
+    domain = get_domain("calibration")
+    same = [LoadedController(object(), name, "ab" * 32, f"src-{name}", "module") for name in ("first", "second")]
+    with pytest.raises(InvalidInputError, match="first and second with one identity"):
+        SelectSettings(domain=domain, candidates=same, conditions=None, spec=None)

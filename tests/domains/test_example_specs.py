@@ -9,7 +9,7 @@ import pytest
 
 import clearance
 
-SPECS = Path(__file__).resolve().parents[2] / "examples" / "specs"
+SPECS = Path(__file__).resolve().parents[2] / "src" / "clearance" / "examples" / "specs"
 CONTROLLERS = "tests.domains.example_controllers"
 
 

@@ -139,7 +139,7 @@ def test_a_run_of_another_environment_validates_on_its_gym_domain(tmp_path):
     import shutil
 
     shutil.copy(tmp_path / "pendulum.zip", good / "Pendulum-v0.zip")
-    spec = Path(__file__).resolve().parents[2] / "examples" / "specs" / "pendulum.toml"
+    spec = Path(__file__).resolve().parents[2] / "src" / "clearance" / "examples" / "specs" / "pendulum.toml"
     proc = run_cli("validate", "--controller", str(good), "--spec", str(spec), "--max-rollouts", "4", "--allow-no-approval", "--min-rollouts",
                    "4", "--workers", "1", "--json", timeout=180)
     assert proc.returncode in (0, 1, 3), proc.stderr

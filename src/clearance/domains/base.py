@@ -170,15 +170,17 @@ class PresetDomain:
 
 
 def load_conditions(domain: Domain, name_or_path: str) -> ConditionDistribution:
-    """A preset of ``domain`` by name, or a TOML file resolved against the domain's presets."""
+    """A preset of ``domain`` by name, a TOML file resolved against the domain's presets, or
+    ``example:NAME``, a conditions file shipped in the package."""
     from pathlib import Path
 
+    from clearance._files import example_file
     from clearance.conditions import load_distribution_toml
 
     presets = domain.presets()
     if name_or_path in presets:
         return domain.resolve_conditions(presets[name_or_path])
-    path = Path(name_or_path)
+    path = Path(example_file("conditions", name_or_path))
     if path.suffix != ".toml" and not path.exists():
         raise ConfigError(expected(f"conditions among {sorted(presets)} or a .toml file", name_or_path))
     return domain.resolve_conditions(load_distribution_toml(path))

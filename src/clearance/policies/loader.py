@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from clearance._files import expand_source
 from clearance.errors import ControllerLoadError, expected
 from clearance._imports import import_attribute
 from clearance.policies import checkpoint
@@ -115,8 +116,10 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
     :class:`ControllerRef` that each worker loads itself (``policies/isolated.py``).
     ``vecnormalize`` names a statistics file for an SB3 zip (else it is found where RL Zoo
     puts it). ``check=False`` leaves checking that it fits the domain to the caller
-    (``check_fits``), who may choose another domain from what it declares.
+    (``check_fits``), who may choose another domain from what it declares. ``demo:NAME`` is
+    a policy shipped in the package.
     """
+    source = expand_source(source)  # type: ignore[assignment]  # a str stays a str
     if not isinstance(source, str) or not source:
         raise ControllerLoadError(expected("a controller specification", source))
     from clearance.domains.probed import is_probed

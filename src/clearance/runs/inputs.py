@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from clearance._files import expand_source
 from clearance.conditions import ConditionDistribution
 from clearance.domains import Domain, get_domain, load_conditions
 from clearance.errors import ControllerLoadError, InvalidInputError, expected
@@ -100,6 +101,7 @@ def resolve_inputs(source: Any, *, domain: str | Domain | None = None,
                    notes: Notes | None = None) -> CampaignInputs:
     """Resolve a campaign's inputs; ``notes`` receives the one-line remarks a user should see
     (the discrete twin chosen, an older environment version mapped to the current one)."""
+    source = expand_source(source)  # demo:NAME, a policy shipped in the package
     base, domain_ref = resolve_domain(domain, source, notes=notes)
     # Conditions and spec first: a bad file is refused before any controller code is probed.
     dist, safety = resolve_conditions(base, conditions), resolve_spec(base, spec, notes)

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from clearance._files import example_file
 from clearance._toml import read_toml
 from clearance.errors import ConfigError, InvalidInputError, expected
 
@@ -158,8 +159,9 @@ def parse_spec(name: str, entries: object) -> SafetySpec:
 
 
 def load_spec_toml(path: str | Path) -> SafetySpec:
-    """A TOML file of ``[[constraint]]`` tables (and optionally ``name = "..."``)."""
-    path = Path(path)
+    """A TOML file of ``[[constraint]]`` tables (and optionally ``name = "..."``), or
+    ``example:NAME``, a spec shipped in the package (``clearance examples`` lists them)."""
+    path = Path(example_file("specs", path))
     data = read_toml(path, "spec", {"name", "constraint"})
     name = data.get("name", path.stem)
     if not isinstance(name, str):
