@@ -20,6 +20,7 @@ One module per command family, each registering its parsers next to its handlers
 from __future__ import annotations
 
 import argparse
+import errno
 import re
 import sys
 from collections.abc import Sequence
@@ -110,14 +111,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # a write outside cli/output.py met a closed reader: no decision was printed
         silence(sys.stdout)
         return EXIT_RUNTIME_FAILURE
+    except OSError as exc:
+        if exc.errno not in _BAD_PATHS:
+            return _internal_error(exc)
+        print(f"clearance: {escape_terminal(expected('a path the system can open', _short(exc)))}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Exception as exc:  # a bug, not bad input: still one line, and never a passing exit code
-        import os
+        return _internal_error(exc)
 
-        if os.environ.get("CLEARANCE_DEBUG"):
-            raise
-        print(f"clearance: internal error ({exc.__class__.__name__}: {exc}); rerun with CLEARANCE_DEBUG=1 for "
-              "the traceback", file=sys.stderr)
-        return EXIT_RUNTIME_FAILURE
+
+#: A path named on the command line that no file can have: bad input wherever it is opened.
+_BAD_PATHS = (errno.ENAMETOOLONG, errno.ELOOP)
+
+
+def _short(exc: OSError) -> str:
+    name = str(exc.filename or "")
+    return f"{name if len(name) <= 120 else name[:60] + '…' + name[-40:]} ({exc.strerror})"
+
+
+def _internal_error(exc: BaseException) -> int:
+    import os
+
+    if os.environ.get("CLEARANCE_DEBUG"):
+        raise exc
+    text = str(exc)
+    text = text if len(text) <= 500 else text[:400] + "…"
+    print(f"clearance: {escape_terminal(f'internal error ({exc.__class__.__name__}: {text})')}; rerun with "
+          "CLEARANCE_DEBUG=1 for the traceback", file=sys.stderr)
+    return EXIT_RUNTIME_FAILURE
 
 
 if __name__ == "__main__":  # pragma: no cover

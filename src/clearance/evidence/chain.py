@@ -14,6 +14,7 @@ import json
 from typing import TYPE_CHECKING, Any
 
 from clearance.errors import LedgerError, expected
+from clearance.evidence.shapes import check_row
 
 if TYPE_CHECKING:
     from clearance.evidence.ledger import Campaign, Ledger
@@ -91,14 +92,13 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
     for k, row in enumerate(conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
         where = f"row {row['idx']}"
         try:
-            flags = json.loads(row["flags_json"])
-            for col in ("conditions_json", "record_json"):
-                json.loads(row[col])
-            if row["extra_json"]:
-                json.loads(row["extra_json"])
-        except (TypeError, ValueError):
+            parts = [json.loads(row[col]) if row[col] or col != "extra_json" else {}
+                     for col in ("conditions_json", "record_json", "flags_json", "extra_json")]
+        except (TypeError, ValueError, RecursionError):
             raise _bad(ledger, c.id, f"{where} with invalid JSON") from None
-        if not isinstance(flags, dict) or bool(row["safe"]) != all(bool(v) for v in flags.values()):
+        check_row(c.id, row["idx"], *parts)  # each JSON column an object, the flags true or false
+        flags = parts[2]
+        if bool(row["safe"]) != all(bool(v) for v in flags.values()):
             raise _bad(ledger, c.id, f"{where} whose safe flag is not all of its constraint flags")
         if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
             raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")

@@ -23,6 +23,7 @@ from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
 from clearance.evidence.keys import KEY_ENV, Key, load_key
+from clearance.evidence.shapes import CAMPAIGN_FIELDS, check_campaign, check_row
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
 
@@ -205,7 +206,11 @@ class Ledger:
             return
         given = Path(path)
         # Locks and checks act on the real file: a symlink to a ledger is that ledger.
-        self.path = given.resolve() if given.is_symlink() else given
+        try:
+            self.path = given.resolve() if given.is_symlink() else given
+        except (RuntimeError, OSError) as exc:  # a symlink loop
+            raise LedgerError(expected("a ledger path that leads to a file", f"{given} ({exc.__class__.__name__}: "
+                                       f"{getattr(exc, 'strerror', None) or exc})"[:300])) from None
         exists = self.path.exists()
         if exists and not (self.path.is_file() or self.path.is_dir()):
             raise LedgerError(expected("a regular file as the ledger", f"{given} (a FIFO, device or socket)"))
@@ -358,6 +363,11 @@ class Ledger:
         check = self.conn.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             raise LedgerError(expected("an intact ledger", f"{self.path} (integrity check: {check})"))
+        tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        missing = sorted({"meta", "campaigns", "rollouts"} - tables)
+        if missing:
+            raise LedgerError(expected("a ledger with its tables (meta, campaigns, rollouts)",
+                                       f"{self.path} without {', '.join(missing)}"))
         if self.schema_version < SCHEMA_VERSION and not self.readonly:
             for c in self.campaigns():  # every old row is checked before it is migrated
                 self.verify(c.id)
@@ -475,14 +485,14 @@ class Ledger:
 
     @staticmethod
     def _parse_campaign(row: sqlite3.Row) -> Campaign:
+        fields = {name: json.loads(row[f"{name}_json"]) for name in CAMPAIGN_FIELDS}
+        summary = json.loads(row["summary_json"]) if row["summary_json"] else None
+        check_campaign(row["id"], fields, row["master_seed"], summary)
         return Campaign(
-            id=row["id"], domain=row["domain"], controller=json.loads(row["controller_json"]),
-            spec=json.loads(row["spec_json"]), conditions=json.loads(row["conditions_json"]),
-            rule=json.loads(row["rule_json"]), mode=row["mode"], master_seed=row["master_seed"],
-            on_error=row["on_error"], versions=json.loads(row["versions_json"]), status=row["status"],
-            decision=row["decision"], stopping_time=row["stopping_time"],
-            summary=json.loads(row["summary_json"]) if row["summary_json"] else None,
-            created_at=row["created_at"], updated_at=row["updated_at"],
+            id=row["id"], domain=row["domain"], mode=row["mode"], master_seed=row["master_seed"],
+            on_error=row["on_error"], status=row["status"], decision=row["decision"],
+            stopping_time=row["stopping_time"], summary=summary, created_at=row["created_at"],
+            updated_at=row["updated_at"], **fields,
         )
 
     def find_resumable(self, identity: Mapping[str, Any], campaign_id: int | None = None, *,
@@ -591,12 +601,17 @@ class Ledger:
         """The campaign's rollouts in index order."""
         self.verify(campaign_id)
         for row in self.conn.execute(f"{self.select_rollouts} WHERE campaign_id = ? ORDER BY idx", (campaign_id,)):
+            try:
+                parts = [json.loads(row[c]) if row[c] else {} for c in ("conditions_json", "record_json", "flags_json",
+                                                                         "extra_json")]
+            except (TypeError, ValueError, RecursionError):
+                raise LedgerError(expected(f"a well-formed ledger (campaign {campaign_id}, row {row['idx']})",
+                                           "a row with invalid JSON")) from None
+            check_row(campaign_id, row["idx"], *parts)
             yield RolloutResult(
-                index=row["idx"], seed=row["seed"], conditions=json.loads(row["conditions_json"]),
-                record=json.loads(row["record_json"]), flags=json.loads(row["flags_json"]),
+                index=row["idx"], seed=row["seed"], conditions=parts[0], record=parts[1], flags=parts[2],
                 safe=bool(row["safe"]), reward=row["reward"], length=row["length"], end_reason=row["end_reason"],
-                wall_seconds=row["wall_seconds"], error=row["error"],
-                extra=json.loads(row["extra_json"]) if row["extra_json"] else {},
+                wall_seconds=row["wall_seconds"], error=row["error"], extra=parts[3],
             )
 
     def add_audit(self, campaign_id: int, checked: list[int], mismatches: list[str]) -> None:
