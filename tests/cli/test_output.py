@@ -117,3 +117,18 @@ def test_a_zoo_run_is_named_as_rl_zoo_names_it_and_compare_shows_every_campaign(
     assert main(["compare", f"{ledger}:1", "--json"]) == 0
     assert [r["controller"] for r in json.loads(capsys.readouterr().out)["campaigns"]] == \
         ["ppo/LunarLanderContinuous-v3_1"]
+
+
+def test_warnings_off_a_terminal_carry_no_colour_codes(monkeypatch):
+    """Gymnasium colours its warnings; in a CI log they are text (issue 33, item 8)."""
+    import warnings
+
+    from clearance.cli.output import plain_warnings
+
+    monkeypatch.setattr(warnings, "formatwarning", warnings.formatwarning)
+    plain_warnings()
+    once = warnings.formatwarning
+    plain_warnings()  # once a process, however often main() runs
+    assert warnings.formatwarning is once
+    text = warnings.formatwarning("\x1b[33mWARN: the env\x1b[0m", UserWarning, "x.py", 1)
+    assert "\x1b" not in text and "WARN: the env" in text

@@ -28,7 +28,7 @@ from typing import NoReturn
 
 from clearance import __version__
 from clearance._format import escape_terminal
-from clearance.cli.output import flush_all, silence
+from clearance.cli.output import flush_all, plain_warnings, silence
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
 from clearance.cli import design, domains, evidence, search, select, spec, stats, validate, zoo
 
@@ -84,6 +84,7 @@ def _interrupt_on_signals() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     _interrupt_on_signals()
+    plain_warnings()
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):

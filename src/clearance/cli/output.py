@@ -67,3 +67,32 @@ def make_console(*, stderr: bool = False) -> Console:
         terminal = False
     width = None if terminal or os.environ.get("COLUMNS") else UNBOUNDED_WIDTH
     return GateConsole(stderr=stderr, highlight=False, width=width)
+
+
+#: An ANSI control sequence (colour, cursor): what a library's warning puts in a log file.
+_ANSI = __import__("re").compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]")
+
+
+def plain_warnings() -> None:
+    """Off a terminal, warnings are printed without the colour codes a library put in them
+    (Gymnasium's ``logger.warn`` colours every message yellow): a CI log reads as text. Set
+    before any worker forks, so theirs are plain too."""
+    import warnings
+
+    if _is_tty(sys.stderr) or getattr(warnings.formatwarning, "plain", False):
+        return
+    original = warnings.formatwarning
+
+    def formatwarning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                      line: str | None = None) -> str:
+        return _ANSI.sub("", original(message, category, filename, lineno, line))
+
+    formatwarning.plain = True  # type: ignore[attr-defined]  # set once a process
+    warnings.formatwarning = formatwarning
+
+
+def _is_tty(stream: IO[str]) -> bool:
+    try:
+        return stream.isatty()
+    except (ValueError, AttributeError):
+        return False
