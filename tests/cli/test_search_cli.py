@@ -41,7 +41,12 @@ def test_falsify_finds_records_and_emits(tmp_path, spread):
     assert code == 0 and cmp["campaigns"][0]["evidence"] is False and cmp["campaigns"][0]["rank"] is None
     assert_matches_output_schema(cmp)
     proc = run_cli("report", str(ledger), "--out", str(tmp_path / "r.html"))
-    assert proc.returncode == 0 and "Not approval evidence" in (tmp_path / "r.html").read_text()
+    html = (tmp_path / "r.html").read_text()
+    assert proc.returncode == 0 and "Not approval evidence" in html
+    # Each mode's replay command is in the report as the CLI printed it; the banner's code is readable.
+    first = out["modes"][0]
+    assert f"clearance replay {ledger} --campaign 1 --index {first['most_likely_member']}" in html
+    assert ".banner code{" in html
     # An existing --emit-conditions file is never overwritten without --force.
     proc = run_cli("falsify", *_args(spread, "--budget", "20", "--emit-conditions", str(stress)))
     assert_one_line_error(proc, 2, "--emit-conditions")

@@ -29,6 +29,7 @@ h1{font-size:1.5rem} h2{font-size:1.15rem;border-bottom:1px solid #ddd;padding-b
 table{border-collapse:collapse;font-size:.9rem} td,th{border:1px solid #ddd;padding:.25rem .6rem;text-align:left}
 th{background:#f5f5f5} .grid{display:grid;grid-template-columns:1fr 1fr;gap:1rem} img{max-width:100%}
 .note{color:#555;font-size:.9rem} code{background:#f3f3f3;padding:0 .2rem}
+.banner code{background:rgba(255,255,255,.22);color:inherit}
 """
 
 

@@ -3,6 +3,7 @@ labelled as what it is — no approval evidence, since its conditions were chose
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from clearance.evidence.ledger import Campaign, Ledger
@@ -25,7 +26,7 @@ def search_report(ledger: Ledger, campaign: Campaign) -> str:
              f"decides deployment. Campaign {campaign.id}, status {e(campaign.status)}, seed {campaign.master_seed}."
              "</div>"]
     if campaign.mode == "falsify":
-        parts.append(_falsify(s))
+        parts.append(_falsify(s, lambda index: replay_command(ledger, campaign, index)))
     elif campaign.mode == "estimate":
         parts.append(_estimate(s))
     else:
@@ -34,7 +35,12 @@ def search_report(ledger: Ledger, campaign: Campaign) -> str:
     return "\n".join(parts)
 
 
-def _falsify(s: dict[str, Any]) -> str:
+def replay_command(ledger: Ledger, campaign: Campaign, index: int) -> str:
+    """The command that re-runs rollout ``index`` of this campaign from its seed."""
+    return f"clearance replay {ledger.path} --campaign {campaign.id} --index {index} --out rollout-{index}.gif"
+
+
+def _falsify(s: dict[str, Any], replay: Callable[[int], str]) -> str:
     out = [f"<p>{s.get('failures', 0)} failures in {s.get('rollouts', 0)} rollouts ({e(s.get('method'))}): "
            f"{s.get('failures_per_1000', 0.0):.1f} per 1,000.</p>"]
     progress = s.get("progress") or []
@@ -43,7 +49,7 @@ def _falsify(s: dict[str, Any]) -> str:
         out.append(_img(figures.to_png_bytes(ax), "failures found against rollouts"))
     rows = [{"mode": k, "violated most": m["constraint"], "count": m["count"],
              "also failed": ", ".join(f"{c} {v}" for c, v in m["failed_constraints"].items() if c != m["constraint"]),
-             "most likely member": m["most_likely_member"], "replay": m.get("replay") or "—"}
+             "most likely member": m["most_likely_member"], "replay": replay(m["most_likely_member"])}
             for k, m in enumerate(s.get("modes") or [], 1)]
     out.append("<h2>Failure modes</h2>" + (_table(rows) if rows else "<p>None found.</p>"))
     for k, m in enumerate((s.get("modes") or [])[:5], 1):
