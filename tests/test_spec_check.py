@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from clearance.safety.check import TOLERANCE, check_spec, observation_ranges
+from clearance.domains.observations import observation_ranges
+from clearance.safety.check import TOLERANCE, check_spec
 from clearance.safety.spec import Constraint, SafetySpec
 from tests.cli.helpers import run_cli
 

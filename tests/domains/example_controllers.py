@@ -27,3 +27,10 @@ def push_with_the_velocity(observations):
     """MountainCar: push the way the car moves (from rest, to the left): it swings up and out."""
     v = np.asarray(observations)[:, 1]
     return np.where(v >= 0, 1.0, -1.0).reshape(-1, 1)
+
+
+def balance_the_pole(observations):
+    """CartPole: push the way the pole falls, and back to the centre (a PD law on angle and position;
+    action 1 pushes right)."""
+    s = np.asarray(observations, dtype=np.float64)
+    return (10.0 * s[:, 2] + 1.5 * s[:, 3] + 0.3 * s[:, 0] + 0.6 * s[:, 1] > 0).astype(np.float64).reshape(-1, 1)

@@ -35,3 +35,15 @@ def test_the_walker_spec_tells_a_fall_from_a_finish():
                                      min_rollouts=3, allow_no_approval=True)
         assert [r.safe for r in verdict.rollouts] == [safe] * 3
         assert all(r.record["terminated"] == 1.0 for r in verdict.rollouts)
+
+
+@pytest.mark.parametrize("domain", ["gym:CartPole-v1", "cart-pole"])
+def test_the_cartpole_spec_judges_alike_on_either_cartpole(domain):
+    """One vocabulary (domains/observations.py): example:cartpole works on Gymnasium's CartPole and
+    on the built-in one (which was refused: its own quantities only), approving a balancing PD law
+    under nominal physics and rejecting random pushes."""
+    balances = clearance.validate("pd" if domain == "cart-pole" else f"{CONTROLLERS}:balance_the_pole",
+                                  domain=domain, spec="example:cartpole", conditions="nominal", workers=1)
+    falls = clearance.validate("random", domain=domain, spec="example:cartpole", conditions="nominal", workers=1)
+    assert (balances.decision, balances.successes, balances.trials) == ("approve", 58, 58)
+    assert falls.decision == "reject" and falls.successes == 0

@@ -75,15 +75,3 @@ def _problem(c: Constraint, low: float, high: float) -> str | None:
 def _fmt(x: float) -> str:
     return "∞" if x == math.inf else "−∞" if x == -math.inf else f"{x:g}"
 
-
-def observation_ranges(low: list[float], high: list[float]) -> dict[str, Range]:
-    """The ranges of the per-component observation quantities, from a Box's bounds."""
-    out: dict[str, Range] = {}
-    for i, (lo, hi) in enumerate(zip(low, high)):
-        lo, hi = float(lo), float(hi)
-        least_abs = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
-        for stat in ("min", "max", "final", "tail_min", "tail_max"):
-            out[f"obs.{i}.{stat}"] = (lo, hi)
-        for stat in ("max_abs", "tail_max_abs"):
-            out[f"obs.{i}.{stat}"] = (least_abs, max(abs(lo), abs(hi)))
-    return out

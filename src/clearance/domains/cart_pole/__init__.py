@@ -21,10 +21,14 @@ import numpy as np
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.conditions.distribution import Marginal
 from clearance.domains.base import ActionSpace, EpisodeOutcome, PresetDomain
+from clearance.domains.observations import observation_quantities, observation_ranges, observation_statistics
 from clearance.safety import Constraint, SafetySpec
 
 MAX_STEPS = 500
-OUTCOME_QUANTITIES = ("survival", "max_abs_theta", "max_abs_x", "final_abs_x")
+#: Its own quantities, then the vocabulary of every domain built on a Gymnasium environment
+#: (``domains/observations.py``): a spec written for ``gym:CartPole-v1`` judges the same here.
+OUTCOME_QUANTITIES = ("survival", "max_abs_theta", "max_abs_x", "final_abs_x",
+                      "return", "length", "terminated", "truncated", "last_reward", *observation_quantities(4))
 
 RANGES = {
     "length": ParameterRange(0.1, 2.0, description="pole half-length (m)"),
@@ -76,6 +80,8 @@ class CartPoleSimulator:
         self.end_reason: str | None = None
         self._max_theta = abs(float(env.state[2]))
         self._max_x = abs(float(env.state[0]))
+        self._seen = [np.asarray(env.state, dtype=np.float32)]
+        self.terminated, self.last_reward = False, 0.0
         return self._observe()
 
     def _observe(self) -> np.ndarray:
@@ -93,6 +99,8 @@ class CartPoleSimulator:
             env.state = state
         self.steps += 1
         self.reward += float(reward)
+        self.last_reward, self.terminated = float(reward), bool(terminated)
+        self._seen.append(np.asarray(env.state, dtype=np.float32))
         x, _, theta, _ = (float(v) for v in np.asarray(env.state))
         self._max_theta = max(self._max_theta, abs(theta))
         self._max_x = max(self._max_x, abs(x))
@@ -103,12 +111,15 @@ class CartPoleSimulator:
         return self._observe(), self.end_reason is not None
 
     def outcome(self) -> EpisodeOutcome:
-        return EpisodeOutcome(
-            record={"survival": self.steps / MAX_STEPS if self.end_reason == "timeout" else
-                    (self.steps - 1) / MAX_STEPS,
-                    "max_abs_theta": self._max_theta, "max_abs_x": self._max_x,
-                    "final_abs_x": abs(float(np.asarray(self.env.state)[0]))},
-            reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
+        record: dict[str, float | None] = {
+            "survival": self.steps / MAX_STEPS if self.end_reason == "timeout" else (self.steps - 1) / MAX_STEPS,
+            "max_abs_theta": self._max_theta, "max_abs_x": self._max_x,
+            "final_abs_x": abs(float(np.asarray(self.env.state)[0])),
+            # As gym:CartPole-v1 records them: its time limit is these 500 steps.
+            "return": self.reward, "length": float(self.steps), "terminated": float(self.terminated),
+            "truncated": float(self.end_reason == "timeout"), "last_reward": self.last_reward,
+            **observation_statistics(self._seen)}
+        return EpisodeOutcome(record=record, reward=self.reward, length=self.steps, end_reason=self.end_reason or "error")
 
     def render(self) -> Any:
         return self.env.render()
@@ -165,6 +176,17 @@ class CartPoleDomain(PresetDomain):
 
     def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
         return {"pd": PDController, "random": RandomPushController}
+
+    def quantity_ranges(self) -> dict[str, tuple[float, float]]:
+        """What ``spec check`` compares bounds with: the observation space's bounds (Gymnasium's
+        CartPole: ±4.8 m, ±0.418 rad), the 0/1 flags and the 500-step horizon."""
+        from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+        space = CartPoleEnv().observation_space
+        ranges = observation_ranges(space.low.tolist(), space.high.tolist())
+        ranges.update(terminated=(0.0, 1.0), truncated=(0.0, 1.0), length=(1.0, float(MAX_STEPS)),
+                      survival=(0.0, 1.0))
+        return ranges
 
 
 __all__ = ["CartPoleDomain", "PDController"]

@@ -53,8 +53,8 @@ import numpy as np
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
 from clearance.errors import DomainError, ConfigError, expected
+from clearance.domains.observations import observation_quantities, observation_ranges, observation_statistics
 from clearance.safety import SafetySpec
-from clearance.safety.check import observation_ranges
 
 PREFIX = "gym:"
 GENERIC = {
@@ -241,15 +241,7 @@ class GymSimulator:
         record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
                                            "terminated": float(self.terminated), "truncated": float(self.truncated),
                                            "last_reward": self.last_reward}
-        true = np.asarray(self._seen, dtype=np.float64).reshape(len(self._seen), -1)
-        peak, low, high, final = np.abs(true).max(axis=0), true.min(axis=0), true.max(axis=0), true[-1]
-        tail = true[-max(1, len(true) // 4):]
-        t_low, t_high, t_peak = tail.min(axis=0), tail.max(axis=0), np.abs(tail).max(axis=0)
-        for i in range(true.shape[1]):
-            record.update({f"obs.{i}.max_abs": float(peak[i]), f"obs.{i}.min": float(low[i]),
-                           f"obs.{i}.max": float(high[i]), f"obs.{i}.final": float(final[i]),
-                           f"obs.{i}.tail_min": float(t_low[i]), f"obs.{i}.tail_max": float(t_high[i]),
-                           f"obs.{i}.tail_max_abs": float(t_peak[i])})
+        record.update(observation_statistics(self._seen))
         for k in self.domain.info_keys:
             total, peak, final = _info_statistics(self._infos, k)
             record.update({f"info.{k}.sum": total, f"info.{k}.max": peak, f"info.{k}.final": final})
@@ -383,8 +375,7 @@ class GymDomain:
                                           if isinstance(k, str) and isinstance(v, (bool, int, float, np.number))))
         finally:
             env.close()
-        obs = [f"obs.{i}.{s}" for i in range(self.observation_dim)
-               for s in ("max_abs", "min", "max", "final", "tail_min", "tail_max", "tail_max_abs")]
+        obs = observation_quantities(self.observation_dim)
         info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
         self.outcome_quantities = ("return", "length", "terminated", "truncated", "last_reward", *obs, *info_q)
 
