@@ -74,7 +74,7 @@ def rejected_ppo_report(tmp_path_factory) -> Path:
 def test_the_report_of_a_reject_says_where_failures_happen(rejected_ppo_report):
     text = rejected_ppo_report.read_text()
     for wanted in ("REJECT", "Where failures happen", "the parameter its failures concentrate in", "conditions ζ",
-                   "wind_power", "clearance replay", "needs |", "the last frame of its replay",
+                   "wind_power", "clearance replay", "needs |", "its last frame",
                    "Operating-condition distribution", "approve would need ≥"):
         assert wanted in text, wanted
     assert "<pre>" not in text  # the distribution is a table, not a JSON dump

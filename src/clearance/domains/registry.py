@@ -37,7 +37,7 @@ def _lunar_lander_discrete() -> Domain:
 def _cart_pole() -> Domain:
     from clearance.domains.cart_pole import CartPoleDomain
 
-    return CartPoleDomain()  # type: ignore[return-value]  # as above
+    return CartPoleDomain()
 
 
 def _calibration() -> Domain:

@@ -10,7 +10,8 @@ import base64
 import html
 from collections import Counter
 from pathlib import Path
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from clearance.report import figures
 from clearance._format import fmt_prob
 from clearance.stats import PosteriorRule, approval_boundary, predictive_probability, run_sequential
 from clearance.study import failures
+
+if TYPE_CHECKING:
+    from clearance.report.stills import Still
 
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2rem auto;max-width:1100px;color:#222}
@@ -187,19 +191,20 @@ def _failure_analysis(rule: PosteriorRule, used: list[RolloutResult]) -> str:
 
 
 def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path: str,
-                     stills: dict[int, bytes]) -> str:
+                     stills: Mapping[int, Still]) -> str:
     failed = [r for r in used if not r.safe]
     rows = failures.failed_rollout_rows(used, campaign.spec, ledger_path, campaign.id, MAX_FAILED_ROWS)
     more = (f"<p class='note'>… and {len(failed) - len(rows)} more (all of them: <code>clearance ledger LEDGER "
             f"--campaign {campaign.id} --export failed.csv</code>).</p>") if len(failed) > len(rows) else ""
-    pics = "".join(f"<figure>{_img(png, f'rollout {i} at its end')}<figcaption>rollout {i}: the last frame of its "
-                   f"replay</figcaption></figure>" for i, png in stills.items())
+    pics = "".join(f"<figure>{_img(still.png, still.caption)}<figcaption>{e(still.caption)}</figcaption></figure>"
+                   for still in stills.values())
     return (f"<h2>Failed rollouts ({len(failed)})</h2>" + (f"<div class='grid'>{pics}</div>" if pics else "") +
             _table(rows) + more)
 
 
-def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: dict[int, bytes] | None = None) -> str:
-    """The report of a campaign; ``stills`` maps failed rollout indices to a PNG of their last frame."""
+def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapping[int, Still] | None = None) -> str:
+    """The report of a campaign; ``stills`` maps failed rollout indices to the still of the
+    moment each failed (``report/stills.py``)."""
     campaign = ledger.campaign(campaign_id)
     if campaign.is_search:
         from clearance.report.search import search_report

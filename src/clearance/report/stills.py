@@ -1,4 +1,5 @@
-"""Stills of failed rollouts for the report: each replayed from its seed, its last frame as a PNG.
+"""Stills of failed rollouts for the report: each replayed from its seed, the frame of the step
+from which its first failed constraints stayed failed (the moment it failed) as a PNG.
 
 Replaying runs the controller in this process, so the report shows stills only for
 controllers that run no user code (built-in, exported, SB3 zips read without unpickling);
@@ -9,6 +10,7 @@ instead.
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +21,15 @@ from clearance.policies.loader import runs_user_code
 from clearance.replay import replay_rollout
 
 
-def failure_stills(ledger_path: str | Path, campaign_id: int | None, count: int) -> dict[int, bytes]:
-    """index → PNG of the last frame, for the first ``count`` failed rollouts the decision used."""
+@dataclass(frozen=True)
+class Still:
+    png: bytes
+    caption: str
+
+
+def failure_stills(ledger_path: str | Path, campaign_id: int | None, count: int) -> dict[int, Still]:
+    """index → the still of the moment it failed, for the first ``count`` failed rollouts the
+    decision used."""
     if count <= 0:
         return {}
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
@@ -28,15 +37,16 @@ def failure_stills(ledger_path: str | Path, campaign_id: int | None, count: int)
         if runs_user_code(campaign.controller.get("spec", ""), trust_model_code=False):
             return {}
         failed = [r.index for r in campaign.used(ledger.rollouts(campaign.id)) if not r.safe]
-    out: dict[int, bytes] = {}
+    out: dict[int, Still] = {}
     for index in failed[:count]:
         try:
-            rep = replay_rollout(ledger_path, index, campaign.id, every=1000000)
+            rep = replay_rollout(ledger_path, index, campaign.id, every=1000000, at_failure=True)
         except ClearanceError:
             return out  # a controller that no longer matches its hash: the table still lists the failures
         frames = [f for f in rep.frames if f is not None]
         if frames:
-            out[index] = _png(frames[-1])
+            when = rep.failure.caption() if rep.failure is not None else "its last frame"
+            out[index] = Still(_png(frames[-1]), f"rollout {index}: {when}")
     return out
 
 

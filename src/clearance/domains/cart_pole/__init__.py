@@ -180,9 +180,12 @@ class CartPoleDomain(PresetDomain):
     def quantity_ranges(self) -> dict[str, tuple[float, float]]:
         """What ``spec check`` compares bounds with: the observation space's bounds (Gymnasium's
         CartPole: ±4.8 m, ±0.418 rad), the 0/1 flags and the 500-step horizon."""
-        from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+        from typing import cast
 
-        space = CartPoleEnv().observation_space
+        from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+        from gymnasium.spaces import Box
+
+        space = cast(Box, CartPoleEnv().observation_space)
         ranges = observation_ranges(space.low.tolist(), space.high.tolist())
         ranges.update(terminated=(0.0, 1.0), truncated=(0.0, 1.0), length=(1.0, float(MAX_STEPS)),
                       survival=(0.0, 1.0))
