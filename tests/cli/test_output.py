@@ -132,3 +132,24 @@ def test_warnings_off_a_terminal_carry_no_colour_codes(monkeypatch):
     assert warnings.formatwarning is once
     text = warnings.formatwarning("\x1b[33mWARN: the env\x1b[0m", UserWarning, "x.py", 1)
     assert "\x1b" not in text and "WARN: the env" in text
+
+
+def test_one_quiet_option_wherever_it_is_written():
+    """``-q`` before or after the command is one option with one meaning (issue 32)."""
+    from clearance.cli import build_parser
+
+    parser = build_parser()
+    for argv in (["-q", "validate", "--controller", "x"], ["validate", "--controller", "x", "-q"],
+                 ["falsify", "--controller", "x", "--quiet"]):
+        args = parser.parse_args(argv)
+        assert args.verbosity == -1 and not hasattr(args, "quiet"), argv
+    assert parser.parse_args(["validate", "--controller", "x"]).verbosity == 0
+
+
+def test_every_parameter_of_the_paper_rule_is_a_rule_option():
+    """The options' defaults are read from ``BayesianRule`` (not repeated); a parameter added to
+    the rule needs its option."""
+    from clearance.cli.common import RULE_OPTIONS
+    from clearance.stats import BayesianRule
+
+    assert set(RULE_OPTIONS) == set(BayesianRule().describe()) - {"rule"}

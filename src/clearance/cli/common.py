@@ -121,8 +121,21 @@ def read_text_file(path: str, what: str) -> str:
 
 
 #: The paper's tab:validation_parameters: what an option left out means.
-RULE_DEFAULTS = {"p0": 0.95, "tau_accept": 0.95, "tau_reject": 0.05, "min_rollouts": 30, "max_rollouts": 100,
-                 "prior_alpha": 1.0, "prior_beta": 1.0}
+#: The rule options, each a parameter of ``BayesianRule`` (whose defaults, the paper's, are theirs).
+RULE_OPTIONS = ("p0", "tau_accept", "tau_reject", "min_rollouts", "max_rollouts", "prior_alpha", "prior_beta")
+
+
+def rule_default(key: str) -> Any:
+    """The default of rule option ``key``: ``BayesianRule``'s own (one place for the paper's values)."""
+    from clearance.stats import BayesianRule
+
+    return BayesianRule().describe()[key]
+
+
+def add_quiet_option(parser: argparse.ArgumentParser) -> None:
+    """``-q`` after the command is the global ``-q`` (one option, one meaning: ``args.verbosity``)."""
+    parser.add_argument("-q", "--quiet", dest="verbosity", action="store_const", const=-1, default=argparse.SUPPRESS,
+                        help="as the global -q: no progress and no chatter (a verdict is still printed)")
 
 
 def add_rule_options(parser: argparse.ArgumentParser) -> None:
@@ -145,11 +158,11 @@ def add_json_option(parser: argparse.ArgumentParser) -> None:
 def rule_option(args: argparse.Namespace, key: str) -> Any:
     """A rule option as given, else the paper's default."""
     value = getattr(args, key, None)
-    return RULE_DEFAULTS[key] if value is None else value
+    return rule_default(key) if value is None else value
 
 
 def given_rule_options(args: argparse.Namespace) -> list[str]:
-    return [f"--{k.replace('_', '-')}" for k in RULE_DEFAULTS if getattr(args, k, None) is not None]
+    return [f"--{k.replace('_', '-')}" for k in RULE_OPTIONS if getattr(args, k, None) is not None]
 
 
 def rule_file_rule(args: argparse.Namespace) -> DecisionRule | None:
@@ -176,7 +189,7 @@ def posterior_rule_from_args(args: argparse.Namespace) -> PosteriorRule:
             raise InvalidInputError(expected("a bayes or boundary rule file for this command", from_file.name))
         return from_file
     n_max = rule_option(args, "max_rollouts")
-    n_min = capped_min_rollouts(getattr(args, "min_rollouts", None), int(RULE_DEFAULTS["min_rollouts"]), n_max)
+    n_min = capped_min_rollouts(getattr(args, "min_rollouts", None), int(rule_default("min_rollouts")), n_max)
     return BayesianRule(
         p0=rule_option(args, "p0"),
         tau_accept=rule_option(args, "tau_accept"),

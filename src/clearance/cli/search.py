@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from clearance.cli.common import workers_arg, batch_size_arg, bounded_int, add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
+from clearance.cli.common import add_quiet_option, workers_arg, batch_size_arg, bounded_int, add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
 from clearance.cli.validate import add_backend_options, add_input_options, check_ledger_target, load_campaign_inputs, \
     make_backend
 from clearance.cli.zoo_run import resolve_zoo_options
@@ -35,7 +35,7 @@ def _settings(args: argparse.Namespace) -> SearchSettings:
 
 
 def _progress(args: argparse.Namespace, what: str) -> Any:
-    if args.quiet or args.verbosity < 0:
+    if args.verbosity < 0:
         return None
     from clearance.cli.progress import SearchLine
 
@@ -166,7 +166,7 @@ def _common(p: argparse.ArgumentParser, budget: int | None, budget_help: str = "
                    help="stop (exit 4) when no rollout finishes for this many seconds (default 600)")
     p.add_argument("--seed", type=int_arg, default=0, help="master seed (the search's draws and every nuisance)")
     p.add_argument("--ledger", help="ledger to record the search campaign in (default: in memory only)")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress lines")
+    add_quiet_option(p)
     add_json_option(p)
 
 

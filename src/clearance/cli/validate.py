@@ -13,6 +13,7 @@ from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
 from clearance.errors import InvalidInputError, expected
 from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 from clearance.cli.common import (
+    add_quiet_option,
     workers_arg,
     batch_size_arg,
     DECISION_EXIT,
@@ -44,7 +45,7 @@ def load_campaign_inputs(args: argparse.Namespace) -> CampaignInputs:
     """The options' values through the one pipeline the API uses (``runs.inputs``)."""
     from clearance.runs.inputs import resolve_inputs
 
-    quiet = getattr(args, "quiet", False) or getattr(args, "verbosity", 0) < 0
+    quiet = getattr(args, "verbosity", 0) < 0
     got = resolve_inputs(args.controller, domain=args.domain, conditions=args.conditions, spec=args.spec,
                          trust_model_code=args.trust_model_code, vecnormalize=getattr(args, "vecnormalize", None),
                          call_timeout=args.controller_timeout, memory_limit=int(args.controller_memory * 2**30),
@@ -113,9 +114,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if args.verbosity > 0:
         _describe_inputs(settings)
     notice = settings.isolation_notice()
-    if notice and not args.quiet:
+    if notice and args.verbosity >= 0:
         print(f"clearance: {notice}", file=sys.stderr)
-    summary = _run_with_progress(settings, quiet=args.quiet or args.verbosity < 0, label=got.controller.name)
+    summary = _run_with_progress(settings, quiet=args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
         summary.payload["calibration"] = calibration
     verdict = Verdict.from_summary(summary, rule)
@@ -313,7 +314,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--on-error", choices=["fail", "abort"], default="fail",
                    help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or progress lines (as the global -q)")
+    add_quiet_option(p)
     p.add_argument("--summary-md", metavar="FILE",
                    help="append a Markdown summary to FILE (e.g. $GITHUB_STEP_SUMMARY): decision, n, S, q, "
                         "per-constraint pass rates")
