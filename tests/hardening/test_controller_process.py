@@ -62,3 +62,25 @@ def test_a_controller_that_allocates_8_gib_fails_as_the_controllers_error(tmp_pa
 def test_a_controller_that_loops_forever_is_killed_after_its_call_timeout(tmp_path):
     errors = _errors_of(tmp_path, "--controller-timeout", "1", "loop")
     assert errors and all("did not answer within 1 s" in e for e in errors)
+
+
+def test_an_honest_controller_runs_under_a_users_address_space_limit(tmp_path):
+    """``ulimit -v`` (3 GB here) below what --controller-memory would add: the controller process
+    keeps the user's limit instead of failing to raise it (it cannot, as an ordinary user or in
+    its box: exit 4 before)."""
+    import os
+    import resource
+    import subprocess
+
+    from tests.cli.helpers import BASE_ENV, CLEARANCE
+
+    (tmp_path / "honest.py").write_text("import numpy as np\ndef policy(obs):\n    return np.zeros((len(obs), 2))\n")
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 10**9, 3 * 10**9))
+
+    proc = subprocess.run([CLEARANCE, "validate", "--controller", "honest:policy", "--max-rollouts", "3",
+                           "--min-rollouts", "3", "--allow-no-approval", "--workers", "1", "-q"],
+                          capture_output=True, text=True, timeout=120, preexec_fn=limit,
+                          env={**os.environ, **BASE_ENV, "PYTHONPATH": str(tmp_path)})
+    assert proc.returncode == 1 and proc.stdout.startswith("REJECT"), proc.stderr

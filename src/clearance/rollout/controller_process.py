@@ -212,7 +212,10 @@ def _limit_memory(extra: int) -> None:
             size = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
     except (OSError, StopIteration, ValueError):
         return
-    resource.setrlimit(resource.RLIMIT_AS, (size + extra, size + extra))
+    # Never above a limit the user already set (``ulimit -v``): an ordinary user cannot raise it.
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = size + extra if hard == resource.RLIM_INFINITY else min(size + extra, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
 
 
 def _child_main(conn: _Channel, handle: ControllerProcess) -> None:
