@@ -77,9 +77,12 @@ def test_without_a_tty_progress_lines_go_to_stderr():
 def test_quiet_and_verbose():
     quiet = run_cli("-q", "posterior", "--successes", "98", "--trials", "100")
     assert quiet.returncode == 3 and quiet.stdout == "" and quiet.stderr == ""
-    verbose = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval",
-                      "-q")
-    assert "sha256" in verbose.stderr and "INCONCLUSIVE" in verbose.stdout or "APPROVE" in verbose.stdout
+    verbose = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval")
+    assert "sha256" in verbose.stderr and verbose.stdout.startswith(("INCONCLUSIVE", "APPROVE"))
+    # One -q: written after the command it is the global one, the last of -v / -q given wins.
+    hushed = run_cli("-v", "validate", "--controller", "tuned-heuristic", "--max-rollouts", "30", "--allow-no-approval",
+                     "-q")
+    assert "sha256" not in hushed.stderr and hushed.stdout.startswith(("INCONCLUSIVE", "APPROVE"))
 
 
 def test_summary_md_appends_a_markdown_verdict(tmp_path):
