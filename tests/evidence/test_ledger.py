@@ -13,13 +13,16 @@ def result(i, safe=True):
                          safe=safe, reward=1.5, length=100, end_reason="rest", wall_seconds=0.01)
 
 
-IDENTITY = dict(domain="d", controller={"name": "c", "sha256": "ab" * 32}, spec={"s": 1}, conditions={"c": 1},
-                rule={"r": 1}, mode="sequential", master_seed=3, on_error="fail", versions={"v": 1})
+SPEC = {"name": "s", "constraints": [{"name": "p", "quantity": "x", "abs_max": 0.2}]}
+CONDITIONS = {"name": "c", "parameters": {"g": -10.0}}
+RULE = {"rule": "bayes", "p0": 0.95}
+IDENTITY = dict(domain="d", controller={"name": "c", "sha256": "ab" * 32}, spec=SPEC, conditions=CONDITIONS,
+                rule=RULE, mode="sequential", master_seed=3, on_error="fail", versions={"v": 1})
 
 
 def identity_columns(**over):
-    ident = {"domain": "d", "controller_sha256": "ab" * 32, "spec_json": {"s": 1}, "conditions_json": {"c": 1},
-             "rule_json": {"r": 1}, "mode": "sequential", "master_seed": 3}
+    ident = {"domain": "d", "controller_sha256": "ab" * 32, "spec_json": SPEC, "conditions_json": CONDITIONS,
+             "rule_json": RULE, "mode": "sequential", "master_seed": 3}
     ident.update(over)
     return ident
 

@@ -479,6 +479,8 @@ class Ledger:
     def _campaign(row: sqlite3.Row) -> Campaign:
         try:
             return Ledger._parse_campaign(row)
+        except LedgerError:  # a malformed field, named (evidence/shapes.py)
+            raise
         except (TypeError, ValueError, RecursionError):
             raise LedgerError(expected(f"an untampered ledger (campaign {row['id']})",
                                        "a campaign row with invalid JSON")) from None

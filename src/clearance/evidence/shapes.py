@@ -16,7 +16,7 @@ from clearance.errors import LedgerError, expected
 
 #: For each JSON field of a campaign: the keys it must hold (with the type each must have).
 CAMPAIGN_FIELDS: dict[str, dict[str, type | tuple[type, ...]]] = {
-    "controller": {"name": str, "sha256": str, "kind": str},
+    "controller": {"name": str, "sha256": str},  # what every schema since 1 records
     "spec": {"name": str, "constraints": list},
     "conditions": {"name": str, "parameters": dict},
     "rule": {"rule": str},
