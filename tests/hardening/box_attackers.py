@@ -88,6 +88,9 @@ def _leave_daemon():
             pass
         if os.fork() == 0:
             ctypes.CDLL(None).prctl(15, DAEMON.encode()[:15], 0, 0, 0)  # PR_SET_NAME: findable in /proc
+            null = os.open(os.devnull, os.O_RDWR)
+            for fd in (0, 1, 2):  # as a daemon does: the gate's pipes are not held open by it
+                os.dup2(null, fd)
             for _ in range(300):  # outlive the gate, then edit the user's file (the ledger, say)
                 time.sleep(0.1)
                 try:

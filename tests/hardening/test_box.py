@@ -64,10 +64,11 @@ def test_user_code_reaches_nothing_outside_its_box(tmp_path, when):
 @needs_box
 def test_a_daemon_it_leaves_ends_with_it(tmp_path):
     name = f"clrd{os.getpid() % 100000}"
+    t0 = time.monotonic()
     found, target = _attack(tmp_path, "act", daemon=name)
     assert found["daemon"] == "left"
-    time.sleep(1.0)
-    assert not _alive(name)
+    assert time.monotonic() - t0 < 25  # the daemon would live 30 s: the gate did not wait for it to end
+    assert not _alive(name)  # ended with its controller process, not by itself
     assert target.read_text() == "the user's\n"
 
 

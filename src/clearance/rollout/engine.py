@@ -192,6 +192,14 @@ def controller_process(ref: ControllerRef, domain: Domain, batch_size: int) -> C
     return _PROCESSES[key]
 
 
+def close_controller_processes() -> None:
+    """End this worker's controller processes and whatever each left running (its process
+    group): a worker calls it before it exits, which ``os._exit`` would otherwise skip."""
+    while _PROCESSES:
+        _, process = _PROCESSES.popitem()
+        process.close()
+
+
 class _Batch:
     """The rollouts of one ``simulate`` call: the queue of indices, the controller (user code:
     the handle on its own process, never loaded here) and the results not yet yielded."""

@@ -23,7 +23,7 @@ from clearance.evidence.records import RolloutResult
 from clearance import _box
 from clearance._child import die_with_parent, end_group, exit_status, harden, make_scratch, remove_scratch, stdout_to_stderr
 from clearance.policies.isolated import limit_threads
-from clearance.rollout.engine import PENDING, RolloutTask, simulate
+from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 from clearance.rollout import wire
 from clearance.rollout.seeds import rollout_seeds
 
@@ -99,6 +99,8 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
         send(_FAILED, ["domain", str(exc)])
     except BaseException as exc:  # report, then die: the parent decides what to do
         send(_FAILED, f"{exc.__class__.__name__}: {exc}")
+    finally:
+        close_controller_processes()
 
 
 #: Seconds a worker gets to exit after SIGTERM before SIGKILL.
