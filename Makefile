@@ -35,6 +35,7 @@ demo: $(STAMP)
 	[ $$code -ne 2 ] && [ $$code -ne 4 ]
 
 test: $(STAMP) browser
+	$(BIN)/python -m ruff check
 	$(BIN)/python -m mypy
 	$(BIN)/python -m pytest -q
 

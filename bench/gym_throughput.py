@@ -51,13 +51,12 @@ MAKE = {"Hopper-v5": {"terminate_when_unhealthy": False}}
 
 def clearance_rate(env_id: str, rollouts: int, controller=None, source: str | None = None) -> float:
     from clearance.campaign import CampaignSettings, run_campaign
+    from clearance.conditions import ConditionDistribution, Fixed
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
     from clearance.safety import Constraint, SafetySpec
     from clearance.stats import BayesianRule
-
-    from clearance.conditions import ConditionDistribution, Fixed
 
     d = get_domain(f"gym:{env_id}")
     loaded = load_controller(source, d) if source else LoadedController(controller, "constant", "0" * 64, "c", "builtin")

@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from clearance.stats.rules import _thresholds
 from clearance.stats import BayesianRule, monte_carlo_operating_characteristics, operating_characteristics
+from clearance.stats.rules import _thresholds
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:

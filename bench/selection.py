@@ -16,7 +16,6 @@ from __future__ import annotations
 
 # Named selection.py, not select.py: a bench/select.py shadows the standard library's `select`
 # for every other script in bench/ (socket, selectors and subprocess import it).
-
 import argparse
 import json
 import tempfile

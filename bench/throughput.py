@@ -131,8 +131,8 @@ def find_model(path: str | None) -> Path:
     if zoo:
         return zoo[0]
     # No zoo yet: train a small PPO so the benchmark still runs (its speed is what matters).
-    from stable_baselines3 import PPO
     import gymnasium as gym
+    from stable_baselines3 import PPO
 
     out = Path(tempfile.mkdtemp()) / "ppo-bench.zip"
     PPO("MlpPolicy", gym.make("LunarLander-v3", continuous=True), n_steps=256, device="cpu", seed=0).learn(2048).save(out)
@@ -141,11 +141,11 @@ def find_model(path: str | None) -> Path:
 
 def run_validate(model: Path, rollouts: int, workers: int, controller=None, source: str | None = None,
                  batch_size: int | None = None) -> tuple[float, float]:
+    from clearance.campaign import CampaignSettings, run_campaign
     from clearance.domains import get_domain, load_conditions
     from clearance.policies import load_controller
     from clearance.policies.base import LoadedController
     from clearance.stats import BayesianRule
-    from clearance.campaign import CampaignSettings, run_campaign
 
     d = get_domain()
     loaded = load_controller(source or f"sb3:{model}", d)

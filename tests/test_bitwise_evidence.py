@@ -5,12 +5,12 @@ from pathlib import Path
 
 import pytest
 
+from clearance.campaign import CampaignSettings, run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.replay import replay_rollout
 from clearance.stats import BayesianRule
-from clearance.campaign import CampaignSettings, run_campaign
 
 REPO = Path(__file__).resolve().parents[1]
 PPO = REPO / "models" / "ppo-4M"

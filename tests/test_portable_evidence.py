@@ -80,8 +80,8 @@ def test_a_campaign_audits_clean_in_a_baseline_process_and_records_its_machine(t
 
 
 def test_an_audit_difference_says_whether_the_machines_differ(tmp_path):
-    from clearance.audit import machine_note
     from clearance._machine import library_versions
+    from clearance.audit import machine_note
 
     here = library_versions()
     assert "not a portability gap" in machine_note(here) and "batch" not in machine_note(here, "sb3")

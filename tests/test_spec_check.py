@@ -2,7 +2,6 @@
 constraint whose bound lies outside its quantity's range cannot decide, and is named."""
 
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -94,8 +93,10 @@ def test_a_named_constraint_is_decided_by_its_range_alone(kind, bound, target, e
 
 
 def _at_bound(v, c):
+    """Within the check's float32 slack of an edge (relative to the bound, as the check takes it)."""
     edges = [c.bound] if c.kind != "abs_max" else [c.target - c.bound, c.target + c.bound]
-    return any(math.isclose(v, e, rel_tol=1e-5, abs_tol=1e-5) for e in edges)
+    slack = TOLERANCE * max(1.0, abs(c.bound))
+    return any(abs(v - e) <= slack * (1 + 1e-9) for e in edges)
 
 
 def test_observation_ranges_from_a_box():

@@ -6,12 +6,12 @@ import time
 
 import pytest
 
+from clearance.campaign import CampaignSettings, run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.errors import LedgerError, RuntimeFailure
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
-from clearance.campaign import CampaignSettings, run_campaign
 from tests.cli.helpers import CLEARANCE
 from tests.fakes import FakeDomain, FaultPlan, env_seed_of
 

@@ -18,19 +18,28 @@ from typing import Any
 
 from clearance import __version__
 from clearance.conditions import ConditionDistribution
-from clearance.errors import ConfigError, ControllerLoadError, DomainError, InvalidInputError, IsolationError, LedgerError, RuntimeFailure, expected
 from clearance.domains.base import Domain
+from clearance.errors import (
+    ConfigError,
+    ControllerLoadError,
+    DomainError,
+    InvalidInputError,
+    IsolationError,
+    LedgerError,
+    RuntimeFailure,
+    expected,
+)
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.policies.loader import match_forward
 from clearance.rollout.backend import Backend
 from clearance.rollout.engine import RolloutTask
+from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_master_seed, check_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
-from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.stats.boundary import check_can_approve, earliest_stop
 from clearance.stats.sequential import campaign_decision, stops
 

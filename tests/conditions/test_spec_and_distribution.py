@@ -93,7 +93,8 @@ def test_truncnormal_marginal_parses_samples_inside_and_refuses_bad_arguments():
 
 
 def test_the_safety_margin_is_non_negative_exactly_when_the_constraint_holds():
-    from hypothesis import given, strategies as st
+    from hypothesis import given
+    from hypothesis import strategies as st
 
     from clearance.safety import Constraint
 

@@ -217,12 +217,12 @@ def test_audit_refuses_a_changed_controller(tmp_path):
 
 
 def test_disk_full_mid_campaign_is_exit_4_with_a_resume_hint(tmp_path, monkeypatch):
+    from clearance.campaign import CampaignSettings, run_campaign
     from clearance.domains import get_domain, load_conditions
     from clearance.errors import RuntimeFailure
     from clearance.evidence import Ledger
     from clearance.policies import load_controller
     from clearance.stats import BayesianRule
-    from clearance.campaign import CampaignSettings, run_campaign
 
     real_add = Ledger.add_rollout
     calls = {"n": 0}

@@ -99,7 +99,6 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
 
 def test_markup_in_names_is_printed_as_text(tmp_path):
     import shutil
-
     from pathlib import Path
 
     src = Path(__file__).resolve().parents[2] / "models" / "ppo-1M"

@@ -17,7 +17,7 @@ import pytest
 
 from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
-from clearance.policies.loader import load_controller_here, load_controller
+from clearance.policies.loader import load_controller, load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 from clearance.policies.vecnormalize import read_statistics
 from clearance.policies.wrappers import FrameStack

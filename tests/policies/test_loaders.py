@@ -9,9 +9,9 @@ from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.policies import load_controller, load_exported
 from clearance.policies.isolated import ControllerRef
-from clearance.rollout.controller_process import ControllerProcess
 from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
+from clearance.rollout.controller_process import ControllerProcess
 
 sb3 = pytest.importorskip("stable_baselines3")
 
@@ -180,10 +180,9 @@ def test_mlp_refuses_bad_action_bounds(low, high):
 def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
     """Issue 12 item 5: workers never inherit a started torch pool (the parent never loads user
     code) and each uses one thread."""
-    import time
-
     import json
     import re
+    import time
 
     from tests.cli.helpers import run_cli
 

@@ -111,12 +111,12 @@ def test_study_runs_under_a_boundary_table(tiny_zoo, tmp_path):
 
 
 def test_report_escapes_user_strings(tmp_path):
+    from clearance.campaign import CampaignSettings, run_campaign
     from clearance.domains import get_domain, load_conditions
+    from clearance.domains.lunar_lander.heuristics import TunedHeuristicController
     from clearance.policies.base import LoadedController
     from clearance.report.html import write_report
     from clearance.stats import BayesianRule
-    from clearance.campaign import CampaignSettings, run_campaign
-    from clearance.domains.lunar_lander.heuristics import TunedHeuristicController
 
     d = get_domain()
     evil = LoadedController(TunedHeuristicController(), "<script>alert(1)</script>", "0" * 64, "<img src=x onerror=1>",

@@ -1,10 +1,10 @@
 import pytest
 
+from clearance.campaign import CampaignSettings, run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
-from clearance.campaign import CampaignSettings, run_campaign
 from tests.cli.helpers import assert_one_line_error, run_process
 
 ray = pytest.importorskip("ray")

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import stats as sps
 
 from clearance.stats import (
     BayesianRule,
@@ -16,7 +17,6 @@ from clearance.stats import (
     predictive_probability,
     smallest_max_rollouts,
 )
-from scipy import stats as sps
 
 RULES = [
     BayesianRule(),

@@ -28,9 +28,9 @@ from typing import NoReturn
 
 from clearance import __version__
 from clearance._format import escape_terminal
+from clearance.cli import design, domains, evidence, search, select, spec, stats, validate, zoo
 from clearance.cli.output import flush_all, plain_warnings, silence
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
-from clearance.cli import design, domains, evidence, search, select, spec, stats, validate, zoo
 
 
 class _UsageError(Exception):

@@ -14,17 +14,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance import __version__
-from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 from clearance.cli.common import (
-    check_new_output,
-    float_arg,
-    int_arg,
     add_json_option,
+    check_new_output,
     console,
     emit,
     escape,
+    float_arg,
     fmt_prob,
+    int_arg,
 )
+from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 
 if TYPE_CHECKING:
     from clearance.stats import DecisionRule, DesignRequirements

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 import sys
+from typing import Any
 
 from clearance.cli.common import add_json_option, console, emit, positive_float
 from clearance.errors import ConfigError, expected

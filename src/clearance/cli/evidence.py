@@ -6,18 +6,18 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
 from clearance.cli.common import (
-    workers_arg,
-    bounded_int,
     add_json_option,
+    bounded_int,
     check_output_beside_ledger,
     console,
     emit,
     escape,
     fmt_prob,
     int_arg,
+    workers_arg,
 )
+from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
 from clearance.evidence.ledger import existing_ledger
 
 

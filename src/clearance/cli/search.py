@@ -12,9 +12,26 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from clearance.cli.common import add_quiet_option, workers_arg, batch_size_arg, bounded_int, add_json_option, check_new_output, console, emit, escape, float_arg, int_arg
-from clearance.cli.validate import add_backend_options, add_input_options, check_ledger_target, load_campaign_inputs, \
-    make_backend
+from clearance.cli.common import (
+    add_json_option,
+    add_quiet_option,
+    batch_size_arg,
+    bounded_int,
+    check_new_output,
+    console,
+    emit,
+    escape,
+    float_arg,
+    int_arg,
+    workers_arg,
+)
+from clearance.cli.validate import (
+    add_backend_options,
+    add_input_options,
+    check_ledger_target,
+    load_campaign_inputs,
+    make_backend,
+)
 from clearance.cli.zoo_run import resolve_zoo_options
 from clearance.errors import EXIT_APPROVE, EXIT_CONTINUE
 
@@ -172,7 +189,8 @@ def _common(p: argparse.ArgumentParser, budget: int | None, budget_help: str = "
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this family's commands (each parser beside its handler, above)."""
-    from clearance.search import ESTIMATE_METHODS, FALSIFY_METHODS as METHODS
+    from clearance.search import ESTIMATE_METHODS
+    from clearance.search import FALSIFY_METHODS as METHODS
 
     p = sub.add_parser("falsify", help="search the operating conditions for failures: modes, most likely member, "
                                        "stress conditions")

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance.cli.common import (
-    workers_arg,
     DECISION_EXIT,
     add_json_option,
     console,
@@ -19,13 +18,14 @@ from clearance.cli.common import (
     float_arg,
     fmt_prob,
     int_arg,
+    workers_arg,
 )
 from clearance.errors import ControllerLoadError, InvalidInputError, expected
 
 if TYPE_CHECKING:
     from clearance.domains.base import Domain
-    from clearance.stats import PosteriorRule
     from clearance.policies.base import LoadedController
+    from clearance.stats import PosteriorRule
 
 #: What a folder of checkpoints holds: each of these is one candidate.
 CHECKPOINT_SUFFIXES = (".zip", ".onnx")

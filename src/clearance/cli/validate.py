@@ -8,31 +8,31 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance._format import escape_terminal
-from clearance.cli.summary import append_summary_markdown, check_summary_target
-from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
-from clearance.errors import InvalidInputError, expected
-from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 from clearance.cli.common import (
-    add_quiet_option,
-    workers_arg,
-    batch_size_arg,
     DECISION_EXIT,
-    versioned,
-    check_new_output,
-    float_arg,
-    int_arg,
-    positive_float,
     add_json_option,
+    add_quiet_option,
     add_rule_options,
-    posterior_rule_from_args,
+    batch_size_arg,
+    check_new_output,
     console,
     console_err,
     decision_style,
     emit,
     escape,
+    float_arg,
     fmt_prob,
+    int_arg,
+    positive_float,
+    posterior_rule_from_args,
+    versioned,
+    workers_arg,
     write_json_atomically,
 )
+from clearance.cli.summary import append_summary_markdown, check_summary_target
+from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
+from clearance.errors import InvalidInputError, expected
+from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 
 if TYPE_CHECKING:
     from clearance.campaign import CampaignSettings, CampaignSummary

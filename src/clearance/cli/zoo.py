@@ -8,21 +8,21 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 from clearance.cli.common import (
-    workers_arg,
-    versioned,
-    int_arg,
-    json_default,
     add_json_option,
     add_rule_options,
-    posterior_rule_from_args,
     console,
     console_err,
     emit,
     escape,
+    int_arg,
+    json_default,
+    posterior_rule_from_args,
+    versioned,
+    workers_arg,
 )
 from clearance.cli.validate import cmd_validate, make_backend
+from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 
 if TYPE_CHECKING:
     from clearance.integrations.sb3 import ClearanceCallback

@@ -12,7 +12,9 @@ from __future__ import annotations
 import argparse
 import re
 from pathlib import Path
+
 from clearance.errors import InvalidInputError, expected
+
 
 def add_zoo_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("an RL Zoo run, named as rl_zoo3 names it (instead of --controller)")

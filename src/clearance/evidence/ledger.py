@@ -23,9 +23,9 @@ from clearance._json import json_default
 from clearance.errors import InvalidInputError, LedgerError, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
 from clearance.evidence.keys import KEY_ENV, Key, load_key
-from clearance.evidence.shapes import CAMPAIGN_FIELDS, check_campaign, check_row
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
 from clearance.evidence.records import RolloutResult
+from clearance.evidence.shapes import CAMPAIGN_FIELDS, check_campaign, check_row
 
 if TYPE_CHECKING:
     from clearance.stats.rules import PosteriorRule

@@ -41,7 +41,7 @@ def check_campaign(campaign_id: int, fields: Mapping[str, Any], master_seed: Any
         if not isinstance(c, dict) or not isinstance(c.get("name"), str) or not isinstance(c.get("quantity"), str):
             raise refuse("each spec constraint an object with a name and a quantity", str(c)[:80])
     if type(master_seed) is not int or not 0 <= master_seed < MAX_SEED:
-        raise refuse(f"a master seed 0 ≤ seed < 2**63", repr(master_seed)[:40])
+        raise refuse("a master seed 0 ≤ seed < 2**63", repr(master_seed)[:40])
     if summary is not None and not isinstance(summary, dict):
         raise refuse("a summary that is a JSON object", type(summary).__name__)
 

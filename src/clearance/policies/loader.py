@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import inspect
 import json
-from pathlib import Path
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from clearance._files import expand_source
-from clearance.errors import ControllerLoadError, expected
 from clearance._imports import import_attribute
+from clearance.errors import ControllerLoadError, expected
 from clearance.policies import checkpoint
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
 from clearance.policies.mlp import exported_files, load_exported

@@ -9,16 +9,16 @@ from __future__ import annotations
 import base64
 import html
 from collections import Counter
-from pathlib import Path
 from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from clearance._format import fmt_prob
 from clearance.evidence.ledger import Campaign, Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.report import figures
-from clearance._format import fmt_prob
 from clearance.stats import PosteriorRule, approval_boundary, predictive_probability, run_sequential
 from clearance.study import failures
 

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution
-from clearance.evidence.records import RolloutResult
 from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome, action_space_of
 from clearance.errors import DomainError, expected
+from clearance.evidence.records import RolloutResult
 from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolated import ControllerRef
 from clearance.rollout.actions import call_batch, check_space, describe_exception

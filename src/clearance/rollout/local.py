@@ -18,13 +18,21 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from clearance import _box
+from clearance._child import (
+    die_with_parent,
+    end_group,
+    exit_status,
+    harden,
+    make_scratch,
+    remove_scratch,
+    stdout_to_stderr,
+)
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance import _box
-from clearance._child import die_with_parent, end_group, exit_status, harden, make_scratch, remove_scratch, stdout_to_stderr
 from clearance.policies.isolated import limit_threads
-from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 from clearance.rollout import wire
+from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 from clearance.rollout.seeds import rollout_seeds
 
 _DONE, _RESULT, _FAILED = wire.DONE, wire.RESULT, wire.FAILED

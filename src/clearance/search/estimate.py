@@ -31,12 +31,22 @@ import numpy as np
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search import ESTIMATE_METHODS
-from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, finished_search, \
-    margins_of
+from clearance.search.runner import (
+    SearchCampaign,
+    SearchProgress,
+    SearchSettings,
+    check_budget,
+    finished_search,
+    margins_of,
+)
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
 from clearance.search.space import SearchSpace
-from clearance.stats.rare_events import MIN_FAILURES, RareEventEstimate, importance_sampling_estimate, \
-    rollouts_for_relative_error
+from clearance.stats.rare_events import (
+    MIN_FAILURES,
+    RareEventEstimate,
+    importance_sampling_estimate,
+    rollouts_for_relative_error,
+)
 
 #: Cross-entropy stages before the proposal is frozen even if the level has not reached failure.
 MAX_ADAPTATION_STAGES = 6

@@ -21,8 +21,14 @@ from clearance.conditions import ConditionDistribution, TruncatedNormal
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search.modes import FailureMode, failure_modes
-from clearance.search.runner import SearchCampaign, SearchProgress, SearchSettings, check_budget, finished_search, \
-    margins_of
+from clearance.search.runner import (
+    SearchCampaign,
+    SearchProgress,
+    SearchSettings,
+    check_budget,
+    finished_search,
+    margins_of,
+)
 from clearance.search.samplers import METHODS, CrossEntropySampler, cma_population, make_sampler
 from clearance.search.space import SearchSpace
 

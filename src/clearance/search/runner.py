@@ -28,7 +28,7 @@ from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import SEARCH_STREAM, MAX_INDEX, check_master_seed
+from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, check_master_seed
 from clearance.safety import SafetySpec
 
 #: Called after each generation with (rollouts so far, failures so far, budget).

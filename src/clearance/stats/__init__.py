@@ -14,16 +14,15 @@ from clearance.stats.design import (
     design_rule,
     fixed_n_test,
 )
-from clearance.stats.optimal import OptimalDesign, optimal_test
 from clearance.stats.operating import (
     OperatingCharacteristics,
     false_approval_rate,
     monte_carlo_operating_characteristics,
     operating_characteristics,
 )
+from clearance.stats.optimal import OptimalDesign, optimal_test
 from clearance.stats.planning import CampaignPlan, plan_campaign, smallest_max_rollouts
 from clearance.stats.posterior import BetaPrior, Posterior, approval_probability, false_approval_risk, posterior
-from clearance.stats.separation import Separation, separation
 from clearance.stats.predictive import PredictiveProbability, predictive_probability
 from clearance.stats.ranking import probability_best
 from clearance.stats.rules import (
@@ -43,9 +42,11 @@ from clearance.stats.rules import (
     rule_from_description,
     success_run_length,
 )
+from clearance.stats.separation import Separation, separation
 from clearance.stats.sequential import SequentialResult, SequentialStep, run_sequential
 
 __all__ = [
+    "capped_min_rollouts",
     "RULES",
     "RULE_NAMES",
     "ApprovalBoundary",

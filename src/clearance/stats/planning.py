@@ -14,7 +14,7 @@ import numpy as np
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
 from clearance.stats.operating import operating_characteristics
-from clearance.stats.rules import DecisionRule, PosteriorRule
+from clearance.stats.rules import BayesianRule, DecisionRule, PosteriorRule  # noqa: F401 - the doctests' rule
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,6 @@ from clearance.stats._checks import (
     check_positive_finite,
 )
 
-
 #: The largest prior pseudo-count accepted.
 MAX_PRIOR_WEIGHT = 1e9
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_counts
-from clearance.stats.posterior import BetaPrior
 from clearance.stats.operating import band_programme
+from clearance.stats.posterior import BetaPrior
 from clearance.stats.rules import Decision, DecisionRule
 
 

@@ -15,10 +15,10 @@ from clearance.conditions import ConditionDistribution
 from clearance.domains import load_conditions
 from clearance.domains.base import Domain
 from clearance.stats import (
-    PosteriorRule,
     ClopperPearsonRule,
     DecisionRule,
     EmpiricalRule,
+    PosteriorRule,
     SPRTRule,
     SuccessRunRule,
     false_approval_rate,

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from clearance.campaign import CampaignSettings, identity_of, run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
@@ -28,7 +29,6 @@ from clearance.evidence.records import RolloutResult
 from clearance.policies import load_controller
 from clearance.policies.base import LoadedController
 from clearance.stats import BayesianRule, PosteriorRule
-from clearance.campaign import CampaignSettings, identity_of, run_campaign
 
 #: Offsets of the master seeds of the reference and shift campaigns from the study seed.
 REFERENCE_SEED_OFFSET = 1_000_003

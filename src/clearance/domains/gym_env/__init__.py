@@ -43,7 +43,6 @@ refuses with an example. End reasons: ``rest`` when the environment terminated t
 from __future__ import annotations
 
 import functools
-
 import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -52,8 +51,8 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
-from clearance.errors import DomainError, ConfigError, expected
 from clearance.domains.observations import observation_quantities, observation_ranges, observation_statistics
+from clearance.errors import ConfigError, DomainError, expected
 from clearance.safety import SafetySpec
 
 PREFIX = "gym:"

@@ -15,6 +15,7 @@ Presets (subsec:uncertainty, subsec:simulation_environment):
 from __future__ import annotations
 
 import math
+
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.conditions.distribution import Marginal
 from clearance.domains.base import resolve_with_base
