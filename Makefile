@@ -37,7 +37,7 @@ demo: $(STAMP)
 test: $(STAMP) browser
 	$(BIN)/python -m ruff check
 	$(BIN)/python -m mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # The suite on the lowest versions pyproject.toml admits (not part of `make test`: a second
 # environment to build; run it when a lower bound moves).
@@ -45,7 +45,7 @@ test-lowest: browser
 	test -x .venv-lowest/bin/python || $(PYTHON) -m venv .venv-lowest
 	-.venv-lowest/bin/python -m pip uninstall --quiet --yes pygame 2>/dev/null
 	.venv-lowest/bin/python -m pip install --quiet --disable-pip-version-check -e ".[dev,train,ray,onnx,parquet,mujoco,highway]" -c constraints-lowest.txt
-	.venv-lowest/bin/python -m pytest -q
+	.venv-lowest/bin/python -m pytest -q -n auto --dist loadfile
 
 # The documentation site (docs/, mkdocs-material + mkdocstrings) into site/, warnings as errors.
 docs: $(STAMP)

@@ -4,6 +4,11 @@ import os
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Output is judged as a user without a terminal sees it: lines as long as their content. A
+# terminal's size in the environment (pytest-xdist's workers set COLUMNS=80) would wrap them;
+# the tests of COLUMNS set it themselves.
+for _size in ("COLUMNS", "LINES"):
+    os.environ.pop(_size, None)
 
 # The ledger key of the suite's own: never the developer's ~/.config/clearance/key, and one key
 # for every process the suite starts (their ledgers are keyed with it). Made before any test runs.
