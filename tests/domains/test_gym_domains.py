@@ -314,3 +314,21 @@ def test_an_env_that_breaks_the_step_protocol_is_the_domains_error(env_id, fragm
     assert len(err.splitlines()) == 1 and fragment in err and env_id in err, err
     honest = [a.replace(env_id, "LyingNone-v0") for a in argv]
     assert main(honest) == 0  # the same env without the lie: 58 safe rollouts approve
+
+
+def test_a_slot_alternating_make_values_restores_each_env_to_its_own_model(monkeypatch):
+    """A slot keeps one env per make.* value; switching back to one scaled its MuJoCo model from
+    the defaults of the env built last (issue 32). Each env now keeps its own."""
+    import clearance.domains.gym_env as gym_env
+
+    domain = GymDomain("CartPole-v1")
+    built, scaled = {}, []
+    monkeypatch.setattr(gym_env, "_make", lambda env_id, render_mode=None, **kw: built.setdefault(
+        tuple(sorted(kw.items())), gym.make(env_id)))
+    monkeypatch.setattr(gym_env, "_model_arrays", lambda env: {"built_for": id(env)})
+    monkeypatch.setattr(gym_env, "_scale_model", lambda env, defaults, conditions: scaled.append((id(env), defaults)))
+    sim = gym_env.GymSimulator(domain)
+    for value in (1, 2, 1):
+        sim.start({"make.variant": value}, 0, np.random.default_rng(0))
+    assert len(built) == 2
+    assert all(defaults == {"built_for": env} for env, defaults in scaled)

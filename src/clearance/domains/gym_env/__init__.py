@@ -164,21 +164,22 @@ class GymSimulator:
 
     def __init__(self, domain: GymDomain, render_mode: str | None = None) -> None:
         self.domain, self.render_mode = domain, render_mode
-        self._envs: dict[tuple, tuple[Any, dict[str, Any], dict[str, Any]]] = {}
+        #: Per ``make.*`` value: the env, its attributes, its config and its MuJoCo arrays as built
+        #: (each env restored to its own defaults: a slot alternating two values mixes nothing).
+        self._envs: dict[tuple, tuple[Any, dict[str, Any], dict[str, Any], Any]] = {}
 
     def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
         kwargs = {k[5:]: v for k, v in sorted(conditions.items()) if k.startswith("make.")}
         key = tuple(sorted(kwargs.items()))
         if key not in self._envs:
             env = _make(self.domain.env_id, self.render_mode, **kwargs)
-            self._envs[key] = (env, dict(vars(env.unwrapped)), _config(env))
-            self._model_defaults = _model_arrays(env)
-        self.env, defaults, config = self._envs[key]
+            self._envs[key] = (env, dict(vars(env.unwrapped)), _config(env), _model_arrays(env))
+        self.env, defaults, config, model_defaults = self._envs[key]
         for name in self.domain.attributes:  # restore, then apply: a reused slot accumulates nothing
             setattr(self.env.unwrapped, name, defaults[name])
         if config:
             self.env.unwrapped.config.update(config)
-        _scale_model(self.env, self._model_defaults, conditions)
+        _scale_model(self.env, model_defaults, conditions)
         for k, v in conditions.items():
             if k.startswith("attr."):
                 setattr(self.env.unwrapped, k[5:], _typed(defaults[k[5:]], v))
@@ -250,7 +251,7 @@ class GymSimulator:
         return self.env.render()
 
     def close(self) -> None:
-        for env, _, _ in self._envs.values():
+        for env, _, _, _ in self._envs.values():
             env.close()
 
 
