@@ -99,7 +99,7 @@ class CampaignSettings:
         if self.domain_ref is None:
             self.domain_ref = self.domain.name
         if self.require_isolation:
-            check_isolation()
+            check_isolation(self.backend)
 
     @property
     def runs_user_code(self) -> bool:
@@ -114,6 +114,8 @@ class CampaignSettings:
         """One line when this campaign's user code gets less than the whole box here."""
         from clearance._child import box_isolation
 
+        if self.runs_user_code and getattr(self.backend, "name", "local") == "ray":
+            return "user code runs unboxed on Ray's workers (Ray trusts its cluster); --require-isolation refuses that"
         found = box_isolation() if self.runs_user_code else None
         if found is None or found.complete:
             return None
@@ -159,10 +161,14 @@ def software_versions() -> dict[str, str]:
     return {"clearance": __version__, **library_versions(), "isolation": box_isolation().describe()}
 
 
-def check_isolation() -> None:
-    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``."""
+def check_isolation(backend: Any = None) -> None:
+    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``. Ray's
+    workers are never boxed, and Ray's transport pickles: a Ray cluster is trusted, not boxed."""
     from clearance._child import box_isolation
 
+    if getattr(backend, "name", "local") == "ray":
+        raise IsolationError(expected("--require-isolation on the local backend (user code in the box)",
+                                      "--backend ray: its workers are not boxed and its transport pickles"))
     found = box_isolation()
     if not found.complete:
         raise IsolationError(expected("--require-isolation: user code boxed by namespaces, Landlock and seccomp",

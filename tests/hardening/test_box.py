@@ -193,3 +193,15 @@ def test_a_boxed_process_keeps_what_an_honest_controller_needs():
     os.close(read_end)
     remove_scratch(scratch)
     assert got == "ok,7"
+
+
+def test_require_isolation_refuses_ray():
+    """Ray's workers run outside the box and its transport pickles: a cluster is trusted, not boxed."""
+    from clearance.campaign import check_isolation
+    from clearance.errors import IsolationError
+
+    class Ray:
+        name = "ray"
+
+    with pytest.raises(IsolationError, match="--backend ray"):
+        check_isolation(Ray())
