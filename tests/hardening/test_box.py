@@ -205,3 +205,46 @@ def test_require_isolation_refuses_ray():
 
     with pytest.raises(IsolationError, match="--backend ray"):
         check_isolation(Ray())
+
+
+def test_where_the_kernel_refuses_namespaces_the_other_layers_still_hold(tmp_path):
+    """A container that refuses unshare (Docker's default seccomp profile): the box says the
+    namespaces and the key's hiding are missing, and Landlock and seccomp still hold."""
+    from clearance.evidence.keys import load_key
+
+    load_key()
+    if box_isolation().landlock_abi < 1 or not box_isolation().seccomp:
+        pytest.skip("no Landlock or seccomp here")
+    scratch = make_scratch()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_end)
+        libc = _box._c()
+        libc.unshare = lambda flags: -1  # what a container's seccomp profile answers
+        got = _box.enter(scratch)
+        try:
+            open(tmp_path / "f", "w").close()
+            wrote = "wrote"
+        except OSError:
+            wrote = "denied"
+        os.write(write_end, json.dumps({**got.to_json(), "wrote": wrote, "setsid": _setsid()}).encode())
+        os._exit(0)
+    os.close(write_end)
+    os.waitpid(pid, 0)
+    got = json.loads(os.read(read_end, 4000))
+    os.close(read_end)
+    remove_scratch(scratch)
+    assert got["namespaces"] is False and got["secrets_hidden"] is False
+    assert any(m.startswith("namespaces") for m in got["missing"])
+    assert got["landlock_abi"] >= 1 and got["seccomp"] is True
+    assert got["wrote"] == "denied" and got["setsid"] == "denied"
+    assert not _box.Isolation.from_json(got).complete
+
+
+def _setsid():
+    try:
+        os.setsid()
+        return "allowed"
+    except OSError:
+        return "denied"

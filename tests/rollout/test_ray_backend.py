@@ -11,7 +11,18 @@ ray = pytest.importorskip("ray")
 
 
 @pytest.fixture(scope="module")
-def local_ray():
+def local_runs(tmp_path_factory):
+    """The local campaigns the Ray ones are compared with, run before Ray starts in this process:
+    forking workers from a process that runs Ray's (gRPC) threads can crash them (a SIGSEGV in a
+    worker, seen once in four suite runs)."""
+    path = tmp_path_factory.mktemp("local")
+    fixed = run_campaign(settings(path, "local.sqlite", fixed=True, workers=2)).payload
+    sequential = run_campaign(settings(path, "l.sqlite", workers=2)).payload
+    return path, fixed, sequential
+
+
+@pytest.fixture(scope="module")
+def local_ray(local_runs):
     from clearance.rollout.ray_backend import RayBackend
 
     ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
@@ -34,16 +45,16 @@ def settings(tmp_path, name, **kw):
 
 
 @pytest.mark.slow
-def test_ray_and_local_ledgers_agree_row_by_row(tmp_path, local_ray):
-    a = run_campaign(settings(tmp_path, "local.sqlite", fixed=True, workers=2)).payload
+def test_ray_and_local_ledgers_agree_row_by_row(tmp_path, local_runs, local_ray):
+    local, a, _ = local_runs
     b = run_campaign(settings(tmp_path, "ray.sqlite", fixed=True, backend=local_ray)).payload
-    assert rows(tmp_path / "local.sqlite") == rows(tmp_path / "ray.sqlite")
+    assert rows(local / "local.sqlite") == rows(tmp_path / "ray.sqlite")
     assert a["decision"] == b["decision"] and a["successes"] == b["successes"]
 
 
 @pytest.mark.slow
-def test_ray_sequential_stops_and_decides_like_local(tmp_path, local_ray):
-    a = run_campaign(settings(tmp_path, "l.sqlite", workers=2)).payload
+def test_ray_sequential_stops_and_decides_like_local(tmp_path, local_runs, local_ray):
+    _, _, a = local_runs
     b = run_campaign(settings(tmp_path, "r.sqlite", backend=local_ray)).payload
     assert (a["decision"], a["stopping_time"], a["successes"]) == (b["decision"], b["stopping_time"], b["successes"])
 
