@@ -162,3 +162,23 @@ def test_rollouts_computed_are_about_the_rollouts_needed(controller, conditions)
                                min_rollouts=verdict.trials, allow_no_approval=True, batch_size=1)
     assert [r.seed for r in verdict.rollouts[:verdict.trials]] == [r.seed for r in fixed.rollouts]
     assert [r.safe for r in verdict.rollouts[:verdict.trials]] == [r.safe for r in fixed.rollouts]
+
+
+@pytest.mark.parametrize("how", ["removed", "replaced"])
+def test_a_ledger_removed_or_replaced_mid_campaign_gives_no_verdict(tmp_path, how):
+    """Every row would have gone to a file nobody can find: exit 4, never a verdict naming it."""
+    path = tmp_path / "l.sqlite"
+    done = []
+
+    def meddle(progress):
+        if progress.n >= 3 and not done:
+            done.append(True)
+            if how == "removed":
+                path.unlink()
+            else:
+                (tmp_path / "other").write_bytes(b"")
+                os.replace(tmp_path / "other", path)
+
+    with pytest.raises(RuntimeFailure, match="removed or replaced while the campaign ran"):
+        run_campaign(settings(ledger=path, fixed=True), progress=meddle)
+    assert done

@@ -250,6 +250,7 @@ def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_star
     payload["paused"] = paused
     ledger.set_status(cid, status, decision=payload["decision"], stopping_time=payload["stopping_time"],
                       summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
+    ledger.check_still_in_place()  # committed where the user will look for it, or no verdict
     return CampaignSummary(payload, results)
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 from clearance._json import json_default
-from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.errors import InvalidInputError, LedgerError, RuntimeFailure, expected
 from clearance.evidence.chain import campaign_digest, row_digest, seal_digest, verify_campaign
 from clearance.evidence.keys import KEY_ENV, Key, load_key
 from clearance.evidence.migrate import OLDEST_SCHEMA_VERSION, SCHEMA_VERSION, UNVERIFIED, migrate, select_rollouts
@@ -247,6 +247,8 @@ class Ledger:
                 self._check_format()
             else:
                 self._initialize()
+            st = self.path.stat()
+            self._file = (st.st_dev, st.st_ino)
         except sqlite3.DatabaseError as exc:
             self._release()
             raise LedgerError(expected("a clearance ledger (SQLite)", f"{self.path} ({exc})")) from None
@@ -382,6 +384,21 @@ class Ledger:
             return self.conn.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()[0] == 0
         except sqlite3.DatabaseError:
             return False
+
+    def check_still_in_place(self) -> None:
+        """Refuse (exit 4) when the ledger's path no longer names the file this ledger writes: it
+        was removed or replaced while the campaign ran, and a verdict would name evidence that no
+        longer exists where the user will look for it."""
+        if not hasattr(self, "_file"):  # in memory
+            return
+        try:
+            st = self.path.stat()
+            here = (st.st_dev, st.st_ino)
+        except OSError:
+            here = None
+        if here != self._file:
+            raise RuntimeFailure(expected(f"the ledger {self.path} in place to the end of the campaign",
+                                          "it was removed or replaced while the campaign ran: no verdict"))
 
     def close(self) -> None:
         self.conn.close()
