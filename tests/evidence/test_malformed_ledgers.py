@@ -8,9 +8,8 @@ import sqlite3
 
 import pytest
 
-from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
 from tests.cli.helpers import run_cli
-from tests.evidence.test_tamper import retag
+from tests.evidence.test_tamper import rechain
 
 ARGS = ["validate", "--domain", "calibration", "--controller", "candidate-1", "--max-rollouts", "60",
         "--min-rollouts", "30", "--workers", "1", "--quiet"]
@@ -22,22 +21,6 @@ def honest(tmp_path_factory):
     r = run_cli(*ARGS, "--ledger", str(ledger))
     assert r.returncode in (0, 1, 3), r.stderr
     return ledger
-
-
-def rechain(conn):
-    """What the key's holder can do after any edit: recompute the chain and the seal, tag them."""
-    from clearance.evidence.keys import load_key
-
-    crow = conn.execute("SELECT * FROM campaigns").fetchone()
-    base = campaign_digest(crow)
-    head = base
-    for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
-        head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
-        conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
-    n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
-    seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
-    conn.execute("UPDATE campaigns SET digest = ?, seal = ?", (base, f"{n}:{seal}"))
-    retag(conn, load_key())
 
 
 DEEP = "[" * 100_000 + "]" * 100_000

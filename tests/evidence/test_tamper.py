@@ -83,6 +83,23 @@ def retag(conn, key):
         conn.execute("UPDATE rollouts SET tag = ? WHERE idx = ?", (key.tag("row", row["digest"]), row["idx"]))
 
 
+def rechain(conn):
+    """What the key's holder can do after any edit: recompute the chain and the seal, tag them."""
+    from clearance.evidence.keys import load_key
+
+    crow = conn.execute("SELECT * FROM campaigns").fetchone()
+    base = campaign_digest(crow)
+    head = base
+    for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
+        head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
+        conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
+    n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
+    seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
+    conn.execute("UPDATE campaigns SET digest = ?, seal = ?", (base, f"{n}:{seal}"))
+    retag(conn, load_key())
+
+
+
 def summarize_consistently(conn):
     """The forger's summary: decision, stopping time, S and n as the flipped rows give them (read
     from our code: every reader recomputes them from the rows)."""
@@ -342,18 +359,8 @@ def test_a_ledger_naming_a_module_is_not_imported_by_audit_or_replay(rejected, t
     with sqlite3.connect(ledger) as conn:
         conn.row_factory = sqlite3.Row
         conn.execute("UPDATE campaigns SET domain = 'evil_domain:make_domain'")
-        crow = conn.execute("SELECT * FROM campaigns").fetchone()
-        base = campaign_digest(crow)  # re-chained: the chain cannot tell
-        head = base
-        for row in conn.execute("SELECT * FROM rollouts ORDER BY seq").fetchall():
-            head = row_digest(head, tuple(row[c] for c in ROW_COLUMNS))
-            conn.execute("UPDATE rollouts SET digest = ? WHERE idx = ?", (head, row["idx"]))
-        n = conn.execute("SELECT COUNT(*) FROM rollouts").fetchone()[0]
-        seal = seal_digest(base, head, crow["status"], crow["decision"], crow["stopping_time"], crow["summary_json"])
-        conn.execute("UPDATE campaigns SET digest = ?, seal = ?", (base, f"{n}:{seal}"))
-        from clearance.evidence.keys import load_key
-
-        retag(conn, load_key())  # the key's holder: what remains is audit's refusal to import
+        rechain(conn)  # the chain cannot tell, nor the tags: the key's holder made them; what remains is
+        # audit's refusal to import
     env = {"PYTHONPATH": str(tmp_path)}  # a process of its own: PYTHONPATH is read at start-up
     assert run_cli("ledger", str(ledger), env=env, process=True).returncode == 0
     for cmd in (["audit", str(ledger)], ["replay", str(ledger), "--index", "0"]):

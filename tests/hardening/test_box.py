@@ -49,6 +49,28 @@ def _alive(name):
     return False
 
 
+def in_child(body, scratch=None):
+    """``body()`` in a forked child (entering the box first when ``scratch`` is given); the text it
+    returns. The child never returns into pytest: whatever happens, it ends with ``os._exit``."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_end)
+        try:
+            if scratch is not None:
+                _box.enter(scratch)
+            os.write(write_end, str(body()).encode())
+        finally:
+            os._exit(0)
+    os.close(write_end)
+    os.waitpid(pid, 0)
+    out = b""
+    while chunk := os.read(read_end, 65536):
+        out += chunk
+    os.close(read_end)
+    return out.decode()
+
+
 @needs_box
 @pytest.mark.parametrize("when", ["import", "act"])
 def test_user_code_reaches_nothing_outside_its_box(tmp_path, when):
@@ -113,12 +135,9 @@ def test_without_landlocks_signal_scope_seccomp_keeps_signals_in_the_group():
     and its own group, nothing else."""
     if box_isolation().missing and not box_isolation().seccomp:
         pytest.skip("no seccomp here")
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
+    def body():
         os.setpgid(0, 0)
-        os.write(write_end, b"1" if _box._seccomp(filter_signals=True, missing=[]) else b"0")
+        installed = "1" if _box._seccomp(filter_signals=True, missing=[]) else "0"
         results = []
         for target in (os.getppid(), 1, os.getpid(), 0, -os.getpid()):
             try:
@@ -126,12 +145,9 @@ def test_without_landlocks_signal_scope_seccomp_keeps_signals_in_the_group():
                 results.append("ok")
             except OSError as exc:
                 results.append(str(exc.errno))
-        os.write(write_end, (",".join(results)).encode())
-        os._exit(0)
-    os.close(write_end)
-    os.waitpid(pid, 0)
-    out = os.read(read_end, 200).decode()
-    os.close(read_end)
+        return installed + ",".join(results)
+
+    out = in_child(body)
     assert out == "1" + "1,1,ok,ok,ok"
 
 
@@ -139,11 +155,8 @@ def test_a_box_keeps_its_scratch_writable_and_the_rest_read_only(tmp_path):
     if box_isolation().landlock_abi < 1:
         pytest.skip("no Landlock here")
     scratch = make_scratch()
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
-        _box.enter(scratch)
+
+    def body():
         codes = []
         for path in (os.path.join(scratch, "f"), str(tmp_path / "f"), "/dev/null"):
             try:
@@ -153,12 +166,9 @@ def test_a_box_keeps_its_scratch_writable_and_the_rest_read_only(tmp_path):
             except OSError as exc:
                 codes.append(str(exc.errno))
         codes.append(os.environ["TMPDIR"] == scratch and "tmp" or "?")
-        os.write(write_end, ",".join(codes).encode())
-        os._exit(0)
-    os.close(write_end)
-    os.waitpid(pid, 0)
-    out = os.read(read_end, 200).decode()
-    os.close(read_end)
+        return ",".join(codes)
+
+    out = in_child(body, scratch)
     remove_scratch(scratch)
     assert out == "w,13,w,tmp"
     assert not Path(scratch).exists()
@@ -167,11 +177,8 @@ def test_a_box_keeps_its_scratch_writable_and_the_rest_read_only(tmp_path):
 def test_a_boxed_process_keeps_what_an_honest_controller_needs():
     """Threads, a subprocess, fork and wait, its own signals: an honest controller lives in it."""
     scratch = make_scratch()
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
-        _box.enter(scratch)
+
+    def body():
         import subprocess
         import threading
 
@@ -185,12 +192,9 @@ def test_a_boxed_process_keeps_what_an_honest_controller_needs():
         _, status = os.waitpid(child, 0)
         signal.signal(signal.SIGUSR1, lambda *a: None)
         os.kill(os.getpid(), signal.SIGUSR1)
-        os.write(write_end, f"{out},{os.waitstatus_to_exitcode(status)}".encode())
-        os._exit(0)
-    os.close(write_end)
-    os.waitpid(pid, 0)
-    got = os.read(read_end, 200).decode()
-    os.close(read_end)
+        return f"{out},{os.waitstatus_to_exitcode(status)}"
+
+    got = in_child(body, scratch)
     remove_scratch(scratch)
     assert got == "ok,7"
 
@@ -216,24 +220,18 @@ def test_where_the_kernel_refuses_namespaces_the_other_layers_still_hold(tmp_pat
     if box_isolation().landlock_abi < 1 or not box_isolation().seccomp:
         pytest.skip("no Landlock or seccomp here")
     scratch = make_scratch()
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
-        libc = _box._c()
-        libc.unshare = lambda flags: -1  # what a container's seccomp profile answers
+
+    def body():
+        _box._c().unshare = lambda flags: -1  # what a container's seccomp profile answers
         got = _box.enter(scratch)
         try:
             open(tmp_path / "f", "w").close()
             wrote = "wrote"
         except OSError:
             wrote = "denied"
-        os.write(write_end, json.dumps({**got.to_json(), "wrote": wrote, "setsid": _setsid()}).encode())
-        os._exit(0)
-    os.close(write_end)
-    os.waitpid(pid, 0)
-    got = json.loads(os.read(read_end, 4000))
-    os.close(read_end)
+        return json.dumps({**got.to_json(), "wrote": wrote, "setsid": _setsid()})
+
+    got = json.loads(in_child(body))
     remove_scratch(scratch)
     assert got["namespaces"] is False and got["secrets_hidden"] is False
     assert any(m.startswith("namespaces") for m in got["missing"])
