@@ -200,6 +200,7 @@ class Ledger:
             # Evidence kept for this process only (validate without --ledger).
             self.path = Path(":memory:")
             self.conn = sqlite3.connect(":memory:", isolation_level=None)
+            self._file: tuple[int, int] | None = None
             self.conn.row_factory = sqlite3.Row
             self.readonly = False
             self._initialize()
@@ -389,7 +390,7 @@ class Ledger:
         """Refuse (exit 4) when the ledger's path no longer names the file this ledger writes: it
         was removed or replaced while the campaign ran, and a verdict would name evidence that no
         longer exists where the user will look for it."""
-        if not hasattr(self, "_file"):  # in memory
+        if self._file is None:  # in memory
             return
         try:
             st = self.path.stat()

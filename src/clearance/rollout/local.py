@@ -176,7 +176,7 @@ class LocalBackend:
         pipes = [ctx.Pipe(duplex=False) for _ in range(n)]
         readers = [r for r, _ in pipes]
         harden()  # the deciding process: nothing a worker or a controller process starts may read it
-        scratch = [make_scratch() if runs_user_code(task) else None for _ in range(n)]
+        scratch = [make_scratch() if runs_domain_code(task) else None for _ in range(n)]
         procs = [ctx.Process(target=_worker_main, daemon=True,
                              args=(w, task, tasks, pipes[w][1], stop, os.getpid(),
                                    [c for k, (r, s) in enumerate(pipes) for c in (r, s) if c is not pipes[w][1]],
@@ -311,8 +311,10 @@ class _Watch:
         return self.stop.is_set() and silent > 10.0
 
 
-def runs_user_code(task: RolloutTask) -> bool:
-    """The workers of ``task`` run code the gate cannot vouch for (a plug-in domain's)."""
+def runs_domain_code(task: RolloutTask) -> bool:
+    """The workers of ``task`` run a domain's code the gate cannot vouch for (a plug-in's, a
+    ``gym:`` environment's): they enter the box. (A controller's user code has its own process:
+    ``policies.loader.runs_user_code``.)"""
     from clearance.domains.probed import ProbedDomain
 
     return isinstance(task.domain, ProbedDomain)
