@@ -69,7 +69,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from clearance.study.compare import CampaignRef, compare_campaigns
+    from clearance.evidence.refs import CampaignRef
+    from clearance.study.compare import compare_campaigns
 
     refs = [CampaignRef.parse(text) for text in args.ledgers]
     if args.out:

@@ -580,6 +580,13 @@ class Ledger:
             (status, decision, stopping_time, summary_json, _now(), seal, tag, campaign_id),
         )
 
+    def seal(self, campaign_id: int) -> tuple[str, str]:
+        """(campaign digest, seal) of a verified campaign: its identity's SHA-256 and the digest
+        binding its status, decision and summary to its chain's head (what an attestation names)."""
+        self.verify(campaign_id)
+        row = self.conn.execute("SELECT digest, seal FROM campaigns WHERE id = ?", (campaign_id,)).fetchone()
+        return str(row["digest"] or ""), str(row["seal"] or "")
+
     def _head(self, campaign_id: int) -> tuple[int, str]:
         """(next seq, digest of the last row) of a campaign's chain (the campaign digest if empty)."""
         heads = self._heads

@@ -9,30 +9,14 @@ back to the posterior mean, as in the study's ranking.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger, existing_ledger
+from clearance.evidence.refs import CampaignRef
 from clearance.stats import probability_best
-
-
-@dataclass(frozen=True)
-class CampaignRef:
-    """``LEDGER`` (every campaign in it) or ``LEDGER:ID``."""
-
-    ledger: Path
-    campaign_id: int | None
-
-    @classmethod
-    def parse(cls, text: str) -> CampaignRef:
-        path, sep, ident = text.rpartition(":")
-        if sep and ident.isdigit() and path:
-            return cls(Path(path), int(ident))
-        return cls(Path(text), None)
 
 
 def _search_row(ref: CampaignRef, ledger: Ledger, campaign: Any) -> dict[str, Any]:
