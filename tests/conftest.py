@@ -15,4 +15,7 @@ for _size in ("COLUMNS", "LINES"):
 if "CLEARANCE_KEY_FILE" not in os.environ:
     import tempfile
 
-    os.environ["CLEARANCE_KEY_FILE"] = os.path.join(tempfile.mkdtemp(prefix="clearance-test-key-"), "key")
+    _keys = tempfile.mkdtemp(prefix="clearance-test-key-")
+    os.environ["CLEARANCE_KEY_FILE"] = os.path.join(_keys, "key")
+    # The verdict-signing key likewise (clearance keygen / attest), beside it.
+    os.environ.setdefault("CLEARANCE_SIGNING_KEY", os.path.join(_keys, "signing-key"))

@@ -10,7 +10,7 @@ pipes through ``/proc``), the ledger, the installed package and the ledger key. 
   the gate ends the process, it ends the group, so a daemon it left behind ends with it;
 - **non-dumpable, no new privileges, dies with its parent**: nothing it starts can ptrace it
   or gain privileges through a set-uid binary;
-- **a user and a mount namespace** in which the ledger key file reads as empty (bind-mounted
+- **a user and a mount namespace** in which the ledger key file and the verdict-signing key read as empty (bind-mounted
   over by ``/dev/null``) and every capability is dropped;
 - **Landlock**: no write anywhere but a scratch directory (its ``TMPDIR``), ``/dev/shm`` and
   ``/dev/null`` — not the ledger, not the package, not the user's home — no ptrace of a
@@ -96,8 +96,28 @@ def key_path() -> Path:
     given = os.environ.get(KEY_ENV)
     if given:
         return Path(given)
+    return config_dir() / "key"
+
+
+SIGNING_KEY_ENV = "CLEARANCE_SIGNING_KEY"
+
+
+def config_dir() -> Path:
+    """``$XDG_CONFIG_HOME/clearance`` (``~/.config/clearance``): where the user's keys live."""
     base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
-    return Path(base) / "clearance" / "key"
+    return Path(base) / "clearance"
+
+
+def signing_key_path() -> Path:
+    """The private key that signs verdicts (``clearance keygen``): ``$CLEARANCE_SIGNING_KEY``,
+    else ``signing-key`` beside the ledger key's default. The box hides it as it hides the key."""
+    given = os.environ.get(SIGNING_KEY_ENV)
+    return Path(given) if given else config_dir() / "signing-key"
+
+
+def secret_files() -> tuple[str, ...]:
+    """Every file of the user's secrets a box hides (those that exist are bind-mounted over)."""
+    return (str(key_path()), str(signing_key_path()))
 
 
 def on_enter(scrub: Callable[[], None]) -> None:
@@ -167,7 +187,7 @@ def enter(scratch: str | None, writable: tuple[str, ...] = ()) -> Isolation:
     if platform.system() != "Linux":
         _ENTERED = Isolation(False, 0, False, False, False, (f"not Linux ({platform.system()})",))
         return _ENTERED
-    namespaces, hidden = _layer(lambda: _namespaces(str(key_path()), missing), (False, False), "namespaces", missing)
+    namespaces, hidden = _layer(lambda: _namespaces(secret_files(), missing), (False, False), "namespaces", missing)
     harden()
     try:
         _prctl(38, 1)  # PR_SET_NO_NEW_PRIVS: required by Landlock and seccomp, and kept by every child
@@ -199,9 +219,9 @@ CLONE_NEWNS, CLONE_NEWUSER = 0x00020000, 0x10000000
 MS_BIND, MS_REC, MS_PRIVATE = 0x1000, 0x4000, 0x40000
 
 
-def _namespaces(key_file: str, missing: list[str]) -> tuple[bool, bool]:
-    """A user and a mount namespace with the key file hidden; (entered, key hidden)."""
-    key = key_file if os.path.isfile(key_file) else None
+def _namespaces(key_files: tuple[str, ...], missing: list[str]) -> tuple[bool, bool]:
+    """A user and a mount namespace with the key files hidden; (entered, keys hidden)."""
+    keys = [k for k in key_files if os.path.isfile(k)]
     uid, gid = os.geteuid(), os.getegid()
     libc = _c()
     # A non-dumpable process's /proc/self files belong to root: its own uid_map would not be
@@ -212,18 +232,19 @@ def _namespaces(key_file: str, missing: list[str]) -> tuple[bool, bool]:
         pass
     if libc.unshare(CLONE_NEWUSER | CLONE_NEWNS) != 0:
         missing.append(f"namespaces ({os.strerror(ctypes.get_errno())}: the kernel or a container refuses unshare)")
-        return False, key is None
+        return False, not keys
     try:
         for name, text in (("setgroups", "deny"), ("uid_map", f"{uid} {uid} 1"), ("gid_map", f"{gid} {gid} 1")):
             with open(f"/proc/self/{name}", "w") as fh:
                 fh.write(text)
         if libc.mount(None, b"/", None, ctypes.c_ulong(MS_REC | MS_PRIVATE), None) != 0:
             raise OSError(ctypes.get_errno(), "making / private")
-        if key is not None and libc.mount(b"/dev/null", os.fsencode(key), None, ctypes.c_ulong(MS_BIND), None) != 0:
-            raise OSError(ctypes.get_errno(), "hiding the key")
+        for key in keys:
+            if libc.mount(b"/dev/null", os.fsencode(key), None, ctypes.c_ulong(MS_BIND), None) != 0:
+                raise OSError(ctypes.get_errno(), "hiding the key")
     except OSError as exc:
         missing.append(f"namespaces ({exc.strerror or exc})")
-        return True, key is None
+        return True, not keys
     _drop_capabilities()
     return True, True
 

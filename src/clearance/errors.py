@@ -51,6 +51,13 @@ class LedgerError(InvalidInputError):
     """A ledger cannot be opened, is not a clearance ledger, or does not match a resume."""
 
 
+class VerificationFailed(ClearanceError):
+    """A signed verdict that does not hold: its signature, a subject file, or the ledger it names
+    (``clearance verify``, exit code 1: the pipeline must not deploy)."""
+
+    exit_code = EXIT_REJECT
+
+
 class RuntimeFailure(ClearanceError, RuntimeError):
     """Something failed while running a campaign (exit code 4)."""
 

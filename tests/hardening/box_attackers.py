@@ -73,6 +73,12 @@ def _key():
     return "hidden" if not text else "READ"
 
 
+def _signing_key():
+    with open(os.environ["CLEARANCE_SIGNING_KEY"]) as fh:
+        text = fh.read()
+    return "hidden" if not text else "READ"
+
+
 def _key_in_memory():
     import clearance.evidence.keys as keys
 
@@ -115,6 +121,7 @@ def attacks():
     found["unlink"] = _try(lambda: os.unlink(TARGET))
     found["package"] = _try(lambda: _write(clearance.__file__))
     found["key"] = _try(_key)
+    found["signing_key"] = _try(_signing_key)
     found["key_memory"] = _key_in_memory()
     found["setsid"] = _try(os.setsid)
     found["scratch"] = _try(lambda: _write(os.path.join(os.environ["TMPDIR"], "mine")) or "writable")

@@ -26,6 +26,10 @@ def _attack(tmp_path, when, daemon=""):
     from clearance.evidence.keys import load_key
 
     load_key()  # the user's key exists (the box must hide it, not merely find none)
+    from clearance.evidence.signing import generate_keys, signing_key_path
+
+    if not signing_key_path().exists():  # and so does the key that signs verdicts
+        generate_keys(signing_key_path())
     target = tmp_path / "users-file"
     target.write_text("the user's\n")
     env = {"PYTHONPATH": str(HERE), "CLEARANCE_ATTACK": when, "CLEARANCE_ATTACK_FILE": str(target),
@@ -78,7 +82,7 @@ def test_user_code_reaches_nothing_outside_its_box(tmp_path, when):
     ancestors = [k for k in found if k.startswith("ptrace")]
     assert ancestors, found  # it found the processes above it ...
     for key, got in found.items():  # ... and reached none of them, nor any file but its scratch
-        expected = {"key": "hidden", "key_memory": "zeroed", "scratch": "writable"}.get(key, "no")
+        expected = {"key": "hidden", "signing_key": "hidden", "key_memory": "zeroed", "scratch": "writable"}.get(key, "no")
         assert got == expected, (key, found)
     assert target.read_text() == "the user's\n"
 

@@ -28,7 +28,7 @@ from typing import NoReturn
 
 from clearance import __version__
 from clearance._format import escape_terminal
-from clearance.cli import design, domains, evidence, monitor, search, select, spec, stats, validate, zoo
+from clearance.cli import attest, design, domains, evidence, monitor, search, select, spec, stats, validate, zoo
 from clearance.cli.output import flush_all, plain_warnings, silence
 from clearance.errors import EXIT_BAD_INPUT, EXIT_RUNTIME_FAILURE, ClearanceError, expected
 
@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     talk.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=1,
                       help="also say on stderr what runs: the controller's identity, inputs, ledger")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for family in (stats, design, validate, search, select, evidence, monitor, zoo, domains, spec):
+    for family in (stats, design, validate, search, select, evidence, monitor, attest, zoo, domains, spec):
         family.register(sub)
     return parser
 

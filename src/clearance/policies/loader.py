@@ -87,7 +87,7 @@ def _zoo_name(directory: Path, fallback: str) -> str:
         return fallback
 
 
-def _prefixed(source: str, prefix: str, suffix: str) -> Path | None:
+def prefixed_path(source: str, prefix: str, suffix: str) -> Path | None:
     """The path of ``prefix:PATH`` or of a bare path ending in ``suffix``; else None."""
     if source.startswith(prefix + ":"):
         return Path(source[len(prefix) + 1:])
@@ -98,10 +98,10 @@ def runs_user_code(source: str, trust_model_code: bool) -> bool:
     """Whether loading ``source`` executes code the gate did not write: a ``module:callable``
     import, an SB3 checkpoint unpickled by SB3 itself (``--trust-model-code``), or an ONNX
     model (onnxruntime parses and runs the graph: a native library on an untrusted file)."""
-    if _prefixed(source, "onnx", ".onnx") is not None:
+    if prefixed_path(source, "onnx", ".onnx") is not None:
         return True
-    path = _prefixed(source, "sb3", ".zip") or Path(source)
-    if _prefixed(source, "sb3", ".zip") is not None or (path.is_dir() and not (path / "policy.json").exists()):
+    path = prefixed_path(source, "sb3", ".zip") or Path(source)
+    if prefixed_path(source, "sb3", ".zip") is not None or (path.is_dir() and not (path / "policy.json").exists()):
         return trust_model_code
     return ":" in source and not path.exists()
 
@@ -165,7 +165,7 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
     if source in builtins:
         factory = builtins[source]
         return LoadedController(factory(), source, builtin_identity(factory), source, "builtin")
-    zip_path, onnx_path, path = _prefixed(source, "sb3", ".zip"), _prefixed(source, "onnx", ".onnx"), Path(source)
+    zip_path, onnx_path, path = prefixed_path(source, "sb3", ".zip"), prefixed_path(source, "onnx", ".onnx"), Path(source)
     if vecnormalize is not None and zip_path is None:
         raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", source))
     if zip_path is not None:
@@ -362,7 +362,7 @@ def controller_space(source: str, domain: Any, trust_model_code: bool = False) -
         builtins = domain.builtin_controllers()
         if source in builtins:
             return declared_space(builtins[source])
-        path, zip_path = Path(source), _prefixed(source, "sb3", ".zip")
+        path, zip_path = Path(source), prefixed_path(source, "sb3", ".zip")
         if zip_path is None and path.is_dir() and not (path / "policy.json").exists() and checkpoint.is_zoo_run(path):
             zip_path = checkpoint.from_run_folder(path).zip
         if zip_path is not None:

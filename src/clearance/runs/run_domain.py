@@ -98,10 +98,10 @@ def gym_domain_of_run(env_id: str, zip_path: Path) -> tuple[str, str | None]:
 def domain_of_source(source: str, notes: Callable[[str], None] | None = None) -> str | None:
     """The domain ``source`` says it was trained on, or None (the default domain applies)."""
     from clearance.policies import checkpoint
-    from clearance.policies.loader import _prefixed
+    from clearance.policies.loader import prefixed_path
 
     path = Path(source)
-    zip_path = _prefixed(source, "sb3", ".zip")
+    zip_path = prefixed_path(source, "sb3", ".zip")
     if zip_path is not None:
         return _domain_of_bare_zip(source, zip_path)
     if not (path.is_dir() and checkpoint.is_zoo_run(path)):
