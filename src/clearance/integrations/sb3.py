@@ -3,9 +3,10 @@
 Every ``every`` environment steps the callback validates the current policy (exported to
 the numpy format on the fly, so the evidence is bitwise what its saved zip would give) on
 the *same* seeds each time (common random numbers: checkpoints are compared on equal
-terms), logs the approval probability, the decision and the safe rate to SB3's logger
-(TensorBoard when configured), and keeps every :class:`~clearance.api.Verdict` in
-``history``. Optionally it saves the first approved policy and stops training there::
+terms), logs q_n, 1 − q_n, the decision, the safe rate and each constraint's pass rate to
+SB3's logger under ``clearance/`` (so they appear in TensorBoard, CSV or any output SB3 is
+configured with; written at the step they were measured), optionally to MLflow
+(``mlflow=True``), and keeps every :class:`~clearance.api.Verdict` in ``history``. Optionally it saves the first approved policy and stops training there::
 
     from clearance.integrations.sb3 import ClearanceCallback
     cb = ClearanceCallback(every=100_000, rollouts=100, conditions="paper", stop_on_approve=True,
@@ -31,6 +32,20 @@ from clearance.api import Verdict, validate
 
 #: Decisions as numbers for a scalar log (TensorBoard plots numbers).
 DECISION_CODE = {"reject": -1.0, "continue": 0.0, "approve": 1.0}
+
+
+def scalars_of(verdict: Verdict) -> dict[str, float]:
+    """What the callback logs of a verdict, by name: q_n, 1 − q_n, the decision (−1 reject, 0
+    continue, 1 approve), the safe rate, n, and ``pass_rate/<constraint>`` for each constraint."""
+    scalars = {"clearance/approval_probability": float(verdict.approval_probability),
+               "clearance/false_approval_risk": float(verdict.false_approval_risk),
+               "clearance/decision": DECISION_CODE[verdict.decision],
+               "clearance/safe_rate": verdict.successes / verdict.trials if verdict.trials else 0.0,
+               "clearance/trials": float(verdict.trials)}
+    for name, rate in verdict.constraint_pass_rates.items():
+        if rate is not None:
+            scalars[f"clearance/pass_rate/{name}"] = float(rate)
+    return scalars
 
 
 class ClearanceCallback(BaseCallback):
@@ -60,13 +75,15 @@ class ClearanceCallback(BaseCallback):
         select: judge the j-th validation by the optimal table for α / (j (j+1)) (see the module);
             ``rollouts`` is then that table's horizon, and ``rule`` and ``fixed`` do not apply.
         alpha, p0, p1, power: the selection's family-wise α and each table's requirements.
+        mlflow: also log the same scalars to MLflow's active run (``mlflow.log_metrics``; one is
+            started if none is); refused when the callback is made if mlflow is not installed.
     """
 
     def __init__(self, every: int, rollouts: int = 100, conditions: str | None = None, seed: int = 0,
                  fixed: bool = True, stop_on_approve: bool = False, save_path: str | Path | None = None,
                  domain: str | None = None, rule: Any = None, workers: int | None = None, verbose: int = 0,
                  select: bool = False, alpha: float = 0.05, p0: float = 0.95, p1: float = 0.99,
-                 power: float = 0.8, spec: Any = None, allow_no_approval: bool = False) -> None:
+                 power: float = 0.8, spec: Any = None, allow_no_approval: bool = False, mlflow: bool = False) -> None:
         super().__init__(verbose)
         from clearance.errors import InvalidInputError, expected
 
@@ -82,6 +99,11 @@ class ClearanceCallback(BaseCallback):
         self.rule = rule
         self.allow_no_approval = allow_no_approval
         self._check_settings()
+        self._mlflow = None
+        if mlflow:
+            from clearance._imports import optional_import
+
+            self._mlflow = optional_import("mlflow", "ClearanceCallback(mlflow=True)", None)
         #: The selection: the first approved checkpoint {"timesteps", "candidate", "alpha_share", "verdict"}.
         self.selected: dict[str, Any] | None = None
         self.alpha_shares: list[float] = []
@@ -163,11 +185,7 @@ class ClearanceCallback(BaseCallback):
                                workers=self.workers, allow_no_approval=self.allow_no_approval)
         self.history.append(verdict)
         self.timesteps.append(int(self.num_timesteps))
-        safe_rate = verdict.successes / verdict.trials if verdict.trials else 0.0
-        self.logger.record("clearance/approval_probability", verdict.approval_probability)
-        self.logger.record("clearance/decision", DECISION_CODE[verdict.decision])
-        self.logger.record("clearance/safe_rate", safe_rate)
-        self.logger.record("clearance/trials", verdict.trials)
+        self._log(verdict)
         if self.verbose:
             print(f"clearance: {verdict.decision} at {self.num_timesteps} steps "
                   f"(S {verdict.successes}/{verdict.trials}, q {verdict.approval_probability:.4f})")
@@ -179,6 +197,17 @@ class ClearanceCallback(BaseCallback):
                 self.selected = {"timesteps": int(self.num_timesteps), "candidate": len(self.history),
                                  "alpha_share": self.alpha_shares[-1], "verdict": verdict}
         return verdict
+
+    def _log(self, verdict: Verdict) -> None:
+        """The verdict's scalars to SB3's logger (dumped now, at this step count, so a run that
+        ends before SB3's next dump still writes them) and to MLflow when asked."""
+        scalars = scalars_of(verdict)
+        for name, value in scalars.items():
+            self.logger.record(name, value)
+        self.logger.dump(step=int(self.num_timesteps))
+        if self._mlflow is not None:
+            # MLflow's metric names allow letters, digits, _ - . / and spaces.
+            self._mlflow.log_metrics(scalars, step=int(self.num_timesteps))
 
     def _selection_rule(self, j: int) -> Any:
         """The optimal table for the j-th checkpoint's share α / (j (j+1)) (designed once per share)."""
