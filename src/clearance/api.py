@@ -34,6 +34,7 @@ from clearance.runs.objects import controller_from_object
 from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule, capped_min_rollouts
 
 if TYPE_CHECKING:
+    from clearance.runs.real import RealVerdict
     from clearance.search.estimate import EstimateResult
     from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
@@ -71,6 +72,25 @@ class Verdict:
     constraint_pass_rates: dict[str, float | None]
     rollouts: list[RolloutResult] = field(repr=False)
     _payload: dict[str, Any] = field(repr=False, default_factory=dict)
+    #: With real outcomes: the decision on the real system's capability (``runs/real.py``).
+    real: RealVerdict | None = None
+
+    @property
+    def deployment_decision(self) -> str:
+        """The decision to act on: the real system's when real outcomes were given, else the campaign's."""
+        return self.real.decision if self.real is not None else self.decision
+
+    def with_real(self, real: Any, discount_prior: tuple[float, float] = (1.0, 1.0)) -> Verdict:
+        """This verdict with real outcomes (a file of field outcomes or booleans) judged with its
+        simulated evidence on p_real (``stats/sim_to_real.py``)."""
+        from dataclasses import replace
+
+        from clearance.runs.real import read_real_outcomes, real_verdict
+        from clearance.stats.rules import rule_from_description
+
+        rule = rule_from_description(self._payload["rule"])
+        got = real_verdict(self.successes, self.trials, rule, read_real_outcomes(real), discount_prior)
+        return replace(self, real=got)
 
     @classmethod
     def from_summary(cls, summary: CampaignSummary, rule: PosteriorRule) -> Verdict:
@@ -89,6 +109,8 @@ class Verdict:
     def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
         """The JSON object ``clearance validate --json`` prints (``--trajectory``: with q_n per n and the seeds)."""
         kept = {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
+        if self.real is not None:
+            kept["real"] = self.real.to_json()
         return {"schema_version": SCHEMA_VERSION, "command": "validate", **kept}
 
 
@@ -190,7 +212,10 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         **options: ``batch_size``, ``on_error``, ``campaign_id``, ``stall_timeout``,
             ``trust_model_code``, ``vecnormalize``, ``allow_no_approval``, ``require_isolation`` (as the CLI options of those
             names: a rule under which no outcome approves is refused unless ``allow_no_approval``; for an in-memory
-            SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``).
+            SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``);
+            ``real_outcomes`` (a file of field outcomes or a list of booleans: the verdict's ``real`` is then the
+            decision on the real system's capability, ``deployment_decision``) and ``sim_discount_prior``
+            (the Beta prior (c, d) on the simulator's discount; default uniform).
 
     Returns:
         The :class:`Verdict`.
@@ -200,6 +225,13 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         LedgerError: a ledger that cannot be written or resumed.
         RuntimeFailure: workers that died or stalled (the CLI's exit 4; resume continues).
     """
+    real, discount = options.pop("real_outcomes", None), options.pop("sim_discount_prior", (1.0, 1.0))
+    if real is not None:
+        from clearance.runs.real import read_real_outcomes
+        from clearance.stats.sim_to_real import check_discount_prior
+
+        real = read_real_outcomes(real)  # bad real outcomes are refused before any rollout
+        check_discount_prior(discount)
     s = settings(controller, domain=domain, conditions=conditions, spec=spec, rule=rule, seed=seed, fixed=fixed,
                  max_rollouts=max_rollouts, min_rollouts=min_rollouts, ledger=ledger, resume=resume,
                  workers=workers, backend=backend, **options)
@@ -209,7 +241,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         import sys
 
         print(file=sys.stderr)
-    return Verdict.from_summary(summary, s.rule)
+    verdict = Verdict.from_summary(summary, s.rule)
+    return verdict.with_real(real, discount) if real is not None else verdict
 
 
 def search_settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,

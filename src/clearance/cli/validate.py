@@ -103,6 +103,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
     check_ledger_target(args)
     if args.summary_md:
         check_summary_target(Path(args.summary_md))
+    real = None
+    if args.real_outcomes:  # refused before any rollout
+        from clearance.runs.real import check_real_rule, read_real_outcomes
+
+        check_real_rule(rule)
+        real = read_real_outcomes(args.real_outcomes)
     got = load_campaign_inputs(args)
     settings = CampaignSettings(
         domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec, rule=rule,
@@ -120,13 +126,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if calibration is not None:
         summary.payload["calibration"] = calibration
     verdict = Verdict.from_summary(summary, rule)
+    if real is not None:
+        verdict = verdict.with_real(real, args.sim_discount_prior)
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), versioned(args, payload))
     if args.summary_md:
         append_summary_markdown(Path(args.summary_md), summary.payload)
-    emit(args, payload, lambda: print_validation(summary.payload))
-    return DECISION_EXIT[verdict.decision]
+    shown = {**summary.payload, **({"real": payload["real"]} if "real" in payload else {})}
+    emit(args, payload, lambda: print_validation(shown))
+    return DECISION_EXIT[verdict.deployment_decision]
 
 
 def calibrate(rule: PosteriorRule, alpha: float) -> tuple[BayesianRule, dict[str, Any]]:
@@ -246,11 +255,42 @@ def print_validation(p: dict[str, Any]) -> None:
     t.add_row("rollouts computed", f"{p['rollouts_computed']} ({p['steps']} steps in {p['wall_seconds']:.1f} s)")
     t.add_row("ledger", f"{p['ledger'] or '(not kept: no --ledger)'} campaign {p['campaign_id']}")
     c.print(t)
+    if "real" in p:
+        print_real(p["real"], p["rule"]["p0"])
+
+
+def print_real(r: dict[str, Any], p0: float) -> None:
+    """The decision on the real system (``--real-outcomes``): the one the exit code gives."""
+    from rich.table import Table
+
+    c = console()
+    c.print(f"[{decision_style(r['decision'])}]REAL {r['decision'].upper()}[/]  on the real system's capability, from "
+            f"{r['real_trials']} real trials and the simulated evidence (the exit code is this decision's)")
+    t = Table(show_header=False, box=None)
+    t.add_row("real evidence", f"n = {r['real_trials']}, S = {r['real_successes']}")
+    t.add_row(f"q_real = P(p_real ≥ {p0:g})", fmt_prob(r["approval_probability"], r["false_approval_risk"]))
+    t.add_row("simulator discount a", f"E\\[a | data] = {r['discount_mean']:.3f} (prior Beta({r['discount_prior'][0]:g}, "
+                                       f"{r['discount_prior'][1]:g})): the simulation counts as "
+                                       f"{r['effective_sim_trials']:.1f} real trials")
+    t.add_row("posterior mean of p_real", f"{r['posterior_mean']:.4f}")
+    c.print(t)
 
 
 #: The most address space (GiB) a controller process may be given: 64 TiB, above any machine's memory
 #: and below the 47-bit user address space (1e30 GiB was an overflow, exit 4, not a limit).
 MAX_CONTROLLER_GIB = 65536.0
+
+
+def discount_prior_arg(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(expected("C,D: two numbers > 0", text))
+    from clearance.stats.sim_to_real import check_discount_prior
+
+    try:
+        return check_discount_prior(tuple(float_arg(part.strip()) for part in parts))  # type: ignore[arg-type]
+    except InvalidInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def memory_gib(text: str) -> float:
@@ -314,6 +354,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--on-error", choices=["fail", "abort"], default="fail",
                    help="an errored rollout counts unsafe (fail, default) or stops the campaign (abort)")
     p.add_argument("--trajectory", action="store_true", help="include q_n per n and the seeds in --json")
+    p.add_argument("--real-outcomes", metavar="FILE",
+                   help="outcomes of real trials (JSON Lines or CSV with a safe column): decide on the real system's "
+                        "capability from them and the campaign's, the simulator discounted by how well the two agree "
+                        "(the exit code is then that decision's)")
+    p.add_argument("--sim-discount-prior", type=discount_prior_arg, default=(1.0, 1.0), metavar="C,D",
+                   help="Beta(C, D) prior on how much of the simulated evidence transfers (default 1,1: uniform)")
     add_quiet_option(p)
     p.add_argument("--summary-md", metavar="FILE",
                    help="append a Markdown summary to FILE (e.g. $GITHUB_STEP_SUMMARY): decision, n, S, q, "
