@@ -87,7 +87,7 @@ def test_standard_input_and_csv_and_an_export_are_read(tmp_path, approved, monke
 @pytest.mark.parametrize("text, fragment", [("{\"safe\": \"maybe\"}\n", "line 1"),
                                             ("{\"safe\": true}\n{\"unsafe\": 1}\n", "line 2"),
                                             ("a,b\n1,2\n", "safe column"),
-                                            ("{\"safe\": true, \"zeta\": {\"w\": \"x\"}}\n", "zeta.w"),
+                                            ("{\"safe\": true, \"zeta\": {\"w\": [1]}}\n", "zeta.w"),
                                             ("safe\ntrue,1\n", "1 CSV fields")])
 def test_a_bad_line_is_one_line_exit_2_and_keeps_what_was_counted(tmp_path, approved, text, fragment):
     field = tmp_path / "bad.jsonl"

@@ -36,7 +36,7 @@ class FieldOutcome:
     safe: bool
     #: The episode's own id when the source gives one (a restart skips ids already counted).
     episode: int | None = None
-    zeta: dict[str, float] = field(default_factory=dict)
+    zeta: dict[str, float | bool | str] = field(default_factory=dict)
 
 
 def _bad(line: int, what: str, got: object) -> InvalidInputError:
@@ -64,16 +64,26 @@ def _episode(value: object, line: int) -> int | None:
     raise _bad(line, "episode to be an integer ≥ 0", value)
 
 
-def _zeta(items: Iterable[tuple[str, object]], line: int) -> dict[str, float]:
-    zeta: dict[str, float] = {}
+def _zeta(items: Iterable[tuple[str, object]], line: int) -> dict[str, float | bool | str]:
+    """ζ as the ledger holds it: finite numbers, booleans (``enable_wind``) and short names; a CSV
+    cell is a number where it reads as one."""
+    zeta: dict[str, float | bool | str] = {}
     for name, value in items:
-        try:
-            number = float(value) if not isinstance(value, bool) else math.nan  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            number = math.nan
-        if not math.isfinite(number):
-            raise _bad(line, f"zeta.{name} to be a finite number", value)
-        zeta[str(name)] = number
+        if isinstance(value, str):
+            text = value
+            try:
+                value = float(text)
+            except ValueError:
+                if len(text) > 80:
+                    raise _bad(line, f"zeta.{name} to be a number, a boolean or a short name", text) from None
+                zeta[str(name)] = text
+                continue
+        if isinstance(value, bool):
+            zeta[str(name)] = value
+        elif isinstance(value, (int, float)) and math.isfinite(value):
+            zeta[str(name)] = float(value)
+        else:
+            raise _bad(line, f"zeta.{name} to be a number, a boolean or a short name", value)
     return zeta
 
 

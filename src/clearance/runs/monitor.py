@@ -42,7 +42,7 @@ class Alarm:
     #: Episodes since the statistic last stood at 0, and the unsafe ones among them.
     run: int
     unsafe_in_run: int
-    zetas: list[dict[str, float]] = field(default_factory=list)
+    zetas: list[dict[str, float | bool | str]] = field(default_factory=list)
 
 
 @dataclass
@@ -57,7 +57,7 @@ class MonitorState:
     last_episode_id: int | None = None
     run: int = 0
     unsafe_in_run: int = 0
-    run_zetas: list[dict[str, float]] = field(default_factory=list)
+    run_zetas: list[dict[str, float | bool | str]] = field(default_factory=list)
     alarms: list[dict[str, Any]] = field(default_factory=list)
     resets: list[dict[str, Any]] = field(default_factory=list)
     in_alarm: bool = False
