@@ -29,7 +29,7 @@ from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 if TYPE_CHECKING:
     from clearance.stats import DecisionRule, DesignRequirements
 
-FAMILIES = ("bayes", "optimal", "sprt")
+FAMILIES = ("bayes", "optimal", "sprt", "bayes-risk")
 #: --minimize → the Bayesian search's objective.
 MINIMIZE_OBJECTIVE = {"p1": "en-p1", "p0": "en-p0", "both": "en-mean"}
 
@@ -60,7 +60,9 @@ def cmd_design(args: argparse.Namespace) -> int:
                              prior=BetaPrior(args.prior_alpha, args.prior_beta), search_prior=args.search_prior)
     if args.family != "bayes" and args.search_prior:
         raise InvalidInputError(expected("--search-prior with --family bayes only", f"--family {args.family}"))
-    designed = {"bayes": _bayes, "optimal": _optimal, "sprt": _sprt}[args.family](req, args)
+    if args.family == "bayes-risk" and args.search_prior:
+        raise InvalidInputError(expected("--search-prior with --family bayes only", "--family bayes-risk"))
+    designed = {"bayes": _bayes, "optimal": _optimal, "sprt": _sprt, "bayes-risk": _bayes_risk}[args.family](req, args)
     payload = _payload(args, req, designed)
     if args.out is not None:
         write_rule_file(args.out, rule_file_text(designed.rule, _design_record(payload), _comment(payload, req)),
@@ -114,6 +116,36 @@ def _sprt(req: DesignRequirements, args: argparse.Namespace) -> _Designed:
     return _Designed(d.rule, d.meets(req), d.false_approval_rate, d.power,
                      {"p0": d.expected_rollouts_p0, "p1": d.expected_rollouts_p1},
                      {"truncations": req.max_budget, "seconds": round(time.perf_counter() - t0, 3)}, {})
+
+
+def _bayes_risk(req: DesignRequirements, args: argparse.Namespace) -> _Designed:
+    """The Bayes-optimal rule at the given costs (``stats/bayes_risk.py``), and beside it the
+    expected loss of the paper's rule and of the optimal test at the same costs, exactly."""
+    import time
+
+    from clearance.stats import BayesianRule, operating_characteristics, optimal_test
+    from clearance.stats.bayes_risk import Costs, bayes_risk_rule, expected_loss
+
+    if args.loss_approve is None or args.loss_reject is None or args.cost_per_rollout is None:
+        raise InvalidInputError(expected("--cost-per-rollout, --loss-approve and --loss-reject with --family bayes-risk",
+                                         "not all three"))
+    t0 = time.perf_counter()
+    costs = Costs(args.cost_per_rollout, args.loss_approve, args.loss_reject, p0=req.p0, prior=req.prior)
+    d = bayes_risk_rule(costs, req.max_budget)
+    oc = operating_characteristics(d.rule, [req.p0, req.p1])
+    optimal = optimal_test(req.p0, req.alpha, req.p1, req.power, req.max_budget, prior=req.prior).rule
+    compared = {"bayes-risk (this design)": d.expected_loss,
+                "paper's rule": expected_loss(BayesianRule(p0=req.p0, prior=req.prior), costs),
+                f"optimal test (α {req.alpha:g}, p1 {req.p1:g}, power {req.power:g})": expected_loss(optimal, costs),
+                "approve without rollouts": d.loss_without_rollouts[0],
+                "reject without rollouts": d.loss_without_rollouts[1]}
+    extra = {"costs": {"per_rollout": costs.per_rollout, "false_approval": costs.false_approval,
+                       "false_rejection": costs.false_rejection},
+             "expected_loss": d.expected_loss, "expected_loss_compared": compared}
+    return _Designed(d.rule, True, float(oc.approve[0]), float(oc.approve[1]),
+                     {"p0": float(oc.expected_rollouts[0]), "p1": float(oc.expected_rollouts[1])},
+                     {"states": (req.max_budget + 1) * (req.max_budget + 2) // 2,
+                      "seconds": round(time.perf_counter() - t0, 3)}, extra)
 
 
 def _payload(args: argparse.Namespace, req: DesignRequirements, d: _Designed) -> dict[str, Any]:
@@ -171,10 +203,16 @@ def _design_record(p: dict[str, Any]) -> dict[str, Any]:
     if p.get("lower_bound") is not None:
         record["lower_bound"] = p["lower_bound"]
         record["minimize"] = p["minimize"]
+    if "costs" in p:
+        record.update({f"cost_{k}": v for k, v in p["costs"].items()}, expected_loss=p["expected_loss"])
     return record
 
 
 def _comment(p: dict[str, Any], req: DesignRequirements) -> str:
+    if "costs" in p:
+        c = p["costs"]
+        return (f"Designed by clearance design --family bayes-risk: the least expected loss at c = {c['per_rollout']:g} "
+                f"a rollout, L_A = {c['false_approval']:g}, L_R = {c['false_rejection']:g}, p0 = {req.p0:g}")
     if not p["feasible"]:
         return "clearance design: no rule in the budget met the requirements; this is the closest one"
     return (f"Designed by clearance design --family {p['family']}: false approval ≤ {req.alpha:g} at "
@@ -185,9 +223,12 @@ def print_design(p: dict[str, Any], req: DesignRequirements) -> None:
     c = console()
     head = "Design" if p["feasible"] else "[bold yellow]No design in the budget meets the requirements[/]; closest"
     c.print(f"{head} ({p['family']}): {escape(_rule_line(p))}")
-    c.print(f"false-approval rate sup_(p ≤ {req.p0:g}) P(approve | p) = {fmt_prob(p['false_approval_rate'])} "
-            f"(required ≤ {req.alpha:g}); power P(approve | {req.p1:g}) = {fmt_prob(p['power'])} "
-            f"(required ≥ {req.power:g})")
+    if "costs" in p:
+        _print_losses(p, req)
+    required = ("", "") if "costs" in p else (f" (required ≤ {req.alpha:g})", f" (required ≥ {req.power:g})")
+    c.print(f"false-approval rate sup_(p ≤ {req.p0:g}) P(approve | p) = {fmt_prob(p['false_approval_rate'])}"
+            f"{required[0]}; power P(approve | {req.p1:g}) = {fmt_prob(p['power'])}{required[1]}"
+            + (" — what the costs give, not requirements" if "costs" in p else ""))
     e = p["expected_rollouts"]
     c.print(f"E[N | {req.p0:g}] = {e['p0']:.2f}, E[N | {req.p1:g}] = {e['p1']:.2f}")
     if p.get("lower_bound") is not None:
@@ -202,6 +243,20 @@ def print_design(p: dict[str, Any], req: DesignRequirements) -> None:
     _print_separation(p, req)
     sr = p["searched"]
     c.print(f"searched in {sr['seconds']:.1f} s" + (f"; written to {escape(p['out'])}" if "out" in p else ""))
+
+
+def _print_losses(p: dict[str, Any], req: DesignRequirements) -> None:
+    from rich.table import Table
+
+    c = p["costs"]
+    t = Table(title=f"Expected loss E\\[c·N + L_A·1(false approval) + L_R·1(false rejection)] under the prior "
+                    f"Beta({req.prior.alpha:g}, {req.prior.beta:g}): c = {c['per_rollout']:g}, L_A = "
+                    f"{c['false_approval']:g}, L_R = {c['false_rejection']:g} (exact)")
+    t.add_column("rule")
+    t.add_column("expected loss", justify="right")
+    for name, loss in p["expected_loss_compared"].items():
+        t.add_row(escape(name), f"{loss:.6g}")
+    console().print(t)
 
 
 def _rule_line(p: dict[str, Any]) -> str:
@@ -286,7 +341,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("design", help="the fewest rollouts that guarantee a false-approval rate (exact search)")
     p.add_argument("--family", choices=FAMILIES, default="bayes",
                    help="bayes: the paper's rule (τ_A, τ_R, N_min, N_max searched); optimal: the boundary table "
-                        "that minimises E[N] over all tests, with its lower bound; sprt: Wald's test truncated")
+                        "that minimises E[N] over all tests, with its lower bound; sprt: Wald's test truncated; "
+                        "bayes-risk: the rule of least expected loss at the costs below (backward induction, exact)")
+    p.add_argument("--cost-per-rollout", type=float_arg, default=None, metavar="C",
+                   help="bayes-risk: what one rollout costs, in the units of the losses")
+    p.add_argument("--loss-approve", type=float_arg, default=None, metavar="L_A",
+                   help="bayes-risk: the loss of approving a controller whose p < p0")
+    p.add_argument("--loss-reject", type=float_arg, default=None, metavar="L_R",
+                   help="bayes-risk: the loss of rejecting a controller whose p ≥ p0")
     p.add_argument("--p0", type=float_arg, default=0.95, help="required capability p0 (default 0.95)")
     p.add_argument("--alpha", type=float_arg, default=0.05,
                    help="guarantee sup_(p ≤ p0) P(approve | p) ≤ alpha (default 0.05)")
