@@ -107,7 +107,8 @@ def regime_posterior(successes: Sequence[int], trials: Sequence[int], p0: float,
     mean = [(a + s) / (kappa + n) for s, n in pairs]
     k_weights = w.sum(axis=0)
     order = np.argsort(kappa.ravel())
-    median = float(kappa.ravel()[order][min(np.searchsorted(np.cumsum(k_weights[order]), 0.5), len(order) - 1)])
+    at = int(np.searchsorted(np.cumsum(k_weights[order]), 0.5))
+    median = float(kappa.ravel()[order][min(at, len(order) - 1)])
     return RegimePosterior(float(np.sum(w * np.prod(np.stack(fit), axis=0))),
                            tuple(float(np.sum(w * f)) for f in fit), tuple(float(np.sum(w * m)) for m in mean),
                            float(np.sum(w * mu)), median)
