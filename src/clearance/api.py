@@ -35,6 +35,7 @@ from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, Po
 
 if TYPE_CHECKING:
     from clearance.runs.real import RealVerdict
+    from clearance.runs.regimes import RegimeBins, RegimeVerdict
     from clearance.search.estimate import EstimateResult
     from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
@@ -74,11 +75,28 @@ class Verdict:
     _payload: dict[str, Any] = field(repr=False, default_factory=dict)
     #: With real outcomes: the decision on the real system's capability (``runs/real.py``).
     real: RealVerdict | None = None
+    #: With regimes: the decision that the controller is fit in every regime (``runs/regimes.py``).
+    regimes: RegimeVerdict | None = None
 
     @property
     def deployment_decision(self) -> str:
-        """The decision to act on: the real system's when real outcomes were given, else the campaign's."""
-        return self.real.decision if self.real is not None else self.decision
+        """The decision to act on: the real system's when real outcomes were given, every regime's
+        when regimes were, else the campaign's."""
+        if self.real is not None:
+            return self.real.decision
+        return self.regimes.decision if self.regimes is not None else self.decision
+
+    def with_regimes(self, regimes: str | RegimeBins) -> Verdict:
+        """This verdict with its rows judged regime by regime (``PARAM:EDGES``): approve only when
+        every regime is fit (``stats/hierarchical.py``)."""
+        from dataclasses import replace
+
+        from clearance.runs.regimes import RegimeBins, regime_verdict
+        from clearance.stats.rules import rule_from_description
+
+        bins = regimes if isinstance(regimes, RegimeBins) else RegimeBins.parse(regimes)
+        rule = rule_from_description(self._payload["rule"])
+        return replace(self, regimes=regime_verdict(self.rollouts, self.trials, rule, bins))
 
     def with_real(self, real: Any, discount_prior: tuple[float, float] = (1.0, 1.0)) -> Verdict:
         """This verdict with real outcomes (a file of field outcomes or booleans) judged with its
@@ -111,6 +129,8 @@ class Verdict:
         kept = {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
         if self.real is not None:
             kept["real"] = self.real.to_json()
+        if self.regimes is not None:
+            kept["regimes"] = self.regimes.to_json()
         return {"schema_version": SCHEMA_VERSION, "command": "validate", **kept}
 
 
@@ -215,7 +235,9 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
             SB3 model also a ``VecNormalize``, and by default the model's own ``get_vec_normalize_env()``);
             ``real_outcomes`` (a file of field outcomes or a list of booleans: the verdict's ``real`` is then the
             decision on the real system's capability, ``deployment_decision``) and ``sim_discount_prior``
-            (the Beta prior (c, d) on the simulator's discount; default uniform).
+            (the Beta prior (c, d) on the simulator's discount; default uniform); ``regimes``
+            (``"PARAM:EDGES"``: the verdict's ``regimes`` approves only when every bin of that
+            condition parameter is fit, ``deployment_decision``).
 
     Returns:
         The :class:`Verdict`.
@@ -226,6 +248,13 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         RuntimeFailure: workers that died or stalled (the CLI's exit 4; resume continues).
     """
     real, discount = options.pop("real_outcomes", None), options.pop("sim_discount_prior", (1.0, 1.0))
+    regimes = options.pop("regimes", None)
+    if regimes is not None:
+        from clearance.runs.regimes import RegimeBins
+
+        regimes = RegimeBins.parse(regimes) if isinstance(regimes, str) else regimes
+        if real is not None:
+            raise InvalidInputError(expected("either real_outcomes or regimes", "both"))
     if real is not None:
         from clearance.runs.real import read_real_outcomes
         from clearance.stats.sim_to_real import check_discount_prior
@@ -235,6 +264,11 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
     s = settings(controller, domain=domain, conditions=conditions, spec=spec, rule=rule, seed=seed, fixed=fixed,
                  max_rollouts=max_rollouts, min_rollouts=min_rollouts, ledger=ledger, resume=resume,
                  workers=workers, backend=backend, **options)
+    if regimes is not None:
+        from clearance.runs.regimes import check_regime_rule
+
+        check_regime_rule(s.rule)  # before any rollout
+        regimes.check_conditions(s.conditions)
     callback = _stderr_progress() if progress is True else (progress or None)
     summary = run_campaign(s, callback)
     if progress is True:
@@ -242,6 +276,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
 
         print(file=sys.stderr)
     verdict = Verdict.from_summary(summary, s.rule)
+    if regimes is not None:
+        return verdict.with_regimes(regimes)
     return verdict.with_real(real, discount) if real is not None else verdict
 
 

@@ -103,13 +103,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
     check_ledger_target(args)
     if args.summary_md:
         check_summary_target(Path(args.summary_md))
-    real = None
+    real = regimes = None
+    if args.real_outcomes and args.regimes:
+        raise InvalidInputError(expected("either --real-outcomes or --regimes", "both"))
     if args.real_outcomes:  # refused before any rollout
         from clearance.runs.real import check_real_rule, read_real_outcomes
 
         check_real_rule(rule)
         real = read_real_outcomes(args.real_outcomes)
+    if args.regimes:
+        from clearance.runs.regimes import RegimeBins, check_regime_rule
+
+        check_regime_rule(rule)
+        regimes = RegimeBins.parse(args.regimes)
     got = load_campaign_inputs(args)
+    if regimes is not None:
+        regimes.check_conditions(got.conditions)
     settings = CampaignSettings(
         domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
@@ -128,12 +137,15 @@ def cmd_validate(args: argparse.Namespace) -> int:
     verdict = Verdict.from_summary(summary, rule)
     if real is not None:
         verdict = verdict.with_real(real, args.sim_discount_prior)
+    if regimes is not None:
+        verdict = verdict.with_regimes(regimes)
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), versioned(args, payload))
     if args.summary_md:
         append_summary_markdown(Path(args.summary_md), summary.payload)
-    shown = {**summary.payload, **({"real": payload["real"]} if "real" in payload else {})}
+    shown: dict[str, Any] = dict(summary.payload)
+    shown.update({k: payload[k] for k in ("real", "regimes") if k in payload})
     emit(args, payload, lambda: print_validation(shown))
     return DECISION_EXIT[verdict.deployment_decision]
 
@@ -257,6 +269,24 @@ def print_validation(p: dict[str, Any]) -> None:
     c.print(t)
     if "real" in p:
         print_real(p["real"], p["rule"]["p0"])
+    if "regimes" in p:
+        print_regimes(p["regimes"], p["rule"]["p0"])
+
+
+def print_regimes(r: dict[str, Any], p0: float) -> None:
+    """The decision that every regime is fit (``--regimes``): the one the exit code gives."""
+    from rich.table import Table
+
+    c = console()
+    c.print(f"[{decision_style(r['decision'])}]REGIMES {r['decision'].upper()}[/]  P(p ≥ {p0:g} in every regime of "
+            f"{escape(r['parameter'])}) = {fmt_prob(r['all_fit'])}; the regime that blocks approval: "
+            f"{escape(r['blocking'])} (the exit code is this decision's)")
+    t = Table(show_header=True, box=None)
+    for col in ("regime", "S / n", f"P(p_k ≥ {p0:g})", "posterior mean (pooled)"):
+        t.add_column(col)
+    for label, s, n, fit, mean in zip(r["labels"], r["successes"], r["trials"], r["fit"], r["mean"]):
+        t.add_row(escape(label), f"{s} / {n}", fmt_prob(fit), f"{mean:.4f}")
+    c.print(t)
 
 
 def print_real(r: dict[str, Any], p0: float) -> None:
@@ -358,6 +388,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="outcomes of real trials (JSON Lines or CSV with a safe column): decide on the real system's "
                         "capability from them and the campaign's, the simulator discounted by how well the two agree "
                         "(the exit code is then that decision's)")
+    p.add_argument("--regimes", metavar="PARAM:EDGES",
+                   help="approve only when the controller is fit in every regime: bins of a condition parameter "
+                        "(wind_power:4,8 is three), judged by a hierarchical Beta-binomial model (the exit code is "
+                        "then that decision's)")
     p.add_argument("--sim-discount-prior", type=discount_prior_arg, default=(1.0, 1.0), metavar="C,D",
                    help="Beta(C, D) prior on how much of the simulated evidence transfers (default 1,1: uniform)")
     add_quiet_option(p)

@@ -100,7 +100,8 @@ def regime_posterior(successes: Sequence[int], trials: Sequence[int], p0: float,
     p0 = check_open_unit("p0", p0)
     mu, kappa, log_w = _grid(p0, nodes, kappa_range)
     a, b = mu * kappa, (1 - mu) * kappa
-    log_post = log_w + sum(special.betaln(a + s, b + n - s) - special.betaln(a, b) for s, n in pairs)
+    prior_beta = special.betaln(a, b)
+    log_post = log_w + sum(special.betaln(a + s, b + n - s) - prior_beta for s, n in pairs)
     w = np.exp(log_post - log_post.max())
     w /= w.sum()
     fit = [special.betaincc(a + s, b + n - s, p0) for s, n in pairs]

@@ -1,0 +1,128 @@
+"""Benchmark and study: approval that holds in every regime, measured (issue 36, item 5).
+
+Repeated campaigns on the calibration domain's draws: rollout i of campaign c draws its regime
+from the condition child of the seed tree (``SeedSequence(c, spawn_key=(i, 0))``, by the regimes'
+weights under G) and its outcome from the noise child (``(i, 2)``), safe iff u < p_regime — as a
+campaign of the calibration domain with ``capability`` set per regime draws them. For each
+scenario: how often the paper's rule (on the pooled outcomes) approves, with its exact OC at
+the average capability beside it, and how often the regime rule (``stats/hierarchical.py``:
+approve when P(p_k ≥ p0 for every k) ≥ τ_A) approves — rollouts drawn by G's weights, or
+allocated to the regimes whose fitness is least settled (each regime's draws from its own
+sub-distribution) — with the expected rollouts of each.
+
+    .venv/bin/python bench/regimes.py [--campaigns 2000] [--max-rollouts 500] [--look-every 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from clearance.domains.calibration import NOISE_CHILD
+from clearance.stats import BayesianRule, operating_characteristics
+from clearance.stats.hierarchical import RegimeRule
+from clearance.stats.sequential import campaign_decision
+
+CONDITION_CHILD = 0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    capabilities: tuple[float, ...]
+    weights: tuple[float, ...]
+
+    @property
+    def average(self) -> float:
+        return float(np.dot(self.capabilities, self.weights))
+
+
+SCENARIOS = (
+    Scenario("one unfit regime (0.85, 20 % of G) among three at 0.99", (0.85, 0.99, 0.99, 0.99),
+             (0.2, 0.8 / 3, 0.8 / 3, 0.8 / 3)),
+    Scenario("fit in every regime (four at 0.99)", (0.99, 0.99, 0.99, 0.99), (0.25, 0.25, 0.25, 0.25)),
+    Scenario("every regime at p0 (0.95)", (0.95, 0.95, 0.95, 0.95), (0.25, 0.25, 0.25, 0.25)),
+)
+
+
+def _u(c: int, i: int, child: int) -> float:
+    return float(np.random.default_rng(np.random.SeedSequence(c, spawn_key=(i, child))).random())
+
+
+def _regime_by_weight(sc: Scenario, c: int, i: int) -> int:
+    return int(np.searchsorted(np.cumsum(sc.weights), _u(c, i, CONDITION_CHILD) * sum(sc.weights), side="right"))
+
+
+def _pooled(job: tuple[Scenario, int, int]) -> tuple[str, int]:
+    sc, c, big_n = job
+    y = [int(_u(c, i, NOISE_CHILD) < sc.capabilities[_regime_by_weight(sc, c, i)]) for i in range(big_n)]
+    d = campaign_decision(BayesianRule(max_rollouts=big_n), y, fixed=False)
+    return d.decision.value, d.trials
+
+
+def _regime_campaign(job: tuple[Scenario, int, RegimeRule, bool]) -> tuple[str, int]:
+    sc, c, rule, allocate = job
+    k = len(sc.capabilities)
+    s, n = [0] * k, [0] * k
+    queue: list[int] = []
+    for i in range(rule.max_rollouts):
+        if allocate:
+            regime = queue.pop(0) if queue else i % k  # balanced until the first look
+        else:
+            regime = _regime_by_weight(sc, c, i)
+        n[regime] += 1
+        s[regime] += int(_u(c, i, NOISE_CHILD) < sc.capabilities[regime])
+        if rule.looks_at(i + 1):
+            decision, post = rule.decide(s, n)
+            if decision.value != "continue":
+                return decision.value, i + 1
+            if allocate:  # the next block goes to the regimes not yet settled fit, least fit first
+                order = [int(j) for j in np.argsort(post.fit)]
+                open_ = [j for j in order if post.fit[j] < rule.tau_accept] or order
+                queue = [open_[j % len(open_)] for j in range(rule.look_every)]
+    return "continue", rule.max_rollouts
+
+
+def _summary(results: list[tuple[str, int]]) -> dict[str, float]:
+    return {"approve": float(np.mean([d == "approve" for d, _ in results])),
+            "reject": float(np.mean([d == "reject" for d, _ in results])),
+            "expected_rollouts": float(np.mean([t for _, t in results]))}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaigns", type=int, default=2000)
+    ap.add_argument("--max-rollouts", type=int, default=500)
+    ap.add_argument("--look-every", type=int, default=10)
+    ap.add_argument("--only", type=int, nargs="*", default=None, help="scenario numbers to run (0, 1, 2)")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    rule = RegimeRule(max_rollouts=args.max_rollouts, look_every=args.look_every)
+    plain_rule = BayesianRule(max_rollouts=args.max_rollouts)
+    print(f"paper's rule with N_max = {args.max_rollouts}; regime rule {rule.describe()}")
+    with ProcessPoolExecutor() as pool:
+        for number, sc in enumerate(SCENARIOS):
+            if args.only is not None and number not in args.only:
+                continue
+            cs = range(args.campaigns)
+            plain = _summary(list(pool.map(_pooled, [(sc, c, args.max_rollouts) for c in cs], chunksize=20)))
+            exact = operating_characteristics(plain_rule, [sc.average])
+            by_g = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, False) for c in cs], chunksize=10)))
+            alloc = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, True) for c in cs], chunksize=10)))
+            print(f"{sc.name} (G average {sc.average:.3f}), {args.campaigns} campaigns:")
+            print(f"  paper's rule, pooled:        approves {plain['approve']:.3f} (exact {exact.approve[0]:.3f}), "
+                  f"E[N] {plain['expected_rollouts']:.1f} (exact {exact.expected_rollouts[0]:.1f})")
+            print(f"  regime rule, drawn by G:     approves {by_g['approve']:.3f}, rejects {by_g['reject']:.3f}, "
+                  f"E[N] {by_g['expected_rollouts']:.1f}")
+            print(f"  regime rule, least settled:  approves {alloc['approve']:.3f}, rejects {alloc['reject']:.3f}, "
+                  f"E[N] {alloc['expected_rollouts']:.1f}")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,56 @@
+"""``validate --regimes``: approval in every regime, as a user meets it — the README's lander example
+(the average passes, the weak-engine regime does not), the calibration domain, refusals."""
+
+import pytest
+
+import clearance
+from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
+
+LANDER = ("--controller", "demo:bc-expert2-ppo-250k", "--conditions", "example:lander_weak_engine", "--fixed",
+          "--max-rollouts", "400")
+
+
+def test_the_average_approves_and_the_weak_engine_regime_rejects():
+    code, out = run_json("validate", *LANDER, "--regimes", "main_engine_gain:0.82")
+    assert_matches_output_schema(out)
+    assert out["decision"] == "approve"  # the paper's rule on the pooled rollouts
+    r = out["regimes"]
+    assert (code, r["decision"], r["blocking"]) == (1, "reject", "main_engine_gain < 0.82")
+    assert sum(r["trials"]) == out["trials"] == 400 and r["fit"][1] > 0.99 > 0.05 > r["fit"][0]
+
+
+def test_a_controller_unfit_everywhere_is_rejected_in_every_regime():
+    code, out = run_json("validate", "--controller", "random", "--conditions", "example:lander_weak_engine",
+                         "--regimes", "main_engine_gain:0.82")
+    assert code == 1 and out["decision"] == "reject" and out["regimes"]["decision"] == "reject"
+
+
+def test_the_api_gives_the_same_regime_verdict(tmp_path):
+    argv = ("--domain", "calibration", "--controller", "candidate-1", "--conditions", str(_mixed(tmp_path)),
+            "--workers", "1", "--fixed", "--max-rollouts", "200", "--regimes", "capability:0.9")
+    code, out = run_json("validate", *argv)
+    verdict = clearance.validate("candidate-1", domain="calibration", conditions=str(_mixed(tmp_path)), workers=1,
+                                 fixed=True, max_rollouts=200, regimes="capability:0.9")
+    assert verdict.to_dict()["regimes"] == out["regimes"]
+    assert verdict.deployment_decision == out["regimes"]["decision"] == "reject" and code == 1
+
+
+def _mixed(tmp_path):
+    path = tmp_path / "mixed.toml"
+    path.write_text('base = "p0.95"\n[conditions]\ncapability = {uniform = [0.8, 1.0]}\n')
+    return path
+
+
+@pytest.mark.parametrize("regimes, fragment", [("wind", "PARAM:EDGES"), ("wind:", "PARAM:EDGES"),
+                                               ("wind:8,4", "increasing"), ("wind:a", "PARAM:EDGES")])
+def test_bad_regimes_are_refused_before_any_rollout(tmp_path, regimes, fragment):
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--ledger", str(tmp_path / "l.db"),
+                   "--regimes", regimes)
+    assert_one_line_error(proc, 2, fragment)
+    assert not (tmp_path / "l.db").exists()
+
+
+def test_a_parameter_that_is_not_in_the_conditions_is_named(tmp_path):
+    proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", "p0.99",
+                   "--workers", "1", "--regimes", "wind_power:4")
+    assert_one_line_error(proc, 2, "wind_power")
