@@ -22,6 +22,7 @@ nav:
       - Which checkpoint to deploy: guides/select.md
       - Where and how often it fails: guides/search.md
       - The zoo, the study and the report: guides/study.md
+      - Every regime, and what a wrong answer costs: guides/regimes-and-costs.md
       - After approval: guides/after-approval.md
       - What the gate guarantees: guides/threat-model.md
       - The Python API: guides/python-api.md

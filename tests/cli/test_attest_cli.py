@@ -171,3 +171,16 @@ def test_keygen_never_replaces_a_key_unasked(tmp_path, keys):
     assert private.read_bytes() == before
     assert run_cli("keygen", "--out", str(private), "--force").returncode == 0
     assert private.read_bytes() != before
+
+
+def test_a_migrated_campaign_is_attested_only_after_a_full_clean_audit(tmp_path, keys, approved):
+    from tests.evidence.test_tamper import downgrade_to_schema_1
+
+    private, _ = keys
+    ledger, _ = approved
+    downgrade_to_schema_1(ledger)
+    proc = run_cli("attest", str(ledger), "--key", str(private), "--out", str(tmp_path / "a.json"), cwd=str(tmp_path))
+    assert_one_line_error(proc, 2, "a verified campaign", "audit --all")
+    assert run_cli("audit", str(ledger), "--all", "--workers", "1", cwd=str(tmp_path)).returncode == 0
+    code, _, _ = _attest(tmp_path, ledger, private)
+    assert code == 0

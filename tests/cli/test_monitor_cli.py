@@ -120,3 +120,9 @@ def test_the_design_table_alone(approved):
     code, out = run_json("monitor", str(approved), "--design")
     assert code == 0 and out["table"][0]["role"] == "posterior mean"
     assert_matches_output_schema(out)
+
+
+def test_a_state_that_cannot_be_written_is_one_line(tmp_path, approved):
+    field = _stream(tmp_path / "f.jsonl", 0.99, 5, seed=6)
+    proc = run_cli("monitor", str(approved), "--outcomes", str(field), "--state", str(tmp_path / "no" / "dir" / "s.json"))
+    assert_one_line_error(proc, 2, "monitor's state")

@@ -65,8 +65,12 @@ class MonitorState:
 
     def save(self, path: Path) -> None:
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(asdict(self), indent=1, sort_keys=True) + "\n")
-        os.replace(tmp, path)
+        try:
+            tmp.write_text(json.dumps(asdict(self), indent=1, sort_keys=True) + "\n")
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise InvalidInputError(expected("a writable place for the monitor's state (--state names one)",
+                                             f"{path} ({exc.strerror})")) from None
 
     @classmethod
     def load(cls, path: Path) -> MonitorState:
