@@ -84,9 +84,22 @@ def test_the_design_improves_on_pages_tuning_only_where_exactly_better():
 
 
 @pytest.mark.parametrize("args, fragment", [((0.9, 0.95, 100), "below the in-control"),
-                                            ((0.95, 0.9, 0.5), "≥ 1 episode"),
+                                            ((0.95, 0.9, 0.5), "of 1 … 1e+09 episodes"),
                                             ((1.0, 0.9, 100), "in (0, 1)"),
                                             ((0.95, 0.9, float("inf")), "finite")])
 def test_bad_designs_are_refused(args, fragment):
     with pytest.raises(InvalidInputError, match=re.escape(fragment)):
         design_cusum(*args)
+
+
+def test_run_lengths_beyond_what_the_solve_resolves_read_as_infinite():
+    d = CusumDesign(0.95, 0.92, 3, 44, 5000, 1)
+    assert d.arl_in_control == float("inf") and d.run_length_sd(0.95) == float("inf")
+    assert np.isfinite(d.average_run_length(0.85))
+
+
+def test_a_huge_required_arl_is_refused_and_a_large_one_designed():
+    with pytest.raises(InvalidInputError, match="1e\\+09"):
+        design_cusum(0.95, 0.92, 1e10)
+    d = design_cusum(0.95, 0.92, 1e9)
+    assert 1e9 <= d.arl_in_control < float("inf")

@@ -8,6 +8,7 @@ again without ``--reset``), 2 bad input, 4 a runtime failure.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -41,8 +42,10 @@ def _design_rows(design: Any, posterior_mean: float | None) -> list[dict[str, An
     for p in ps:
         label = ("posterior mean" if p == posterior_mean else "in control (false alarms)" if p == design.in_control
                  else "designed for" if p == design.degraded else "")
-        rows.append({"p": p, "average_run_length": design.average_run_length(p), "sd": design.run_length_sd(p),
-                     "role": label})
+        arl, sd = design.average_run_length(p), design.run_length_sd(p)
+        # Beyond what the solve resolves: null in JSON (not Infinity, which is no JSON), "> 10¹²" in the table.
+        rows.append({"p": p, "average_run_length": arl if math.isfinite(arl) else None,
+                     "sd": sd if math.isfinite(sd) else None, "role": label})
     return rows
 
 
@@ -54,7 +57,9 @@ def _print_design(design: Any, rows: list[dict[str, Any]]) -> None:
     for col in ("capability p", "episodes to alarm (mean, exact)", "sd", ""):
         t.add_column(col)
     for r in rows:
-        t.add_row(f"{r['p']:.4f}", f"{r['average_run_length']:,.1f}", f"{r['sd']:,.1f}", r["role"])
+        arl, sd = r["average_run_length"], r["sd"]
+        t.add_row(f"{r['p']:.4f}", "> 10¹²" if arl is None else f"{arl:,.1f}", "—" if sd is None else f"{sd:,.1f}",
+                  r["role"])
     console().print(t)
 
 

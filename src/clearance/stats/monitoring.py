@@ -36,6 +36,15 @@ __all__ = ["CusumDesign", "design_cusum", "run_length_moments"]
 
 #: A design is refused when its chain would need more states than this (h too far from the drift).
 MAX_STATES = 200_000
+#: The largest run length the banded solve resolves (its conditioning grows with the ARL; beyond
+#: ~10¹⁵ the solve's rounding is of the size of the answer). A larger ARL reads as ``inf``.
+RESOLVED_ARL = 1e12
+#: The largest ARL₀ a design may be asked for (a false alarm every 10⁹ episodes is none in practice).
+MAX_REQUIRED_ARL = 1e9
+
+
+def _resolved(arl: float) -> float:
+    return arl if math.isfinite(arl) and 0.0 < arl <= RESOLVED_ARL else math.inf
 
 
 @dataclass(frozen=True)
@@ -63,11 +72,14 @@ class CusumDesign:
         return max(state - self.down, 0) if safe else state + self.up
 
     def average_run_length(self, p: float, start: int = 0) -> float:
-        """E[episodes until the alarm, the alarm's own included] when the capability is ``p``."""
-        return float(run_length_moments(self, p)[0][start])
+        """E[episodes until the alarm, the alarm's own included] when the capability is ``p``
+        (``inf`` beyond ``RESOLVED_ARL``, where double precision no longer resolves the solve)."""
+        return _resolved(float(run_length_moments(self, p)[0][start]))
 
     def run_length_sd(self, p: float, start: int = 0) -> float:
         mean, second = run_length_moments(self, p)
+        if not math.isfinite(_resolved(float(mean[start]))):
+            return math.inf
         return float(math.sqrt(max(second[start] - mean[start] ** 2, 0.0)))
 
     @property
@@ -166,15 +178,19 @@ def design_cusum(in_control: float, degraded: float, required_arl: float, *, res
     if degraded >= in_control:
         raise InvalidInputError(expected(f"a degraded capability below the in-control {in_control:g}", degraded))
     required_arl = check_positive_finite("the required ARL to false alarm", required_arl)
-    if required_arl < 1:
-        raise InvalidInputError(expected("a required ARL to false alarm ≥ 1 episode", required_arl))
+    if not 1 <= required_arl <= MAX_REQUIRED_ARL:
+        raise InvalidInputError(expected(f"a required ARL to false alarm of 1 … {MAX_REQUIRED_ARL:.0e} episodes",
+                                         required_arl))
     down, up = _steps(in_control, degraded, resolution)
     best: CusumDesign | None = None
     for scale in (0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4):
         tuned = max(1, round(up * scale))
+        # Only a statistic that drifts down while the capability is in control can be tuned to any ARL₀.
+        if (1 - in_control) * tuned - in_control * down >= 0:
+            continue
         candidate = _smallest_threshold(in_control, degraded, down, tuned, required_arl)
         if best is None or candidate.detection_delay < best.detection_delay:
             best = candidate
-    if best is None:  # pragma: no cover - the loop runs at least once
-        raise InvalidInputError(expected("a CUSUM design", None))
+    if best is None:  # Page's own tuning always drifts down in control; kept for a resolution that rounds badly
+        raise InvalidInputError(expected("a CUSUM whose statistic drifts down in control", (down, up)))
     return best
