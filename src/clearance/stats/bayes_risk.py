@@ -33,8 +33,8 @@ from clearance.stats.rules import APPROVE_CODE, REJECT_CODE, BoundaryRule, Decis
 
 __all__ = ["BayesRiskDesign", "Costs", "bayes_risk_rule", "expected_loss"]
 
-#: The largest N_max backward induction is run to (its cost is O(N_max²)).
-MAX_HORIZON = 20_000
+#: The largest N_max backward induction is run to (its cost is O(N_max²): 1 s at 1,000, 31 s at 5,000 here).
+MAX_HORIZON = 5_000
 
 
 @dataclass(frozen=True)
