@@ -54,3 +54,15 @@ def test_a_parameter_that_is_not_in_the_conditions_is_named(tmp_path):
     proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", "p0.99",
                    "--workers", "1", "--regimes", "wind_power:4")
     assert_one_line_error(proc, 2, "wind_power")
+
+
+def test_the_report_shows_each_regime_beside_the_pooled_posterior(tmp_path):
+    ledger, page = tmp_path / "l.db", tmp_path / "r.html"
+    run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(_mixed(tmp_path)),
+            "--workers", "1", "--fixed", "--max-rollouts", "200", "--ledger", str(ledger), "-q")
+    assert run_cli("report", str(ledger), "--out", str(page), "--regimes", "capability:0.9").returncode == 0
+    html = page.read_text()
+    assert "Every regime of capability: REJECT" in html and "<b>capability &lt; 0.9</b>" in html
+    assert "all regimes as one" in html
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(page), "--force", "--regimes", "capability"), 2,
+                          "PARAM:EDGES")

@@ -63,7 +63,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     ledger = existing_ledger(args.ledger)
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
-    out = write_report(ledger, args.out, args.campaign, stills=args.stills)
+    out = write_report(ledger, args.out, args.campaign, stills=args.stills, regimes=args.regimes)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
     return 0
 
@@ -191,6 +191,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stills", type=bounded_int(0, 100), default=3,
                    help="replay the first N failed rollouts for a still of each (default 3; 0: none; never for "
                         "controllers that run user code)")
+    p.add_argument("--regimes", metavar="PARAM:EDGES", default=None,
+                   help="add each regime's posterior (bins of a condition parameter) beside the pooled one, and the "
+                        "regime that blocks approval")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_report)

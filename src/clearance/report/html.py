@@ -202,9 +202,32 @@ def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path:
             _table(rows) + more)
 
 
-def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapping[int, Still] | None = None) -> str:
+def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str) -> str:
+    """Each regime's posterior beside the pooled one, and the regime that blocks approval
+    (``runs/regimes.py``: the hierarchical model over the rows grouped by their ζ)."""
+    from clearance.runs.regimes import RegimeBins, regime_verdict
+
+    v = regime_verdict(used, len(used), rule, RegimeBins.parse(regimes))
+    rows: list[dict[str, Any]] = []
+    for label, s, n, fit, mean in zip(v.labels, v.successes, v.trials, v.fit, v.mean):
+        alone = rule.prior.update(s, n)
+        rows.append({"regime": label, "S / n": f"{s} / {n}", f"P(p ≥ {rule.p0:g}), pooled": fit,
+                     "posterior mean, pooled": mean, f"P(p ≥ {rule.p0:g}), this regime alone": alone.approval_probability(rule.p0)})
+    total = sum(v.successes), sum(v.trials)
+    pooled = rule.prior.update(*total)
+    rows.append({"regime": "all regimes as one (the campaign's evidence)", "S / n": f"{total[0]} / {total[1]}",
+                 f"P(p ≥ {rule.p0:g}), pooled": pooled.approval_probability(rule.p0), "posterior mean, pooled": pooled.mean})
+    return (f"<h2>Every regime of {e(v.parameter)}: {e(v.decision.upper())}</h2>"
+            f"<p>P(p ≥ {rule.p0:g} in every regime | evidence) = {_fmt(v.all_fit)}; the regime that blocks approval: "
+            f"<b>{e(v.blocking)}</b>. A hierarchical Beta–binomial model (partial pooling), exact on a grid.</p>"
+            + _table(rows))
+
+
+def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapping[int, Still] | None = None,
+                    regimes: str | None = None) -> str:
     """The report of a campaign; ``stills`` maps failed rollout indices to the still of the
-    moment each failed (``report/stills.py``)."""
+    moment each failed (``report/stills.py``); ``regimes`` (``PARAM:EDGES``) adds each regime's
+    posterior and the one that blocks approval."""
     campaign = ledger.campaign(campaign_id)
     if campaign.is_search:
         from clearance.report.search import search_report
@@ -228,6 +251,8 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
         parts.append(_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
                           "predictive probability"))
         parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
+    if regimes:
+        parts.append(_regimes(rule, used, regimes))
     parts.append(_constraints(campaign, used))
     parts.append(_failure_analysis(rule, used))
     from clearance.report.search import sensitivity_beside
@@ -244,13 +269,19 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
     return "\n".join(parts)
 
 
-def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None, stills: int = 0) -> Path:
-    """Write the report of a campaign; ``stills``: replay that many failed rollouts for a still of each."""
+def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None, stills: int = 0,
+                 regimes: str | None = None) -> Path:
+    """Write the report of a campaign; ``stills``: replay that many failed rollouts for a still of
+    each; ``regimes``: as :func:`campaign_report`."""
     from clearance.report.stills import failure_stills
 
     out = Path(out)
+    if regimes:
+        from clearance.runs.regimes import RegimeBins
+
+        RegimeBins.parse(regimes)  # refused before the stills replay
     pictures = failure_stills(ledger_path, campaign_id, stills)
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
-        text = campaign_report(ledger, campaign_id, pictures)
+        text = campaign_report(ledger, campaign_id, pictures, regimes)
     out.write_text(text, encoding="utf-8")
     return out
