@@ -66,3 +66,12 @@ def test_the_report_shows_each_regime_beside_the_pooled_posterior(tmp_path):
     assert "all regimes as one" in html
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(page), "--force", "--regimes", "capability"), 2,
                           "PARAM:EDGES")
+
+
+def test_the_ci_summary_states_the_deployment_decision(tmp_path):
+    summary = tmp_path / "summary.md"
+    run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(_mixed(tmp_path)),
+            "--workers", "1", "--fixed", "--max-rollouts", "200", "--regimes", "capability:0.9", "--summary-md",
+            str(summary), "-q")
+    text = summary.read_text()
+    assert "**Deployment decision: REJECT** in every regime of `capability`" in text and "| capability < 0.9 |" in text

@@ -46,11 +46,29 @@ def summary_markdown(p: dict[str, Any]) -> str:
     ]
     for name, rate in p["constraint_pass_rates"].items():
         lines.append(f"| {name} | {'—' if rate is None else f'{rate:.3f}'} |")
+    lines += _deployment_lines(p)
     if p.get("ledger"):
         lines += ["", f"Evidence: `{p['ledger']}` (campaign {p['campaign_id']}). "
                   f"`clearance report {p['ledger']} --out report.html` shows where failures happen; "
                   f"`clearance audit {p['ledger']}` re-simulates rows bitwise."]
     return "\n".join(lines) + "\n\n"
+
+
+def _deployment_lines(p: dict[str, Any]) -> list[str]:
+    """With real outcomes or regimes the exit code is their decision: the summary says it first-hand."""
+    if "real" in p:
+        r = p["real"]
+        return ["", f"**Deployment decision: {r['decision'].upper()}** on the real system: {r['real_successes']} of "
+                    f"{r['real_trials']} real trials safe, q_real = {fmt_prob(r['approval_probability'])} "
+                    f"(the simulation discounted to {r['effective_sim_trials']:.1f} real trials)."]
+    if "regimes" in p:
+        g = p["regimes"]
+        rows = [f"| {label} | {s} / {n} | {fmt_prob(fit)} |"
+                for label, s, n, fit in zip(g["labels"], g["successes"], g["trials"], g["fit"])]
+        return ["", f"**Deployment decision: {g['decision'].upper()}** in every regime of `{g['parameter']}`: "
+                    f"P(fit in every regime) = {fmt_prob(g['all_fit'])}; the regime that blocks approval: {g['blocking']}.",
+                "", "| regime | S / n | P(p ≥ p0) |", "|---|---|---|", *rows]
+    return []
 
 
 def append_summary_markdown(path: Path, payload: dict[str, Any]) -> None:

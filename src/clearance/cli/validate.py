@@ -142,10 +142,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), versioned(args, payload))
-    if args.summary_md:
-        append_summary_markdown(Path(args.summary_md), summary.payload)
     shown: dict[str, Any] = dict(summary.payload)
     shown.update({k: payload[k] for k in ("real", "regimes") if k in payload})
+    if args.summary_md:
+        append_summary_markdown(Path(args.summary_md), shown)
     emit(args, payload, lambda: print_validation(shown))
     return DECISION_EXIT[verdict.deployment_decision]
 
