@@ -8,7 +8,7 @@ code, never a traceback:
 code  meaning
 ====  =====================================================
 0     approve (or success, for commands that do not decide)
-1     reject
+1     reject (monitor: the alarm; verify: a check failed)
 2     bad input
 3     continue / undecided
 4     runtime failure
