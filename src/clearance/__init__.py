@@ -15,6 +15,11 @@ nothing here imports gymnasium or torch until it is used. The public API::
     clearance.separation(p0, alpha, power, rollouts)        -> the smallest p1 a budget separates
     clearance.BayesianRule and the comparators (EmpiricalRule, ClopperPearsonRule, SPRTRule,
     SuccessRunRule), clearance.BoundaryRule, clearance.BetaPrior, clearance.Decision
+    clearance.bayes_risk_rule(clearance.Costs(c, L_A, L_R), max_rollouts) -> the least expected loss
+    clearance.regime_posterior(successes, trials, p0)       -> every regime fit? (hierarchical, exact grid)
+    clearance.sim_to_real(S_sim, n_sim, S_real, n_real, p0) -> q on the real system (power prior)
+    clearance.design_cusum(p0, degraded, arl)               -> the monitor's design, exact run lengths
+    clearance.attest(ledger_ref, out) / clearance.verify(attestation, public_key) -> signed verdicts
 
 Errors are :class:`ClearanceError` subclasses; each maps to one CLI exit code.
 """
@@ -53,6 +58,9 @@ _LAZY = {
     "optimal_test": "clearance.stats.optimal", "separation": "clearance.stats.separation",
     "predictive_probability": "clearance.stats.predictive", "probability_best": "clearance.stats.ranking",
     "plan_campaign": "clearance.stats.planning", "smallest_max_rollouts": "clearance.stats.planning",
+    "bayes_risk_rule": "clearance.stats.bayes_risk", "Costs": "clearance.stats.bayes_risk",
+    "regime_posterior": "clearance.stats.hierarchical", "sim_to_real": "clearance.stats.sim_to_real",
+    "design_cusum": "clearance.stats.monitoring", "attest": "clearance.runs.attest", "verify": "clearance.runs.attest",
 }
 
 __all__ = ["ClearanceError", "ConfigError", "ControllerLoadError", "InvalidInputError", "LedgerError",
