@@ -10,7 +10,7 @@ approve when P(p_k ≥ p0 for every k) ≥ τ_A) approves — rollouts drawn by 
 allocated to the regimes whose fitness is least settled (each regime's draws from its own
 sub-distribution) — with the expected rollouts of each.
 
-    .venv/bin/python bench/regimes.py [--campaigns 2000] [--max-rollouts 500] [--look-every 10]
+    .venv/bin/python bench/regimes.py [--campaigns 2000] [--other-campaigns 500] [--max-rollouts 500] [--look-every 10]
 """
 
 from __future__ import annotations
@@ -95,7 +95,10 @@ def _summary(results: list[tuple[str, int]]) -> dict[str, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--campaigns", type=int, default=2000)
+    ap.add_argument("--campaigns", type=int, default=2000, help="campaigns of the paper's rule and of the regime "
+                                                                  "rule drawn by G, for the unfit scenario")
+    ap.add_argument("--other-campaigns", type=int, default=500,
+                    help="campaigns of every other cell (the regime rule costs ~25 ms a look)")
     ap.add_argument("--max-rollouts", type=int, default=500)
     ap.add_argument("--look-every", type=int, default=10)
     ap.add_argument("--only", type=int, nargs="*", default=None, help="scenario numbers to run (0, 1, 2)")
@@ -108,18 +111,19 @@ def main() -> int:
         for number, sc in enumerate(SCENARIOS):
             if args.only is not None and number not in args.only:
                 continue
-            cs = range(args.campaigns)
-            plain = _summary(list(pool.map(_pooled, [(sc, c, args.max_rollouts) for c in cs], chunksize=20)))
+            many = range(args.campaigns if number == 0 else args.other_campaigns)
+            few = range(args.other_campaigns)
+            plain = _summary(list(pool.map(_pooled, [(sc, c, args.max_rollouts) for c in many], chunksize=20)))
             exact = operating_characteristics(plain_rule, [sc.average])
-            by_g = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, False) for c in cs], chunksize=10)))
-            alloc = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, True) for c in cs], chunksize=10)))
-            print(f"{sc.name} (G average {sc.average:.3f}), {args.campaigns} campaigns:")
-            print(f"  paper's rule, pooled:        approves {plain['approve']:.3f} (exact {exact.approve[0]:.3f}), "
-                  f"E[N] {plain['expected_rollouts']:.1f} (exact {exact.expected_rollouts[0]:.1f})")
-            print(f"  regime rule, drawn by G:     approves {by_g['approve']:.3f}, rejects {by_g['reject']:.3f}, "
-                  f"E[N] {by_g['expected_rollouts']:.1f}")
-            print(f"  regime rule, least settled:  approves {alloc['approve']:.3f}, rejects {alloc['reject']:.3f}, "
-                  f"E[N] {alloc['expected_rollouts']:.1f}")
+            by_g = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, False) for c in many], chunksize=10)))
+            alloc = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, True) for c in few], chunksize=10)))
+            print(f"{sc.name} (G average {sc.average:.3f}):")
+            print(f"  paper's rule, pooled ({len(many)}):        approves {plain['approve']:.3f} (exact "
+                  f"{exact.approve[0]:.3f}), E[N] {plain['expected_rollouts']:.1f} (exact {exact.expected_rollouts[0]:.1f})")
+            print(f"  regime rule, drawn by G ({len(many)}):     approves {by_g['approve']:.3f}, rejects "
+                  f"{by_g['reject']:.3f}, E[N] {by_g['expected_rollouts']:.1f}")
+            print(f"  regime rule, least settled ({len(few)}): approves {alloc['approve']:.3f}, rejects "
+                  f"{alloc['reject']:.3f}, E[N] {alloc['expected_rollouts']:.1f}", flush=True)
     print(f"({time.perf_counter() - t0:.0f} s)")
     return 0
 
