@@ -82,9 +82,9 @@ def _continue_value(costs: Costs, n: int, nxt: np.ndarray) -> np.ndarray:
 def bayes_risk_rule(costs: Costs, max_rollouts: int) -> BayesRiskDesign:
     """The Bayes-optimal rule of at most ``max_rollouts`` rollouts (module docstring).
 
-    >>> d = bayes_risk_rule(Costs(0.001, 1.0, 0.2), 100)
-    >>> d.expected_loss < min(d.loss_without_rollouts)
-    True
+    >>> d = bayes_risk_rule(Costs(0.0005, 1.0, 0.2, prior=BetaPrior(9, 0.3)), 171)
+    >>> round(d.expected_loss, 4), d.expected_loss < min(d.loss_without_rollouts)
+    (0.0498, True)
     """
     big_n = check_count("max rollouts", max_rollouts, minimum=1)
     if big_n > MAX_HORIZON:
