@@ -269,6 +269,10 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
 
         check_regime_rule(s.rule)  # before any rollout
         regimes.check_conditions(s.conditions)
+    if real is not None:
+        from clearance.runs.real import check_real_rule
+
+        check_real_rule(s.rule)
     callback = _stderr_progress() if progress is True else (progress or None)
     summary = run_campaign(s, callback)
     if progress is True:

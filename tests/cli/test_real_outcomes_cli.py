@@ -74,3 +74,13 @@ def test_a_boundary_table_has_no_thresholds_for_the_real_decision(tmp_path):
                    "--ledger", str(tmp_path / "l.db"))
     assert_one_line_error(proc, 2, "bayes rule")
     assert not (tmp_path / "l.db").exists()
+
+
+def test_the_api_refuses_a_boundary_table_with_real_outcomes_before_any_rollout(tmp_path):
+    from clearance.stats import optimal_test
+
+    table = optimal_test(max_rollouts=60).rule
+    with pytest.raises(clearance.errors.InvalidInputError, match="bayes rule"):
+        clearance.validate("candidate-1", domain="calibration", conditions="p0.99", rule=table, workers=1,
+                           real_outcomes=[True] * 5, ledger=tmp_path / "l.db")
+    assert not (tmp_path / "l.db").exists()

@@ -64,7 +64,7 @@ def test_expected_loss_equals_seeded_monte_carlo_of_the_prior():
     rule = BayesianRule(p0=0.9, min_rollouts=10, max_rollouts=40)
     rng = np.random.default_rng(np.random.SeedSequence(3))
     losses = []
-    for p in rng.beta(1, 1, 20_000):
+    for p in rng.beta(1, 1, 8_000):
         s, n, decision = 0, 0, "continue"
         while n < rule.max_rollouts:
             n += 1

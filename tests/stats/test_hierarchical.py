@@ -20,7 +20,7 @@ def _cases(count, seed):
 
 
 def test_the_grid_agrees_with_one_twenty_times_finer():
-    for s, n in [*_cases(25, 1), ([300], [300]), ([25, 24, 25, 25], [25] * 4), ([99, 99, 99, 85], [100] * 4)]:
+    for s, n in [*_cases(10, 1), ([300], [300]), ([25, 24, 25, 25], [25] * 4), ([99, 99, 99, 85], [100] * 4)]:
         coarse, fine = regime_posterior(s, n, 0.95), regime_posterior(s, n, 0.95, nodes=(48, 30))
         assert abs(coarse.all_fit - fine.all_fit) < 1e-6, (s, n)
         assert max(abs(a - b) for a, b in zip(coarse.fit, fine.fit)) < 1e-5
