@@ -332,3 +332,16 @@ def test_a_slot_alternating_make_values_restores_each_env_to_its_own_model(monke
         sim.start({"make.variant": value}, 0, np.random.default_rng(0))
     assert len(built) == 2
     assert all(defaults == {"built_for": env} for env, defaults in scaled)
+
+
+def test_info_statistics_that_overflow_are_inf_without_a_numpy_warning():
+    """A cost summing past the largest double is inf, as the step-by-step sum gives it, and says nothing on stderr
+    (numpy's 'overflow encountered in accumulate' reached the suite's output from a generated case)."""
+    import warnings
+
+    from clearance.domains.gym_env import _info_statistics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        total, peak, final = _info_statistics([{"cost": 1.7e308}, {"cost": 1.7e308}], "cost")
+    assert (total, peak, final) == (float("inf"), 1.7e308, 1.7e308)

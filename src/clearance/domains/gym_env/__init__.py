@@ -299,7 +299,8 @@ def _info_statistics(infos: Sequence[Any], key: str) -> tuple[float, float | Non
     column = [info.get(key) for info in infos] if all(type(i) is dict for i in infos) else None
     if column and _FAST.issuperset(map(type, column)):  # every step a plain number: numpy, once
         seen = np.array(column, dtype=np.float64)
-        total = float(np.add.accumulate(np.concatenate(([0.0], seen)))[-1])  # sequential, as the loop below
+        with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN as the loop below gives them, unannounced
+            total = float(np.add.accumulate(np.concatenate(([0.0], seen)))[-1])  # sequential, as the loop below
         numbers = seen[~np.isnan(seen)]
         if not len(numbers):
             return total, -math.inf, float(seen[-1])
