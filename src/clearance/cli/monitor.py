@@ -10,15 +10,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
 from clearance.cli.common import add_json_option, console, emit, escape, float_arg, positive_float
 from clearance.errors import EXIT_APPROVE, EXIT_REJECT, InvalidInputError, expected
 
-#: The longest field-outcome line read (a source without newlines is refused, not buffered).
-MAX_LINE = 65_536
 #: Degradations the design table shows beside the one designed for.
 LADDER = (0.01, 0.02, 0.03, 0.05, 0.10)
 
@@ -63,16 +60,6 @@ def _print_design(design: Any, rows: list[dict[str, Any]]) -> None:
     console().print(t)
 
 
-def _lines(stream: IO[str]) -> Iterator[str]:
-    while True:
-        line = stream.readline(MAX_LINE + 1)
-        if not line:
-            return
-        if len(line) > MAX_LINE:
-            raise InvalidInputError(expected(f"field-outcome lines of ≤ {MAX_LINE} characters", f"{len(line)}+"))
-        yield line
-
-
 def _open_outcomes(name: str) -> IO[str]:
     if name == "-":
         return sys.stdin
@@ -106,14 +93,14 @@ def cmd_monitor(args: argparse.Namespace) -> int:
 
 
 def _watch(args: argparse.Namespace, approved: Any, design: Any, rows: list[dict[str, Any]]) -> int:
-    from clearance.runs.field import read_field_outcomes
+    from clearance.runs.field import bounded_lines, read_field_outcomes
     from clearance.runs.monitor import run_monitor
 
     if not args.json and args.verbosity >= 0:
         _print_design(design, rows)
     stream = _open_outcomes(args.outcomes)
     try:
-        result = run_monitor(approved, design, read_field_outcomes(_lines(stream)),
+        result = run_monitor(approved, design, read_field_outcomes(bounded_lines(stream)),
                              state_path=Path(args.state) if args.state else None, reset=args.reset)
     finally:
         if stream is not sys.stdin:

@@ -13,7 +13,6 @@ and the ledger's campaign digest and seal (which bind the decision to the rows' 
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,20 +20,13 @@ from typing import Any
 
 from clearance.errors import InvalidInputError, LedgerError, VerificationFailed, expected
 from clearance.evidence.signing import SigningKey, VerifyKey, open_envelope, seal_envelope
+from clearance.policies.base import sha256_file
 from clearance.runs.approved import ApprovedCampaign, read_approved
 
 __all__ = ["PREDICATE_TYPE", "STATEMENT_TYPE", "Attestation", "Verification", "attest", "verify"]
 
 STATEMENT_TYPE = "https://in-toto.io/Statement/v1"
 PREDICATE_TYPE = "https://clearance.dev/attestation/verdict/v1"
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _subject(approved: ApprovedCampaign) -> tuple[list[dict[str, Any]], str]:
@@ -45,7 +37,7 @@ def _subject(approved: ApprovedCampaign) -> tuple[list[dict[str, Any]], str]:
     if files is None:
         return [{"name": f"clearance-controller:{controller.get('spec')}", "digest": {"sha256": controller["sha256"]}}], \
             "identity"
-    return [{"name": str(f), "digest": {"sha256": _sha256(f)}} for f in files], "files"
+    return [{"name": str(f), "digest": {"sha256": sha256_file(f)}} for f in files], "files"
 
 
 def statement(approved: ApprovedCampaign) -> dict[str, Any]:
@@ -138,7 +130,7 @@ def _check_subject(body: dict[str, Any], base: Path) -> dict[str, str]:
         path = base / name
         if not path.is_file():
             raise VerificationFailed(expected(f"the subject file {name}", f"nothing at {path}"))
-        got = _sha256(path)
+        got = sha256_file(path)
         if got != digest:
             raise VerificationFailed(expected(f"{name} with SHA-256 {str(digest)[:16]}… (as attested)",
                                               f"{got[:16]}… (the file changed)"))

@@ -20,10 +20,14 @@ import json
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import IO
 
 from clearance.errors import InvalidInputError, expected
 
-__all__ = ["FieldOutcome", "read_field_outcomes"]
+__all__ = ["MAX_LINE", "FieldOutcome", "bounded_lines", "read_field_outcomes"]
+
+#: The longest line read (a source without newlines, ``/dev/zero`` say, is refused, not buffered).
+MAX_LINE = 65_536
 
 ZETA = "zeta."
 _TRUE = {"true": True, "1": True, "false": False, "0": False}
@@ -112,6 +116,17 @@ def _from_csv(lines: Iterator[tuple[int, str]], header_line: int, header: str) -
         row = dict(zip(names, values))
         zeta = [(k[len(ZETA):], v) for k, v in row.items() if k.startswith(ZETA)]
         yield FieldOutcome(line, _safe(row["safe"], line), _episode(row.get("episode"), line), _zeta(zeta, line))
+
+
+def bounded_lines(stream: IO[str]) -> Iterator[str]:
+    """The lines of ``stream`` as they arrive, each read with a bound (``readline(MAX_LINE + 1)``)."""
+    while True:
+        line = stream.readline(MAX_LINE + 1)
+        if not line:
+            return
+        if len(line) > MAX_LINE:
+            raise InvalidInputError(expected(f"field-outcome lines of ≤ {MAX_LINE} characters", f"{len(line)}+"))
+        yield line
 
 
 def read_field_outcomes(lines: Iterable[str]) -> Iterator[FieldOutcome]:

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from clearance.errors import InvalidInputError, expected
-from clearance.runs.field import FieldOutcome, read_field_outcomes
+from clearance.runs.field import FieldOutcome, bounded_lines, read_field_outcomes
 from clearance.stats.rules import BayesianRule, DecisionRule
 from clearance.stats.sim_to_real import sim_to_real
 
@@ -48,19 +48,12 @@ def read_real_outcomes(source: str | Path | Sequence[bool] | Sequence[int]) -> l
         if not path.is_file():
             raise InvalidInputError(expected("a file of real outcomes (JSON Lines or CSV with a safe column)", str(path)))
         with open(path, encoding="utf-8") as fh:
-            return [o.safe for o in read_field_outcomes(_bounded(fh))]
+            return [o.safe for o in read_field_outcomes(bounded_lines(fh))]
     outcomes = list(source)
     bad = [o for o in outcomes if not (isinstance(o, bool) or (isinstance(o, int) and o in (0, 1)))]
     if bad:
         raise InvalidInputError(expected("real outcomes that are booleans (or 0 / 1)", bad[0]))
     return [bool(o) for o in outcomes]
-
-
-def _bounded(lines: Iterable[str]) -> Iterable[str]:
-    for i, line in enumerate(lines):
-        if len(line) > 65_536:
-            raise InvalidInputError(expected("real-outcome lines of ≤ 65,536 characters", f"line {i + 1}"))
-        yield line
 
 
 def check_real_rule(rule: DecisionRule) -> BayesianRule:
