@@ -15,7 +15,8 @@ from clearance.policies.loader import load_controller
 from tests.cli.helpers import run_cli
 
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
-DISCRETE = ["ppo-discrete-tanh", "a2c-discrete-relu", "dqn-relu", "dqn-tanh", "qrdqn-relu"]
+DISCRETE = ["ppo-discrete-tanh", "a2c-discrete-relu", "dqn-relu", "dqn-tanh", "qrdqn-relu", "ars-linear-discrete",
+            "ars-mlp-discrete", "ars-linear-1.6-discrete"]
 
 
 @pytest.mark.parametrize("family", DISCRETE)

@@ -63,6 +63,12 @@ def action_space_of(obj: Any) -> ActionSpace | None:
     return ActionSpace("box", dim=int(dim)) if isinstance(dim, int) and not isinstance(dim, bool) else None
 
 
+def observation_layout(obj: Any) -> tuple[tuple[str, int], ...] | None:
+    """The Dict observation layout a domain or controller declares (None: a vector)."""
+    layout = getattr(obj, "observation_layout", None)
+    return tuple((str(k), int(n)) for k, n in layout) if layout else None
+
+
 @dataclass
 class EpisodeOutcome:
     """What a finished rollout produced, read from the true simulator state."""
@@ -119,7 +125,12 @@ class Domain(Protocol):
       ``action_dim`` 1 and its simulator's ``step`` gets a row holding one integer in 0 … n − 1:
       a controller's action outside the space is that rollout's error, never clipped;
     - ``discrete_variant`` (optional attribute): the name of this domain's discrete-action
-      twin, used when a discrete controller is validated without ``--domain``.
+      twin, used when a discrete controller is validated without ``--domain``;
+    - ``observation_layout`` (optional attribute): a Dict observation's ``((key, size), …)`` in
+      the order its components are flattened (``domains/observations.py``); a controller that
+      declares a layout must declare this one;
+    - ``max_episode_steps`` / ``observation_dtype`` (optional attributes): the registered time
+      limit and the observations' dtype name, read by a time-feature wrapper.
     """
 
     name: str

@@ -23,7 +23,7 @@ from typing import Any
 from clearance._child import run_in_child
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.conditions.distribution import parse_distribution
-from clearance.domains.base import ActionSpace, action_space_of
+from clearance.domains.base import ActionSpace, action_space_of, observation_layout
 from clearance.errors import ConfigError, RuntimeFailure, expected
 from clearance.safety import SafetySpec
 from clearance.safety.spec import parse_spec
@@ -76,6 +76,9 @@ def _describe(spec: str) -> dict[str, Any]:
         "description": doc[0] if doc else "",
         "quantity_ranges": {str(k): [float(lo), float(hi)] for k, (lo, hi) in d.quantity_ranges().items()}
         if callable(getattr(d, "quantity_ranges", None)) else {},
+        "observation_layout": [[str(k), int(n)] for k, n in layout] if (layout := observation_layout(d)) else None,
+        "max_episode_steps": getattr(d, "max_episode_steps", None),
+        "observation_dtype": getattr(d, "observation_dtype", None),
     }
 
 
@@ -131,6 +134,12 @@ class ProbedDomain:
             self._quantity_ranges = _quantity_ranges(snap.get("quantity_ranges", {}))
             space = snap.get("action_space")
             self.action_space = ActionSpace.from_json(space) if space is not None else None
+            layout = snap.get("observation_layout")
+            self.observation_layout = tuple((str(k), _size(n, "observation_layout")) for k, n in layout) \
+                if layout else None
+            steps = snap.get("max_episode_steps")
+            self.max_episode_steps = _size(steps, "max_episode_steps") if steps is not None else None
+            self.observation_dtype = str(snap.get("observation_dtype") or "float32")
         except (KeyError, TypeError, AttributeError) as exc:
             raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None

@@ -9,7 +9,11 @@ RL Baselines3 Zoo saves a run as ``logs/<algo>/<Env>_<n>/``::
 
 A policy trained behind ``VecNormalize`` is another controller on raw observations, so a
 checkpoint whose statistics exist but cannot be used is refused (exit 2) — never
-validated raw. Everything read is part of the controller's identity.
+validated raw. The same holds for config.yml's ``env_wrapper``: the wrappers in
+:data:`ENV_WRAPPERS` are applied as RL Zoo applies them, those that leave what the policy
+sees unchanged are named in :data:`TRANSPARENT_WRAPPERS`, and any other is refused with its
+name (``--trust-model-code`` imports it and runs it in the controller process instead).
+Everything read is part of the controller's identity.
 """
 
 from __future__ import annotations
@@ -36,9 +40,13 @@ class Checkpoint:
     config: Path | None = None
     args: Path | None = None
     env_id: str | None = None
+    #: args.yml's ``gym_packages``: the modules imported to register ``env_id`` (highway_env).
+    gym_packages: list[str] = field(default_factory=list)
     normalize: bool = False
     frame_stack: int = 0
     settings: dict[str, Any] = field(default_factory=dict)
+    #: config.yml's ``env_wrapper``, innermost first: (dotted class name, keyword arguments).
+    env_wrappers: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
     @property
     def files(self) -> list[Path]:
@@ -121,19 +129,23 @@ def _normalize_obs(value: Any, where: Path) -> bool:
     if isinstance(value, dict):
         return _norm_obs(value, where)
     if isinstance(value, str):
-        text = value.strip()
-        if text.startswith("dict(") and text.endswith(")"):
-            text = "{" + ",".join(f"'{k.strip()}':{v}" for k, _, v in
-                                  (part.partition("=") for part in text[5:-1].split(",") if part.strip())) + "}"
         try:
-            parsed = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
+            parsed = _literal_or_dict_call(value.strip())
+        except (ValueError, SyntaxError, TypeError, RecursionError):
             raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}")) from None
         if isinstance(parsed, dict):
             return _norm_obs(parsed, where)
         if isinstance(parsed, bool):
             return parsed
     raise ControllerLoadError(expected("normalize: true/false or dict(norm_obs=…)", f"{value!r} in {where}"))
+
+
+def _literal_or_dict_call(text: str) -> Any:
+    """A Python literal, or RL Zoo's ``dict(key=literal, …)`` as the mapping it builds (no code runs)."""
+    node = ast.parse(text, mode="eval").body
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: ast.literal_eval(kw.value) for kw in node.keywords if kw.arg is not None}
+    return ast.literal_eval(node)
 
 
 def _norm_obs(table: dict, where: Any) -> bool:
@@ -167,10 +179,14 @@ def from_zip(zip_path: Path, statistics: Path | None = None) -> Checkpoint:
         ck.settings = read_yaml(ck.config)
         ck.normalize = _normalize_obs(ck.settings.get("normalize"), ck.config)
         ck.frame_stack = _frame_stack(ck.settings.get("frame_stack"), ck.config)
+        ck.env_wrappers = env_wrappers(ck.settings.get("env_wrapper"), ck.config)
         if (folder / ARGS).is_file():
             ck.args = folder / ARGS
-            env = read_yaml(ck.args).get("env")
+            args = read_yaml(ck.args)
+            env = args.get("env")
             ck.env_id = str(env) if env is not None else None
+            packages = args.get("gym_packages") or []
+            ck.gym_packages = [str(m) for m in packages] if isinstance(packages, list) else []
     if statistics is not None:
         if not statistics.is_file():
             raise ControllerLoadError(expected("an existing --vecnormalize file", str(statistics)))
@@ -182,6 +198,50 @@ def from_zip(zip_path: Path, statistics: Path | None = None) -> Checkpoint:
         raise ControllerLoadError(expected(f"{STATISTICS} beside a checkpoint trained with normalize (in {ck.config})",
                                            "no statistics file: the policy would be validated on raw observations"))
     return ck
+
+
+#: The env wrappers clearance applies itself, by the names RL Zoo's config.yml gives them
+#: (sb3-contrib's module path and its package's re-export).
+ENV_WRAPPERS = {
+    "sb3_contrib.common.wrappers.TimeFeatureWrapper": "time_feature",
+    "sb3_contrib.common.wrappers.time_feature.TimeFeatureWrapper": "time_feature",
+}
+#: Wrappers that change nothing a policy sees or does at evaluation (statistics bookkeeping).
+TRANSPARENT_WRAPPERS = frozenset({"stable_baselines3.common.monitor.Monitor"})
+
+
+def env_wrappers(value: Any, where: Path) -> list[tuple[str, dict[str, Any]]]:
+    """config.yml's ``env_wrapper`` as RL Zoo reads it: a class name, or a list of class names
+    and one-key mappings ``{name: {keyword: value}}``, innermost first."""
+    if value is None:
+        return []
+    items = value if isinstance(value, list) else [value]
+    out: list[tuple[str, dict[str, Any]]] = []
+    for item in items:
+        if isinstance(item, str):
+            out.append((item, {}))
+        elif isinstance(item, dict) and len(item) == 1:
+            (name, kwargs), = item.items()
+            if not isinstance(kwargs, (dict, type(None))):
+                raise ControllerLoadError(expected(f"keyword arguments of {name} as a mapping",
+                                                   f"{type(kwargs).__name__} in {where}"))
+            out.append((str(name), dict(kwargs or {})))
+        else:
+            raise ControllerLoadError(expected("env_wrapper: a class name or a list of names and {name: kwargs}",
+                                               f"{repr(item)[:60]} in {where}"))
+    return out
+
+
+def observation_change(ck: Checkpoint) -> int | None:
+    """How many components the env wrappers add to what the environment observes (a time
+    feature: one); None when a wrapper clearance does not know may change it any way."""
+    added = 0
+    for name, _ in ck.env_wrappers:
+        if ENV_WRAPPERS.get(name) == "time_feature":
+            added += 1
+        elif name not in TRANSPARENT_WRAPPERS:
+            return None
+    return added
 
 
 def _frame_stack(value: Any, where: Path) -> int:
@@ -206,7 +266,7 @@ def from_run_folder(directory: Path) -> Checkpoint:
 
 
 def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> Any:
-    """The controller of ``ck``: the policy behind its frame stack and observation statistics."""
+    """The controller of ``ck``: the policy behind its frame stack, observation statistics and env wrappers."""
     from clearance.policies.wrappers import FrameStack, NormalizeObservations
 
     if trust_model_code:
@@ -227,10 +287,48 @@ def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> 
     if ck.statistics is not None:
         from clearance.policies.vecnormalize import read_statistics
 
-        stats = read_statistics(ck.statistics, trust_model_code=trust_model_code)
+        stats = read_statistics(ck.statistics, trust_model_code=trust_model_code,
+                                layout=getattr(policy, "observation_layout", None))
         if stats.norm_obs:
             if frame_dim is not None and stats.mean.shape[0] != frame_dim:
                 raise ControllerLoadError(expected(f"statistics of the policy's {frame_dim}-dimensional observations",
                                                    f"{stats.mean.shape[0]} in {ck.statistics}"))
-            policy = NormalizeObservations(policy, stats.mean, stats.var, stats.epsilon, stats.clip_obs)
+            policy = NormalizeObservations(policy, stats.mean, stats.var, stats.epsilon, stats.clip_obs,
+                                           stats.normalized)
+    for name, kwargs in reversed(ck.env_wrappers):  # the innermost wrapper sees the environment's observations
+        policy = _env_wrapper(name, kwargs, policy, ck, domain, trust_model_code)
     return policy
+
+
+def _env_wrapper(name: str, kwargs: dict[str, Any], policy: Any, ck: Checkpoint, domain: Any,
+                 trust_model_code: bool) -> Any:
+    """``policy`` behind config.yml's env wrapper ``name``, as RL Zoo builds it: one of
+    :data:`ENV_WRAPPERS` here, a transparent one unchanged, any other imported under
+    ``--trust-model-code`` (and refused, named, without it — never silently left out)."""
+    from clearance.policies.wrappers import TimeFeature
+
+    if name in TRANSPARENT_WRAPPERS:
+        return policy
+    if ENV_WRAPPERS.get(name) == "time_feature":
+        unknown = sorted(set(kwargs) - {"max_steps", "test_mode"})
+        if unknown:
+            raise ControllerLoadError(expected("TimeFeatureWrapper's keywords max_steps and test_mode",
+                                               f"{unknown[0]} in {ck.config}"))
+        # As the wrapper: the environment's registered time limit, else its max_steps (1000).
+        steps = getattr(domain, "max_episode_steps", None) or kwargs.get("max_steps", 1000)
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ControllerLoadError(expected("TimeFeatureWrapper's max_steps: a positive integer",
+                                               f"{steps!r} in {ck.config}"))
+        try:
+            return TimeFeature(policy, steps, getattr(domain, "observation_dtype", None) or "float32",
+                               bool(kwargs.get("test_mode", False)))
+        except ValueError as exc:
+            raise ControllerLoadError(expected(f"a policy {name} can feed", f"{exc} ({ck.zip.name})")) from None
+    if trust_model_code:
+        from clearance.policies.imported_wrapper import ImportedEnvWrapper
+
+        return ImportedEnvWrapper(name, kwargs, policy, domain)
+    raise ControllerLoadError(expected(
+        f"an env_wrapper clearance applies ({', '.join(sorted({n.rpartition('.')[2] for n in ENV_WRAPPERS}))}; "
+        f"{', '.join(sorted(n.rpartition('.')[2] for n in TRANSPARENT_WRAPPERS))} changes nothing) or "
+        "--trust-model-code to import it", f"{name} in {ck.config}: the policy was trained behind it"))

@@ -349,6 +349,19 @@ def check_fits(loaded: LoadedController, domain: Any) -> None:
     c = loaded.controller
     check_dims(loaded.name, getattr(c, "observation_dim", None), getattr(c, "action_dim", None), domain,
                declared_space(c))
+    check_layout(loaded.name, c, domain)
+
+
+def check_layout(name: str, controller: Any, domain: Any) -> None:
+    """A policy on Dict observations reads them key by key in its own layout: the domain's
+    must be the same keys, sizes and order (a vector of the same size is another controller)."""
+    from clearance.domains.base import observation_layout
+
+    mine, theirs = observation_layout(controller), observation_layout(domain)
+    if mine is not None and mine != theirs:
+        shown = ", ".join(f"{k}:{n}" for k, n in theirs) if theirs else f"a vector of {domain.observation_dim}"
+        raise ControllerLoadError(expected(f"a controller for {domain.name}'s observations ({shown})",
+                                           f"{name} taking {', '.join(f'{k}:{n}' for k, n in mine)}"))
 
 
 def controller_space(source: str, domain: Any, trust_model_code: bool = False) -> dict[str, Any] | None:

@@ -13,7 +13,8 @@ Read (SB3 1.x and 2.x layouts, gym and gymnasium space names), each checked agai
 - PPO, A2C, TRPO (``ActorCriticPolicy``; shared layers of SB3 1.x; gSDE, ``squash_output``):
   the mean action, clipped to the bounds (tanh and rescaled when squashed);
 - SAC, TQC (squashed Gaussian; gSDE's ``Hardtanh(clip_mean)``): tanh of the mean, rescaled;
-- TD3, DDPG (deterministic tanh actor), ARS (linear or MLP, ``squash_output``);
+- TD3, DDPG (deterministic tanh actor), ARS (linear or MLP, with or without bias,
+  ``squash_output``; sb3-contrib 1.x's ``nn.Linear`` layout too; Box or Discrete actions);
 - RecurrentPPO (``MlpLstmPolicy``): an LSTM whose state follows the rollout;
 - ``Discrete(n)`` actions: PPO, A2C, TRPO (a Categorical head), DQN and QR-DQN — the argmax
   of the logits, the Q-values or the quantiles' mean;
@@ -173,12 +174,47 @@ def _activation(z: SB3Zip, default: str) -> str:
     return ACTIVATION_NAMES[m.group(1)]
 
 
+#: One subspace of a Dict space's text, as SB3 writes it: gymnasium's
+#: ``{'key': Box(-inf, inf, (6,), float64), …}`` or gym's ``OrderedDict([('key', Box(…)), …])``.
+_SUBSPACE = re.compile(r"'((?:[^'\\]|\\.)*)'(?::|,)\s*(\w+)\(")
+_SHAPE = re.compile(r"\((\d+(?:,\s*\d+)*),?\)\s*,\s*(\w+)\)")
+
+
+def dict_layout(z: SB3Zip) -> tuple[tuple[str, int], ...]:
+    """The keys and sizes of a Dict observation space in its stored order — the order SB3's
+    ``CombinedExtractor`` flattens and concatenates them in — read from the space's text."""
+    _, _, space = z.space("observation_space")
+    text = space.get("spaces")
+    text = text if isinstance(text, str) else ""
+    found = list(_SUBSPACE.finditer(text))
+    if not found:
+        raise ControllerLoadError(expected("the keys of the Dict observation space in the SB3 zip",
+                                           f"{str(space.get('spaces'))[:80]!r} in {z.path.name}"))
+    layout = []
+    for m, nxt in zip(found, [*found[1:], None]):
+        body = text[m.end():nxt.start() if nxt else len(text)]
+        shape = _SHAPE.search(body)
+        if m.group(2) != "Box" or shape is None:
+            raise ControllerLoadError(expected("a Box under every key of the Dict observations",
+                                               f"{m.group(2)} under {m.group(1)!r} in {z.path.name}"))
+        dims = [int(v) for v in shape.group(1).split(",")]
+        if len(dims) == 3 and shape.group(2) == "uint8":
+            raise ControllerLoadError(expected("vector observations under every key of the Dict observations",
+                                               f"an image {dims} under {m.group(1)!r} in {z.path.name} "
+                                               "(image observations are not supported)"))
+        layout.append((m.group(1), int(np.prod(dims))))
+    return tuple(layout)
+
+
 def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
     """Check the spaces and extractors; return (action size, low, high)."""
     obs_kind, obs_shape, obs_space = z.space("observation_space")
-    if obs_kind != "Box":
-        raise ControllerLoadError(expected("a Box observation space (a vector)", f"{obs_kind or '?'} observations "
-                                           f"in {z.path.name} (dict and discrete observations are not supported)"))
+    if obs_kind == "Dict":  # MultiInputPolicy: each key flattened, concatenated (CombinedExtractor)
+        dict_layout(z)
+        obs_shape, obs_space = [1], {}
+    elif obs_kind != "Box":
+        raise ControllerLoadError(expected("a Box or Dict observation space", f"{obs_kind or '?'} observations "
+                                           f"in {z.path.name} (discrete observations are not supported)"))
     # MlpPolicy flattens any Box (nn.Flatten: row-major, as the domain flattens what it
     # observes); SB3 divides an image Box (3-D uint8) by 255 first and reads it with a CNN.
     if not obs_shape or (len(obs_shape) == 3 and str(obs_space.get("dtype")) == "uint8"):
@@ -266,6 +302,11 @@ def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, hi
         act = _activation(z, "relu")
         *hidden, head = _sequential_layers(st, "q_net.q_net")
         source["algorithm"] = "dqn"
+    elif _is_ars(st):  # ARS on Discrete(n): the argmax of its logits
+        *hidden_layers, (w, b, _) = _ars_layers(z)[0]
+        layers = [*hidden_layers, (w, b, "identity")]
+        source["algorithm"] = "ars"
+        return MLPPolicy(layers, "argmax", low, high, name=label, source=source)
     elif "quantile_net.quantile_net.0.weight" in st:  # QR-DQN (sb3-contrib): argmax of the quantiles' mean
         act = _activation(z, "relu")
         *hidden, last = _sequential_layers(st, "quantile_net.quantile_net")
@@ -279,8 +320,21 @@ def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, hi
 
 
 def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
-    """Our numpy controller of a SB3 zip (an MLPPolicy, or an LSTMPolicy), without unpickling."""
+    """Our numpy controller of a SB3 zip (an MLPPolicy, or an LSTMPolicy), without unpickling;
+    a ``MultiInputPolicy`` on Dict observations declares their layout (``observation_layout``)."""
     z = open_sb3_zip(path)
+    policy = _read_policy(z, name)
+    if z.space("observation_space")[0] == "Dict":
+        layout = dict_layout(z)
+        if sum(n for _, n in layout) != policy.observation_dim:
+            raise ControllerLoadError(expected(f"a policy taking the {sum(n for _, n in layout)} components of its "
+                                               "Dict observations", f"{policy.observation_dim} in {z.path.name}"))
+        policy.observation_layout = layout
+        policy.source["observation_layout"] = [list(pair) for pair in layout]
+    return policy
+
+
+def _read_policy(z: SB3Zip, name: str | None) -> Any:
     n_act, low, high = _refuse_unsupported(z)
     cls, kwargs, st = z.policy_class, z.policy_kwargs, z.state
     source: dict[str, Any] = {"sb3_zip": z.path.name, "sb3_version": z.version, "policy_class": cls}
@@ -295,12 +349,8 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
         hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
         layers = [(w, b, act) for w, b in hidden] + [(st["action_net.weight"], st["action_net.bias"], "identity")]
         output, source["algorithm"] = ("tanh_scale" if squash else "clip"), ("trpo" if "cg_max_steps" in z.data else "ppo/a2c")
-    elif "action_net.0.weight" in st:  # ARS: Sequential(Linear, act, …, Linear[, Tanh])
-        act = _activation(z, "relu")
-        seq = _sequential_layers(st, "action_net")
-        # ARSPolicy squashes by default, ARSLinearPolicy does not.
-        squash = bool(kwargs.get("squash_output", not cls.endswith("ARSLinearPolicy")))
-        layers = [(w, b, act) for w, b in seq[:-1]] + [(seq[-1][0], seq[-1][1], "identity")]
+    elif _is_ars(st):
+        layers, squash = _ars_layers(z)
         output, source["algorithm"] = ("tanh_scale" if squash else "clip"), "ars"
     elif "actor.latent_pi.0.weight" in st or "actor.mu.weight" in st:  # SAC, TQC
         act = _activation(z, "relu")
@@ -322,6 +372,42 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
         raise ControllerLoadError(expected("a PPO, A2C, TRPO, SAC, TQC, TD3, DDPG, ARS or RecurrentPPO MlpPolicy",
                                            f"{cls or 'an unknown policy'} with weights {sorted(st)[:3]}"))
     return MLPPolicy(layers, output, low, high, name=label, source=source)
+
+
+def _is_ars(state: dict[str, np.ndarray]) -> bool:
+    """ARS's actor: ``action_net`` alone, with no mlp_extractor (PPO's own ``action_net`` has one)."""
+    return ("action_net.0.weight" in state or "action_net.weight" in state) and \
+        not any(k.startswith("mlp_extractor.") for k in state)
+
+
+def _version(text: str) -> tuple[int, ...]:
+    """``1.6.2`` → (1, 6, 2); what is not a version reads as the newest (``?`` → (99,))."""
+    parts = re.match(r"(\d+)\.(\d+)", text)
+    return (int(parts.group(1)), int(parts.group(2))) if parts else (99,)
+
+
+def _ars_layers(z: SB3Zip) -> tuple[list[tuple[np.ndarray, np.ndarray, str]], bool]:
+    """ARS's layers and whether its Box output is squashed (tanh, rescaled to the bounds).
+
+    sb3-contrib ≥ 1.7 builds every ARS actor as ``Sequential(Linear, act, …, Linear[, Tanh])``
+    (``action_net.K.weight``; ``ARSLinearPolicy`` is the MLP with no hidden layer and, by
+    default, no bias). Up to 1.6 ``ARSLinearPolicy`` held a bare ``nn.Linear``
+    (``action_net.weight``, no bias by default; ``Sequential(Linear, Tanh)`` when squashed),
+    and ``ARSPolicy``'s Box MLP always ended in Tanh, squashed or not: unsquashed, its
+    ``predict`` clips that tanh to the bounds. ``squash_output`` defaults as each class's:
+    ``ARSPolicy`` squashes, ``ARSLinearPolicy`` does not."""
+    st, cls = z.state, z.policy_class
+    linear = cls.endswith("ARSLinearPolicy")
+    squash = bool(z.policy_kwargs.get("squash_output", not linear))
+    if "action_net.weight" in st:
+        seq = [(st["action_net.weight"], st.get("action_net.bias", np.zeros(st["action_net.weight"].shape[0])))]
+    else:
+        seq = _sequential_layers(st, "action_net")
+    act = _activation(z, "relu")
+    always_tanh = not linear and not squash and _version(z.version) < (1, 7) \
+        and z.space("action_space")[0] == "Box"
+    last = "tanh" if always_tanh else "identity"
+    return [(w, b, act) for w, b in seq[:-1]] + [(seq[-1][0], seq[-1][1], last)], squash
 
 
 def _recurrent(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, high: np.ndarray) -> Any:
@@ -384,14 +470,21 @@ class TrustedSB3Controller:
         algo = _algorithm_class(z)
         custom: dict[str, Any] = {"lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
                                   "delta_std_schedule": lambda _: 0.0}
+        dict_obs = z.space("observation_space")[0] == "Dict"
         if domain is not None:
-            custom["observation_space"], custom["action_space"] = _domain_spaces(domain, low, high)
+            obs_space, custom["action_space"] = _domain_spaces(domain, low, high)
+            if not dict_obs:  # a Dict space is the zip's own (its keys are the layout)
+                custom["observation_space"] = obs_space
         try:
             self.model = algo.load(str(path), device="cpu", custom_objects=custom)
         except Exception as exc:  # noqa: BLE001 - SB3 raises anything a pickle can
             raise ControllerLoadError(expected(f"a zip that {algo.__name__}.load reads",
                                                f"{z.path.name} ({exc.__class__.__name__}: {str(exc)[:200]})")) from None
-        self.observation_dim = int(np.prod(self.model.observation_space.shape))
+        #: Of Dict observations: the keys, sizes and shapes each flattened row is cut back into.
+        self.observation_layout = dict_layout(z) if dict_obs else None
+        self._shapes = {k: s.shape for k, s in self.model.observation_space.spaces.items()} if dict_obs else {}
+        self.observation_dim = sum(n for _, n in self.observation_layout) if self.observation_layout else \
+            int(np.prod(self.model.observation_space.shape))
         self.action_dim = int(self.model.action_space.shape[0]) if self.model.action_space.shape else 1
         self._recurrent = algo.__name__ == "RecurrentPPO"
         self._states: dict[int, Any] = {}
@@ -404,6 +497,8 @@ class TrustedSB3Controller:
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None,
             slots: Sequence[int] | None = None) -> np.ndarray:
+        if self.observation_layout is not None:
+            return self._predict_dicts(np.asarray(observations, dtype=np.float32))
         if not self._recurrent:
             return predict_rows(self.model, observations, self.model.observation_space.shape)
         obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
@@ -414,6 +509,17 @@ class TrustedSB3Controller:
                                                          episode_start=np.array([state is None]))
             out.append(np.asarray(action)[0])
         return np.asarray(out)
+
+
+    def _predict_dicts(self, obs: np.ndarray) -> np.ndarray:
+        """``predict`` of each row cut back into the dict SB3 reads (one row at a time, as above)."""
+        rows = []
+        for row in obs:
+            parts, at = {}, 0
+            for key, size in self.observation_layout or ():
+                parts[key], at = row[at:at + size].reshape(1, *self._shapes[key]), at + size
+            rows.append(np.asarray(self.model.predict(parts, deterministic=True)[0]).reshape(1, -1))
+        return np.concatenate(rows) if rows else np.zeros((0, 1))
 
 
 def _domain_spaces(domain: Any, low: np.ndarray, high: np.ndarray) -> tuple[Any, Any]:

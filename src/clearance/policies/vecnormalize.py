@@ -30,31 +30,46 @@ MAX_BYTES = 16 << 20
 
 @dataclass(frozen=True)
 class ObservationStatistics:
-    """What ``VecNormalize.normalize_obs`` uses at evaluation time."""
+    """What ``VecNormalize.normalize_obs`` uses at evaluation time. Of Dict observations,
+    flattened in the policy's layout; ``normalized`` marks the components of the keys in
+    ``norm_obs_keys`` (the others reach the policy as they are). None: every component."""
 
     mean: np.ndarray
     var: np.ndarray
     epsilon: float
     clip_obs: float
     norm_obs: bool
+    normalized: np.ndarray | None = None
 
 
 def _field(obj: Any, key: str) -> Any:
+    """A field of the statistics as restricted unpickling gives them (a ``state`` mapping) or of
+    the real object. Read from the instance's own dict, never through attribute lookup: an
+    unpickled ``VecNormalize`` has no ``venv``, and its ``__getattr__`` recurses forever looking
+    for any name it lacks."""
     if isinstance(obj, dict):
         return obj.get(key)
-    state = getattr(obj, "state", None)
+    own = getattr(obj, "__dict__", None)
+    own = own if isinstance(own, dict) else {}
+    state = own.get("state")
     if isinstance(state, dict):
         return state.get(key)
-    return getattr(obj, key, None)
+    return own.get(key)
 
 
-def statistics_of(obj: Any, where: str) -> ObservationStatistics:
-    """The observation statistics of a ``VecNormalize`` (an object, or its unpickled state)."""
+def statistics_of(obj: Any, where: str, layout: tuple[tuple[str, int], ...] | None = None) -> ObservationStatistics:
+    """The observation statistics of a ``VecNormalize`` (an object, or its unpickled state);
+    of Dict observations (``layout``: the policy's keys and sizes), per key."""
     rms = _field(obj, "obs_rms")
+    if isinstance(rms, dict):
+        return _dict_statistics(obj, rms, where, layout)
+    if layout is not None:
+        raise ControllerLoadError(expected("per-key statistics for a policy on Dict observations",
+                                           f"statistics of one vector in {where}"))
     mean, var = _field(rms, "mean"), _field(rms, "var")
     norm_obs = _field(obj, "norm_obs")
     epsilon, clip_obs = _field(obj, "epsilon"), _field(obj, "clip_obs")
-    if isinstance(mean, dict) or _field(obj, "norm_obs_keys"):
+    if _field(obj, "norm_obs_keys"):
         raise ControllerLoadError(expected("statistics of vector observations", f"per-key (dict) statistics in {where}"))
     try:
         mean = np.asarray(mean, dtype=np.float64)
@@ -74,7 +89,42 @@ def statistics_of(obj: Any, where: str) -> ObservationStatistics:
     return ObservationStatistics(mean, var, epsilon, clip_obs, bool(norm_obs) if norm_obs is not None else True)
 
 
-def read_statistics(path: str | Path, *, trust_model_code: bool = False) -> ObservationStatistics:
+def _dict_statistics(obj: Any, rms: dict[str, Any], where: str,
+                     layout: tuple[tuple[str, int], ...] | None) -> ObservationStatistics:
+    """SB3 keeps one ``RunningMeanStd`` per key of ``norm_obs_keys`` and normalizes those keys
+    alone: flattened in the policy's layout, with the other keys' components left as they are."""
+    if layout is None:
+        raise ControllerLoadError(expected("statistics of vector observations",
+                                           f"per-key (dict) statistics in {where} for a policy on vectors"))
+    keys = _field(obj, "norm_obs_keys")
+    keys = list(rms) if keys is None else keys
+    if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) and k in rms for k in keys):
+        raise ControllerLoadError(expected("norm_obs_keys naming keys of obs_rms", f"{str(keys)[:80]} in {where}"))
+    sizes = dict(layout)
+    unknown = [k for k in keys if k not in sizes]
+    if unknown:
+        raise ControllerLoadError(expected(f"statistics of the policy's keys {sorted(sizes)}", f"{unknown[0]!r} in {where}"))
+    per_key = {key: statistics_of({"obs_rms": rms[key], "epsilon": _field(obj, "epsilon"),
+                                   "clip_obs": _field(obj, "clip_obs"), "norm_obs": _field(obj, "norm_obs")},
+                                  f"{where}[{key!r}]") for key in keys}
+    means, variances, marks = [], [], []
+    for key, size in layout:
+        one = per_key.get(key)
+        if one is not None and one.mean.shape != (size,):
+            raise ControllerLoadError(expected(f"statistics of {size} components under {key!r}",
+                                               f"{one.mean.shape[0]} in {where}"))
+        means.append(one.mean if one else np.zeros(size))
+        variances.append(one.var if one else np.ones(size))
+        marks.append(np.full(size, one is not None))
+    if not per_key:  # nothing normalized: the policy reads the observations as they are
+        return ObservationStatistics(np.zeros(0), np.zeros(0), 0.0, 1.0, False)
+    first = next(iter(per_key.values()))
+    return ObservationStatistics(np.concatenate(means), np.concatenate(variances), first.epsilon, first.clip_obs,
+                                 first.norm_obs, np.concatenate(marks))
+
+
+def read_statistics(path: str | Path, *, trust_model_code: bool = False,
+                    layout: tuple[tuple[str, int], ...] | None = None) -> ObservationStatistics:
     """The observation statistics in ``path``; ControllerLoadError if they cannot be used."""
     path = Path(path)
     try:
@@ -91,4 +141,4 @@ def read_statistics(path: str | Path, *, trust_model_code: bool = False) -> Obse
             raise ControllerLoadError(expected(what, f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
     else:
         obj = restricted_loads(data, ALLOWED, what)
-    return statistics_of(obj, str(path))
+    return statistics_of(obj, str(path), layout)

@@ -1,9 +1,11 @@
 """The observation pipeline a checkpoint was trained behind, rebuilt around its policy.
 
-SB3 and RL Zoo train a policy behind ``VecNormalize`` (observation statistics) and
+SB3 and RL Zoo train a policy behind an ``env_wrapper`` (sb3-contrib's ``TimeFeatureWrapper``:
+the remaining time as one more observation), ``VecNormalize`` (observation statistics) and
 ``VecFrameStack`` (the last k observations side by side); the policy alone, on raw
 observations, is another controller. These wrappers apply the same transformations, in
-RL Zoo's order (normalize, then stack), in numpy, row by row.
+RL Zoo's order (the env wrapper inside the vectorized env, then normalize, then stack), in
+numpy, row by row.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ class _Wrapper:
         self.inner = inner
         self.observation_dim = observation_dim
         self.action_dim = getattr(inner, "action_dim", None)
+        #: A Dict policy's layout, as the observations reach this wrapper.
+        self.observation_layout = getattr(inner, "observation_layout", None)
         self._inner_stateful = is_stateful(inner)
 
     def _forward(self, x: np.ndarray, generators: Any, slots: Sequence[int] | None) -> np.ndarray:
@@ -32,20 +36,70 @@ class _Wrapper:
 
 
 class NormalizeObservations(_Wrapper):
-    """SB3 ``VecNormalize`` at evaluation time: ``clip((obs − mean) / sqrt(var + ε), −c, c)``."""
+    """SB3 ``VecNormalize`` at evaluation time: ``clip((obs − mean) / sqrt(var + ε), −c, c)``
+    (of Dict observations, on the components ``normalized`` marks: the keys in ``norm_obs_keys``)."""
 
-    def __init__(self, inner: Any, mean: np.ndarray, var: np.ndarray, epsilon: float, clip_obs: float) -> None:
+    def __init__(self, inner: Any, mean: np.ndarray, var: np.ndarray, epsilon: float, clip_obs: float,
+                 normalized: np.ndarray | None = None) -> None:
         super().__init__(inner, int(np.shape(mean)[0]))
         self.mean = np.asarray(mean, dtype=np.float64)
         self.scale = np.sqrt(np.asarray(var, dtype=np.float64) + float(epsilon))
         self.clip_obs = float(clip_obs)
+        self.normalized = None if normalized is None or np.all(normalized) else np.asarray(normalized, dtype=bool)
         if self._inner_stateful:
             self.reset = inner.reset
 
     def act(self, observations: np.ndarray, generators: Any = None, slots: Sequence[int] | None = None) -> np.ndarray:
-        x = np.clip((np.asarray(observations, dtype=np.float64) - self.mean) / self.scale, -self.clip_obs, self.clip_obs)
+        raw = np.asarray(observations, dtype=np.float64)
+        x = np.clip((raw - self.mean) / self.scale, -self.clip_obs, self.clip_obs)
+        if self.normalized is not None:
+            x = np.where(self.normalized, x, raw)
         # SB3 hands the policy float32 observations: round as it does.
         return self._forward(x.astype(np.float32), generators, slots)
+
+
+class TimeFeature(_Wrapper):
+    """sb3-contrib's ``TimeFeatureWrapper``: ``1 − t / max_steps`` (t: steps taken since the
+    reset; 1.0 throughout in its ``test_mode``) in the observations' dtype, appended to the
+    observation — of a Dict observation, to its ``observation`` key — as the policy was
+    trained to see it. A rollout's count starts at its reset, as the wrapper's does."""
+
+    def __init__(self, inner: Any, max_steps: int, dtype: str = "float32", test_mode: bool = False) -> None:
+        layout = getattr(inner, "observation_layout", None)
+        dim = getattr(inner, "observation_dim", None)
+        if dim is None:
+            raise ValueError("a time feature needs the policy's observation size")
+        super().__init__(inner, int(dim) - 1)
+        if layout is not None:
+            keys = [k for k, _ in layout]
+            if "observation" not in keys:
+                raise ValueError("a time feature of Dict observations is appended to their 'observation' key")
+            at = keys.index("observation")
+            self.insert_at = sum(n for _, n in layout[:at + 1]) - 1
+            self.observation_layout = tuple((k, n - 1 if k == "observation" else n) for k, n in layout)
+        else:
+            self.insert_at = self.observation_dim
+        self.max_steps, self.test_mode, self.dtype = int(max_steps), bool(test_mode), np.dtype(dtype)
+        self._steps: dict[int, int] = {}
+
+    def reset(self, slots: Sequence[int]) -> None:
+        for s in slots:
+            self._steps[s] = 0
+        if self._inner_stateful:
+            self.inner.reset(slots)
+
+    def act(self, observations: np.ndarray, generators: Any = None, slots: Sequence[int] | None = None) -> np.ndarray:
+        obs = np.asarray(observations, dtype=np.float64)
+        rows = list(slots) if slots is not None else list(range(len(obs)))
+        features = np.empty(len(obs), dtype=np.float64)
+        for b, s in enumerate(rows):
+            t = self._steps.get(s, 0)
+            features[b] = 1.0 if self.test_mode else float(self.dtype.type(1 - t / self.max_steps))
+            self._steps[s] = t + 1
+        x = np.insert(obs, self.insert_at, features, axis=1)
+        # VecNormalize reads them in the observations' own dtype; a policy reads float32 (SB3's .float()).
+        return self._forward(x if isinstance(self.inner, NormalizeObservations) else x.astype(np.float32),
+                             generators, slots)
 
 
 class FrameStack(_Wrapper):

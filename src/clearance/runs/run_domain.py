@@ -41,15 +41,23 @@ def domain_of_training_env(env_id: str | None) -> str | None:
 
 
 def _spaces_of_zip(zip_path: Path) -> tuple[int | None, str, int | None]:
-    """(observation size, action kind, action size or n) an SB3 zip records, read without unpickling."""
-    from clearance.policies.sb3 import discrete_n, open_sb3_zip
+    """(observation size, action kind, action size or n) an SB3 zip records, read without
+    unpickling (of Dict observations, their components together)."""
+    from clearance.policies.sb3 import dict_layout, discrete_n, open_sb3_zip
 
     z = open_sb3_zip(zip_path)
-    _, obs_shape, _ = z.space("observation_space")
+    obs_kind, obs_shape, _ = z.space("observation_space")
     kind, act_shape, fields = z.space("action_space")
     size = discrete_n(fields) if kind == "Discrete" else (int(act_shape[0]) if act_shape else None)
-    obs = int(np.prod(obs_shape)) if obs_shape else None
+    obs = sum(n for _, n in dict_layout(z)) if obs_kind == "Dict" else int(np.prod(obs_shape)) if obs_shape else None
     return obs, kind, size
+
+
+def _observation_size(space: Any) -> int:
+    """Components of a Box, or of a Dict's Boxes together (as the gym domain flattens them)."""
+    if type(space).__name__ == "Dict":
+        return sum(_observation_size(sub) for sub in space.spaces.values())
+    return int(np.prod(space.shape or ()))
 
 
 def _matching_version(env_id: str, spaces: tuple[int | None, str, int | None]) -> list[str]:
@@ -70,19 +78,22 @@ def _matching_version(env_id: str, spaces: tuple[int | None, str, int | None]) -
         act: Any = env.action_space
         kind = type(act).__name__
         size = int(act.n) if kind == "Discrete" else int(np.prod(act.shape or ())) if kind == "Box" else None
-        if (int(np.prod(env.observation_space.shape or ())), kind, size) == tuple(spaces):
+        if (spaces[0] is None or _observation_size(env.observation_space) == spaces[0]) and (kind, size) == \
+                tuple(spaces[1:]):
             out.append(candidate)
         env.close()
     return out
 
 
-def gym_domain_of_run(env_id: str, zip_path: Path) -> tuple[str, str | None]:
+def gym_domain_of_run(env_id: str, zip_path: Path, added: int | None = 0) -> tuple[str, str | None]:
     """``gym:ID`` for a run of an environment clearance has no built-in domain for: the id itself
     when it builds with the run's spaces, else the newest version of it that does (RL Zoo's
-    Hopper-v3 → Hopper-v5), with the line that says so; refused when no version fits."""
+    Hopper-v3 → Hopper-v5), with the line that says so; refused when no version fits.
+    ``added``: the components the run's env wrappers add to the observations (None: unknown)."""
     from clearance._child import run_in_child
 
-    spaces = _spaces_of_zip(zip_path)
+    obs, kind, size = _spaces_of_zip(zip_path)
+    spaces = (None if added is None or obs is None else obs - added, kind, size)
     found = run_in_child(_matching_version, env_id, list(spaces), what=f"the Gymnasium versions of {env_id}",
                          timeout=120.0)
     if not found:
@@ -113,7 +124,9 @@ def domain_of_source(source: str, notes: Callable[[str], None] | None = None) ->
     env_id = run.env_id
     name = domain_of_env(env_id)
     if name is None and env_id:
-        gym_name, note = gym_domain_of_run(env_id, run.zip)
+        if len(run.gym_packages) == 1 and ":" not in env_id:  # RL Zoo imported it to register the id
+            env_id = f"{run.gym_packages[0]}:{env_id}"
+        gym_name, note = gym_domain_of_run(env_id, run.zip, checkpoint.observation_change(run))
         if note and notes is not None:
             notes(note)
         return gym_name

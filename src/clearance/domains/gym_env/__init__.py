@@ -12,6 +12,12 @@ the true observations, and ``obs.i.tail_min``, ``obs.i.tail_max``, ``obs.i.tail_
 last quarter of the episode's steps (a state *held* at the end: Pendulum upright and still); per numeric ``info`` key the first step reports (Safety-Gymnasium's ``cost``,
 highway-env's ``crashed``): ``info.KEY.sum``, ``info.KEY.max``, ``info.KEY.final``.
 
+**Dict observations** (goal-conditioned environments: highway-env's ``parking-v0``,
+Gymnasium-Robotics' Fetch tasks) are flattened key by key in the space's order, as SB3's
+``MultiInputPolicy`` reads them; their components are named by key (``obs.desired_goal.0.final``,
+``obs.achieved_goal.1.tail_max_abs``), and ``obs_noise.KEY`` sets the sensor noise of one key
+(the others keep ``obs_noise``). Every key must be a ``Box``.
+
 **Operating conditions** (a conditions TOML, keys quoted where they hold a dot):
 
 - ``"attr.NAME"``: an attribute of ``env.unwrapped`` set before each reset (CartPole's
@@ -51,7 +57,13 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import ActionSpace, EpisodeOutcome, resolve_with_base
-from clearance.domains.observations import observation_quantities, observation_ranges, observation_statistics
+from clearance.domains.observations import (
+    Layout,
+    flatten_dict,
+    observation_quantities,
+    observation_ranges,
+    observation_statistics,
+)
 from clearance.errors import ConfigError, DomainError, expected
 from clearance.safety import SafetySpec
 
@@ -159,6 +171,26 @@ def _scale_model(env: Any, defaults: dict[str, np.ndarray], conditions: Mapping[
             _model_array(model, path)[...] = defaults[path] * scale
 
 
+def _observation_boxes(space: Any, env_id: str) -> tuple[Layout | None, list[Any]]:
+    """The Box (or, of a Dict observation, the Boxes in its key order, with its layout)."""
+    kind = type(space).__name__
+    if kind == "Box":
+        return None, [space]
+    if kind != "Dict":
+        raise ConfigError(expected("a Box or Dict observation space (Discrete observations are not read yet)",
+                                   f"{kind} in {env_id}"))
+    layout, boxes = [], []
+    for key, sub in space.spaces.items():
+        if type(sub).__name__ != "Box":
+            raise ConfigError(expected(f"a Box under every key of {env_id}'s Dict observations",
+                                       f"{type(sub).__name__} under {key!r}"))
+        layout.append((str(key), int(np.prod(sub.shape))))
+        boxes.append(sub)
+    if not boxes:
+        raise ConfigError(expected(f"at least one key in {env_id}'s Dict observations", "an empty Dict"))
+    return tuple(layout), boxes
+
+
 class GymSimulator:
     """One slot: an environment per distinct ``make.*`` value, ζ applied at each start."""
 
@@ -185,12 +217,14 @@ class GymSimulator:
                 setattr(self.env.unwrapped, k[5:], _typed(defaults[k[5:]], v))
             elif k.startswith("config."):
                 self.env.unwrapped.config[k[7:]] = _typed(config[k[7:]], v)
-        self._noise = float(conditions.get("obs_noise", 0.0))
+        self._noise = self.domain.noise_scale(conditions)
         self._gain, self._bias = float(conditions.get("action_gain", 1.0)), float(conditions.get("action_bias", 0.0))
         self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
         self._rng = noise_rng
         obs, info = self.env.reset(seed=int(env_seed))
         _check_observation(self.domain.env_id, obs, "reset()")
+        layout = self.domain.observation_layout
+        self._flat = (lambda o: o) if layout is None else functools.partial(flatten_dict, layout=layout)
         behaviour = {k[9:]: float(v) for k, v in conditions.items() if k.startswith("vehicles.")}
         for vehicle in _other_vehicles(self.env) if behaviour else ():
             for name, value in behaviour.items():  # an instance attribute: the class keeps its own
@@ -200,15 +234,15 @@ class GymSimulator:
         self.terminated = self.truncated = False
         # The true observations, kept as they come; their statistics are taken once, at the end
         # (a step then costs a list append: CartPole's step itself is ~10 µs).
-        self._seen: list[Any] = [obs]
+        self._seen: list[Any] = [self._flat(obs)]
         self._infos: list[Any] = []  # each step's info, read once at the end (Hopper reports 8 keys a step)
         box = self.env.action_space  # through three wrappers' properties: looked up once, not every step
         self._box = (box.shape, box.dtype) if self.domain.action_space.kind == "box" else None
         return self._observe(obs)
 
     def _observe(self, obs: Any) -> np.ndarray:
-        seen = np.asarray(obs, dtype=np.float32).reshape(-1)
-        if self._noise > 0:
+        seen = np.asarray(self._flat(obs), dtype=np.float32).reshape(-1)
+        if np.any(self._noise > 0):  # a scalar std, or one per component (obs_noise.KEY)
             seen = seen + self._rng.normal(0.0, self._noise, size=seen.shape).astype(np.float32)
         return seen
 
@@ -230,7 +264,7 @@ class GymSimulator:
         self.steps += 1
         self.reward += float(reward)
         self.last_reward = float(reward)
-        self._seen.append(obs)
+        self._seen.append(self._flat(obs))
         self._infos.append(info)
         self.terminated, self.truncated = bool(terminated), bool(truncated)
         if terminated or truncated:
@@ -241,7 +275,7 @@ class GymSimulator:
         record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
                                            "terminated": float(self.terminated), "truncated": float(self.truncated),
                                            "last_reward": self.last_reward}
-        record.update(observation_statistics(self._seen))
+        record.update(observation_statistics(self._seen, self.domain.observation_layout))
         for k in self.domain.info_keys:
             total, peak, final = _info_statistics(self._infos, k)
             record.update({f"info.{k}.sum": total, f"info.{k}.max": peak, f"info.{k}.final": final})
@@ -257,8 +291,13 @@ class GymSimulator:
 
 def _check_observation(env_id: str, obs: Any, where: str) -> None:
     """Numbers, as Gymnasium's Box promises: an observation of strings is the environment's
-    error, never a rollout the controller failed (nor one float() quietly reads)."""
+    error, never a rollout the controller failed (nor one float() quietly reads). A Dict
+    observation: numbers under every key."""
     if isinstance(obs, np.ndarray) and obs.dtype.kind in "biuf":
+        return
+    if isinstance(obs, dict):
+        for key, value in obs.items():
+            _check_observation(env_id, value, f"{where}[{key!r}]")
         return
     try:
         kind = np.asarray(obs).dtype.kind
@@ -278,7 +317,7 @@ def _check_step(env_id: str, obs: Any, reward: Any, terminated: Any, truncated: 
     are booleans, the reward a real number (not a string float() would coerce). A step that
     breaks it is the domain's error (exit 2, named), never the controller's unsafe rollout."""
     if type(terminated) in _FLAG_TYPES and type(truncated) in _FLAG_TYPES and type(reward) in _REWARD_TYPES \
-            and type(obs) is np.ndarray and obs.dtype.kind in "biuf":
+            and ((type(obs) is np.ndarray and obs.dtype.kind in "biuf") or type(obs) is dict):
         return  # every step of an honest env: five lookups, no call
     for name, flag in (("terminated", terminated), ("truncated", truncated)):
         if not isinstance(flag, (bool, np.bool_)):
@@ -309,7 +348,7 @@ def _info_statistics(infos: Sequence[Any], key: str) -> tuple[float, float | Non
             peak = numbers[np.flatnonzero(numbers == 0.0)[0]]
         return total, float(peak), float(seen[-1])
     values = [float(v) for info in infos if isinstance(info, dict)
-              and isinstance(v := info.get(key), (bool, int, float, np.number))]
+              and isinstance(v := info.get(key), _NUMBERS)]
     if not values:
         return 0.0, None, None
     total = 0.0
@@ -318,6 +357,9 @@ def _info_statistics(infos: Sequence[Any], key: str) -> tuple[float, float | Non
     return total, max((v for v in values if v == v), default=-math.inf), values[-1]
 
 
+#: What an info value must be to be a quantity: a number or a flag — numpy's ``bool_`` too
+#: (highway-env's parking reports ``is_success`` as one), which is no ``np.number``.
+_NUMBERS = (bool, int, float, np.number, np.bool_)
 #: The value types read in one numpy conversion (every other number goes through float()).
 _FAST = frozenset({float, int, bool, np.float64, np.float32, np.int64, np.int32, np.bool_})
 
@@ -349,12 +391,15 @@ class GymDomain:
         try:
             obs_space, act_space = env.observation_space, env.action_space
             kind = type(act_space).__name__
-            if type(obs_space).__name__ != "Box":
-                raise ConfigError(expected("a Box observation space (Dict and Discrete observations are not read yet)",
-                                           f"{type(obs_space).__name__} in {env_id}"))
-            self.observation_dim = int(np.prod(obs_space.shape))
-            self._obs_low = np.broadcast_to(obs_space.low, obs_space.shape).ravel().astype(np.float64).tolist()
-            self._obs_high = np.broadcast_to(obs_space.high, obs_space.shape).ravel().astype(np.float64).tolist()
+            self.observation_layout, boxes = _observation_boxes(obs_space, env_id)
+            self.observation_dim = sum(int(np.prod(b.shape)) for b in boxes)
+            self._obs_low = np.concatenate([np.broadcast_to(b.low, b.shape).ravel() for b in boxes]).astype(np.float64).tolist()
+            self._obs_high = np.concatenate([np.broadcast_to(b.high, b.shape).ravel() for b in boxes]).astype(np.float64).tolist()
+            #: What a time-feature wrapper of RL Zoo counts to (the registered time limit) and rounds to.
+            self.max_episode_steps = getattr(env.spec, "max_episode_steps", None)
+            main = boxes[[k for k, _ in self.observation_layout].index("observation")] \
+                if self.observation_layout and "observation" in dict(self.observation_layout) else boxes[0]
+            self.observation_dtype = np.dtype(main.dtype).name
             if kind == "Discrete":
                 self.action_space = ActionSpace("discrete", n=int(act_space.n))
                 self._low = self._high = np.zeros(1)
@@ -373,10 +418,10 @@ class GymDomain:
             self._vehicles = _vehicle_parameters(env)
             _, _, _, _, info = env.step(env.action_space.sample())
             self.info_keys = tuple(sorted(k for k, v in (info or {}).items()
-                                          if isinstance(k, str) and isinstance(v, (bool, int, float, np.number))))
+                                          if isinstance(k, str) and isinstance(v, _NUMBERS)))
         finally:
             env.close()
-        obs = observation_quantities(self.observation_dim)
+        obs = observation_quantities(self.observation_dim, self.observation_layout)
         info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
         self.outcome_quantities = ("return", "length", "terminated", "truncated", "last_reward", *obs, *info_q)
 
@@ -385,7 +430,7 @@ class GymDomain:
         observation space's bounds (the record holds the true observations, before sensor
         noise), the flags 0 or 1. ``length`` and ``return`` are left out: a ``make.*``
         keyword can move the time limit, and Gymnasium declares no reward bounds."""
-        ranges = observation_ranges(self._obs_low, self._obs_high)
+        ranges = observation_ranges(self._obs_low, self._obs_high, self.observation_layout)
         ranges.update(terminated=(0.0, 1.0), truncated=(0.0, 1.0))
         return ranges
 
@@ -404,7 +449,18 @@ class GymDomain:
                     for k, v in self._vehicles.items()}
         mujoco = {k: ParameterRange(0.0, 100.0, open_low=True, description=d) for k, (_, d) in MUJOCO.items()
                   } if self.mujoco else {}
-        return {**GENERIC, **attrs, **config, **vehicles, **mujoco}
+        noise = {f"obs_noise.{k}": ParameterRange(0.0, 10.0, description=f"std of Gaussian noise on {k!r}'s components")
+                 for k, _ in self.observation_layout or ()}
+        return {**GENERIC, **noise, **attrs, **config, **vehicles, **mujoco}
+
+    def noise_scale(self, conditions: Mapping[str, Any]) -> Any:
+        """The sensor noise's std: ``obs_noise`` (a number), or per component where a Dict
+        observation's ``obs_noise.KEY`` sets a key's own."""
+        noise = float(conditions.get("obs_noise", 0.0))
+        if not self.observation_layout or not any(k.startswith("obs_noise.") for k in conditions):
+            return noise
+        return np.concatenate([np.full(size, float(conditions.get(f"obs_noise.{key}", noise)))
+                               for key, size in self.observation_layout])
 
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         made: dict[str, Any] = {k: m for k, m in dist.marginals.items() if k.startswith("make.")}

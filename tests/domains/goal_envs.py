@@ -1,0 +1,65 @@
+"""A goal-conditioned environment as Gymnasium-Robotics lays them out (registered on import).
+
+``GoalPoint-v0``: a point mass on a plane driven by a 2-D force toward a goal drawn at reset
+within ``target_range`` of the origin; ``Dict`` observations ``observation`` (position,
+velocity), ``achieved_goal`` (position), ``desired_goal`` (the goal) — built in that order,
+as Fetch builds its dict, while the space sorts its keys; ``info["is_success"]`` as Fetch
+reports it (1.0 within ``distance_threshold``), the episode terminating there. Cheap enough
+for the suite (no physics engine), real enough for HER's observation layout.
+
+``pd_controller`` reaches every goal; ``still`` never moves.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+DT, MASS = 0.1, 1.0
+
+
+class GoalPoint(gym.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self) -> None:
+        box = lambda n: gym.spaces.Box(-np.inf, np.inf, (n,), np.float64)  # noqa: E731
+        self.observation_space = gym.spaces.Dict({"observation": box(4), "desired_goal": box(2),
+                                                  "achieved_goal": box(2)})
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.target_range = 1.0
+        self.distance_threshold = 0.1
+
+    def _obs(self) -> dict:
+        return {"observation": np.concatenate([self.pos, self.vel]), "achieved_goal": self.pos.copy(),
+                "desired_goal": self.goal.copy()}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.pos, self.vel = np.zeros(2), np.zeros(2)
+        self.goal = self.np_random.uniform(-self.target_range, self.target_range, 2)
+        return self._obs(), {"is_success": 0.0}
+
+    def step(self, action):
+        force = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        self.vel = self.vel + DT * force / MASS
+        self.pos = self.pos + DT * self.vel
+        distance = float(np.linalg.norm(self.pos - self.goal))
+        success = float(distance < self.distance_threshold)
+        return self._obs(), -distance, bool(success), False, {"is_success": success}
+
+
+gym.register("GoalPoint-v0", entry_point=GoalPoint, max_episode_steps=80)
+
+#: The flattened layout (the space's sorted keys): achieved_goal 0:2, desired_goal 2:4, observation 4:8.
+PD_GAIN, PD_DAMPING = 2.0, 2.0
+
+
+def pd_controller(obs: np.ndarray) -> np.ndarray:
+    """Force toward the goal, damped: reaches any goal within the range in well under 80 steps."""
+    obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+    return np.clip(PD_GAIN * (obs[:, 2:4] - obs[:, 0:2]) - PD_DAMPING * obs[:, 6:8], -1.0, 1.0)
+
+
+def still(obs: np.ndarray) -> np.ndarray:
+    """Never moves: reaches no goal."""
+    return np.zeros((len(np.atleast_2d(obs)), 2))
