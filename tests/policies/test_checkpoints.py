@@ -1,7 +1,9 @@
 """Checkpoints as users bring them: every SB3 family, RL Zoo folders, VecNormalize, ONNX, stateful.
 
 The fixtures in tests/fixtures/checkpoints were written by SB3 2.9.2 and sb3-contrib 2.9.2
-in a side venv (make_checkpoints.py); each ``.expected.npz`` holds SB3's own
+in a side venv (make_checkpoints.py), the ``*-1.6*`` ARS zips by SB3 and sb3-contrib 1.6.2
+under gym 0.21 (make_ars_1x.py: the bare ``nn.Linear`` layout of the RL Zoo's published ARS
+agents); each ``.expected.npz`` holds SB3's own
 ``predict(deterministic=True)`` on 1,000 observations.
 """
 
@@ -47,7 +49,8 @@ def test_our_numpy_forward_equals_sb3_predict(family):
 
 def test_every_family_of_the_issue_has_a_fixture():
     wanted = {"ppo", "a2c", "trpo", "sac", "td3", "ddpg", "tqc", "ars-linear", "ars-mlp", "gsde", "silu", "gelu",
-              "elu", "leakyrelu", "tanh", "relu", "sb3-1.0-gym", "squash"}
+              "elu", "leakyrelu", "tanh", "relu", "sb3-1.0-gym", "squash", "ars-linear-bias", "ars-linear-squash",
+              "ars-linear-1.6", "ars-linear-1.6-bias", "ars-mlp-1.6-unsquashed", "sac-dict", "tqc-dict", "ppo-dict"}
     assert all(any(w in f for f in FAMILIES) for w in wanted), sorted(w for w in wanted if not any(w in f for f in FAMILIES))
 
 

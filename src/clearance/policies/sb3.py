@@ -472,7 +472,7 @@ class TrustedSB3Controller:
                                   "delta_std_schedule": lambda _: 0.0}
         dict_obs = z.space("observation_space")[0] == "Dict"
         if domain is not None:
-            obs_space, custom["action_space"] = _domain_spaces(domain, low, high)
+            obs_space, custom["action_space"] = _domain_spaces(z, low, high)
             if not dict_obs:  # a Dict space is the zip's own (its keys are the layout)
                 custom["observation_space"] = obs_space
         try:
@@ -522,9 +522,13 @@ class TrustedSB3Controller:
         return np.concatenate(rows) if rows else np.zeros((0, 1))
 
 
-def _domain_spaces(domain: Any, low: np.ndarray, high: np.ndarray) -> tuple[Any, Any]:
+def _domain_spaces(z: SB3Zip, low: np.ndarray, high: np.ndarray) -> tuple[Any, Any]:
+    """Gymnasium spaces standing in for the zip's pickled ones (a gym-era zip's name ``gym``): the
+    policy's own observation shape (which a time feature or frame stack makes the domain's plus
+    more), the action bounds it records."""
     from gymnasium import spaces
 
-    inf = np.full(domain.observation_dim, np.inf, dtype=np.float32)
+    shape = z.space("observation_space")[1]
+    inf = np.full(int(np.prod(shape)) if shape else 1, np.inf, dtype=np.float32)
     return (spaces.Box(-inf, inf, dtype=np.float32),
             spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32))

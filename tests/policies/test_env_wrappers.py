@@ -1,0 +1,141 @@
+"""RL Zoo's ``env_wrapper``: TimeFeatureWrapper applied as sb3-contrib computes it, transparent
+wrappers named, any other refused by name — or imported under ``--trust-model-code``."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import clearance
+from clearance.domains import get_domain
+from clearance.errors import ControllerLoadError
+from clearance.policies import checkpoint
+from clearance.policies.wrappers import TimeFeature
+from tests.cli.helpers import assert_one_line_error, run_cli
+
+pytest.importorskip("torch")
+FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
+RUN = FIX / "rl-zoo" / "sac" / "Pendulum-v1_1"
+
+
+def _pendulum(run: Path = RUN, trust: bool = False):
+    return checkpoint.build_controller(checkpoint.from_run_folder(run), trust_model_code=trust,
+                                      domain=get_domain("gym:Pendulum-v1"))
+
+
+def _episode_actions(controller, observations: np.ndarray, slot: int = 0) -> np.ndarray:
+    controller.reset([slot])
+    return np.array([controller.act(o[None].astype(np.float32), None, slots=[slot])[0] for o in observations])
+
+
+def test_the_time_feature_is_sb3_contribs_over_a_real_episode():
+    expected = np.load(RUN / "expected.npz")  # raw observations; SB3's actions on the wrapped ones
+    controller = _pendulum()
+    assert isinstance(controller, TimeFeature) and controller.max_steps == 200  # Pendulum's registered limit
+    np.testing.assert_allclose(_episode_actions(controller, expected["observations"]),
+                               expected["actions"].reshape(-1, 1), atol=1e-5, rtol=0)
+
+
+def test_each_slot_counts_its_own_steps_from_its_reset():
+    expected = np.load(RUN / "expected.npz")
+    obs, actions = expected["observations"], expected["actions"].reshape(-1, 1)
+    controller = _pendulum()
+    controller.reset([0])
+    for t in range(30):  # slot 0 runs ahead; slot 5 starts at step 10 and restarts at step 20
+        np.testing.assert_allclose(controller.act(obs[t][None].astype(np.float32), None, slots=[0]), actions[t:t + 1],
+                                   atol=1e-5)
+        if t in (10, 20):
+            controller.reset([5])
+            start = t
+        if t >= 10:
+            np.testing.assert_allclose(controller.act(obs[t - start][None].astype(np.float32), None, slots=[5]),
+                                       actions[t - start:t - start + 1], atol=1e-5)
+
+
+class _Seen:
+    """An inner policy that records what reaches it."""
+
+    observation_dim, action_dim = 9, 1
+    observation_layout = (("achieved_goal", 2), ("desired_goal", 2), ("observation", 5))
+
+    def act(self, observations, generators=None):
+        self.last = np.array(observations)
+        return np.zeros((len(observations), 1))
+
+
+def test_of_dict_observations_the_feature_ends_the_observation_key():
+    inner = _Seen()
+    wrapped = TimeFeature(inner, max_steps=50, dtype="float64")
+    assert wrapped.observation_layout == (("achieved_goal", 2), ("desired_goal", 2), ("observation", 4))
+    wrapped.reset([0])
+    row = np.arange(8, dtype=np.float32)[None]
+    for t in range(3):
+        wrapped.act(row, None, slots=[0])
+        assert inner.last[0].tolist() == [0, 1, 2, 3, 4, 5, 6, 7, float(np.float32(1 - t / 50))]  # a policy reads float32
+
+
+def _run_with(tmp_path: Path, env_wrapper) -> Path:
+    run = tmp_path / "Pendulum-v1_1"
+    shutil.copytree(RUN, run)
+    config = run / "Pendulum-v1" / "config.yml"
+    settings = checkpoint.read_yaml(config)
+    settings["env_wrapper"] = env_wrapper
+    config.write_text(yaml.safe_dump(settings))
+    return run
+
+
+@pytest.mark.parametrize("value", [
+    ["stable_baselines3.common.monitor.Monitor", "sb3_contrib.common.wrappers.TimeFeatureWrapper"],
+    [{"sb3_contrib.common.wrappers.TimeFeatureWrapper": {"max_steps": 999}}],  # the registered limit wins, as there
+])
+def test_config_forms_rl_zoo_writes_are_read(tmp_path, value):
+    expected = np.load(RUN / "expected.npz")
+    np.testing.assert_allclose(_episode_actions(_pendulum(_run_with(tmp_path, value)), expected["observations"]),
+                               expected["actions"].reshape(-1, 1), atol=1e-5, rtol=0)
+
+
+def test_an_unknown_wrapper_is_refused_by_name_never_left_out(tmp_path):
+    run = _run_with(tmp_path, "rl_zoo3.wrappers.HistoryWrapper")
+    with pytest.raises(ControllerLoadError, match="HistoryWrapper in .*config.yml"):
+        _pendulum(run)
+    proc = run_cli("validate", "--controller", str(run), "--spec", "example:pendulum")
+    assert_one_line_error(proc, 2, "env_wrapper", "rl_zoo3.wrappers.HistoryWrapper", "--trust-model-code")
+
+
+@pytest.mark.parametrize("value", [{"a": 1, "b": 2}, [3], [{"x.Y": [1]}]])
+def test_malformed_env_wrapper_entries_are_refused(tmp_path, value):
+    with pytest.raises(ControllerLoadError, match="env_wrapper|keyword arguments"):
+        checkpoint.from_run_folder(_run_with(tmp_path, value))
+
+
+def test_trusted_code_imports_the_wrapper_and_runs_it(tmp_path):
+    run = _run_with(tmp_path, [{"tests.policies.user_wrappers.RemainingTime": {"max_steps": 200}}])
+    expected = np.load(RUN / "expected.npz")
+    np.testing.assert_allclose(_episode_actions(_pendulum(run, trust=True), expected["observations"]),
+                               expected["actions"].reshape(-1, 1), atol=1e-5, rtol=0)
+    verdict = clearance.validate(str(run), spec="example:pendulum", trust_model_code=True, workers=1,
+                                 max_rollouts=3, min_rollouts=3, fixed=True, allow_no_approval=True)
+    plain = clearance.validate(str(RUN), spec="example:pendulum", workers=1, max_rollouts=3, min_rollouts=3,
+                               fixed=True, allow_no_approval=True)
+    assert [r.record["return"] for r in verdict.rollouts] == pytest.approx([r.record["return"] for r in plain.rollouts],
+                                                                           abs=1e-3)
+
+
+@pytest.mark.parametrize(("wrapper", "fragment"), [("SkipFrames", "once per step"), ("DoubleAction", "unchanged")])
+def test_a_wrapper_that_acts_on_the_environment_is_refused_when_it_does(tmp_path, wrapper, fragment):
+    run = _run_with(tmp_path, [f"tests.policies.user_wrappers.{wrapper}", "sb3_contrib.common.wrappers.TimeFeatureWrapper"])
+    controller = _pendulum(run, trust=True)
+    controller.reset([0])
+    controller.act(np.zeros((1, 3), np.float32), None, slots=[0])
+    with pytest.raises(ControllerLoadError, match=fragment):
+        controller.act(np.zeros((1, 3), np.float32), None, slots=[0])
+
+
+def test_a_run_behind_a_time_feature_finds_its_domain():
+    from clearance.runs.run_domain import domain_of_source
+
+    assert domain_of_source(str(RUN)) == "gym:Pendulum-v1"  # 4 policy inputs, 3 observed
