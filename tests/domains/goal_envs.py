@@ -4,7 +4,8 @@
 within ``target_range`` of the origin; ``Dict`` observations ``observation`` (position,
 velocity), ``achieved_goal`` (position), ``desired_goal`` (the goal) — built in that order,
 as Fetch builds its dict, while the space sorts its keys; ``info["is_success"]`` as Fetch
-reports it (1.0 within ``distance_threshold``), the episode terminating there. Cheap enough
+reports it (1.0 within ``distance_threshold``), the episode terminating there; Fetch's sparse
+reward and ``compute_reward`` (what HER relabels with). Cheap enough
 for the suite (no physics engine), real enough for HER's observation layout.
 
 ``pd_controller`` reaches every goal; ``still`` never moves.
@@ -43,9 +44,14 @@ class GoalPoint(gym.Env):
         force = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         self.vel = self.vel + DT * force / MASS
         self.pos = self.pos + DT * self.vel
-        distance = float(np.linalg.norm(self.pos - self.goal))
-        success = float(distance < self.distance_threshold)
-        return self._obs(), -distance, bool(success), False, {"is_success": success}
+        success = float(np.linalg.norm(self.pos - self.goal) < self.distance_threshold)
+        reward = float(self.compute_reward(self.pos, self.goal, {}))
+        return self._obs(), reward, bool(success), False, {"is_success": success}
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        """Fetch's sparse reward (−1 until within the threshold, then 0), vectorized as HER calls it."""
+        distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        return -(distance >= self.distance_threshold).astype(np.float64)
 
 
 gym.register("GoalPoint-v0", entry_point=GoalPoint, max_episode_steps=80)

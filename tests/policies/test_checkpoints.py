@@ -32,7 +32,7 @@ ENV = "LunarLanderContinuous-v3"
 #: The continuous families (the discrete ones, argmax per row, are tests/policies/test_discrete.py's).
 FAMILIES = sorted(p.name[: -len(".expected.npz")] for p in FIX.glob("*.expected.npz")
                   if p.name not in ("recurrent-ppo.expected.npz", "lander.onnx.expected.npz")
-                  and "discrete" not in p.name and "dqn" not in p.name)
+                  and "discrete" not in p.name and "dqn" not in p.name and "cnn" not in p.name)
 
 
 @pytest.fixture(scope="module")
@@ -309,12 +309,10 @@ def test_trusted_loading_reads_gym_era_zips_without_gym():
     assert proc.returncode in (0, 1, 3) and "Traceback" not in proc.stderr, proc.stderr
 
 
-def test_trusted_loading_failures_are_exit_2():
-    try:
-        import sb3_contrib  # noqa: F401
-        pytest.skip("sb3-contrib installed: TQC loads")
-    except ImportError:
-        pass
+def test_trusted_loading_failures_are_exit_2(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "sb3_contrib", None)  # a user without the library that saved the zip
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'tqc-relu.zip'}", "--trust-model-code",
                    "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--quiet")
     assert_one_line_error(proc, 2, "sb3_contrib")

@@ -139,3 +139,36 @@ def test_a_run_behind_a_time_feature_finds_its_domain():
     from clearance.runs.run_domain import domain_of_source
 
     assert domain_of_source(str(RUN)) == "gym:Pendulum-v1"  # 4 policy inputs, 3 observed
+
+
+ZOO_TQC = Path(__file__).resolve().parents[2] / "models" / "zoo" / "tqc" / "Pendulum-v1_1"
+
+
+def _sb3_loop(model, env_seed: int) -> tuple[float, int]:
+    """SB3's own evaluation of one episode: sb3-contrib's TimeFeatureWrapper, predict(deterministic=True)."""
+    import gymnasium as gym
+    from sb3_contrib.common.wrappers import TimeFeatureWrapper
+
+    env = TimeFeatureWrapper(gym.make("Pendulum-v1"))
+    obs, _ = env.reset(seed=env_seed)
+    total, steps, done = 0.0, 0, False
+    while not done:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total, steps, done = total + float(reward), steps + 1, terminated or truncated
+    return total, steps
+
+
+def test_an_agent_trained_behind_the_time_feature_validates_as_sb3s_own_loop():
+    """A TQC agent trained here by rl_zoo3 behind TimeFeatureWrapper (models/zoo, RL Zoo's layout):
+    with no code it validates with the feature, row for row SB3's loop on the recorded seeds."""
+    sb3_contrib = pytest.importorskip("sb3_contrib")
+    from tests.fakes import env_seed_of
+
+    verdict = clearance.validate(str(ZOO_TQC), spec="example:pendulum", workers=1, max_rollouts=5, min_rollouts=5,
+                                 fixed=True, allow_no_approval=True, seed=11)
+    model = sb3_contrib.TQC.load(ZOO_TQC / "Pendulum-v1.zip", device="cpu")
+    for row in verdict.rollouts:
+        total, steps = _sb3_loop(model, env_seed_of(11, row.index))
+        assert (row.length, row.safe) == (steps, True)
+        assert row.record["return"] == pytest.approx(total, abs=1e-3)

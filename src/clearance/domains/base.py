@@ -130,7 +130,9 @@ class Domain(Protocol):
       the order its components are flattened (``domains/observations.py``); a controller that
       declares a layout must declare this one;
     - ``max_episode_steps`` / ``observation_dtype`` (optional attributes): the registered time
-      limit and the observations' dtype name, read by a time-feature wrapper.
+      limit and the observations' dtype name, read by a time-feature wrapper;
+    - ``observation_shape`` (optional attribute): the observation's shape before it is flattened
+      (an image's (H, W, C)), read by a pixel policy.
     """
 
     name: str

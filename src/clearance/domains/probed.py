@@ -79,6 +79,7 @@ def _describe(spec: str) -> dict[str, Any]:
         "observation_layout": [[str(k), int(n)] for k, n in layout] if (layout := observation_layout(d)) else None,
         "max_episode_steps": getattr(d, "max_episode_steps", None),
         "observation_dtype": getattr(d, "observation_dtype", None),
+        "observation_shape": list(shape) if (shape := getattr(d, "observation_shape", None)) else None,
     }
 
 
@@ -140,6 +141,8 @@ class ProbedDomain:
             steps = snap.get("max_episode_steps")
             self.max_episode_steps = _size(steps, "max_episode_steps") if steps is not None else None
             self.observation_dtype = str(snap.get("observation_dtype") or "float32")
+            shape = snap.get("observation_shape")
+            self.observation_shape = tuple(_size(n, "observation_shape") for n in shape) if shape else None
         except (KeyError, TypeError, AttributeError) as exc:
             raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None

@@ -278,6 +278,10 @@ def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> 
 
         policy = read_sb3_zip(ck.zip)
     frame_dim = getattr(policy, "observation_dim", None)
+    if callable(getattr(policy, "read_as", None)):  # a pixel policy: the domain's images, stacked as RL Zoo stacks them
+        shape = getattr(domain, "observation_shape", None)
+        if shape is not None:
+            policy.read_as(shape, ck.frame_stack or 1)
     if ck.frame_stack:
         if frame_dim is None or frame_dim % ck.frame_stack:
             raise ControllerLoadError(expected(f"a policy taking frame_stack × frame observations ({ck.frame_stack} × …)",

@@ -217,10 +217,10 @@ def _refuse_unsupported(z: SB3Zip) -> tuple[int, np.ndarray, np.ndarray]:
                                            f"in {z.path.name} (discrete observations are not supported)"))
     # MlpPolicy flattens any Box (nn.Flatten: row-major, as the domain flattens what it
     # observes); SB3 divides an image Box (3-D uint8) by 255 first and reads it with a CNN.
-    if not obs_shape or (len(obs_shape) == 3 and str(obs_space.get("dtype")) == "uint8"):
-        raise ControllerLoadError(expected("vector or matrix observations (a Box MlpPolicy flattens)",
-                                           f"observations of shape {obs_shape} in {z.path.name} "
-                                           "(image observations are not supported)"))
+    if not obs_shape or (len(obs_shape) == 3 and str(obs_space.get("dtype")) == "uint8" and cnn_prefix(z) is None):
+        raise ControllerLoadError(expected("vector or matrix observations (a Box MlpPolicy flattens), or images "
+                                           "read by SB3's NatureCNN", f"observations of shape {obs_shape} in "
+                                           f"{z.path.name} without a NatureCNN extractor"))
     act_kind, act_shape, space = z.space("action_space")
     if act_kind == "Discrete":
         n = discrete_n(space)
@@ -263,8 +263,27 @@ def discrete_n(space: dict[str, Any]) -> int | None:
     return n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
 
 
+#: Where each family keeps the extractor its actor reads (PPO shares one, or keeps pi_ and vf_).
+CNN_PREFIXES = ("pi_features_extractor.", "actor.features_extractor.", "q_net.features_extractor.",
+                "quantile_net.features_extractor.", "features_extractor.")
+_NATURE_KEYS = ("cnn.0.weight", "cnn.0.bias", "cnn.2.weight", "cnn.2.bias", "cnn.4.weight", "cnn.4.bias",
+                "linear.0.weight", "linear.0.bias")
+
+
+def cnn_prefix(z: SB3Zip) -> str | None:
+    """The prefix of the actor's NatureCNN weights, or None (no extractor, or another one)."""
+    declared = z.policy_kwargs.get("features_extractor_class")
+    if declared is not None and not str(declared).endswith(".NatureCNN'>"):
+        return None
+    for prefix in CNN_PREFIXES:
+        if all(prefix + k in z.state for k in _NATURE_KEYS):
+            return prefix
+    return None
+
+
 def _refuse_extractor(z: SB3Zip) -> None:
-    extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_|q_net\.)?features_extractor\.", k))
+    extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_|q_net\.|quantile_net\.)?features_extractor\.", k)
+                       and not (cnn_prefix(z) is not None and k.rpartition("features_extractor.")[2] in _NATURE_KEYS))
     if extractor:
         raise ControllerLoadError(expected("a policy with SB3's flatten feature extractor",
                                            f"a custom feature extractor with weights ({extractor[0]}) in {z.path.name}"))
@@ -293,7 +312,7 @@ def _discrete(z: SB3Zip, label: str, source: dict[str, Any], low: np.ndarray, hi
     """A Discrete(n) policy: its deterministic action is the argmax of the logits (PPO, A2C,
     TRPO: a Categorical head) or of the Q-values (DQN), as ``predict(deterministic=True)``."""
     st = z.state
-    if "action_net.weight" in st and any(k.startswith("mlp_extractor.") for k in st):
+    if "action_net.weight" in st and _actor_critic(st):
         act = _activation(z, "tanh")
         hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
         head = (st["action_net.weight"], st["action_net.bias"])
@@ -334,7 +353,31 @@ def read_sb3_zip(path: str | Path, name: str | None = None) -> Any:
     return policy
 
 
+def _with_cnn(z: SB3Zip, head: Any) -> Any:
+    """``head`` behind the zip's NatureCNN when it reads images (the policy otherwise)."""
+    prefix = cnn_prefix(z)
+    if prefix is None:
+        return head
+    from clearance.policies.cnn import CNNPolicy, NatureCNN
+
+    st = z.state
+    _, shape, space = z.space("observation_space")
+    if not shape or len(shape) != 3:
+        raise ControllerLoadError(expected("images (C, H, W) for a NatureCNN policy", f"{shape} in {z.path.name}"))
+    convs = [(st[f"{prefix}cnn.{i}.weight"], st[f"{prefix}cnn.{i}.bias"]) for i in (0, 2, 4)]
+    extractor = NatureCNN(convs, (st[f"{prefix}linear.0.weight"], st[f"{prefix}linear.0.bias"]),
+                          (shape[0], shape[1], shape[2]))
+    normalize = bool(z.policy_kwargs.get("normalize_images", True)) and str(space.get("dtype")) == "uint8"
+    head.source["image"] = {"shape": list(shape), "normalize_images": normalize, "extractor": "NatureCNN"}
+    return CNNPolicy(extractor, head, (shape[0], shape[1], shape[2]), normalize_images=normalize, name=head.name,
+                     source=head.source)
+
+
 def _read_policy(z: SB3Zip, name: str | None) -> Any:
+    return _with_cnn(z, _read_mlp(z, name))
+
+
+def _read_mlp(z: SB3Zip, name: str | None) -> Any:
     n_act, low, high = _refuse_unsupported(z)
     cls, kwargs, st = z.policy_class, z.policy_kwargs, z.state
     source: dict[str, Any] = {"sb3_zip": z.path.name, "sb3_version": z.version, "policy_class": cls}
@@ -344,7 +387,7 @@ def _read_policy(z: SB3Zip, name: str | None) -> Any:
         return _discrete(z, label, source, low, high)
     if "lstm_actor.weight_ih_l0" in st:
         return _recurrent(z, label, source, low, high)
-    if "action_net.weight" in st and any(k.startswith("mlp_extractor.") for k in st):  # PPO, A2C, TRPO
+    if "action_net.weight" in st and _actor_critic(st):  # PPO, A2C, TRPO
         act = _activation(z, "tanh")
         hidden = _sequential_layers(st, "mlp_extractor.shared_net") + _sequential_layers(st, "mlp_extractor.policy_net")
         layers = [(w, b, act) for w, b in hidden] + [(st["action_net.weight"], st["action_net.bias"], "identity")]
@@ -374,10 +417,15 @@ def _read_policy(z: SB3Zip, name: str | None) -> Any:
     return MLPPolicy(layers, output, low, high, name=label, source=source)
 
 
+def _actor_critic(state: dict[str, np.ndarray]) -> bool:
+    """PPO, A2C, TRPO: a value head beside the action head (with no hidden layer — a CnnPolicy's
+    default ``net_arch=[]`` — its mlp_extractor holds no weights)."""
+    return "value_net.weight" in state or any(k.startswith("mlp_extractor.") for k in state)
+
+
 def _is_ars(state: dict[str, np.ndarray]) -> bool:
-    """ARS's actor: ``action_net`` alone, with no mlp_extractor (PPO's own ``action_net`` has one)."""
-    return ("action_net.0.weight" in state or "action_net.weight" in state) and \
-        not any(k.startswith("mlp_extractor.") for k in state)
+    """ARS's actor: ``action_net`` alone, with no value head (PPO's own ``action_net`` has one)."""
+    return ("action_net.0.weight" in state or "action_net.weight" in state) and not _actor_critic(state)
 
 
 def _version(text: str) -> tuple[int, ...]:

@@ -18,6 +18,12 @@ Gymnasium-Robotics' Fetch tasks) are flattened key by key in the space's order, 
 ``obs.achieved_goal.1.tail_max_abs``), and ``obs_noise.KEY`` sets the sensor noise of one key
 (the others keep ``obs_noise``). Every key must be a ``Box``.
 
+**Image observations** (a 3-D uint8 ``Box``: CarRacing, Atari) have no per-pixel quantities (a
+spec judges the episode: ``return``, ``length``, ``info.*``), and two perturbations of what the
+controller sees: ``image_noise`` (std, in pixel levels, of Gaussian noise) and
+``image_brightness`` (a factor on every pixel), each result clipped to 0 … 255 and rounded to a
+pixel level, as a camera delivers it.
+
 **Operating conditions** (a conditions TOML, keys quoted where they hold a dot):
 
 - ``"attr.NAME"``: an attribute of ``env.unwrapped`` set before each reset (CartPole's
@@ -74,6 +80,11 @@ GENERIC = {
     "action_bias": ParameterRange(-10.0, 10.0, description="added to every Box action component"),
     "action_delay": ParameterRange(0.0, 50.0, description="steps between an action and its effect (an integer)"),
 }
+#: Perturbations of image observations only (what a camera delivers: clipped, whole pixel levels).
+IMAGE = {
+    "image_noise": ParameterRange(0.0, 255.0, description="std of Gaussian noise on every pixel, in pixel levels"),
+    "image_brightness": ParameterRange(0.0, 10.0, description="factor on every pixel (1: as rendered)"),
+}
 NOMINAL = {"obs_noise": Fixed(0.0), "action_gain": Fixed(1.0), "action_bias": Fixed(0.0), "action_delay": Fixed(0.0)}
 #: MuJoCo domain randomization: a scale of each of these MjModel arrays (body masses with their
 #: inertias, geom friction, actuator gear, joint damping, the gravity vector), applied at each
@@ -92,6 +103,9 @@ def _make(env_id: str, render_mode: str | None = None, **kwargs: Any) -> Any:
 
     if render_mode is not None:  # not every environment takes the keyword
         kwargs = {**kwargs, "render_mode": render_mode}
+    steps = kwargs.get("max_episode_steps")
+    if isinstance(steps, float) and steps.is_integer():  # gym.make's own keyword wants an int; conditions hold floats
+        kwargs["max_episode_steps"] = int(steps)
     try:
         # Without Gymnasium's passive checker: it only warns about a first reset and step the
         # domain checks itself, and then costs a wrapper's call on every step.
@@ -218,6 +232,8 @@ class GymSimulator:
             elif k.startswith("config."):
                 self.env.unwrapped.config[k[7:]] = _typed(config[k[7:]], v)
         self._noise = self.domain.noise_scale(conditions)
+        self._image = (float(conditions.get("image_noise", 0.0)), float(conditions.get("image_brightness", 1.0))) \
+            if self.domain.image else None
         self._gain, self._bias = float(conditions.get("action_gain", 1.0)), float(conditions.get("action_bias", 0.0))
         self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
         self._rng = noise_rng
@@ -234,17 +250,27 @@ class GymSimulator:
         self.terminated = self.truncated = False
         # The true observations, kept as they come; their statistics are taken once, at the end
         # (a step then costs a list append: CartPole's step itself is ~10 µs).
-        self._seen: list[Any] = [self._flat(obs)]
+        self._seen: list[Any] = [] if self.domain.image else [self._flat(obs)]
         self._infos: list[Any] = []  # each step's info, read once at the end (Hopper reports 8 keys a step)
         box = self.env.action_space  # through three wrappers' properties: looked up once, not every step
         self._box = (box.shape, box.dtype) if self.domain.action_space.kind == "box" else None
         return self._observe(obs)
 
     def _observe(self, obs: Any) -> np.ndarray:
+        if self._image is not None and self._image != (0.0, 1.0):
+            return self._camera(obs)
         seen = np.asarray(self._flat(obs), dtype=np.float32).reshape(-1)
         if np.any(self._noise > 0):  # a scalar std, or one per component (obs_noise.KEY)
             seen = seen + self._rng.normal(0.0, self._noise, size=seen.shape).astype(np.float32)
         return seen
+
+    def _camera(self, obs: Any) -> np.ndarray:
+        """An image as a perturbed camera delivers it: brightness, noise, clipped, whole levels."""
+        noise, brightness = self._image or (0.0, 1.0)
+        pixels = np.asarray(obs, dtype=np.float64).reshape(-1) * brightness
+        if noise > 0:
+            pixels += self._rng.normal(0.0, noise, size=pixels.shape)
+        return np.rint(np.clip(pixels, 0.0, 255.0)).astype(np.float32)
 
     def _apply(self, action: np.ndarray) -> Any:
         if self._box is None:
@@ -264,7 +290,8 @@ class GymSimulator:
         self.steps += 1
         self.reward += float(reward)
         self.last_reward = float(reward)
-        self._seen.append(self._flat(obs))
+        if not self.domain.image:
+            self._seen.append(self._flat(obs))
         self._infos.append(info)
         self.terminated, self.truncated = bool(terminated), bool(truncated)
         if terminated or truncated:
@@ -275,7 +302,8 @@ class GymSimulator:
         record: dict[str, float | None] = {"return": self.reward, "length": float(self.steps),
                                            "terminated": float(self.terminated), "truncated": float(self.truncated),
                                            "last_reward": self.last_reward}
-        record.update(observation_statistics(self._seen, self.domain.observation_layout))
+        if not self.domain.image:
+            record.update(observation_statistics(self._seen, self.domain.observation_layout))
         for k in self.domain.info_keys:
             total, peak, final = _info_statistics(self._infos, k)
             record.update({f"info.{k}.sum": total, f"info.{k}.max": peak, f"info.{k}.final": final})
@@ -393,6 +421,11 @@ class GymDomain:
             kind = type(act_space).__name__
             self.observation_layout, boxes = _observation_boxes(obs_space, env_id)
             self.observation_dim = sum(int(np.prod(b.shape)) for b in boxes)
+            #: The observation's shape (a Box's; None for a Dict): how a pixel policy lays out its rows.
+            self.observation_shape = tuple(int(v) for v in boxes[0].shape) if self.observation_layout is None else None
+            #: Images (SB3's test: a 3-D uint8 Box) have no per-pixel quantities, and a camera's perturbations.
+            self.image = self.observation_shape is not None and len(self.observation_shape) == 3 and \
+                np.dtype(boxes[0].dtype) == np.uint8
             self._obs_low = np.concatenate([np.broadcast_to(b.low, b.shape).ravel() for b in boxes]).astype(np.float64).tolist()
             self._obs_high = np.concatenate([np.broadcast_to(b.high, b.shape).ravel() for b in boxes]).astype(np.float64).tolist()
             #: What a time-feature wrapper of RL Zoo counts to (the registered time limit) and rounds to.
@@ -421,7 +454,7 @@ class GymDomain:
                                           if isinstance(k, str) and isinstance(v, _NUMBERS)))
         finally:
             env.close()
-        obs = observation_quantities(self.observation_dim, self.observation_layout)
+        obs = [] if self.image else observation_quantities(self.observation_dim, self.observation_layout)
         info_q = [f"info.{k}.{s}" for k in self.info_keys for s in ("sum", "max", "final")]
         self.outcome_quantities = ("return", "length", "terminated", "truncated", "last_reward", *obs, *info_q)
 
@@ -430,7 +463,7 @@ class GymDomain:
         observation space's bounds (the record holds the true observations, before sensor
         noise), the flags 0 or 1. ``length`` and ``return`` are left out: a ``make.*``
         keyword can move the time limit, and Gymnasium declares no reward bounds."""
-        ranges = observation_ranges(self._obs_low, self._obs_high, self.observation_layout)
+        ranges = {} if self.image else observation_ranges(self._obs_low, self._obs_high, self.observation_layout)
         ranges.update(terminated=(0.0, 1.0), truncated=(0.0, 1.0))
         return ranges
 
@@ -451,7 +484,8 @@ class GymDomain:
                   } if self.mujoco else {}
         noise = {f"obs_noise.{k}": ParameterRange(0.0, 10.0, description=f"std of Gaussian noise on {k!r}'s components")
                  for k, _ in self.observation_layout or ()}
-        return {**GENERIC, **noise, **attrs, **config, **vehicles, **mujoco}
+        image = IMAGE if self.image else {}
+        return {**GENERIC, **image, **noise, **attrs, **config, **vehicles, **mujoco}
 
     def noise_scale(self, conditions: Mapping[str, Any]) -> Any:
         """The sensor noise's std: ``obs_noise`` (a number), or per component where a Dict

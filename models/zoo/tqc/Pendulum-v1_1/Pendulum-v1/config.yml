@@ -1,0 +1,13 @@
+!!python/object/apply:collections.OrderedDict
+- - - env_wrapper
+    - sb3_contrib.common.wrappers.TimeFeatureWrapper
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 500
+  - - n_timesteps
+    - 15000
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64], n_critics=2)
