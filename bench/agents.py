@@ -48,7 +48,8 @@ def sb3_loop(run: Path, env_id: str, seeds: list[int]) -> tuple[list[tuple[bool,
     from clearance.policies import checkpoint
 
     ck = checkpoint.from_run_folder(run)
-    model = sb3_contrib.TQC.load(ck.zip, device="cpu")
+    model = sb3_contrib.TQC.load(ck.zip, device="cpu",  # a HER zip loads without its env, and no buffer is needed
+                                 custom_objects={"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1})
     norm = None
     if ck.statistics is not None:
         norm = VecNormalize.load(str(ck.statistics), DummyVecEnv([lambda: _make(env_id, ck)]))

@@ -172,3 +172,10 @@ def test_an_agent_trained_behind_the_time_feature_validates_as_sb3s_own_loop():
         total, steps = _sb3_loop(model, env_seed_of(11, row.index))
         assert (row.length, row.safe) == (steps, True)
         assert row.record["return"] == pytest.approx(total, abs=1e-3)
+
+
+def test_the_readme_command_of_the_time_feature_agent():
+    from tests.cli.helpers import run_json
+
+    code, payload = run_json("validate", "--controller", str(ZOO_TQC), "--spec", "example:pendulum", "--json")
+    assert (code, payload["decision"], payload["successes"], payload["trials"]) == (0, "approve", 58, 58)

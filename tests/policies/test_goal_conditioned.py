@@ -143,3 +143,35 @@ def test_sb3s_own_loader_reads_dict_observations():
     model = TrustedSB3Controller(FIX / "sac-dict.zip")
     expected = np.load(FIX / "sac-dict.expected.npz")
     np.testing.assert_allclose(model.act(expected["observations"][:40]), expected["actions"][:40], atol=1e-5, rtol=0)
+
+
+ZOO_HER = Path(__file__).resolve().parents[2] / "models" / "zoo" / "tqc" / "GoalPoint-v0_1"
+
+
+def test_a_her_agent_trained_here_validates_with_no_code_as_sb3s_own_loop():
+    """TQC + HER trained by rl_zoo3 on GoalPoint (MultiInputPolicy, per-key VecNormalize): it reaches
+    its goals, and its rows are SB3's loop (VecNormalize.normalize_obs, predict) on the recorded seeds."""
+    import gymnasium as gym
+    import sb3_contrib
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from tests.domains import goal_envs
+    from tests.fakes import env_seed_of
+
+    verdict = clearance.validate(str(ZOO_HER), spec="example:goal_reaching", workers=1, max_rollouts=8, min_rollouts=8,
+                                 fixed=True, allow_no_approval=True, seed=4)
+    model = sb3_contrib.TQC.load(ZOO_HER / "GoalPoint-v0.zip", device="cpu",
+                                 custom_objects={"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1})
+    norm = VecNormalize.load(str(ZOO_HER / "GoalPoint-v0" / "vecnormalize.pkl"), DummyVecEnv([goal_envs.GoalPoint]))
+    norm.training = False
+    for row in verdict.rollouts:
+        env = gym.make("GoalPoint-v0")
+        obs, _ = env.reset(seed=env_seed_of(4, row.index))
+        total, steps, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(model.predict(norm.normalize_obs(obs), deterministic=True)[0])
+            total, steps, done = total + float(reward), steps + 1, terminated or truncated
+        assert (row.safe, row.length, row.record["return"]) == (True, steps, pytest.approx(total))
+    trusted = clearance.validate(str(ZOO_HER), spec="example:goal_reaching", workers=1, max_rollouts=2, min_rollouts=2,
+                                 fixed=True, allow_no_approval=True, seed=4, trust_model_code=True)
+    assert [r.length for r in trusted.rollouts] == [r.length for r in verdict.rollouts[:2]]

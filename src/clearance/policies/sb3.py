@@ -516,8 +516,11 @@ class TrustedSB3Controller:
         z = open_sb3_zip(path)
         n_act, low, high = _refuse_unsupported(z)
         algo = _algorithm_class(z)
+        # A HER zip cannot load without its environment (HerReplayBuffer wants one), and any
+        # off-policy zip would allocate its whole buffer: evaluation needs neither.
         custom: dict[str, Any] = {"lr_schedule": lambda _: 0.0, "learning_rate": 0.0, "clip_range": lambda _: 0.0,
-                                  "delta_std_schedule": lambda _: 0.0}
+                                  "delta_std_schedule": lambda _: 0.0, "replay_buffer_class": None,
+                                  "replay_buffer_kwargs": {}, "buffer_size": 1}
         dict_obs = z.space("observation_space")[0] == "Dict"
         if domain is not None:
             obs_space, custom["action_space"] = _domain_spaces(z, low, high)

@@ -1,0 +1,23 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 100000
+  - - gamma
+    - 0.95
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 500
+  - - n_timesteps
+    - 12000
+  - - normalize
+    - true
+  - - policy
+    - MultiInputPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64], n_critics=2)
+  - - replay_buffer_class
+    - HerReplayBuffer
+  - - replay_buffer_kwargs
+    - dict(goal_selection_strategy='future', n_sampled_goal=4)
