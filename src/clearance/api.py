@@ -35,7 +35,7 @@ from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, Po
 
 if TYPE_CHECKING:
     from clearance.runs.real import RealVerdict
-    from clearance.runs.regimes import RegimeBins, RegimeVerdict
+    from clearance.runs.regimes import RegimeBins, RegimeComponents, RegimeVerdict
     from clearance.search.estimate import EstimateResult
     from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
@@ -86,16 +86,18 @@ class Verdict:
             return self.real.decision
         return self.regimes.decision if self.regimes is not None else self.decision
 
-    def with_regimes(self, regimes: str | RegimeBins) -> Verdict:
-        """This verdict with its rows judged regime by regime (``PARAM:EDGES``): approve only when
-        every regime is fit (``stats/hierarchical.py``)."""
+    def with_regimes(self, regimes: str | RegimeBins | RegimeComponents) -> Verdict:
+        """This verdict with its rows judged regime by regime (``PARAM:EDGES``, or the components
+        of a mixture G bound to its campaign): approve only when every regime is fit
+        (``stats/hierarchical.py``)."""
         from dataclasses import replace
 
-        from clearance.runs.regimes import RegimeBins, regime_verdict
+        from clearance.runs.regimes import parse_regimes, regime_verdict
         from clearance.stats.rules import rule_from_description
 
-        bins = regimes if isinstance(regimes, RegimeBins) else RegimeBins.parse(regimes)
+        bins = parse_regimes(regimes) if isinstance(regimes, str) else regimes
         rule = rule_from_description(self._payload["rule"])
+        bins = bins.bound(master_seed=self._payload.get("master_seed"))
         return replace(self, regimes=regime_verdict(self.rollouts, self.trials, rule, bins))
 
     def with_real(self, real: Any, discount_prior: tuple[float, float] = (1.0, 1.0)) -> Verdict:
@@ -250,9 +252,9 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
     real, discount = options.pop("real_outcomes", None), options.pop("sim_discount_prior", (1.0, 1.0))
     regimes = options.pop("regimes", None)
     if regimes is not None:
-        from clearance.runs.regimes import RegimeBins
+        from clearance.runs.regimes import parse_regimes
 
-        regimes = RegimeBins.parse(regimes) if isinstance(regimes, str) else regimes
+        regimes = parse_regimes(regimes) if isinstance(regimes, str) else regimes
         if real is not None:
             raise InvalidInputError(expected("either real_outcomes or regimes", "both"))
     if real is not None:
@@ -269,6 +271,7 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
 
         check_regime_rule(s.rule)  # before any rollout
         regimes.check_conditions(s.conditions)
+        regimes = regimes.bound(s.conditions)
     if real is not None:
         from clearance.runs.real import check_real_rule
 

@@ -78,3 +78,37 @@ def test_the_rule_approves_only_when_every_regime_is_fit():
         RegimeRule(tau_accept=0.5, tau_reject=0.6)
     with pytest.raises(InvalidInputError, match="each of"):
         regime_posterior([], [], 0.9)
+
+
+def test_the_intra_class_correlation_recovers_a_beta_binomials_from_seeded_draws():
+    """Scenarios with p_s ~ Beta(μκ, (1 − μ)κ) have intra-class correlation 1 / (κ + 1)."""
+    from clearance.stats.hierarchical import overdispersion
+
+    rng = np.random.default_rng(2026)
+    for kappa in (5.0, 20.0, 100.0):
+        p = rng.beta(0.9 * kappa, 0.1 * kappa, 2000)
+        n = np.full(2000, 25)
+        got = overdispersion(rng.binomial(n, p).tolist(), n.tolist())
+        assert got.icc == pytest.approx(1 / (kappa + 1), rel=0.2)
+        assert got.design_effect == pytest.approx(1 + 24 / (kappa + 1), rel=0.2)
+        assert got.effective_rollouts == pytest.approx(50_000 / got.design_effect)
+
+
+def test_the_homogeneity_test_is_pearsons_chi_square_of_the_table():
+    from scipy.stats import chi2_contingency
+
+    from clearance.stats.hierarchical import overdispersion
+
+    s, n = [40, 35, 48, 20], [50, 50, 50, 30]
+    table = np.array([s, [b - a for a, b in zip(s, n)]])
+    assert overdispersion(s, n).p_value == pytest.approx(chi2_contingency(table, correction=False).pvalue, rel=1e-9)
+
+
+@given(st.lists(st.integers(1, 60), min_size=2, max_size=6), st.floats(0.0, 1.0))
+@settings(max_examples=60, deadline=None)
+def test_identical_groups_have_no_design_effect(sizes, share):
+    from clearance.stats.hierarchical import overdispersion
+
+    size = sizes[0]
+    got = overdispersion([round(share * size)] * len(sizes), [size] * len(sizes))
+    assert (got.icc, got.design_effect, got.effective_rollouts) == (0.0, 1.0, float(size * len(sizes)))

@@ -191,9 +191,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stills", type=bounded_int(0, 100), default=3,
                    help="replay the first N failed rollouts for a still of each (default 3; 0: none; never for "
                         "controllers that run user code)")
-    p.add_argument("--regimes", metavar="PARAM:EDGES", default=None,
-                   help="add each regime's posterior (bins of a condition parameter) beside the pooled one, and the "
-                        "regime that blocks approval")
+    p.add_argument("--regimes", metavar="PARAM:EDGES|scenarios", default=None,
+                   help="add each regime's posterior (bins of a condition parameter, or the scenarios of a mixture G) "
+                        "beside the pooled one, and the regime that blocks approval")
     p.add_argument("--force", action="store_true", help="replace an existing --out file (never a ledger)")
     add_json_option(p)
     p.set_defaults(func=cmd_report)

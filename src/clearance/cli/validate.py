@@ -112,13 +112,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         check_real_rule(rule)
         real = read_real_outcomes(args.real_outcomes)
     if args.regimes:
-        from clearance.runs.regimes import RegimeBins, check_regime_rule
+        from clearance.runs.regimes import check_regime_rule, parse_regimes
 
         check_regime_rule(rule)
-        regimes = RegimeBins.parse(args.regimes)
+        regimes = parse_regimes(args.regimes)
     got = load_campaign_inputs(args)
     if regimes is not None:
         regimes.check_conditions(got.conditions)
+        regimes = regimes.bound(got.conditions)
     settings = CampaignSettings(
         domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec, rule=rule,
         master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
@@ -287,6 +288,12 @@ def print_regimes(r: dict[str, Any], p0: float) -> None:
     for label, s, n, fit, mean in zip(r["labels"], r["successes"], r["trials"], r["fit"], r["mean"]):
         t.add_row(escape(label), f"{s} / {n}", fmt_prob(fit), f"{mean:.4f}")
     c.print(t)
+    used, worth = sum(r["trials"]), r.get("effective_rollouts", 0.0)
+    if used and r.get("homogeneity_p", 1.0) < 0.05 and worth < used:
+        c.print(f"Overdispersion (χ² test of homogeneity p = {fmt_prob(r['homogeneity_p'])}): the regimes differ, so "
+                f"as a sample of regimes beyond these (a scenario library's population) the {used} rollouts are worth "
+                f"{worth:.0f} i.i.d. ones (design effect {used / max(worth, 1e-9):.2f}); P(μ ≥ {p0:g}) = "
+                f"{fmt_prob(r.get('population_fit', 0.0))} for the population's mean capability μ.")
 
 
 def print_real(r: dict[str, Any], p0: float) -> None:
@@ -388,10 +395,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="outcomes of real trials (JSON Lines or CSV with a safe column): decide on the real system's "
                         "capability from them and the campaign's, the simulator discounted by how well the two agree "
                         "(the exit code is then that decision's)")
-    p.add_argument("--regimes", metavar="PARAM:EDGES",
+    p.add_argument("--regimes", metavar="PARAM:EDGES|scenarios",
                    help="approve only when the controller is fit in every regime: bins of a condition parameter "
-                        "(wind_power:4,8 is three), judged by a hierarchical Beta-binomial model (the exit code is "
-                        "then that decision's)")
+                        "(wind_power:4,8 is three), or 'scenarios': the [[scenario]] tables of --conditions; judged by "
+                        "a hierarchical Beta-binomial model (the exit code is then that decision's)")
     p.add_argument("--sim-discount-prior", type=discount_prior_arg, default=(1.0, 1.0), metavar="C,D",
                    help="Beta(C, D) prior on how much of the simulated evidence transfers (default 1,1: uniform)")
     add_quiet_option(p)

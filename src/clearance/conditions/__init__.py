@@ -15,11 +15,13 @@ from clearance.conditions.distribution import (
     load_distribution_toml,
     parse_distribution,
 )
+from clearance.conditions.mixture import Mixture
 
 __all__ = [
     "ConditionDistribution",
     "Fixed",
     "LogUniform",
+    "Mixture",
     "Normal",
     "ParameterRange",
     "TruncatedNormal",

@@ -192,8 +192,18 @@ def load_conditions(domain: Domain, name_or_path: str) -> ConditionDistribution:
 
     presets = domain.presets()
     if name_or_path in presets:
-        return domain.resolve_conditions(presets[name_or_path])
+        return resolve(domain, presets[name_or_path])
     path = Path(example_file("conditions", name_or_path))
     if path.suffix != ".toml" and not path.exists():
         raise ConfigError(expected(f"conditions among {sorted(presets)} or a .toml file", name_or_path))
-    return domain.resolve_conditions(load_distribution_toml(path))
+    return resolve(domain, load_distribution_toml(path))
+
+
+def resolve(domain: Domain, dist: ConditionDistribution) -> ConditionDistribution:
+    """``dist`` resolved by the domain: a mixture (scenarios, regimes) component by component,
+    each filled from its base preset and checked as any distribution is."""
+    from clearance.conditions import Mixture
+
+    if isinstance(dist, Mixture):
+        return dist.with_components([domain.resolve_conditions(c) for c in dist.components])
+    return domain.resolve_conditions(dist)

@@ -202,12 +202,17 @@ def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path:
             _table(rows) + more)
 
 
-def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str) -> str:
+def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str, campaign: Campaign) -> str:
     """Each regime's posterior beside the pooled one, and the regime that blocks approval
-    (``runs/regimes.py``: the hierarchical model over the rows grouped by their ζ)."""
-    from clearance.runs.regimes import RegimeBins, regime_verdict
+    (``runs/regimes.py``: the hierarchical model over the rows grouped by their ζ, or by their
+    component of a mixture G: the campaign's recorded conditions and master seed)."""
+    from clearance.conditions import parse_distribution
+    from clearance.runs.regimes import parse_regimes, regime_verdict
 
-    v = regime_verdict(used, len(used), rule, RegimeBins.parse(regimes))
+    g = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
+    bins = parse_regimes(regimes)
+    bins.check_conditions(g)
+    v = regime_verdict(used, len(used), rule, bins.bound(g, campaign.master_seed))
     rows: list[dict[str, Any]] = []
     for label, s, n, fit, mean in zip(v.labels, v.successes, v.trials, v.fit, v.mean):
         alone = rule.prior.update(s, n)
@@ -252,7 +257,7 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
                           "predictive probability"))
         parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
     if regimes:
-        parts.append(_regimes(rule, used, regimes))
+        parts.append(_regimes(rule, used, regimes, campaign))
     parts.append(_constraints(campaign, used))
     parts.append(_failure_analysis(rule, used))
     from clearance.report.search import sensitivity_beside
@@ -277,9 +282,9 @@ def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | No
 
     out = Path(out)
     if regimes:
-        from clearance.runs.regimes import RegimeBins
+        from clearance.runs.regimes import parse_regimes
 
-        RegimeBins.parse(regimes)  # refused before the stills replay
+        parse_regimes(regimes)  # refused before the stills replay
     pictures = failure_stills(ledger_path, campaign_id, stills)
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
         text = campaign_report(ledger, campaign_id, pictures, regimes)

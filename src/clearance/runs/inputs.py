@@ -71,7 +71,9 @@ def resolve_domain(domain: str | Domain | None, source: Any = None, *, notes: No
 def resolve_conditions(domain: Domain, conditions: str | Path | ConditionDistribution | None) -> ConditionDistribution:
     """A preset name, a TOML file or a distribution; None is the domain's own default preset."""
     if isinstance(conditions, ConditionDistribution):
-        return domain.resolve_conditions(conditions)
+        from clearance.domains.base import resolve
+
+        return resolve(domain, conditions)
     chosen = conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
     return load_conditions(domain, str(chosen))
 

@@ -28,6 +28,12 @@ class SearchSpace:
 
     @classmethod
     def of(cls, g: ConditionDistribution) -> SearchSpace:
+        from clearance.conditions import Mixture
+
+        if isinstance(g, Mixture):  # its marginals are spans for range checks, not G's
+            raise ConfigError(expected("a product distribution G to search (falsify, estimate, sensitivity)",
+                                       f"the mixture {g.name!r} of {len(g.components)} scenarios: search one "
+                                       "scenario's conditions"))
         names = tuple(k for k in sorted(g.marginals) if _random(g.marginals[k]))
         if not names:
             raise ConfigError(expected(f"a condition distribution with a random parameter to search ({g.name})",

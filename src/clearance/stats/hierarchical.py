@@ -37,7 +37,7 @@ from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_counts, check_open_unit
 from clearance.stats.rules import Decision
 
-__all__ = ["KAPPA_RANGE", "RegimePosterior", "RegimeRule", "regime_posterior"]
+__all__ = ["KAPPA_RANGE", "Overdispersion", "RegimePosterior", "RegimeRule", "overdispersion", "regime_posterior"]
 
 #: The concentration's range (log-uniform prior).
 KAPPA_RANGE = (5.0, 1e5)
@@ -57,11 +57,54 @@ class RegimePosterior:
     #: Posterior mean of the shared capability μ and posterior median of κ.
     mu_mean: float
     kappa_median: float
+    #: Posterior variance of μ and P(μ ≥ p0 | data): the population of regimes (a scenario
+    #: library's scenarios beyond those run) and how sure the data make it.
+    mu_var: float = 0.0
+    mu_fit: float = 0.0
 
     @property
     def blocking(self) -> int:
         """The regime least likely to be fit: the one that blocks approval."""
         return int(np.argmin(self.fit))
+
+
+@dataclass(frozen=True)
+class Overdispersion:
+    """Between-group variance of clustered Bernoulli outcomes (a scenario suite's rollouts,
+    grouped by scenario): the intra-class correlation ρ (ANOVA estimator, Fleiss), Kish's
+    design effect 1 + (n₀ − 1)ρ and the effective number of rollouts N / deff — what the
+    rollouts are worth as an i.i.d. sample of the scenarios' population — with the χ² test of
+    homogeneity's p-value (small: the groups differ beyond binomial noise)."""
+
+    icc: float
+    design_effect: float
+    effective_rollouts: float
+    p_value: float
+
+
+def overdispersion(successes: Sequence[int], trials: Sequence[int]) -> Overdispersion:
+    """ρ̂ = (MSB − MSW) / (MSB + (n₀ − 1) MSW), truncated at 0, with MSB = Σ n_i (p̂_i − p̄)² / (k − 1),
+    MSW = Σ n_i p̂_i (1 − p̂_i) / (N − k), n₀ = (N − Σ n_i² / N) / (k − 1); groups of no rollouts
+    are left out.
+
+    >>> round(overdispersion([10, 10, 10], [10, 10, 10]).design_effect, 3)
+    1.0
+    """
+    from scipy import stats
+
+    pairs = [check_counts(s, n) for s, n in zip(successes, trials, strict=True) if n > 0]
+    total, k = sum(n for _, n in pairs), len(pairs)
+    if k < 2 or total <= k:
+        return Overdispersion(0.0, 1.0, float(total), 1.0)
+    p_bar = sum(s for s, _ in pairs) / total
+    msb = sum(n * (s / n - p_bar) ** 2 for s, n in pairs) / (k - 1)
+    msw = sum(s * (n - s) / n for s, n in pairs) / (total - k)
+    n0 = (total - sum(n * n for _, n in pairs) / total) / (k - 1)
+    denominator = msb + (n0 - 1) * msw
+    icc = max(0.0, (msb - msw) / denominator) if denominator > 0 else 0.0
+    deff = 1.0 + (n0 - 1) * icc
+    chi2 = 0.0 if p_bar in (0.0, 1.0) else sum(n * (s / n - p_bar) ** 2 for s, n in pairs) / (p_bar * (1 - p_bar))
+    return Overdispersion(icc, deff, total / deff, float(stats.chi2.sf(chi2, k - 1)))
 
 
 def _panels(edges: Sequence[float], n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -110,9 +153,12 @@ def regime_posterior(successes: Sequence[int], trials: Sequence[int], p0: float,
     order = np.argsort(kappa.ravel())
     at = int(np.searchsorted(np.cumsum(k_weights[order]), 0.5))
     median = float(kappa.ravel()[order][min(at, len(order) - 1)])
+    mu_mean = float(np.sum(w * mu))
+    mu_var = float(np.sum(w * (mu - mu_mean) ** 2))
+    mu_fit = float(np.sum(w * (mu >= p0)))  # a panel edge lies at p0: no node straddles it
     return RegimePosterior(float(np.sum(w * np.prod(np.stack(fit), axis=0))),
                            tuple(float(np.sum(w * f)) for f in fit), tuple(float(np.sum(w * m)) for m in mean),
-                           float(np.sum(w * mu)), median)
+                           mu_mean, median, mu_var, mu_fit)
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,15 @@ def failed_rollout_rows(results: Sequence[RolloutResult], spec: dict[str, Any], 
 
 
 def distribution_rows(conditions: dict[str, Any]) -> list[dict[str, Any]]:
-    """The campaign's operating-condition distribution as (parameter, law, range) rows."""
+    """The campaign's operating-condition distribution as (parameter, law, range) rows; of a
+    mixture (scenarios, regimes), each component's, its name and share of G before its parameters."""
+    from clearance.conditions.mixture import MIXTURE_KEY
+
+    parts = conditions.get("parameters", {}).get(MIXTURE_KEY)
+    if isinstance(parts, list):
+        return [row for part in parts for row in
+                [{"parameter": f"{part.get('label')} ({float(part.get('weight', 0)):.0%} of G)", "law": "", "range": ""},
+                 *distribution_rows(part)]]
     rows = []
     for name, spec in sorted(conditions.get("parameters", {}).items()):
         if isinstance(spec, dict) and len(spec) == 1:

@@ -1,0 +1,144 @@
+"""G as a mixture of named components: a scenario suite, or named regimes of G.
+
+Validation engineers test against scenario libraries — a finite list of scenarios, each run
+with fresh nuisance (seeds) — and name the regimes of their operating domain (``calm``,
+``gusty``, ``storm``) with the share of operation each has. Both are one distribution: G is
+the mixture Σ_k w_k G_k of its components, each a product distribution (a scenario is one whose
+parameters are fixed). Rollout i draws its component with the first uniform of its condition
+stream (by the weights), then its ζ from that component with the rest of the stream, so each
+row is still a pure function of (the master seed, its index): audit re-derives its ζ and its
+component as it does any row's, and the component of every row is in the seed tree.
+
+A conditions TOML with ``[[scenario]]`` tables (instead of ``[conditions]``) is a mixture::
+
+    name = "lander suite"
+    base = "paper"              # the preset the components' other parameters come from
+    [[scenario]]
+    name = "calm"
+    weight = 0.6                # its share of G (default: equal shares)
+    conditions = { wind_power = 0.0, turbulence_power = 0.0 }
+    [[scenario]]
+    name = "storm"
+    weight = 0.4
+    conditions = { wind_power = { uniform = [15.0, 20.0] } }
+
+Its ``marginals`` are each parameter's span over the components (for range checks, not G's
+marginals: a search over G refuses a mixture).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from clearance.conditions.distribution import ConditionDistribution, Fixed, Marginal, Uniform
+from clearance.errors import ConfigError, expected
+
+#: The key under which a recorded mixture keeps its components (``describe()["parameters"]``).
+MIXTURE_KEY = "__mixture__"
+#: A suite of more components than this is a sample, not a suite.
+MAX_COMPONENTS = 10_000
+
+
+def _span(marginals: Sequence[Marginal]) -> Marginal:
+    """One parameter over the components: itself where they agree, else a Uniform over their supports."""
+    first = marginals[0]
+    if all(m.describe() == first.describe() for m in marginals):
+        return first
+    if any(isinstance(m, Fixed) and isinstance(m.value, bool) for m in marginals):
+        return Uniform(0.0, 1.0)  # a switch set differently by the components
+    lows, highs = zip(*(m.support() for m in marginals))
+    return Uniform(float(min(lows)), float(max(highs)))
+
+
+@dataclass(frozen=True)
+class Mixture(ConditionDistribution):
+    """Σ_k w_k G_k (see the module docstring). Build with :meth:`of`."""
+
+    components: tuple[ConditionDistribution, ...] = ()
+    weights: tuple[float, ...] = ()
+    labels: tuple[str, ...] = field(default=())
+
+    @classmethod
+    def of(cls, name: str, components: Sequence[ConditionDistribution], weights: Sequence[float] | None = None,
+           labels: Sequence[str] | None = None, base: str | None = None, resolved: bool = True) -> Mixture:
+        """``resolved``: the components are the domain's (every one sets every parameter); a file's
+        components before resolution set only what they change."""
+        if not components or len(components) > MAX_COMPONENTS:
+            raise ConfigError(expected(f"1 to {MAX_COMPONENTS:,} scenarios", len(components)))
+        labels = tuple(str(v) for v in (labels or [c.name for c in components]))
+        if len(set(labels)) != len(labels):
+            raise ConfigError(expected("scenario names that differ", sorted(labels)[:6]))
+        raw = [1.0] * len(components) if weights is None else list(weights)
+        if len(raw) != len(components) or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
+                                                  and math.isfinite(w) and w > 0 for w in raw):
+            raise ConfigError(expected("a positive finite weight for every scenario", raw[:6]))
+        total = math.fsum(raw)
+        keys = sorted({k for c in components for k in c.marginals})
+        missing = [(c.name, k) for c in components for k in keys if k not in c.marginals]
+        if missing and resolved:
+            raise ConfigError(expected("every scenario to set the same parameters (a base preset fills them)",
+                                       f"{missing[0][1]} missing in {missing[0][0]!r}"))
+        marginals = {k: _span([c.marginals[k] for c in components if k in c.marginals]) for k in keys}
+        return cls(name, marginals, base, tuple(components), tuple(w / total for w in raw), labels)
+
+    def component_of(self, rng: np.random.Generator) -> int:
+        """The component of a rollout: its condition stream's first uniform, by the weights."""
+        u = float(rng.uniform())
+        edges = np.cumsum(self.weights)
+        return min(int(np.searchsorted(edges, u, side="right")), len(self.components) - 1)
+
+    def sample(self, rng: np.random.Generator) -> dict[str, Any]:
+        return self.components[self.component_of(rng)].sample(rng)
+
+    def describe(self) -> dict[str, Any]:
+        parts = [{"label": label, "weight": w, **c.describe()}
+                 for label, w, c in zip(self.labels, self.weights, self.components)]
+        return {"name": self.name, "parameters": {MIXTURE_KEY: parts}}
+
+    def log_density(self, conditions: Mapping[str, np.ndarray]) -> np.ndarray:
+        raise ConfigError(expected("a product distribution G for importance weights and searches",
+                                   f"the mixture {self.name!r} (scenarios or regimes)"))
+
+    def with_components(self, components: Sequence[ConditionDistribution]) -> Mixture:
+        """The same mixture over other (resolved) components."""
+        return Mixture.of(self.name, components, self.weights, self.labels, self.base)
+
+
+def parse_mixture(name: str, parts: Any) -> Mixture:
+    """A recorded mixture: ``describe()["parameters"][MIXTURE_KEY]``."""
+    from clearance.conditions.distribution import parse_distribution
+
+    if not isinstance(parts, list) or not all(isinstance(p, Mapping) for p in parts):
+        raise ConfigError(expected("a list of mixture components", type(parts).__name__))
+    try:
+        components = [parse_distribution(str(p["name"]), p["parameters"]) for p in parts]
+        return Mixture.of(name, components, [p["weight"] for p in parts], [p["label"] for p in parts])
+    except KeyError as exc:
+        raise ConfigError(expected("mixture components with label, weight, name and parameters",
+                                   f"missing {exc}")) from None
+
+
+def parse_scenarios(name: str, table: Any, base: str | None) -> Mixture:
+    """``[[scenario]]`` tables of a conditions TOML (name, weight, conditions)."""
+    from clearance.conditions.distribution import parse_distribution
+
+    if not isinstance(table, list) or not table:
+        raise ConfigError(expected("[[scenario]] tables", type(table).__name__))
+    components, weights, labels = [], [], []
+    for i, entry in enumerate(table):
+        if not isinstance(entry, Mapping) or set(entry) - {"name", "weight", "conditions"}:
+            raise ConfigError(expected("a scenario of name, weight and conditions",
+                                       sorted(entry) if isinstance(entry, Mapping) else entry))
+        label = entry.get("name", f"scenario {i + 1}")
+        if not isinstance(label, str) or not label.strip():
+            raise ConfigError(expected("a scenario name (a string)", label))
+        components.append(ConditionDistribution(label, parse_distribution(label, entry.get("conditions", {})).marginals,
+                                                base=base))
+        weights.append(entry.get("weight", 1.0))
+        labels.append(label)
+    return Mixture.of(name, components, weights, labels, base, resolved=False)
