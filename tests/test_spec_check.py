@@ -16,7 +16,8 @@ from tests.cli.helpers import run_cli
 EXAMPLES = Path(__file__).parents[1] / "src" / "clearance" / "examples" / "specs"
 #: The shipped example specs and the domains their first line names (those installed here).
 SHIPPED = {"cartpole.toml": "gym:CartPole-v1", "mountaincar_continuous.toml": "gym:MountainCarContinuous-v0",
-           "pendulum.toml": "gym:Pendulum-v1", "bipedal_walker.toml": "gym:BipedalWalker-v3"}
+           "pendulum.toml": "gym:Pendulum-v1", "bipedal_walker.toml": "gym:BipedalWalker-v3",
+           "goal_reaching.toml": "gym:highway_env:parking-v0"}
 OLD_MOUNTAINCAR = """name = "reach the flag, gently"
 [[constraint]]
 name = "goal"
