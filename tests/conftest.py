@@ -19,3 +19,7 @@ if "CLEARANCE_KEY_FILE" not in os.environ:
     os.environ["CLEARANCE_KEY_FILE"] = os.path.join(_keys, "key")
     # The verdict-signing key likewise (clearance keygen / attest), beside it.
     os.environ.setdefault("CLEARANCE_SIGNING_KEY", os.path.join(_keys, "signing-key"))
+
+# The fixture writers run in side venvs of other library versions (gym 0.21, sb3-contrib 1.6):
+# never imported by the suite's doctest collection.
+collect_ignore = ["fixtures/checkpoints/make_ars_1x.py"]

@@ -185,6 +185,10 @@ def _scale_model(env: Any, defaults: dict[str, np.ndarray], conditions: Mapping[
             _model_array(model, path)[...] = defaults[path] * scale
 
 
+def _same(obs: Any) -> Any:
+    return obs
+
+
 def _observation_boxes(space: Any, env_id: str) -> tuple[Layout | None, list[Any]]:
     """The Box (or, of a Dict observation, the Boxes in its key order, with its layout)."""
     kind = type(space).__name__
@@ -232,15 +236,17 @@ class GymSimulator:
             elif k.startswith("config."):
                 self.env.unwrapped.config[k[7:]] = _typed(config[k[7:]], v)
         self._noise = self.domain.noise_scale(conditions)
+        self._noisy = bool(np.any(np.asarray(self._noise) > 0))  # once a rollout, not every step
         self._image = (float(conditions.get("image_noise", 0.0)), float(conditions.get("image_brightness", 1.0))) \
             if self.domain.image else None
+        self._camera_on = self._image is not None and self._image != (0.0, 1.0)
         self._gain, self._bias = float(conditions.get("action_gain", 1.0)), float(conditions.get("action_bias", 0.0))
         self._pending = [self.domain.zero_action()] * int(round(float(conditions.get("action_delay", 0.0))))
         self._rng = noise_rng
         obs, info = self.env.reset(seed=int(env_seed))
         _check_observation(self.domain.env_id, obs, "reset()")
         layout = self.domain.observation_layout
-        self._flat = (lambda o: o) if layout is None else functools.partial(flatten_dict, layout=layout)
+        self._flat = _same if layout is None else functools.partial(flatten_dict, layout=layout)
         behaviour = {k[9:]: float(v) for k, v in conditions.items() if k.startswith("vehicles.")}
         for vehicle in _other_vehicles(self.env) if behaviour else ():
             for name, value in behaviour.items():  # an instance attribute: the class keeps its own
@@ -250,17 +256,18 @@ class GymSimulator:
         self.terminated = self.truncated = False
         # The true observations, kept as they come; their statistics are taken once, at the end
         # (a step then costs a list append: CartPole's step itself is ~10 µs).
-        self._seen: list[Any] = [] if self.domain.image else [self._flat(obs)]
+        self._keep = not self.domain.image  # an image's frames are not kept: it has no per-pixel quantities
+        self._seen: list[Any] = [self._flat(obs)] if self._keep else []
         self._infos: list[Any] = []  # each step's info, read once at the end (Hopper reports 8 keys a step)
         box = self.env.action_space  # through three wrappers' properties: looked up once, not every step
         self._box = (box.shape, box.dtype) if self.domain.action_space.kind == "box" else None
         return self._observe(obs)
 
     def _observe(self, obs: Any) -> np.ndarray:
-        if self._image is not None and self._image != (0.0, 1.0):
+        if self._camera_on:
             return self._camera(obs)
         seen = np.asarray(self._flat(obs), dtype=np.float32).reshape(-1)
-        if np.any(self._noise > 0):  # a scalar std, or one per component (obs_noise.KEY)
+        if self._noisy:  # a scalar std, or one per component (obs_noise.KEY)
             seen = seen + self._rng.normal(0.0, self._noise, size=seen.shape).astype(np.float32)
         return seen
 
@@ -290,7 +297,7 @@ class GymSimulator:
         self.steps += 1
         self.reward += float(reward)
         self.last_reward = float(reward)
-        if not self.domain.image:
+        if self._keep:
             self._seen.append(self._flat(obs))
         self._infos.append(info)
         self.terminated, self.truncated = bool(terminated), bool(truncated)
