@@ -316,13 +316,16 @@ def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", **
 
 
 def estimate(controller: Any, *, target_rse: float = 0.2, budget: int = 20000, method: str = "is-ce",
-             **options: Any) -> EstimateResult:
+             rerun_failures: int = 0, **options: Any) -> EstimateResult:
     """P_G(fail) by importance sampling (``is-ce``) or plain sampling (``mc``) to a relative
     standard error; ``result.estimate`` holds the number (None when its diagnostics fail) and
-    ``result.note()`` says when importance sampling did not help."""
+    ``result.note()`` says when importance sampling did not help. ``rerun_failures = K``: each
+    failure used re-run K times with fresh nuisance, and ``result.proposal_gain`` says what any
+    proposal over the conditions could gain (``stats/proposal_gain.py``)."""
     from clearance.search.estimate import estimate as run
 
-    return run(search_settings(controller, **options), method=method, target_rse=target_rse, budget=budget)
+    return run(search_settings(controller, **options), method=method, target_rse=target_rse, budget=budget,
+               rerun_failures=rerun_failures)
 
 
 def sensitivity(controller: Any, *, base_samples: int = 256, **options: Any) -> SensitivityResult:

@@ -120,3 +120,31 @@ def test_estimate_options_are_refused_before_any_rollout(tmp_path, capsys):
     assert "confidence level in (0, 1)" in capsys.readouterr().err and not ledger.exists()
     assert main(["estimate", "--controller", "tuned-heuristic", "--method", "subset"]) == 2
     assert "expected one of" in capsys.readouterr().err  # offered only where it runs: not in --help's choices
+
+
+def test_rerunning_the_failures_says_how_much_any_proposal_over_zeta_could_gain(tmp_path):
+    """Where ζ decides (failure iff a + ε > 0.98, ε tiny) a failure's ζ fails again nearly always:
+    the bound is far above what the proposal achieved; where the nuisance alone decides, a failure's
+    ζ fails again as rarely as any ζ, and the estimate says no proposal over ζ can gain much."""
+    decided = estimate(settings(ThresholdDomain(limit=0.98), seed=1, ledger=tmp_path / "l.db"), target_rse=0.1,
+                       budget=10_000, rerun_failures=10)
+    g = decided.proposal_gain
+    assert g is not None and g.refail_rate > 0.5 and g.upper_bound >= decided.gain and g.ml_gain > 3
+    assert decided.reruns == 10 * g.failures and decided.describe()["proposal_gain"]["reruns_each"] == 10
+    with Ledger(tmp_path / "l.db", create=False) as ledger:
+        rows = list(ledger.rollouts(decided.campaign_id))
+        again = recompute(rows)
+    assert sum(1 for r in rows if r.extra["search"]["stage"] == "rerun") == decided.reruns
+    assert again.estimate == decided.estimate.estimate  # the re-runs are not in the estimate
+    nuisance = estimate(settings(ThresholdDomain(limit=0.9, kind="random"), seed=3), method="mc", target_rse=0.2,
+                        budget=3000, rerun_failures=20)
+    assert nuisance.proposal_gain.upper_bound_high < 2.0
+    assert "no proposal over ζ can gain much" in nuisance.note()
+
+
+def test_the_cli_prints_what_a_proposal_could_gain(tmp_path):
+    from tests.cli.helpers import run_cli
+
+    proc = run_cli("estimate", "--domain", "tests.search.threshold_domain:ThresholdDomain", "--controller", "zero",
+                   "--method", "mc", "--budget", "1200", "--rerun-failures", "5", "--workers", "1")
+    assert "what a proposal over ζ can gain" in proc.stdout, proc.stdout + proc.stderr

@@ -117,7 +117,8 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     s = _settings(args)
     line = _progress(args, "estimate")
     result = estimate(s, method=args.method, target_rse=args.target_rse, budget=args.budget,
-                      stage_size=args.stage_size, confidence=args.confidence, progress=line)
+                      stage_size=args.stage_size, confidence=args.confidence, rerun_failures=args.rerun_failures,
+                      progress=line)
     if line:
         line.finish()
     payload = result.describe()
@@ -135,6 +136,15 @@ def _print_estimate(p: dict[str, Any]) -> None:
             f"error {p['relative_standard_error']:.3f} ({p['method']})")
     c.print(f"{escape(p['spending'])}: failures {p['failures']}, effective failures {p['effective_failures']:.1f}; "
             f"plain sampling needs {p['plain_rollouts_for_same_error']:.0f} for this error (×{p['gain']:.2f})")
+    g = p.get("proposal_gain")
+    if g:
+        most = "∞ (ζ alone decides)" if g["upper_bound"] is None else f"×{g['upper_bound']:.2f}"
+        high = "∞" if g["upper_bound_high"] is None else f"×{g['upper_bound_high']:.2f}"
+        ml = "no fit" if g["ml_gain"] is None else f"×{g['ml_gain']:.2f}"
+        c.print(f"what a proposal over ζ can gain: {g['failures_rerun']} failures re-run {g['reruns_each']} times each "
+                f"with fresh nuisance ({p['rerun_rollouts']} rollouts) fail again in {g['refail_rate']:.1%}: at most "
+                f"{most} ({high} at the upper end of that rate's 95 % interval), {ml} at maximum likelihood "
+                f"— achieved ×{p['gain']:.2f}")
     if p["note"]:
         c.print(f"[yellow]{escape(p['note'])}[/]")
 
@@ -212,6 +222,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target-rse", type=float_arg, default=0.2, help="relative standard error to stop at (default 0.2)")
     p.add_argument("--stage-size", type=int_arg, default=200, help="rollouts per stage (default 200)")
     p.add_argument("--confidence", type=float_arg, default=0.95, help="interval level (default 0.95)")
+    p.add_argument("--rerun-failures", type=int_arg, default=0, metavar="K",
+                   help="re-run each failure the estimate used (50 at most) K times with fresh nuisance, and say what "
+                        "any proposal over the conditions could gain (default 0: not measured)")
     p.set_defaults(func=cmd_estimate)
 
     p = sub.add_parser("sensitivity", help="Sobol' indices: which operating conditions drive the margin and failures")

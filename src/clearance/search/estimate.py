@@ -16,7 +16,11 @@ recomputed from the ledger (``recompute``) and its rows audited.
 The gain is measured, never assumed: the plain-sampling rollouts the same standard error
 needs, over the rollouts spent (adaptation included). Where failures are spread over ζ (or
 decided by the nuisance, which no proposal over ζ can steer), it is near or below 1, and
-the result says so.
+the result says so. ``rerun_failures = K`` also says what *any* proposal over ζ could gain:
+each failure the estimate used (at most :data:`MAX_RERUN_FAILURES`) is re-run K times at its ζ
+with fresh nuisance (new indices of the seed tree: new seeds, noise and per-step draws), and
+the fraction that fail again bounds the best proposal's gain (``stats/proposal_gain.py``).
+Those rollouts are recorded (``stage`` "rerun") and not counted in the estimate or its gain.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from clearance.search.runner import (
 )
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
 from clearance.search.space import SearchSpace
+from clearance.stats.proposal_gain import ProposalGain, proposal_gain
 from clearance.stats.rare_events import (
     MIN_FAILURES,
     RareEventEstimate,
@@ -55,6 +60,8 @@ MAX_ADAPTATION_STAGES = 6
 REVISION = 2
 #: Defaults: rollouts per stage, interval level, and G's share λ of the defensive mixture.
 STAGE_SIZE, CONFIDENCE, DEFENSIVE = 200, 0.95, 0.2
+#: Failures re-run at most (each ``rerun_failures`` times) to measure what a proposal over ζ can gain.
+MAX_RERUN_FAILURES = 50
 
 
 @dataclass
@@ -66,6 +73,10 @@ class EstimateResult:
     campaign_id: int
     ledger: str | None
     results: list[RolloutResult] = field(repr=False)
+    #: What any proposal over ζ could gain, from re-runs of the failures (None: not measured).
+    proposal_gain: ProposalGain | None = None
+    #: Rollouts spent re-running failures (not in ``results``' estimate, nor in ``gain``).
+    reruns: int = 0
 
     @property
     def target_reached(self) -> bool:
@@ -74,7 +85,8 @@ class EstimateResult:
 
     @property
     def spent(self) -> int:
-        """Every rollout this estimate computed (all in the ledger), the adaptation stages' too."""
+        """Every rollout this estimate computed (all in the ledger), the adaptation stages' too
+        (not the re-runs of failures, which measure what a proposal could gain)."""
         return len(self.results)
 
     @property
@@ -103,6 +115,11 @@ class EstimateResult:
             return f"no estimate: {self.estimate.refusal}"
         gain = self.gain
         dropped = next((st["stage"] for st in self.stages if st.get("proposal_dropped")), None)
+        possible = self.proposal_gain
+        if possible is not None and possible.upper_bound_high < 1.5:
+            return (f"no proposal over ζ can gain much here: a failure's ζ fails again in {possible.refail_rate:.1%} of "
+                    f"{possible.reruns_each} re-runs with fresh nuisance, so the best proposal gains at most "
+                    f"×{possible.upper_bound_high:.2f} — what decides a failure is the nuisance (seeds, noise, per-step draws)")
         if self.method == "is-ce" and gain is not None and gain < 1.5:
             return (f"importance sampling gained {'nothing' if gain < 1 else 'little'} over plain sampling here "
                     f"(×{gain:.2f}): the failures are spread over ζ or decided by the nuisance (seeds, noise), "
@@ -121,6 +138,8 @@ class EstimateResult:
         return {"method": self.method, "target_rse": self.target_rse, "target_reached": self.target_reached,
                 **e.describe(), "failures_seen": self.failures_seen, "spending": self.spending(),
                 "gain": self.gain, "plain_rollouts_for_target": plain_target, "note": self.note(),
+                "proposal_gain": self.proposal_gain.describe() if self.proposal_gain is not None else None,
+                "rerun_rollouts": self.reruns,
                 "stages": self.stages, "campaign_id": self.campaign_id, "ledger": self.ledger}
 
 
@@ -140,15 +159,17 @@ def check_estimate_options(method: str, target_rse: float, confidence: float, de
 
 def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
              stage_size: int = STAGE_SIZE, confidence: float = CONFIDENCE, defensive: float = DEFENSIVE,
-             progress: SearchProgress = None) -> EstimateResult:
+             rerun_failures: int = 0, progress: SearchProgress = None) -> EstimateResult:
     check_estimate_options(method, target_rse, confidence, defensive)
+    if isinstance(rerun_failures, bool) or not isinstance(rerun_failures, int) or not 0 <= rerun_failures <= 1000:
+        raise InvalidInputError(expected("re-runs per failure from 0 to 1000", rerun_failures))
     budget = check_budget(budget, least=2)
     stage_size = check_budget(stage_size, least=2)
     space = SearchSpace.of(s.conditions)
     sampler = (RandomSampler(space, s.search_rng()) if method == "mc" else
                CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True,
                                    shift_z=2.0))
-    settings = _recorded(method, target_rse, budget, stage_size, confidence, defensive)
+    settings = _recorded(method, target_rse, budget, stage_size, confidence, defensive, rerun_failures)
     with SearchCampaign(s, "estimate", settings) as run:
         results: list[RolloutResult] = []
         failed: list[bool] = []
@@ -191,8 +212,30 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         if est is None:  # the budget ended while the proposal was still adapting
             est = importance_sampling_estimate(np.zeros(0, bool), np.zeros(0), confidence, spent=len(results))
         result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
+        if rerun_failures and est.estimate is not None and 0 < est.estimate < 1:
+            result.proposal_gain, result.reruns = _rerun_failures(run, results, est.estimate, rerun_failures)
         run.finish(result.describe())
     return result
+
+
+def _rerun_failures(run: SearchCampaign, results: list[RolloutResult], p: float, k: int
+                    ) -> tuple[ProposalGain | None, int]:
+    """Re-run each failure the estimate used ``k`` times at its ζ with fresh nuisance (the next
+    indices of the seed tree), weighted by its draw's g/q; what a proposal over ζ could gain."""
+    failures = [r for r in results if not r.safe and _search(r).get("in_estimate")][:MAX_RERUN_FAILURES]
+    if not failures:
+        return None, 0
+    points = [f.conditions for f in failures for _ in range(k)]
+    extras = [{"stage": "rerun", "rerun_of": f.index, "law": "rerun of a failure at its ζ", "in_estimate": False}
+              for f in failures for _ in range(k)]
+    batch = run.run(points, extras)
+    refails = [sum(not r.safe for r in batch[j * k:(j + 1) * k]) for j in range(len(failures))]
+    weights = [math.exp(float(_search(f).get("log_weight", 0.0))) for f in failures]
+    return proposal_gain(p, refails, k, weights), len(batch)
+
+
+def _search(row: RolloutResult) -> dict[str, Any]:
+    return ((row.extra or {}).get("search") or {})
 
 
 def _worse_than_plain(est: RareEventEstimate) -> bool:
@@ -202,10 +245,13 @@ def _worse_than_plain(est: RareEventEstimate) -> bool:
     return est.failures >= MIN_FAILURES and plain is not None and plain < est.rollouts
 
 
-def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float
-              ) -> dict[str, Any]:
-    return {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
-            "confidence": confidence, "defensive": defensive if method == "is-ce" else None, "revision": REVISION}
+def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float,
+              rerun_failures: int = 0) -> dict[str, Any]:
+    recorded = {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
+                "confidence": confidence, "defensive": defensive if method == "is-ce" else None, "revision": REVISION}
+    if rerun_failures:  # absent when 0: an estimate recorded before re-runs existed is the same estimate
+        recorded["rerun_failures"] = rerun_failures
+    return recorded
 
 
 def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000
@@ -218,8 +264,8 @@ def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: fl
 def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:
     """The estimate again from recorded rows (their failure flags and recorded log weights;
     the rows drawn while the proposal adapted are not in it)."""
-    rows = [r for r in results if ((r.extra or {}).get("search") or {}).get("in_estimate")]
-    weights = [((r.extra or {}).get("search") or {}).get("log_weight") for r in rows]
+    rows = [r for r in results if _search(r).get("in_estimate")]
+    weights = [_search(r).get("log_weight") for r in rows]
     if any(not isinstance(w, (int, float)) or isinstance(w, bool) or math.isnan(w) for w in weights):
         raise InvalidInputError(expected("rows of an estimate campaign, each with its log weight", "a row without"))
     return importance_sampling_estimate(np.array([not r.safe for r in rows], dtype=bool),
