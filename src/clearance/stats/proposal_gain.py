@@ -65,6 +65,8 @@ def best_gain(p_values: Sequence[float], probabilities: Sequence[float]) -> floa
     """gain* of a discrete law of p(ζ) under G (values and their probabilities): p(1 − p) / ((E √p)² − p²)."""
     v, w = np.asarray(p_values, dtype=float), np.asarray(probabilities, dtype=float)
     p = float(np.dot(w, v))
+    if p * (1 - p) <= 0:  # every ζ fails, or none does: plain sampling's variance is already 0
+        return 1.0
     excess = float(np.dot(w, np.sqrt(v))) ** 2 - p * p
     return math.inf if excess <= 0 else p * (1 - p) / excess
 

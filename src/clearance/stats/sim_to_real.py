@@ -93,8 +93,9 @@ def sim_to_real(sim_successes: int, sim_trials: int, real_successes: int, real_t
     log_post = _log_beta(alpha1, beta1) - _log_beta(alpha0, beta0)
     weights = w * np.exp(log_post - log_post.max())
     weights /= weights.sum()
-    q = float(np.sum(weights * special.betaincc(alpha1, beta1, p0)))
-    risk = float(np.sum(weights * special.betainc(alpha1, beta1, p0)))
+    # Weights summing to 1 within rounding: a probability of 1 + 2e-16 is read as 1.
+    q = min(1.0, max(0.0, float(np.sum(weights * special.betaincc(alpha1, beta1, p0)))))
+    risk = min(1.0, max(0.0, float(np.sum(weights * special.betainc(alpha1, beta1, p0)))))
     mean = float(np.sum(weights * alpha1 / (alpha1 + beta1)))
     discount = float(np.sum(weights * a))
     return SimToReal(q, risk, discount, mean, discount * n_s)
