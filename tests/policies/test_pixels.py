@@ -147,3 +147,13 @@ def test_camera_perturbations_change_what_the_controller_sees_in_whole_pixel_lev
     assert np.array_equal(dark, np.rint(dark)) and dark.min() >= 0 and dark.max() <= 255
     assert abs(float(dark.mean()) - 0.5 * float(clean.mean())) < 2.0
     sim.close()
+
+
+def test_sb3s_own_loader_sees_the_same_images():
+    from clearance.policies.sb3 import TrustedSB3Controller
+
+    expected = np.load(FIX / "ppo-cnn.expected.npz")
+    model = TrustedSB3Controller(FIX / "ppo-cnn.zip")
+    model.read_as(tuple(expected["shape"]))  # channel-last rows: stacked and transposed as SB3's wrappers do
+    rows = expected["images"].reshape(len(expected["images"]), -1).astype(np.float32)
+    np.testing.assert_allclose(model.act(rows), expected["actions"], atol=1e-5, rtol=0)

@@ -88,6 +88,27 @@ class NatureCNN:
         return np.maximum(y, 0.0, out=y)
 
 
+def check_layout(env_shape: Sequence[int], frames: int, image_shape: tuple[int, ...]) -> tuple[tuple[int, ...], int]:
+    """``frames`` observations of ``env_shape``, refused unless SB3's own wrappers (the stack,
+    then the transpose) would make them the policy's (C, H, W) image."""
+    env, k = tuple(int(v) for v in env_shape), int(frames)
+    c, h, w = image_shape
+    if len(env) == 3 and (env[:2] == (h, w) and env[2] * k == c or env[1:] == (h, w) and env[0] * k == c):
+        return env, k
+    raise ControllerLoadError(expected(f"observations SB3 stacks and transposes into the policy's {tuple(image_shape)} "
+                                       "image", f"{k} × {env}"))
+
+
+def policy_images(observations: np.ndarray, env_shape: tuple[int, ...], frames: int,
+                  image_shape: tuple[int, ...]) -> np.ndarray:
+    """Flattened rows of ``frames`` × ``env_shape`` → (B, C, H, W) float32 pixels: channel-last
+    frames stacked on their channel axis (``VecFrameStack``), then transposed (``VecTransposeImage``)."""
+    x = np.asarray(observations, dtype=np.float32).reshape(len(observations), frames, *env_shape)
+    if env_shape[-1] * frames == image_shape[0] and tuple(env_shape[:2]) == tuple(image_shape[1:]):
+        return x.transpose(0, 2, 3, 1, 4).reshape(len(x), *env_shape[:2], -1).transpose(0, 3, 1, 2)
+    return x.reshape(len(x), *image_shape)
+
+
 class CNNPolicy:
     """A pixel policy: the image as SB3 preprocesses it, NatureCNN, then ``head`` (an MLPPolicy
     on the features). Rows arrive flattened in the environment's layout: ``env_shape``
@@ -113,25 +134,12 @@ class CNNPolicy:
         self.forward = forward
 
     def read_as(self, env_shape: Sequence[int], frames: int = 1) -> None:
-        """Read rows laid out as ``frames`` observations of ``env_shape``; refused unless SB3's
-        own wrappers (the stack, then the transpose) would give the policy's image."""
-        env_shape, frames = tuple(int(v) for v in env_shape), int(frames)
-        c, h, w = self.image_shape
-        if len(env_shape) == 3 and env_shape[:2] == (h, w) and env_shape[2] * frames == c:
-            self.env_shape, self.frames = env_shape, frames  # channel-last: transposed
-        elif len(env_shape) == 3 and env_shape[1:] == (h, w) and env_shape[0] * frames == c:
-            self.env_shape, self.frames = env_shape, frames  # channel-first already
-        else:
-            raise ControllerLoadError(expected(f"observations SB3 stacks and transposes into the policy's {self.image_shape} "
-                                               "image", f"{frames} × {env_shape}"))
+        """Read rows laid out as ``frames`` observations of ``env_shape`` (:func:`check_layout`)."""
+        self.env_shape, self.frames = check_layout(env_shape, frames, self.image_shape)
 
     def images(self, observations: np.ndarray) -> np.ndarray:
         """Rows → (B, C, H, W) float32, as SB3 hands them to the extractor."""
-        x = np.asarray(observations, dtype=np.float32).reshape(len(observations), self.frames, *self.env_shape)
-        if self.env_shape[-1] * self.frames == self.image_shape[0] and self.env_shape[:2] == self.image_shape[1:]:
-            x = x.transpose(0, 2, 3, 1, 4).reshape(len(x), *self.env_shape[:2], -1).transpose(0, 3, 1, 2)
-        else:
-            x = x.reshape(len(x), *self.image_shape)
+        x = policy_images(observations, self.env_shape, self.frames, self.image_shape)
         if self.normalize_images:
             x = x / np.float32(255.0)  # float32 division, correctly rounded: torch's obs.float() / 255
         return x

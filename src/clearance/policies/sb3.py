@@ -539,8 +539,19 @@ class TrustedSB3Controller:
         self.action_dim = int(self.model.action_space.shape[0]) if self.model.action_space.shape else 1
         self._recurrent = algo.__name__ == "RecurrentPPO"
         self._states: dict[int, Any] = {}
+        shape = tuple(self.model.observation_space.shape or ())
+        #: An image policy's rows: (the environment's shape, frames stacked); set by read_as.
+        self._image: tuple[tuple[int, ...], int] | None = (shape, 1) if cnn_prefix(z) is not None and len(shape) == 3 \
+            else None
+        if self._image is not None:
+            self.read_as = self._read_as
         if self._recurrent:
             self.reset = self._reset
+
+    def _read_as(self, env_shape: Sequence[int], frames: int = 1) -> None:
+        from clearance.policies.cnn import check_layout
+
+        self._image = check_layout(env_shape, frames, tuple(self.model.observation_space.shape))
 
     def _reset(self, slots: Sequence[int]) -> None:
         for s in slots:
@@ -550,6 +561,12 @@ class TrustedSB3Controller:
             slots: Sequence[int] | None = None) -> np.ndarray:
         if self.observation_layout is not None:
             return self._predict_dicts(np.asarray(observations, dtype=np.float32))
+        if self._image is not None:  # the images SB3 would see: stacked, channel-first (it divides by 255 itself)
+            from clearance.policies.cnn import policy_images
+
+            env_shape, frames = self._image
+            pixels = policy_images(observations, env_shape, frames, tuple(self.model.observation_space.shape))
+            return predict_rows(self.model, pixels.reshape(len(pixels), -1), self.model.observation_space.shape)
         if not self._recurrent:
             return predict_rows(self.model, observations, self.model.observation_space.shape)
         obs = np.asarray(observations, dtype=np.float32).reshape(len(observations), *self.model.observation_space.shape)
