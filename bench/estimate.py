@@ -7,16 +7,16 @@ BC-EXPERT2-PPO-250k (the demo checkpoint) under ``paper``, in one run:
 2. ``estimate --method is-ce`` and ``--method mc`` to ``--target-rse`` (default 0.2) on seed 1;
 3. for each: whether its interval covers the reference, the rollouts it spent, and the
    plain-sampling rollouts its standard error is worth (the gain);
-4. the gain any proposal over ζ could reach at best, from the reference: with the optimal
-   proposal q ∝ g·√p(ζ) the per-rollout variance is (E_G √p(ζ))² − p², so the gain is at most
-   p(1 − p)/((E_G √p)² − p²). p(ζ) is fitted to the reference by a logistic regression on the
-   same additive quadratic features the Thompson search uses, plus gravity × main-engine gain
-   (an in-sample fit, so the bound is if anything optimistic).
+4. what any proposal over ζ could gain, measured by each estimate itself (``--rerun-failures``:
+   each failure it used re-run K times at its ζ with fresh nuisance): Hölder's bound from the
+   re-fail rate and the maximum-likelihood value (``stats/proposal_gain.py``). (An in-sample
+   logistic fit of p(ζ) to the reference, which this bench printed before, is neither a bound
+   nor an estimate: flexible fits give anything up to ×434 in sample.)
 
 Goal (issue 23): the IS interval covers the reference; ≥ 10× fewer rollouts than plain MC for
 the same relative standard error — or, where failures are spread over ζ, the tool says so.
 
-    .venv/bin/python bench/estimate.py [--reference 20000] [--reference-ledger PATH] [--target-rse 0.2]
+    .venv/bin/python bench/estimate.py [--reference 20000] [--reference-ledger PATH] [--target-rse 0.2] [--rerun-failures 10]
 """
 
 from __future__ import annotations
@@ -32,13 +32,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize
 
 from clearance.domains import get_domain, load_conditions
 from clearance.policies import load_controller
 from clearance.search.estimate import estimate
 from clearance.search.runner import SearchSettings
-from clearance.search.space import SearchSpace
 
 CONTROLLER = Path(__file__).resolve().parents[1] / "src" / "clearance" / "demo" / "bc-expert2-ppo-250k"
 REFERENCE_SEED = 424242
@@ -58,24 +56,6 @@ def reference_rows(args: argparse.Namespace) -> tuple[list[dict], np.ndarray, fl
     return [json.loads(c) for c, _ in rows], np.array([1 - s for _, s in rows], dtype=float), time.perf_counter() - t0
 
 
-def gain_bound(space: SearchSpace, conditions: list[dict], failed: np.ndarray) -> float:
-    u = np.column_stack([(space.values(conditions)[:, j] - lo) / (hi - lo)
-                         for j, (lo, hi) in enumerate(zip(*space.bounds()))])
-    names = list(space.names)
-    cross = (u[:, names.index("gravity")] - 0.5) * (u[:, names.index("main_engine_gain")] - 0.5)
-    phi = np.column_stack([np.ones(len(u)), u - 0.5, (u - 0.5) ** 2, cross])
-
-    def nll(b: np.ndarray) -> tuple[float, np.ndarray]:
-        z = phi @ b
-        p = 1 / (1 + np.exp(-z))
-        return float(np.sum(np.logaddexp(0, z) - failed * z) + 5e-3 * b @ b), phi.T @ (p - failed) + 1e-2 * b
-
-    fit = minimize(nll, np.zeros(phi.shape[1]), jac=True, method="L-BFGS-B")
-    p_zeta = 1 / (1 + np.exp(-phi @ fit.x))
-    p = float(p_zeta.mean())
-    return p * (1 - p) / (float(np.mean(np.sqrt(p_zeta))) ** 2 - p**2)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reference", type=int, default=20000)
@@ -83,6 +63,7 @@ def main() -> None:
     ap.add_argument("--target-rse", type=float, default=0.2)
     ap.add_argument("--budget", type=int, default=20000)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rerun-failures", type=int, default=10)
     args = ap.parse_args()
     domain = get_domain("lunar-lander")
     g = load_conditions(domain, "paper")
@@ -95,18 +76,24 @@ def main() -> None:
           f"± {half:.5f} (95 %), {wall:.0f} s")
     print(f"plain rollouts for a relative standard error of {args.target_rse:g} at this p: "
           f"{(1 - p_ref) / (p_ref * args.target_rse**2):.0f}")
-    print(f"best gain any proposal over ζ could give (fitted p(ζ)): ×{gain_bound(SearchSpace.of(g), conditions, failed):.2f}")
     for method in ("is-ce", "mc"):
         s = SearchSettings(domain=domain, controller=controller, conditions=g, spec=domain.default_spec(),
                            master_seed=1, workers=args.workers)
         t0 = time.perf_counter()
-        r = estimate(s, method=method, target_rse=args.target_rse, budget=args.budget)
+        r = estimate(s, method=method, target_rse=args.target_rse, budget=args.budget,
+                     rerun_failures=args.rerun_failures)
         e = r.estimate
         covers = e.confidence_interval is not None and e.confidence_interval[0] <= p_ref <= e.confidence_interval[1]
         interval = "—" if e.confidence_interval is None else f"[{e.confidence_interval[0]:.5f}, {e.confidence_interval[1]:.5f}]"
         print(f"{method:6s} p̂ = {e.estimate if e.estimate is not None else '—'}  {interval}  covers the reference: "
               f"{covers}  rse {e.relative_standard_error}  spent {e.spent}  gain ×{r.gain if r.gain is None else round(r.gain, 2)}"
               f"  {time.perf_counter() - t0:.0f} s")
+        if r.proposal_gain is not None:
+            pg = r.proposal_gain
+            print(f"       a proposal over ζ could gain: {pg.failures} failures × {pg.reruns_each} re-runs fail again in "
+                  f"{pg.refail_rate:.1%}: at most ×{pg.upper_bound:.2f} (×{pg.upper_bound_high:.2f} at the upper end of "
+                  f"that rate's 95 % interval), ×{pg.ml_gain if pg.ml_gain is None else round(pg.ml_gain, 2)} at "
+                  f"maximum likelihood; {r.reruns} re-run rollouts")
         if r.note():
             print(f"       note: {r.note()}")
 
