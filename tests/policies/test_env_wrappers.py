@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
@@ -179,3 +180,72 @@ def test_the_readme_command_of_the_time_feature_agent():
 
     code, payload = run_json("validate", "--controller", str(ZOO_TQC), "--spec", "example:pendulum", "--json")
     assert (code, payload["decision"], payload["successes"], payload["trials"]) == (0, "approve", 58, 58)
+
+
+class _FrameSkip(gym.Wrapper):
+    """RL Zoo's FrameSkip as an env wrapper (the reference): repeat the action, sum the reward."""
+
+    def __init__(self, env, skip):
+        super().__init__(env)
+        self.skip = skip
+
+    def step(self, action):
+        total = 0.0
+        for _ in range(self.skip):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total += float(reward)
+            if terminated or truncated:
+                break
+        return obs, total, terminated, truncated, info
+
+
+def test_frame_skip_decides_every_kth_step_and_holds_the_action_between():
+    from clearance.policies.wrappers import ActionRepeat
+
+    class Counter:
+        observation_dim, action_dim = 1, 1
+
+        def __init__(self):
+            self.seen = []
+
+        def act(self, observations, generators=None):
+            self.seen.extend(float(o[0]) for o in observations)
+            return np.asarray(observations, dtype=float) * 10
+
+    inner = Counter()
+    wrapped = ActionRepeat(inner, 3)
+    wrapped.reset([0, 1])
+    got = [wrapped.act(np.array([[t], [100 + t]], np.float32), None, slots=[0, 1])[:, 0].tolist() for t in range(7)]
+    assert inner.seen == [0, 100, 3, 103, 6, 106]
+    assert got[:4] == [[0, 1000], [0, 1000], [0, 1000], [30, 1030]]
+    wrapped.reset([1])  # a new rollout in slot 1 decides at once
+    assert wrapped.act(np.array([[7], [50]], np.float32), None, slots=[0, 1])[:, 0].tolist() == [60, 500]
+
+
+def test_an_agent_behind_frame_skip_and_time_feature_runs_as_the_wrapped_env(tmp_path):
+    """config.yml [FrameSkip(3), TimeFeatureWrapper] is TimeFeature(FrameSkip(env)) in RL Zoo: the
+    controller-side wrappers give the rows the env-side ones give SB3, on the recorded seeds."""
+    import sb3_contrib
+    from sb3_contrib.common.wrappers import TimeFeatureWrapper
+
+    from tests.fakes import env_seed_of
+
+    run = tmp_path / "Pendulum-v1_1"
+    shutil.copytree(ZOO_TQC, run)
+    config = run / "Pendulum-v1" / "config.yml"
+    settings = checkpoint.read_yaml(config)
+    settings["env_wrapper"] = [{"rl_zoo3.wrappers.FrameSkip": {"skip": 3}}, "sb3_contrib.common.wrappers.TimeFeatureWrapper"]
+    config.write_text(yaml.safe_dump(settings))
+    # With SB3's own forward pass (--trust-model-code) the actions are SB3's to the bit, so the rows
+    # show the wrappers alone: they must be the env-side wrappers' exactly.
+    verdict = clearance.validate(str(run), spec="example:pendulum", workers=1, max_rollouts=3, min_rollouts=3,
+                                 fixed=True, allow_no_approval=True, seed=5, trust_model_code=True)
+    model = sb3_contrib.TQC.load(run / "Pendulum-v1.zip", device="cpu")
+    for row in verdict.rollouts:
+        env = TimeFeatureWrapper(_FrameSkip(gym.make("Pendulum-v1"), 3))
+        obs, _ = env.reset(seed=env_seed_of(5, row.index))
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(model.predict(obs, deterministic=True)[0])
+            total, done = total + float(reward), terminated or truncated
+        assert row.record["return"] == pytest.approx(total, abs=1e-9) and row.length == 200

@@ -205,6 +205,8 @@ def from_zip(zip_path: Path, statistics: Path | None = None) -> Checkpoint:
 ENV_WRAPPERS = {
     "sb3_contrib.common.wrappers.TimeFeatureWrapper": "time_feature",
     "sb3_contrib.common.wrappers.time_feature.TimeFeatureWrapper": "time_feature",
+    "rl_zoo3.wrappers.FrameSkip": "frame_skip",
+    "utils.wrappers.FrameSkip": "frame_skip",  # RL Zoo before it was a package
 }
 #: Wrappers that change nothing a policy sees or does at evaluation (statistics bookkeeping).
 TRANSPARENT_WRAPPERS = frozenset({"stable_baselines3.common.monitor.Monitor"})
@@ -239,7 +241,7 @@ def observation_change(ck: Checkpoint) -> int | None:
     for name, _ in ck.env_wrappers:
         if ENV_WRAPPERS.get(name) == "time_feature":
             added += 1
-        elif name not in TRANSPARENT_WRAPPERS:
+        elif name not in TRANSPARENT_WRAPPERS and ENV_WRAPPERS.get(name) != "frame_skip":
             return None
     return added
 
@@ -309,10 +311,16 @@ def _env_wrapper(name: str, kwargs: dict[str, Any], policy: Any, ck: Checkpoint,
     """``policy`` behind config.yml's env wrapper ``name``, as RL Zoo builds it: one of
     :data:`ENV_WRAPPERS` here, a transparent one unchanged, any other imported under
     ``--trust-model-code`` (and refused, named, without it — never silently left out)."""
-    from clearance.policies.wrappers import TimeFeature
+    from clearance.policies.wrappers import ActionRepeat, TimeFeature
 
     if name in TRANSPARENT_WRAPPERS:
         return policy
+    if ENV_WRAPPERS.get(name) == "frame_skip":
+        skip = kwargs.get("skip", 4)
+        if set(kwargs) - {"skip"} or isinstance(skip, bool) or not isinstance(skip, int) or not 1 <= skip <= 1000:
+            raise ControllerLoadError(expected("FrameSkip's one keyword, skip: an integer from 1 to 1000",
+                                               f"{kwargs} in {ck.config}"))
+        return ActionRepeat(policy, skip)
     if ENV_WRAPPERS.get(name) == "time_feature":
         unknown = sorted(set(kwargs) - {"max_steps", "test_mode"})
         if unknown:

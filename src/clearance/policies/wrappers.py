@@ -1,7 +1,7 @@
 """The observation pipeline a checkpoint was trained behind, rebuilt around its policy.
 
 SB3 and RL Zoo train a policy behind an ``env_wrapper`` (sb3-contrib's ``TimeFeatureWrapper``:
-the remaining time as one more observation), ``VecNormalize`` (observation statistics) and
+the remaining time as one more observation; RL Zoo's ``FrameSkip``: a decision every k steps), ``VecNormalize`` (observation statistics) and
 ``VecFrameStack`` (the last k observations side by side); the policy alone, on raw
 observations, is another controller. These wrappers apply the same transformations, in
 RL Zoo's order (the env wrapper inside the vectorized env, then normalize, then stack), in
@@ -130,3 +130,40 @@ class FrameStack(_Wrapper):
             stack[-self.frame_dim:] = obs[b]
             stacked[b] = stack
         return self._forward(stacked, generators, slots)
+
+
+class ActionRepeat(_Wrapper):
+    """RL Zoo's ``FrameSkip``: the policy decides every ``skip``-th step and its action is repeated
+    in between (the wrapper steps its environment ``skip`` times per decision, summing the reward:
+    the episode, its steps and its return are the environment's own, so only the decisions thin
+    out). Everything behind it — statistics, stack, time feature — sees only the decision steps,
+    as behind the env wrapper it is in RL Zoo. A rollout's count starts at its reset."""
+
+    def __init__(self, inner: Any, skip: int) -> None:
+        super().__init__(inner, int(getattr(inner, "observation_dim", 0) or 0))
+        self.skip = int(skip)
+        self._held: dict[int, tuple[int, Any]] = {}
+        self.action_space = getattr(inner, "action_space", None)
+
+    def reset(self, slots: Sequence[int]) -> None:
+        for s in slots:
+            self._held.pop(s, None)
+        if self._inner_stateful:
+            self.inner.reset(slots)
+
+    def act(self, observations: np.ndarray, generators: Any = None, slots: Sequence[int] | None = None) -> np.ndarray:
+        rows = list(slots) if slots is not None else list(range(len(observations)))
+        deciding = [b for b, s in enumerate(rows) if self._held.get(s, (0, None))[0] % self.skip == 0]
+        fresh = {}
+        if deciding:
+            picked = [rows[b] for b in deciding]
+            gens = [generators[b] for b in deciding] if generators is not None else None
+            out = self._forward(np.asarray(observations)[deciding], gens, picked if slots is not None else None)
+            fresh = dict(zip(deciding, np.asarray(out)))
+        actions = []
+        for b, s in enumerate(rows):
+            count, held = self._held.get(s, (0, None))
+            action = fresh[b] if b in fresh else held
+            self._held[s] = (count + 1, action)
+            actions.append(action)
+        return np.asarray(actions)
