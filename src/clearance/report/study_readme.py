@@ -260,7 +260,8 @@ def falsification_lines(rows: list[dict[str, Any]]) -> list[str]:
                     if est is not None else f"no importance-sampling estimate ({r['IS note']})")
         out.append(f"- {r['controller']}: falsify found {r['falsify failures / 1000']:.0f} failures per 1,000 rollouts "
                    f"against {r['plain failures / 1000 (reference)']:.1f} for plain sampling ({ratio_text}), "
-                   f"{r['modes']} modes ({r['largest modes']}); {est_text}; under the emitted stress conditions: "
+                   f"{r['modes']} modes ({r['largest modes']}); {est_text}; a proposal over ζ could gain "
+                   f"{r.get('a proposal over ζ could gain', '—')}; under the emitted stress conditions: "
                    f"{r['under the stress conditions']}.")
     return out
 

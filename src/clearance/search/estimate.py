@@ -254,11 +254,13 @@ def _recorded(method: str, target_rse: float, budget: int, stage_size: int, conf
     return recorded
 
 
-def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000
-                     ) -> dict[str, Any]:
+def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
+                     rerun_failures: int = 0) -> dict[str, Any]:
     """``estimate(...).describe()``, or the summary of the same estimate already in the ledger."""
-    done = finished_search(s, "estimate", _recorded(method, target_rse, budget, STAGE_SIZE, CONFIDENCE, DEFENSIVE))
-    return done if done is not None else estimate(s, method=method, target_rse=target_rse, budget=budget).describe()
+    done = finished_search(s, "estimate", _recorded(method, target_rse, budget, STAGE_SIZE, CONFIDENCE, DEFENSIVE,
+                                                    rerun_failures))
+    return done if done is not None else estimate(s, method=method, target_rse=target_rse, budget=budget,
+                                                  rerun_failures=rerun_failures).describe()
 
 
 def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:

@@ -53,7 +53,7 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
         s = dict(base, controller=controllers[name], ledger=ledger)
         found = falsify_summary(SearchSettings(**s, master_seed=seed + FALSIFY_SEED_OFFSET), budget=budget)
         e = estimate_summary(SearchSettings(**s, master_seed=seed + ESTIMATE_SEED_OFFSET), target_rse=0.2,
-                             budget=estimate_budget)
+                             budget=estimate_budget, rerun_failures=RERUNS)
         n_ref, s_ref = ev.reference["trials"], ev.reference["successes"]
         p_ref = (n_ref - s_ref) / n_ref
         plain = 1000 * p_ref
@@ -82,12 +82,26 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
             "overlaps the reference": covers,
             "IS rollouts": e["spent"],
             "IS gain": e["gain"],
+            "a proposal over ζ could gain": _possible(e.get("proposal_gain")),
             "IS note": e["note"] or "",
             "under the stress conditions": stress,
         })
         log(f"{name:8s} falsify {found['failures']}/{found['rollouts']} failing (plain {plain:.1f}/1000); IS "
             f"{e['estimate']} ({e['spent']} rollouts); stress: {stress}")
     return rows
+
+
+#: Re-runs of each failure the estimate used (fresh nuisance): what any proposal over ζ could gain.
+RERUNS = 10
+
+
+def _possible(gain: dict[str, Any] | None) -> str:
+    """"at most ×B, ×M at ML (s = …)" from an estimate's re-runs of its failures."""
+    if not gain:
+        return "—"
+    most = "∞" if gain["upper_bound"] is None else f"×{gain['upper_bound']:.1f}"
+    ml = "—" if gain["ml_gain"] is None else f"×{gain['ml_gain']:.1f}"
+    return f"at most {most}, {ml} at ML (re-fail {gain['refail_rate']:.0%} of {gain['failures_rerun']}×{gain['reruns_each']})"
 
 
 def sensitivity_rows(ev: Any, controller: LoadedController, base: dict[str, Any], ledger: Any, seed: int,
