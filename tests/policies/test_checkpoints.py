@@ -31,7 +31,7 @@ ZOO = FIX / "rl-zoo" / "ppo" / "LunarLanderContinuous-v3_1"
 ENV = "LunarLanderContinuous-v3"
 #: The continuous families (the discrete ones, argmax per row, are tests/policies/test_discrete.py's).
 FAMILIES = sorted(p.name[: -len(".expected.npz")] for p in FIX.glob("*.expected.npz")
-                  if p.name not in ("recurrent-ppo.expected.npz", "lander.onnx.expected.npz")
+                  if not p.name.startswith("recurrent-ppo") and p.name != "lander.onnx.expected.npz"
                   and "discrete" not in p.name and "dqn" not in p.name and "cnn" not in p.name)
 
 

@@ -175,3 +175,15 @@ def test_a_her_agent_trained_here_validates_with_no_code_as_sb3s_own_loop():
     trusted = clearance.validate(str(ZOO_HER), spec="example:goal_reaching", workers=1, max_rollouts=2, min_rollouts=2,
                                  fixed=True, allow_no_approval=True, seed=4, trust_model_code=True)
     assert [r.length for r in trusted.rollouts] == [r.length for r in verdict.rollouts[:2]]
+
+
+def test_a_recurrent_multi_input_policy_keeps_its_state_per_slot():
+    expected = np.load(FIX / "recurrent-ppo-dict.expected.npz")
+    policy = read_sb3_zip(FIX / "recurrent-ppo-dict.zip")
+    assert policy.observation_layout == FETCH_LAYOUT
+    obs, starts, actions = expected["observations"], expected["episode_starts"], expected["actions"]
+    for t in range(obs.shape[0]):
+        policy.reset([s for s in range(obs.shape[1]) if starts[t, s]])
+        order = np.random.default_rng(t).permutation(obs.shape[1])  # rows in another order every step
+        got = policy.act(obs[t][order], None, slots=[int(s) for s in order])
+        np.testing.assert_allclose(got, actions[t][order], atol=1e-5, rtol=0)

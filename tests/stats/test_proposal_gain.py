@@ -28,14 +28,24 @@ def test_the_best_gain_of_a_two_point_law_is_its_closed_form():
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.tuples(st.floats(1e-4, 1.0), st.floats(0.01, 1.0)), min_size=1, max_size=8))
 def test_hoelders_bound_holds_for_every_law(points):
+    # The gain computed here in 50-digit arithmetic (not by best_gain, which is capped by the bound).
+    import mpmath
+
+    mpmath.mp.dps = 50
     values, weights = zip(*points)
-    w = np.asarray(weights) / sum(weights)
-    v = np.asarray(values)
-    p = float(np.dot(w, v))
+    total = mpmath.fsum(mpmath.mpf(x) for x in weights)
+    w = [mpmath.mpf(x) / total for x in weights]
+    v = [mpmath.mpf(x) for x in values]
+    p = mpmath.fsum(a * b for a, b in zip(w, v))
     if not 0 < p < 1:
         return
-    s = float(np.dot(w, v * v)) / p
-    assert best_gain(v, w) <= upper_bound(p, s) * (1 + 1e-9)
+    excess = mpmath.fsum(a * mpmath.sqrt(b) for a, b in zip(w, v)) ** 2 - p * p
+    s = mpmath.fsum(a * b * b for a, b in zip(w, v)) / p
+    if excess <= 0 or s >= 1:
+        return
+    gain, bound = p * (1 - p) / excess, (1 - p) * s / (p * (1 - s))
+    assert gain <= bound * (1 + mpmath.mpf(10) ** -30)
+    assert float(gain) == pytest.approx(best_gain(values, weights), rel=1e-6) or float(excess) < 1e-12
 
 
 def _rerun_counts(rng, c: float, e: float, failures: int, reruns: int) -> np.ndarray:

@@ -64,11 +64,15 @@ class ProposalGain:
 def best_gain(p_values: Sequence[float], probabilities: Sequence[float]) -> float:
     """gain* of a discrete law of p(ζ) under G (values and their probabilities): p(1 − p) / ((E √p)² − p²)."""
     v, w = np.asarray(p_values, dtype=float), np.asarray(probabilities, dtype=float)
+    w = w / w.sum()  # weights of the values, as shares
     p = float(np.dot(w, v))
     if p * (1 - p) <= 0:  # every ζ fails, or none does: plain sampling's variance is already 0
         return 1.0
+    # Hölder's bound from the same law caps what rounding can do where the excess is ~1e-16
+    # (a law of one value: the excess is p(1 − p), computed as a difference of nearly equal numbers).
+    cap = upper_bound(p, float(np.dot(w, v * v)) / p)
     excess = float(np.dot(w, np.sqrt(v))) ** 2 - p * p
-    return math.inf if excess <= 0 else p * (1 - p) / excess
+    return cap if excess <= 0 else min(cap, p * (1 - p) / excess)
 
 
 def upper_bound(p: float, s: float) -> float:
