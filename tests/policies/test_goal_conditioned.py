@@ -5,9 +5,7 @@ Gymnasium-Robotics lays out Fetch). Fixtures written by SB3 2.9.2 in a side venv
 
 from __future__ import annotations
 
-import json
 import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from clearance.policies import checkpoint
 from clearance.policies.loader import load_controller
 from clearance.policies.sb3 import TrustedSB3Controller, read_sb3_zip
 from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.policies.zip_edits import with_data
 
 pytest.importorskip("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
@@ -48,16 +47,8 @@ def test_per_key_vecnormalize_normalizes_the_keys_it_names(run, normalized):
 
 def _rewrite_space(tmp_path: Path, spaces_text: str) -> Path:
     """sac-dict.zip with its observation space's text replaced (as another library version writes it)."""
-    out = tmp_path / "edited.zip"
-    with zipfile.ZipFile(FIX / "sac-dict.zip") as src, zipfile.ZipFile(out, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item.filename)
-            if item.filename == "data":
-                payload = json.loads(data)
-                payload["observation_space"]["spaces"] = spaces_text
-                data = json.dumps(payload).encode()
-            dst.writestr(item, data)
-    return out
+    return with_data(FIX / "sac-dict.zip", tmp_path / "edited.zip",
+                     lambda data: data["observation_space"].__setitem__("spaces", spaces_text))
 
 
 def test_a_gym_era_dict_space_is_read_in_its_stored_order(tmp_path):

@@ -80,18 +80,10 @@ def test_an_image_shape_the_policy_cannot_read_is_refused():
 
 
 def test_a_custom_feature_extractor_is_refused_by_name(tmp_path):
-    import json
-    import zipfile
+    from tests.policies.zip_edits import with_data
 
-    out = tmp_path / "custom.zip"
-    with zipfile.ZipFile(FIX / "ppo-cnn.zip") as src, zipfile.ZipFile(out, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item.filename)
-            if item.filename == "data":
-                payload = json.loads(data)
-                payload["policy_kwargs"]["features_extractor_class"] = "<class 'mypkg.nets.ResNet'>"
-                data = json.dumps(payload).encode()
-            dst.writestr(item, data)
+    out = with_data(FIX / "ppo-cnn.zip", tmp_path / "custom.zip", lambda data: data["policy_kwargs"].__setitem__(
+        "features_extractor_class", "<class 'mypkg.nets.ResNet'>"))
     with pytest.raises(ControllerLoadError, match="NatureCNN|feature extractor"):
         read_sb3_zip(out)
 
