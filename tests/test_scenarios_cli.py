@@ -34,7 +34,8 @@ def test_the_scenario_suite_passes_a_lander_and_fails_random_pushes():
     code, out = run_json("validate", "--controller", EXPERT, "--conditions", "example:lander_scenarios",
                          "--regimes", "scenarios", "--fixed", "--max-rollouts", "200")
     assert out["decision"] == "approve" and out["regimes"]["decision"] != "reject" and code in (0, 3)
-    assert len(out["regimes"]["labels"]) == 7 and min(out["regimes"]["trials"]) > 10
+    trials = out["regimes"]["trials"]
+    assert len(trials) == 7 and max(trials) - min(trials) <= 1  # run in turn: 200 rollouts, 28 or 29 each
     code, out = run_json("validate", "--controller", "random", "--conditions", "example:lander_scenarios",
                          "--regimes", "scenarios")
     assert code == 1 and out["decision"] == out["regimes"]["decision"] == "reject"
@@ -85,3 +86,14 @@ def test_without_overdispersion_nothing_is_said(tmp_path):
     out = run_json(*argv)[1]
     assert out["regimes"]["homogeneity_p"] > 0.05 and out["regimes"]["effective_rollouts"] > 0.75 * 200
     assert "Overdispersion" not in run_cli(*argv).stdout  # said only where the χ² test finds the scenarios differ
+
+
+def test_a_suite_run_in_turn_audits_clean(tmp_path):
+    path, ledger = tmp_path / "cycle.toml", tmp_path / "l.db"
+    path.write_text('allocation = "cycle"\n' + "".join(
+        f'[[scenario]]\nname = "s{k}"\nconditions = {{ capability = {c} }}\n' for k, c in enumerate((0.9, 0.99, 0.999))))
+    out = run_json("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(path),
+                   "--workers", "2", "--fixed", "--max-rollouts", "60", "--ledger", str(ledger), "--regimes", "scenarios")[1]
+    assert out["regimes"]["trials"] == [20, 20, 20]
+    audit = run_cli("audit", str(ledger))
+    assert audit.returncode == 0 and "AUDIT CLEAN" in audit.stdout

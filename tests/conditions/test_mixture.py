@@ -99,3 +99,27 @@ def test_a_search_over_a_mixture_is_refused():
 
     with pytest.raises(ConfigError, match="product distribution"):
         SearchSpace.of(_suite())
+
+
+def test_a_cycled_suite_runs_its_scenarios_in_turn_and_records_it(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text('allocation = "cycle"\n' + "".join(
+        f'[[scenario]]\nname = "s{k}"\nconditions = {{ wind = {float(k)} }}\n' for k in range(3)))
+    g = load_distribution_toml(path)
+    assert isinstance(g, Mixture) and g.cycle
+    drawn = [g.sample_at(i, rollout_seeds(2, i).condition_rng)["wind"] for i in range(9)]
+    assert drawn == [0.0, 1.0, 2.0] * 3
+    again = parse_distribution(g.name, g.describe()["parameters"])
+    assert isinstance(again, Mixture) and again.cycle and again.component_at(7, rollout_seeds(2, 7).condition_rng) == 1
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ('allocation = "cycle"\n[[scenario]]\nname = "a"\nweight = 2\n[[scenario]]\nname = "b"\n', "equal weights"),
+    ('allocation = "round-robin"\n[[scenario]]\nname = "a"\n', "allocation among"),
+    ('allocation = "cycle"\n[conditions]\nx = 1.0\n', "only beside"),
+])
+def test_bad_allocations_are_refused(tmp_path, text, fragment):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=fragment):
+        load_distribution_toml(path)

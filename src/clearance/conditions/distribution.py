@@ -287,14 +287,14 @@ def parse_distribution(name: str, table: Mapping[str, Any]) -> ConditionDistribu
     if not isinstance(table, Mapping):
         raise ConfigError(expected("a table of condition parameters", table))
     if MIXTURE_KEY in table:
-        return parse_mixture(name, table[MIXTURE_KEY])
+        return parse_mixture(name, table)
     return ConditionDistribution(name, {str(k): parse_marginal(str(k), v) for k, v in table.items()})
 
 
 def load_distribution_toml(path: str | Path) -> ConditionDistribution:
     """A TOML file with a ``[conditions]`` table (and optionally ``name = "..."``)."""
     path = Path(path)
-    data = read_toml(path, "conditions", {"name", "base", "conditions", "scenario"})
+    data = read_toml(path, "conditions", {"name", "base", "conditions", "scenario", "allocation"})
     if ("conditions" in data) == ("scenario" in data):
         raise ConfigError(expected("a [conditions] table or [[scenario]] tables (one of the two)", f"{path}"))
     name = data.get("name", path.stem)
@@ -303,9 +303,11 @@ def load_distribution_toml(path: str | Path) -> ConditionDistribution:
     base = data.get("base")
     if base is not None and not isinstance(base, str):
         raise ConfigError(expected("base to be a preset name", base))
+    if "allocation" in data and "scenario" not in data:
+        raise ConfigError(expected("allocation only beside [[scenario]] tables", f"{path} with [conditions]"))
     if "scenario" in data:
         from clearance.conditions.mixture import parse_scenarios
 
-        return parse_scenarios(name, data["scenario"], base)
+        return parse_scenarios(name, data["scenario"], base, data.get("allocation", "weights"))
     dist = parse_distribution(name, data["conditions"])
     return ConditionDistribution(dist.name, dist.marginals, base=base)

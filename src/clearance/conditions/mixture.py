@@ -22,6 +22,10 @@ A conditions TOML with ``[[scenario]]`` tables (instead of ``[conditions]``) is 
     weight = 0.4
     conditions = { wind_power = { uniform = [15.0, 20.0] } }
 
+``allocation = "cycle"`` (scenarios of equal shares only) runs the suite in turn instead —
+rollout i in component i mod K, each scenario run the same number of times, as a scenario
+library is run — still with ζ from the component and the rest of the row from the seed tree.
+
 Its ``marginals`` are each parameter's span over the components (for range checks, not G's
 marginals: a search over G refuses a mixture).
 """
@@ -38,8 +42,10 @@ import numpy as np
 from clearance.conditions.distribution import ConditionDistribution, Fixed, Marginal, Uniform
 from clearance.errors import ConfigError, expected
 
-#: The key under which a recorded mixture keeps its components (``describe()["parameters"]``).
+#: The keys under which a recorded mixture keeps its components and its allocation (``describe()["parameters"]``).
 MIXTURE_KEY = "__mixture__"
+CYCLE_KEY = "__cycle__"
+ALLOCATIONS = ("weights", "cycle")
 #: A suite of more components than this is a sample, not a suite.
 MAX_COMPONENTS = 10_000
 
@@ -62,10 +68,13 @@ class Mixture(ConditionDistribution):
     components: tuple[ConditionDistribution, ...] = ()
     weights: tuple[float, ...] = ()
     labels: tuple[str, ...] = field(default=())
+    #: Rollout i in component i mod K (equal shares only), instead of a draw by the weights.
+    cycle: bool = False
 
     @classmethod
     def of(cls, name: str, components: Sequence[ConditionDistribution], weights: Sequence[float] | None = None,
-           labels: Sequence[str] | None = None, base: str | None = None, resolved: bool = True) -> Mixture:
+           labels: Sequence[str] | None = None, base: str | None = None, resolved: bool = True,
+           cycle: bool = False) -> Mixture:
         """``resolved``: the components are the domain's (every one sets every parameter); a file's
         components before resolution set only what they change."""
         if not components or len(components) > MAX_COMPONENTS:
@@ -84,7 +93,10 @@ class Mixture(ConditionDistribution):
             raise ConfigError(expected("every scenario to set the same parameters (a base preset fills them)",
                                        f"{missing[0][1]} missing in {missing[0][0]!r}"))
         marginals = {k: _span([c.marginals[k] for c in components if k in c.marginals]) for k in keys}
-        return cls(name, marginals, base, tuple(components), tuple(w / total for w in raw), labels)
+        if cycle and max(raw) > min(raw) * (1 + 1e-12):
+            raise ConfigError(expected("scenarios of equal weights with allocation = \"cycle\" (run in turn, unequal "
+                                       "shares would not be G's)", sorted(set(raw))[:4]))
+        return cls(name, marginals, base, tuple(components), tuple(w / total for w in raw), labels, bool(cycle))
 
     def component_of(self, rng: np.random.Generator) -> int:
         """The component of a rollout: its condition stream's first uniform, by the weights."""
@@ -95,10 +107,18 @@ class Mixture(ConditionDistribution):
     def sample(self, rng: np.random.Generator) -> dict[str, Any]:
         return self.components[self.component_of(rng)].sample(rng)
 
+    def component_at(self, index: int, rng: np.random.Generator) -> int:
+        """Rollout ``index``'s component: in turn (``cycle``), else drawn by the weights from its stream."""
+        return index % len(self.components) if self.cycle else self.component_of(rng)
+
+    def sample_at(self, index: int, rng: np.random.Generator) -> dict[str, Any]:
+        """Rollout ``index``'s ζ (what the engine draws): its component's, from the rest of its stream."""
+        return self.components[self.component_at(index, rng)].sample(rng)
+
     def describe(self) -> dict[str, Any]:
         parts = [{"label": label, "weight": w, **c.describe()}
                  for label, w, c in zip(self.labels, self.weights, self.components)]
-        return {"name": self.name, "parameters": {MIXTURE_KEY: parts}}
+        return {"name": self.name, "parameters": {MIXTURE_KEY: parts, **({CYCLE_KEY: True} if self.cycle else {})}}
 
     def log_density(self, conditions: Mapping[str, np.ndarray]) -> np.ndarray:
         raise ConfigError(expected("a product distribution G for importance weights and searches",
@@ -106,29 +126,34 @@ class Mixture(ConditionDistribution):
 
     def with_components(self, components: Sequence[ConditionDistribution]) -> Mixture:
         """The same mixture over other (resolved) components."""
-        return Mixture.of(self.name, components, self.weights, self.labels, self.base)
+        return Mixture.of(self.name, components, self.weights, self.labels, self.base, cycle=self.cycle)
 
 
-def parse_mixture(name: str, parts: Any) -> Mixture:
-    """A recorded mixture: ``describe()["parameters"][MIXTURE_KEY]``."""
+def parse_mixture(name: str, table: Mapping[str, Any]) -> Mixture:
+    """A recorded mixture: ``describe()["parameters"]`` (its components, and its allocation)."""
     from clearance.conditions.distribution import parse_distribution
 
+    parts, cycle = table[MIXTURE_KEY], table.get(CYCLE_KEY, False)
+    if not isinstance(cycle, bool):
+        raise ConfigError(expected("a recorded allocation: true or false", cycle))
     if not isinstance(parts, list) or not all(isinstance(p, Mapping) for p in parts):
         raise ConfigError(expected("a list of mixture components", type(parts).__name__))
     try:
         components = [parse_distribution(str(p["name"]), p["parameters"]) for p in parts]
-        return Mixture.of(name, components, [p["weight"] for p in parts], [p["label"] for p in parts])
+        return Mixture.of(name, components, [p["weight"] for p in parts], [p["label"] for p in parts], cycle=cycle)
     except KeyError as exc:
         raise ConfigError(expected("mixture components with label, weight, name and parameters",
                                    f"missing {exc}")) from None
 
 
-def parse_scenarios(name: str, table: Any, base: str | None) -> Mixture:
-    """``[[scenario]]`` tables of a conditions TOML (name, weight, conditions)."""
+def parse_scenarios(name: str, table: Any, base: str | None, allocation: Any = "weights") -> Mixture:
+    """``[[scenario]]`` tables of a conditions TOML (name, weight, conditions), and its ``allocation``."""
     from clearance.conditions.distribution import parse_distribution
 
     if not isinstance(table, list) or not table:
         raise ConfigError(expected("[[scenario]] tables", type(table).__name__))
+    if allocation not in ALLOCATIONS:
+        raise ConfigError(expected(f"allocation among {list(ALLOCATIONS)}", allocation))
     components, weights, labels = [], [], []
     for i, entry in enumerate(table):
         if not isinstance(entry, Mapping) or set(entry) - {"name", "weight", "conditions"}:
@@ -141,4 +166,4 @@ def parse_scenarios(name: str, table: Any, base: str | None) -> Mixture:
                                                 base=base))
         weights.append(entry.get("weight", 1.0))
         labels.append(label)
-    return Mixture.of(name, components, weights, labels, base, resolved=False)
+    return Mixture.of(name, components, weights, labels, base, resolved=False, cycle=allocation == "cycle")

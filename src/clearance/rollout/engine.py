@@ -57,7 +57,8 @@ class RolloutTask:
 
     def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
         if self.points is None:
-            return self.conditions.sample(seeds.condition_rng)
+            sample_at = getattr(self.conditions, "sample_at", None)  # a mixture's: by the rollout's index too
+            return sample_at(index, seeds.condition_rng) if sample_at else self.conditions.sample(seeds.condition_rng)
         if index not in self.points:
             raise DomainError(expected("operating conditions for every rollout a search runs",
                                        f"none for rollout {index}"))

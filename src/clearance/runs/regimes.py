@@ -108,7 +108,7 @@ class RegimeComponents:
         if self.mixture is None or self.master_seed is None:
             raise InvalidInputError(expected("the campaign's mixture and master seed for --regimes scenarios",
                                              "regimes not bound to a campaign"))
-        return self.mixture.component_of(rollout_seeds(self.master_seed, row.index).condition_rng)
+        return self.mixture.component_at(row.index, rollout_seeds(self.master_seed, row.index).condition_rng)
 
 
 def parse_regimes(text: str) -> RegimeBins | RegimeComponents:
