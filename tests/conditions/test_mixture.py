@@ -81,6 +81,9 @@ def test_a_scenarios_file_reads_as_a_mixture(tmp_path):
     ('[[scenario]]\nname = "a"\nweight = true\n', "positive finite weight"),
     ('[[scenario]]\nname = "a"\nseeds = [1, 2]\n', "name, weight and conditions"),
     ('[[scenario]]\nname = 3\n', "scenario name"),
+    ('allocation = "cycle"\n[[scenario]]\nname = "a"\nweight = 2\n[[scenario]]\nname = "b"\n', "equal weights"),
+    ('allocation = "round-robin"\n[[scenario]]\nname = "a"\n', "allocation among"),
+    ('allocation = "cycle"\n[conditions]\nx = 1.0\n', "only beside"),
 ])
 def test_bad_scenario_files_are_refused_by_what_is_wrong(tmp_path, text, fragment):
     path = tmp_path / "bad.toml"
@@ -111,15 +114,3 @@ def test_a_cycled_suite_runs_its_scenarios_in_turn_and_records_it(tmp_path):
     assert drawn == [0.0, 1.0, 2.0] * 3
     again = parse_distribution(g.name, g.describe()["parameters"])
     assert isinstance(again, Mixture) and again.cycle and again.component_at(7, rollout_seeds(2, 7).condition_rng) == 1
-
-
-@pytest.mark.parametrize(("text", "fragment"), [
-    ('allocation = "cycle"\n[[scenario]]\nname = "a"\nweight = 2\n[[scenario]]\nname = "b"\n', "equal weights"),
-    ('allocation = "round-robin"\n[[scenario]]\nname = "a"\n', "allocation among"),
-    ('allocation = "cycle"\n[conditions]\nx = 1.0\n', "only beside"),
-])
-def test_bad_allocations_are_refused(tmp_path, text, fragment):
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    with pytest.raises(ConfigError, match=fragment):
-        load_distribution_toml(path)
