@@ -16,7 +16,8 @@ from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.policies import checkpoint
 from clearance.policies.loader import load_controller
-from clearance.policies.sb3 import TrustedSB3Controller, read_sb3_zip
+from clearance.policies.sb3 import read_sb3_zip
+from clearance.policies.sb3_trusted import TrustedSB3Controller
 from tests.cli.helpers import assert_one_line_error, run_cli
 from tests.policies.zip_edits import with_data
 

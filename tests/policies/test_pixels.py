@@ -142,7 +142,7 @@ def test_camera_perturbations_change_what_the_controller_sees_in_whole_pixel_lev
 
 
 def test_sb3s_own_loader_sees_the_same_images():
-    from clearance.policies.sb3 import TrustedSB3Controller
+    from clearance.policies.sb3_trusted import TrustedSB3Controller
 
     expected = np.load(FIX / "ppo-cnn.expected.npz")
     model = TrustedSB3Controller(FIX / "ppo-cnn.zip")

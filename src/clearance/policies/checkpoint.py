@@ -272,7 +272,7 @@ def build_controller(ck: Checkpoint, *, trust_model_code: bool, domain: Any) -> 
     from clearance.policies.wrappers import FrameStack, NormalizeObservations
 
     if trust_model_code:
-        from clearance.policies.sb3 import TrustedSB3Controller
+        from clearance.policies.sb3_trusted import TrustedSB3Controller
 
         policy: Any = TrustedSB3Controller(ck.zip, domain)
     else:
