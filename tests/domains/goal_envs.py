@@ -69,3 +69,38 @@ def pd_controller(obs: np.ndarray) -> np.ndarray:
 def still(obs: np.ndarray) -> np.ndarray:
     """Never moves: reaches no goal."""
     return np.zeros((len(np.atleast_2d(obs)), 2))
+
+
+class GoalPixels(gym.Env):
+    """A pixel task small enough to train a CNN here: a 9 × 9 grid drawn as a 36 × 36 grey image
+    (the goal's cell at 128, the agent's at 255), five moves (stay, up, down, left, right), the goal
+    reached when the agent stands on it (``info["is_success"]``, the episode ends), −0.05 a step."""
+
+    metadata = {"render_modes": []}
+    GRID, CELL = 9, 4
+
+    def __init__(self) -> None:
+        side = self.GRID * self.CELL
+        self.observation_space = gym.spaces.Box(0, 255, (side, side, 1), np.uint8)
+        self.action_space = gym.spaces.Discrete(5)
+
+    def _obs(self) -> np.ndarray:
+        image = np.zeros(self.observation_space.shape, np.uint8)
+        for (r, c), value in ((self.goal, 128), (self.agent, 255)):
+            image[r * self.CELL:(r + 1) * self.CELL, c * self.CELL:(c + 1) * self.CELL, 0] = value
+        return image
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        cells = self.np_random.choice(self.GRID * self.GRID, size=2, replace=False)
+        self.agent, self.goal = [divmod(int(c), self.GRID) for c in cells]
+        return self._obs(), {"is_success": 0.0}
+
+    def step(self, action):
+        dr, dc = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))[int(action)]
+        self.agent = (min(max(self.agent[0] + dr, 0), self.GRID - 1), min(max(self.agent[1] + dc, 0), self.GRID - 1))
+        success = float(self.agent == self.goal)
+        return self._obs(), (1.0 if success else -0.05), bool(success), False, {"is_success": success}
+
+
+gym.register("GoalPixels-v0", entry_point=GoalPixels, max_episode_steps=40)

@@ -149,3 +149,29 @@ def test_sb3s_own_loader_sees_the_same_images():
     model.read_as(tuple(expected["shape"]))  # channel-last rows: stacked and transposed as SB3's wrappers do
     rows = expected["images"].reshape(len(expected["images"]), -1).astype(np.float32)
     np.testing.assert_allclose(model.act(rows), expected["actions"], atol=1e-5, rtol=0)
+
+
+ZOO_PIXELS = Path(__file__).resolve().parents[2] / "models" / "zoo" / "ppo" / "GoalPixels-v0_1"
+
+
+def test_a_cnn_agent_trained_here_validates_with_no_code_as_sb3s_own_loop():
+    """PPO CnnPolicy trained by rl_zoo3 on the suite's pixel goal task (36 × 36 grey frames, channel-last:
+    SB3 transposes them): with no code its rows are SB3's predict loop on the recorded seeds."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from tests.domains import goal_envs  # noqa: F401 - registers GoalPixels-v0
+    from tests.fakes import env_seed_of
+
+    verdict = clearance.validate(str(ZOO_PIXELS), spec="example:goal_reaching", workers=1, max_rollouts=12,
+                                 min_rollouts=12, fixed=True, allow_no_approval=True, seed=8)
+    model = PPO.load(ZOO_PIXELS / "GoalPixels-v0.zip", device="cpu")
+    for row in verdict.rollouts:
+        env = gym.make("GoalPixels-v0")
+        obs, _ = env.reset(seed=env_seed_of(8, row.index))
+        steps, done, info = 0, False, {}
+        while not done:
+            obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+            steps, done = steps + 1, terminated or truncated
+        assert (row.length, row.safe) == (steps, info["is_success"] == 1.0)
+    assert sum(r.safe for r in verdict.rollouts) >= 8  # it reaches most goals (26 of the first 30)

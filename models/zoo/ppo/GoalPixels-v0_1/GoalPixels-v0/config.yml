@@ -1,0 +1,21 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - ent_coef
+    - 0.01
+  - - gamma
+    - 0.95
+  - - learning_rate
+    - 0.0005
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 4
+  - - n_steps
+    - 128
+  - - n_timesteps
+    - 400000.0
+  - - policy
+    - CnnPolicy
+  - - policy_kwargs
+    - dict(features_extractor_kwargs=dict(features_dim=64))
