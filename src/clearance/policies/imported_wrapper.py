@@ -17,6 +17,7 @@ import importlib
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from clearance.domains.observations import flatten_dict
@@ -24,17 +25,11 @@ from clearance.errors import ControllerLoadError, expected
 from clearance.policies.base import is_stateful
 
 
-class _StandIn:
+class _StandIn(gym.Env):
     """The environment an imported wrapper wraps: the domain's spaces, its observations."""
 
     def __init__(self, observation_space: Any, action_space: Any, layout: Any) -> None:
-        import gymnasium as gym
-
-        self._env = type("StandIn", (gym.Env,), {
-            "reset": lambda env, **_: (self._give(), {}),
-            "step": lambda env, action: self._step(action),
-        })()
-        self._env.observation_space, self._env.action_space = observation_space, action_space
+        self.observation_space, self.action_space = observation_space, action_space
         self.layout, self.steps = layout, 0
         self.pending: np.ndarray | None = None
         self.action: np.ndarray | None = None
@@ -50,7 +45,10 @@ class _StandIn:
             out[key], at = obs[at:at + size], at + size
         return out
 
-    def _step(self, action: Any) -> Any:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        return self._give(), {}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.action is not None and not np.array_equal(np.asarray(action).reshape(-1), self.action.reshape(-1)):
             raise ControllerLoadError(expected("a wrapper that passes the policy's action on unchanged",
                                                f"{np.asarray(action).tolist()} for {self.action.tolist()}"))
@@ -91,7 +89,7 @@ class ImportedEnvWrapper:
         for s in slots:
             stand_in = _StandIn(*self._spaces(), self.observation_layout)
             try:
-                wrapper = self._cls(stand_in._env, **self.kwargs)
+                wrapper = self._cls(stand_in, **self.kwargs)
             except Exception as exc:  # noqa: BLE001 - the user's wrapper raises anything
                 raise ControllerLoadError(expected(f"{self.name}(env, **kwargs) from config.yml to build",
                                                    f"{exc.__class__.__name__}: {exc}"[:200])) from None

@@ -282,8 +282,9 @@ def cnn_prefix(z: SB3Zip) -> str | None:
 
 
 def _refuse_extractor(z: SB3Zip) -> None:
+    nature = cnn_prefix(z) is not None  # once, not per weight
     extractor = sorted(k for k in z.state if re.match(r"(actor\.|pi_|vf_|q_net\.|quantile_net\.)?features_extractor\.", k)
-                       and not (cnn_prefix(z) is not None and k.rpartition("features_extractor.")[2] in _NATURE_KEYS))
+                       and not (nature and k.rpartition("features_extractor.")[2] in _NATURE_KEYS))
     if extractor:
         raise ControllerLoadError(expected("a policy with SB3's flatten feature extractor",
                                            f"a custom feature extractor with weights ({extractor[0]}) in {z.path.name}"))
