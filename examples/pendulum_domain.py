@@ -20,8 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
-from clearance.domains import EpisodeOutcome, resolve_with_base
-from clearance.domains.base import ActionSpace
+from clearance.domains import ActionSpace, EndReason, EpisodeOutcome, resolve_with_base
 from clearance.safety import Constraint, SafetySpec
 
 STEPS = 200
@@ -93,6 +92,8 @@ class PendulumDomain:
     action_dim = 1
     action_space = ActionSpace("box", dim=1)  # torques, Gymnasium's Box(-2, 2): passed through
     outcome_quantities = ("hold_theta", "hold_omega")
+    #: Every end reason the simulator gives (the protocol adds ``error``): judged by the hold, never by a fall.
+    end_reasons = {"timeout": EndReason("the 200-step episode ran to its end", truncated=True)}
 
     def presets(self):
         base = {"mass": Fixed(1.0), "length": Fixed(1.0), "max_torque": Fixed(2.0), "disturbance": Fixed(0.0)}

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from clearance.domains import get_domain
+from clearance.domains.base import renamed_end_reason
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
@@ -74,7 +75,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
                                               what=f"campaign {campaign.id}")
         task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
-        mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i))]
+        mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i), domain)]
         if mismatches:
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
         ledger.add_audit(campaign.id, indices, mismatches)
@@ -102,13 +103,16 @@ def machine_note(versions: dict[str, str], controller_kind: str | None = None) -
     return "; ".join(f"{k}: recorded {versions.get(k)!r}, here {here.get(k)!r}" for k in keys)
 
 
-def compare(recorded: RolloutResult, replayed: RolloutResult | None) -> list[str]:
-    """Every field that differs, exactly (floats compared bitwise)."""
+def compare(recorded: RolloutResult, replayed: RolloutResult | None, domain: object = None) -> list[str]:
+    """Every field that differs, exactly (floats compared bitwise); an end reason the domain has
+    renamed since the row was recorded is read by its name now."""
     if replayed is None:
         return [f"row {recorded.index}: not re-simulated"]
     out = []
     for field in FIELDS:
         a, b = getattr(recorded, field), getattr(replayed, field)
+        if field == "end_reason":
+            a = renamed_end_reason(domain, a)
         if field == "record" and isinstance(a, dict) and isinstance(b, dict) and a.keys() < b.keys():
             # Quantities a later version adds to a domain's record (gym's last_reward, obs.i.tail_*)
             # are not in rows recorded before it: what was recorded must re-simulate, bit for bit.

@@ -29,7 +29,7 @@ from clearance.errors import (
     RuntimeFailure,
     expected,
 )
-from clearance.evidence.ledger import Ledger
+from clearance.evidence.ledger import Ledger, campaign_identity
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.policies.loader import match_forward
@@ -176,15 +176,7 @@ def check_isolation(backend: Any = None) -> None:
 
 
 def identity_of(s: CampaignSettings) -> dict[str, Any]:
-    return {
-        "domain": s.domain_ref,
-        "controller_sha256": s.controller.sha256,
-        "spec_json": s.spec.describe(),
-        "conditions_json": s.conditions.describe(),
-        "rule_json": s.rule.describe(),
-        "mode": s.mode,
-        "master_seed": s.master_seed,
-    }
+    return campaign_identity(s.domain_ref, s.controller, s.spec, s.conditions, s.rule.describe(), s.mode, s.master_seed)
 
 
 #: So many rollouts in a row whose every controller call failed is a configuration mistake

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from clearance.domains import get_domain
-from clearance.domains.base import EpisodeOutcome
+from clearance.domains.base import EpisodeOutcome, renamed_end_reason
 from clearance.domains.probed import is_probed
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
@@ -154,6 +154,8 @@ def replay_rollout(ledger_path: str | Path, index: int, campaign_id: int | None 
     mismatches = []
     for field in ("seed", "safe", "length", "end_reason", "flags", "conditions"):
         a, b = getattr(recorded, field), getattr(replayed, field)
+        if field == "end_reason":  # a row recorded before the domain renamed it
+            a = renamed_end_reason(domain, a)
         if a != b:
             mismatches.append(f"{field}: recorded {a!r}, replayed {b!r}")
     # Evidence is bitwise reproducible (DESIGN, Trust): compare exactly, no tolerance.

@@ -46,9 +46,13 @@ def test_user_domain_example_runs_unchanged():
                          "examples.pendulum_domain:EnergyPD", "--conditions", "nominal", "--fixed",
                          "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "10", "--quiet")
     assert out["domain"] == "pendulum" and out["trials"] == 40 and out["successes"] >= 35
+    assert out["end_reasons"] == {"timeout": 40}
     code, out = run_json("domains", "--domain", "examples.pendulum_domain:make_domain")
-    assert "pendulum" in [d["name"] for d in out["domains"]] or any(
-        d["name"] == "examples.pendulum_domain:make_domain" for d in out["domains"])
+    (row,) = out["domains"]
+    assert row["name"] == "examples.pendulum_domain:make_domain"
+    # Its end reasons, declared in the plug-in and read through the probed snapshot, with the protocol's error.
+    assert row["end_reasons"]["timeout"] == {"meaning": "the 200-step episode ran to its end", "truncated": True}
+    assert sorted(row["end_reasons"]) == ["error", "timeout"]
 
 
 def test_user_domain_report_and_replay(tmp_path):

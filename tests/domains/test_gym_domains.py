@@ -86,7 +86,7 @@ def test_generic_perturbations_and_a_continuous_env():
         g = d.resolve_conditions(ConditionDistribution(name, extra))
         rows[name] = run_inline(RolloutTask(d, _Fn(pendulum_pd), g, spec, master_seed=4, batch_size=2), range(2))
     assert [r.reward for r in rows["nominal"]] != [r.reward for r in rows["shaken"]]
-    assert all(r.length == 200 and r.end_reason == "timeout" for r in rows["nominal"])
+    assert all(r.length == 200 and r.end_reason == "truncated" for r in rows["nominal"])
 
 
 def test_conditions_that_do_not_apply_are_refused():
@@ -122,7 +122,7 @@ def test_info_keys_are_quantities():
     spec = SafetySpec("cheap", (Constraint("cost", "info.cost.sum", "max", 2.5),))
     g = d.resolve_conditions(d.presets()["nominal"])
     (row,) = run_inline(RolloutTask(d, _Fn(lambda o: np.ones(len(o))), g, spec, master_seed=0, batch_size=1), [0])
-    assert row.record["info.cost.sum"] == 5.0 and not row.safe and row.end_reason == "rest"
+    assert row.record["info.cost.sum"] == 5.0 and not row.safe and row.end_reason == "terminated"
 
 
 class _Steady:
@@ -259,7 +259,7 @@ _INFO_VALUES = st.one_of(
 def test_info_statistics_are_the_running_ones_bit_for_bit(infos):
     """The end-of-episode statistics (numpy for an all-number column) equal a step-by-step
     running sum, max and final value: the same bits, −0.0 and NaN included."""
-    from clearance.domains.gym_env import _info_statistics
+    from clearance.domains.gym_env import info_statistics as _info_statistics
 
     got, want = _info_statistics(infos, "cost"), _reference_info_statistics(infos, "cost")
     assert [repr(v) for v in got] == [repr(v) for v in want]
@@ -318,20 +318,32 @@ def test_an_env_that_breaks_the_step_protocol_is_the_domains_error(env_id, fragm
 
 def test_a_slot_alternating_make_values_restores_each_env_to_its_own_model(monkeypatch):
     """A slot keeps one env per make.* value; switching back to one scaled its MuJoCo model from
-    the defaults of the env built last (issue 32). Each env now keeps its own."""
-    import clearance.domains.gym_env as gym_env
+    the defaults of the env built last (issue 32). Each env now keeps its own build, for every
+    kind of condition set on the environment."""
+    import clearance.domains.gym_env.episode as episode
+    from clearance.domains.gym_env.appliers import APPLIERS
 
     domain = GymDomain("CartPole-v1")
-    built, scaled = {}, []
-    monkeypatch.setattr(gym_env, "_make", lambda env_id, render_mode=None, **kw: built.setdefault(
+    built, restored = {}, []
+    monkeypatch.setattr(episode, "make_env", lambda env_id, render_mode=None, **kw: built.setdefault(
         tuple(sorted(kw.items())), gym.make(env_id)))
-    monkeypatch.setattr(gym_env, "_model_arrays", lambda env: {"built_for": id(env)})
-    monkeypatch.setattr(gym_env, "_scale_model", lambda env, defaults, conditions: scaled.append((id(env), defaults)))
-    sim = gym_env.GymSimulator(domain)
+    for applier in APPLIERS:
+        monkeypatch.setattr(applier, "built", lambda env: {"built_for": id(env)})
+        monkeypatch.setattr(applier, "before_reset", lambda env, as_built, values: restored.append((id(env), as_built)))
+    sim = episode.GymSimulator(domain)
     for value in (1, 2, 1):
         sim.start({"make.variant": value}, 0, np.random.default_rng(0))
-    assert len(built) == 2
-    assert all(defaults == {"built_for": env} for env, defaults in scaled)
+    assert len(built) == 2 and len(restored) == 3 * len(APPLIERS)
+    assert all(as_built == {"built_for": env} for env, as_built in restored)
+
+
+def test_a_reused_slot_restores_cart_pole_attributes_before_each_rollout():
+    """attr.* is set from the build each time: a rollout without it runs on the env's defaults."""
+    sim = GymDomain("CartPole-v1").make_simulator()
+    sim.start({"attr.length": 2.0}, 0, np.random.default_rng(0))
+    assert sim.env.unwrapped.length == 2.0
+    sim.start({}, 0, np.random.default_rng(0))
+    assert sim.env.unwrapped.length == 0.5
 
 
 def test_info_statistics_that_overflow_are_inf_without_a_numpy_warning():
@@ -339,7 +351,7 @@ def test_info_statistics_that_overflow_are_inf_without_a_numpy_warning():
     (numpy's 'overflow encountered in accumulate' reached the suite's output from a generated case)."""
     import warnings
 
-    from clearance.domains.gym_env import _info_statistics
+    from clearance.domains.gym_env import info_statistics as _info_statistics
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")

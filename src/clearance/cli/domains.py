@@ -12,7 +12,7 @@ from clearance.errors import ConfigError, expected
 
 def cmd_domains(args: argparse.Namespace) -> int:
     from clearance.domains import check_domain, get_domain, list_domains
-    from clearance.domains.base import action_space_of
+    from clearance.domains.base import action_space_of, end_reasons_of
     from clearance.domains.probed import check_in_child, is_probed
     from clearance.domains.registry import entry_point_domains
 
@@ -38,6 +38,8 @@ def cmd_domains(args: argparse.Namespace) -> int:
                      "controllers": sorted(d.builtin_controllers()),
                      "spec": _default_spec_text(d),
                      "action_space": (space.describe() if (space := action_space_of(d)) else None),
+                     "end_reasons": {k: {"meaning": r.meaning, "truncated": r.truncated}
+                                     for k, r in (end_reasons_of(d) or {}).items()} or None,
                      "parameters": {k: r.description for k, r in d.parameter_ranges().items()}})
 
     def table() -> None:
@@ -76,6 +78,15 @@ def _describe(row: dict[str, Any]) -> None:
     for k, d in row["parameters"].items():
         params.add_row(k, d)
     out.print(params)
+    if row["end_reasons"]:
+        ends = Table(title="end reasons (a row's end_reason; truncated: a limit ended it, not the task)")
+        for col in ("end reason", "truncated", "meaning"):
+            ends.add_column(col)
+        for k, r in row["end_reasons"].items():
+            ends.add_row(k, "yes" if r["truncated"] else "", r["meaning"])
+        out.print(ends)
+    else:
+        out.print("end reasons: not declared (the simulator's words are recorded as given)")
     out.print("outcome quantities (what a spec's `quantity` may name):")
     out.print("  " + ", ".join(row["outcome_quantities"]), soft_wrap=False)
 

@@ -6,6 +6,7 @@ outside the domain, and nothing else is."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
@@ -16,8 +17,50 @@ from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.errors import ConfigError, expected
 from clearance.safety import SafetySpec
 
-#: How an episode may end. ``no_touchdown``: the time limit came before any outcome event.
-END_REASONS = ("rest", "crash", "out_of_bounds", "timeout", "no_touchdown", "error")
+#: The one end reason the protocol itself gives: the rollout raised (its controller, or the
+#: simulator), whatever the domain. Every other end reason is the domain's own word.
+ERROR = "error"
+_WORD = re.compile(r"[a-z][a-z0-9_]{0,31}")
+
+
+@dataclass(frozen=True)
+class EndReason:
+    """One way a domain's episode may end (``Domain.end_reasons`` maps its name to this).
+
+    ``truncated``: a limit ended the episode, not the task's own terminal state (Gymnasium's
+    truncation: the time limit), so a learner must not read it as terminal."""
+
+    meaning: str
+    truncated: bool = False
+
+
+def end_reasons_of(domain: Any) -> dict[str, EndReason] | None:
+    """The end reasons a domain declares, with the protocol's ``error`` (None: it declares none)."""
+    declared = getattr(domain, "end_reasons", None)
+    if not declared:
+        return None
+    if not isinstance(declared, Mapping) or not all(isinstance(k, str) and _WORD.fullmatch(k)
+                                                    and isinstance(v, EndReason) for k, v in declared.items()):
+        raise ConfigError(expected(f"end_reasons of the {getattr(domain, 'name', '?')} domain as a mapping of "
+                                   "lower-case words to EndReason", repr(declared)[:80]))
+    return {**dict(declared),
+            ERROR: EndReason("the rollout raised: its controller or the simulator (the row's error says which)")}
+
+
+def renamed_end_reason(domain: Any, recorded: str) -> str:
+    """What a row recorded by an earlier version of the domain calls ``recorded`` now."""
+    return str(dict(getattr(domain, "renamed_end_reasons", None) or {}).get(recorded, recorded))
+
+
+def end_reason_problem(domain: Any, reason: Any) -> str | None:
+    """What is wrong with an outcome's end reason (None: nothing): one the domain declares, or,
+    for a domain that declares none, a lower-case word (the ledger records it as given)."""
+    declared = end_reasons_of(domain)
+    if declared is not None:
+        return None if reason in declared else f"an end reason among {sorted(declared)}"
+    if isinstance(reason, str) and _WORD.fullmatch(reason):
+        return None
+    return "an end reason: a lower-case word (a-z, 0-9, _; at most 32 characters)"
 
 
 @dataclass(frozen=True)
@@ -132,7 +175,12 @@ class Domain(Protocol):
     - ``max_episode_steps`` / ``observation_dtype`` (optional attributes): the registered time
       limit and the observations' dtype name, read by a time-feature wrapper;
     - ``observation_shape`` (optional attribute): the observation's shape before it is flattened
-      (an image's (H, W, C)), read by a pixel policy.
+      (an image's (H, W, C)), read by a pixel policy;
+    - ``end_reasons`` (optional attribute): every :attr:`EpisodeOutcome.end_reason` the simulator
+      gives, name → :class:`EndReason` (the protocol adds only ``error``); without it any
+      lower-case word is recorded as given;
+    - ``renamed_end_reasons`` (optional attribute): an end reason earlier versions recorded →
+      the name it has now, so an audit or replay of an old row compares like with like.
     """
 
     name: str

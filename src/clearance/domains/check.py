@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution
-from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome, EpisodeSimulator
+from clearance.domains.base import Domain, EpisodeOutcome, EpisodeSimulator, end_reason_problem
 from clearance.errors import ConfigError, expected
 
 #: Steps of the check episode: enough to reach an outcome in most domains, bounded for slow ones.
@@ -90,8 +90,8 @@ def _episode(domain: Any, sim: EpisodeSimulator, controller: Any, dist: Conditio
 def _check_outcome(domain: Any, out: Any, quantities: set[str]) -> None:
     if not isinstance(out, EpisodeOutcome):
         _fail("outcome() an EpisodeOutcome", type(out).__name__)
-    if out.end_reason not in END_REASONS:
-        _fail(f"an end reason among {list(END_REASONS)}", out.end_reason)
+    if (problem := end_reason_problem(domain, out.end_reason)) is not None:
+        _fail(problem, out.end_reason)
     missing = sorted(quantities - set(out.record))
     if missing:
         _fail("an outcome record holding every quantity the default spec names", f"no {missing[0]!r}")

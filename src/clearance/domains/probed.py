@@ -23,7 +23,7 @@ from typing import Any
 from clearance._child import run_in_child
 from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.conditions.distribution import parse_distribution
-from clearance.domains.base import ActionSpace, action_space_of, observation_layout
+from clearance.domains.base import ERROR, ActionSpace, EndReason, action_space_of, end_reasons_of, observation_layout
 from clearance.errors import ConfigError, RuntimeFailure, expected
 from clearance.safety import SafetySpec
 from clearance.safety.spec import parse_spec
@@ -80,6 +80,9 @@ def _describe(spec: str) -> dict[str, Any]:
         "max_episode_steps": getattr(d, "max_episode_steps", None),
         "observation_dtype": getattr(d, "observation_dtype", None),
         "observation_shape": list(shape) if (shape := getattr(d, "observation_shape", None)) else None,
+        "end_reasons": {k: [r.meaning, r.truncated] for k, r in declared.items() if k != ERROR}
+        if (declared := end_reasons_of(d)) else None,
+        "renamed_end_reasons": {str(k): str(v) for k, v in dict(getattr(d, "renamed_end_reasons", None) or {}).items()},
     }
 
 
@@ -143,7 +146,10 @@ class ProbedDomain:
             self.observation_dtype = str(snap.get("observation_dtype") or "float32")
             shape = snap.get("observation_shape")
             self.observation_shape = tuple(_size(n, "observation_shape") for n in shape) if shape else None
-        except (KeyError, TypeError, AttributeError) as exc:
+            reasons = snap.get("end_reasons")
+            self.end_reasons = {str(k): EndReason(str(m), bool(t)) for k, (m, t) in reasons.items()} if reasons else None
+            self.renamed_end_reasons = {str(k): str(v) for k, v in (snap.get("renamed_end_reasons") or {}).items()}
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:
             raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None
 

@@ -100,6 +100,19 @@ IDENTITY = {
 }
 
 
+#: The identity's key for the digests its controller was recorded under before (a built-in's).
+RECORDED_AS = "controller_recorded_as"
+
+
+def campaign_identity(domain_ref: str | None, controller: Any, spec: Any, conditions: Any, rule_json: Mapping[str, Any],
+                      mode: str, master_seed: int) -> dict[str, Any]:
+    """A campaign's identity as :data:`IDENTITY` compares it (``controller`` a ``LoadedController``;
+    ``spec`` and ``conditions`` describe themselves)."""
+    return {"domain": domain_ref, "controller_sha256": controller.sha256, RECORDED_AS: controller.recorded_as,
+            "spec_json": spec.describe(), "conditions_json": conditions.describe(), "rule_json": dict(rule_json),
+            "mode": mode, "master_seed": master_seed}
+
+
 #: Modes of search campaigns (``clearance falsify``, ``estimate``, ``sensitivity``): their
 #: operating conditions were chosen by a search, not drawn from G, so they are recorded and
 #: audited like any campaign but are never approval evidence.
@@ -661,7 +674,9 @@ def _first_difference(row: sqlite3.Row, identity: Mapping[str, Any]) -> tuple[st
     """(label, wanted, stored) for the first part of a campaign's identity that differs, or None."""
     for label, column in IDENTITY.items():
         want = canonical_json(identity[column]) if column.endswith("_json") else identity[column]
-        if row[column] != want:
+        # A built-in recorded before it declared its identity: the same controller (recorded_identities.py).
+        also = identity.get(RECORDED_AS, ()) if column == "controller_sha256" else ()
+        if row[column] != want and row[column] not in also:
             return label, want, row[column]
     return None
 

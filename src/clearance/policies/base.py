@@ -68,6 +68,13 @@ class LoadedController:
     #: action size, action space as JSON). None for a controller loaded here, which declares
     #: them itself.
     declared: tuple[int | None, int | None, dict[str, Any] | None] | None = field(default=None, repr=False)
+    #: A built-in's digests from before built-ins declared their identities
+    #: (``policies/recorded_identities.py``): a ledger holding one of them ran this controller.
+    recorded_as: tuple[str, ...] = field(default=(), repr=False)
+
+    def is_recorded(self, digest: object) -> bool:
+        """Whether a ledger's controller digest names this controller."""
+        return digest == self.sha256 or digest in self.recorded_as
 
     def describe(self) -> dict[str, str]:
         # The ledger's controller_json keeps the key "spec" (schema 1–3 ledgers all hold it).

@@ -60,6 +60,22 @@ def limit_threads() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
+@dataclass(frozen=True)
+class ProbeAnswer:
+    """What a probed controller told about itself: its identity (name, SHA-256, kind, how it was
+    loaded), sizes and declared action space, and — a built-in only — the digests it was
+    recorded under before built-ins declared their identities."""
+
+    name: str
+    sha256: str
+    kind: str
+    observation_dim: int | None
+    action_dim: int | None
+    options: dict[str, str]
+    space: dict[str, Any] | None
+    recorded_as: tuple[str, ...] = ()
+
+
 def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | None) -> list[Any]:
     limit_threads()
     from clearance.policies.loader import declared_space, load_controller_here
@@ -69,21 +85,21 @@ def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | Non
     loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
     c = loaded.controller
     return [loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
-            getattr(c, "action_dim", None), dict(loaded.options), declared_space(c)]
+            getattr(c, "action_dim", None), dict(loaded.options), declared_space(c), list(loaded.recorded_as)]
 
 
-def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None
-          ) -> tuple[str, str, str, int | None, int | None, dict[str, str], dict[str, Any] | None]:
-    """Load ``spec`` in a forked child; return (name, sha256, kind, observation_dim, action_dim,
-    options, declared action space)."""
+def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None) -> ProbeAnswer:
+    """Load ``spec`` in a forked child and return what it answered, checked for shape."""
     answer = run_in_child(_load_for_probe, spec, domain, trust_model_code, vecnormalize,
                           what=f"a controller that loads ({spec})", timeout=PROBE_TIMEOUT,
                           error_class=ControllerLoadError)
     try:
-        name, sha, kind, obs_dim, act_dim, options, space = answer
+        name, sha, kind, obs_dim, act_dim, options, space, recorded = answer
         if not all(isinstance(v, str) for v in (name, sha, kind)) or not isinstance(options, dict) or not (
-                space is None or isinstance(space, dict)):
+                space is None or isinstance(space, dict)) or not all(isinstance(d, str) for d in recorded):
             raise ValueError
     except (TypeError, ValueError):
         raise RuntimeFailure(expected(f"the controller {spec} to answer in the probe protocol", "a malformed answer")) from None
-    return name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}, space
+    # Only a built-in was recorded under another digest (code the user runs has one identity).
+    return ProbeAnswer(name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}, space,
+                       tuple(recorded) if kind == "builtin" else ())

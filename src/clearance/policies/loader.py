@@ -29,6 +29,7 @@ from clearance._imports import import_attribute
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies import checkpoint
 from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
+from clearance.policies.builtin_identity import builtin_identity, recorded_as
 from clearance.policies.mlp import exported_files, load_exported
 from clearance.policies.sb3 import predict_rows
 
@@ -131,29 +132,14 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
                                     check=check)
     from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 
-    name, sha, kind, obs_dim, act_dim, options, space = probe(source, domain, trust_model_code, vecnormalize)
+    answer = probe(source, domain, trust_model_code, vecnormalize)
     ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
-    loaded = LoadedController(ref, name, sha, source, kind, options, declared=(obs_dim, act_dim, space))
+    loaded = LoadedController(ref, answer.name, answer.sha256, source, answer.kind, answer.options,
+                              declared=(answer.observation_dim, answer.action_dim, answer.space),
+                              recorded_as=answer.recorded_as)
     if check:
         check_fits(loaded, domain)
     return loaded
-
-
-def builtin_identity(factory: Any) -> str:
-    """SHA-256 of a built-in controller's code: the source of its class and of every class it
-    inherits from, so a changed law is another controller even when a subclass only sets
-    gains (a factory that is not a class: its ``repr``)."""
-    if not inspect.isclass(factory):
-        return sha256_text(repr(factory))
-    parts = []
-    for cls in factory.__mro__:
-        if cls is object:
-            continue
-        try:
-            parts.append(inspect.getsource(cls))
-        except (OSError, TypeError):  # a class without Python source (a C extension type)
-            parts.append(f"{cls.__module__}.{cls.__qualname__}")
-    return sha256_text("\n".join(parts))
 
 
 def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool = False,
@@ -164,7 +150,8 @@ def load_controller_here(source: str, domain: Domain, *, trust_model_code: bool 
     builtins = domain.builtin_controllers()
     if source in builtins:
         factory = builtins[source]
-        return LoadedController(factory(), source, builtin_identity(factory), source, "builtin")
+        return LoadedController(factory(), source, builtin_identity(factory), source, "builtin",
+                                recorded_as=recorded_as(factory))
     zip_path, onnx_path, path = prefixed_path(source, "sb3", ".zip"), prefixed_path(source, "onnx", ".onnx"), Path(source)
     if vecnormalize is not None and zip_path is None:
         raise ControllerLoadError(expected("--vecnormalize with an SB3 zip (sb3:PATH.zip)", source))
@@ -332,7 +319,7 @@ def load_recorded_controller(recorded: dict[str, Any], domain: Any, *, trust_mod
 
     loaded = load_controller(recorded["spec"], domain, trust_model_code=trust_model_code,
                              vecnormalize=recorded.get("vecnormalize"))
-    if loaded.sha256 != recorded["sha256"]:
+    if not loaded.is_recorded(recorded["sha256"]):
         raise LedgerError(expected(f"the controller {what} ran (sha256 {recorded['sha256'][:12]}…)",
                                    f"{recorded['spec']} with sha256 {loaded.sha256[:12]}…"))
     match_forward(loaded, recorded)
@@ -388,7 +375,7 @@ def controller_space(source: str, domain: Any, trust_model_code: bool = False) -
         if runs_user_code(source, trust_model_code):
             from clearance.policies.isolated import probe
 
-            return probe(source, domain, trust_model_code)[6]
+            return probe(source, domain, trust_model_code).space
     except (ClearanceError, OSError, ValueError, TypeError):
         return None
     return None

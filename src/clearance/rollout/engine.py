@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution
-from clearance.domains.base import END_REASONS, Domain, EpisodeOutcome, action_space_of
+from clearance.domains.base import ERROR, Domain, EpisodeOutcome, action_space_of, end_reason_problem
 from clearance.errors import DomainError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import Controller, is_stateful
@@ -90,7 +90,7 @@ def _error_result(task: RolloutTask, slot: _Slot, message: str) -> RolloutResult
         safe=False,
         reward=float(getattr(sim, "reward", 0.0) or 0.0),
         length=int(getattr(sim, "steps", 0) or 0),
-        end_reason="error",
+        end_reason=ERROR,
         wall_seconds=time.perf_counter() - slot.t0,
         error=message,
     )
@@ -115,8 +115,8 @@ def _outcome(task: RolloutTask, slot: _Slot) -> EpisodeOutcome:
         raise DomainError(expected(f"a finite reward from the {name} domain", out.reward))
     if isinstance(out.length, bool) or not isinstance(out.length, (int, np.integer)) or out.length < 0:
         raise DomainError(expected(f"an episode length (int ≥ 0) from the {name} domain", out.length))
-    if out.end_reason not in END_REASONS:
-        raise DomainError(expected(f"an end reason among {list(END_REASONS)} from the {name} domain", out.end_reason))
+    if (problem := end_reason_problem(task.domain, out.end_reason)) is not None:
+        raise DomainError(expected(f"{problem} from the {name} domain", out.end_reason))
     return out
 
 

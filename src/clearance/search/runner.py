@@ -22,7 +22,7 @@ import numpy as np
 from clearance.conditions import ConditionDistribution
 from clearance.domains.base import Domain
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
-from clearance.evidence.ledger import SEARCH_MODES, Ledger
+from clearance.evidence.ledger import SEARCH_MODES, Ledger, campaign_identity
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
@@ -74,9 +74,8 @@ def check_budget(budget: object, least: int = 1) -> int:
 
 def search_identity(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     """What makes two searches the same search (the columns ``Ledger.find_search`` compares)."""
-    return {"domain": s.domain_ref, "controller_sha256": s.controller.sha256, "spec_json": s.spec.describe(),
-            "conditions_json": s.conditions.describe(), "rule_json": {"rule": "search", "mode": mode, **settings},
-            "mode": mode, "master_seed": s.master_seed}
+    return campaign_identity(s.domain_ref, s.controller, s.spec, s.conditions, {"rule": "search", "mode": mode, **settings},
+                             mode, s.master_seed)
 
 
 def finished_search(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any] | None:

@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from clearance.conditions import ConditionDistribution
+from clearance.domains.base import end_reasons_of
 from clearance.rollout.seeds import TRAINING_STREAM
 from clearance.safety import SafetySpec
 from clearance.train.objectives import SpecShaping
@@ -28,6 +29,8 @@ class TestbedEnv(gym.Env):
                  resume_step: int = 0, shaping: SpecShaping | None = None) -> None:
         super().__init__()
         self.sim = domain.make_simulator()
+        #: The end reasons that are the time limit's, not the task's (Gymnasium's truncation).
+        self._truncations = {k for k, r in (end_reasons_of(domain) or {}).items() if r.truncated}
         base = self.sim.env
         self.observation_space = base.observation_space
         self.action_space = base.action_space
@@ -57,8 +60,8 @@ class TestbedEnv(gym.Env):
         info: dict[str, Any] = {}
         terminated = truncated = False
         if done:
-            terminated = self.sim.end_reason in ("rest", "crash", "out_of_bounds")
-            truncated = not terminated
+            truncated = self.sim.end_reason in self._truncations
+            terminated = not truncated
             out = self.sim.outcome()
             _, safe = self.safety_spec.evaluate(out.record)
             # The keys SB3's Monitor would add, so ep_info_buffer fills without a wrapper.

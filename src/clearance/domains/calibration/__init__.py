@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
-from clearance.domains.base import EpisodeOutcome, PresetDomain
+from clearance.domains.base import EndReason, EpisodeOutcome, PresetDomain
 from clearance.safety import Constraint, SafetySpec
 
 OUTCOME_QUANTITIES = ("draw", "capability", "failed")
@@ -52,11 +52,13 @@ class BernoulliSimulator:
     def outcome(self) -> EpisodeOutcome:
         failed = not self._u < self._p
         return EpisodeOutcome(record={"draw": self._u, "capability": self._p, "failed": float(failed)},
-                              reward=0.0 if failed else 1.0, length=1, end_reason="crash" if failed else "rest")
+                              reward=0.0 if failed else 1.0, length=1, end_reason="failure" if failed else "success")
 
 
 class IdleController:
     """Does nothing: in this domain the outcome does not depend on the action."""
+
+    LAW, LAW_VERSION = "idle", 1
 
     observation_dim = 1
     action_dim = 1
@@ -82,6 +84,10 @@ class CalibrationDomain(PresetDomain):
     observation_dim = 1
     action_dim = 1
     outcome_quantities = OUTCOME_QUANTITIES
+    end_reasons = {"success": EndReason("the draw fell below the capability"),
+                   "failure": EndReason("the draw fell at or above the capability")}
+    #: Before the domain declared its own words it borrowed the lander's.
+    renamed_end_reasons = {"rest": "success", "crash": "failure"}
     PRESETS, RANGES, SPEC, BASE = PRESETS, RANGES, SPEC, "p0.95"
 
     def make_simulator(self, render_mode: str | None = None) -> BernoulliSimulator:

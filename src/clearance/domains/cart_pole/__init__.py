@@ -20,7 +20,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange, Uniform
 from clearance.conditions.distribution import Marginal
-from clearance.domains.base import ActionSpace, EpisodeOutcome, PresetDomain
+from clearance.domains.base import ActionSpace, EndReason, EpisodeOutcome, PresetDomain
 from clearance.domains.observations import observation_quantities, observation_ranges, observation_statistics
 from clearance.safety import Constraint, SafetySpec
 
@@ -105,7 +105,7 @@ class CartPoleSimulator:
         self._max_theta = max(self._max_theta, abs(theta))
         self._max_x = max(self._max_x, abs(x))
         if terminated:
-            self.end_reason = "out_of_bounds" if abs(x) > env.x_threshold else "crash"
+            self.end_reason = "out_of_bounds" if abs(x) > env.x_threshold else "pole_fell"
         elif self.steps >= MAX_STEPS:
             self.end_reason = "timeout"
         return self._observe(), self.end_reason is not None
@@ -136,9 +136,13 @@ class PDController:
     observation_dim = 4
     action_dim = 1
     action_space = ActionSpace("discrete", n=2)
+    #: The declared identity (``policies/builtin_identity.py``): raise the version if the law changes.
+    LAW, LAW_VERSION = "cart-pole/pd", 1
+    GAINS = {"k_theta": 10.0, "k_omega": 1.5, "k_x": 0.3, "k_v": 0.6}
 
-    def __init__(self, k_theta: float = 10.0, k_omega: float = 1.5, k_x: float = 0.3, k_v: float = 0.6) -> None:
-        self.k = (k_x, k_v, k_theta, k_omega)
+    def __init__(self) -> None:
+        g = self.GAINS
+        self.k = (g["k_x"], g["k_v"], g["k_theta"], g["k_omega"])
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
         s = np.asarray(observations, dtype=np.float64)
@@ -147,9 +151,12 @@ class PDController:
 
 
 class RandomPushController:
-    """A push to a random side each step, from the rollout's own generator."""
+    """A push to a random side each step, from the rollout's own generator: the sign of a
+    uniform draw, not ``RandomAction``'s choice of an integer — another draw, and the rows of
+    ledgers recorded with it must re-simulate."""
 
     name = "random"
+    LAW, LAW_VERSION = "cart-pole/random-push", 1
     observation_dim = 4
     action_dim = 1
     action_space = ActionSpace("discrete", n=2)
@@ -169,6 +176,13 @@ class CartPoleDomain(PresetDomain):
     action_dim = 1
     action_space = ActionSpace("discrete", n=2)
     outcome_quantities = OUTCOME_QUANTITIES
+    end_reasons = {
+        "pole_fell": EndReason("the pole leaned past 12° (Gymnasium's termination)"),
+        "out_of_bounds": EndReason("the cart left the track (|x| > 2.4)"),
+        "timeout": EndReason(f"the {MAX_STEPS}-step limit: balanced to the end", truncated=True),
+    }
+    #: Before the domain declared its own words, a fallen pole was recorded as a crash.
+    renamed_end_reasons = {"crash": "pole_fell"}
     PRESETS, RANGES, SPEC = PRESETS, RANGES, SPEC
 
     def make_simulator(self, render_mode: str | None = None) -> CartPoleSimulator:

@@ -8,16 +8,16 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from clearance.conditions import ConditionDistribution, ParameterRange
-from clearance.domains.base import ActionSpace, EpisodeSimulator
+from clearance.domains.base import ActionSpace, EndReason, EpisodeSimulator
 from clearance.domains.lunar_lander.conditions import PARAMETER_RANGES, PRESETS, resolve_conditions
 from clearance.domains.lunar_lander.heuristics import (
-    DiscreteRandomController,
     ExpertHeuristicController,
     HeuristicController,
-    RandomController,
     SecondExpertHeuristicController,
     TunedHeuristicController,
     discrete,
+    random_continuous,
+    random_discrete,
 )
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
 from clearance.safety import SafetySpec
@@ -32,6 +32,13 @@ class LunarLanderDomain:
     observation_dim = 8
     action_dim = 2
     outcome_quantities = OUTCOME_QUANTITIES
+    end_reasons = {
+        "rest": EndReason("came to rest: the lander went to sleep on the ground (Gymnasium's `not awake`)"),
+        "crash": EndReason("the body touched the ground, or the simulation went out of its world (game over)"),
+        "out_of_bounds": EndReason("flew out of the viewport sideways (|x| ≥ 1)"),
+        "timeout": EndReason("the 1000-step limit, after a touchdown", truncated=True),
+        "no_touchdown": EndReason("the 1000-step limit, before any touchdown", truncated=True),
+    }
     #: Where a discrete-action controller goes when no --domain is given.
     discrete_variant: str | None = "lunar-lander-discrete"
 
@@ -58,7 +65,7 @@ class LunarLanderDomain:
             "tuned-heuristic": TunedHeuristicController,
             "expert-heuristic": ExpertHeuristicController,
             "expert-heuristic-2": SecondExpertHeuristicController,
-            "random": RandomController,
+            "random": random_continuous,
         }
 
 
@@ -81,7 +88,7 @@ class LunarLanderDiscreteDomain(LunarLanderDomain):
             "tuned-heuristic": discrete(TunedHeuristicController),
             "expert-heuristic": discrete(ExpertHeuristicController),
             "expert-heuristic-2": discrete(SecondExpertHeuristicController),
-            "random": DiscreteRandomController,
+            "random": random_discrete,
         }
 
 

@@ -19,22 +19,37 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
 
 from clearance.domains.base import ActionSpace
+from clearance.domains.random_action import RandomAction
+
+
+def targets(s: np.ndarray, g: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(angle_todo, hover_todo) of Gymnasium's heuristic for a batch of observations ``s`` under
+    gains ``g`` — what the continuous and the discrete laws both act on (after touchdown: no
+    turning, and a hover that only damps the descent)."""
+    angle_targ = np.clip(s[:, 0] * g["ax"] + s[:, 2] * g["avx"], -g["amax"], g["amax"])
+    hover_targ = g["hx"] * np.abs(s[:, 0]) + g["vx_hold"] * np.abs(s[:, 2]) + g["th_hold"] * np.abs(s[:, 4]) - g["sink"]
+    angle_todo = (angle_targ - s[:, 4]) * g["ka"] - s[:, 5] * g["kw"]
+    hover_todo = (hover_targ - s[:, 1]) * g["kh"] - s[:, 3] * g["kv"]
+    contact = (s[:, 6] > 0) | (s[:, 7] > 0)
+    return np.where(contact, 0.0, angle_todo), np.where(contact, -s[:, 3] * 0.5, hover_todo)
 
 
 class HeuristicController:
     """Gymnasium's PID-like landing heuristic (continuous actions), batched; its gains are data.
 
-    One law for every heuristic built-in: a subclass changes ``GAINS`` only (the identity of a
-    built-in covers the source of its whole class hierarchy, so a change to this law is a
-    change to every one of them).
+    One law for every heuristic built-in: a subclass changes ``GAINS`` only. Its identity is
+    declared (``policies/builtin_identity.py``): the law's name and version with the gains, so
+    a change to what this law computes must raise ``LAW_VERSION``.
     """
 
     name = "heuristic"
+    LAW, LAW_VERSION = "lunar-lander/heuristic", 1
     observation_dim = 8
     action_dim = 2
     #: Gains of angle_targ = clip(ax·x + avx·vx, ±amax), hover_targ = hx·|x| + vx_hold·|vx| +
@@ -44,15 +59,7 @@ class HeuristicController:
              "ka": 0.5, "kw": 1.0, "kh": 0.5, "kv": 0.5}
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        g = self.GAINS
-        s = np.asarray(observations, dtype=np.float64)
-        angle_targ = np.clip(s[:, 0] * g["ax"] + s[:, 2] * g["avx"], -g["amax"], g["amax"])
-        hover_targ = g["hx"] * np.abs(s[:, 0]) + g["vx_hold"] * np.abs(s[:, 2]) + g["th_hold"] * np.abs(s[:, 4]) - g["sink"]
-        angle_todo = (angle_targ - s[:, 4]) * g["ka"] - s[:, 5] * g["kw"]
-        hover_todo = (hover_targ - s[:, 1]) * g["kh"] - s[:, 3] * g["kv"]
-        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
-        angle_todo = np.where(contact, 0.0, angle_todo)
-        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+        angle_todo, hover_todo = targets(np.asarray(observations, dtype=np.float64), self.GAINS)
         return np.clip(np.stack([hover_todo * 20 - 1, -angle_todo * 20], axis=1), -1, 1)
 
 
@@ -81,20 +88,6 @@ class SecondExpertHeuristicController(HeuristicController):
              "ka": 0.7909314283352452, "kw": 0.5142728785300017, "kh": 0.4613076219172994, "kv": 0.5}
 
 
-class RandomController:
-    """Uniform random actions; each rollout draws from its own seeded generator."""
-
-    name = "random"
-    observation_dim = 8
-    action_dim = 2
-
-    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        n = len(observations)
-        if generators is None:
-            raise ValueError("the random controller needs one generator per observation row")
-        return np.stack([g.uniform(-1.0, 1.0, size=2) for g in generators]) if n else np.zeros((0, 2))
-
-
 class DiscreteHeuristicController:
     """Gymnasium's heuristic for the discrete lander (engines off, left, main, right: 0–3), with
     the gains of a continuous heuristic: the same targets, then Gymnasium's discrete choice —
@@ -103,21 +96,12 @@ class DiscreteHeuristicController:
     observation_dim = 8
     action_dim = 1
     action_space = ActionSpace("discrete", n=4)
+    LAW, LAW_VERSION = "lunar-lander/discrete-heuristic", 1
     #: The continuous heuristic whose gains this one uses.
     GAINS = HeuristicController.GAINS
 
     def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        # The targets repeat HeuristicController.act's on purpose: that method's source is the
-        # identity of every continuous built-in in every ledger, so it is not refactored.
-        g = self.GAINS
-        s = np.asarray(observations, dtype=np.float64)
-        angle_targ = np.clip(s[:, 0] * g["ax"] + s[:, 2] * g["avx"], -g["amax"], g["amax"])
-        hover_targ = g["hx"] * np.abs(s[:, 0]) + g["vx_hold"] * np.abs(s[:, 2]) + g["th_hold"] * np.abs(s[:, 4]) - g["sink"]
-        angle_todo = (angle_targ - s[:, 4]) * g["ka"] - s[:, 5] * g["kw"]
-        hover_todo = (hover_targ - s[:, 1]) * g["kh"] - s[:, 3] * g["kv"]
-        contact = (s[:, 6] > 0) | (s[:, 7] > 0)
-        angle_todo = np.where(contact, 0.0, angle_todo)
-        hover_todo = np.where(contact, -s[:, 3] * 0.5, hover_todo)
+        angle_todo, hover_todo = targets(np.asarray(observations, dtype=np.float64), self.GAINS)
         a = np.where(angle_todo > 0.05, 1, 0)
         a = np.where(angle_todo < -0.05, 3, a)
         a = np.where((hover_todo > np.abs(angle_todo)) & (hover_todo > 0.05), 2, a)
@@ -125,22 +109,13 @@ class DiscreteHeuristicController:
 
 
 def discrete(continuous: type) -> type:
-    """The discrete heuristic with ``continuous``'s gains, named as it is. ``continuous`` is a base
-    too (its ``act`` is shadowed), so the built-in's identity — the source of its class
-    hierarchy — covers the gains it was given."""
+    """The discrete heuristic with ``continuous``'s gains, named as it is (``continuous`` is a base
+    too, its ``act`` shadowed; the declared identity holds the discrete law and those gains)."""
     return type(f"Discrete{continuous.__name__}", (DiscreteHeuristicController, continuous),
                 {"GAINS": getattr(continuous, "GAINS"), "name": getattr(continuous, "name"), "__doc__": f"{continuous.__doc__} (discrete engines)"})
 
 
-class DiscreteRandomController:
-    """A uniformly random engine (0–3) each step, from the rollout's own generator."""
-
-    name = "random"
-    observation_dim = 8
-    action_dim = 1
-    action_space = ActionSpace("discrete", n=4)
-
-    def act(self, observations: np.ndarray, generators: Sequence[np.random.Generator] | None = None) -> np.ndarray:
-        if generators is None:
-            raise ValueError("the random controller needs one generator per observation row")
-        return np.array([[float(g.integers(0, 4))] for g in generators]) if len(observations) else np.zeros((0, 1))
+#: ``random`` of the continuous lander: each engine's throttle uniform in −1 … 1.
+random_continuous = functools.partial(RandomAction, ActionSpace("box", dim=2), np.full(2, -1.0), np.full(2, 1.0))
+#: ``random`` of the discrete lander: one of its four engines (0 off, 1 left, 2 main, 3 right).
+random_discrete = functools.partial(RandomAction, ActionSpace("discrete", n=4))
