@@ -29,7 +29,8 @@ from clearance.errors import (
     RuntimeFailure,
     expected,
 )
-from clearance.evidence.ledger import Ledger, campaign_identity
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.matching import campaign_identity, find_resumable
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.policies.loader import match_forward
@@ -264,7 +265,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
         return _create(s, ledger), {}
     _check_resumable_identity(s.controller)
     try:
-        campaign = ledger.find_resumable(identity_of(s), s.campaign_id, accept_unkeyed=s.accept_unkeyed)
+        campaign = find_resumable(ledger, identity_of(s), s.campaign_id, accept_unkeyed=s.accept_unkeyed)
     except LedgerError:
         extended = _extended(s, ledger)
         if extended is None:
@@ -299,7 +300,7 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     if stored.max_rollouts >= s.rule.max_rollouts or extended_rule is None or extended_rule(s.rule.max_rollouts) != s.rule:
         return None
     shorter = {**identity_of(s), "rule_json": stored.describe()}
-    campaign = ledger.find_resumable(shorter, s.campaign_id, accept_unkeyed=s.accept_unkeyed)
+    campaign = find_resumable(ledger, shorter, s.campaign_id, accept_unkeyed=s.accept_unkeyed)
     if campaign.on_error != s.on_error:
         return None
     known = {r.index: r for r in ledger.rollouts(campaign.id)}

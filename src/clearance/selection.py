@@ -29,6 +29,7 @@ from clearance.conditions import ConditionDistribution
 from clearance.domains.base import Domain
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
+from clearance.evidence.matching import find_matching
 from clearance.policies.base import LoadedController
 from clearance.rollout.seeds import candidate_master_seed
 from clearance.safety import SafetySpec
@@ -169,7 +170,7 @@ class _Turns:
         if not self.ledger.exists():
             return CandidateEvidence()
         with Ledger(self.ledger) as led:
-            match = led.find_matching(identity_of(self.settings(j)))
+            match = find_matching(led, identity_of(self.settings(j)))
             if match is None:
                 return CandidateEvidence()
             self.campaign_ids[j] = match.id

@@ -5,6 +5,7 @@ import pytest
 
 from clearance.errors import LedgerError
 from clearance.evidence import Ledger, export_campaign
+from clearance.evidence.matching import find_resumable
 from clearance.evidence.records import RolloutResult
 
 
@@ -60,9 +61,9 @@ def test_duplicate_rollout_is_refused(tmp_path):
 def test_resume_refuses_any_mismatch(tmp_path, override, label):
     with Ledger(tmp_path / "l.sqlite") as led:
         led.create_campaign(**IDENTITY)
-        assert led.find_resumable(identity_columns()).id == 1
+        assert find_resumable(led, identity_columns()).id == 1
         with pytest.raises(LedgerError, match=re.escape(f"expected the same {label} as campaign 1")):
-            led.find_resumable(identity_columns(**override))
+            find_resumable(led, identity_columns(**override))
 
 
 def test_not_a_ledger(tmp_path):

@@ -266,7 +266,7 @@ def test_disk_full_mid_campaign_is_exit_4_with_a_resume_hint(tmp_path, monkeypat
 
 
 def test_a_ledger_on_a_read_only_medium_is_read_as_immutable(tmp_path, monkeypatch):
-    import clearance.evidence.ledger as ledger_mod
+    import clearance.evidence.store as ledger_mod
     from clearance.evidence import Ledger
 
     path = tmp_path / "l.sqlite"

@@ -8,6 +8,7 @@ from clearance.conditions import load_distribution_toml
 from clearance.conditions.writer import write_conditions_toml
 from clearance.errors import InvalidInputError, LedgerError
 from clearance.evidence.ledger import Ledger
+from clearance.evidence.matching import find_matching, find_resumable
 from clearance.search import FALSIFY_METHODS
 from clearance.search.falsify import falsify
 from tests.search.threshold_domain import ThresholdDomain, settings
@@ -71,11 +72,11 @@ def test_a_search_campaign_is_never_evidence(tmp_path):
         with pytest.raises(LedgerError, match="no approval evidence"):
             campaign.decision_rule()
         with pytest.raises(LedgerError, match="to resume"):
-            ledger.find_resumable({}, result.campaign_id)
+            find_resumable(ledger, {}, result.campaign_id)
         identity = {"domain": campaign.domain, "controller_sha256": campaign.controller["sha256"],
                     "spec_json": campaign.spec, "conditions_json": campaign.conditions, "rule_json": campaign.rule,
                     "mode": campaign.mode, "master_seed": campaign.master_seed}
-        assert ledger.find_matching(identity) is None  # the study never builds on it
+        assert find_matching(ledger, identity) is None  # the study never builds on it
         rows = list(ledger.rollouts(campaign.id))
         assert [r.extra["search"]["generation"] for r in rows][:3] == [0, 0, 0]
 

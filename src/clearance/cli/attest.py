@@ -49,7 +49,8 @@ def cmd_attest(args: argparse.Namespace) -> int:
 
 def _id(ref: object) -> int:
     """The campaign ``LEDGER[:ID]`` names (the newest without an id)."""
-    from clearance.evidence.ledger import Ledger, existing_ledger
+    from clearance.evidence.ledger import Ledger
+    from clearance.evidence.store import existing_ledger
 
     given = getattr(ref, "campaign_id", None)
     if given is not None:

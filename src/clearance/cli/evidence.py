@@ -18,7 +18,7 @@ from clearance.cli.common import (
     workers_arg,
 )
 from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
-from clearance.evidence.ledger import existing_ledger
+from clearance.evidence.store import existing_ledger
 
 
 def cmd_ledger(args: argparse.Namespace) -> int:

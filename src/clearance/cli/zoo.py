@@ -166,6 +166,18 @@ def demo_checkpoint(name: str) -> Path:
     return Path(str(files("clearance") / "demo" / name))
 
 
+def _validate_arguments(argv: list[str], verbosity: int) -> argparse.Namespace:
+    """``argv`` read by ``validate``'s own parser (its defaults are its options' defaults), at the
+    demo's verbosity."""
+    from clearance.cli.validate import register as register_validate
+
+    parser = argparse.ArgumentParser(prog="clearance")
+    register_validate(parser.add_subparsers(dest="command"))
+    parsed = parser.parse_args(argv)
+    parsed.verbosity = verbosity
+    return parsed
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: the strongest reward-zoo checkpoint (high reward) and the
     strongest safety-aware checkpoint validated side by side under `paper`."""
@@ -177,9 +189,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for label, path in picks:
         argv = ["validate", "--controller", str(path) if path else "tuned-heuristic", "--conditions", "paper",
                 "--seed", "0"] + (["--json"] if args.json else [])
-        from clearance.cli import build_parser  # the package imports this module: import at call time
-
-        parsed = build_parser().parse_args(argv)
+        parsed = _validate_arguments(argv, args.verbosity)
         if args.json:  # one JSON object for the whole demo
             buffer = io.StringIO()
             with contextlib.redirect_stdout(buffer):

@@ -12,9 +12,8 @@ from clearance.conditions.distribution import (
     ParameterRange,
     TruncatedNormal,
     Uniform,
-    load_distribution_toml,
-    parse_distribution,
 )
+from clearance.conditions.files import load_distribution_toml, parse_distribution
 from clearance.conditions.mixture import Mixture
 
 __all__ = [

@@ -6,12 +6,10 @@ import math
 import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from clearance._toml import read_toml
 from clearance.errors import ConfigError, expected
 
 
@@ -277,37 +275,3 @@ class ConditionDistribution:
         for k, m in merged.items():
             ranges[k].check(k, m)
         return ConditionDistribution(self.name, merged)
-
-
-def parse_distribution(name: str, table: Mapping[str, Any]) -> ConditionDistribution:
-    """From a mapping ``{parameter: spec}`` (the ``[conditions]`` table of a TOML file), or a
-    recorded mixture's (``conditions/mixture.py``)."""
-    from clearance.conditions.mixture import MIXTURE_KEY, parse_mixture
-
-    if not isinstance(table, Mapping):
-        raise ConfigError(expected("a table of condition parameters", table))
-    if MIXTURE_KEY in table:
-        return parse_mixture(name, table)
-    return ConditionDistribution(name, {str(k): parse_marginal(str(k), v) for k, v in table.items()})
-
-
-def load_distribution_toml(path: str | Path) -> ConditionDistribution:
-    """A TOML file with a ``[conditions]`` table (and optionally ``name = "..."``)."""
-    path = Path(path)
-    data = read_toml(path, "conditions", {"name", "base", "conditions", "scenario", "allocation"})
-    if ("conditions" in data) == ("scenario" in data):
-        raise ConfigError(expected("a [conditions] table or [[scenario]] tables (one of the two)", f"{path}"))
-    name = data.get("name", path.stem)
-    if not isinstance(name, str):
-        raise ConfigError(expected("name to be a string", name))
-    base = data.get("base")
-    if base is not None and not isinstance(base, str):
-        raise ConfigError(expected("base to be a preset name", base))
-    if "allocation" in data and "scenario" not in data:
-        raise ConfigError(expected("allocation only beside [[scenario]] tables", f"{path} with [conditions]"))
-    if "scenario" in data:
-        from clearance.conditions.mixture import parse_scenarios
-
-        return parse_scenarios(name, data["scenario"], base, data.get("allocation", "weights"))
-    dist = parse_distribution(name, data["conditions"])
-    return ConditionDistribution(dist.name, dist.marginals, base=base)

@@ -22,8 +22,9 @@ from typing import Any
 
 from clearance._child import run_in_child
 from clearance.conditions import ConditionDistribution, ParameterRange
-from clearance.conditions.distribution import parse_distribution
+from clearance.conditions.files import parse_distribution
 from clearance.domains.base import ERROR, ActionSpace, EndReason, action_space_of, end_reasons_of, observation_layout
+from clearance.domains.factories import make_domain
 from clearance.errors import ConfigError, RuntimeFailure, expected
 from clearance.safety import SafetySpec
 from clearance.safety.spec import parse_spec
@@ -37,8 +38,6 @@ _LOADED: dict[str, Any] = {}
 def load_here(spec: str) -> Any:
     """The real domain ``spec`` in this process (a child, a worker), loaded once."""
     if spec not in _LOADED:
-        from clearance.domains.registry import make_domain
-
         _LOADED[spec] = make_domain(spec)
     return _LOADED[spec]
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from clearance.errors import LedgerError, expected
 from clearance.evidence.chain import audit_digest
+from clearance.evidence.codec import canonical_json, now
 
 if TYPE_CHECKING:
     from clearance.evidence.ledger import Ledger
@@ -23,12 +24,11 @@ if TYPE_CHECKING:
 def add_audit(ledger: Ledger, campaign_id: int, checked: list[int], mismatches: list[str]) -> None:
     """Record an audit (``clearance audit``): which rows were re-simulated, what differed;
     chained to the campaign's previous audit and bound to its rows' chain head."""
-    from clearance.evidence.ledger import _now, canonical_json
 
     ledger.verify(campaign_id)
     previous, _ = _audit_chain(ledger, campaign_id)
     head = _rows_head(ledger, campaign_id)
-    at, checked_json, mismatches_json = _now(), canonical_json(checked), canonical_json(mismatches)
+    at, checked_json, mismatches_json = now(), canonical_json(checked), canonical_json(mismatches)
     digest = audit_digest(previous, head, at, checked_json, mismatches_json)
     tag = ledger.key().tag("audit", digest) if ledger.keyed(campaign_id) else None
     ledger.conn.execute("INSERT INTO audits (campaign_id, at, checked_json, mismatches_json, head, digest, tag) "

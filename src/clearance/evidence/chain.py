@@ -17,7 +17,8 @@ from clearance.errors import LedgerError, expected
 from clearance.evidence.shapes import check_row
 
 if TYPE_CHECKING:
-    from clearance.evidence.ledger import Campaign, Ledger
+    from clearance.evidence.campaigns import Campaign
+    from clearance.evidence.ledger import Ledger
 
 #: The columns of a rollout row its digest covers, in order.
 ROW_COLUMNS = ("idx", "seed", "safe", "reward", "length", "end_reason", "conditions_json", "record_json",

@@ -101,3 +101,13 @@ def sha256_files(paths: Sequence[str | Path]) -> str:
 def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
+
+def declared_space(controller: Any) -> dict[str, Any] | None:
+    """The action space a controller declares itself (``action_space``), as JSON; None if it
+    declares only a size (a plain ``module:callable``: its actions are checked as they come)."""
+    from clearance.domains.base import action_space_of
+
+    if getattr(controller, "action_space", None) is None and getattr(controller, "model", None) is None:
+        return None
+    space = action_space_of(controller) or action_space_of(getattr(controller, "model", None))
+    return space.as_json() if space is not None else None

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from clearance._child import run_in_child
 from clearance.errors import ControllerLoadError, RuntimeFailure, expected
+from clearance.policies.base import LoadedController, declared_space
 
 #: Seconds a probe may take to import and load a controller (a torch import is ~2 s here).
 PROBE_TIMEOUT = 120.0
@@ -76,21 +78,24 @@ class ProbeAnswer:
     recorded_as: tuple[str, ...] = ()
 
 
-def _load_for_probe(spec: str, domain: Any, trust: bool, vecnormalize: str | None) -> list[Any]:
+def _load_for_probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust: bool,
+                    vecnormalize: str | None) -> list[Any]:
     limit_threads()
-    from clearance.policies.loader import declared_space, load_controller_here
 
     # The parent checks the answer against the domain (check_fits): a controller that declares
     # discrete actions is answered, so the parent can choose the domain's discrete twin.
-    loaded = load_controller_here(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
+    loaded = load(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
     c = loaded.controller
     return [loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
             getattr(c, "action_dim", None), dict(loaded.options), declared_space(c), list(loaded.recorded_as)]
 
 
-def probe(spec: str, domain: Any, trust_model_code: bool, vecnormalize: str | None = None) -> ProbeAnswer:
-    """Load ``spec`` in a forked child and return what it answered, checked for shape."""
-    answer = run_in_child(_load_for_probe, spec, domain, trust_model_code, vecnormalize,
+def probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust_model_code: bool,
+          vecnormalize: str | None = None) -> ProbeAnswer:
+    """Load ``spec`` with ``load`` (``loader.load_controller_here``, handed in: the loader calls the
+    probe, and the probe does not import the loader) in a forked child; return what it answered,
+    checked for shape."""
+    answer = run_in_child(_load_for_probe, load, spec, domain, trust_model_code, vecnormalize,
                           what=f"a controller that loads ({spec})", timeout=PROBE_TIMEOUT,
                           error_class=ControllerLoadError)
     try:

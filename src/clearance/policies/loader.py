@@ -28,7 +28,7 @@ from clearance._files import expand_source
 from clearance._imports import import_attribute
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies import checkpoint
-from clearance.policies.base import LoadedController, sha256_file, sha256_files, sha256_text
+from clearance.policies.base import LoadedController, declared_space, sha256_file, sha256_files, sha256_text
 from clearance.policies.builtin_identity import builtin_identity, recorded_as
 from clearance.policies.mlp import exported_files, load_exported
 from clearance.policies.sb3 import predict_rows
@@ -132,7 +132,7 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
                                     check=check)
     from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
 
-    answer = probe(source, domain, trust_model_code, vecnormalize)
+    answer = probe(load_controller_here, source, domain, trust_model_code, vecnormalize)
     ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
     loaded = LoadedController(ref, answer.name, answer.sha256, source, answer.kind, answer.options,
                               declared=(answer.observation_dim, answer.action_dim, answer.space),
@@ -375,21 +375,10 @@ def controller_space(source: str, domain: Any, trust_model_code: bool = False) -
         if runs_user_code(source, trust_model_code):
             from clearance.policies.isolated import probe
 
-            return probe(source, domain, trust_model_code).space
+            return probe(load_controller_here, source, domain, trust_model_code).space
     except (ClearanceError, OSError, ValueError, TypeError):
         return None
     return None
-
-
-def declared_space(controller: Any) -> dict[str, Any] | None:
-    """The action space a controller declares itself (``action_space``), as JSON; None if it
-    declares only a size (a plain ``module:callable``: its actions are checked as they come)."""
-    from clearance.domains.base import action_space_of
-
-    if getattr(controller, "action_space", None) is None and getattr(controller, "model", None) is None:
-        return None
-    space = action_space_of(controller) or action_space_of(getattr(controller, "model", None))
-    return space.as_json() if space is not None else None
 
 
 def check_space(name: str, declared: dict[str, Any] | None, domain: Any) -> None:

@@ -7,7 +7,7 @@ from typing import Any
 
 from clearance._format import fmt_prob
 from clearance.report import figures
-from clearance.report.html import CSS, _img, _table
+from clearance.report.html_parts import CSS, png_img, rows_table
 
 
 def compare_html(everything: list[dict[str, Any]]) -> str:
@@ -17,7 +17,7 @@ def compare_html(everything: list[dict[str, Any]]) -> str:
                 for r in everything if not r["evidence"]]
     extra = ("<h2>Search campaigns (not approval evidence)</h2><p class='note'>Their operating conditions were "
              "chosen by a search, not drawn from G: they show where and how the controller fails, and take no part "
-             "in the ranking.</p>" + _table(searches)) if searches else ""
+             "in the ranking.</p>" + rows_table(searches)) if searches else ""
     if not rows:
         return (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>clearance compare</title>"
                 f"<style>{CSS}</style></head><body><h1>No validation campaign to compare</h1>{extra}</body></html>")
@@ -38,9 +38,9 @@ def compare_html(everything: list[dict[str, Any]]) -> str:
         f"<h1>{len(rows)} campaigns side by side</h1>",
         "<p class='note'>Ranked by P(p ≥ p0), then P(best) (the posterior probability of the highest capability of "
         "this set), then the posterior mean.</p>",
-        _table(table), "<h2>Posteriors</h2>", _img(figures.to_png_bytes(figures.posteriors(posteriors, rows[0]["p0"])),
+        rows_table(table), "<h2>Posteriors</h2>", png_img(figures.to_png_bytes(figures.posteriors(posteriors, rows[0]["p0"])),
                                                    "posteriors"),
-        "<h2>Per-constraint pass rates</h2>", _table(passes, ["controller", *names]), extra, "</body></html>"])
+        "<h2>Per-constraint pass rates</h2>", rows_table(passes, ["controller", *names]), extra, "</body></html>"])
 
 
 def write_compare(rows: list[dict[str, Any]], out: str | Path) -> Path:

@@ -6,8 +6,6 @@ messages) goes through ``html.escape``; the page runs no script.
 
 from __future__ import annotations
 
-import base64
-import html
 from collections import Counter
 from collections.abc import Mapping
 from pathlib import Path
@@ -16,55 +14,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from clearance._format import fmt_prob
-from clearance.evidence.ledger import Campaign, Ledger
+from clearance.evidence.campaigns import Campaign
+from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.report import figures
+from clearance.report.html_parts import CSS, e, fmt, png_img, rows_table
 from clearance.stats import PosteriorRule, approval_boundary, predictive_probability, run_sequential
 from clearance.study import failures
 
 if TYPE_CHECKING:
     from clearance.report.stills import Still
 
-CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2rem auto;max-width:1100px;color:#222}
-h1{font-size:1.5rem} h2{font-size:1.15rem;border-bottom:1px solid #ddd;padding-bottom:.2rem;margin-top:2rem}
-.banner{padding:1rem 1.4rem;border-radius:8px;color:#fff;font-size:1.3rem;font-weight:600}
-.approve{background:#1b7f3b}.reject{background:#b3261e}.continue{background:#9a6b00}
-table{border-collapse:collapse;font-size:.9rem} td,th{border:1px solid #ddd;padding:.25rem .6rem;text-align:left}
-th{background:#f5f5f5} .grid{display:grid;grid-template-columns:1fr 1fr;gap:1rem} img{max-width:100%}
-.note{color:#555;font-size:.9rem} code{background:#f3f3f3;padding:0 .2rem}
-.banner code{background:rgba(255,255,255,.22);color:inherit}
-"""
-
-
 #: The report lists at most this many failed rollouts (the ledger export has them all).
 MAX_FAILED_ROWS = 200
-
-
-def e(value: Any) -> str:
-    """Escape anything for HTML text or attribute context."""
-    return html.escape(str(value), quote=True)
-
-
-def _img(png: bytes, alt: str) -> str:
-    return f'<img alt="{e(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
-
-
-def _table(rows: list[dict[str, Any]], columns: list[str] | None = None) -> str:
-    if not rows:
-        return "<p class='note'>none</p>"
-    cols = columns or list(rows[0])
-    head = "".join(f"<th>{e(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{e(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>" for r in rows)
-    return f"<table><tr>{head}</tr>{body}</table>"
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if v is None:
-        return "—"
-    return str(v)
 
 
 def _audit_text(audit: dict | None) -> str:
@@ -132,7 +94,7 @@ def _evidence(ledger: Ledger, campaign: Campaign, rule: PosteriorRule, used: lis
         {"quantity": "software", "value": ", ".join(f"{k} {v}" for k, v in campaign.versions.items())},
         {"quantity": "last audit (clearance audit)", "value": _audit_text(ledger.last_audit(campaign.id))},
     ]
-    return "<h2>Evidence</h2>" + _table(rows)
+    return "<h2>Evidence</h2>" + rows_table(rows)
 
 
 def _trajectory(campaign: Campaign, rule: PosteriorRule, used: list[RolloutResult]) -> str:
@@ -147,8 +109,8 @@ def _trajectory(campaign: Campaign, rule: PosteriorRule, used: list[RolloutResul
     dens = figures.posterior_density(post.alpha, post.beta, rule.p0, prior=(rule.prior.alpha, rule.prior.beta))
     out = ["<h2>Approval probability and posterior</h2><div class='grid'>"]
     if traj is not None:
-        out.append(_img(figures.to_png_bytes(traj), "approval probability trajectory"))
-    out.append(_img(figures.to_png_bytes(dens), "posterior density") + "</div>")
+        out.append(png_img(figures.to_png_bytes(traj), "approval probability trajectory"))
+    out.append(png_img(figures.to_png_bytes(dens), "posterior density") + "</div>")
     return "".join(out)
 
 
@@ -166,8 +128,8 @@ def _constraints(campaign: Campaign, used: list[RolloutResult]) -> str:
         rows.append({"constraint": "all (joint safe)", "pass rate": s / len(used), "failures": len(used) - s,
                      "requirement": f"product of marginals would be {marg:.4f}"})
     ends = Counter(r.end_reason for r in used)
-    return ("<h2>Per-constraint breakdown</h2>" + _table(rows, ["constraint", "requirement", "pass rate", "failures"]) +
-            "<h2>End reasons</h2>" + _table([{"end reason": k, "rollouts": v} for k, v in sorted(ends.items())]))
+    return ("<h2>Per-constraint breakdown</h2>" + rows_table(rows, ["constraint", "requirement", "pass rate", "failures"]) +
+            "<h2>End reasons</h2>" + rows_table([{"end reason": k, "rollouts": v} for k, v in sorted(ends.items())]))
 
 
 def _failure_analysis(rule: PosteriorRule, used: list[RolloutResult]) -> str:
@@ -178,15 +140,15 @@ def _failure_analysis(rule: PosteriorRule, used: list[RolloutResult]) -> str:
         return out[0] + "<p class='note'>No failed rollout in the evidence.</p>"
     panels = failures.safe_rate_by_parameter(used, rule.p0, prior=rule.prior)
     if panels:
-        out.append(_img(figures.to_png_bytes(figures.failure_panels(panels, rule.p0)), "safe rate by operating condition"))
+        out.append(png_img(figures.to_png_bytes(figures.failure_panels(panels, rule.p0)), "safe rate by operating condition"))
     out.append("<h3>Per constraint: the parameter its failures concentrate in</h3>")
-    out.append(_table(failures.failure_concentration(used)) +
+    out.append(rows_table(failures.failure_concentration(used)) +
                "<p class='note'>shift: (mean among the rollouts that violated the constraint − mean among the others) "
                "/ standard deviation over all rollouts.</p>")
     top = failures.most_influential(used)
     if len(top) == 2:
         m = failures.failure_map(used, top[0], top[1])
-        out.append(_img(figures.to_png_bytes(figures.failure_map_plot(m)), "failure map"))
+        out.append(png_img(figures.to_png_bytes(figures.failure_map_plot(m)), "failure map"))
     return "".join(out)
 
 
@@ -196,10 +158,10 @@ def _failed_rollouts(campaign: Campaign, used: list[RolloutResult], ledger_path:
     rows = failures.failed_rollout_rows(used, campaign.spec, ledger_path, campaign.id, MAX_FAILED_ROWS)
     more = (f"<p class='note'>… and {len(failed) - len(rows)} more (all of them: <code>clearance ledger LEDGER "
             f"--campaign {campaign.id} --export failed.csv</code>).</p>") if len(failed) > len(rows) else ""
-    pics = "".join(f"<figure>{_img(still.png, still.caption)}<figcaption>{e(still.caption)}</figcaption></figure>"
+    pics = "".join(f"<figure>{png_img(still.png, still.caption)}<figcaption>{e(still.caption)}</figcaption></figure>"
                    for still in stills.values())
     return (f"<h2>Failed rollouts ({len(failed)})</h2>" + (f"<div class='grid'>{pics}</div>" if pics else "") +
-            _table(rows) + more)
+            rows_table(rows) + more)
 
 
 def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str, campaign: Campaign) -> str:
@@ -223,9 +185,9 @@ def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str, campa
     rows.append({"regime": "all regimes as one (the campaign's evidence)", "S / n": f"{total[0]} / {total[1]}",
                  f"P(p ≥ {rule.p0:g}), pooled": pooled.approval_probability(rule.p0), "posterior mean, pooled": pooled.mean})
     return (f"<h2>Every regime of {e(v.parameter)}: {e(v.decision.upper())}</h2>"
-            f"<p>P(p ≥ {rule.p0:g} in every regime | evidence) = {_fmt(v.all_fit)}; the regime that blocks approval: "
+            f"<p>P(p ≥ {rule.p0:g} in every regime | evidence) = {fmt(v.all_fit)}; the regime that blocks approval: "
             f"<b>{e(v.blocking)}</b>. A hierarchical Beta–binomial model (partial pooling), exact on a grid.</p>"
-            + _table(rows))
+            + rows_table(rows))
 
 
 def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapping[int, Still] | None = None,
@@ -253,7 +215,7 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
     if len(used) < rule.max_rollouts and decision == "continue" and used:
         pp = predictive_probability(rule, s, len(used))
         parts.append("<h2>If validation continues to N_max</h2>")
-        parts.append(_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
+        parts.append(png_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
                           "predictive probability"))
         parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
     if regimes:
@@ -265,11 +227,11 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
     parts.append(sensitivity_beside(ledger, campaign))
     parts.append(_failed_rollouts(campaign, used, str(ledger.path), stills or {}))
     parts.append("<h2>Reward is not safety</h2>")
-    parts.append(_img(figures.to_png_bytes(figures.reward_vs_safety({name: [r.reward for r in used]},
+    parts.append(png_img(figures.to_png_bytes(figures.reward_vs_safety({name: [r.reward for r in used]},
                                                                       {name: [r.safe for r in used]})),
                       "reward vs safety"))
     parts.append("<h2>Operating-condition distribution</h2>" +
-                 _table(failures.distribution_rows(campaign.conditions), ["parameter", "law", "range"]))
+                 rows_table(failures.distribution_rows(campaign.conditions), ["parameter", "law", "range"]))
     parts.append("</body></html>")
     return "\n".join(parts)
 

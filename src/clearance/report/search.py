@@ -6,9 +6,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from clearance.evidence.ledger import Campaign, Ledger
+from clearance.evidence.campaigns import Campaign
+from clearance.evidence.ledger import Ledger
 from clearance.report import figures
-from clearance.report.html import CSS, _img, _table, e
+from clearance.report.html_parts import CSS, e, png_img, rows_table
 
 TITLES = {"falsify": "Falsification search", "estimate": "Failure-probability estimate",
           "sensitivity": "What drives failures (Sobol' indices)"}
@@ -46,19 +47,19 @@ def _falsify(s: dict[str, Any], replay: Callable[[int], str]) -> str:
     progress = s.get("progress") or []
     if progress:
         ax = figures.search_progress([p["rollouts"] for p in progress], [p["failures"] for p in progress])
-        out.append(_img(figures.to_png_bytes(ax), "failures found against rollouts"))
+        out.append(png_img(figures.to_png_bytes(ax), "failures found against rollouts"))
     rows = [{"mode": k, "violated most": m["constraint"], "count": m["count"],
              "also failed": ", ".join(f"{c} {v}" for c, v in m["failed_constraints"].items() if c != m["constraint"]),
              "most likely member": m["most_likely_member"], "replay": replay(m["most_likely_member"])}
             for k, m in enumerate(s.get("modes") or [], 1)]
-    out.append("<h2>Failure modes</h2>" + (_table(rows) if rows else "<p>None found.</p>"))
+    out.append("<h2>Failure modes</h2>" + (rows_table(rows) if rows else "<p>None found.</p>"))
     for k, m in enumerate((s.get("modes") or [])[:5], 1):
         out.append(f"<h3>Mode {k}: its most likely member under G (rollout {m['most_likely_member']})</h3>" +
-                   _table([{"parameter": p, "value": v} for p, v in m["conditions"].items()]))
+                   rows_table([{"parameter": p, "value": v} for p, v in m["conditions"].items()]))
     stress = s.get("stress_conditions")
     if stress:
         out.append("<h2>Stress conditions (the failure region found)</h2>" +
-                   _table([{"parameter": p, "law": str(v)} for p, v in stress["parameters"].items()]))
+                   rows_table([{"parameter": p, "law": str(v)} for p, v in stress["parameters"].items()]))
     return "".join(out)
 
 
@@ -71,7 +72,7 @@ def _estimate(s: dict[str, Any]) -> str:
              "effective failures": s["effective_failures"], "plain rollouts for this error":
              s["plain_rollouts_for_same_error"], "gain": s["gain"]}]
     note = f"<p class='note'>{e(s['note'])}</p>" if s.get("note") else ""
-    return "<h2>Estimate</h2>" + _table(rows) + note + "<h2>Stages</h2>" + _table(s.get("stages") or [])
+    return "<h2>Estimate</h2>" + rows_table(rows) + note + "<h2>Stages</h2>" + rows_table(s.get("stages") or [])
 
 
 def sensitivity_beside(ledger: Ledger, campaign: Campaign) -> str:
@@ -96,7 +97,7 @@ def _sensitivity(s: dict[str, Any]) -> str:
         if o.get("note"):
             out.append(f"<p class='note'>{e(o['note'])}</p>")
             continue
-        out.append(_table([{"parameter": r["parameter"], "first": r["first"], "first interval":
+        out.append(rows_table([{"parameter": r["parameter"], "first": r["first"], "first interval":
                             f"[{r['first_interval'][0]:.3f}, {r['first_interval'][1]:.3f}]", "total": r["total"],
                             "total interval": f"[{r['total_interval'][0]:.3f}, {r['total_interval'][1]:.3f}]"}
                            for r in o.get("indices") or []]))

@@ -8,7 +8,7 @@ from typing import Any
 from clearance.conditions import ConditionDistribution, Fixed, parse_distribution
 from clearance.domains.base import Domain
 from clearance.errors import LedgerError, expected
-from clearance.evidence.ledger import Campaign
+from clearance.evidence.campaigns import Campaign
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.seeds import nuisance_index

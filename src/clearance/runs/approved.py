@@ -12,9 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from clearance.errors import LedgerError, expected
-from clearance.evidence.ledger import Campaign, Ledger, existing_ledger, not_evidence
+from clearance.evidence.campaigns import Campaign, not_evidence
+from clearance.evidence.ledger import Ledger
 from clearance.evidence.migrate import UNVERIFIED
 from clearance.evidence.refs import CampaignRef
+from clearance.evidence.store import existing_ledger
 from clearance.stats.posterior import Posterior
 
 __all__ = ["ApprovedCampaign", "read_approved"]

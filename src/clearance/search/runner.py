@@ -22,7 +22,9 @@ import numpy as np
 from clearance.conditions import ConditionDistribution
 from clearance.domains.base import Domain
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
-from clearance.evidence.ledger import SEARCH_MODES, Ledger, campaign_identity
+from clearance.evidence.campaigns import SEARCH_MODES
+from clearance.evidence.ledger import Ledger
+from clearance.evidence.matching import campaign_identity, find_search
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
@@ -73,7 +75,7 @@ def check_budget(budget: object, least: int = 1) -> int:
 
 
 def search_identity(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any]:
-    """What makes two searches the same search (the columns ``Ledger.find_search`` compares)."""
+    """What makes two searches the same search (the columns ``find_search`` compares)."""
     return campaign_identity(s.domain_ref, s.controller, s.spec, s.conditions, {"rule": "search", "mode": mode, **settings},
                              mode, s.master_seed)
 
@@ -83,7 +85,7 @@ def finished_search(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -
     if s.ledger is None or not Path(s.ledger).is_file():
         return None
     with Ledger(s.ledger, create=False, readonly=True) as ledger:
-        found = ledger.find_search(search_identity(s, mode, settings))
+        found = find_search(ledger, search_identity(s, mode, settings))
         return None if found is None else found.summary
 
 

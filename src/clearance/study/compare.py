@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from clearance.errors import InvalidInputError, expected
-from clearance.evidence.ledger import Ledger, existing_ledger
+from clearance.evidence.ledger import Ledger
 from clearance.evidence.refs import CampaignRef
+from clearance.evidence.store import existing_ledger
 from clearance.stats import probability_best
 
 

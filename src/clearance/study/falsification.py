@@ -45,7 +45,7 @@ def targets(evidence: Sequence[Any], safe_runs: int = 2) -> list[Any]:
 def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedController], base: dict[str, Any],
                        rule: Any, ledger: Any, seed: int, budget: int, estimate_budget: int,
                        log: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    from clearance.study.protocol import _campaign  # the study's reuse-or-run of a validation campaign
+    from clearance.study.reuse import reuse_or_run
 
     rows = []
     for ev in targets(evidence):
@@ -63,7 +63,7 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
         stress = "—"
         if found["stress_conditions"] is not None:
             g = found["stress_conditions"]
-            payload, _ = _campaign(ledger, dict(base, controller=controllers[name],
+            payload, _ = reuse_or_run(ledger, dict(base, controller=controllers[name],
                                                 conditions=parse_distribution(g["name"], g["parameters"])),
                                    rule=rule, master_seed=seed)
             stress = f"{payload['decision']} at {payload['stopping_time']} ({payload['successes']}/{payload['trials']})"

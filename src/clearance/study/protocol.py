@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from clearance.campaign import CampaignSettings, identity_of, run_campaign
 from clearance.domains import get_domain, load_conditions
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.ledger import Ledger
@@ -29,6 +28,7 @@ from clearance.evidence.records import RolloutResult
 from clearance.policies import load_controller
 from clearance.policies.base import LoadedController
 from clearance.stats import BayesianRule, PosteriorRule
+from clearance.study.reuse import reuse_or_run
 
 #: Offsets of the master seeds of the reference and shift campaigns from the study seed.
 REFERENCE_SEED_OFFSET = 1_000_003
@@ -136,18 +136,6 @@ def reference_counts(ledger_path: Path, name: str, conditions: str = "paper") ->
     return None
 
 
-def _campaign(ledger_path: Path, base: dict[str, Any], **kw: Any) -> tuple[dict[str, Any], list[RolloutResult]]:
-    # The study measures rules and controllers: a reference campaign of fixed N under a table that
-    # cannot approve at N is a measurement, not a gate.
-    settings = CampaignSettings(**base, **kw, ledger=ledger_path, allow_no_approval=True, accept_unkeyed=True)
-    with Ledger(ledger_path) as ledger:
-        match = ledger.find_matching(identity_of(settings), accept_unkeyed=True)
-    if match is not None:
-        settings.resume, settings.campaign_id = True, match.id
-    summary = run_campaign(settings)
-    return summary.payload, summary.results
-
-
 def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResult:
     t0 = time.perf_counter()
     entries = load_zoo(cfg.zoo)
@@ -173,9 +161,9 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
     for e in entries:
         base = dict(domain=domain, controller=controllers[e.name], conditions=conditions, spec=spec,
                     workers=cfg.workers, backend=cfg.backend)
-        seq, _ = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed)
-        fixed, fixed_results = _campaign(ledger_path, base, rule=rule, master_seed=cfg.seed, fixed=True)
-        ref, ref_results = _campaign(ledger_path, base, rule=reference_rule, fixed=True,
+        seq, _ = reuse_or_run(ledger_path, base, rule=rule, master_seed=cfg.seed)
+        fixed, fixed_results = reuse_or_run(ledger_path, base, rule=rule, master_seed=cfg.seed, fixed=True)
+        ref, ref_results = reuse_or_run(ledger_path, base, rule=reference_rule, fixed=True,
                                      master_seed=cfg.seed + REFERENCE_SEED_OFFSET)
         log(f"{e.name:8s} sequential {seq['decision']:8s} at {seq['stopping_time']:3d}; fixed S = {fixed['successes']}/{fixed['trials']} "
             f"q = {fixed['approval_probability']:.4f}; reference {ref['successes']}/{ref['trials']}")
@@ -191,7 +179,7 @@ def run_study(cfg: StudyConfig, log: Callable[[str], None] = print) -> StudyResu
             base = dict(domain=domain, controller=controllers[ev.entry.name],
                         conditions=load_conditions(domain, preset), spec=spec, workers=cfg.workers,
                         backend=cfg.backend)
-            payload, results = _campaign(ledger_path, base, rule=shift_rule, fixed=True,
+            payload, results = reuse_or_run(ledger_path, base, rule=shift_rule, fixed=True,
                                          master_seed=cfg.seed + SHIFT_SEED_OFFSET)
             ev.shift[preset] = {"payload": payload, "results": results}
             log(f"{ev.entry.name:8s} under {preset:8s}: {payload['successes']}/{payload['trials']} safe")
