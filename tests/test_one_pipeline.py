@@ -73,7 +73,7 @@ def test_a_user_code_controller_is_probed_once_per_command(capsys, monkeypatch):
 
     def counting(fn, *args, **kw):
         if fn is isolated._load_for_probe:
-            probes.append(str(args[0]))
+            probes.append(str(args[1]))  # (the loading function, the source, …)
         return real(fn, *args, **kw)
 
     monkeypatch.setattr(isolated, "run_in_child", counting)

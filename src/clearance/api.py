@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from clearance._json import SCHEMA_VERSION
 from clearance.campaign import CampaignSettings, CampaignSummary, Progress, run_campaign
+from clearance.campaign.result import ValidationResult
 from clearance.domains import Domain
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
@@ -72,7 +73,8 @@ class Verdict:
     trajectory: list[dict[str, Any]]
     constraint_pass_rates: dict[str, float | None]
     rollouts: list[RolloutResult] = field(repr=False)
-    _payload: dict[str, Any] = field(repr=False, default_factory=dict)
+    #: Everything the campaign found and how it ran (``campaign/result.py``): what ``to_dict`` prints.
+    result: ValidationResult | None = field(repr=False, default=None)
     #: With real outcomes: the decision on the real system's capability (``runs/real.py``).
     real: RealVerdict | None = None
     #: With regimes: the decision that the controller is fit in every regime (``runs/regimes.py``).
@@ -96,8 +98,8 @@ class Verdict:
         from clearance.stats.rules import rule_from_description
 
         bins = parse_regimes(regimes) if isinstance(regimes, str) else regimes
-        rule = rule_from_description(self._payload["rule"])
-        bins = bins.bound(master_seed=self._payload.get("master_seed"))
+        rule = rule_from_description(self._result().rule)
+        bins = bins.bound(master_seed=self._result().master_seed)
         return replace(self, regimes=regime_verdict(self.rollouts, self.trials, rule, bins))
 
     def with_real(self, real: Any, discount_prior: tuple[float, float] = (1.0, 1.0)) -> Verdict:
@@ -108,19 +110,23 @@ class Verdict:
         from clearance.runs.real import read_real_outcomes, real_verdict
         from clearance.stats.rules import rule_from_description
 
-        rule = rule_from_description(self._payload["rule"])
+        rule = rule_from_description(self._result().rule)
         got = real_verdict(self.successes, self.trials, rule, read_real_outcomes(real), discount_prior)
         return replace(self, real=got)
 
     @classmethod
     def from_summary(cls, summary: CampaignSummary, rule: PosteriorRule) -> Verdict:
-        p = summary.payload
-        return cls(decision=p["decision"], successes=p["successes"], trials=p["trials"],
-                   approval_probability=p["approval_probability"], false_approval_risk=p["false_approval_risk"],
-                   posterior=rule.prior.update(p["successes"], p["trials"]), stopping_time=p["stopping_time"],
-                   inconclusive=p["inconclusive"], trajectory=list(p["trajectory"]),
-                   constraint_pass_rates=dict(p["constraint_pass_rates"]), rollouts=list(summary.results),
-                   _payload=p)
+        r = summary.result
+        return cls(decision=r.decision, successes=r.successes, trials=r.trials,
+                   approval_probability=r.approval_probability, false_approval_risk=r.false_approval_risk,
+                   posterior=rule.prior.update(r.successes, r.trials), stopping_time=r.stopping_time,
+                   inconclusive=r.inconclusive, trajectory=[t.to_json() for t in r.trajectory],
+                   constraint_pass_rates=dict(r.constraint_pass_rates), rollouts=list(summary.results), result=r)
+
+    def _result(self) -> ValidationResult:
+        if self.result is None:
+            raise InvalidInputError(expected("a verdict of a campaign (Verdict.from_summary)", "one built by hand"))
+        return self.result
 
     @property
     def approved(self) -> bool:
@@ -128,7 +134,7 @@ class Verdict:
 
     def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
         """The JSON object ``clearance validate --json`` prints (``--trajectory``: with q_n per n and the seeds)."""
-        kept = {k: v for k, v in self._payload.items() if trajectory or k not in PER_ROLLOUT_KEYS}
+        kept = {k: v for k, v in self._result().to_json().items() if trajectory or k not in PER_ROLLOUT_KEYS}
         if self.real is not None:
             kept["real"] = self.real.to_json()
         if self.regimes is not None:

@@ -140,7 +140,7 @@ def every_to_a_decision(s: SelectSettings) -> int:
         settings = turns.settings(j)
         if j in turns.campaign_ids:
             settings.resume, settings.campaign_id = True, turns.campaign_ids[j]
-        total += run_campaign(settings).payload["rollouts_computed"]
+        total += run_campaign(settings).result.rollouts_computed
     return total
 
 
@@ -181,10 +181,11 @@ class _Turns:
         settings = self.settings(j, stop_after=min(stop_after, self.rule.max_rollouts))
         if j in self.campaign_ids:
             settings.resume, settings.campaign_id = True, self.campaign_ids[j]
-        summary = run_campaign(settings)
-        self.campaign_ids[j] = summary.payload["campaign_id"]
-        self.computed[j] = summary.payload["rollouts_computed"]
-        return _evidence(summary.payload)
+        result = run_campaign(settings).result
+        if result.campaign_id is not None:
+            self.campaign_ids[j] = result.campaign_id
+        self.computed[j] = result.rollouts_computed
+        return CandidateEvidence(result.successes, result.trials, Decision(result.decision))
 
 
 def _evidence(payload: dict[str, Any]) -> CandidateEvidence:

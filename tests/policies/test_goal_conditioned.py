@@ -97,7 +97,7 @@ def test_an_rl_zoo_goal_run_validates_with_no_code_and_needs_its_statistics(tmp_
     # args.yml names the env and the package that registers it: no --domain.
     verdict = clearance.validate(str(RUN), spec="example:goal_reaching", workers=1, max_rollouts=40,
                                  allow_no_approval=True, fixed=True)
-    assert verdict.successes == 40 and verdict._payload["domain"] == GOAL
+    assert verdict.successes == 40 and verdict.result.domain == GOAL
     bare = tmp_path / "GoalPoint-v0.zip"  # the same weights without vecnormalize.pkl: another controller
     shutil.copy(RUN / "GoalPoint-v0.zip", bare)
     raw = clearance.validate(f"sb3:{bare}", domain=GOAL, spec="example:goal_reaching", workers=1, max_rollouts=40,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,9 +36,13 @@ from clearance.errors import InvalidInputError, expected
 from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
 
 if TYPE_CHECKING:
+    from clearance.api import Verdict
     from clearance.campaign import CampaignSettings, CampaignSummary
     from clearance.campaign import Progress as CampaignProgress
+    from clearance.campaign.result import ValidationResult
     from clearance.runs.inputs import CampaignInputs
+    from clearance.runs.real import RealVerdict
+    from clearance.runs.regimes import RegimeVerdict
     from clearance.stats import BayesianRule, PosteriorRule
 
 
@@ -134,7 +139,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(f"clearance: {notice}", file=sys.stderr)
     summary = _run_with_progress(settings, quiet=args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
-        summary.payload["calibration"] = calibration
+        summary = replace(summary, result=replace(summary.result, calibration=calibration))
     verdict = Verdict.from_summary(summary, rule)
     if real is not None:
         verdict = verdict.with_real(real, args.sim_discount_prior)
@@ -143,11 +148,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), versioned(args, payload))
-    shown: dict[str, Any] = dict(summary.payload)
-    shown.update({k: payload[k] for k in ("real", "regimes") if k in payload})
     if args.summary_md:
-        append_summary_markdown(Path(args.summary_md), shown)
-    emit(args, payload, lambda: print_validation(shown))
+        append_summary_markdown(Path(args.summary_md), verdict)
+    emit(args, payload, lambda: print_validation(verdict))
     return DECISION_EXIT[verdict.deployment_decision]
 
 
@@ -209,107 +212,106 @@ def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -
         return run_campaign(settings, progress=update)
 
 
-def headline(p: dict[str, Any]) -> str:
+def headline(r: ValidationResult) -> str:
     """What was asked, in the verdict's first line: the controller on which domain, under which
     conditions, judged by which spec — and the rule when it is not the paper's (the same model
     can be approved on one domain and rejected on another; the headline must say which)."""
     from clearance.stats import BayesianRule
     from clearance.stats.rules import rule_from_description
 
-    rule = rule_from_description(p["rule"])
+    rule = rule_from_description(r.rule)
     paper = BayesianRule(min_rollouts=rule.min_rollouts, max_rollouts=rule.max_rollouts)
-    text = f"{p['controller']['name']} on {p['domain']} under {p['conditions']}, spec {p['spec']}"
+    text = f"{r.controller['name']} on {r.domain} under {r.conditions}, spec {r.spec}"
     if rule != paper:
         text += f", rule p0 = {rule.p0:g}, {rule.thresholds_text()}"  # type: ignore[attr-defined]
     return text
 
 
-def print_validation(p: dict[str, Any]) -> None:
+def print_validation(verdict: Verdict) -> None:
     from rich.table import Table
 
     from clearance.stats.rules import rule_from_description
 
-    c = console()
-    d = p["decision"]
-    mode = "fixed-N" if p["mode"] == "fixed" else "sequential"
-    label = "INCONCLUSIVE (continue)" if p.get("inconclusive") else d.upper()
-    c.print(f"[{decision_style(d)}]{label}[/]  {escape(headline(p))} ({mode}, N_π = {p['stopping_time']}, "
-            f"seed {p['master_seed']})")
-    if p.get("inconclusive"):
-        c.print(f"N_max = {p['rule']['max_rollouts']} was reached without a decision: the evidence neither approves "
+    c, r = console(), verdict.result
+    if r is None:
+        raise InvalidInputError(expected("the verdict of a campaign", "one without its result"))
+    mode = "fixed-N" if r.mode == "fixed" else "sequential"
+    label = "INCONCLUSIVE (continue)" if r.inconclusive else r.decision.upper()
+    c.print(f"[{decision_style(r.decision)}]{label}[/]  {escape(headline(r))} ({mode}, N_π = {r.stopping_time}, "
+            f"seed {r.master_seed})")
+    if r.inconclusive:
+        c.print(f"N_max = {r.rule['max_rollouts']} was reached without a decision: the evidence neither approves "
                 "nor rejects; more rollouts or a designed rule (clearance design) can settle it.")
     t = Table(show_header=False, box=None)
-    t.add_row("evidence", f"n = {p['trials']}, S = {p['successes']}, F = {p['failures']}, "
-                          f"prior Beta({p['rule']['prior_alpha']:g}, {p['rule']['prior_beta']:g})")
-    t.add_row("empirical success p̂", f"{p['empirical_success_rate']:.3f} → empirical rule: {p['empirical_decision']}")
-    q, risk = p["approval_probability"], p["false_approval_risk"]
-    t.add_row(f"approval probability q = P(p ≥ {p['rule']['p0']:g})", fmt_prob(q, risk))
-    t.add_row("false-approval risk 1 − q", fmt_prob(risk, q))
-    lo, hi = p["credible_interval"]
+    t.add_row("evidence", f"n = {r.trials}, S = {r.successes}, F = {r.failures}, "
+                          f"prior Beta({r.rule['prior_alpha']:g}, {r.rule['prior_beta']:g})")
+    t.add_row("empirical success p̂", f"{r.empirical_success_rate:.3f} → empirical rule: {r.empirical_decision}")
+    t.add_row(f"approval probability q = P(p ≥ {r.p0:g})", fmt_prob(r.approval_probability, r.false_approval_risk))
+    t.add_row("false-approval risk 1 − q", fmt_prob(r.false_approval_risk, r.approval_probability))
+    lo, hi = r.credible_interval
     t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
-    rule = rule_from_description(p["rule"])
+    rule = rule_from_description(r.rule)
     t.add_row("thresholds", rule.thresholds_text())  # type: ignore[attr-defined]
     if rule.name == "boundary":
         t.add_row("decided by", "the boundary table (F ≤ a(n) approves, F ≥ r(n) rejects); "
                                 "q is the posterior's summary of the evidence, not a threshold here")
-    if "calibration" in p:
-        cal = p["calibration"]
+    if r.calibration is not None:
+        cal = r.calibration
         t.add_row("calibrated τ_A", f"{cal['tau_accept']:.6g} (false-approval rate {fmt_prob(cal['false_approval_rate'])}"
                                     f" ≤ {cal['alpha']:g}); given τ_A {cal['given_tau_accept']:g} had "
                                     f"{fmt_prob(cal['given_false_approval_rate'])}")
-    if "sequential_decision" in p:
-        t.add_row("sequential rule on the same outcomes",
-                  f"{p['sequential_decision']} at n = {p['sequential_stopping_time']}")
-    t.add_row("pass rate per constraint", ", ".join(f"{k} {v:.2f}" for k, v in p["constraint_pass_rates"].items()))
-    t.add_row("end reasons", ", ".join(f"{k} {v}" for k, v in p["end_reasons"].items()))
-    if p["errored_rollouts"]:
-        t.add_row("[red]errored rollouts[/]", str(p["errored_rollouts"]))
-    t.add_row("mean reward", f"{p['mean_reward']:.1f}")
-    t.add_row("rollouts computed", f"{p['rollouts_computed']} ({p['steps']} steps in {p['wall_seconds']:.1f} s)")
-    t.add_row("ledger", f"{p['ledger'] or '(not kept: no --ledger)'} campaign {p['campaign_id']}")
+    if r.sequential_decision is not None:
+        t.add_row("sequential rule on the same outcomes", f"{r.sequential_decision} at n = {r.sequential_stopping_time}")
+    t.add_row("pass rate per constraint", ", ".join(f"{k} {v:.2f}" for k, v in r.constraint_pass_rates.items()))
+    t.add_row("end reasons", ", ".join(f"{k} {v}" for k, v in r.end_reasons.items()))
+    if r.errored_rollouts:
+        t.add_row("[red]errored rollouts[/]", str(r.errored_rollouts))
+    t.add_row("mean reward", f"{r.mean_reward:.1f}")
+    t.add_row("rollouts computed", f"{r.rollouts_computed} ({r.steps} steps in {r.wall_seconds:.1f} s)")
+    t.add_row("ledger", f"{r.ledger or '(not kept: no --ledger)'} campaign {r.campaign_id}")
     c.print(t)
-    if "real" in p:
-        print_real(p["real"], p["rule"]["p0"])
-    if "regimes" in p:
-        print_regimes(p["regimes"], p["rule"]["p0"])
+    if verdict.real is not None:
+        print_real(verdict.real, r.p0)
+    if verdict.regimes is not None:
+        print_regimes(verdict.regimes, r.p0)
 
 
-def print_regimes(r: dict[str, Any], p0: float) -> None:
+def print_regimes(r: RegimeVerdict, p0: float) -> None:
     """The decision that every regime is fit (``--regimes``): the one the exit code gives."""
     from rich.table import Table
 
     c = console()
-    c.print(f"[{decision_style(r['decision'])}]REGIMES {r['decision'].upper()}[/]  P(p ≥ {p0:g} in every regime of "
-            f"{escape(r['parameter'])}) = {fmt_prob(r['all_fit'])}; the regime that blocks approval: "
-            f"{escape(r['blocking'])} (the exit code is this decision's)")
+    c.print(f"[{decision_style(r.decision)}]REGIMES {r.decision.upper()}[/]  P(p ≥ {p0:g} in every regime of "
+            f"{escape(r.parameter)}) = {fmt_prob(r.all_fit)}; the regime that blocks approval: "
+            f"{escape(r.blocking)} (the exit code is this decision's)")
     t = Table(show_header=True, box=None)
     for col in ("regime", "S / n", f"P(p_k ≥ {p0:g})", "posterior mean (pooled)"):
         t.add_column(col)
-    for label, s, n, fit, mean in zip(r["labels"], r["successes"], r["trials"], r["fit"], r["mean"]):
+    for label, s, n, fit, mean in zip(r.labels, r.successes, r.trials, r.fit, r.mean):
         t.add_row(escape(label), f"{s} / {n}", fmt_prob(fit), f"{mean:.4f}")
     c.print(t)
-    used, worth = sum(r["trials"]), r.get("effective_rollouts", 0.0)
-    if used and r.get("homogeneity_p", 1.0) < 0.05 and worth < used:
-        c.print(f"Overdispersion (χ² test of homogeneity p = {fmt_prob(r['homogeneity_p'])}): the regimes differ, so "
+    used, worth = sum(r.trials), r.effective_rollouts
+    if used and r.homogeneity_p < 0.05 and worth < used:
+        c.print(f"Overdispersion (χ² test of homogeneity p = {fmt_prob(r.homogeneity_p)}): the regimes differ, so "
                 f"as a sample of regimes beyond these (a scenario library's population) the {used} rollouts are worth "
                 f"{worth:.0f} i.i.d. ones (design effect {used / max(worth, 1e-9):.2f}); P(μ ≥ {p0:g}) = "
-                f"{fmt_prob(r.get('population_fit', 0.0))} for the population's mean capability μ.")
+                f"{fmt_prob(r.population_fit)} for the population's mean capability μ.")
 
 
-def print_real(r: dict[str, Any], p0: float) -> None:
+def print_real(r: RealVerdict, p0: float) -> None:
     """The decision on the real system (``--real-outcomes``): the one the exit code gives."""
     from rich.table import Table
 
     c = console()
-    c.print(f"[{decision_style(r['decision'])}]REAL {r['decision'].upper()}[/]  on the real system's capability, from "
-            f"{r['real_trials']} real trials and the simulated evidence (the exit code is this decision's)")
+    c.print(f"[{decision_style(r.decision)}]REAL {r.decision.upper()}[/]  on the real system's capability, from "
+            f"{r.real_trials} real trials and the simulated evidence (the exit code is this decision's)")
     t = Table(show_header=False, box=None)
-    t.add_row("real evidence", f"n = {r['real_trials']}, S = {r['real_successes']}")
-    t.add_row(f"q_real = P(p_real ≥ {p0:g})", fmt_prob(r["approval_probability"], r["false_approval_risk"]))
-    t.add_row("simulator discount a", f"E\\[a | data] = {r['discount_mean']:.3f} (prior Beta({r['discount_prior'][0]:g}, "
-                                       f"{r['discount_prior'][1]:g})): the simulation counts as "
-                                       f"{r['effective_sim_trials']:.1f} real trials")
-    t.add_row("posterior mean of p_real", f"{r['posterior_mean']:.4f}")
+    t.add_row("real evidence", f"n = {r.real_trials}, S = {r.real_successes}")
+    t.add_row(f"q_real = P(p_real ≥ {p0:g})", fmt_prob(r.approval_probability, r.false_approval_risk))
+    t.add_row("simulator discount a", f"E\\[a | data] = {r.discount_mean:.3f} (prior Beta({r.discount_prior[0]:g}, "
+                                       f"{r.discount_prior[1]:g})): the simulation counts as "
+                                       f"{r.effective_sim_trials:.1f} real trials")
+    t.add_row("posterior mean of p_real", f"{r.posterior_mean:.4f}")
     c.print(t)
 
 

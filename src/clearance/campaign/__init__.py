@@ -12,11 +12,12 @@ import sqlite3
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from clearance import __version__
+from clearance.campaign.result import TrajectoryPoint, ValidationResult
 from clearance.conditions import ConditionDistribution
 from clearance.domains.base import Domain
 from clearance.errors import (
@@ -146,12 +147,19 @@ ProgressCallback = Callable[[Progress], None] | None
 
 @dataclass
 class CampaignSummary:
-    payload: dict[str, Any]
+    """A finished (or paused) campaign: its typed result and every rollout computed."""
+
+    result: ValidationResult
     results: list[RolloutResult] = field(repr=False)
 
     @property
     def decision(self) -> str:
-        return self.payload["decision"]
+        return self.result.decision
+
+    @property
+    def payload(self) -> dict[str, Any]:
+        """The result as JSON (``ValidationResult.to_json``): a fresh dict, for readers of JSON."""
+        return self.result.to_json()
 
 
 def software_versions() -> dict[str, str]:
@@ -235,16 +243,15 @@ def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_star
         raise RuntimeFailure(expected(f"results for rollouts 0…{horizon - 1}", f"{state.n} in order"))
 
     results = [state.by_index[i] for i in sorted(state.by_index)]
-    payload = summarize(s, state, results, ledger_rows=ledger.count(cid))
-    payload.update(campaign_id=cid, ledger=None if ledger_path_is_memory(ledger) else str(ledger.path),
-                   steps=tally.steps, rollouts_computed_now=tally.new_rows,
-                   wall_seconds=time.perf_counter() - t_start)
-    status = "paused" if paused else "decided" if payload["decision"] != "continue" else "undecided"
-    payload["paused"] = paused
-    ledger.set_status(cid, status, decision=payload["decision"], stopping_time=payload["stopping_time"],
-                      summary={k: v for k, v in payload.items() if k not in ("trajectory",)})
+    result = replace(summarize(s, state, results, ledger_rows=ledger.count(cid)), campaign_id=cid,
+                     ledger=None if ledger_path_is_memory(ledger) else str(ledger.path), steps=tally.steps,
+                     rollouts_computed_now=tally.new_rows, wall_seconds=time.perf_counter() - t_start, paused=paused)
+    status = "paused" if paused else "decided" if result.decision != "continue" else "undecided"
+    summary = result.to_json()
+    del summary["trajectory"]  # the ledger keeps the outcomes; q_n per n is recomputed from them
+    ledger.set_status(cid, status, decision=result.decision, stopping_time=result.stopping_time, summary=summary)
     ledger.check_still_in_place()  # committed where the user will look for it, or no verdict
-    return CampaignSummary(payload, results)
+    return CampaignSummary(result, results)
 
 
 @dataclass
@@ -428,55 +435,34 @@ class _OrderedEvidence:
 
 
 def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[RolloutResult],
-              ledger_rows: int) -> dict[str, Any]:
+              ledger_rows: int) -> ValidationResult:
+    """The campaign's verdict from its outcomes in index order (eq:sequential_decision_rule,
+    eq:stopping_time), with what the rollouts showed beside it."""
     rule = s.rule
     decided = campaign_decision(rule, [int(state.by_index[i].safe) for i in range(state.n)], fixed=s.fixed)
     n_used, successes = decided.trials, decided.successes
     used = [state.by_index[i] for i in range(n_used)]
-    failures = n_used - successes
     post = rule.prior.update(successes, n_used)
-    q = post.approval_probability(rule.p0)
     seq = run_sequential(rule, [int(r.safe) for r in used])
-    decision, stopping_time = decided.decision.value, decided.stopping_time
-    names = s.spec.names
-    pass_rates = {c: (sum(r.flags.get(c, False) for r in used) / n_used if n_used else None) for c in names}
-    end_reasons = dict(sorted(Counter(r.end_reason for r in used).items()))
+    decision = decided.decision.value
     p_hat = successes / n_used if n_used else None
-    lo, hi = post.credible_interval(0.95)
-    payload: dict[str, Any] = {
-        "decision": decision,
-        # Undecided at the horizon: labelled so nobody reads "continue" as "not yet run".
-        "inconclusive": decision == "continue" and n_used == rule.max_rollouts,
-        "stopping_time": stopping_time,
-        "trials": n_used,
-        "successes": successes,
-        "failures": failures,
-        "empirical_success_rate": p_hat,
-        "empirical_decision": ("approve" if p_hat is not None and p_hat >= rule.p0 else "reject"),
-        "approval_probability": q,
-        "false_approval_risk": post.false_approval_risk(rule.p0),
-        "posterior_alpha": post.alpha,
-        "posterior_beta": post.beta,
-        "posterior_mean": post.mean,
-        "credible_interval": [lo, hi],
-        "constraint_pass_rates": pass_rates,
-        "end_reasons": end_reasons,
-        "errored_rollouts": sum(r.errored for r in used),
-        "mean_reward": (sum(r.reward for r in used) / n_used) if n_used else None,
-        "rollouts_computed": ledger_rows,
-        "mode": s.mode,
-        "controller": s.controller.describe(),
-        "domain": s.domain.name,
-        "conditions": s.conditions.name,
-        "spec": s.spec.name,
-        "master_seed": s.master_seed,
-        "on_error": s.on_error,
-        "rule": rule.describe(),
-        "seeds": [r.seed for r in used],
-        "trajectory": [{"n": st.n, "successes": st.successes, "approval_probability": st.statistic}
-                       for st in seq.trajectory],
-    }
-    if s.fixed:
-        payload["sequential_decision"] = seq.decision.value
-        payload["sequential_stopping_time"] = seq.stopping_time
-    return payload
+    return ValidationResult(
+        decision=decision, inconclusive=decision == "continue" and n_used == rule.max_rollouts,
+        stopping_time=decided.stopping_time, trials=n_used, successes=successes, failures=n_used - successes,
+        empirical_success_rate=p_hat,
+        empirical_decision="approve" if p_hat is not None and p_hat >= rule.p0 else "reject",
+        approval_probability=post.approval_probability(rule.p0), false_approval_risk=post.false_approval_risk(rule.p0),
+        posterior_alpha=post.alpha, posterior_beta=post.beta, posterior_mean=post.mean,
+        credible_interval=post.credible_interval(0.95),
+        constraint_pass_rates={c: (sum(r.flags.get(c, False) for r in used) / n_used if n_used else None)
+                               for c in s.spec.names},
+        end_reasons=dict(sorted(Counter(r.end_reason for r in used).items())),
+        errored_rollouts=sum(r.errored for r in used),
+        mean_reward=(sum(r.reward for r in used) / n_used) if n_used else None,
+        rollouts_computed=ledger_rows, mode=s.mode, controller=s.controller.describe(), domain=s.domain.name,
+        conditions=s.conditions.name, spec=s.spec.name, master_seed=s.master_seed, on_error=s.on_error,
+        rule=rule.describe(), seeds=tuple(r.seed for r in used),
+        trajectory=tuple(TrajectoryPoint(st.n, st.successes, st.statistic) for st in seq.trajectory),
+        sequential_decision=seq.decision.value if s.fixed else None,
+        sequential_stopping_time=seq.stopping_time if s.fixed else None,
+    )
