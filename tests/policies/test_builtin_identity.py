@@ -7,7 +7,8 @@ import sys
 import numpy as np
 
 from clearance.domains import get_domain
-from clearance.policies.loader import builtin_identity, load_controller_here
+from clearance.policies.builtin_identity import builtin_identity
+from clearance.policies.loader import load_controller_here
 
 LAW = '''
 class Law:

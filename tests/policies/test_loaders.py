@@ -200,7 +200,7 @@ def test_a_predict_object_is_called_one_observation_at_a_time():
     gives each row the same action in any batch: it is called with one observation a call."""
     import numpy as np
 
-    from clearance.policies.loader import PredictController
+    from clearance.policies.formats import PredictController
 
     class BatchDependent:
         calls: list[int] = []

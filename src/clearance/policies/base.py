@@ -21,7 +21,7 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 
@@ -50,6 +50,13 @@ def is_stateful(controller: object) -> bool:
     return callable(getattr(controller, "reset", None))
 
 
+#: How a controller was loaded, as its campaign records it: a built-in, an exported numpy policy, an SB3
+#: checkpoint (a zip or an RL Zoo run), an ONNX model, a ``module:callable``; handed to the Python API,
+#: an SB3 model in memory or any other object.
+ControllerKind = Literal["builtin", "exported", "sb3", "onnx", "module", "sb3-memory", "object"]
+CONTROLLER_KINDS: tuple[str, ...] = get_args(ControllerKind)
+
+
 @dataclass
 class LoadedController:
     """A controller with its identity, as stored with every campaign."""
@@ -61,7 +68,7 @@ class LoadedController:
     #: Where it comes from, as ``--controller`` names it: a built-in name, an export folder,
     #: ``sb3:ZIP``, ``onnx:FILE``, ``module:attr`` ("spec" in this code means a safety spec only).
     source: str
-    kind: str  # builtin | exported | sb3 | onnx | module
+    kind: ControllerKind
     #: How it was loaded, beyond the spec (``vecnormalize`` file, ``frame_stack``, ``identity``…).
     options: dict[str, str] = field(default_factory=dict)
     #: What a probed controller (a ``ControllerRef``) declared in its probe: (observation size,

@@ -24,7 +24,7 @@ from typing import Any
 
 from clearance._child import run_in_child
 from clearance.errors import ControllerLoadError, RuntimeFailure, expected
-from clearance.policies.base import LoadedController, declared_space
+from clearance.policies.base import CONTROLLER_KINDS, ControllerKind, LoadedController, declared_space
 
 #: Seconds a probe may take to import and load a controller (a torch import is ~2 s here).
 PROBE_TIMEOUT = 120.0
@@ -70,7 +70,7 @@ class ProbeAnswer:
 
     name: str
     sha256: str
-    kind: str
+    kind: ControllerKind
     observation_dim: int | None
     action_dim: int | None
     options: dict[str, str]
@@ -100,8 +100,9 @@ def probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust_m
                           error_class=ControllerLoadError)
     try:
         name, sha, kind, obs_dim, act_dim, options, space, recorded = answer
-        if not all(isinstance(v, str) for v in (name, sha, kind)) or not isinstance(options, dict) or not (
-                space is None or isinstance(space, dict)) or not all(isinstance(d, str) for d in recorded):
+        if not all(isinstance(v, str) for v in (name, sha, kind)) or kind not in CONTROLLER_KINDS or not isinstance(
+                options, dict) or not (space is None or isinstance(space, dict)) or not all(
+                isinstance(d, str) for d in recorded):
             raise ValueError
     except (TypeError, ValueError):
         raise RuntimeFailure(expected(f"the controller {spec} to answer in the probe protocol", "a malformed answer")) from None

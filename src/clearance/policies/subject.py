@@ -19,8 +19,8 @@ from typing import Any
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies import checkpoint
 from clearance.policies.base import sha256_file, sha256_files
-from clearance.policies.loader import prefixed_path
 from clearance.policies.mlp import exported_files
+from clearance.policies.source import prefixed_path
 
 __all__ = ["recorded_files"]
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from clearance.errors import ClearanceError
 from clearance.evidence.ledger import Ledger
-from clearance.policies.loader import runs_user_code
+from clearance.policies.source import runs_user_code
 from clearance.replay import replay_rollout
 
 

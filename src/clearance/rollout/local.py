@@ -314,7 +314,7 @@ class _Watch:
 def runs_domain_code(task: RolloutTask) -> bool:
     """The workers of ``task`` run a domain's code the gate cannot vouch for (a plug-in's, a
     ``gym:`` environment's): they enter the box. (A controller's user code has its own process:
-    ``policies.loader.runs_user_code``.)"""
+    ``policies.source.runs_user_code``.)"""
     from clearance.domains.probed import ProbedDomain
 
     return isinstance(task.domain, ProbedDomain)

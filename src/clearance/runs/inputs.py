@@ -23,8 +23,9 @@ from clearance._files import expand_source
 from clearance.conditions import ConditionDistribution
 from clearance.domains import Domain, get_domain, load_conditions
 from clearance.errors import ControllerLoadError, InvalidInputError, expected
-from clearance.policies.base import LoadedController
-from clearance.policies.loader import check_fits, declared_space, load_controller, runs_user_code
+from clearance.policies.base import LoadedController, declared_space
+from clearance.policies.loader import check_fits, load_controller
+from clearance.policies.source import runs_user_code
 from clearance.runs.run_domain import domain_of_source
 from clearance.safety import SafetySpec, load_spec_toml
 from clearance.safety.check import SpecWarning, check_spec

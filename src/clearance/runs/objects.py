@@ -10,7 +10,7 @@ from typing import Any
 from clearance.domains import Domain
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies.base import LoadedController, sha256_text
-from clearance.policies.loader import as_controller
+from clearance.policies.formats import as_controller
 
 
 def controller_from_object(obj: Any, domain: Domain, vecnormalize: Any = None) -> LoadedController:

@@ -109,7 +109,7 @@ def gym_domain_of_run(env_id: str, zip_path: Path, added: int | None = 0) -> tup
 def domain_of_source(source: str, notes: Callable[[str], None] | None = None) -> str | None:
     """The domain ``source`` says it was trained on, or None (the default domain applies)."""
     from clearance.policies import checkpoint
-    from clearance.policies.loader import prefixed_path
+    from clearance.policies.source import prefixed_path
 
     path = Path(source)
     zip_path = prefixed_path(source, "sb3", ".zip")
