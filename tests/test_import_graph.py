@@ -111,3 +111,13 @@ def test_the_cycle_finder_finds_a_circle_through_a_deferred_import():
     assert cycles(graph) == [["clearance.evidence.ledger", "clearance.evidence.schema"]]
     hidden = ast.parse("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from clearance.evidence.ledger import L\n")
     assert imports_of(hidden) == set()
+
+
+def test_the_report_renders_only():
+    """No module of ``report/`` imports what simulates or decides (issue 32): stills arrive as images
+    made by ``runs/stills.py``, campaigns are read from the ledger."""
+    simulating = ("clearance.replay", "clearance.rollout", "clearance.campaign", "clearance.runs.stills",
+                  "clearance.search.runner", "clearance.audit")
+    found = {m: sorted(t for t in imports_of(ast.parse(p.read_text())) if t.startswith(simulating))
+             for m, p in MODULES.items() if m.startswith("clearance.report")}
+    assert {m: t for m, t in found.items() if t} == {}

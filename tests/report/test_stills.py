@@ -4,7 +4,7 @@ constraint crossed its bound, not the episode's last frame."""
 import numpy as np
 
 from clearance.replay import replay_rollout
-from clearance.report.stills import failure_stills
+from clearance.runs.stills import failure_stills
 from tests.cli.helpers import run_cli
 
 

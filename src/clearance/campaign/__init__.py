@@ -35,11 +35,11 @@ from clearance.evidence.matching import campaign_identity, find_resumable
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
 from clearance.policies.loader import match_forward
-from clearance.rollout.backend import Backend
+from clearance.rollout.backend import Backend, checked_results
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import check_master_seed, check_seeds
+from clearance.rollout.seeds import check_master_seed, check_seeds, rollout_seeds
 from clearance.safety import SafetySpec
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.boundary import check_can_approve, earliest_stop
@@ -338,7 +338,7 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
     try:
         run = backend.run(task, todo, lambda: stop, state.frontier) if isinstance(backend, LocalBackend) else \
             backend.run(task, todo, lambda: stop)
-        for result in run:
+        for result in checked_results(run, todo, lambda i: rollout_seeds(s.master_seed, i).env_seed):
             _admit(s, ledger, cid, result, tally, len(todo))
             if s.on_error == "abort" and result.errored:
                 tally.aborted = tally.aborted or result

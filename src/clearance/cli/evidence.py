@@ -63,7 +63,14 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     ledger = existing_ledger(args.ledger)
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
-    out = write_report(ledger, args.out, args.campaign, stills=args.stills, regimes=args.regimes)
+    if args.regimes:
+        from clearance.runs.regimes import parse_regimes
+
+        parse_regimes(args.regimes)  # refused before the stills replay
+    from clearance.runs.stills import failure_stills
+
+    pictures = failure_stills(ledger, args.campaign, args.stills)
+    out = write_report(ledger, args.out, args.campaign, stills=pictures, regimes=args.regimes)
     emit(args, {"report": str(out)}, lambda: console().print(f"report → {out}"))
     return 0
 

@@ -23,7 +23,7 @@ from clearance.stats import PosteriorRule, approval_boundary, predictive_probabi
 from clearance.study import failures
 
 if TYPE_CHECKING:
-    from clearance.report.stills import Still
+    from clearance.runs.stills import Still
 
 #: The report lists at most this many failed rollouts (the ledger export has them all).
 MAX_FAILED_ROWS = 200
@@ -193,7 +193,7 @@ def _regimes(rule: PosteriorRule, used: list[RolloutResult], regimes: str, campa
 def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapping[int, Still] | None = None,
                     regimes: str | None = None) -> str:
     """The report of a campaign; ``stills`` maps failed rollout indices to the still of the
-    moment each failed (``report/stills.py``); ``regimes`` (``PARAM:EDGES``) adds each regime's
+    moment each failed (``runs/stills.py``); ``regimes`` (``PARAM:EDGES``) adds each regime's
     posterior and the one that blocks approval."""
     campaign = ledger.campaign(campaign_id)
     if campaign.is_search:
@@ -236,19 +236,12 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
     return "\n".join(parts)
 
 
-def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None, stills: int = 0,
-                 regimes: str | None = None) -> Path:
-    """Write the report of a campaign; ``stills``: replay that many failed rollouts for a still of
-    each; ``regimes``: as :func:`campaign_report`."""
-    from clearance.report.stills import failure_stills
-
+def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None,
+                 stills: Mapping[int, Still] | None = None, regimes: str | None = None) -> Path:
+    """Write the report of a campaign; ``stills``: images of failed rollouts, made by
+    ``runs/stills.py`` (the report replays nothing); ``regimes``: as :func:`campaign_report`."""
     out = Path(out)
-    if regimes:
-        from clearance.runs.regimes import parse_regimes
-
-        parse_regimes(regimes)  # refused before the stills replay
-    pictures = failure_stills(ledger_path, campaign_id, stills)
     with Ledger(ledger_path, create=False, readonly=True) as ledger:
-        text = campaign_report(ledger, campaign_id, pictures, regimes)
+        text = campaign_report(ledger, campaign_id, dict(stills or {}), regimes)
     out.write_text(text, encoding="utf-8")
     return out

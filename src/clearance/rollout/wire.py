@@ -63,6 +63,13 @@ def decode(data: bytes) -> tuple[str, int, Any]:
     return kind, worker, None
 
 
+def check_result(result: Any) -> RolloutResult:
+    """``result`` (a RolloutResult from any backend) checked as the wire checks what it decodes."""
+    if not isinstance(result, RolloutResult):
+        raise WireError(f"a {type(result).__name__}, not a rollout result")
+    return _result({k: getattr(result, k) for k in _FIELDS})
+
+
 def _result(p: Any) -> RolloutResult:
     if not isinstance(p, dict) or set(p) != set(_FIELDS):
         raise WireError("a result without exactly the fields of a rollout")

@@ -27,10 +27,10 @@ from clearance.evidence.ledger import Ledger
 from clearance.evidence.matching import campaign_identity, find_search
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import LoadedController
-from clearance.rollout.backend import Backend
+from clearance.rollout.backend import Backend, checked_results
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, check_master_seed
+from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, check_master_seed, rollout_seeds
 from clearance.safety import SafetySpec
 
 #: Called after each generation with (rollouts so far, failures so far, budget).
@@ -122,8 +122,12 @@ class SearchCampaign:
                            points=dict(zip(indices, points)),
                            nuisance=None if nuisance is None else dict(zip(indices, nuisance)))
         out: dict[int, RolloutResult] = {}
+
+        def seed_of(i: int) -> int:
+            return rollout_seeds(task.master_seed, task.seed_index(i)).env_seed
+
         try:
-            for r in self.backend.run(task, indices, lambda: False):
+            for r in checked_results(self.backend.run(task, indices, lambda: False), indices, seed_of):
                 r.extra = {**(r.extra or {}), "search": dict(extras[r.index - first])}
                 self.ledger.add_rollout(self.id, r)
                 out[r.index] = r

@@ -1,5 +1,7 @@
 """Stills of failed rollouts for the report: each replayed from its seed, the frame of the step
-from which its first failed constraints stayed failed (the moment it failed) as a PNG.
+from which its first failed constraints stayed failed (the moment it failed) as a PNG. Made
+here, by the pipeline, and handed to the report as images: the report renders, it never
+simulates.
 
 Replaying runs the controller in this process, so the report shows stills only for
 controllers that run no user code (built-in, exported, SB3 zips read without unpickling);
