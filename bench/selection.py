@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--baseline", default="tuned-heuristic")
     args = ap.parse_args()
-    from clearance.cli.select import expand_candidates
+    from clearance.runs.select import expand_candidates
 
     domain = get_domain()
     candidates = expand_candidates([args.zoo], domain) + [load_controller(args.baseline, domain)]
@@ -43,20 +43,20 @@ def main() -> None:
         settings = SelectSettings(candidates=candidates, domain=domain, conditions=load_conditions(domain, "paper"),
                                   spec=domain.default_spec(), ledger=ledger, workers=args.workers)
         t0 = time.perf_counter()
-        payload = run_selection(settings)
+        result = run_selection(settings)
         t_select = time.perf_counter() - t0
         t0 = time.perf_counter()
         every = every_to_a_decision(settings)
         t_all = time.perf_counter() - t0
-    chosen = payload["chosen"]
+    chosen = result.chosen
     ref = reference_counts(Path("study/ledger.sqlite"), chosen) if chosen else None
-    ratio = payload["total_rollouts"] / every
+    ratio = result.total_rollouts / every
     print(json.dumps({"candidates": len(candidates), "chosen": chosen,
                       "chosen_reference": None if ref is None else f"{ref[0]}/{ref[1]}",
-                      "select_rollouts": payload["total_rollouts"], "every_to_a_decision": every,
-                      "ratio": round(ratio, 4), "family_wise_bound": payload["guarantee"]["family_wise_bound"],
+                      "select_rollouts": result.total_rollouts, "every_to_a_decision": every,
+                      "ratio": round(ratio, 4), "family_wise_bound": result.family_wise_bound,
                       "select_seconds": round(t_select, 1), "every_seconds": round(t_all, 1)}, indent=1))
-    ok = ratio <= 0.25 and ref is not None and ref[0] / ref[1] >= 0.97 and payload["guarantee"]["family_wise_bound"] <= 0.05
+    ok = ratio <= 0.25 and ref is not None and ref[0] / ref[1] >= 0.97 and result.family_wise_bound <= 0.05
     print(f"goal (≤ 25 % of the rollouts, chosen reference ≥ 0.97, bound ≤ α): {'met' if ok else 'NOT met'}")
 
 

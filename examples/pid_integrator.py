@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from clearance.domains.lunar_lander.heuristics import TunedHeuristicController
+from clearance.domains.lunar_lander import TunedHeuristicController
 
 #: The controller's behaviour is this file (its default identity); nothing else is read.
 CLEARANCE_IDENTITY = "pid-integrator v1: code only"

@@ -22,13 +22,8 @@ from collections import Counter
 
 import numpy as np
 
-from clearance.domains import get_domain, load_conditions
-from clearance.domains.lunar_lander.heuristics import (
-    ExpertHeuristicController,
-    HeuristicController,
-    TunedHeuristicController,
-)
-from clearance.rollout.engine import RolloutTask, run_inline
+import clearance
+from clearance.domains.lunar_lander import ExpertHeuristicController, HeuristicController, TunedHeuristicController
 
 #: The tuned heuristic's gains: where the search starts.
 START = dict(TunedHeuristicController.GAINS)
@@ -40,9 +35,11 @@ class Law(HeuristicController):
 
 
 def score(gains: dict[str, float], n: int, seed: int) -> tuple[float, Counter]:
-    domain = get_domain("lunar-lander")
-    task = RolloutTask(domain, Law(gains), load_conditions(domain, "paper"), domain.default_spec(), master_seed=seed)
-    results = run_inline(task, range(n))
+    # A fixed-N campaign of n rollouts on master seed ``seed``: rollout i is the same whichever
+    # process computes it, so the score is the law's on those n seeds.
+    verdict = clearance.validate(Law(gains), conditions="paper", seed=seed, fixed=True, min_rollouts=n,
+                                 max_rollouts=n, progress=False, allow_no_approval=True)
+    results = verdict.rollouts[:n]
     return sum(r.safe for r in results) / n, Counter(r.end_reason for r in results)
 
 

@@ -121,3 +121,27 @@ def test_the_report_renders_only():
     found = {m: sorted(t for t in imports_of(ast.parse(p.read_text())) if t.startswith(simulating))
              for m, p in MODULES.items() if m.startswith("clearance.report")}
     assert {m: t for m, t in found.items() if t} == {}
+
+
+def _public(module, name):
+    """A name is public where a package's ``__init__`` exports it (``__all__``), or at the top level."""
+    import importlib
+
+    if module == "clearance":
+        return name in clearance.__all__
+    path = ROOT.parent / module.replace(".", "/")
+    if not (path / "__init__.py").is_file():
+        return False  # a module inside a package: an implementation, however importable
+    return name in getattr(importlib.import_module(module), "__all__", ())
+
+
+def test_the_examples_import_only_public_names():
+    """What a user copies from ``examples/`` keeps working: it names only what the packages export."""
+    private = []
+    for path in sorted((ROOT.parents[1] / "examples").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "clearance":
+                private += [f"{path.name}: {node.module}.{a.name}" for a in node.names if not _public(node.module, a.name)]
+            elif isinstance(node, ast.Import):
+                private += [f"{path.name}: {a.name}" for a in node.names if a.name.startswith("clearance.")]
+    assert private == []

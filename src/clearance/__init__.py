@@ -4,6 +4,8 @@ Importing the package is cheap: the statistics core needs only numpy and scipy, 
 nothing here imports gymnasium or torch until it is used. The public API::
 
     clearance.validate(controller, conditions="paper", ...) -> clearance.Verdict
+    clearance.select(candidates, alpha=0.05, ...)           -> clearance.SelectionResult (family-wise)
+    clearance.audit_ledger(ledger, sample=None)             -> clearance.AuditResult (rows re-simulated, bitwise)
     clearance.falsify(controller, budget=1000) / estimate(controller, target_rse=0.2) /
     sensitivity(controller)                                 -> where, how often, why it fails
     clearance.posterior(successes, trials, prior=(1, 1))   -> clearance.Posterior
@@ -43,6 +45,9 @@ from clearance.errors import (
 _LAZY = {
     "validate": "clearance.api", "Verdict": "clearance.api",
     "falsify": "clearance.api", "estimate": "clearance.api", "sensitivity": "clearance.api",
+    "select": "clearance.api", "audit_ledger": "clearance.audit", "AuditResult": "clearance.audit",
+    "ValidationResult": "clearance.campaign.result",
+    "SelectionResult": "clearance.selection",
     "posterior": "clearance.stats.posterior", "approval_probability": "clearance.stats.posterior",
     "false_approval_risk": "clearance.stats.posterior", "BetaPrior": "clearance.stats.posterior",
     "Posterior": "clearance.stats.posterior",

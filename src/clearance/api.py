@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
     from clearance.search.sensitivity import SensitivityResult
+    from clearance.selection import SelectionResult
 
 #: Keys of the JSON verdict left out unless asked for (they grow with the campaign).
 PER_ROLLOUT_KEYS = ("trajectory", "seeds")
@@ -342,5 +343,34 @@ def sensitivity(controller: Any, *, base_samples: int = 256, **options: Any) -> 
     return run(search_settings(controller, **options), base_samples=base_samples)
 
 
+def select(candidates: Sequence[Any], *, domain: str | Domain | None = None, conditions: Any = None,
+           spec: Any = None, alpha: float = 0.05, p0: float = 0.95, p1: float = 0.99, power: float = 0.8,
+           max_rollouts: int = 1000, rule: str | Path | PosteriorRule | None = None, goal: str = "first",
+           best_threshold: float = 0.9, budget: int | None = None, batch: int = 10,
+           ledger: str | Path | None = None, seed: int = 0, independent_seeds: bool = False,
+           workers: int | None = None, backend: Any = "local", trust_model_code: bool = False,
+           log: Callable[[str], None] | None = None) -> SelectionResult:
+    """Which of ``candidates`` to deploy, with P(approve any candidate with p < p0) ≤ ``alpha``.
+
+    ``candidates``: controller sources (as :func:`validate` takes them), a zoo (its
+    ``manifest.json`` or folder), a folder of checkpoints, a glob, or loaded controllers. Each
+    candidate is judged by one rule designed for α/k (the optimal boundary table; ``rule`` to give
+    another, whose k × false-approval rate must be ≤ α), sequentially, the next rollouts going
+    to the candidate whose decision is nearest (``goal="first"``: stop at the first approval;
+    ``"best"``: until the approved one is the best with probability ≥ ``best_threshold``). The same
+    as ``clearance select``."""
+    from clearance.runs.select import selection_settings
+    from clearance.selection import run_selection
+
+    chosen = None if rule is None else rule if isinstance(rule, PosteriorRule) else rule_for(rule, None, None)
+    settings = selection_settings(
+        candidates, domain=domain, conditions=conditions, spec=spec, trust_model_code=trust_model_code, alpha=alpha,
+        p0=p0, p1=p1, power=power, horizon=max_rollouts, rule=chosen, goal=goal, best_threshold=best_threshold,
+        budget=budget, batch=batch, ledger=ledger, master_seed=seed, independent_seeds=independent_seeds,
+        workers=workers, backend=make_backend(backend, workers, 600.0))
+    return run_selection(settings, log=log or (lambda line: None))
+
+
 __all__: Sequence[str] = ["Verdict", "validate", "settings", "controller_from_object", "falsify", "estimate",
+                          "select",
                           "sensitivity", "search_settings"]

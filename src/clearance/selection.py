@@ -20,7 +20,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -97,8 +97,8 @@ def candidate_rule(s: SelectSettings) -> tuple[PosteriorRule, str]:
                          f"{power}; P(approve any unfit) ≤ k × its exact false-approval rate")
 
 
-def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None) -> dict[str, Any]:
-    """Run the selection to its goal, the budget's end, or no candidate left open; the payload."""
+def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None) -> SelectionResult:
+    """Run the selection to its goal, the budget's end, or no candidate left open."""
     t0 = time.perf_counter()
     rule, method = candidate_rule(s)
     k = len(s.candidates)
@@ -121,9 +121,8 @@ def run_selection(s: SelectSettings, log: Callable[[str], None] = lambda m: None
             room = room if s.budget is None else min(room, s.budget - turns.spent)
             evidence[j] = turns.run(j, evidence[j].trials + room)
             log(_turn_line(s.candidates[j].name, evidence[j], turns.spent))
-        payload = _payload(s, rule, method, bound, allocation, evidence, turns)
-    payload.update(ledger=None if s.ledger is None else str(s.ledger), wall_seconds=time.perf_counter() - t0)
-    return payload
+        result = _result(s, rule, method, bound, allocation, evidence, turns)
+    return replace(result, ledger=None if s.ledger is None else str(s.ledger), wall_seconds=time.perf_counter() - t0)
 
 
 def every_to_a_decision(s: SelectSettings) -> int:
@@ -197,16 +196,82 @@ def _turn_line(name: str, c: CandidateEvidence, spent: int) -> str:
     return f"{name}: S {c.successes}/{c.trials} → {c.decision.value} ({spent} rollouts so far)"
 
 
-def _payload(s: SelectSettings, rule: PosteriorRule, method: str, bound: float, allocation: Allocation,
-             evidence: list[CandidateEvidence], turns: _Turns) -> dict[str, Any]:
+@dataclass(frozen=True)
+class CandidateResult:
+    """One candidate at the selection's end: its evidence, decision and chance of being the best."""
+
+    name: str
+    successes: int
+    trials: int
+    #: q = P(p ≥ p0 | its evidence) (None: never sampled).
+    approval_probability: float | None
+    decision: str
+    set_aside: bool
+    probability_best: float
+    rollouts_computed: int
+    campaign_id: int | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"name": self.name, "successes": self.successes, "trials": self.trials,
+                "approval_probability": self.approval_probability, "decision": self.decision,
+                "set_aside": self.set_aside, "probability_best": self.probability_best,
+                "rollouts_computed": self.rollouts_computed, "campaign_id": self.campaign_id}
+
+
+@dataclass(frozen=True)
+class SelectionResult:
+    """Which candidate to deploy, with the family-wise guarantee that made it safe to ask (``clearance
+    select``): ``to_json()`` is the object ``--json`` prints."""
+
+    decision: str
+    goal: str
+    #: The approved candidate's name (None: none approved).
+    chosen: str | None
+    domain: str
+    conditions: str
+    spec: str
+    candidates: tuple[CandidateResult, ...]
+    total_rollouts: int
+    #: What validating every candidate to a decision would take (an expectation, not a measurement).
+    expected_rollouts_to_decide_all: float
+    saving: float | None
+    #: method, candidates, alpha, per_candidate_false_approval_rate, family_wise_bound.
+    guarantee: dict[str, Any]
+    rule: dict[str, Any]
+    seeds: str
+    master_seed: int
+    budget: int | None
+    batch: int
+    best_threshold: float | None
+    budget_exhausted: bool
+    ledger: str | None = None
+    wall_seconds: float = 0.0
+
+    @property
+    def family_wise_bound(self) -> float:
+        """P(approve any candidate with p < p0) ≤ this."""
+        return float(self.guarantee["family_wise_bound"])
+
+    def to_json(self) -> dict[str, Any]:
+        return {"decision": self.decision, "goal": self.goal, "chosen": self.chosen, "domain": self.domain,
+                "conditions": self.conditions, "spec": self.spec, "candidates": [c.to_json() for c in self.candidates],
+                "total_rollouts": self.total_rollouts,
+                "expected_rollouts_to_decide_all": self.expected_rollouts_to_decide_all, "saving": self.saving,
+                "guarantee": dict(self.guarantee), "rule": dict(self.rule), "seeds": self.seeds,
+                "master_seed": self.master_seed, "budget": self.budget, "batch": self.batch,
+                "best_threshold": self.best_threshold, "budget_exhausted": self.budget_exhausted,
+                "ledger": self.ledger, "wall_seconds": self.wall_seconds}
+
+
+def _result(s: SelectSettings, rule: PosteriorRule, method: str, bound: float, allocation: Allocation,
+            evidence: list[CandidateEvidence], turns: _Turns) -> SelectionResult:
     chosen = allocation.chosen(evidence)
     best = allocation.probability_best(evidence)
-    rows = []
-    for j, (c, e) in enumerate(zip(s.candidates, evidence)):
-        q = float(rule.statistic(e.successes, e.trials)) if e.trials else None
-        rows.append({"name": c.name, "successes": e.successes, "trials": e.trials, "approval_probability": q,
-                     "decision": e.decision.value, "set_aside": e.set_aside, "probability_best": float(best[j]),
-                     "rollouts_computed": turns.computed.get(j, 0), "campaign_id": turns.campaign_ids.get(j)})
+    rows = tuple(CandidateResult(c.name, e.successes, e.trials,
+                                 float(rule.statistic(e.successes, e.trials)) if e.trials else None,
+                                 e.decision.value, e.set_aside, float(best[j]), turns.computed.get(j, 0),
+                                 turns.campaign_ids.get(j))
+                 for j, (c, e) in enumerate(zip(s.candidates, evidence)))
     # What validating every candidate to a decision would take (an expectation, not a measurement):
     # the rollouts each has, plus its predictive's expected rest while undecided; a candidate not
     # yet sampled costs what the rule expects at the capability it is designed to approve, E[N | p1].
@@ -218,20 +283,17 @@ def _payload(s: SelectSettings, rule: PosteriorRule, method: str, bound: float, 
         decision = "reject"
     else:
         decision = "approve" if chosen is not None else "continue"
-    return {
-        "decision": decision, "goal": s.goal, "chosen": None if chosen is None else s.candidates[chosen].name,
-        "domain": s.domain_ref or s.domain.name, "conditions": s.conditions.name, "spec": s.spec.name,
-        "candidates": rows, "total_rollouts": turns.spent,
-        "expected_rollouts_to_decide_all": to_decide_all,
-        "saving": (1.0 - turns.spent / to_decide_all) if to_decide_all > 0 else None,
-        "guarantee": {"method": method, "candidates": len(s.candidates), "alpha": s.alpha,
-                      "per_candidate_false_approval_rate": false_approval_rate(rule),
-                      "family_wise_bound": bound},
-        "rule": rule.describe(), "seeds": "independent per candidate" if s.independent_seeds else "common",
-        "master_seed": s.master_seed, "budget": s.budget, "batch": s.batch,
-        "best_threshold": s.best_threshold if s.goal == "best" else None,
-        "budget_exhausted": s.budget is not None and turns.spent >= s.budget and chosen is None,
-    }
+    return SelectionResult(
+        decision=decision, goal=s.goal, chosen=None if chosen is None else s.candidates[chosen].name,
+        domain=s.domain_ref or s.domain.name, conditions=s.conditions.name, spec=s.spec.name, candidates=rows,
+        total_rollouts=turns.spent, expected_rollouts_to_decide_all=to_decide_all,
+        saving=(1.0 - turns.spent / to_decide_all) if to_decide_all > 0 else None,
+        guarantee={"method": method, "candidates": len(s.candidates), "alpha": s.alpha,
+                   "per_candidate_false_approval_rate": false_approval_rate(rule), "family_wise_bound": bound},
+        rule=rule.describe(), seeds="independent per candidate" if s.independent_seeds else "common",
+        master_seed=s.master_seed, budget=s.budget, batch=s.batch,
+        best_threshold=s.best_threshold if s.goal == "best" else None,
+        budget_exhausted=s.budget is not None and turns.spent >= s.budget and chosen is None)
 
 
-__all__ = ["SelectSettings", "candidate_rule", "every_to_a_decision", "run_selection"]
+__all__ = ["CandidateResult", "SelectSettings", "SelectionResult", "candidate_rule", "every_to_a_decision", "run_selection"]

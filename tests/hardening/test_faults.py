@@ -46,14 +46,13 @@ def reference(tmp_path_factory):
 
 @pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
-    # 12 seeded trials: kill the whole process group at a random moment (before the first
-    # rollout, mid-campaign, or while finishing), resume until done; the evidence and the
-    # decision must equal the uninterrupted run's, with nothing lost or duplicated. (20 trials
-    # took 60–78 s of the suite; these 12 still hit every phase: targets 0 … 47 rows.)
+    # 8 trials: kill the whole process group at a moment spread over the campaign (before the first
+    # rollout, mid-campaign, while finishing: after 0 … 47 of its 48 rows, and a seeded jitter),
+    # resume until done; the evidence and the decision must equal the uninterrupted run's, with
+    # nothing lost or duplicated. (20 random trials took 60–78 s of the suite, 12 took 51 s.)
     rng = random.Random(20261215)
-    for trial in range(12):
+    for trial, target in enumerate((0, 3, 9, 17, 24, 33, 41, 47)):
         path = tmp_path / f"t{trial}.sqlite"
-        target = rng.randint(0, 47)
         proc = subprocess.Popen([CLEARANCE, *ARGS, "--ledger", str(path)], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
         deadline = time.time() + 60

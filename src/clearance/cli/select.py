@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import glob
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance.cli.common import (
@@ -20,78 +18,28 @@ from clearance.cli.common import (
     int_arg,
     workers_arg,
 )
-from clearance.errors import ControllerLoadError, InvalidInputError, expected
+from clearance.errors import InvalidInputError, expected
 
 if TYPE_CHECKING:
-    from clearance.domains.base import Domain
-    from clearance.policies.base import LoadedController
+    from clearance.selection import SelectionResult
     from clearance.stats import PosteriorRule
-
-#: What a folder of checkpoints holds: each of these is one candidate.
-CHECKPOINT_SUFFIXES = (".zip", ".onnx")
-
-
-def expand_candidates(specs: list[str], domain: Domain, trust_model_code: bool = False) -> list[LoadedController]:
-    """Controller specs, zoo manifests (or their folders), folders of checkpoints and globs, in order."""
-    from dataclasses import replace
-
-    from clearance.policies import load_controller
-    from clearance.study.protocol import load_zoo
-
-    loaded: list[LoadedController] = []
-    for spec in specs:
-        path = Path(spec)
-        if path.name == "manifest.json" or (path.is_dir() and (path / "manifest.json").is_file()):
-            for entry in load_zoo(path.parent if path.name == "manifest.json" else path):
-                loaded.append(replace(load_controller(str(entry.path), domain), name=entry.name))
-        elif any(ch in spec for ch in "*?["):
-            matches = sorted(glob.glob(spec))
-            if not matches:
-                raise InvalidInputError(expected("a glob that matches checkpoints", spec))
-            loaded += [load_controller(m, domain, trust_model_code=trust_model_code) for m in matches]
-        elif path.is_dir():
-            loaded += _folder(path, domain, trust_model_code)
-        else:
-            loaded.append(load_controller(spec, domain, trust_model_code=trust_model_code))
-    return loaded
-
-
-def _folder(path: Path, domain: Domain, trust_model_code: bool) -> list[LoadedController]:
-    """A folder that is one controller (an export, an RL Zoo run), else each checkpoint in it."""
-    from clearance.policies import load_controller
-
-    try:
-        return [load_controller(str(path), domain, trust_model_code=trust_model_code)]
-    except ControllerLoadError:
-        pass
-    children = sorted(p for p in path.iterdir()
-                      if p.suffix in CHECKPOINT_SUFFIXES or (p.is_dir() and not p.name.startswith(".")))
-    if not children:
-        raise InvalidInputError(expected("a folder of checkpoints (.zip, .onnx or policy folders)", str(path)))
-    return [load_controller(str(c), domain, trust_model_code=trust_model_code) for c in children]
-
 
 def cmd_select(args: argparse.Namespace) -> int:
     from clearance.cli.validate import make_backend
-    from clearance.domains import get_domain, load_conditions
-    from clearance.safety import load_spec_toml
-    from clearance.selection import SelectSettings, run_selection
+    from clearance.runs.select import selection_settings
+    from clearance.selection import run_selection
 
-    domain = get_domain(args.domain)
-    chosen = args.conditions or getattr(domain, "default_conditions", None) or sorted(domain.presets())[0]
-    spec = load_spec_toml(args.spec) if args.spec else domain.default_spec()
-    rule = _rule_file(args)
-    settings = SelectSettings(
-        candidates=expand_candidates(args.candidates, domain, args.trust_model_code), domain=domain,
-        conditions=load_conditions(domain, chosen), spec=spec, alpha=args.alpha, p0=_given(args.p0, 0.95),
-        p1=_given(args.p1, 0.99), power=_given(args.power, 0.8), horizon=_given(args.max_rollouts, 1000), rule=rule, goal=args.goal, best_threshold=args.best_threshold,
-        budget=args.budget, batch=args.batch, ledger=args.ledger, master_seed=args.seed,
-        independent_seeds=args.independent_seeds, workers=args.workers, backend=make_backend(args),
-        domain_ref=args.domain)
+    settings = selection_settings(
+        args.candidates, domain=args.domain, conditions=args.conditions, spec=args.spec,
+        trust_model_code=args.trust_model_code, alpha=args.alpha, p0=_given(args.p0, 0.95), p1=_given(args.p1, 0.99),
+        power=_given(args.power, 0.8), horizon=_given(args.max_rollouts, 1000), rule=_rule_file(args), goal=args.goal,
+        best_threshold=args.best_threshold, budget=args.budget, batch=args.batch, ledger=args.ledger,
+        master_seed=args.seed, independent_seeds=args.independent_seeds, workers=args.workers,
+        backend=make_backend(args))
     quiet = args.json or args.verbosity < 0
-    payload = run_selection(settings, log=(lambda m: None) if quiet else (lambda m: console_err().print(escape(m))))
-    emit(args, payload, lambda: print_selection(payload))
-    return DECISION_EXIT[payload["decision"]]
+    result = run_selection(settings, log=(lambda m: None) if quiet else (lambda m: console_err().print(escape(m))))
+    emit(args, result.to_json(), lambda: print_selection(result))
+    return DECISION_EXIT[result.decision]
 
 
 def _given(value: Any, default: Any) -> Any:
@@ -114,32 +62,31 @@ def _rule_file(args: argparse.Namespace) -> PosteriorRule | None:
     return rule
 
 
-def print_selection(p: dict[str, Any]) -> None:
+def print_selection(p: SelectionResult) -> None:
     from rich.table import Table
 
     c = console()
-    d = p["decision"]
-    head = f"[{decision_style(d)}]{d.upper()}[/]"
-    c.print(f"{head}  chosen: {escape(p['chosen'] or 'none')} on {escape(p['domain'])} under {escape(p['conditions'])}, "
-            f"spec {escape(p['spec'])} (goal {p['goal']}, {p['total_rollouts']} rollouts"
-            + (", budget exhausted" if p["budget_exhausted"] else "") + ")")
+    head = f"[{decision_style(p.decision)}]{p.decision.upper()}[/]"
+    c.print(f"{head}  chosen: {escape(p.chosen or 'none')} on {escape(p.domain)} under {escape(p.conditions)}, "
+            f"spec {escape(p.spec)} (goal {p.goal}, {p.total_rollouts} rollouts"
+            + (", budget exhausted" if p.budget_exhausted else "") + ")")
     t = Table(title="Candidates")
     for col in ("candidate", "S / n", "q", "decision", "P(best)", "rollouts"):
         t.add_column(col, justify="right")
-    for row in p["candidates"]:
-        decision = row["decision"] + (" (set aside)" if row["set_aside"] else "")
-        q = "—" if row["approval_probability"] is None else fmt_prob(row["approval_probability"])
-        t.add_row(escape(row["name"]), f"{row['successes']} / {row['trials']}", q, decision,
-                  f"{row['probability_best']:.3f}", str(row["rollouts_computed"]))
+    for row in p.candidates:
+        decision = row.decision + (" (set aside)" if row.set_aside else "")
+        q = "—" if row.approval_probability is None else fmt_prob(row.approval_probability)
+        t.add_row(escape(row.name), f"{row.successes} / {row.trials}", q, decision, f"{row.probability_best:.3f}",
+                  str(row.rollouts_computed))
     c.print(t)
-    g = p["guarantee"]
+    g = p.guarantee
     c.print(f"family-wise guarantee: P(approve any candidate with p < p0) ≤ {g['candidates']} × "
             f"{g['per_candidate_false_approval_rate']:.3g} = {g['family_wise_bound']:.4f} ≤ α = {g['alpha']:g} "
-            f"({escape(g['method'])}); seeds {p['seeds']}")
-    if p["saving"] is not None:
-        c.print(f"validating every candidate to a decision: ≈ {p['expected_rollouts_to_decide_all']:,.0f} rollouts "
+            f"({escape(g['method'])}); seeds {p.seeds}")
+    if p.saving is not None:
+        c.print(f"validating every candidate to a decision: ≈ {p.expected_rollouts_to_decide_all:,.0f} rollouts "
                 f"expected (each candidate's predictive; E[N | p1] for one not yet sampled); this selection used "
-                f"{p['total_rollouts']:,} ({p['saving']:.0%} saved)")
+                f"{p.total_rollouts:,} ({p.saving:.0%} saved)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -14,7 +14,6 @@ finished), never recomputed; the tables and figures are regenerated from the led
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,29 +26,13 @@ from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies import load_controller
 from clearance.policies.base import LoadedController
+from clearance.runs.zoo import ZooEntry, load_zoo
 from clearance.stats import BayesianRule, PosteriorRule
 from clearance.study.reuse import reuse_or_run
 
 #: Offsets of the master seeds of the reference and shift campaigns from the study seed.
 REFERENCE_SEED_OFFSET = 1_000_003
 SHIFT_SEED_OFFSET = 2_000_003
-
-
-@dataclass
-class ZooEntry:
-    name: str
-    path: Path
-    algo: str
-    timesteps: int
-    #: The training run it comes from: ``ppo``/``sac`` (the reward zoo), ``safe-ppo`` …
-    run: str = ""
-
-    def __post_init__(self) -> None:
-        self.run = self.run or self.algo
-
-    @property
-    def reward_zoo(self) -> bool:
-        return self.run == self.algo and self.algo != "baseline"
 
 
 @dataclass
@@ -93,24 +76,6 @@ class ControllerEvidence:
     fixed_results: list[RolloutResult]
     reference_results: list[RolloutResult]
     shift: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def load_zoo(zoo: Path) -> list[ZooEntry]:
-    manifest_path = zoo / "manifest.json"
-    if not zoo.is_dir():
-        raise InvalidInputError(expected("a zoo directory", str(zoo)))
-    if not manifest_path.is_file():
-        raise InvalidInputError(expected("a zoo with manifest.json (made by clearance train)", str(zoo)))
-    try:
-        manifest = json.loads(manifest_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(expected("a readable zoo manifest", f"{manifest_path} ({exc.__class__.__name__})")) from None
-    entries = [ZooEntry(c["name"], zoo / c["dir"], c["algo"], int(c["timesteps"]), str(c.get("run", c["algo"])))
-               for c in manifest.get("controllers", []) if isinstance(c, dict) and {"name", "dir", "algo", "timesteps"} <= set(c)]
-    if not entries:
-        raise InvalidInputError(expected("a zoo with at least one checkpoint", f"{zoo} (empty)"))
-    # The reward zoo first (PPO, then SAC), then each safety-aware run.
-    return sorted(entries, key=lambda e: (not e.reward_zoo, e.run, e.algo != "ppo", e.algo, e.timesteps))
 
 
 def select_quick(entries: list[ZooEntry]) -> list[ZooEntry]:

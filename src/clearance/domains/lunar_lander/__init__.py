@@ -92,4 +92,5 @@ class LunarLanderDiscreteDomain(LunarLanderDomain):
         }
 
 
-__all__ = ["LunarLanderDiscreteDomain", "LunarLanderDomain", "PAPER_SPEC", "PRESETS"]
+__all__ = ["ExpertHeuristicController", "HeuristicController", "LunarLanderDiscreteDomain", "LunarLanderDomain",
+           "PAPER_SPEC", "PRESETS", "SecondExpertHeuristicController", "TunedHeuristicController"]
