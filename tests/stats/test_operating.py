@@ -105,7 +105,7 @@ def test_predictive_matches_monte_carlo():
     y = rng.random((reps, rule.max_rollouts - n0)) < p[:, None]
     s = s0 + np.cumsum(y, axis=1)
     n = np.arange(n0 + 1, rule.max_rollouts + 1)
-    codes = rule.decide_array(np.broadcast_to(n, s.shape), s)
+    codes = rule.decide_array(s, np.broadcast_to(n, s.shape))
     decided = codes != 0
     first = np.where(decided.any(axis=1), decided.argmax(axis=1), s.shape[1] - 1)
     final = codes[np.arange(reps), first]

@@ -36,7 +36,7 @@ def test_thresholds_match_brute_force(rule):
     # The bisection lattice must equal evaluating the rule at every (n, S).
     th = rule.thresholds()
     for n in range(1, rule.max_rollouts + 1):
-        codes = rule.decide_array(np.full(n + 1, n), np.arange(n + 1))
+        codes = rule.decide_array(np.arange(n + 1), np.full(n + 1, n))
         approve = np.flatnonzero(codes == 1)
         reject = np.flatnonzero(codes == -1)
         assert th.approve_min[n] == (approve[0] if approve.size else n + 1)

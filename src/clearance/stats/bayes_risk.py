@@ -142,7 +142,7 @@ def expected_loss(rule: DecisionRule, costs: Costs, *, fixed: bool = False) -> f
         total += costs.per_rollout * float(mass.sum())
         if fixed and n < big_n:
             continue
-        code = rule.decide_array(np.full(n + 1, n), np.arange(n + 1))
+        code = rule.decide_array(np.arange(n + 1), np.full(n + 1, n))
         a_loss, r_loss = costs.stopping_losses(n)
         approve, reject = code == APPROVE_CODE, code == REJECT_CODE
         if n == big_n:

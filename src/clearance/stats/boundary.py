@@ -48,7 +48,7 @@ def approval_boundary(rule: DecisionRule, trials: int) -> ApprovalBoundary:
         raise InvalidInputError(expected(f"trials ≤ max rollouts = {rule.max_rollouts}", n))
     th = rule.thresholds()
     s = np.arange(n + 1)
-    codes = rule.decide_array(np.full(n + 1, n), s)
+    codes = rule.decide_array(s, np.full(n + 1, n))
     a, r = int(th.approve_min[n]), int(th.reject_max[n])
     return ApprovalBoundary(
         trials=n,

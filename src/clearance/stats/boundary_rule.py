@@ -68,7 +68,7 @@ class BoundaryRule(PosteriorRule):
         self.alpha, self.p1, self.power = alpha, p1, power
         self.prior = prior if prior is not None else BetaPrior()
 
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
         trials = np.asarray(trials)
         failures = trials - np.asarray(successes)
         code = np.where(failures <= self._approve[trials], APPROVE_CODE,

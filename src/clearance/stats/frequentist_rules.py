@@ -36,7 +36,7 @@ class _FixedNRule(DecisionRule):
     @abstractmethod
     def _approves(self, successes: np.ndarray, trials: int) -> np.ndarray: ...
 
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
         trials = np.asarray(trials)
         approve = self._approves(np.asarray(successes), self.max_rollouts)
         code = np.where(approve, APPROVE_CODE, REJECT_CODE)
@@ -149,7 +149,7 @@ class SuccessRunRule(DecisionRule):
         self.max_rollouts = success_run_length(self.p0, self.confidence)
         self.min_rollouts = 1
 
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
         trials = np.asarray(trials)
         successes = np.asarray(successes)
         code = np.where(successes < trials, REJECT_CODE,
@@ -214,7 +214,7 @@ class SPRTRule(DecisionRule):
         s = np.asarray(successes, dtype=float)
         return s * self._step_success + (np.asarray(trials) - s) * self._step_failure
 
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
         llr = self.log_likelihood_ratio(successes, trials)
         code = np.where(llr >= self._upper, APPROVE_CODE, np.where(llr <= self._lower, REJECT_CODE, CONTINUE_CODE))
         return np.where(np.asarray(trials) >= self.min_rollouts, code, CONTINUE_CODE).astype(np.int8)

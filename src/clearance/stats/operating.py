@@ -219,7 +219,7 @@ def monte_carlo_operating_characteristics(
     for j, pj in enumerate(p):
         s = np.cumsum(rng.random((replications, big_n)) < pj, axis=1)
         if evaluate_rule:
-            codes = rule.decide_array(np.broadcast_to(n, s.shape), s)
+            codes = rule.decide_array(s, np.broadcast_to(n, s.shape))
         else:
             codes = np.where(s >= th.approve_min[1:], APPROVE_CODE,
                              np.where(s <= th.reject_max[1:], REJECT_CODE, 0))

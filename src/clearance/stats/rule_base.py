@@ -65,8 +65,9 @@ class DecisionRule(ABC):
     max_rollouts: int
 
     @abstractmethod
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
-        """Decision codes for arrays of (n, S) with 1 ≤ n ≤ N_max, 0 ≤ S ≤ n (unchecked)."""
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
+        """Decision codes for arrays of (S, n) with 1 ≤ n ≤ N_max, 0 ≤ S ≤ n (unchecked): the argument
+        order of ``decide(successes, trials)``."""
 
     @abstractmethod
     def statistic(self, successes: int, trials: int) -> float:
@@ -83,7 +84,7 @@ class DecisionRule(ABC):
             return Decision.CONTINUE
         if n > self.max_rollouts:
             raise InvalidInputError(expected(f"trials ≤ the rule's horizon {self.max_rollouts}", n))
-        return Decision.from_code(self.decide_array(np.array([n]), np.array([s]))[0])
+        return Decision.from_code(self.decide_array(np.array([s]), np.array([n]))[0])
 
     def thresholds(self) -> Thresholds:
         """The rule's decision lattice (cached: rules are immutable)."""
@@ -133,8 +134,8 @@ def _thresholds(rule: DecisionRule) -> Thresholds:
             hi = np.where(active & ok, mid, hi)
             lo = np.where(active & ~ok, mid + 1, lo)
 
-    approve_min = first_true(lambda nn, ss: rule.decide_array(nn, ss) == APPROVE_CODE)
-    first_not_reject = first_true(lambda nn, ss: rule.decide_array(nn, ss) != REJECT_CODE)
+    approve_min = first_true(lambda nn, ss: rule.decide_array(ss, nn) == APPROVE_CODE)
+    first_not_reject = first_true(lambda nn, ss: rule.decide_array(ss, nn) != REJECT_CODE)
     reject_max = first_not_reject - 1
     # n = 0: nothing is decided.
     approve_min = np.concatenate([[1], approve_min])

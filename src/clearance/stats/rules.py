@@ -80,7 +80,7 @@ class BayesianRule(PosteriorRule):
         self.prior = prior if prior is not None else BetaPrior()
         self.min_rollouts, self.max_rollouts = check_horizon(min_rollouts, max_rollouts)
 
-    def decide_array(self, trials: np.ndarray, successes: np.ndarray) -> np.ndarray:
+    def decide_array(self, successes: np.ndarray, trials: np.ndarray) -> np.ndarray:
         q = self.approval_probability_array(trials, successes)
         code = np.where(q >= self.tau_accept, APPROVE_CODE, np.where(q <= self.tau_reject, REJECT_CODE, CONTINUE_CODE))
         return np.where(np.asarray(trials) >= self.min_rollouts, code, CONTINUE_CODE).astype(np.int8)

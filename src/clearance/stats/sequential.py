@@ -93,7 +93,7 @@ def run_sequential(rule: DecisionRule, outcomes: Iterable[object]) -> Sequential
     horizon = min(len(y), rule.max_rollouts)
     n = np.arange(1, horizon + 1)
     s = np.cumsum(y[:horizon], dtype=np.int64)
-    codes = rule.decide_array(n, s) if horizon else np.array([], dtype=np.int8)
+    codes = rule.decide_array(s, n) if horizon else np.array([], dtype=np.int8)
     decided = np.flatnonzero(codes != CONTINUE_CODE)  # stops(), for every n < N_max at once
     if decided.size:
         stop = int(decided[0]) + 1
