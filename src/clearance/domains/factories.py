@@ -63,38 +63,38 @@ def list_domains() -> list[str]:
     return sorted(set(_BUILTIN) | set(entry_point_domains()))
 
 
-def _factory(spec: str) -> Callable[[], object]:
-    if spec in _BUILTIN:
-        return _BUILTIN[spec]
-    if spec.startswith("gym:"):
+def _factory(domain_name: str) -> Callable[[], object]:
+    if domain_name in _BUILTIN:
+        return _BUILTIN[domain_name]
+    if domain_name.startswith("gym:"):
         from clearance.domains.gym_env import gym_domain
 
-        return lambda: gym_domain(spec)
+        return lambda: gym_domain(domain_name)
     plugins = entry_point_domains()
-    if spec in plugins:
+    if domain_name in plugins:
         try:
-            return plugins[spec].load()
+            return plugins[domain_name].load()
         except Exception as exc:  # noqa: BLE001 - a plug-in's import can raise anything
-            raise ConfigError(expected(f"the entry point {plugins[spec].value} of domain {spec} to import",
+            raise ConfigError(expected(f"the entry point {plugins[domain_name].value} of domain {domain_name} to import",
                                        f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
-    if ":" in spec:
-        return import_attribute(spec, "domain")[1]
-    raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
+    if ":" in domain_name:
+        return import_attribute(domain_name, "domain")[1]
+    raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", domain_name))
 
 
-def is_plugin(spec: str) -> bool:
-    """Whether ``spec`` names code clearance did not write and was not handed in this process
+def is_plugin(domain_name: str) -> bool:
+    """Whether ``domain_name`` names code clearance did not write and was not handed in this process
     (an entry point, a ``module:factory``), rather than a built-in or registered domain."""
-    return spec not in _BUILTIN
+    return domain_name not in _BUILTIN
 
 
-def make_domain(spec: str) -> Domain:
-    """The domain ``spec`` built in this process (built-ins, registered ones, and children)."""
-    factory = _factory(spec)
+def make_domain(domain_name: str) -> Domain:
+    """The domain ``domain_name`` built in this process (built-ins, registered ones, and children)."""
+    factory = _factory(domain_name)
     try:
         domain = factory()
     except Exception as exc:  # noqa: BLE001 - a plug-in's factory can raise anything
-        raise ConfigError(expected(f"the factory of domain {spec} to return a domain",
+        raise ConfigError(expected(f"the factory of domain {domain_name} to return a domain",
                                    f"{exc.__class__.__name__}: {str(exc)[:160]}")) from None
     if not isinstance(domain, Domain):
         raise ConfigError(expected("a factory returning the Domain protocol", type(domain).__name__))

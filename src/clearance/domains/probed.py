@@ -35,11 +35,11 @@ DOMAIN_TIMEOUT = 120.0
 _LOADED: dict[str, Any] = {}
 
 
-def load_here(spec: str) -> Any:
-    """The real domain ``spec`` in this process (a child, a worker), loaded once."""
-    if spec not in _LOADED:
-        _LOADED[spec] = make_domain(spec)
-    return _LOADED[spec]
+def load_here(domain_name: str) -> Any:
+    """The real domain ``domain_name`` in this process (a child, a worker), loaded once."""
+    if domain_name not in _LOADED:
+        _LOADED[domain_name] = make_domain(domain_name)
+    return _LOADED[domain_name]
 
 
 def _distribution_json(dist: ConditionDistribution) -> dict[str, Any]:
@@ -54,11 +54,11 @@ def _distribution(data: Any) -> ConditionDistribution:
     return ConditionDistribution(dist.name, dist.marginals, base=base if isinstance(base, str) else None)
 
 
-def _describe(spec: str) -> dict[str, Any]:
+def _describe(domain_name: str) -> dict[str, Any]:
     """In the child: everything the deciding process may read of the domain, as JSON."""
     import sys
 
-    d = load_here(spec)
+    d = load_here(domain_name)
     doc = (type(d).__doc__ or sys.modules[type(d).__module__].__doc__ or "").strip().splitlines()
     presets = d.presets()
     if not isinstance(presets, Mapping) or not all(isinstance(p, ConditionDistribution) for p in presets.values()):
@@ -102,8 +102,8 @@ def _spec_or_refusal(d: Any) -> dict[str, Any]:
         return {"refusal": str(exc)}
 
 
-def _resolve(spec: str, data: dict[str, Any]) -> dict[str, Any]:
-    return _distribution_json(load_here(spec).resolve_conditions(_distribution(data)))
+def _resolve(domain_name: str, data: dict[str, Any]) -> dict[str, Any]:
+    return _distribution_json(load_here(domain_name).resolve_conditions(_distribution(data)))
 
 
 def _not_here(name: str) -> Callable[[], Any]:
@@ -116,10 +116,10 @@ def _not_here(name: str) -> Callable[[], Any]:
 class ProbedDomain:
     """A plug-in domain: its snapshot in the deciding process, the real domain anywhere else."""
 
-    def __init__(self, spec: str) -> None:
-        self.spec = spec
+    def __init__(self, domain_name: str) -> None:
+        self.domain_name = domain_name
         self._owner: int | None = os.getpid()
-        snap = run_in_child(_describe, spec, what=f"the domain {spec} to load and describe itself",
+        snap = run_in_child(_describe, domain_name, what=f"the domain {domain_name} to load and describe itself",
                             timeout=DOMAIN_TIMEOUT)
         try:
             self.name = str(snap["name"])
@@ -149,7 +149,7 @@ class ProbedDomain:
             self.end_reasons = {str(k): EndReason(str(m), bool(t)) for k, (m, t) in reasons.items()} if reasons else None
             self.renamed_end_reasons = {str(k): str(v) for k, v in (snap.get("renamed_end_reasons") or {}).items()}
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
-            raise ConfigError(expected(f"the domain {spec} to describe itself in the protocol",
+            raise ConfigError(expected(f"the domain {domain_name} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None
 
     # -- where it runs -----------------------------------------------------------------
@@ -159,9 +159,9 @@ class ProbedDomain:
     def real(self) -> Any:
         """The domain itself; never in the deciding process."""
         if self._deciding():
-            raise RuntimeFailure(expected(f"the code of domain {self.spec} to run in a worker or a child",
+            raise RuntimeFailure(expected(f"the code of domain {self.domain_name} to run in a worker or a child",
                                           "a call in the deciding process"))
-        return load_here(self.spec)
+        return load_here(self.domain_name)
 
     def __getstate__(self) -> dict[str, Any]:
         # A copy shipped elsewhere (a Ray worker) is never the deciding process, whatever its pid.
@@ -192,25 +192,25 @@ class ProbedDomain:
     def resolve_conditions(self, dist: ConditionDistribution) -> ConditionDistribution:
         if not self._deciding():
             return self.real().resolve_conditions(dist)
-        return _distribution(run_in_child(_resolve, self.spec, _distribution_json(dist),
-                                          what=f"the domain {self.spec} to resolve conditions {dist.name}",
+        return _distribution(run_in_child(_resolve, self.domain_name, _distribution_json(dist),
+                                          what=f"the domain {self.domain_name} to resolve conditions {dist.name}",
                                           timeout=DOMAIN_TIMEOUT))
 
     def make_simulator(self, render_mode: str | None = None) -> Any:
         return self.real().make_simulator(render_mode)
 
 
-def _check(spec: str) -> None:
+def _check(domain_name: str) -> None:
     from clearance.domains.check import check_domain
 
-    check_domain(load_here(spec))
+    check_domain(load_here(domain_name))
 
 
-def check_in_child(spec: str, timeout: float = DOMAIN_TIMEOUT) -> None:
-    """``check_domain`` on the plug-in domain ``spec``, in a child with ``timeout`` seconds in all."""
+def check_in_child(domain_name: str, timeout: float = DOMAIN_TIMEOUT) -> None:
+    """``check_domain`` on the plug-in domain ``domain_name``, in a child with ``timeout`` seconds in all."""
     from clearance.domains.check import DomainCheckError
 
-    run_in_child(_check, spec, what=f"the check of domain {spec} to finish", timeout=timeout,
+    run_in_child(_check, domain_name, what=f"the check of domain {domain_name} to finish", timeout=timeout,
                  error_class=DomainCheckError)
 
 

@@ -26,20 +26,20 @@ from clearance.domains.probed import ProbedDomain
 from clearance.errors import InvalidInputError, expected
 
 
-def get_domain(spec: str = "lunar-lander") -> Domain:
+def get_domain(domain_name: str = "lunar-lander") -> Domain:
     """A domain by name (built-in, registered or an entry point), ``gym:ENV_ID``, or ``module:factory``.
 
     A plug-in domain (entry point, ``module:factory``) comes back as a
     :class:`~clearance.domains.probed.ProbedDomain`: loaded and described in a child, so none
     of its code runs in this process (issue 25).
     """
-    if not isinstance(spec, str) or not spec:
-        raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
-    if is_plugin(spec):
-        if spec not in entry_point_domains() and ":" not in spec:  # (gym:ENV_ID has one)
-            raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", spec))
-        return ProbedDomain(spec)
-    return make_domain(spec)
+    if not isinstance(domain_name, str) or not domain_name:
+        raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", domain_name))
+    if is_plugin(domain_name):
+        if domain_name not in entry_point_domains() and ":" not in domain_name:  # (gym:ENV_ID has one)
+            raise InvalidInputError(expected(f"a domain among {list_domains()} or module:factory", domain_name))
+        return ProbedDomain(domain_name)
+    return make_domain(domain_name)
 
 
 __all__ = ["ENTRY_POINT_GROUP", "entry_point_domains", "get_domain", "in_process_domains", "is_plugin", "list_domains",

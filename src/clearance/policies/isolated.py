@@ -78,25 +78,25 @@ class ProbeAnswer:
     recorded_as: tuple[str, ...] = ()
 
 
-def _load_for_probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust: bool,
+def _load_for_probe(load: Callable[..., LoadedController], source: str, domain: Any, trust: bool,
                     vecnormalize: str | None) -> list[Any]:
     limit_threads()
 
     # The parent checks the answer against the domain (check_fits): a controller that declares
     # discrete actions is answered, so the parent can choose the domain's discrete twin.
-    loaded = load(spec, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
+    loaded = load(source, domain, trust_model_code=trust, vecnormalize=vecnormalize, check=False)
     c = loaded.controller
     return [loaded.name, loaded.sha256, loaded.kind, getattr(c, "observation_dim", None),
             getattr(c, "action_dim", None), dict(loaded.options), declared_space(c), list(loaded.recorded_as)]
 
 
-def probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust_model_code: bool,
+def probe(load: Callable[..., LoadedController], source: str, domain: Any, trust_model_code: bool,
           vecnormalize: str | None = None) -> ProbeAnswer:
-    """Load ``spec`` with ``load`` (``loader.load_controller_here``, handed in: the loader calls the
+    """Load ``source`` with ``load`` (``loader.load_controller_here``, handed in: the loader calls the
     probe, and the probe does not import the loader) in a forked child; return what it answered,
     checked for shape."""
-    answer = run_in_child(_load_for_probe, load, spec, domain, trust_model_code, vecnormalize,
-                          what=f"a controller that loads ({spec})", timeout=PROBE_TIMEOUT,
+    answer = run_in_child(_load_for_probe, load, source, domain, trust_model_code, vecnormalize,
+                          what=f"a controller that loads ({source})", timeout=PROBE_TIMEOUT,
                           error_class=ControllerLoadError)
     try:
         name, sha, kind, obs_dim, act_dim, options, space, recorded = answer
@@ -105,7 +105,7 @@ def probe(load: Callable[..., LoadedController], spec: str, domain: Any, trust_m
                 isinstance(d, str) for d in recorded):
             raise ValueError
     except (TypeError, ValueError):
-        raise RuntimeFailure(expected(f"the controller {spec} to answer in the probe protocol", "a malformed answer")) from None
+        raise RuntimeFailure(expected(f"the controller {source} to answer in the probe protocol", "a malformed answer")) from None
     # Only a built-in was recorded under another digest (code the user runs has one identity).
     return ProbeAnswer(name, sha, kind, obs_dim, act_dim, {str(k): str(v) for k, v in options.items()}, space,
                        tuple(recorded) if kind == "builtin" else ())

@@ -60,13 +60,7 @@ and does), ``make.py`` (``gymnasium.make``).
 
 from __future__ import annotations
 
-from clearance.domains.gym_env.domain import PREFIX, GymDomain, RandomAction
+from clearance.domains.gym_env.domain import PREFIX, GymDomain, RandomAction, gym_domain
 from clearance.domains.gym_env.episode import GymSimulator, info_statistics
-
-
-def gym_domain(spec: str) -> GymDomain:
-    """The domain ``gym:ENV_ID`` names."""
-    return GymDomain(spec[len(PREFIX):])
-
 
 __all__ = ["PREFIX", "GymDomain", "GymSimulator", "RandomAction", "gym_domain", "info_statistics"]

@@ -160,11 +160,11 @@ class GymDomain:
         return GymSimulator(self, render_mode)
 
     def builtin_controllers(self) -> Mapping[str, Callable[[], Any]]:
-        # A partial, not a lambda: the identity of a built-in that is not a class is its factory's
-        # repr, and a lambda's repr holds a memory address (another identity in every process,
-        # so a gym campaign of `random` could never be resumed, nor its CLI and API runs agree).
+        # A partial of RandomAction: its declared identity holds the space and the bounds
+        # (policies/builtin_identity.py), the same in every process.
         return {"random": functools.partial(RandomAction, self.action_space, self._low, self._high)}
 
 
-def gym_domain(spec: str) -> GymDomain:
-    return GymDomain(spec[len(PREFIX):])
+def gym_domain(domain_name: str) -> GymDomain:
+    """The domain ``gym:ENV_ID`` names."""
+    return GymDomain(domain_name[len(PREFIX):])
