@@ -24,7 +24,7 @@ from pathlib import Path
 
 from clearance.domains import get_domain, load_conditions
 from clearance.policies import load_controller
-from clearance.selection import SelectSettings, every_to_a_decision, run_selection
+from clearance.runs.selection import SelectSettings, every_to_a_decision, run_selection
 from clearance.study.protocol import reference_counts
 
 

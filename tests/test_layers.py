@@ -18,7 +18,7 @@ RANK = {
     "runs": 7.8,
     # Searches run campaigns of their own (falsify, estimate, sensitivity); the study runs them.
     "search": 7.5,
-    "study": 8, "api": 8, "selection": 8, "integrations": 9,
+    "study": 8, "api": 8, "integrations": 9,
     "report": 9,
     "cli": 10, "__main__": 11,
     # The package facade re-exports the API lazily (PEP 562); layers import only errors and

@@ -2,7 +2,7 @@
 (``runs/select.py``), give the same typed result, whose JSON is the command's."""
 
 import clearance
-from clearance.selection import CandidateResult, SelectionResult
+from clearance.runs.selection import CandidateResult, SelectionResult
 from tests.cli.helpers import run_json
 
 CANDIDATES = [f"candidate-{j}" for j in range(1, 4)]

@@ -47,7 +47,7 @@ _LAZY = {
     "falsify": "clearance.api", "estimate": "clearance.api", "sensitivity": "clearance.api",
     "select": "clearance.api", "audit_ledger": "clearance.audit", "AuditResult": "clearance.audit",
     "ValidationResult": "clearance.campaign.result",
-    "SelectionResult": "clearance.selection",
+    "SelectionResult": "clearance.runs.selection",
     "posterior": "clearance.stats.posterior", "approval_probability": "clearance.stats.posterior",
     "false_approval_risk": "clearance.stats.posterior", "BetaPrior": "clearance.stats.posterior",
     "Posterior": "clearance.stats.posterior",

@@ -37,11 +37,11 @@ from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, Po
 if TYPE_CHECKING:
     from clearance.runs.real import RealVerdict
     from clearance.runs.regimes import RegimeBins, RegimeComponents, RegimeVerdict
+    from clearance.runs.selection import SelectionResult
     from clearance.search.estimate import EstimateResult
     from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
     from clearance.search.sensitivity import SensitivityResult
-    from clearance.selection import SelectionResult
 
 #: Keys of the JSON verdict left out unless asked for (they grow with the campaign).
 PER_ROLLOUT_KEYS = ("trajectory", "seeds")
@@ -360,7 +360,7 @@ def select(candidates: Sequence[Any], *, domain: str | Domain | None = None, con
     ``"best"``: until the approved one is the best with probability ≥ ``best_threshold``). The same
     as ``clearance select``."""
     from clearance.runs.select import selection_settings
-    from clearance.selection import run_selection
+    from clearance.runs.selection import run_selection
 
     chosen = None if rule is None else rule if isinstance(rule, PosteriorRule) else rule_for(rule, None, None)
     settings = selection_settings(

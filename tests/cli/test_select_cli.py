@@ -109,7 +109,7 @@ def test_two_candidates_with_one_identity_are_refused():
     from clearance.domains import get_domain
     from clearance.errors import InvalidInputError
     from clearance.policies.base import LoadedController
-    from clearance.selection import SelectSettings
+    from clearance.runs.selection import SelectSettings
 
     domain = get_domain("calibration")
     same = [LoadedController(object(), name, "ab" * 32, f"src-{name}", "module") for name in ("first", "second")]

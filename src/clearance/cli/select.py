@@ -21,13 +21,13 @@ from clearance.cli.common import (
 from clearance.errors import InvalidInputError, expected
 
 if TYPE_CHECKING:
-    from clearance.selection import SelectionResult
+    from clearance.runs.selection import SelectionResult
     from clearance.stats import PosteriorRule
 
 def cmd_select(args: argparse.Namespace) -> int:
     from clearance.cli.validate import make_backend
     from clearance.runs.select import selection_settings
-    from clearance.selection import run_selection
+    from clearance.runs.selection import run_selection
 
     settings = selection_settings(
         args.candidates, domain=args.domain, conditions=args.conditions, spec=args.spec,

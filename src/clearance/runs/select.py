@@ -17,9 +17,9 @@ from clearance.errors import ControllerLoadError, InvalidInputError, expected
 from clearance.policies.base import LoadedController
 from clearance.policies.loader import load_controller
 from clearance.runs.inputs import resolve_conditions, resolve_domain, resolve_spec
+from clearance.runs.selection import SelectSettings
 from clearance.runs.zoo import load_zoo
 from clearance.safety import SafetySpec
-from clearance.selection import SelectSettings
 
 #: What a folder of checkpoints holds: each of these is one candidate.
 CHECKPOINT_SUFFIXES = (".zip", ".onnx")
