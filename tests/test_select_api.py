@@ -8,8 +8,15 @@ from tests.cli.helpers import run_json
 CANDIDATES = [f"candidate-{j}" for j in range(1, 4)]
 
 
+#: What depends on timing, not on the evidence: the rollouts computed past a decision while the stop
+#: signal travels (so the rollouts spent, and the saving), the wall time, where the ledger is.
+TIMING = ("wall_seconds", "ledger", "schema_version", "command", "total_rollouts", "saving")
+
+
 def _strip(d):
-    return {k: v for k, v in d.items() if k not in ("wall_seconds", "ledger", "schema_version", "command")}
+    out = {k: v for k, v in d.items() if k not in TIMING}
+    out["candidates"] = [{k: v for k, v in c.items() if k != "rollouts_computed"} for c in d["candidates"]]
+    return out
 
 
 def test_the_api_and_the_command_select_the_same_candidate(tmp_path):
@@ -23,6 +30,7 @@ def test_the_api_and_the_command_select_the_same_candidate(tmp_path):
     assert result.decision == "approve" and code == 0 and result.chosen in CANDIDATES
     assert result.family_wise_bound <= 0.05
     assert sum(c.rollouts_computed for c in result.candidates) == result.total_rollouts
+    assert sum(c.trials for c in result.candidates) <= result.total_rollouts  # computed ⊇ used
 
 
 def test_the_api_takes_loaded_controllers_beside_sources(tmp_path):
