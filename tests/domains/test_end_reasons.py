@@ -92,6 +92,7 @@ def test_a_domain_that_declares_its_end_reasons_is_held_to_them():
     domain = _Declaring(FaultPlan(crash_at={env_seed_of(11, 3): 2}))
     assert end_reason_problem(domain, "rest") is None and end_reason_problem(domain, ERROR) is None
     assert "among ['error', 'rest']" in end_reason_problem(domain, "crash")
+    assert "among ['error', 'rest']" in end_reason_problem(domain, ["rest"])  # unhashable: refused, not a TypeError
     task = RolloutTask(domain, CenteringController(), load_conditions(domain, "default"), domain.default_spec(),
                        master_seed=11, batch_size=4)
     with pytest.raises(DomainError, match="an end reason among"):

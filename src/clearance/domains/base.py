@@ -57,7 +57,7 @@ def end_reason_problem(domain: Any, reason: Any) -> str | None:
     for a domain that declares none, a lower-case word (the ledger records it as given)."""
     declared = end_reasons_of(domain)
     if declared is not None:
-        return None if reason in declared else f"an end reason among {sorted(declared)}"
+        return None if isinstance(reason, str) and reason in declared else f"an end reason among {sorted(declared)}"
     if isinstance(reason, str) and _WORD.fullmatch(reason):
         return None
     return "an end reason: a lower-case word (a-z, 0-9, _; at most 32 characters)"
