@@ -69,3 +69,11 @@ def test_the_loader_and_the_space_lookup_read_the_same_parse(tmp_path):
     fake.write_bytes(b"not onnx either")
     with pytest.raises(ControllerLoadError, match="ONNX"):  # onnx: is ONNX to the loader too, not an SB3 zip
         load_controller_here(f"onnx:{fake}", domain)
+
+
+def test_the_run_folder_inference_reads_the_same_parse():
+    from clearance.runs.run_domain import domain_of_source
+
+    assert domain_of_source(str(RUN)) == "gym:Pendulum-v1"  # a zoo run: the env it was trained on
+    assert domain_of_source(f"onnx:{ZIP}") is None  # ONNX by its prefix, never read as an SB3 zip
+    assert domain_of_source("no-such-thing") is None

@@ -71,13 +71,6 @@ class ControllerSource:
         return self.path if self.kind == "sb3" else None
 
 
-def prefixed_path(source: str, prefix: str, suffix: str) -> Path | None:
-    """The path of ``prefix:PATH`` or of a bare path ending in ``suffix``; else None."""
-    if source.startswith(prefix + ":"):
-        return Path(source[len(prefix) + 1:])
-    return Path(source) if source.endswith(suffix) else None
-
-
 def runs_user_code(source: str, trust_model_code: bool) -> bool:
     """Whether loading ``source`` runs code the gate did not write (:meth:`ControllerSource.runs_user_code`);
     a source that names nothing runs nothing."""

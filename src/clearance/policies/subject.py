@@ -20,14 +20,15 @@ from clearance.errors import ControllerLoadError, expected
 from clearance.policies import checkpoint
 from clearance.policies.base import sha256_file, sha256_files
 from clearance.policies.mlp import exported_files
-from clearance.policies.source import prefixed_path
+from clearance.policies.source import ControllerSource
 
 __all__ = ["recorded_files"]
 
 
 def _files(source: str, kind: str, options: Mapping[str, Any]) -> list[Path] | None:
+    parsed = ControllerSource.parse(source) if kind in ("sb3", "onnx") else None
     if kind == "sb3":
-        zip_path = prefixed_path(source, "sb3", ".zip")
+        zip_path = parsed.zip if parsed is not None else None
         if zip_path is not None:
             vec = options.get("vecnormalize")
             return checkpoint.from_zip(zip_path, Path(vec) if vec else None).files
@@ -37,7 +38,7 @@ def _files(source: str, kind: str, options: Mapping[str, Any]) -> list[Path] | N
     if kind == "onnx":
         from clearance.policies.onnx_files import onnx_files
 
-        path = prefixed_path(source, "onnx", ".onnx")
+        path = parsed.path if parsed is not None and parsed.kind == "onnx" else None
         return onnx_files(path) if path is not None else None
     return None
 

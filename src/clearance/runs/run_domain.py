@@ -108,15 +108,19 @@ def gym_domain_of_run(env_id: str, zip_path: Path, added: int | None = 0) -> tup
 
 def domain_of_source(source: str, notes: Callable[[str], None] | None = None) -> str | None:
     """The domain ``source`` says it was trained on, or None (the default domain applies)."""
+    from clearance.errors import ControllerLoadError
     from clearance.policies import checkpoint
-    from clearance.policies.source import prefixed_path
+    from clearance.policies.source import ControllerSource
 
-    path = Path(source)
-    zip_path = prefixed_path(source, "sb3", ".zip")
-    if zip_path is not None:
-        return _domain_of_bare_zip(source, zip_path)
-    if not (path.is_dir() and checkpoint.is_zoo_run(path)):
+    try:
+        parsed = ControllerSource.parse(source)
+    except ControllerLoadError:
+        return None  # names nothing: the load that follows says so
+    if parsed.zip is not None:
+        return _domain_of_bare_zip(source, parsed.zip)
+    if parsed.kind != "zoo_run":
         return None
+    path = Path(source)
     try:
         run = checkpoint.from_run_folder(path)
     except InvalidInputError:
