@@ -43,9 +43,10 @@ def main() -> None:
     os.environ["CLEARANCE_BENCH_MODEL"] = args.model
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # throughput_controllers
     from clearance.domains import get_domain
-    from clearance.policies.isolated import ControllerRef
+    from clearance.policies.isolation import ControllerRef
+    from clearance.policies.isolation.process import ControllerProcess
     from clearance.policies.loader import load_controller_here
-    from clearance.rollout.controller_process import ControllerProcess
+    from clearance.rollout.seeds import rollout_seeds
 
     d = get_domain()
     if hasattr(os, "sched_setaffinity"):  # as a local worker runs: one core for it and its child
@@ -58,7 +59,7 @@ def main() -> None:
         for source in ("tests.policies.user_controllers:steady", "throughput_controllers:ppo"):
             process = ControllerProcess(ControllerRef(source), d, rows)
             for slot in range(rows):
-                process.begin(slot, 0, slot)
+                process.begin(slot, rollout_seeds(0, slot).controller_rng)
             t = _median_call(lambda: process.act(obs, list(range(rows))), args.calls)
             process.close()
             print(f"{rows} rows, {source:40s} in its process: {t:7.1f} µs a call")

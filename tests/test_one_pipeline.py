@@ -66,7 +66,7 @@ def test_a_discrete_zip_runs_on_the_discrete_twin_through_either_door(capsys):
 
 
 def test_a_user_code_controller_is_probed_once_per_command(capsys, monkeypatch):
-    import clearance.policies.isolated as isolated
+    import clearance.policies.isolation.probe as isolated
 
     probes: list[str] = []
     real = isolated.run_in_child

@@ -8,10 +8,11 @@ import pytest
 from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.policies import load_controller, load_exported
-from clearance.policies.isolated import ControllerRef
+from clearance.policies.isolation import ControllerRef
+from clearance.policies.isolation.process import ControllerProcess
 from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
-from clearance.rollout.controller_process import ControllerProcess
+from clearance.rollout.seeds import rollout_seeds
 
 sb3 = pytest.importorskip("stable_baselines3")
 
@@ -86,7 +87,7 @@ def test_builtin_and_module_controllers():
     assert here.sha256 == m.sha256 and here.name == m.name
     process = ControllerProcess(m.controller, d, 3)  # where a worker runs it: a process of its own
     for slot in range(3):
-        assert process.begin(slot, 1, slot) is None
+        assert process.begin(slot, rollout_seeds(1, slot).controller_rng) is None
     actions, failures = process.act(np.zeros((3, 8), np.float32), [0, 1, 2])
     process.close()
     assert failures == {} and np.array_equal(actions, np.zeros((3, 2)))

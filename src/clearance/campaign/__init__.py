@@ -108,7 +108,7 @@ class CampaignSettings:
         """Code the gate cannot vouch for runs in this campaign (in the box): the controller's or
         a plug-in domain's."""
         from clearance.domains.probed import ProbedDomain
-        from clearance.policies.isolated import ControllerRef
+        from clearance.policies.isolation import ControllerRef
 
         return isinstance(self.controller.controller, ControllerRef) or isinstance(self.domain, ProbedDomain)
 
@@ -320,7 +320,7 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
 def batch_size_for(s: CampaignSettings) -> int:
     if s.batch_size is not None:
         return s.batch_size
-    from clearance.policies.isolated import ControllerRef
+    from clearance.policies.isolation import ControllerRef
     from clearance.policies.loader import numpy_forward
 
     neural = isinstance(s.controller.controller, ControllerRef) or numpy_forward(s.controller.controller) is not None

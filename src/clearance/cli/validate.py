@@ -33,7 +33,7 @@ from clearance.cli.common import (
 from clearance.cli.summary import append_summary_markdown, check_summary_target
 from clearance.cli.zoo_run import add_zoo_options, resolve_zoo_options
 from clearance.errors import InvalidInputError, expected
-from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT
+from clearance.policies.isolation import CALL_TIMEOUT, MEMORY_LIMIT
 
 if TYPE_CHECKING:
     from clearance.api import Verdict

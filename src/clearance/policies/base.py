@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol, get_args, runtime_chec
 import numpy as np
 
 if TYPE_CHECKING:
-    from clearance.policies.isolated import ControllerRef
+    from clearance.policies.isolation import ControllerRef
 
 
 @runtime_checkable

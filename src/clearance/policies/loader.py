@@ -36,7 +36,7 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
 
     Built-in, exported and plain SB3 controllers are our own code and load here. A
     controller that runs user code is probed in a child process and comes back as a
-    :class:`ControllerRef` that each worker loads itself (``policies/isolated.py``).
+    :class:`ControllerRef` that each worker loads itself (``policies/isolation/``).
     ``vecnormalize`` names a statistics file for an SB3 zip (else it is found where RL Zoo
     puts it). ``check=False`` leaves checking that it fits the domain to the caller
     (``check_fits``), who may choose another domain from what it declares. ``demo:NAME`` is
@@ -51,7 +51,8 @@ def load_controller(source: str, domain: Domain, *, trust_model_code: bool = Fal
     # A plug-in domain's built-in controller is its code too: probed and run like user code.
     if not (is_probed(domain) if parsed.kind == "builtin" else parsed.runs_user_code(trust_model_code)):
         return _load_parsed(parsed, domain, trust_model_code, vecnormalize, check)
-    from clearance.policies.isolated import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef, probe
+    from clearance.policies.isolation import CALL_TIMEOUT, MEMORY_LIMIT, ControllerRef
+    from clearance.policies.isolation.probe import probe
 
     answer = probe(load_controller_here, source, domain, trust_model_code, vecnormalize)
     ref = ControllerRef(source, trust_model_code, vecnormalize, call_timeout or CALL_TIMEOUT, memory_limit or MEMORY_LIMIT)
@@ -183,7 +184,7 @@ def controller_space(source: str, domain: Any, trust_model_code: bool = False) -
     try:
         parsed = ControllerSource.parse(source, domain.builtin_controllers())
         if parsed.kind != "builtin" and parsed.runs_user_code(trust_model_code):
-            from clearance.policies.isolated import probe
+            from clearance.policies.isolation.probe import probe
 
             return probe(load_controller_here, source, domain, trust_model_code).space
         return FORMATS[parsed.kind].declared_space(parsed, domain)

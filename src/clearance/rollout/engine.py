@@ -24,9 +24,9 @@ from clearance.domains.base import ERROR, Domain, EpisodeOutcome, action_space_o
 from clearance.errors import DomainError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import Controller, is_stateful
-from clearance.policies.isolated import ControllerRef
-from clearance.rollout.actions import call_batch, check_space, describe_exception
-from clearance.rollout.controller_process import ControllerProcess
+from clearance.policies.isolation import ControllerRef
+from clearance.policies.isolation.calls import call_batch, check_space, describe_exception
+from clearance.policies.isolation.process import ControllerProcess
 from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
 from clearance.safety import SafetySpec
 
@@ -250,7 +250,7 @@ class _Batch:
                 continue
             slot.obs = obs
             if self.remote is not None:
-                error = self.remote.begin(slot.id, task.master_seed, slot.seeds.index)
+                error = self.remote.begin(slot.id, slot.seeds.controller_rng)
                 if error is None:
                     return True
                 self.out.append(_error_result(task, slot, error))

@@ -30,7 +30,7 @@ from clearance._child import (
 )
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance.policies.isolated import limit_threads
+from clearance.policies.isolation import limit_threads
 from clearance.rollout import wire
 from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 from clearance.rollout.seeds import rollout_seeds

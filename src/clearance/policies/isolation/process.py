@@ -17,9 +17,9 @@ deciding process. So the worker forks a *controller process* for it (DESIGN, Pro
 - the worker trusts nothing it reads back: replies are JSON (never unpickled), at most
   64 KiB, the actions are copied out of the buffer and checked (shape fixed by the buffer,
   finite) by the worker itself;
-- the child draws from each rollout's own ``controller_rng``, which it derives from the
-  campaign's seed tree when a rollout starts in a slot, so a stochastic controller's draws
-  are bitwise those it would make in the worker.
+- the child draws from each rollout's own ``controller_rng``, which the worker hands it (not
+  yet drawn from) when a rollout starts in a slot, so a stochastic controller's draws are
+  bitwise those it would make in the worker.
 
 The worker (and this process, where it forks one) is made non-dumpable first, so the child
 cannot ptrace it or write its memory through ``/proc``, and the child enters the box
@@ -47,9 +47,8 @@ from clearance import _box
 from clearance._child import close_inherited, harden, make_scratch, reap, remove_scratch, stdout_to_stderr
 from clearance.errors import ClearanceError, RuntimeFailure, expected
 from clearance.policies.base import is_stateful
-from clearance.policies.isolated import PROBE_TIMEOUT, ControllerRef, limit_threads
-from clearance.rollout.actions import call_batch, describe_exception
-from clearance.rollout.seeds import rollout_seeds
+from clearance.policies.isolation.calls import call_batch, describe_exception
+from clearance.policies.isolation.reference import PROBE_TIMEOUT, ControllerRef, limit_threads
 
 #: A reply larger than this is a protocol violation (failure messages are ≤ 500 characters a row).
 _MAX_REPLY = 1 << 16
@@ -111,9 +110,10 @@ class ControllerProcess:
         self.scratch: str | None = None
 
     # -- the worker's side -------------------------------------------------------------
-    def begin(self, slot: int, master_seed: int, index: int) -> str | None:
-        """Rollout ``index`` starts in ``slot``; its error message when the controller's reset fails."""
-        reply = self._call(b"b" + pickle.dumps((slot, master_seed, index)))
+    def begin(self, slot: int, controller_rng: np.random.Generator) -> str | None:
+        """A rollout starts in ``slot``, its controller drawing from ``controller_rng`` (the
+        rollout's stream of the seed tree); its error message when the controller's reset fails."""
+        reply = self._call(b"b" + pickle.dumps((slot, controller_rng)))
         if isinstance(reply, str):
             return reply
         error = reply.get("error")
@@ -258,8 +258,7 @@ def _serve(conn: _Channel, handle: ControllerProcess) -> None:
         except EOFError:
             return
         if message[:1] == b"b":  # a rollout begins in a slot: its controller stream, a reset
-            slot, master_seed, index = pickle.loads(message[1:])  # from the worker, which forked us: trusted
-            rngs[slot] = rollout_seeds(master_seed, index).controller_rng
+            slot, rngs[slot] = pickle.loads(message[1:])  # from the worker, which forked us: trusted
             error = None
             if stateful:
                 try:

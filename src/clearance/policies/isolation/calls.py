@@ -1,7 +1,7 @@
 """One batched controller call, with faults attributed to the rows that caused them.
 
 The engine calls it in the worker for controllers that are our own code, and the controller
-process (``rollout/controller_process.py``) calls it for user code: the same rule in both
+process (``process.py``) calls it for user code: the same rule in both
 places, so a row's actions do not depend on where its controller ran.
 """
 

@@ -1,23 +1,14 @@
-"""User code runs only in a controller process beside each worker (DESIGN, Processes and Trust).
+"""The probe: user code loaded once in a forked child, which answers what it is and exits.
 
-A ``module:callable`` controller, an SB3 zip loaded with ``--trust-model-code`` or an ONNX
-model executes code the gate cannot vouch for: at import, at load, at every ``act``. The
-deciding process never does either. It *probes* the controller in a forked child, which
-loads it, reports its identity (name, SHA-256, observation and action sizes) or its load
-error through a pipe, and exits; the campaign then carries a :class:`ControllerRef` (the
-specification only), and every worker runs the controller in a controller process of its
-own (``rollout/controller_process.py``), never in the worker that simulates and judges.
-Whatever the code does (print, ``sys.exit(0)``, ``os._exit(0)``, a signal, a hang), it does
-it in a child: the parent sees a dead or silent child, never a forged verdict.
-
-Children also write nothing on the gate's stdout: file descriptor 1 is pointed at stderr
-before any user code runs, so ``--json`` stays one parseable object.
+The deciding process never imports a ``module:callable``, unpickles a trusted zip or opens an
+ONNX session. It forks a child (``_child.run_in_child``: descriptors closed, stdout on stderr,
+boxed), which loads the controller and answers its identity (name, SHA-256, kind, sizes, its
+declared action space) or its load error as JSON; the parent checks the answer's shape and
+keeps it as a frozen :class:`ProbeAnswer`. One probe per command (``runs/inputs.py``).
 """
 
 from __future__ import annotations
 
-import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -25,41 +16,7 @@ from typing import Any
 from clearance._child import run_in_child
 from clearance.errors import ControllerLoadError, RuntimeFailure, expected
 from clearance.policies.base import CONTROLLER_KINDS, ControllerKind, LoadedController, declared_space
-
-#: Seconds a probe may take to import and load a controller (a torch import is ~2 s here).
-PROBE_TIMEOUT = 120.0
-
-
-#: Seconds one batched call of a controller in its process may take before it is killed.
-CALL_TIMEOUT = 60.0
-#: Bytes of address space a controller process may add to what it inherits.
-MEMORY_LIMIT = 4 << 30
-
-
-@dataclass(frozen=True)
-class ControllerRef:
-    """A controller named by its source (``--controller``), loaded where it runs: in a
-    controller process of each worker (``rollout/controller_process.py``), with its limits."""
-
-    source: str
-    trust_model_code: bool = False
-    vecnormalize: str | None = None
-    call_timeout: float = CALL_TIMEOUT
-    memory_limit: int = MEMORY_LIMIT
-
-
-def limit_threads() -> None:
-    """One BLAS/torch thread per worker: workers are the parallelism; nested pools fight."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        pass
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(1)
+from clearance.policies.isolation.reference import PROBE_TIMEOUT, limit_threads
 
 
 @dataclass(frozen=True)
