@@ -192,12 +192,10 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
     """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``)."""
     chosen_rule = rule_for(rule, min_rollouts, max_rollouts)
     got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
-    return CampaignSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
-                            rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers, batch_size=batch_size,
-                            on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
-                            domain_ref=got.domain_ref, backend=make_backend(backend, workers, stall_timeout),
-                            stall_timeout=stall_timeout, allow_no_approval=allow_no_approval,
-                            require_isolation=require_isolation)
+    return got.settings(CampaignSettings, rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers,
+                        batch_size=batch_size, on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
+                        backend=make_backend(backend, workers, stall_timeout), stall_timeout=stall_timeout,
+                        allow_no_approval=allow_no_approval, require_isolation=require_isolation)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -298,16 +296,16 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
 def search_settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,
                     spec: Any = None, seed: int = 0, ledger: str | Path | None = None, workers: int | None = None,
                     backend: Any = "local", batch_size: int | None = None, stall_timeout: float = 600.0,
-                    trust_model_code: bool = False, vecnormalize: Any = None) -> SearchSettings:
+                    trust_model_code: bool = False, vecnormalize: Any = None,
+                    require_isolation: bool = False) -> SearchSettings:
     """The settings :func:`falsify`, :func:`estimate` and :func:`sensitivity` run (as :func:`settings`,
     without a rule: a search decides nothing)."""
     from clearance.search.runner import SearchSettings
 
     got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
-    return SearchSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
-                          master_seed=seed, workers=workers, batch_size=batch_size,
-                          backend=make_backend(backend, workers, stall_timeout), ledger=ledger,
-                          domain_ref=got.domain_ref, stall_timeout=stall_timeout)
+    return got.settings(SearchSettings, master_seed=seed, workers=workers, batch_size=batch_size,
+                        backend=make_backend(backend, workers, stall_timeout), ledger=ledger, stall_timeout=stall_timeout,
+                        require_isolation=require_isolation)
 
 
 def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", **options: Any) -> FalsifyResult:

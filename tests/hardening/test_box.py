@@ -111,12 +111,15 @@ def test_the_campaign_records_its_box(tmp_path):
         ledger.close()
 
 
-def test_require_isolation_refuses_a_partial_box(tmp_path, monkeypatch):
+@pytest.mark.parametrize("command", [["validate", "--max-rollouts", "93"], ["falsify", "--budget", "8"],
+                                     ["estimate", "--budget", "8"]])
+def test_require_isolation_refuses_a_partial_box(tmp_path, monkeypatch, command):
+    """Every command that runs rollouts takes ``--require-isolation`` (the searches run user code too)."""
     import clearance._child as child
 
     partial = _box.Isolation(False, 0, False, True, False, ("namespaces (EPERM: a container refuses unshare)",))
     monkeypatch.setattr(child, "_ISOLATION", partial)
-    r = run_cli(*["validate", "--controller", "tuned-heuristic", "--require-isolation", "--max-rollouts", "93"])
+    r = run_cli(*[command[0], "--controller", "tuned-heuristic", "--require-isolation", *command[1:]])
     assert r.returncode == 2
     assert "--require-isolation" in r.stderr and "a container refuses unshare" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1

@@ -13,119 +13,33 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 from clearance import __version__
 from clearance.campaign.result import TrajectoryPoint, ValidationResult
-from clearance.conditions import ConditionDistribution
-from clearance.domains.base import Domain
+from clearance.campaign.settings import CampaignSettings, RunSettings, check_isolation, identity_of
 from clearance.errors import (
     ConfigError,
     ControllerLoadError,
     DomainError,
-    InvalidInputError,
-    IsolationError,
     LedgerError,
     RuntimeFailure,
     expected,
 )
 from clearance.evidence.ledger import Ledger
-from clearance.evidence.matching import campaign_identity, find_resumable
+from clearance.evidence.matching import find_resumable
 from clearance.evidence.records import RolloutResult
-from clearance.policies.base import LoadedController
 from clearance.policies.loader import match_forward
-from clearance.rollout.backend import Backend, checked_results
+from clearance.rollout.backend import checked_results
 from clearance.rollout.engine import RolloutTask
-from clearance.rollout.limits import check_batch_size, check_workers
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import check_master_seed, check_seeds, rollout_seeds
-from clearance.safety import SafetySpec
+from clearance.rollout.seeds import check_seeds, rollout_seeds
 from clearance.stats import Decision, PosteriorRule, run_sequential
-from clearance.stats.boundary import check_can_approve, earliest_stop
+from clearance.stats.boundary import earliest_stop
 from clearance.stats.sequential import campaign_decision, stops
 
-ON_ERROR = ("fail", "abort")
-
-
-@dataclass
-class CampaignSettings:
-    domain: Domain
-    controller: LoadedController
-    conditions: ConditionDistribution
-    spec: SafetySpec
-    rule: PosteriorRule
-    master_seed: int = 0
-    fixed: bool = False
-    workers: int | None = None
-    #: Environments stepped together per worker; None: 32 for a neural network (a numpy forward
-    #: pass or a controller in its own process: each step of the batch is one call of it, and
-    #: 32 rows a call halve its fixed cost), 16 otherwise. Evidence does not depend on it.
-    batch_size: int | None = None
-    on_error: str = "fail"
-    ledger: str | Path | None = None
-    resume: bool = False
-    campaign_id: int | None = None
-    backend: Backend | None = None  # None: LocalBackend(workers, stall_timeout)
-    #: How to load the domain again (replay): a built-in name or module:factory.
-    domain_ref: str | None = None
-    #: Seconds without any finished rollout before the campaign stops as stuck (local workers).
-    stall_timeout: float = 600.0
-    #: Pause once this many rollouts are in, undecided (``clearance select`` gives a candidate a
-    #: few rollouts at a time); the campaign is then ``paused`` and a resume continues it.
-    stop_after: int | None = None
-    #: Run even when no outcome can approve under the rule and N_max (a measurement, not a gate):
-    #: without it such a campaign is refused before its first rollout.
-    allow_no_approval: bool = False
-    #: Resume a campaign this user's key cannot authenticate (unkeyed, or keyed with another key):
-    #: the study builds on its committed ledgers; the gate never does.
-    accept_unkeyed: bool = False
-    #: Refuse to run unless user code gets the whole box here (namespaces, Landlock, seccomp).
-    require_isolation: bool = False
-
-    def __post_init__(self) -> None:
-        self.master_seed = check_master_seed(self.master_seed)
-        if self.on_error not in ON_ERROR:
-            raise InvalidInputError(expected(f"on-error among {list(ON_ERROR)}", self.on_error))
-        self.workers = check_workers(self.workers)
-        self.batch_size = check_batch_size(self.batch_size)
-        if not self.stall_timeout > 0:
-            raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
-        if self.resume and self.ledger is None:
-            raise InvalidInputError(expected("--ledger PATH with --resume", "no ledger"))
-        if self.stop_after is not None and (self.fixed or int(self.stop_after) < 1):
-            raise InvalidInputError(expected("a pause after ≥ 1 rollouts of a sequential campaign", self.stop_after))
-        self.spec.check_quantities(self.domain.outcome_quantities)
-        if not self.allow_no_approval:
-            check_can_approve(self.rule, fixed=self.fixed)
-        if self.domain_ref is None:
-            self.domain_ref = self.domain.name
-        if self.require_isolation:
-            check_isolation(self.backend)
-
-    @property
-    def runs_user_code(self) -> bool:
-        """Code the gate cannot vouch for runs in this campaign (in the box): the controller's or
-        a plug-in domain's."""
-        from clearance.domains.probed import ProbedDomain
-        from clearance.policies.isolation import ControllerRef
-
-        return isinstance(self.controller.controller, ControllerRef) or isinstance(self.domain, ProbedDomain)
-
-    def isolation_notice(self) -> str | None:
-        """One line when this campaign's user code gets less than the whole box here."""
-        from clearance._child import box_isolation
-
-        if self.runs_user_code and getattr(self.backend, "name", "local") == "ray":
-            return "user code runs unboxed on Ray's workers (Ray trusts its cluster); --require-isolation refuses that"
-        found = box_isolation() if self.runs_user_code else None
-        if found is None or found.complete:
-            return None
-        return f"user code runs in a partial box here ({found.describe()}); --require-isolation refuses that"
-
-    @property
-    def mode(self) -> str:
-        return "fixed" if self.fixed else "sequential"
+__all__ = ["CampaignSettings", "CampaignSummary", "Progress", "RunSettings", "check_isolation", "identity_of",
+           "run_campaign", "software_versions"]
 
 
 @dataclass
@@ -168,24 +82,6 @@ def software_versions() -> dict[str, str]:
     from clearance._machine import library_versions
 
     return {"clearance": __version__, **library_versions(), "isolation": box_isolation().describe()}
-
-
-def check_isolation(backend: Any = None) -> None:
-    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``. Ray's
-    workers are never boxed, and Ray's transport pickles: a Ray cluster is trusted, not boxed."""
-    from clearance._child import box_isolation
-
-    if getattr(backend, "name", "local") == "ray":
-        raise IsolationError(expected("--require-isolation on the local backend (user code in the box)",
-                                      "--backend ray: its workers are not boxed and its transport pickles"))
-    found = box_isolation()
-    if not found.complete:
-        raise IsolationError(expected("--require-isolation: user code boxed by namespaces, Landlock and seccomp",
-                                      found.describe()))
-
-
-def identity_of(s: CampaignSettings) -> dict[str, Any]:
-    return campaign_identity(s.domain_ref, s.controller, s.spec, s.conditions, s.rule.describe(), s.mode, s.master_seed)
 
 
 #: So many rollouts in a row whose every controller call failed is a configuration mistake
@@ -317,22 +213,12 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     return cid, known
 
 
-def batch_size_for(s: CampaignSettings) -> int:
-    if s.batch_size is not None:
-        return s.batch_size
-    from clearance.policies.isolation import ControllerRef
-    from clearance.policies.loader import numpy_forward
-
-    neural = isinstance(s.controller.controller, ControllerRef) or numpy_forward(s.controller.controller) is not None
-    return 32 if neural else 16
-
-
 def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], state: _OrderedEvidence,
              tally: _Tally, progress: ProgressCallback) -> None:
     """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
     stops; every way the run can end without a decision leaves the campaign's status saying so."""
     task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
-                       spec=s.spec, master_seed=s.master_seed, batch_size=batch_size_for(s))
+                       spec=s.spec, master_seed=s.master_seed, batch_size=s.chosen_batch_size())
     backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
     stop = False
     try:

@@ -9,6 +9,7 @@ diagnostics fail or whose target error was not reached); 2 — bad input; 4 — 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -45,10 +46,13 @@ def _settings(args: argparse.Namespace) -> SearchSettings:
     resolve_zoo_options(args)
     check_ledger_target(args)
     got = load_campaign_inputs(args)
-    return SearchSettings(domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec,
-                          master_seed=args.seed, workers=args.workers, batch_size=args.batch_size,
-                          backend=make_backend(args), ledger=args.ledger, domain_ref=args.domain,
-                          stall_timeout=args.stall_timeout)
+    s = got.settings(SearchSettings, master_seed=args.seed, workers=args.workers, batch_size=args.batch_size,
+                     backend=make_backend(args), ledger=args.ledger, stall_timeout=args.stall_timeout,
+                     require_isolation=args.require_isolation)
+    notice = s.isolation_notice()
+    if notice and args.verbosity >= 0:
+        print(f"clearance: {notice}", file=sys.stderr)
+    return s
 
 
 def _progress(args: argparse.Namespace, what: str) -> Any:

@@ -125,11 +125,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if regimes is not None:
         regimes.check_conditions(got.conditions)
         regimes = regimes.bound(got.conditions)
-    settings = CampaignSettings(
-        domain=got.domain, controller=got.controller, conditions=got.conditions, spec=got.spec, rule=rule,
-        master_seed=args.seed, fixed=args.fixed, workers=args.workers, batch_size=args.batch_size,
-        on_error=args.on_error, ledger=args.ledger, resume=args.resume, campaign_id=args.campaign,
-        domain_ref=args.domain, backend=make_backend(args), stall_timeout=args.stall_timeout,
+    settings = got.settings(
+        CampaignSettings, rule=rule, master_seed=args.seed, fixed=args.fixed, workers=args.workers,
+        batch_size=args.batch_size, on_error=args.on_error, ledger=args.ledger, resume=args.resume,
+        campaign_id=args.campaign, backend=make_backend(args), stall_timeout=args.stall_timeout,
         allow_no_approval=args.allow_no_approval, require_isolation=args.require_isolation,
     )
     if args.verbosity > 0:
@@ -360,6 +359,9 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
                         f"controller's error (default {MEMORY_LIMIT / 2**30:g})")
     p.add_argument("--vecnormalize", metavar="FILE",
                    help="SB3 VecNormalize statistics of an sb3: zip (default: found where RL Zoo puts them)")
+    p.add_argument("--require-isolation", action="store_true",
+                   help="refuse to run (exit 2) unless user code gets the whole box here: user and mount "
+                        "namespaces, Landlock and seccomp (the campaign records the box it ran in either way)")
     add_zoo_options(p)
 
 
@@ -376,9 +378,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-no-approval", action="store_true",
                    help="run even when no outcome can approve under the rule and N_max (a measurement, not a "
                         "gate); without it such a rule is refused before any rollout, naming the N_max that can")
-    p.add_argument("--require-isolation", action="store_true",
-                   help="refuse to run (exit 2) unless user code gets the whole box here: user and mount "
-                        "namespaces, Landlock and seccomp (the campaign records the box it ran in either way)")
     p.add_argument("--workers", type=workers_arg, default=None, help="worker processes (default: all cores)")
     p.add_argument("--batch-size", type=batch_size_arg, default=None,
                    help="environments stepped together per worker (default 32 for a neural network — each step "

@@ -17,9 +17,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from clearance._files import expand_source
+from clearance.campaign.settings import RunSettings
 from clearance.conditions import ConditionDistribution
 from clearance.domains import Domain, get_domain, load_conditions
 from clearance.errors import ControllerLoadError, InvalidInputError, expected
@@ -34,6 +35,7 @@ from clearance.safety.check import SpecWarning, check_spec
 DEFAULT_DOMAIN = "lunar-lander"
 
 Notes = Callable[[str], None]
+Settings = TypeVar("Settings", bound=RunSettings)
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,13 @@ class CampaignInputs:
     conditions: ConditionDistribution
     spec: SafetySpec
     controller: LoadedController
+
+    def settings(self, kind: type[Settings], **how: Any) -> Settings:
+        """These inputs run as ``kind`` (``CampaignSettings``, ``SearchSettings``), with ``how``
+        (the seed, workers, backend, ledger; a campaign's rule): one way to compose them, for
+        the CLI and the API alike."""
+        return kind(domain=self.domain, domain_ref=self.domain_ref, conditions=self.conditions, spec=self.spec,
+                    controller=self.controller, **how)
 
 
 def resolve_domain(domain: str | Domain | None, source: Any = None, *, notes: Notes | None = None) -> tuple[Domain, str]:

@@ -19,49 +19,26 @@ from typing import Any
 
 import numpy as np
 
-from clearance.conditions import ConditionDistribution
-from clearance.domains.base import Domain
+from clearance.campaign.settings import RunSettings
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
 from clearance.evidence.campaigns import SEARCH_MODES
 from clearance.evidence.ledger import Ledger
-from clearance.evidence.matching import campaign_identity, find_search
+from clearance.evidence.matching import find_search
 from clearance.evidence.records import RolloutResult
-from clearance.policies.base import LoadedController
-from clearance.rollout.backend import Backend, checked_results
+from clearance.rollout.backend import checked_results
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, check_master_seed, rollout_seeds
+from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, rollout_seeds
 from clearance.safety import SafetySpec
 
 #: Called after each generation with (rollouts so far, failures so far, budget).
 SearchProgress = Callable[[int, int, int], None] | None
 
 
-@dataclass
-class SearchSettings:
-    domain: Domain
-    controller: LoadedController
-    conditions: ConditionDistribution
-    spec: SafetySpec
-    master_seed: int = 0
-    workers: int | None = None
-    batch_size: int | None = None
-    backend: Backend | None = None
-    ledger: str | Path | None = None
-    domain_ref: str | None = None
-    stall_timeout: float = 600.0
-
-    def __post_init__(self) -> None:
-        from clearance.rollout.limits import check_batch_size, check_workers
-
-        self.master_seed = check_master_seed(self.master_seed)
-        self.workers = check_workers(self.workers)
-        self.batch_size = check_batch_size(self.batch_size)
-        if not self.stall_timeout > 0:
-            raise InvalidInputError(expected("--stall-timeout > 0 seconds", self.stall_timeout))
-        self.spec.check_quantities(self.domain.outcome_quantities)
-        if self.domain_ref is None:
-            self.domain_ref = self.domain.name
+@dataclass(kw_only=True)
+class SearchSettings(RunSettings):
+    """A search campaign: the run (what, where, how: ``campaign.settings.RunSettings``), and its
+    own stream of proposals."""
 
     def search_rng(self) -> np.random.Generator:
         """The search's own draws: a branch of the seed tree no rollout index reaches."""
@@ -76,8 +53,7 @@ def check_budget(budget: object, least: int = 1) -> int:
 
 def search_identity(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any]:
     """What makes two searches the same search (the columns ``find_search`` compares)."""
-    return campaign_identity(s.domain_ref, s.controller, s.spec, s.conditions, {"rule": "search", "mode": mode, **settings},
-                             mode, s.master_seed)
+    return s.identity({"rule": "search", "mode": mode, **settings}, mode)
 
 
 def finished_search(s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -93,7 +69,7 @@ class SearchCampaign:
     """One search's campaign in a ledger (in memory without ``--ledger``)."""
 
     def __init__(self, s: SearchSettings, mode: str, settings: Mapping[str, Any]) -> None:
-        from clearance.campaign import batch_size_for, software_versions
+        from clearance.campaign import software_versions
 
         if mode not in SEARCH_MODES:
             raise InvalidInputError(expected(f"a search mode among {list(SEARCH_MODES)}", mode))
@@ -107,7 +83,7 @@ class SearchCampaign:
         except BaseException:
             self.ledger.close()
             raise
-        self.batch_size = batch_size_for(s)  # type: ignore[arg-type]
+        self.batch_size = s.chosen_batch_size()
         self.backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
         self.rows = 0
         self.t0 = time.perf_counter()
