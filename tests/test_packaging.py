@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.cli.helpers import assert_decided
+
 ROOT = Path(__file__).resolve().parents[1]
 INTERPRETERS = ("python3.12", "python3.13")
 
@@ -87,7 +89,7 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
     run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",
                           "--max-rollouts", "30", "--allow-no-approval", "--json"], capture_output=True, text=True, timeout=300,
                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
-    assert run.returncode in (0, 1, 3), run.stderr
+    assert_decided(run)
     assert '"decision"' in run.stdout
     # Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22).
     demo = subprocess.run([str(venv / "bin" / "clearance"), "demo", "--json"], capture_output=True, text=True,

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import assert_decided, run_cli
 
 FIX = Path(__file__).resolve().parent / "fixtures" / "checkpoints"
 #: The x86-64 baseline for numpy's dispatch, and OpenBLAS's oldest kernel set.
@@ -70,7 +70,7 @@ def test_a_campaign_audits_clean_in_a_baseline_process_and_records_its_machine(t
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-tanh.zip'}", "--conditions", "paper", "--fixed",
                    "--max-rollouts", "16", "--allow-no-approval", "--seed", "3", "--ledger", str(ledger), "--quiet", timeout=300)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     audit = run_cli("audit", str(ledger), "--all", "--json", env=BASELINE, timeout=300)
     assert audit.returncode == 0 and json.loads(audit.stdout)["clean"], audit.stdout + audit.stderr
     with Ledger(ledger, create=False, readonly=True) as led:
@@ -98,7 +98,7 @@ def test_a_batch_coupled_user_controller_audits_with_the_reason(tmp_path):
     source = "tests.policies.user_controllers:BatchCoupled"
     proc = run_cli("validate", "--controller", source, "--fixed", "--max-rollouts", "6", "--allow-no-approval", "--ledger", str(ledger),
                    "--workers", "2", "--batch-size", "3", "--quiet", timeout=300)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     audit = run_cli("audit", str(ledger), "--all", "--controller", source, "--workers", "1", timeout=300)
     assert "AUDIT FAILED" in audit.stdout, audit.stdout + audit.stderr
     assert "rows depend on their batch" in " ".join(audit.stdout.split())

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from clearance.domains.observations import observation_ranges
 from clearance.safety.check import TOLERANCE, check_spec
 from clearance.safety.spec import Constraint, SafetySpec
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import assert_decided, run_cli
 
 EXAMPLES = Path(__file__).parents[1] / "src" / "clearance" / "examples" / "specs"
 #: The shipped example specs and the domains their first line names (those installed here).
@@ -53,7 +53,7 @@ def test_a_campaign_names_a_constraint_that_cannot_decide_before_it_starts(tmp_p
     spec.write_text(OLD_MOUNTAINCAR)
     r = run_cli("validate", "--domain", "gym:MountainCarContinuous-v0", "--controller", "random", "--spec", str(spec),
                 "--max-rollouts", "2", "--min-rollouts", "1", "--allow-no-approval", "--workers", "1", "--json")
-    assert r.returncode in (0, 1, 3), r.stderr
+    assert_decided(r)
     assert "constraint speed cannot fail: obs.1.max_abs ≤ 0.07" in r.stderr
 
 

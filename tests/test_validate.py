@@ -12,7 +12,7 @@ from clearance.errors import LedgerError, RuntimeFailure
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
-from tests.cli.helpers import CLEARANCE
+from tests.cli.helpers import CLEARANCE, assert_decided
 from tests.fakes import FakeDomain, FaultPlan, env_seed_of
 
 SMALL = BayesianRule(min_rollouts=10, max_rollouts=40)
@@ -144,7 +144,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     assert 0 < len(rows(killed)) < 80
     out = subprocess.run([CLEARANCE, *args, "--ledger", str(killed), "--resume"], capture_output=True, text=True,
                          timeout=300)
-    assert out.returncode in (0, 1, 3), out.stderr
+    assert_decided(out)
     assert rows(killed) == rows(ref)
 
 

@@ -105,3 +105,37 @@ def assert_matches_output_schema(payload: dict) -> None:
 def run_process_json(*args: str, **kw) -> tuple[int, dict]:
     """``run_json`` in the console script's own process."""
     return run_json(*args, process=True, **kw)
+
+
+def assert_exit_says_decision(code: int, payload: dict) -> None:
+    """The exit code is the decision the JSON reports (0 approve, 1 reject, 3 continue): what a
+    pipeline acting on the exit code acts on."""
+    from clearance.errors import EXIT_APPROVE, EXIT_CONTINUE, EXIT_REJECT
+
+    assert code == {"approve": EXIT_APPROVE, "reject": EXIT_REJECT, "continue": EXIT_CONTINUE}[payload["decision"]], \
+        (code, payload.get("decision"))
+
+
+#: The first word of a verdict as ``validate`` prints it, and the decision it names.
+_SHOWN = {"APPROVE": "approve", "REJECT": "reject", "CONTINUE": "continue", "INCONCLUSIVE": "continue"}
+
+
+def decision_shown(proc: subprocess.CompletedProcess) -> str:
+    """The decision a finished ``validate`` showed its user: its ``--json`` object's, else its verdict line's."""
+    text = proc.stdout.strip()
+    assert text, ("nothing on stdout", proc.returncode, proc.stderr)
+    if text.startswith("{"):
+        return json.loads(text)["decision"]
+    first = text.split(maxsplit=1)[0]
+    assert first in _SHOWN, ("no verdict line", text[:200], proc.stderr)
+    return _SHOWN[first]
+
+
+def assert_decided(proc: subprocess.CompletedProcess) -> str:
+    """A campaign ran to its end and said a decision, the one its exit code says (no traceback,
+    no runtime failure); the decision, for the caller's own checks."""
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode in (0, 1, 3), (proc.returncode, proc.stderr)
+    decision = decision_shown(proc)
+    assert_exit_says_decision(proc.returncode, {"decision": decision})
+    return decision

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import assert_decided, assert_exit_says_decision, run_cli
 
 jsonschema = pytest.importorskip("jsonschema")
 SCHEMA = json.loads(resources.files("clearance").joinpath("schemas/output-v1.json").read_text())
@@ -19,14 +19,17 @@ def ledger(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("ci") / "l.sqlite"
     proc = run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "40", "--allow-no-approval", "--fixed", "--ledger",
                    str(path), "--quiet")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     return path
 
 
 def _json(*args: str) -> dict:
     proc = run_cli(*args, "--json")
-    assert proc.returncode in (0, 1, 3), (args, proc.stderr)
-    return json.loads(proc.stdout)
+    assert proc.returncode in (0, 1, 3) and "Traceback" not in proc.stderr, (args, proc.stderr)
+    payload = json.loads(proc.stdout)
+    if isinstance(payload.get("decision"), str):  # a command that decides exits with its decision
+        assert_exit_says_decision(proc.returncode, payload)
+    return payload
 
 
 def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_path):

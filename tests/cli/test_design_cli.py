@@ -6,7 +6,7 @@ import pytest
 
 from clearance.rulefile import load_rule_file
 from clearance.stats import BayesianRule, SPRTRule, false_approval_rate
-from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_exit_says_decision, assert_one_line_error, run_cli, run_json
 
 FAST = ["--max-budget", "300"]
 
@@ -43,6 +43,9 @@ def test_rule_file_is_used_by_oc_and_validate(designed):
                 ["plan"], ["sequential", "--outcomes", "1111111111"], ["posterior", "--successes", "9", "--trials", "10"]):
         proc = run_cli(*cmd, "--rule-file", str(out), "--json")
         assert proc.returncode in (0, 1, 3), (cmd, proc.stderr)
+        payload = json.loads(proc.stdout)
+        if isinstance(payload.get("decision"), str):  # a command that decides exits with its decision
+            assert_exit_says_decision(proc.returncode, payload)
         assert json.loads(proc.stdout)
 
 

@@ -7,7 +7,14 @@ import pytest
 
 from clearance.rulefile import load_rule_file
 from clearance.stats import BoundaryRule
-from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import (
+    assert_decided,
+    assert_exit_says_decision,
+    assert_matches_output_schema,
+    assert_one_line_error,
+    run_cli,
+    run_json,
+)
 from tests.stats.test_optimal import table_oc
 
 
@@ -47,6 +54,9 @@ def test_every_rule_file_command_accepts_the_boundary_file(optimal_file, cmd):
     proc = run_cli(*cmd, "--rule-file", str(out), "--json")
     assert proc.returncode in (0, 1, 3), proc.stderr
     payload = json.loads(proc.stdout)
+    if isinstance(payload.get("decision"), str):  # a command that decides exits with its decision
+        assert_exit_says_decision(proc.returncode, payload)
+    payload = json.loads(proc.stdout)
     assert_matches_output_schema(payload)
     assert payload["rule"]["rule"] == "boundary"
     if cmd[0] == "oc":
@@ -63,7 +73,7 @@ def test_validate_under_the_table_records_q_and_says_what_decided(optimal_file, 
     ledger = tmp_path / "l.sqlite"
     proc = run_cli("validate", "--controller", "tuned-heuristic", "--rule-file", str(out), "--workers", "1",
                    "--ledger", str(ledger))
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert "decided by" in proc.stdout and "boundary table" in proc.stdout
     code, v = run_json("validate", "--controller", "tuned-heuristic", "--rule-file", str(out), "--workers", "1",
                        "--ledger", str(ledger), "--resume")

@@ -3,7 +3,13 @@
 
 import pytest
 
-from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import (
+    assert_exit_says_decision,
+    assert_matches_output_schema,
+    assert_one_line_error,
+    run_cli,
+    run_json,
+)
 
 SPREAD = """name = "spread"
 base = "p0.95"
@@ -32,9 +38,10 @@ def test_falsify_finds_records_and_emits(tmp_path, spread):
     assert out["modes"][0]["replay"].startswith(f"clearance replay {ledger}")
     assert stress.is_file() and "truncnormal" in stress.read_text()
     # The emitted conditions validate like any file; the search campaign is no evidence.
-    proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", str(stress),
-                   "--max-rollouts", "50", "--allow-no-approval", "--workers", "1", "-q")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    code, verdict = run_json("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions",
+                             str(stress), "--max-rollouts", "50", "--allow-no-approval", "--workers", "1")
+    assert verdict["conditions"].endswith("-stress") and verdict["trials"] >= 1
+    assert_exit_says_decision(code, verdict)
     proc = run_cli("validate", *_args(spread, "--ledger", str(ledger), "--resume"))
     assert_one_line_error(proc, 2, "no approval evidence")
     code, cmp = run_json("compare", str(ledger))
@@ -62,7 +69,7 @@ def test_a_budget_that_finds_nothing_exits_3(tmp_path):
 
 def test_estimate_and_sensitivity_json(spread):
     code, out = run_json("estimate", *_args(spread, "--method", "mc", "--budget", "600", "--target-rse", "0.3"))
-    assert code in (0, 3) and out["command"] == "estimate"
+    assert code == (0 if out["target_reached"] else 3) and out["command"] == "estimate"
     assert_matches_output_schema(out)
     code, out = run_json("sensitivity", *_args(spread, "--base-samples", "16"))
     assert code == 0 and out["outputs"]["margin"]["indices"][0]["parameter"] in ("capability", "nuisance (seeds, noise)")
@@ -83,3 +90,30 @@ def test_bad_input_is_one_line(spread, args, fragment):
 def test_every_parameter_fixed_is_refused():
     proc = run_cli("falsify", "--domain", "calibration", "--controller", "candidate-1", "--budget", "10")
     assert_one_line_error(proc, 2, "random parameter")
+
+
+def test_what_each_search_prints_is_what_it_found(spread):
+    """The human output of falsify, estimate and sensitivity, read from their typed results,
+    says the numbers ``--json`` gives for the same run."""
+    falsify = ("falsify", *_args(spread, "--budget", "60", "--method", "cem"))
+    _, out = run_json(*falsify)
+    text = " ".join(run_cli(*falsify).stdout.split())  # as read: the console wraps long lines
+    assert f"{out['failures']} FAILURES in {out['rollouts']} rollouts (cem)" in text
+    first = out["modes"][0]
+    assert f"rollout {first['most_likely_member']}" in text and first["constraint"] in text
+    assert "(run with --ledger to replay the rollouts found)" in text
+
+    estimate = ("estimate", *_args(spread, "--method", "mc", "--budget", "400", "--target-rse", "0.3"))
+    _, out = run_json(*estimate)
+    text = " ".join(run_cli(*estimate).stdout.split())
+    lo, hi = out["confidence_interval"]
+    assert f"P(fail) ≈ {out['estimate']:.3g} [{lo:.3g}, {hi:.3g}] (95% interval)" in text
+    assert f"failures {out['failures']}, effective failures {out['effective_failures']:.1f}" in text
+
+    sensitivity = ("sensitivity", *_args(spread, "--base-samples", "16"))
+    _, out = run_json(*sensitivity)
+    text = " ".join(run_cli(*sensitivity).stdout.split())
+    assert f"Sobol' indices from {out['rollouts']} rollouts (base samples 16" in text
+    top = out["outputs"]["margin"]["indices"][0]
+    assert f"{top['parameter']} {top['first']:.3f} [{top['first_interval'][0]:.3f}" in text
+    assert f"{top['total']:.3f}" in text

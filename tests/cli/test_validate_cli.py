@@ -1,4 +1,4 @@
-from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli, run_json
 
 FAST = ["--min-rollouts", "5", "--max-rollouts", "12", "--allow-no-approval", "--workers", "2", "--quiet"]
 
@@ -28,7 +28,7 @@ def test_validate_fixed_reports_both(tmp_path):
 
 def test_validate_table_output():
     proc = run_cli("validate", "--controller", "heuristic", "--conditions", "nominal", *FAST)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert "approval probability" in proc.stdout and "pass rate per constraint" in proc.stdout
 
 

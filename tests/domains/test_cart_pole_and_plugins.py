@@ -3,7 +3,7 @@ import pytest
 
 from clearance.domains import Domain, get_domain, list_domains, load_conditions
 from clearance.rollout import RolloutTask, run_inline
-from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli, run_json
 
 
 def test_registry():
@@ -116,7 +116,7 @@ def test_an_entry_point_domain_is_listed_checked_and_validated(tmp_path):
     assert rows["pendulum"]["checked"] and rows["lunar-lander"]["checked"]
     run = _run_cli("validate", "--domain", "pendulum", "--controller", "energy-pd", "--max-rollouts", "40", "--allow-no-approval",
                    "--json", env=env)
-    assert run.returncode in (0, 1, 3), run.stderr
+    assert_decided(run)
     assert __import__("json").loads(run.stdout)["domain"] == "pendulum"
 
 

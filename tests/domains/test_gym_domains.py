@@ -17,7 +17,7 @@ from clearance.errors import ConfigError
 from clearance.evidence import Ledger
 from clearance.rollout.engine import RolloutTask, run_inline, simulate
 from clearance.safety import Constraint, SafetySpec
-from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli
 from tests.policies.discrete_controllers import cart_push
 
 POLE = SafetySpec("upright", (Constraint("pole", "obs.2.max_abs", "abs_max", 0.2),))
@@ -38,7 +38,7 @@ def test_nominal_is_gymnasiums_own_episode_row_for_row(tmp_path):
     proc = run_cli("validate", "--domain", "gym:CartPole-v1", "--controller", "tests.policies.discrete_controllers:cart_push",
                    "--spec", str(spec), "--fixed", "--max-rollouts", "8", "--allow-no-approval", "--ledger", str(ledger), "--json", "--quiet",
                    timeout=180)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert json.loads(proc.stdout)["domain"] == "gym:CartPole-v1"
     with Ledger(ledger, create=False, readonly=True) as led:
         rows = list(led.rollouts(led.campaign().id))

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
 from tests.domains.test_cart_pole_and_plugins import _plugin_path
 
 VALIDATE = ["validate", "--controller", "random", "--max-rollouts", "10", "--allow-no-approval", "--min-rollouts", "5", "--quiet"]
@@ -39,7 +39,7 @@ def test_a_plug_in_domain_still_validates_and_replays(tmp_path):
     ledger = tmp_path / "l.sqlite"
     proc = run_process("validate", "--domain", "examples.pendulum_domain:make_domain", "--controller", "energy-pd",
                    "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "5", "--quiet", "--ledger", str(ledger), timeout=120)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     replay = run_process("replay", str(ledger), "--index", "1", "--domain", "examples.pendulum_domain:make_domain",
                      "--out", str(tmp_path / "r.gif"), timeout=120)
     assert replay.returncode == 0, replay.stderr
@@ -55,7 +55,7 @@ def test_a_domain_without_built_in_controllers_is_checked_and_validated():
     assert listed.returncode == 0, listed.stderr
     proc = run_process("validate", "--domain", "tests.domains.bad_domains:no_builtins", "--controller",
                    "tests.fakes:ZeroController", "--max-rollouts", "6", "--allow-no-approval", "--min-rollouts", "6", "--quiet", timeout=120)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
 
 
 def test_the_example_pendulum_passes_torques_through_as_gymnasium_does():

@@ -8,7 +8,7 @@ import sqlite3
 
 import pytest
 
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import assert_decided, run_cli
 from tests.evidence.test_tamper import rechain
 
 ARGS = ["validate", "--domain", "calibration", "--controller", "candidate-1", "--max-rollouts", "60",
@@ -19,7 +19,7 @@ ARGS = ["validate", "--domain", "calibration", "--controller", "candidate-1", "-
 def honest(tmp_path_factory):
     ledger = tmp_path_factory.mktemp("honest") / "l.sqlite"
     r = run_cli(*ARGS, "--ledger", str(ledger))
-    assert r.returncode in (0, 1, 3), r.stderr
+    assert_decided(r)
     return ledger
 
 

@@ -11,7 +11,7 @@ import pytest
 from clearance.errors import LedgerError
 from clearance.evidence import Ledger
 from clearance.evidence.chain import ROW_COLUMNS, campaign_digest, row_digest, seal_digest
-from tests.cli.helpers import assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli, run_json
 
 REPO = Path(__file__).resolve().parents[2]
 ARGS = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "30",
@@ -333,7 +333,7 @@ def test_an_honest_schema_1_ledger_is_verified_by_a_full_audit(rejected):
     code, out = run_json("audit", str(ledger), "--all")
     assert code == 0 and out["clean"]
     assert run_json("ledger", str(ledger))[1]["campaigns"][0]["status"] == before
-    assert run_cli(*ARGS, "--ledger", str(ledger), "--resume").returncode in (0, 1, 3)
+    assert_decided(run_cli(*ARGS, "--ledger", str(ledger), "--resume"))
 
 
 def test_a_hard_linked_ledger_is_refused_for_writing(rejected, tmp_path):

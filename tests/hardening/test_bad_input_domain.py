@@ -8,7 +8,7 @@ import json
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
 
 BIG = "1" + "0" * 400
 FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1", "--quiet"]
@@ -45,7 +45,7 @@ def test_a_domain_breaking_its_protocol_is_the_domains_error(tmp_path, factory, 
 def test_fixed_n_needs_no_n_min_above_it():
     proc = run_process("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--allow-no-approval", "--json",
                    "--quiet", "--workers", "1")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert json.loads(proc.stdout)["trials"] == 10
     assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10", "--allow-no-approval",
                                   "--min-rollouts", "20"), 2, "min rollouts ≤ max rollouts = 10, got 20")
@@ -81,7 +81,7 @@ def test_a_parquet_column_of_mixed_kinds_is_written_as_json_text(tmp_path):
     ledger, out = tmp_path / "l.sqlite", tmp_path / "rows.parquet"
     proc = run_process("validate", "--domain", "tests.domains.bad_domains:mixed_record", "--controller", "zero",
                    "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "20", "--fixed", "--quiet", "--ledger", str(ledger))
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert run_process("ledger", str(ledger), "--export", str(out)).returncode == 0
     column = pq.read_table(out).column("touchdown.x").to_pylist()
     assert "true" in column and any(v not in ("true", None) for v in column)  # every value kept, as JSON text

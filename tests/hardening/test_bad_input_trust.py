@@ -6,7 +6,7 @@ import zipfile
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
 
 FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1"]
 
@@ -55,7 +55,7 @@ def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path):
 def ledger(tmp_path):
     path = tmp_path / "l.sqlite"
     proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(path))
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     return path
 
 
@@ -140,6 +140,5 @@ def test_no_output_flag_writes_over_a_ledger_or_an_existing_file(ledger, tmp_pat
     assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
                           2, "--force")
     assert verdict.read_text() == "{}"
-    assert run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict),
-                   "--force").returncode in (0, 1, 3)
+    assert_decided(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict), "--force"))
     assert json.loads(verdict.read_text())["command"] == "validate"

@@ -15,7 +15,7 @@ import pytest
 
 from clearance import _box
 from clearance._child import box_isolation, make_scratch, remove_scratch
-from tests.cli.helpers import run_cli, run_process
+from tests.cli.helpers import assert_decided, run_cli, run_process
 
 HERE = Path(__file__).parent
 WHOLE = box_isolation().complete
@@ -103,7 +103,7 @@ def test_the_campaign_records_its_box(tmp_path):
 
     r = run_cli(*["validate", "--controller", "tuned-heuristic", "--max-rollouts", "2", "--min-rollouts", "1",
                  "--allow-no-approval", "--ledger", str(tmp_path / "l.db"), "--json"])
-    assert r.returncode in (0, 1, 3), r.stderr
+    assert_decided(r)
     ledger = Ledger(str(tmp_path / "l.db"), create=False)
     try:
         assert ledger.campaigns()[0].versions["isolation"] == box_isolation().describe()

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import run_process
+from tests.cli.helpers import assert_decided, run_process
 
 RUN = ["validate", "--conditions", "paper", "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "24", "--fixed", "--json",
        "--quiet", "--workers", "1"]
@@ -15,7 +15,7 @@ RUN = ["validate", "--conditions", "paper", "--max-rollouts", "24", "--allow-no-
 
 def _run(controller, *extra, mode=""):
     proc = run_process(*RUN, "--controller", controller, *extra, env={"CLEARANCE_HOSTILE": mode}, timeout=180)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     return proc
 
 

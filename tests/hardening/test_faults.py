@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_process, run_process_json
+from tests.cli.helpers import CLEARANCE, assert_decided, assert_one_line_error, run_process, run_process_json
 
 ARGS = ["validate", "--controller", "tuned-heuristic", "--conditions", "paper", "--fixed", "--max-rollouts", "48", "--allow-no-approval",
         "--min-rollouts", "10", "--seed", "9", "--workers", "2", "--quiet", "--json"]
@@ -40,7 +40,7 @@ def count_rows(path: Path) -> int:
 def reference(tmp_path_factory):
     path = tmp_path_factory.mktemp("ref") / "ref.sqlite"
     proc = subprocess.run([CLEARANCE, *ARGS, "--ledger", str(path)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     return ledger_rows(path)
 
 
@@ -68,7 +68,7 @@ def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
         else:
             out = subprocess.run([CLEARANCE, *ARGS, "--ledger", str(path), "--resume"], capture_output=True, text=True,
                                  timeout=300)
-        assert out.returncode in (0, 1, 3), (trial, out.stderr)
+        assert_decided(out)
         assert ledger_rows(path) == reference, f"trial {trial} (killed at ≥ {target} rows)"
 
 
@@ -98,7 +98,7 @@ def test_a_dying_worker_stops_cleanly_and_resumes(tmp_path):
         assert led.campaign().status == "failed" and led.campaign().decision is None
     flag.unlink()
     proc = run_process(*args, "--resume", env=env, timeout=120)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
 
 
 def test_second_writer_is_refused(tmp_path):
@@ -173,7 +173,7 @@ def test_untrusted_sb3_zip_runs_no_code(tmp_path):
     marker.unlink()
 
     proc = run_process("validate", "--controller", f"sb3:{evil}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--quiet")
-    assert proc.returncode in (0, 1, 3), proc.stderr  # loads from weights and readable JSON only
+    assert_decided(proc)  # loads from weights and readable JSON only
     assert not marker.exists()
     proc = run_process("validate", "--controller", f"sb3:{evil_weights}", "--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5")
     assert_one_line_error(proc, 2, "weights_only=True")
@@ -212,7 +212,7 @@ def test_killing_only_the_parent_leaves_no_orphans_and_resumes(reference, tmp_pa
     assert [c for c in children if Path(f"/proc/{c}").exists() and _state(c) != "Z"] == []
     out = subprocess.run([CLEARANCE, *ARGS, "--ledger", str(path), "--resume"], capture_output=True, text=True,
                          timeout=300)
-    assert out.returncode in (0, 1, 3), out.stderr
+    assert_decided(out)
     assert ledger_rows(path) == reference
 
 

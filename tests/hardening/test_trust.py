@@ -13,7 +13,7 @@ import time
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import CLEARANCE, assert_one_line_error, run_process
+from tests.cli.helpers import CLEARANCE, assert_decided, assert_one_line_error, run_process
 
 HOSTILE = "tests.hardening.hostile_controllers:Hostile"
 BASE = ["validate", "--controller", HOSTILE, "--conditions", "paper", "--max-rollouts", "40", "--allow-no-approval", "--min-rollouts", "10",
@@ -47,7 +47,7 @@ def test_exit_at_import_is_a_load_error_not_a_pass(tmp_path):
 
 def test_controller_output_never_reaches_stdout(tmp_path):
     proc = run_process(*BASE, "--workers", "1", "--json", env={"CLEARANCE_HOSTILE": "print"}, timeout=120)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     payload = json.loads(proc.stdout)  # one parseable object, nothing before or after it
     assert payload["trials"] >= 10
     assert "hello from the controller" in proc.stderr and "raw bytes on fd 1" in proc.stderr
@@ -95,7 +95,7 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
     ps = subprocess.run(["pgrep", "-f", str(ledger)], capture_output=True, text=True)
     assert ps.stdout.strip() == ""
     done = run_process(*args, "--resume", timeout=300)
-    assert done.returncode in (0, 1, 3), done.stderr
+    assert_decided(done)
     assert status_of(ledger)[1] == 120
 
 
@@ -134,5 +134,5 @@ def test_an_ignored_sighup_stays_ignored(tmp_path):
             continue
     proc.send_signal(signal.SIGHUP)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode in (0, 1, 3), err
+    assert_decided(subprocess.CompletedProcess(proc.args, proc.returncode, out, err))
     assert status_of(ledger) == ("decided", 60) or status_of(ledger)[0] == "undecided"

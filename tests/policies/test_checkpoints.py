@@ -23,7 +23,7 @@ from clearance.policies.loader import load_controller, load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 from clearance.policies.vecnormalize import read_statistics
 from clearance.policies.wrappers import FrameStack
-from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli
 
 pytest.importorskip("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
@@ -210,7 +210,7 @@ def test_frame_stack_matches_vecframestack_semantics():
 def _validate(controller: str, *extra: str) -> dict:
     proc = run_cli("validate", "--controller", controller, "--conditions", "paper", "--fixed", "--max-rollouts", "40", "--allow-no-approval",
                    "--seed", "5", "--json", *extra, timeout=600)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     return json.loads(proc.stdout)
 
 
@@ -248,7 +248,7 @@ def test_resume_refuses_an_adapter_whose_declared_file_changed(tmp_path):
     args = ["validate", "--controller", "tests.policies.checkpoint_adapters:OnnxAdapter", "--max-rollouts", "40", "--allow-no-approval",
             "--fixed", "--ledger", str(ledger), "--quiet"]
     first = run_cli(*args, env=env)
-    assert first.returncode in (0, 1, 3), first.stderr
+    assert_decided(first)
     model.write_bytes(model.read_bytes() + b"\0")  # another model file
     proc = run_cli(*args, "--resume", env=env)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
@@ -298,7 +298,7 @@ def test_trusted_evidence_is_the_same_row_for_row_whatever_the_batch(lander, tmp
     source = f"sb3:{FIX / 'ppo-tanh.zip'}"
     proc = run_cli("validate", "--controller", source, "--trust-model-code", "--fixed", "--max-rollouts", "8", "--allow-no-approval",
                    "--ledger", str(ledger), "--workers", "2", "--quiet")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     audit = run_cli("audit", str(ledger), "--all", "--trust-model-code", "--controller", source, "--workers", "2")
     assert audit.returncode == 0 and "AUDIT CLEAN" in audit.stdout, audit.stdout + audit.stderr
 
@@ -306,7 +306,7 @@ def test_trusted_evidence_is_the_same_row_for_row_whatever_the_batch(lander, tmp
 def test_trusted_loading_reads_gym_era_zips_without_gym():
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'ppo-sb3-1.0-gym.zip'}", "--trust-model-code",
                    "--max-rollouts", "2", "--allow-no-approval", "--min-rollouts", "1", "--fixed", "--quiet")
-    assert proc.returncode in (0, 1, 3) and "Traceback" not in proc.stderr, proc.stderr
+    assert_decided(proc)
 
 
 def test_trusted_loading_failures_are_exit_2(monkeypatch):

@@ -12,7 +12,7 @@ from clearance.domains import get_domain
 from clearance.errors import ControllerLoadError
 from clearance.evidence import Ledger
 from clearance.policies.loader import load_controller
-from tests.cli.helpers import run_cli
+from tests.cli.helpers import assert_decided, run_cli
 
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 DISCRETE = ["ppo-discrete-tanh", "a2c-discrete-relu", "dqn-relu", "dqn-tanh", "qrdqn-relu", "ars-linear-discrete",
@@ -33,7 +33,7 @@ def test_a_discrete_sb3_policy_is_sb3s_predict(family):
 def test_without_domain_a_discrete_controller_validates_on_the_discrete_lander():
     proc = run_cli("validate", "--controller", f"sb3:{FIX / 'dqn-relu.zip'}", "--max-rollouts", "8", "--allow-no-approval",
                    "--min-rollouts", "8", "--workers", "1", "--json")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert json.loads(proc.stdout)["domain"] == "lunar-lander-discrete"
     assert "validating on lunar-lander-discrete" in proc.stderr
 
@@ -75,7 +75,7 @@ def test_integer_actions_from_a_plain_function():
     proc = run_cli("validate", "--domain", "lunar-lander-discrete", "--controller",
                    "tests.policies.discrete_controllers:integer_engines", "--max-rollouts", "4", "--allow-no-approval", "--min-rollouts", "4",
                    "--fixed", "--workers", "1", "--json")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert json.loads(proc.stdout)["errored_rollouts"] == 0
 
 
@@ -113,7 +113,7 @@ def test_rl_zoos_algo_env_folder_names_the_run_and_its_environment(tmp_path):
     _zoo_run(logs, "dqn", "LunarLander-v2", 2, "dqn-relu.zip")
     proc = run_cli("validate", "--algo", "dqn", "--env", "LunarLander-v2", "-f", str(logs), "--max-rollouts", "6", "--allow-no-approval",
                    "--min-rollouts", "6", "--workers", "1", "--json")
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     out = json.loads(proc.stdout)
     assert out["domain"] == "lunar-lander-discrete" and out["controller"]["spec"].endswith("LunarLander-v2_2")
     assert "LunarLander-v2 (the run's environment) is validated as LunarLander-v3" in proc.stderr
@@ -143,7 +143,7 @@ def test_a_run_of_another_environment_validates_on_its_gym_domain(tmp_path):
     spec = Path(__file__).resolve().parents[2] / "src" / "clearance" / "examples" / "specs" / "pendulum.toml"
     proc = run_cli("validate", "--controller", str(good), "--spec", str(spec), "--max-rollouts", "4", "--allow-no-approval", "--min-rollouts",
                    "4", "--workers", "1", "--json", timeout=180)
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert json.loads(proc.stdout)["domain"] == "gym:Pendulum-v1"
     assert "Pendulum-v0 (the run's environment) is validated as Pendulum-v1" in proc.stderr
     bad = run_cli("validate", "--algo", "ppo", "--env", "Pendulum-v0", "-f", str(logs), "--spec", str(spec),

@@ -13,6 +13,7 @@ from clearance.policies.isolation.process import ControllerProcess
 from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 from clearance.rollout.seeds import rollout_seeds
+from tests.cli.helpers import assert_decided
 
 sb3 = pytest.importorskip("stable_baselines3")
 
@@ -191,7 +192,8 @@ def test_a_torch_controller_runs_in_two_workers_with_one_thread_each(tmp_path):
     proc = run_cli("validate", "--controller", "tests.policies.torch_controllers:TorchActor", "--fixed", "--json",
                    "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "10", "--workers", "2",
                    "--stall-timeout", "60", env={"CLEARANCE_TEST_THREADS": "1"}, timeout=180)
-    assert proc.returncode in (0, 1, 3) and json.loads(proc.stdout)["rollouts_computed"] == 24, proc.stderr
+    assert_decided(proc)
+    assert json.loads(proc.stdout)["rollouts_computed"] == 24, proc.stderr
     assert time.monotonic() - t0 < 120
     assert set(re.findall(r"torch threads (\d+)", proc.stderr)) == {"1"}
 

@@ -5,7 +5,7 @@ from clearance.domains import get_domain, load_conditions
 from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
-from tests.cli.helpers import assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
 
 ray = pytest.importorskip("ray")
 
@@ -152,7 +152,7 @@ def test_stale_cluster_file_starts_a_private_ray_and_auto_is_refused_at_once(sta
     assert time.monotonic() - t0 < 30
     environ = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
     proc = run_process(*base, timeout=240, env={**environ, **env})
-    assert proc.returncode in (0, 1, 3), proc.stderr
+    assert_decided(proc)
     assert "Traceback" not in proc.stderr
 
 

@@ -104,7 +104,7 @@ def test_an_estimate_that_ends_while_adapting_says_what_it_spent(tmp_path):
     # although every rollout spent (and its failures) was in the ledger.
     domain = ThresholdDomain(limit=0.98)
     result = estimate(settings(domain, seed=1, ledger=tmp_path / "l.db"), target_rse=0.1, budget=400, stage_size=200)
-    d = result.describe()
+    d = result.to_json()
     assert d["estimate"] is None and d["spent"] == 400 == result.spent
     assert d["failures_seen"] == sum(not r.safe for r in result.results) > 0
     assert d["spending"].startswith(f"400 rollouts spent ({d['failures_seen']} failures) in 2 stages, 2 adapting")
@@ -130,7 +130,7 @@ def test_rerunning_the_failures_says_how_much_any_proposal_over_zeta_could_gain(
                        budget=10_000, rerun_failures=10)
     g = decided.proposal_gain
     assert g is not None and g.refail_rate > 0.5 and g.upper_bound >= decided.gain and g.ml_gain > 3
-    assert decided.reruns == 10 * g.failures and decided.describe()["proposal_gain"]["reruns_each"] == 10
+    assert decided.reruns == 10 * g.failures and decided.to_json()["proposal_gain"]["reruns_each"] == 10
     with Ledger(tmp_path / "l.db", create=False) as ledger:
         rows = list(ledger.rollouts(decided.campaign_id))
         again = recompute(rows)

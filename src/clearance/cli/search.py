@@ -9,6 +9,7 @@ diagnostics fail or whose target error was not reached); 2 — bad input; 4 — 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -37,7 +38,10 @@ from clearance.cli.zoo_run import resolve_zoo_options
 from clearance.errors import EXIT_APPROVE, EXIT_CONTINUE
 
 if TYPE_CHECKING:
+    from clearance.search.estimate import EstimateResult
+    from clearance.search.falsify import FalsifyResult
     from clearance.search.runner import SearchSettings
+    from clearance.search.sensitivity import SensitivityResult
 
 
 def _settings(args: argparse.Namespace) -> SearchSettings:
@@ -73,44 +77,45 @@ def cmd_falsify(args: argparse.Namespace) -> int:
     result = falsify(s, method=args.method, budget=args.budget, population=args.generation_size, progress=line)
     if line:
         line.finish()
-    payload = result.describe()
+    payload = result.to_json()
+    emitted = None
     if args.emit_conditions and result.stress is not None:
         from clearance.conditions.writer import write_conditions_toml
 
         write_conditions_toml(Path(args.emit_conditions), result.stress,
                               f"the failure region {args.method} found for {s.controller.name} under "
                               f"{s.conditions.name} (clearance falsify, seed {s.master_seed})")
-        payload["emitted_conditions"] = args.emit_conditions
-    emit(args, payload, lambda: _print_falsify(payload, args))
+        emitted = payload["emitted_conditions"] = args.emit_conditions
+    emit(args, payload, lambda: _print_falsify(result, args.emit_conditions, emitted))
     return EXIT_APPROVE if result.failures else EXIT_CONTINUE
 
 
-def _print_falsify(p: dict[str, Any], args: argparse.Namespace) -> None:
+def _print_falsify(r: FalsifyResult, asked: str | None, emitted: str | None) -> None:
     c = console()
-    n, f = p["rollouts"], p["failures"]
+    n, f = len(r.results), r.failures
     if not f:
-        c.print(f"[yellow]NO FAILURE FOUND[/] in {n} rollouts ({p['method']}): this is not evidence of safety — "
+        c.print(f"[yellow]NO FAILURE FOUND[/] in {n} rollouts ({r.method}): this is not evidence of safety — "
                 "a larger budget, another method, or `clearance validate` for an approval")
         return
-    c.print(f"[red]{f} FAILURES[/] in {n} rollouts ({p['method']}): {p['failures_per_1000']:.1f} per 1,000")
+    c.print(f"[red]{f} FAILURES[/] in {n} rollouts ({r.method}): {1000.0 * f / n:.1f} per 1,000")
     from rich.table import Table
 
     t = Table("mode", "violated most", "count", "also failed", "most likely member under G", box=None)
-    for k, m in enumerate(p["modes"][:10], 1):
-        also = ", ".join(f"{c_} {v}" for c_, v in m["failed_constraints"].items() if c_ != m["constraint"])
-        t.add_row(str(k), m["constraint"], str(m["count"]), also or "—", f"rollout {m['most_likely_member']}")
+    for k, m in enumerate(r.modes[:10], 1):
+        also = ", ".join(f"{c_} {v}" for c_, v in m.failed.items() if c_ != m.constraint)
+        t.add_row(str(k), m.constraint, str(len(m.members)), also or "—", f"rollout {m.representative}")
     c.print(t)
-    if len(p["modes"]) > 10:
-        c.print(f"… and {len(p['modes']) - 10} more modes (--json lists them all)")
-    first = p["modes"][0]
-    cond = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in first["conditions"].items())
+    if len(r.modes) > 10:
+        c.print(f"… and {len(r.modes) - 10} more modes (--json lists them all)")
+    first = r.modes[0]
+    cond = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in first.conditions.items())
     c.print(f"largest mode's most likely member: {escape(cond)}")
-    c.print("replay: " + escape(first["replay"] or "(run with --ledger to replay the rollouts found)"))
-    c.print("progress: " + ", ".join(f"{s['rollouts']}→{s['failures']}" for s in p["progress"][:: max(1, len(p["progress"]) // 8)]))
-    if p.get("emitted_conditions"):
-        c.print(f"stress conditions: {escape(p['emitted_conditions'])} (clearance validate --conditions "
-                f"{escape(p['emitted_conditions'])} approves or rejects under them)")
-    elif args.emit_conditions:
+    c.print("replay: " + escape(r.replay_command(first.representative) or "(run with --ledger to replay the rollouts found)"))
+    c.print("progress: " + ", ".join(f"{st.rollouts}→{st.failures}" for st in r.progress[:: max(1, len(r.progress) // 8)]))
+    if emitted:
+        c.print(f"stress conditions: {escape(emitted)} (clearance validate --conditions {escape(emitted)} approves or "
+                "rejects under them)")
+    elif asked:
         c.print("[yellow]no stress conditions written[/]: fewer than two failures to concentrate on")
 
 
@@ -125,32 +130,34 @@ def cmd_estimate(args: argparse.Namespace) -> int:
                       progress=line)
     if line:
         line.finish()
-    payload = result.describe()
-    emit(args, payload, lambda: _print_estimate(payload))
+    emit(args, result.to_json(), lambda: _print_estimate(result))
     return EXIT_APPROVE if result.target_reached else EXIT_CONTINUE
 
 
-def _print_estimate(p: dict[str, Any]) -> None:
+def _print_estimate(r: EstimateResult) -> None:
     c = console()
-    if p["estimate"] is None:
-        c.print(f"[yellow]NO ESTIMATE[/]: {escape(p['spending'])}; {escape(p['note'])}")
+    e, note = r.estimate, r.note()
+    if e.estimate is None or e.confidence_interval is None:
+        c.print(f"[yellow]NO ESTIMATE[/]: {escape(r.spending())}; {escape(note or '')}")
         return
-    lo, hi = p["confidence_interval"]
-    c.print(f"P(fail) ≈ {p['estimate']:.3g}  [{lo:.3g}, {hi:.3g}] ({p['confidence']:.0%} interval), relative standard "
-            f"error {p['relative_standard_error']:.3f} ({p['method']})")
-    c.print(f"{escape(p['spending'])}: failures {p['failures']}, effective failures {p['effective_failures']:.1f}; "
-            f"plain sampling needs {p['plain_rollouts_for_same_error']:.0f} for this error (×{p['gain']:.2f})")
-    g = p.get("proposal_gain")
-    if g:
-        most = "∞ (ζ alone decides)" if g["upper_bound"] is None else f"×{g['upper_bound']:.2f}"
-        high = "∞" if g["upper_bound_high"] is None else f"×{g['upper_bound_high']:.2f}"
-        ml = "no fit" if g["ml_gain"] is None else f"×{g['ml_gain']:.2f}"
-        c.print(f"what a proposal over ζ can gain: {g['failures_rerun']} failures re-run {g['reruns_each']} times each "
-                f"with fresh nuisance ({p['rerun_rollouts']} rollouts) fail again in {g['refail_rate']:.1%}: at most "
+    lo, hi = e.confidence_interval
+    c.print(f"P(fail) ≈ {e.estimate:.3g}  [{lo:.3g}, {hi:.3g}] ({e.confidence:.0%} interval), relative standard "
+            f"error {e.relative_standard_error:.3f} ({r.method})")
+    plain = "—" if e.plain_rollouts_for_same_error is None else f"{e.plain_rollouts_for_same_error:.0f}"
+    gain = "—" if r.gain is None else f"{r.gain:.2f}"
+    c.print(f"{escape(r.spending())}: failures {e.failures}, effective failures {e.effective_failures:.1f}; "
+            f"plain sampling needs {plain} for this error (×{gain})")
+    g = r.proposal_gain
+    if g is not None:
+        most = "∞ (ζ alone decides)" if math.isinf(g.upper_bound) else f"×{g.upper_bound:.2f}"
+        high = "∞" if math.isinf(g.upper_bound_high) else f"×{g.upper_bound_high:.2f}"
+        ml = "no fit" if g.ml_gain is None or math.isinf(g.ml_gain) else f"×{g.ml_gain:.2f}"
+        c.print(f"what a proposal over ζ can gain: {g.failures} failures re-run {g.reruns_each} times each "
+                f"with fresh nuisance ({r.reruns} rollouts) fail again in {g.refail_rate:.1%}: at most "
                 f"{most} ({high} at the upper end of that rate's 95 % interval), {ml} at maximum likelihood "
-                f"— achieved ×{p['gain']:.2f}")
-    if p["note"]:
-        c.print(f"[yellow]{escape(p['note'])}[/]")
+                f"— achieved ×{gain}")
+    if note:
+        c.print(f"[yellow]{escape(note)}[/]")
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
@@ -161,28 +168,27 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     result = sensitivity(s, base_samples=args.base_samples, progress=line)
     if line:
         line.finish()
-    payload = result.describe()
-    emit(args, payload, lambda: _print_sensitivity(payload))
+    emit(args, result.to_json(), lambda: _print_sensitivity(result))
     return EXIT_APPROVE
 
 
-def _print_sensitivity(p: dict[str, Any]) -> None:
+def _print_sensitivity(r: SensitivityResult) -> None:
     from rich.table import Table
 
+    from clearance.search.sensitivity import READING
+
     c = console()
-    c.print(f"Sobol' indices from {p['rollouts']} rollouts (base samples {p['base_samples']}, "
-            f"{p['confidence']:.0%} bootstrap intervals)")
-    c.print(escape(p.get("reading", "")))
+    c.print(f"Sobol' indices from {len(r.results)} rollouts (base samples {r.base_samples}, "
+            f"{r.margin.confidence:.0%} bootstrap intervals)")
+    c.print(escape(READING))
     for output in ("margin", "failure"):
-        o = p["outputs"][output]
-        if o["note"]:
-            c.print(f"{output}: [yellow]{escape(o['note'])}[/]")
+        if output == "failure" and r.failure is None:
+            c.print(f"{output}: [yellow]{escape(r.failure_note or '')}[/]")
             continue
         t = Table("parameter", f"first ({output})", "interval", "total", "interval", box=None)
-        for row in o["indices"]:
-            t.add_row(row["parameter"], f"{row['first']:.3f}", f"[{row['first_interval'][0]:.3f}, "
-                      f"{row['first_interval'][1]:.3f}]", f"{row['total']:.3f}",
-                      f"[{row['total_interval'][0]:.3f}, {row['total_interval'][1]:.3f}]")
+        for row in r.ranked(output):
+            t.add_row(row.parameter, f"{row.first:.3f}", f"[{row.first_interval[0]:.3f}, {row.first_interval[1]:.3f}]",
+                      f"{row.total:.3f}", f"[{row.total_interval[0]:.3f}, {row.total_interval[1]:.3f}]")
         c.print(t)
 
 

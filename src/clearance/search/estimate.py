@@ -131,7 +131,8 @@ class EstimateResult:
                     f"above the target {self.target_rse:g}")
         return None
 
-    def describe(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
+        """What ``--json`` prints and the search's campaign records as its summary."""
         e = self.estimate
         plain_target = (rollouts_for_relative_error(e.estimate, self.target_rse)
                         if e.estimate is not None and 0 < e.estimate < 1 else None)
@@ -214,7 +215,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
         if rerun_failures and est.estimate is not None and 0 < est.estimate < 1:
             result.proposal_gain, result.reruns = _rerun_failures(run, results, est.estimate, rerun_failures)
-        run.finish(result.describe())
+        run.finish(result.to_json())
     return result
 
 
@@ -256,11 +257,11 @@ def _recorded(method: str, target_rse: float, budget: int, stage_size: int, conf
 
 def estimate_summary(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
                      rerun_failures: int = 0) -> dict[str, Any]:
-    """``estimate(...).describe()``, or the summary of the same estimate already in the ledger."""
+    """``estimate(...).to_json()``, or the summary of the same estimate already in the ledger."""
     done = finished_search(s, "estimate", _recorded(method, target_rse, budget, STAGE_SIZE, CONFIDENCE, DEFENSIVE,
                                                     rerun_failures))
     return done if done is not None else estimate(s, method=method, target_rse=target_rse, budget=budget,
-                                                  rerun_failures=rerun_failures).describe()
+                                                  rerun_failures=rerun_failures).to_json()
 
 
 def recompute(results: Iterable[RolloutResult], confidence: float = 0.95) -> RareEventEstimate:

@@ -12,7 +12,7 @@ progress over the budget, and a stress distribution concentrated on the failure 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -33,13 +33,25 @@ from clearance.search.samplers import METHODS, CrossEntropySampler, cma_populati
 from clearance.search.space import SearchSpace
 
 
+@dataclass(frozen=True)
+class FalsifyStep:
+    """The search after one generation: rollouts and failures so far, and this generation's."""
+
+    generation: int
+    rollouts: int
+    failures: int
+    generation_failures: int
+    lowest_margin: float
+    median_margin: float
+
+
 @dataclass
 class FalsifyResult:
     method: str
     budget: int
     results: list[RolloutResult] = field(repr=False)
     modes: list[FailureMode]
-    progress: list[dict[str, Any]]
+    progress: list[FalsifyStep]
     stress: ConditionDistribution | None
     campaign_id: int
     ledger: str | None
@@ -53,13 +65,14 @@ class FalsifyResult:
             return None
         return f"clearance replay {self.ledger} --campaign {self.campaign_id} --index {index} --out rollout-{index}.gif"
 
-    def describe(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
+        """What ``--json`` prints and the search's campaign records as its summary."""
         n = len(self.results)
         return {
             "method": self.method, "budget": self.budget, "rollouts": n, "failures": self.failures,
             "failures_per_1000": 1000.0 * self.failures / n if n else 0.0,
             "modes": [{**m.describe(), "replay": self.replay_command(m.representative)} for m in self.modes],
-            "progress": self.progress,
+            "progress": [asdict(step) for step in self.progress],
             "stress_conditions": self.stress.describe() if self.stress is not None else None,
             "campaign_id": self.campaign_id, "ledger": self.ledger,
         }
@@ -86,7 +99,7 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
     sampler = make_sampler(method, space, s.search_rng(), size, budget)
     with SearchCampaign(s, "falsify", _recorded(method, budget, size)) as run:
         results: list[RolloutResult] = []
-        steps: list[dict[str, Any]] = []
+        steps: list[FalsifyStep] = []
         while len(results) < budget:
             n = min(size, budget - len(results))
             x, _ = sampler.ask(n)
@@ -98,15 +111,14 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
             sampler.tell(x, margins)
             results.extend(batch)
             failures = sum(not r.safe for r in results)
-            steps.append({"generation": len(steps), "rollouts": len(results), "failures": failures,
-                          "generation_failures": sum(not r.safe for r in batch),
-                          "lowest_margin": float(margins.min()), "median_margin": float(np.median(margins))})
+            steps.append(FalsifyStep(len(steps), len(results), failures, sum(not r.safe for r in batch),
+                                     float(margins.min()), float(np.median(margins))))
             if progress:
                 progress(len(results), failures, budget)
         stress = stress_distribution(space, sampler, results)
         result = FalsifyResult(method, budget, results, failure_modes(space, s.spec, results), steps, stress, run.id,
                                run.ledger_path)
-        run.finish({k: v for k, v in result.describe().items() if k not in ("modes",)} |
+        run.finish({k: v for k, v in result.to_json().items() if k not in ("modes",)} |
                    {"modes": [{k: v for k, v in m.describe().items() if k != "members"} for m in result.modes]})
     return result
 
@@ -117,11 +129,11 @@ def _recorded(method: str, budget: int, size: int) -> dict[str, Any]:
 
 
 def falsify_summary(s: SearchSettings, *, method: str = "thompson", budget: int = 1000) -> dict[str, Any]:
-    """``falsify(...).describe()``, or the summary of the same search already finished in the
+    """``falsify(...).to_json()``, or the summary of the same search already finished in the
     ledger (the study's way: nothing it ran before runs again)."""
     size = generation_size(method, budget, SearchSpace.of(s.conditions).dim)
     done = finished_search(s, "falsify", _recorded(method, budget, size))
-    return done if done is not None else falsify(s, method=method, budget=budget).describe()
+    return done if done is not None else falsify(s, method=method, budget=budget).to_json()
 
 
 def stress_distribution(space: SearchSpace, sampler: object, results: list[RolloutResult]

@@ -16,7 +16,7 @@ below ``MIN_DESIGN_FAILURES`` the result says so instead of printing noise).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -36,6 +36,17 @@ READING = ("first: the share of the variance the parameter explains alone; total
 MIN_DESIGN_FAILURES = 10
 
 
+@dataclass(frozen=True)
+class SobolRow:
+    """One parameter's indices for one output, with their bootstrap intervals."""
+
+    parameter: str
+    first: float
+    first_interval: tuple[float, float]
+    total: float
+    total_interval: tuple[float, float]
+
+
 @dataclass
 class SensitivityResult:
     names: tuple[str, ...]
@@ -47,20 +58,33 @@ class SensitivityResult:
     ledger: str | None
     results: list[RolloutResult] = field(repr=False)
 
-    def describe(self) -> dict[str, Any]:
-        def rows(s: SobolIndices) -> list[dict[str, Any]]:
-            out = [{"parameter": k, "first": float(s.first[i]), "first_interval": s.first_interval[i].tolist(),
-                    "total": float(s.total[i]), "total_interval": s.total_interval[i].tolist()}
-                   for i, k in enumerate(self.names)]
-            return sorted(out, key=lambda r: -r["total"])
+    def ranked(self, output: str) -> list[SobolRow]:
+        """The indices of ``output`` (``margin`` or ``failure``), largest total first; none for the
+        failure indicator when too few failures were seen (``failure_note`` says why)."""
+        s = self.margin if output == "margin" else self.failure
+        if s is None:
+            return []
+        rows = [SobolRow(k, float(s.first[i]), _pair(s.first_interval[i]), float(s.total[i]), _pair(s.total_interval[i]))
+                for i, k in enumerate(self.names)]
+        return sorted(rows, key=lambda r: -r.total)
+
+    def to_json(self) -> dict[str, Any]:
+        """What ``--json`` prints and the search's campaign records as its summary."""
+        def rows(output: str) -> list[dict[str, Any]]:
+            return [{**asdict(r), "first_interval": list(r.first_interval), "total_interval": list(r.total_interval)}
+                    for r in self.ranked(output)]
 
         return {"base_samples": self.base_samples, "rollouts": len(self.results), "confidence": self.margin.confidence,
                 "reading": READING,
-                "outputs": {"margin": {"indices": rows(self.margin), "variance": self.margin.variance, "note": None},
-                            "failure": {"indices": rows(self.failure) if self.failure else [],
+                "outputs": {"margin": {"indices": rows("margin"), "variance": self.margin.variance, "note": None},
+                            "failure": {"indices": rows("failure"),
                                         "variance": self.failure.variance if self.failure else None,
                                         "note": self.failure_note}},
                 "campaign_id": self.campaign_id, "ledger": self.ledger}
+
+
+def _pair(interval: Any) -> tuple[float, float]:
+    return float(interval[0]), float(interval[1])
 
 
 def design_rows(space: SearchSpace, n: int, rng: np.random.Generator) -> tuple[list[np.ndarray], list[int]]:
@@ -128,7 +152,7 @@ def sensitivity(s: SearchSettings, *, base_samples: int = 256, confidence: float
                     f"indicator's indices, got {n_fail}: a larger --base-samples, or the margin's indices")
         result = SensitivityResult((*space.names, NUISANCE), base_samples, margin, failure, note, run.id,
                                    run.ledger_path, results)
-        run.finish(result.describe())
+        run.finish(result.to_json())
     return result
 
 
@@ -137,9 +161,9 @@ def _recorded(base_samples: int, confidence: float) -> dict[str, Any]:
 
 
 def sensitivity_summary(s: SearchSettings, *, base_samples: int = 256) -> dict[str, Any]:
-    """``sensitivity(...).describe()``, or the summary of the same design already in the ledger."""
+    """``sensitivity(...).to_json()``, or the summary of the same design already in the ledger."""
     done = finished_search(s, "sensitivity", _recorded(base_samples, 0.95))
-    return done if done is not None else sensitivity(s, base_samples=base_samples).describe()
+    return done if done is not None else sensitivity(s, base_samples=base_samples).to_json()
 
 
 def _role(k: int, space: SearchSpace) -> str:
