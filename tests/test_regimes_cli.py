@@ -19,6 +19,16 @@ def test_the_average_approves_and_the_weak_engine_regime_rejects():
     assert sum(r["trials"]) == out["trials"] == 400 and r["fit"][1] > 0.99 > 0.05 > r["fit"][0]
 
 
+def test_without_fixed_the_campaign_stops_as_soon_as_the_weak_engine_regime_is_settled():
+    """The guide's sequential command: the campaign stops on its regimes, long before N_max."""
+    code, out = run_json("validate", *(a for a in LANDER if a != "--fixed"), "--regimes", "main_engine_gain:0.82")
+    assert_matches_output_schema(out)
+    r = out["regimes"]
+    assert (code, out["decision"], r["decision"], r["blocking"]) == (1, "reject", "reject", "main_engine_gain < 0.82")
+    assert out["stopped_on_regimes"] == "main_engine_gain:0.82" and out["stopping_time"] == sum(r["trials"]) < 400
+    assert out["approval_probability"] < 0.95  # the pooled rule had not approved when the regimes settled
+
+
 def test_a_controller_unfit_everywhere_is_rejected_in_every_regime():
     code, out = run_json("validate", "--controller", "random", "--conditions", "example:lander_weak_engine",
                          "--regimes", "main_engine_gain:0.82")

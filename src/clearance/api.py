@@ -188,14 +188,19 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
              trust_model_code: bool = False, vecnormalize: Any = None, allow_no_approval: bool = False,
-             require_isolation: bool = False) -> CampaignSettings:
-    """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``)."""
+             require_isolation: bool = False, regimes: Any = None) -> CampaignSettings:
+    """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``).
+    With ``regimes`` (``"PARAM:EDGES"``, ``"scenarios"`` or a split; sequential only) it stops on them."""
     chosen_rule = rule_for(rule, min_rollouts, max_rollouts)
+    if isinstance(regimes, str):
+        from clearance.rollout.regimes import parse_regimes
+
+        regimes = parse_regimes(regimes)
     got = _inputs(controller, domain, conditions, spec, trust_model_code, vecnormalize)
     return got.settings(CampaignSettings, rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers,
                         batch_size=batch_size, on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
                         backend=make_backend(backend, workers, stall_timeout), stall_timeout=stall_timeout,
-                        allow_no_approval=allow_no_approval, require_isolation=require_isolation)
+                        allow_no_approval=allow_no_approval, require_isolation=require_isolation, regimes=regimes)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -270,7 +275,7 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         check_discount_prior(discount)
     s = settings(controller, domain=domain, conditions=conditions, spec=spec, rule=rule, seed=seed, fixed=fixed,
                  max_rollouts=max_rollouts, min_rollouts=min_rollouts, ledger=ledger, resume=resume,
-                 workers=workers, backend=backend, **options)
+                 workers=workers, backend=backend, regimes=None if fixed else regimes, **options)
     if regimes is not None:
         from clearance.runs.regimes import check_regime_rule
 

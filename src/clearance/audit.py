@@ -20,12 +20,14 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from clearance.domains import get_domain
 from clearance.domains.base import renamed_end_reason
 from clearance.errors import InvalidInputError, expected
+from clearance.evidence.campaigns import REGIME_KEY, Campaign
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.loader import check_recorded_code, load_recorded_controller
@@ -76,6 +78,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i), domain)]
+        mismatches += regime_mismatches(campaign, task.conditions, [recorded[i] for i in indices])
         if mismatches:
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
         ledger.add_audit(campaign.id, indices, mismatches)
@@ -83,6 +86,24 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
             ledger.adopt(campaign.id)  # and vouched for: an unkeyed campaign is keyed now
             ledger.mark_verified(campaign.id)
     return AuditResult(campaign.id, indices, mismatches)
+
+
+def regime_mismatches(campaign: Campaign, conditions: Any, rows: Sequence[RolloutResult]) -> list[str]:
+    """A campaign that stopped on regimes decided on each row's recorded regime: it must be the
+    one the row's re-derived ζ (bins) or seed tree (a mixture's components) gives."""
+    stopping = campaign.regime_stopping
+    if stopping is None:
+        return []
+    from clearance.rollout.regimes import parse_regimes
+
+    split = parse_regimes(stopping.split).bound(conditions, campaign.master_seed)
+    out = []
+    for r in rows:
+        derived = split.index_of(r)
+        if r.extra.get(REGIME_KEY) != derived:
+            out.append(f"row {r.index} regime: recorded {_short(r.extra.get(REGIME_KEY))}, re-derived {derived} "
+                       f"({split.labels[derived]})")
+    return out
 
 
 def machine_note(versions: dict[str, str], controller_kind: str | None = None) -> str:

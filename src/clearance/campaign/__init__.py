@@ -26,6 +26,7 @@ from clearance.errors import (
     RuntimeFailure,
     expected,
 )
+from clearance.evidence.campaigns import REGIME_KEY
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.matching import find_resumable
 from clearance.evidence.records import RolloutResult
@@ -36,6 +37,8 @@ from clearance.rollout.local import LocalBackend
 from clearance.rollout.seeds import check_seeds, rollout_seeds
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.boundary import earliest_stop
+from clearance.stats.hierarchical import RegimeRule
+from clearance.stats.regime_sequential import regime_campaign_decision
 from clearance.stats.sequential import campaign_decision, stops
 
 __all__ = ["CampaignSettings", "CampaignSummary", "Progress", "RunSettings", "check_isolation", "identity_of",
@@ -118,7 +121,8 @@ def run_campaign(s: CampaignSettings, progress: ProgressCallback = None) -> Camp
 def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_start: float) -> CampaignSummary:
     n_max = s.rule.max_rollouts
     cid, known = _open_campaign(s, ledger)
-    state = _OrderedEvidence(s.rule, s.fixed, known)
+    _check_recorded_regimes(s, known)
+    state = _OrderedEvidence(s.rule, s.fixed, known, s.regime_rule(), len(s.regimes.labels) if s.regimes else 0)
     tally = _Tally(known=len(known))
     if s.on_error == "abort":
         tally.aborted = next((r for r in known.values() if r.errored), None)
@@ -183,10 +187,21 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
     return campaign.id, known
 
 
+def _check_recorded_regimes(s: CampaignSettings, known: dict[int, RolloutResult]) -> None:
+    """A resumed campaign that stops on regimes: each row's recorded regime is the one its ζ or
+    its seed tree gives (the stopping time is decided on them)."""
+    if s.regimes is None:
+        return
+    for r in known.values():
+        if r.extra.get(REGIME_KEY) != s.regimes.index_of(r):
+            raise LedgerError(expected(f"rollout {r.index}'s recorded regime to be the one its conditions give "
+                                       f"({s.regimes.labels[s.regimes.index_of(r)]})", r.extra.get(REGIME_KEY)))
+
+
 def _create(s: CampaignSettings, ledger: Ledger) -> int:
     return ledger.create_campaign(
         domain=str(s.domain_ref), controller=s.controller.describe(), spec=s.spec.describe(),
-        conditions=s.conditions.describe(), rule=s.rule.describe(), mode=s.mode, master_seed=s.master_seed,
+        conditions=s.conditions.describe(), rule=s.rule_json(), mode=s.mode, master_seed=s.master_seed,
         on_error=s.on_error, versions=software_versions())
 
 
@@ -202,7 +217,7 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     extended_rule = getattr(stored, "with_max_rollouts", None)
     if stored.max_rollouts >= s.rule.max_rollouts or extended_rule is None or extended_rule(s.rule.max_rollouts) != s.rule:
         return None
-    shorter = {**identity_of(s), "rule_json": stored.describe()}
+    shorter = {**identity_of(s), "rule_json": s.rule_json(stored)}
     campaign = find_resumable(ledger, shorter, s.campaign_id, accept_unkeyed=s.accept_unkeyed)
     if campaign.on_error != s.on_error:
         return None
@@ -259,6 +274,8 @@ def _admit(s: CampaignSettings, ledger: Ledger, cid: int, result: RolloutResult,
         ledger.set_status(cid, "failed")
         raise ConfigError(expected(f"outcome records holding {missing[0]!r}, which the spec names",
                                    f"a {s.domain.name} record with {sorted(result.record)}"))
+    if s.regimes is not None:  # in the chain with the row: what the stopping time was decided on
+        result.extra = {**(result.extra or {}), REGIME_KEY: s.regimes.index_of(result)}
     ledger.add_rollout(cid, result)
     tally.new_rows += 1
     if tally.failing == tally.new_rows - 1 and _controller_failed(result):
@@ -277,9 +294,13 @@ def ledger_path_is_memory(ledger: Ledger) -> bool:
 class _OrderedEvidence:
     """Re-orders results by index and advances the decision over the contiguous prefix."""
 
-    def __init__(self, rule: PosteriorRule, fixed: bool, known: dict[int, RolloutResult]) -> None:
+    def __init__(self, rule: PosteriorRule, fixed: bool, known: dict[int, RolloutResult],
+                 regime_rule: RegimeRule | None = None, regimes: int = 0) -> None:
         self.rule = rule
         self.fixed = fixed
+        #: Stopping on regimes: the regime rule, and the counts per regime over the prefix.
+        self.regime_rule = regime_rule
+        self.regime_successes, self.regime_trials = [0] * regimes, [0] * regimes
         self.by_index: dict[int, RolloutResult] = {}
         self.n = 0
         self.successes = 0
@@ -293,14 +314,29 @@ class _OrderedEvidence:
     def add(self, r: RolloutResult) -> None:
         self.by_index[r.index] = r
         while not self.done and self.n in self.by_index:
-            self.successes += int(self.by_index[self.n].safe)
+            row = self.by_index[self.n]
+            self.successes += int(row.safe)
             self.n += 1
+            if self.regime_rule is not None:
+                self._look_at_regimes(self.regime_rule, row)
+                continue
             d = self.rule.decide(self.successes, self.n)
             if stops(self.rule, d, self.n):
                 if self.stopping_time is None:
                     self.stopping_time, self.decision = self.n, d
                 if not self.fixed or self.n == self.rule.max_rollouts:
                     self.done = True
+
+    def _look_at_regimes(self, rule: RegimeRule, row: RolloutResult) -> None:
+        """The regime rule's look after ``row`` (the stopping time is the first look that decides)."""
+        k = row.extra[REGIME_KEY]
+        self.regime_trials[k] += 1
+        self.regime_successes[k] += int(row.safe)
+        if rule.looks_at(self.n):
+            d, _ = rule.decide(self.regime_successes, self.regime_trials)
+            if d is not Decision.CONTINUE:
+                self.stopping_time, self.decision, self.done = self.n, d, True
+        self.done = self.done or self.n == rule.max_rollouts
 
     def frontier(self, workers: int) -> int:
         """The first index not worth starting yet: the rollouts up to the earliest n at which the
@@ -309,6 +345,11 @@ class _OrderedEvidence:
         A fixed campaign needs every rollout."""
         if self.fixed:
             return self.rule.max_rollouts
+        if self.regime_rule is not None:  # the next look is the earliest the regime rule can stop
+            r = self.regime_rule
+            look = r.min_rollouts if self.n < r.min_rollouts else \
+                r.min_rollouts + -(-(self.n + 1 - r.min_rollouts) // r.look_every) * r.look_every
+            return min(look, r.max_rollouts) + workers
         if self._frontier is None or self._frontier[0] != (self.successes, self.n):  # moves only with the prefix
             self._frontier = ((self.successes, self.n), earliest_stop(self.rule, self.successes, self.n))
         return self._frontier[1] + workers
@@ -325,7 +366,13 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
     """The campaign's verdict from its outcomes in index order (eq:sequential_decision_rule,
     eq:stopping_time), with what the rollouts showed beside it."""
     rule = s.rule
-    decided = campaign_decision(rule, [int(state.by_index[i].safe) for i in range(state.n)], fixed=s.fixed)
+    outcomes = [int(state.by_index[i].safe) for i in range(state.n)]
+    regime_rule = s.regime_rule()
+    if regime_rule is not None and s.regimes is not None:  # the stopping time an audit recomputes
+        decided: Any = regime_campaign_decision(regime_rule, [state.by_index[i].extra[REGIME_KEY] for i in range(state.n)],
+                                                outcomes, len(s.regimes.labels))
+    else:
+        decided = campaign_decision(rule, outcomes, fixed=s.fixed)
     n_used, successes = decided.trials, decided.successes
     used = [state.by_index[i] for i in range(n_used)]
     post = rule.prior.update(successes, n_used)
@@ -351,4 +398,5 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
         trajectory=tuple(TrajectoryPoint(st.n, st.successes, st.statistic) for st in seq.trajectory),
         sequential_decision=seq.decision.value if s.fixed else None,
         sequential_stopping_time=seq.stopping_time if s.fixed else None,
+        stopped_on_regimes=None if s.regimes is None else s.regimes.describe(),
     )

@@ -70,6 +70,9 @@ class ValidationResult:
     paused: bool = False
     #: ``--calibrate-alpha``: the calibrated τ_A and the false-approval rates it was chosen by.
     calibration: dict[str, Any] | None = None
+    #: A sequential campaign that stopped on regimes: the split it stopped on (``wind_power:4,8``,
+    #: ``scenarios``); its decision and stopping time are the regime rule's.
+    stopped_on_regimes: str | None = None
 
     @property
     def p0(self) -> float:
@@ -101,6 +104,8 @@ class ValidationResult:
                        paused=self.paused)
         if self.calibration is not None:
             out["calibration"] = dict(self.calibration)
+        if self.stopped_on_regimes is not None:
+            out["stopped_on_regimes"] = self.stopped_on_regimes
         return out
 
     @staticmethod

@@ -20,10 +20,13 @@ from clearance.evidence.matching import campaign_identity
 from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
 from clearance.rollout.limits import check_batch_size, check_workers
+from clearance.rollout.regimes import RegimeSplit
 from clearance.rollout.seeds import check_master_seed
 from clearance.safety import SafetySpec
 from clearance.stats import PosteriorRule
 from clearance.stats.boundary import check_can_approve
+from clearance.stats.hierarchical import RegimeRule
+from clearance.stats.regime_sequential import REGIME_LOOK_EVERY, regime_stopping_rule
 
 ON_ERROR = ("fail", "abort")
 
@@ -118,6 +121,10 @@ class CampaignSettings(RunSettings):
     #: Resume a campaign this user's key cannot authenticate (unkeyed, or keyed with another key):
     #: the study builds on its committed ledgers; the gate never does.
     accept_unkeyed: bool = False
+    #: Stop on the regimes of this split of G (``rollout/regimes.py``; a sequential campaign
+    #: only): the campaign ends when every regime is settled fit or one unfit (the regime rule
+    #: of ``rule``'s p0, τ_A, τ_R, N_min and N_max), and each row records its regime.
+    regimes: RegimeSplit | None = None
 
     def __post_init__(self) -> None:
         if self.on_error not in ON_ERROR:
@@ -129,10 +136,32 @@ class CampaignSettings(RunSettings):
         super().__post_init__()
         if not self.allow_no_approval:
             check_can_approve(self.rule, fixed=self.fixed)
+        if self.regimes is not None:
+            if self.fixed:
+                raise InvalidInputError(expected(
+                    "regimes to stop a sequential campaign (a fixed campaign runs N_max rollouts and is judged on "
+                    "its regimes after: Verdict.with_regimes)", "a fixed campaign"))
+            regime_stopping_rule(self.rule)  # a bayes rule, refused before any rollout otherwise
+            self.regimes.check_conditions(self.conditions)
+            self.regimes = self.regimes.bound(self.conditions, self.master_seed)
 
     @property
     def mode(self) -> str:
         return "fixed" if self.fixed else "sequential"
+
+    def regime_rule(self) -> RegimeRule | None:
+        """The rule this campaign stops by when it stops on regimes (None: the pooled ``rule``)."""
+        return None if self.regimes is None else regime_stopping_rule(self.rule)
+
+    def rule_json(self, rule: PosteriorRule | None = None) -> dict[str, Any]:
+        """The rule as the ledger records it: ``rule.describe()``, and with regimes the split it
+        stops on (its text, its number of regimes, the looks' spacing: what an audit recomputes
+        the stopping time from)."""
+        described = (rule or self.rule).describe()
+        if self.regimes is None:
+            return described
+        return {**described, "regimes": {"split": self.regimes.describe(), "count": len(self.regimes.labels),
+                                         "look_every": REGIME_LOOK_EVERY}}
 
 
 def check_isolation(backend: Any = None) -> None:
@@ -151,4 +180,4 @@ def check_isolation(backend: Any = None) -> None:
 
 def identity_of(s: CampaignSettings) -> dict[str, Any]:
     """A validation campaign's identity: its rule and mode decide with the rest."""
-    return s.identity(s.rule.describe(), s.mode)
+    return s.identity(s.rule_json(), s.mode)

@@ -130,6 +130,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         batch_size=args.batch_size, on_error=args.on_error, ledger=args.ledger, resume=args.resume,
         campaign_id=args.campaign, backend=make_backend(args), stall_timeout=args.stall_timeout,
         allow_no_approval=args.allow_no_approval, require_isolation=args.require_isolation,
+        regimes=None if args.fixed else regimes,  # a sequential campaign stops on its regimes
     )
     if args.verbosity > 0:
         _describe_inputs(settings)
@@ -235,6 +236,8 @@ def print_validation(verdict: Verdict) -> None:
     if r is None:
         raise InvalidInputError(expected("the verdict of a campaign", "one without its result"))
     mode = "fixed-N" if r.mode == "fixed" else "sequential"
+    if r.stopped_on_regimes is not None:
+        mode += f" on the regimes of {r.stopped_on_regimes}"
     label = "INCONCLUSIVE (continue)" if r.inconclusive else r.decision.upper()
     c.print(f"[{decision_style(r.decision)}]{label}[/]  {escape(headline(r))} ({mode}, N_π = {r.stopping_time}, "
             f"seed {r.master_seed})")

@@ -20,12 +20,24 @@ if TYPE_CHECKING:
 #: operating conditions were chosen by a search, not drawn from G, so they are recorded and
 #: audited like any campaign but are never approval evidence.
 SEARCH_MODES = ("falsify", "estimate", "sensitivity")
+#: The key of a row's ``extra`` holding its regime, in a campaign that stops on regimes.
+REGIME_KEY = "regime"
 
 
 def not_evidence(campaign_id: int, mode: str, what: str) -> LedgerError:
     return LedgerError(expected(f"a validation campaign {what}",
                                 f"campaign {campaign_id}, a {mode} search: its conditions were chosen by the "
                                 "search, not drawn from G, so its rollouts are no approval evidence"))
+
+
+@dataclass(frozen=True)
+class RegimeStopping:
+    """A campaign that stops on regimes: the split of G (``PARAM:EDGES`` or ``scenarios``), its
+    number of regimes, and the rollouts between two looks."""
+
+    split: str
+    count: int
+    look_every: int
 
 
 @dataclass
@@ -67,10 +79,27 @@ class Campaign:
         # Imported here: the statistics core loads scipy, which a CLI start need not pay for.
         from clearance.stats.rules import PosteriorRule, rule_from_description
 
-        rule = rule_from_description(self.rule)
+        rule = rule_from_description({k: v for k, v in self.rule.items() if k != "regimes"})
         if not isinstance(rule, PosteriorRule):
             raise LedgerError(expected(f"campaign {self.id} decided by a bayes rule or a boundary table", self.rule.get("rule")))
         return rule
+
+    @property
+    def regime_stopping(self) -> RegimeStopping | None:
+        """How the campaign stopped on regimes (``validate --regimes``, sequential), or None: it
+        stopped by its pooled rule."""
+        recorded = self.rule.get("regimes")
+        if recorded is None:
+            return None
+        try:
+            split, count, look_every = recorded["split"], recorded["count"], recorded["look_every"]
+            if not (isinstance(split, str) and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1
+                                                   for v in (count, look_every))):
+                raise TypeError
+        except (TypeError, KeyError):
+            raise LedgerError(expected(f"campaign {self.id}'s regimes as {{split, count, look_every}}",
+                                       str(recorded)[:80])) from None
+        return RegimeStopping(split, count, look_every)
 
     def used(self, results: Iterable[RolloutResult]) -> list[RolloutResult]:
         """The rollouts its decision used: indices below the summary's ``trials`` (rollouts past a

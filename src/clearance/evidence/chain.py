@@ -13,7 +13,8 @@ from __future__ import annotations
 import json
 from typing import TYPE_CHECKING, Any
 
-from clearance.errors import LedgerError, expected
+from clearance.errors import InvalidInputError, LedgerError, expected
+from clearance.evidence.campaigns import REGIME_KEY, RegimeStopping
 from clearance.evidence.shapes import check_row
 
 if TYPE_CHECKING:
@@ -90,6 +91,7 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
         raise _bad(ledger, c.id, "a keyed campaign whose seal does not carry its key's tag (forged, or its chain "
                                  "recomputed without the key)")
     safe: dict[int, bool] = {}
+    regimes: dict[int, Any] = {}
     for k, row in enumerate(conn.execute(f"{ledger.select_rollouts} WHERE campaign_id = ? ORDER BY {order}", (c.id,))):
         where = f"row {row['idx']}"
         try:
@@ -104,6 +106,7 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
         if not isinstance(row["idx"], int) or row["idx"] < 0 or (isinstance(n_max, int) and row["idx"] >= n_max):
             raise _bad(ledger, c.id, f"{where} outside 0…N_max − 1")
         safe[row["idx"]] = bool(row["safe"])
+        regimes[row["idx"]] = parts[3].get(REGIME_KEY)
         if chained:
             if row["seq"] != k or row["digest"] != row_digest(head, tuple(row[col] for col in ROW_COLUMNS)):
                 raise _bad(ledger, c.id, f"{where} (written {k + 1}th) changed, removed or reordered")
@@ -119,16 +122,17 @@ def verify_campaign(ledger: Ledger, c: Campaign) -> None:
         if at not in heads or seal != seal_digest(crow["digest"], heads[at], crow["status"], crow["decision"],
                                                   crow["stopping_time"], crow["summary_json"]):
             raise _bad(ledger, c.id, "a status, decision or summary changed after it was recorded")
-    check_decision(ledger, c, safe)
+    check_decision(ledger, c, safe, regimes)
 
 
 #: Statuses whose stored decision and summary were computed from the rows they are sealed with.
 SUMMARIZED = ("decided", "undecided", "paused", "unverified")
 
 
-def check_decision(ledger: Ledger, c: Campaign, safe: dict[int, bool]) -> None:
+def check_decision(ledger: Ledger, c: Campaign, safe: dict[int, bool], regimes: dict[int, Any] | None = None) -> None:
     """The stored decision, stopping time, S and n must be what the rows give under the rule
-    (``stats.sequential.campaign_decision``): a summary is never believed over its rows, so a
+    (``stats.sequential.campaign_decision``; a campaign that stops on regimes, under its regime
+    rule over the rows' recorded regimes): a summary is never believed over its rows, so a
     forged decision (an approve with no rows, a reject turned approve) is refused on every read."""
     if c.is_search or c.status not in SUMMARIZED or c.summary is None or c.decision is None:
         return
@@ -141,7 +145,12 @@ def check_decision(ledger: Ledger, c: Campaign, safe: dict[int, bool]) -> None:
         rule = c.decision_rule()
     except (LedgerError, TypeError, ValueError, KeyError) as exc:
         raise _bad(ledger, c.id, f"a rule that does not parse ({exc.__class__.__name__})") from None
-    got = campaign_decision(rule, prefix, fixed=c.mode == "fixed")
+    try:
+        stopping = c.regime_stopping
+        got: Any = campaign_decision(rule, prefix, fixed=c.mode == "fixed") if stopping is None else \
+            _regime_decision(rule, stopping, prefix, regimes or {})
+    except (LedgerError, InvalidInputError) as exc:
+        raise _bad(ledger, c.id, f"regimes its rows do not give a decision under ({str(exc)[:120]})") from None
     s = c.summary
     stored = (c.decision, s.get("successes"), s.get("trials"))
     if stored != (got.decision.value, got.successes, got.trials):
@@ -149,3 +158,15 @@ def check_decision(ledger: Ledger, c: Campaign, safe: dict[int, bool]) -> None:
                                  f"S = {s.get('successes')}; the rows give {got.decision.value} at n = {got.trials}, "
                                  f"S = {got.successes})")
 
+
+def _regime_decision(rule: Any, stopping: RegimeStopping, prefix: list[int], regimes: dict[int, Any]) -> Any:
+    """The decision of a campaign that stops on regimes, over its rows' recorded regimes."""
+    from clearance.stats.regime_sequential import regime_campaign_decision, regime_stopping_rule
+
+    recorded: list[int] = []
+    for i in range(len(prefix)):
+        k = regimes.get(i)
+        if not isinstance(k, int) or isinstance(k, bool):
+            raise LedgerError(expected("every row with its regime", f"row {i} with {k!r}"))
+        recorded.append(k)
+    return regime_campaign_decision(regime_stopping_rule(rule, stopping.look_every), recorded, prefix, stopping.count)

@@ -4,6 +4,7 @@ its identity matches, and never one whose evidence cannot be authenticated or ve
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
@@ -65,7 +66,7 @@ def find_resumable(ledger: Ledger, identity: Mapping[str, Any], campaign_id: int
     if difference is not None:
         label, want, have = difference
         raise LedgerError(expected(f"the same {label} as campaign {row['id']} to resume it",
-                                   f"a different one ({_short(want)} vs {_short(have)})"))
+                                   f"a different one ({_difference(want, have)})"))
     shown = ledger.shown(row)
     if shown.keyed != "verified" and not accept_unkeyed:
         raise LedgerError(expected(
@@ -106,6 +107,24 @@ def first_difference(row: sqlite3.Row, identity: Mapping[str, Any]) -> tuple[str
         if row[column] != want and row[column] not in also:
             return label, want, row[column]
     return None
+
+
+def _difference(want: Any, have: Any) -> str:
+    """What differs, in a few words: for two JSON objects, the first key whose value differs
+    (``regimes {…} vs absent``), else both values shortened."""
+    try:
+        a, b = (json.loads(v) if isinstance(v, str) else v for v in (want, have))
+    except ValueError:
+        a, b = want, have
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = sorted(k for k in a.keys() | b.keys() if a.get(k, _ABSENT) != b.get(k, _ABSENT))
+        if keys:
+            k = keys[0]
+            return f"{k} {_short(a.get(k, 'absent'), 40)} here vs {_short(b.get(k, 'absent'), 40)} recorded"
+    return f"{_short(want)} vs {_short(have)}"
+
+
+_ABSENT = object()
 
 
 def _short(text: object, n: int = 60) -> str:
