@@ -35,6 +35,7 @@ from clearance.runs.objects import controller_from_object
 from clearance.stats import BayesianRule, BetaPrior, BoundaryRule, Posterior, PosteriorRule, capped_min_rollouts
 
 if TYPE_CHECKING:
+    from clearance.runs.judgement import Judgement
     from clearance.runs.real import RealVerdict
     from clearance.runs.regimes import RegimeBins, RegimeComponents, RegimeVerdict
     from clearance.runs.selection import SelectionResult
@@ -114,6 +115,14 @@ class Verdict:
         rule = rule_from_description(self._result().rule)
         got = real_verdict(self.successes, self.trials, rule, read_real_outcomes(real), discount_prior)
         return replace(self, real=got)
+
+    def judged(self, judgement: Judgement) -> Verdict:
+        """This verdict judged by real outcomes or regimes as well, when ``judgement`` holds either."""
+        if judgement.real is not None:
+            return self.with_real(judgement.real, judgement.discount_prior)
+        if judgement.regimes is not None:
+            return self.with_regimes(judgement.regimes)
+        return self
 
     @classmethod
     def from_summary(cls, summary: CampaignSummary, rule: PosteriorRule) -> Verdict:
@@ -248,8 +257,9 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
             ``real_outcomes`` (a file of field outcomes or a list of booleans: the verdict's ``real`` is then the
             decision on the real system's capability, ``deployment_decision``) and ``sim_discount_prior``
             (the Beta prior (c, d) on the simulator's discount; default uniform); ``regimes``
-            (``"PARAM:EDGES"``: the verdict's ``regimes`` approves only when every bin of that
-            condition parameter is fit, ``deployment_decision``).
+            (``"PARAM:EDGES"`` or ``"scenarios"``: the verdict's ``regimes`` approves only when every bin of
+            that condition parameter, or every component of a mixture G, is fit, ``deployment_decision``;
+            a sequential campaign stops on them).
 
     Returns:
         The :class:`Verdict`.
@@ -259,43 +269,22 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
         LedgerError: a ledger that cannot be written or resumed.
         RuntimeFailure: workers that died or stalled (the CLI's exit 4; resume continues).
     """
-    real, discount = options.pop("real_outcomes", None), options.pop("sim_discount_prior", (1.0, 1.0))
-    regimes = options.pop("regimes", None)
-    if regimes is not None:
-        from clearance.runs.regimes import parse_regimes
+    from clearance.runs.judgement import Judgement
 
-        regimes = parse_regimes(regimes) if isinstance(regimes, str) else regimes
-        if real is not None:
-            raise InvalidInputError(expected("either real_outcomes or regimes", "both"))
-    if real is not None:
-        from clearance.runs.real import read_real_outcomes
-        from clearance.stats.sim_to_real import check_discount_prior
-
-        real = read_real_outcomes(real)  # bad real outcomes are refused before any rollout
-        check_discount_prior(discount)
+    judgement = Judgement.of(rule_for(rule, min_rollouts, max_rollouts), real_outcomes=options.pop("real_outcomes", None),
+                             discount_prior=options.pop("sim_discount_prior", (1.0, 1.0)),
+                             regimes=options.pop("regimes", None))  # refused before anything is probed
     s = settings(controller, domain=domain, conditions=conditions, spec=spec, rule=rule, seed=seed, fixed=fixed,
                  max_rollouts=max_rollouts, min_rollouts=min_rollouts, ledger=ledger, resume=resume,
-                 workers=workers, backend=backend, regimes=None if fixed else regimes, **options)
-    if regimes is not None:
-        from clearance.runs.regimes import check_regime_rule
-
-        check_regime_rule(s.rule)  # before any rollout
-        regimes.check_conditions(s.conditions)
-        regimes = regimes.bound(s.conditions)
-    if real is not None:
-        from clearance.runs.real import check_real_rule
-
-        check_real_rule(s.rule)
+                 workers=workers, backend=backend, regimes=None if fixed else judgement.regimes, **options)
+    judgement = judgement.bound(s.conditions)
     callback = _stderr_progress() if progress is True else (progress or None)
     summary = run_campaign(s, callback)
     if progress is True:
         import sys
 
         print(file=sys.stderr)
-    verdict = Verdict.from_summary(summary, s.rule)
-    if regimes is not None:
-        return verdict.with_regimes(regimes)
-    return verdict.with_real(real, discount) if real is not None else verdict
+    return Verdict.from_summary(summary, s.rule).judged(judgement)
 
 
 def search_settings(controller: Any, *, domain: str | Domain | None = None, conditions: Any = None,

@@ -93,6 +93,7 @@ def check_ledger_target(args: argparse.Namespace) -> None:
 def cmd_validate(args: argparse.Namespace) -> int:
     from clearance.api import Verdict
     from clearance.campaign import CampaignSettings
+    from clearance.runs.judgement import Judgement
 
     resolve_zoo_options(args)
     if args.campaign is not None and not args.resume:
@@ -108,30 +109,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     check_ledger_target(args)
     if args.summary_md:
         check_summary_target(Path(args.summary_md))
-    real = regimes = None
-    if args.real_outcomes and args.regimes:
-        raise InvalidInputError(expected("either --real-outcomes or --regimes", "both"))
-    if args.real_outcomes:  # refused before any rollout
-        from clearance.runs.real import check_real_rule, read_real_outcomes
-
-        check_real_rule(rule)
-        real = read_real_outcomes(args.real_outcomes)
-    if args.regimes:
-        from clearance.runs.regimes import check_regime_rule, parse_regimes
-
-        check_regime_rule(rule)
-        regimes = parse_regimes(args.regimes)
+    judgement = Judgement.of(rule, real_outcomes=args.real_outcomes, discount_prior=tuple(args.sim_discount_prior),
+                             regimes=args.regimes)  # refused before anything is probed
     got = load_campaign_inputs(args)
-    if regimes is not None:
-        regimes.check_conditions(got.conditions)
-        regimes = regimes.bound(got.conditions)
     settings = got.settings(
         CampaignSettings, rule=rule, master_seed=args.seed, fixed=args.fixed, workers=args.workers,
         batch_size=args.batch_size, on_error=args.on_error, ledger=args.ledger, resume=args.resume,
         campaign_id=args.campaign, backend=make_backend(args), stall_timeout=args.stall_timeout,
         allow_no_approval=args.allow_no_approval, require_isolation=args.require_isolation,
-        regimes=None if args.fixed else regimes,  # a sequential campaign stops on its regimes
+        regimes=None if args.fixed else judgement.regimes,  # a sequential campaign stops on its regimes
     )
+    judgement = judgement.bound(got.conditions)
     if args.verbosity > 0:
         _describe_inputs(settings)
     notice = settings.isolation_notice()
@@ -140,11 +128,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     summary = _run_with_progress(settings, quiet=args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
         summary = replace(summary, result=replace(summary.result, calibration=calibration))
-    verdict = Verdict.from_summary(summary, rule)
-    if real is not None:
-        verdict = verdict.with_real(real, args.sim_discount_prior)
-    if regimes is not None:
-        verdict = verdict.with_regimes(regimes)
+    verdict = Verdict.from_summary(summary, rule).judged(judgement)
     payload = verdict.to_dict(trajectory=args.trajectory)
     if args.json_out:
         write_json_atomically(Path(args.json_out), versioned(args, payload))
