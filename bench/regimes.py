@@ -25,6 +25,7 @@ import numpy as np
 from clearance.domains.calibration import NOISE_CHILD
 from clearance.stats import BayesianRule, operating_characteristics
 from clearance.stats.hierarchical import RegimeRule
+from clearance.stats.regime_sequential import block_after
 from clearance.stats.sequential import campaign_decision
 
 CONDITION_CHILD = 0
@@ -65,25 +66,28 @@ def _pooled(job: tuple[Scenario, int, int]) -> tuple[str, int]:
 
 
 def _regime_campaign(job: tuple[Scenario, int, RegimeRule, bool]) -> tuple[str, int]:
+    """One campaign of the regime rule, its rows drawn by G's weights or allocated block by block
+    to the least settled regimes (the campaign engine's own policy, ``block_after``: regimes in
+    turn until N_min, then each block to the regimes not yet settled fit, least fit first)."""
     sc, c, rule, allocate = job
     k = len(sc.capabilities)
     s, n = [0] * k, [0] * k
-    queue: list[int] = []
+    regimes: list[int] = []
+    outcomes: list[int] = []
+    block: list[int] = []
     for i in range(rule.max_rollouts):
-        if allocate:
-            regime = queue.pop(0) if queue else i % k  # balanced until the first look
-        else:
-            regime = _regime_by_weight(sc, c, i)
+        if allocate and not block:
+            block = block_after(rule, k, regimes, outcomes)
+        regime = block.pop(0) if allocate else _regime_by_weight(sc, c, i)
+        safe = int(_u(c, i, NOISE_CHILD) < sc.capabilities[regime])
+        regimes.append(regime)
+        outcomes.append(safe)
         n[regime] += 1
-        s[regime] += int(_u(c, i, NOISE_CHILD) < sc.capabilities[regime])
+        s[regime] += safe
         if rule.looks_at(i + 1):
             decision, post = rule.decide(s, n)
             if decision.value != "continue":
                 return decision.value, i + 1
-            if allocate:  # the next block goes to the regimes not yet settled fit, least fit first
-                order = [int(j) for j in np.argsort(post.fit)]
-                open_ = [j for j in order if post.fit[j] < rule.tau_accept] or order
-                queue = [open_[j % len(open_)] for j in range(rule.look_every)]
     return "continue", rule.max_rollouts
 
 
@@ -102,6 +106,8 @@ def main() -> int:
     ap.add_argument("--max-rollouts", type=int, default=500)
     ap.add_argument("--look-every", type=int, default=10)
     ap.add_argument("--only", type=int, nargs="*", default=None, help="scenario numbers to run (0, 1, 2)")
+    ap.add_argument("--allocated-only", action="store_true",
+                    help="only the regime rule with rows allocated to the least settled regimes")
     args = ap.parse_args()
     t0 = time.perf_counter()
     rule = RegimeRule(max_rollouts=args.max_rollouts, look_every=args.look_every)
@@ -113,15 +119,17 @@ def main() -> int:
                 continue
             many = range(args.campaigns if number == 0 else args.other_campaigns)
             few = range(args.other_campaigns)
-            plain = _summary(list(pool.map(_pooled, [(sc, c, args.max_rollouts) for c in many], chunksize=20)))
             exact = operating_characteristics(plain_rule, [sc.average])
-            by_g = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, False) for c in many], chunksize=10)))
-            alloc = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, True) for c in few], chunksize=10)))
             print(f"{sc.name} (G average {sc.average:.3f}):")
-            print(f"  paper's rule, pooled ({len(many)}):        approves {plain['approve']:.3f} (exact "
-                  f"{exact.approve[0]:.3f}), E[N] {plain['expected_rollouts']:.1f} (exact {exact.expected_rollouts[0]:.1f})")
-            print(f"  regime rule, drawn by G ({len(many)}):     approves {by_g['approve']:.3f}, rejects "
-                  f"{by_g['reject']:.3f}, E[N] {by_g['expected_rollouts']:.1f}")
+            if not args.allocated_only:
+                plain = _summary(list(pool.map(_pooled, [(sc, c, args.max_rollouts) for c in many], chunksize=20)))
+                by_g = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, False) for c in many], chunksize=10)))
+                print(f"  paper's rule, pooled ({len(many)}):        approves {plain['approve']:.3f} (exact "
+                      f"{exact.approve[0]:.3f}), E[N] {plain['expected_rollouts']:.1f} (exact "
+                      f"{exact.expected_rollouts[0]:.1f})")
+                print(f"  regime rule, drawn by G ({len(many)}):     approves {by_g['approve']:.3f}, rejects "
+                      f"{by_g['reject']:.3f}, E[N] {by_g['expected_rollouts']:.1f}")
+            alloc = _summary(list(pool.map(_regime_campaign, [(sc, c, rule, True) for c in few], chunksize=10)))
             print(f"  regime rule, least settled ({len(few)}): approves {alloc['approve']:.3f}, rejects "
                   f"{alloc['reject']:.3f}, E[N] {alloc['expected_rollouts']:.1f}", flush=True)
     print(f"({time.perf_counter() - t0:.0f} s)")

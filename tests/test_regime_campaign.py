@@ -178,6 +178,76 @@ def test_the_engine_stops_where_the_benchs_independent_simulation_does(files):
     """``bench/regimes.py`` draws each rollout's regime and outcome from the seed tree without the
     engine (its column "drawn by G"): the engine's campaign on the same mixture and seed stops at
     the same look with the same decision."""
+    bench = _bench()
+    scenario = bench.SCENARIOS[0]
+    assert scenario.capabilities == (0.85, 0.99, 0.99, 0.99)
+    rule = bench.RegimeRule(max_rollouts=200, look_every=REGIME_LOOK_EVERY)
+    for seed in (0, 1, 2):
+        v = _validate(files, "unfit.toml", "scenarios", max_rollouts=200, seed=seed)
+        decision, n = bench._regime_campaign((scenario, seed, rule, False))
+        assert (v.decision, v.trials) == (decision, n), seed
+
+
+def test_allocated_rows_stop_where_the_benchs_least_settled_simulation_does(files):
+    """``--allocate least-settled``: the bench's column "least settled" (its own simulation of the
+    allocation from the seed tree) stops at the same look with the same decision."""
+    bench = _bench()
+    scenario = bench.SCENARIOS[0]
+    rule = bench.RegimeRule(max_rollouts=300, look_every=REGIME_LOOK_EVERY)
+    for seed in (0, 1, 2):
+        v = _validate(files, "unfit.toml", "scenarios", max_rollouts=300, seed=seed, regime_allocation="least-settled")
+        assert (v.decision, v.trials) == bench._regime_campaign((scenario, seed, rule, True)), seed
+        assert v.result.regime_allocation == "least-settled"
+
+
+def test_an_allocated_campaign_audits_clean_resumes_mid_block_and_its_allocation_is_checked(files, tmp_path):
+    from dataclasses import replace
+
+    from clearance.audit import regime_mismatches
+    from clearance.campaign import run_campaign
+    from clearance.rollout.recorded import recorded_task
+
+    args = dict(domain="calibration", conditions=str(files / "unfit.toml"), regimes="scenarios", max_rollouts=300,
+                workers=1, regime_allocation="least-settled")
+    whole = clearance.validate("candidate-1", ledger=tmp_path / "whole.sqlite", **args)
+    path = tmp_path / "parts.sqlite"
+    first = run_campaign(replace(clearance.api.settings("candidate-1", ledger=path, **args), stop_after=45))
+    assert first.result.paused and first.result.trials == 45  # inside the block of rows 40 … 49
+    resumed = clearance.validate("candidate-1", ledger=path, resume=True, **args)
+    assert (resumed.decision, resumed.trials, resumed.successes) == (whole.decision, whole.trials, whole.successes)
+    code, audit = run_json("audit", str(path), "--all")
+    assert code == 0 and audit["clean"], audit
+    with Ledger(path, create=False, readonly=True) as led:
+        c = led.campaign()
+        assert c.regime_stopping.allocated
+        rows = list(led.rollouts(c.id))
+    # The first block takes turns; a row moved to another regime is not what its block was allocated.
+    assert [r.extra["regime"] for r in rows[:8]] == [0, 1, 2, 3, 0, 1, 2, 3]
+    task = recorded_task(c, clearance.domains.get_domain("calibration"), None, rows)
+    assert task.components[35] == rows[35].extra["regime"]
+    assert regime_mismatches(c, task.conditions, rows) == []
+    rows[35].extra["regime"] = (rows[35].extra["regime"] + 1) % 4
+    (line,) = regime_mismatches(c, task.conditions, rows[30:40], rows)
+    assert line.startswith("row 35 regime: recorded") and "allocated" in line
+
+
+def test_allocation_is_refused_where_a_row_cannot_be_drawn_from_its_regime(files, tmp_path):
+    with pytest.raises(InvalidInputError, match="least settled regimes with --regimes scenarios"):
+        clearance.api.settings("candidate-1", domain="calibration", conditions=str(files / "spread.toml"),
+                               regimes="capability:0.9925", regime_allocation="least-settled")
+    cycle = tmp_path / "cycle.toml"
+    cycle.write_text(ONE_UNFIT.replace('base = "p0.95"', 'base = "p0.95"\nallocation = "cycle"')
+                     .replace("weight = 0.2666666666666667\n", "").replace("weight = 0.2\n", ""))
+    with pytest.raises(InvalidInputError, match="cycle"):
+        clearance.api.settings("candidate-1", domain="calibration", conditions=str(cycle), regimes="scenarios",
+                               regime_allocation="least-settled")
+    proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions",
+                   str(files / "unfit.toml"), "--allocate", "least-settled")
+    assert_one_line_error(proc, 2, "least settled regimes")
+
+
+def _bench():
+    """``bench/regimes.py`` as a module (the bench is a script, not a package)."""
     import importlib.util
     import pathlib
     import sys
@@ -190,10 +260,4 @@ def test_the_engine_stops_where_the_benchs_independent_simulation_does(files):
         spec.loader.exec_module(bench)
     finally:
         del sys.modules[spec.name]
-    scenario = bench.SCENARIOS[0]
-    assert scenario.capabilities == (0.85, 0.99, 0.99, 0.99)
-    rule = bench.RegimeRule(max_rollouts=200, look_every=REGIME_LOOK_EVERY)
-    for seed in (0, 1, 2):
-        v = _validate(files, "unfit.toml", "scenarios", max_rollouts=200, seed=seed)
-        decision, n = bench._regime_campaign((scenario, seed, rule, False))
-        assert (v.decision, v.trials) == (decision, n), seed
+    return bench

@@ -197,7 +197,7 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
              resume: bool = False, workers: int | None = None, backend: Any = "local", batch_size: int | None = None,
              on_error: str = "fail", campaign_id: int | None = None, stall_timeout: float = 600.0,
              trust_model_code: bool = False, vecnormalize: Any = None, allow_no_approval: bool = False,
-             require_isolation: bool = False, regimes: Any = None) -> CampaignSettings:
+             require_isolation: bool = False, regimes: Any = None, regime_allocation: str = "G") -> CampaignSettings:
     """The campaign :func:`validate` runs; ``clearance validate`` builds the same one (``runs.inputs``).
     With ``regimes`` (``"PARAM:EDGES"``, ``"scenarios"`` or a split; sequential only) it stops on them."""
     chosen_rule = rule_for(rule, min_rollouts, max_rollouts)
@@ -209,7 +209,8 @@ def settings(controller: Any, *, domain: str | Domain | None = None, conditions:
     return got.settings(CampaignSettings, rule=chosen_rule, master_seed=seed, fixed=fixed, workers=workers,
                         batch_size=batch_size, on_error=on_error, ledger=ledger, resume=resume, campaign_id=campaign_id,
                         backend=make_backend(backend, workers, stall_timeout), stall_timeout=stall_timeout,
-                        allow_no_approval=allow_no_approval, require_isolation=require_isolation, regimes=regimes)
+                        allow_no_approval=allow_no_approval, require_isolation=require_isolation, regimes=regimes,
+                        regime_allocation=regime_allocation)
 
 
 def _stderr_progress() -> Callable[[Progress], None]:
@@ -259,7 +260,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
             (the Beta prior (c, d) on the simulator's discount; default uniform); ``regimes``
             (``"PARAM:EDGES"`` or ``"scenarios"``: the verdict's ``regimes`` approves only when every bin of
             that condition parameter, or every component of a mixture G, is fit, ``deployment_decision``;
-            a sequential campaign stops on them).
+            a sequential campaign stops on them) and ``regime_allocation`` (``"least-settled"``: rows allocated every
+            10 rollouts to the regimes least settled, each from its own component; ``--regimes scenarios`` only).
 
     Returns:
         The :class:`Verdict`.

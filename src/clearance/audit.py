@@ -78,7 +78,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i), domain)]
-        mismatches += regime_mismatches(campaign, task.conditions, [recorded[i] for i in indices])
+        mismatches += regime_mismatches(campaign, task.conditions, [recorded[i] for i in indices], list(recorded.values()))
         if mismatches:
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
         ledger.add_audit(campaign.id, indices, mismatches)
@@ -88,12 +88,17 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
     return AuditResult(campaign.id, indices, mismatches)
 
 
-def regime_mismatches(campaign: Campaign, conditions: Any, rows: Sequence[RolloutResult]) -> list[str]:
+def regime_mismatches(campaign: Campaign, conditions: Any, rows: Sequence[RolloutResult],
+                      every_row: Sequence[RolloutResult] | None = None) -> list[str]:
     """A campaign that stopped on regimes decided on each row's recorded regime: it must be the
-    one the row's re-derived ζ (bins) or seed tree (a mixture's components) gives."""
+    one the row's ζ (bins) or seed tree (a mixture's components) gives — or, for rows allocated
+    to the least settled regimes, the one its block was allocated from the rows before it
+    (``every_row``: the campaign's rows, which the allocation is recomputed from)."""
     stopping = campaign.regime_stopping
     if stopping is None:
         return []
+    if stopping.allocated:
+        return _allocation_mismatches(campaign, stopping, rows, every_row if every_row is not None else rows)
     from clearance.rollout.regimes import parse_regimes
 
     split = parse_regimes(stopping.split).bound(conditions, campaign.master_seed)
@@ -103,6 +108,31 @@ def regime_mismatches(campaign: Campaign, conditions: Any, rows: Sequence[Rollou
         if r.extra.get(REGIME_KEY) != derived:
             out.append(f"row {r.index} regime: recorded {_short(r.extra.get(REGIME_KEY))}, re-derived {derived} "
                        f"({split.labels[derived]})")
+    return out
+
+
+def _allocation_mismatches(campaign: Campaign, stopping: Any, rows: Sequence[RolloutResult],
+                           every_row: Sequence[RolloutResult]) -> list[str]:
+    from clearance.stats.regime_sequential import allocated_regimes, regime_stopping_rule
+
+    by_index = {r.index: r for r in every_row}
+    prefix: list[RolloutResult] = []
+    while len(prefix) in by_index:
+        prefix.append(by_index[len(prefix)])
+    recorded: list[int] = []
+    for r in prefix:
+        k = r.extra.get(REGIME_KEY)
+        if not isinstance(k, int) or isinstance(k, bool) or not 0 <= k < stopping.count:
+            return [f"row {r.index} regime: recorded {_short(k)}, not one of the {stopping.count} regimes"]
+        recorded.append(k)
+    rule = regime_stopping_rule(campaign.decision_rule(), stopping.look_every)
+    expected_regimes = allocated_regimes(rule, stopping.count, recorded, [int(r.safe) for r in prefix])
+    out = []
+    for r in rows:
+        want = expected_regimes[r.index] if r.index < len(expected_regimes) else None
+        if r.extra.get(REGIME_KEY) != want:
+            out.append(f"row {r.index} regime: recorded {_short(r.extra.get(REGIME_KEY))}, allocated "
+                       f"{'no row here' if want is None else want} from the rows before its block")
     return out
 
 

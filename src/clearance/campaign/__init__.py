@@ -38,7 +38,7 @@ from clearance.rollout.seeds import check_seeds, rollout_seeds
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.boundary import earliest_stop
 from clearance.stats.hierarchical import RegimeRule
-from clearance.stats.regime_sequential import regime_campaign_decision
+from clearance.stats.regime_sequential import block_after, regime_campaign_decision
 from clearance.stats.sequential import campaign_decision, stops
 
 __all__ = ["CampaignSettings", "CampaignSummary", "Progress", "RunSettings", "check_isolation", "identity_of",
@@ -130,7 +130,9 @@ def _run(s: CampaignSettings, ledger: Ledger, progress: ProgressCallback, t_star
         progress(state.progress(len(known)))
     horizon = n_max if s.stop_after is None else min(n_max, int(s.stop_after))
     todo = [i for i in range(horizon) if i not in known]
-    if not state.done and tally.aborted is None and todo:
+    if s.allocates and not state.done and tally.aborted is None:
+        _collect_in_blocks(s, ledger, cid, horizon, state, tally, progress)
+    elif not state.done and tally.aborted is None and todo:
         _collect(s, ledger, cid, todo, state, tally, progress)
     if tally.aborted is not None:
         ledger.set_status(cid, "aborted")
@@ -190,7 +192,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
 def _check_recorded_regimes(s: CampaignSettings, known: dict[int, RolloutResult]) -> None:
     """A resumed campaign that stops on regimes: each row's recorded regime is the one its ζ or
     its seed tree gives (the stopping time is decided on them)."""
-    if s.regimes is None:
+    if s.regimes is None or s.allocates:  # allocated rows: checked block by block (_collect_in_blocks)
         return
     for r in known.values():
         if r.extra.get(REGIME_KEY) != s.regimes.index_of(r):
@@ -228,18 +230,50 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     return cid, known
 
 
+def _collect_in_blocks(s: CampaignSettings, ledger: Ledger, cid: int, horizon: int, state: _OrderedEvidence,
+                       tally: _Tally, progress: ProgressCallback) -> None:
+    """Allocate the rows block by block to the least settled regimes (``block_after``: from the
+    rows before the block) and run each block once the rows it depends on are in."""
+    rule, count = s.regime_rule(), len(s.regimes.labels) if s.regimes is not None else 0
+    if rule is None:
+        return
+    while not state.done and state.n < horizon:
+        n = state.n  # rows 0 … n − 1 are in; the block holding row n starts at or before n
+        start = 0 if n < rule.min_rollouts else rule.min_rollouts + (n - rule.min_rollouts) // rule.look_every * rule.look_every
+        prefix = [state.by_index[i] for i in range(start)]
+        block = block_after(rule, count, [r.extra[REGIME_KEY] for r in prefix], [int(r.safe) for r in prefix])
+        components = {start + j: k for j, k in enumerate(block)}
+        for i in components:
+            known = state.by_index.get(i)
+            if known is not None and known.extra.get(REGIME_KEY) != components[i]:
+                raise LedgerError(expected(f"rollout {i}'s recorded regime to be the one its block was allocated "
+                                           f"({s.regimes.labels[components[i]] if s.regimes else components[i]})",
+                                           known.extra.get(REGIME_KEY)))
+        todo = [i for i in components if i < horizon and i not in state.by_index]
+        if not todo:
+            break  # the block is in and decided nothing more (a ledger's rows past its horizon)
+        _collect(s, ledger, cid, todo, state, tally, progress, components)
+        if state.n < min(horizon, start + len(block)) and not state.done:
+            break  # a block that did not complete (stopped, aborted): the caller says why
+
+
 def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], state: _OrderedEvidence,
-             tally: _Tally, progress: ProgressCallback) -> None:
+             tally: _Tally, progress: ProgressCallback, components: dict[int, int] | None = None) -> None:
     """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
-    stops; every way the run can end without a decision leaves the campaign's status saying so."""
+    stops; every way the run can end without a decision leaves the campaign's status saying so.
+    ``components``: the regime each row was allocated (its ζ drawn from that component)."""
     task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
-                       spec=s.spec, master_seed=s.master_seed, batch_size=s.chosen_batch_size())
+                       spec=s.spec, master_seed=s.master_seed, batch_size=s.chosen_batch_size(),
+                       components=components)
     backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)
     stop = False
     try:
         run = backend.run(task, todo, lambda: stop, state.frontier) if isinstance(backend, LocalBackend) else \
             backend.run(task, todo, lambda: stop)
         for result in checked_results(run, todo, lambda i: rollout_seeds(s.master_seed, i).env_seed):
+            if s.regimes is not None:  # in the chain with the row: what the stopping time is decided on
+                regime = components[result.index] if components is not None else s.regimes.index_of(result)
+                result.extra = {**(result.extra or {}), REGIME_KEY: regime}
             _admit(s, ledger, cid, result, tally, len(todo))
             if s.on_error == "abort" and result.errored:
                 tally.aborted = tally.aborted or result
@@ -274,8 +308,6 @@ def _admit(s: CampaignSettings, ledger: Ledger, cid: int, result: RolloutResult,
         ledger.set_status(cid, "failed")
         raise ConfigError(expected(f"outcome records holding {missing[0]!r}, which the spec names",
                                    f"a {s.domain.name} record with {sorted(result.record)}"))
-    if s.regimes is not None:  # in the chain with the row: what the stopping time was decided on
-        result.extra = {**(result.extra or {}), REGIME_KEY: s.regimes.index_of(result)}
     ledger.add_rollout(cid, result)
     tally.new_rows += 1
     if tally.failing == tally.new_rows - 1 and _controller_failed(result):
@@ -399,4 +431,5 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
         sequential_decision=seq.decision.value if s.fixed else None,
         sequential_stopping_time=seq.stopping_time if s.fixed else None,
         stopped_on_regimes=None if s.regimes is None else s.regimes.describe(),
+        regime_allocation=None if s.regimes is None else s.regime_allocation,
     )

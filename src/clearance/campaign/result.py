@@ -73,6 +73,9 @@ class ValidationResult:
     #: A sequential campaign that stopped on regimes: the split it stopped on (``wind_power:4,8``,
     #: ``scenarios``); its decision and stopping time are the regime rule's.
     stopped_on_regimes: str | None = None
+    #: How its rows got their regimes: ``G`` (drawn with ζ) or ``least-settled`` (allocated: the
+    #: pooled q is then not P(p ≥ p0) under G, since the rows are not G's draws).
+    regime_allocation: str | None = None
 
     @property
     def p0(self) -> float:
@@ -106,6 +109,7 @@ class ValidationResult:
             out["calibration"] = dict(self.calibration)
         if self.stopped_on_regimes is not None:
             out["stopped_on_regimes"] = self.stopped_on_regimes
+            out["regime_allocation"] = self.regime_allocation
         return out
 
     @staticmethod

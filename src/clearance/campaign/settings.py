@@ -20,13 +20,13 @@ from clearance.evidence.matching import campaign_identity
 from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
 from clearance.rollout.limits import check_batch_size, check_workers
-from clearance.rollout.regimes import RegimeSplit
+from clearance.rollout.regimes import RegimeComponents, RegimeSplit
 from clearance.rollout.seeds import check_master_seed
 from clearance.safety import SafetySpec
 from clearance.stats import PosteriorRule
 from clearance.stats.boundary import check_can_approve
 from clearance.stats.hierarchical import RegimeRule
-from clearance.stats.regime_sequential import REGIME_LOOK_EVERY, regime_stopping_rule
+from clearance.stats.regime_sequential import ALLOCATIONS, BY_G, LEAST_SETTLED, REGIME_LOOK_EVERY, regime_stopping_rule
 
 ON_ERROR = ("fail", "abort")
 
@@ -125,6 +125,9 @@ class CampaignSettings(RunSettings):
     #: only): the campaign ends when every regime is settled fit or one unfit (the regime rule
     #: of ``rule``'s p0, τ_A, τ_R, N_min and N_max), and each row records its regime.
     regimes: RegimeSplit | None = None
+    #: With ``regimes``: rows drawn from G (``"G"``), or allocated block by block to the regimes
+    #: least settled (``"least-settled"``: a mixture's components only, each row's ζ from its own).
+    regime_allocation: str = BY_G
 
     def __post_init__(self) -> None:
         if self.on_error not in ON_ERROR:
@@ -144,10 +147,28 @@ class CampaignSettings(RunSettings):
             regime_stopping_rule(self.rule)  # a bayes rule, refused before any rollout otherwise
             self.regimes.check_conditions(self.conditions)
             self.regimes = self.regimes.bound(self.conditions, self.master_seed)
+        self._check_allocation()
+
+    def _check_allocation(self) -> None:
+        if self.regime_allocation not in ALLOCATIONS:
+            raise InvalidInputError(expected(f"a regime allocation among {list(ALLOCATIONS)}", self.regime_allocation))
+        if self.regime_allocation == BY_G:
+            return
+        if not isinstance(self.regimes, RegimeComponents) or getattr(self.conditions, "cycle", False):
+            raise InvalidInputError(expected(
+                "allocation to the least settled regimes with --regimes scenarios on a mixture drawn by its weights "
+                "(each row's ζ from its own component)", "bins of a parameter" if self.regimes is not None and not
+                isinstance(self.regimes, RegimeComponents) else "no regimes" if self.regimes is None else
+                "a suite run in turn (allocation = \"cycle\")"))
 
     @property
     def mode(self) -> str:
         return "fixed" if self.fixed else "sequential"
+
+    @property
+    def allocates(self) -> bool:
+        """Rows allocated to the least settled regimes, block by block (not drawn from G)."""
+        return self.regimes is not None and self.regime_allocation == LEAST_SETTLED
 
     def regime_rule(self) -> RegimeRule | None:
         """The rule this campaign stops by when it stops on regimes (None: the pooled ``rule``)."""
@@ -160,8 +181,8 @@ class CampaignSettings(RunSettings):
         described = (rule or self.rule).describe()
         if self.regimes is None:
             return described
-        return {**described, "regimes": {"split": self.regimes.describe(), "count": len(self.regimes.labels),
-                                         "look_every": REGIME_LOOK_EVERY}}
+        regimes = {"split": self.regimes.describe(), "count": len(self.regimes.labels), "look_every": REGIME_LOOK_EVERY}
+        return {**described, "regimes": {**regimes, "allocation": LEAST_SETTLED} if self.allocates else regimes}
 
 
 def check_isolation(backend: Any = None) -> None:

@@ -118,6 +118,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         campaign_id=args.campaign, backend=make_backend(args), stall_timeout=args.stall_timeout,
         allow_no_approval=args.allow_no_approval, require_isolation=args.require_isolation,
         regimes=None if args.fixed else judgement.regimes,  # a sequential campaign stops on its regimes
+        regime_allocation=args.allocate,
     )
     judgement = judgement.bound(got.conditions)
     if args.verbosity > 0:
@@ -222,6 +223,8 @@ def print_validation(verdict: Verdict) -> None:
     mode = "fixed-N" if r.mode == "fixed" else "sequential"
     if r.stopped_on_regimes is not None:
         mode += f" on the regimes of {r.stopped_on_regimes}"
+        if r.regime_allocation == "least-settled":
+            mode += ", rows allocated to the least settled"
     label = "INCONCLUSIVE (continue)" if r.inconclusive else r.decision.upper()
     c.print(f"[{decision_style(r.decision)}]{label}[/]  {escape(headline(r))} ({mode}, N_π = {r.stopping_time}, "
             f"seed {r.master_seed})")
@@ -232,7 +235,8 @@ def print_validation(verdict: Verdict) -> None:
     t.add_row("evidence", f"n = {r.trials}, S = {r.successes}, F = {r.failures}, "
                           f"prior Beta({r.rule['prior_alpha']:g}, {r.rule['prior_beta']:g})")
     t.add_row("empirical success p̂", f"{r.empirical_success_rate:.3f} → empirical rule: {r.empirical_decision}")
-    t.add_row(f"approval probability q = P(p ≥ {r.p0:g})", fmt_prob(r.approval_probability, r.false_approval_risk))
+    pooled = " (pooled rows: not G's draws)" if r.regime_allocation == "least-settled" else ""
+    t.add_row(f"approval probability q = P(p ≥ {r.p0:g}){pooled}", fmt_prob(r.approval_probability, r.false_approval_risk))
     t.add_row("false-approval risk 1 − q", fmt_prob(r.false_approval_risk, r.approval_probability))
     lo, hi = r.credible_interval
     t.add_row("95 % credible interval", f"[{lo:.3f}, {hi:.3f}]")
@@ -386,7 +390,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--regimes", metavar="PARAM:EDGES|scenarios",
                    help="approve only when the controller is fit in every regime: bins of a condition parameter "
                         "(wind_power:4,8 is three), or 'scenarios': the [[scenario]] tables of --conditions; judged by "
-                        "a hierarchical Beta-binomial model (the exit code is then that decision's)")
+                        "a hierarchical Beta-binomial model (the exit code is then that decision's); without --fixed "
+                        "the campaign stops on them")
+    p.add_argument("--allocate", choices=["G", "least-settled"], default="G",
+                   help="with --regimes scenarios (sequential): rows drawn from G (default), or allocated every 10 "
+                        "rollouts to the regimes least settled, each row's ζ from its own scenario")
     p.add_argument("--sim-discount-prior", type=discount_prior_arg, default=(1.0, 1.0), metavar="C,D",
                    help="Beta(C, D) prior on how much of the simulated evidence transfers (default 1,1: uniform)")
     add_quiet_option(p)

@@ -115,6 +115,16 @@ class Mixture(ConditionDistribution):
         """Rollout ``index``'s ζ (what the engine draws): its component's, from the rest of its stream."""
         return self.components[self.component_at(index, rng)].sample(rng)
 
+    def sample_in(self, component: int, rng: np.random.Generator) -> dict[str, Any]:
+        """ζ of a rollout allocated to ``component`` (a campaign allocating rollouts to regimes): the
+        stream's first uniform is spent as a draw by the weights would spend it, so a rollout
+        allocated to the component it would have drawn gets the same ζ."""
+        if self.cycle or not 0 <= component < len(self.components):
+            raise ConfigError(expected(f"a component in 0…{len(self.components) - 1} of a mixture drawn by its weights",
+                                       component))
+        rng.uniform()
+        return self.components[component].sample(rng)
+
     def describe(self) -> dict[str, Any]:
         parts = [{"label": label, "weight": w, **c.describe()}
                  for label, w, c in zip(self.labels, self.weights, self.components)]

@@ -38,6 +38,12 @@ class RegimeStopping:
     split: str
     count: int
     look_every: int
+    #: ``G`` (each row's regime drawn with its ζ) or ``least-settled`` (allocated block by block).
+    allocation: str = "G"
+
+    @property
+    def allocated(self) -> bool:
+        return self.allocation == "least-settled"
 
 
 @dataclass
@@ -93,13 +99,15 @@ class Campaign:
             return None
         try:
             split, count, look_every = recorded["split"], recorded["count"], recorded["look_every"]
+            allocation = recorded.get("allocation", "G")
             if not (isinstance(split, str) and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1
-                                                   for v in (count, look_every))):
+                                                   for v in (count, look_every))) or \
+                    allocation not in ("G", "least-settled"):
                 raise TypeError
         except (TypeError, KeyError):
             raise LedgerError(expected(f"campaign {self.id}'s regimes as {{split, count, look_every}}",
                                        str(recorded)[:80])) from None
-        return RegimeStopping(split, count, look_every)
+        return RegimeStopping(split, count, look_every, allocation)
 
     def used(self, results: Iterable[RolloutResult]) -> list[RolloutResult]:
         """The rollouts its decision used: indices below the summary's ``trials`` (rollouts past a

@@ -50,12 +50,17 @@ class RolloutTask:
     #: For a sensitivity design: the index whose nuisance streams a rollout reuses (common
     #: random numbers, so two rows that differ in one parameter differ in nothing else).
     nuisance: Mapping[int, int] | None = None
+    #: A campaign allocating rollouts to regimes: the mixture component each of these indices
+    #: draws its ζ from (``Mixture.sample_in``), chosen from the rows before it.
+    components: Mapping[int, int] | None = None
 
     def seed_index(self, index: int) -> int:
         """The seed-tree index of rollout ``index``'s nuisance streams (itself, but in a design)."""
         return index if self.nuisance is None else self.nuisance.get(index, index)
 
     def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
+        if self.components is not None and index in self.components:
+            return self.conditions.sample_in(self.components[index], seeds.condition_rng)  # type: ignore[attr-defined]
         if self.points is None:
             sample_at = getattr(self.conditions, "sample_at", None)  # a mixture's: by the rollout's index too
             return sample_at(index, seeds.condition_rng) if sample_at else self.conditions.sample(seeds.condition_rng)

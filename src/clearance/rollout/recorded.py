@@ -8,7 +8,7 @@ from typing import Any
 from clearance.conditions import ConditionDistribution, Fixed, parse_distribution
 from clearance.domains.base import Domain
 from clearance.errors import LedgerError, expected
-from clearance.evidence.campaigns import Campaign
+from clearance.evidence.campaigns import REGIME_KEY, Campaign
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.seeds import nuisance_index
@@ -33,6 +33,11 @@ def recorded_task(campaign: Campaign, domain: Domain, controller: Any, rows: Seq
                                            f"row {r.index} with {outside}"))
         task.points = {r.index: r.conditions for r in rows}
         task.nuisance = {r.index: nuisance_index(r) for r in rows}
+    stopping = campaign.regime_stopping
+    if stopping is not None and stopping.allocated:
+        # Each row's ζ came from the component it was allocated (audit checks the allocation itself).
+        task.components = {r.index: k for r in rows if isinstance(k := r.extra.get(REGIME_KEY), int)
+                           and not isinstance(k, bool) and 0 <= k < stopping.count}
     return task
 
 

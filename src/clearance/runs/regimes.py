@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from clearance.errors import InvalidInputError, expected
+from clearance.evidence.campaigns import REGIME_KEY
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.regimes import COMPONENTS, RegimeBins, RegimeComponents, parse_regimes
 from clearance.stats.hierarchical import RegimeRule, overdispersion
@@ -69,7 +70,9 @@ def regime_verdict(rows: Sequence[RolloutResult], trials: int, rule: DecisionRul
     for r in rows:
         if r.index >= trials:
             continue
-        j = bins.index_of(r)
+        # A campaign that stopped on regimes recorded each row's (allocated rows: not G's draw);
+        # audit checks it against the ζ, the seed tree or the allocation.
+        j = r.extra[REGIME_KEY] if REGIME_KEY in r.extra else bins.index_of(r)
         n[j] += 1
         s[j] += int(r.safe)
     regime_rule = RegimeRule(rule.p0, rule.tau_accept, rule.tau_reject, min_rollouts=1, max_rollouts=max(sum(n), 1))

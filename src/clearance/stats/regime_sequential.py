@@ -17,10 +17,16 @@ from clearance.errors import InvalidInputError, expected
 from clearance.stats.hierarchical import RegimeRule
 from clearance.stats.rules import BayesianRule, Decision, DecisionRule
 
-__all__ = ["REGIME_LOOK_EVERY", "RegimeStop", "regime_campaign_decision", "regime_stopping_rule"]
+__all__ = ["ALLOCATIONS", "LEAST_SETTLED", "REGIME_LOOK_EVERY", "RegimeStop", "allocated_regimes", "block_after",
+           "regime_campaign_decision", "regime_stopping_rule"]
 
 #: Rollouts between two looks of a sequential regime campaign (recorded with the campaign's rule).
 REGIME_LOOK_EVERY = 10
+#: How a campaign that stops on regimes gets its rows: drawn from G (each row's regime is G's),
+#: or allocated block by block to the regimes least settled (each row's ζ from its regime's own
+#: sub-distribution of G).
+BY_G, LEAST_SETTLED = "G", "least-settled"
+ALLOCATIONS = (BY_G, LEAST_SETTLED)
 
 
 @dataclass(frozen=True)
@@ -68,3 +74,38 @@ def regime_campaign_decision(rule: RegimeRule, regimes: Sequence[int], outcomes:
             if decision is not Decision.CONTINUE:
                 return RegimeStop(decision, i + 1, i + 1, tuple(s), tuple(n))
     return RegimeStop(Decision.CONTINUE, len(outcomes), None, tuple(s), tuple(n))
+
+
+def block_after(rule: RegimeRule, count: int, regimes: Sequence[int], outcomes: Sequence[int]) -> list[int]:
+    """The regimes of the next block of rows of a campaign allocating to the least settled regimes,
+    given its rows so far (``len(outcomes)`` is 0 or a look of ``rule``).
+
+    Before N_min the regimes take turns (row i in regime i mod K). After a look, the next
+    ``look_every`` rows (up to N_max) go to the regimes not yet settled fit (P(p_k ≥ p0) < τ_A),
+    least fit first, in turn; when every regime is settled fit, to all of them, least fit first.
+    A deterministic function of the rows before the block, so an audit re-derives it."""
+    n = len(outcomes)
+    if n == 0:
+        return [i % count for i in range(min(rule.min_rollouts, rule.max_rollouts))]
+    if not rule.looks_at(n) or n >= rule.max_rollouts:
+        raise InvalidInputError(expected(f"a block to start at a look before N_max = {rule.max_rollouts}", n))
+    s, t = [0] * count, [0] * count
+    for k, y in zip(regimes, outcomes):
+        t[k] += 1
+        s[k] += int(bool(y))
+    _, post = rule.decide(s, t)
+    order = sorted(range(count), key=lambda k: (post.fit[k], k))
+    open_ = [k for k in order if post.fit[k] < rule.tau_accept] or order
+    return [open_[j % len(open_)] for j in range(min(rule.look_every, rule.max_rollouts - n))]
+
+
+def allocated_regimes(rule: RegimeRule, count: int, regimes: Sequence[int], outcomes: Sequence[int]) -> list[int]:
+    """The regime each row should have been allocated (``block_after``, block by block from the
+    rows before each), given the contiguous rows 0 … n − 1: the rows' own and those of the block that
+    starts at or before row n (what an interrupted campaign may hold past its prefix). What an
+    audit or a resume compares with the recorded regimes."""
+    out: list[int] = []
+    while len(out) <= len(outcomes) and len(out) < rule.max_rollouts:  # every block whose rows before are in
+        n = len(out)
+        out += block_after(rule, count, regimes[:n], outcomes[:n])
+    return out
