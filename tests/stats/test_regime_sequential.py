@@ -85,3 +85,38 @@ def test_only_a_bayes_rule_stops_on_regimes():
 
     with pytest.raises(InvalidInputError, match="a bayes rule"):
         regime_stopping_rule(ClopperPearsonRule())
+
+
+def test_a_block_goes_to_the_regimes_not_yet_settled_least_fit_first():
+    from clearance.stats.regime_sequential import block_after
+
+    rule = RegimeRule(0.9, 0.9, 0.1, min_rollouts=8, max_rollouts=40, look_every=4)
+    assert block_after(rule, 3, [], []) == [0, 1, 2, 0, 1, 2, 0, 1]  # in turn until N_min
+    regimes = [0, 1, 2] * 12
+    outcomes = [1, 1, 0] * 12  # regime 2 fails every time; 0 and 1 never
+    n = 28  # a look: 8 + 5 · 4
+    post = rule.decide([10, 9, 0], [10, 9, 9])[1]
+    block = block_after(rule, 3, regimes[:n], outcomes[:n])
+    open_ = sorted((k for k in range(3) if post.fit[k] < rule.tau_accept), key=lambda k: post.fit[k])
+    assert block == [open_[j % len(open_)] for j in range(4)] and block[0] == 2
+    assert len(block_after(rule, 3, regimes[:36], outcomes[:36])) == 4  # up to N_max = 40
+    with pytest.raises(InvalidInputError, match="a look"):
+        block_after(rule, 3, regimes[:9], outcomes[:9])  # 9 is not a look
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(2, 4), st.integers(0, 2**32 - 1), st.integers(0, 40))
+def test_the_allocation_of_recorded_rows_is_each_block_from_the_rows_before_it(count, seed, n):
+    from clearance.stats.regime_sequential import allocated_regimes, block_after
+
+    rng = np.random.default_rng(seed)
+    regimes: list[int] = []
+    outcomes: list[int] = []
+    while len(regimes) < n:
+        for k in block_after(RULE, count, regimes, outcomes):
+            regimes.append(k)
+            outcomes.append(int(rng.random() < 0.9))
+    got = allocated_regimes(RULE, count, regimes[:n], outcomes[:n])
+    assert got[:n] == regimes[:n]
+    # It reaches to the end of the block row n is in (what an interrupted campaign may hold).
+    assert len(got) >= n and (len(got) == RULE.max_rollouts or RULE.looks_at(len(got)) or len(got) == RULE.min_rollouts)
