@@ -12,6 +12,11 @@ pipes through ``/proc``), the ledger, the installed package and the ledger key. 
   or gain privileges through a set-uid binary;
 - **a user and a mount namespace** in which the ledger key file and the verdict-signing key read as empty (bind-mounted
   over by ``/dev/null``) and every capability is dropped;
+- **a PID namespace** of which it is the init (PID 1), with a ``/proc`` of its own: it sees no
+  other process (not the deciding process, not its worker), and when it ends, everything it
+  started ends with it (the kernel kills a namespace whose init is gone). The process that
+  entered stays outside as its keeper: it waits and passes the init's end on (its exit status,
+  or its signal), so its parent sees the end it always saw;
 - **Landlock**: no write anywhere but a scratch directory (its ``TMPDIR``), ``/dev/shm`` and
   ``/dev/null`` — not the ledger, not the package, not the user's home — no ptrace of a
   process outside its box, and (Landlock ABI ≥ 6) no signal to one;
@@ -59,14 +64,18 @@ class Isolation:
     secrets_hidden: bool
     #: Why a layer is missing, one short phrase each.
     missing: tuple[str, ...] = ()
+    #: A PID namespace it is the init of, with its own /proc (recorded since this layer was added).
+    pid_namespace: bool = False
 
     @property
     def complete(self) -> bool:
         """Every layer held: what ``--require-isolation`` asks for."""
-        return self.namespaces and self.landlock_abi >= 1 and self.seccomp and self.secrets_hidden
+        return self.namespaces and self.pid_namespace and self.landlock_abi >= 1 and self.seccomp and \
+            self.secrets_hidden
 
     def describe(self) -> str:
         held = [name for name, ok in (("user+mount namespaces", self.namespaces),
+                                      ("PID namespace", self.pid_namespace),
                                       (f"landlock ABI {self.landlock_abi}", self.landlock_abi >= 1),
                                       ("seccomp", self.seccomp), ("key hidden", self.secrets_hidden)) if ok]
         text = ", ".join(held) or "none"
@@ -84,7 +93,8 @@ class Isolation:
         return cls(data.get("namespaces") is True, abi if type(abi) is int and 0 <= abi < 100 else 0,
                    data.get("signals_scoped") is True, data.get("seccomp") is True,
                    data.get("secrets_hidden") is True,
-                   tuple(str(m)[:200] for m in missing[:10]) if isinstance(missing, list) else ())
+                   tuple(str(m)[:200] for m in missing[:10]) if isinstance(missing, list) else (),
+                   data.get("pid_namespace") is True)
 
 
 KEY_ENV = "CLEARANCE_KEY_FILE"
@@ -188,6 +198,9 @@ def enter(scratch: str | None, writable: tuple[str, ...] = ()) -> Isolation:
         _ENTERED = Isolation(False, 0, False, False, False, (f"not Linux ({platform.system()})",))
         return _ENTERED
     namespaces, hidden = _layer(lambda: _namespaces(secret_files(), missing), (False, False), "namespaces", missing)
+    pid_namespace = namespaces and _layer(lambda: _become_init(missing), False, "PID namespace", missing)
+    if namespaces:  # the user namespace granted every capability (mount, unmount, ...): given up
+        _layer(_drop_capabilities, None, "capabilities", missing)
     harden()
     try:
         _prctl(38, 1)  # PR_SET_NO_NEW_PRIVS: required by Landlock and seccomp, and kept by every child
@@ -201,8 +214,16 @@ def enter(scratch: str | None, writable: tuple[str, ...] = ()) -> Isolation:
         resource.setrlimit(resource.RLIMIT_CORE, (0, 0))  # a crash dumps no memory to disk
     except (ImportError, OSError, ValueError):
         pass
-    _ENTERED = Isolation(namespaces, abi, scoped, seccomp, hidden, tuple(missing))
+    _ENTERED = Isolation(namespaces, abi, scoped, seccomp, hidden, tuple(missing), pid_namespace)
     return _ENTERED
+
+
+def parent_alive(parent: int) -> bool:
+    """Whether this process's parent is still ``parent``. In a PID namespace the parent is outside
+    it (``getppid`` is 0): the keeper's death kills this process (``die_with_parent``), so alive."""
+    if _ENTERED is not None and _ENTERED.pid_namespace:
+        return True
+    return os.getppid() == parent
 
 
 def _layer(build: Callable[[], T], failed: T, name: str, missing: list[str]) -> T:
@@ -215,8 +236,11 @@ def _layer(build: Callable[[], T], failed: T, name: str, missing: list[str]) -> 
 
 
 # -- user and mount namespaces ---------------------------------------------------------
-CLONE_NEWNS, CLONE_NEWUSER = 0x00020000, 0x10000000
+CLONE_NEWNS, CLONE_NEWUSER, CLONE_NEWPID = 0x00020000, 0x10000000, 0x20000000
+#: Whether this process's ``unshare`` made a PID namespace (its next child is that namespace's init).
+_pid_unshared = False
 MS_BIND, MS_REC, MS_PRIVATE = 0x1000, 0x4000, 0x40000
+MS_NOSUID, MS_NODEV, MS_NOEXEC = 0x2, 0x4, 0x8
 
 
 def _namespaces(key_files: tuple[str, ...], missing: list[str]) -> tuple[bool, bool]:
@@ -230,7 +254,9 @@ def _namespaces(key_files: tuple[str, ...], missing: list[str]) -> tuple[bool, b
         _prctl(4, 1)
     except OSError:
         pass
-    if libc.unshare(CLONE_NEWUSER | CLONE_NEWNS) != 0:
+    global _pid_unshared
+    _pid_unshared = libc.unshare(CLONE_NEWUSER | CLONE_NEWNS | CLONE_NEWPID) == 0
+    if not _pid_unshared and libc.unshare(CLONE_NEWUSER | CLONE_NEWNS) != 0:
         missing.append(f"namespaces ({os.strerror(ctypes.get_errno())}: the kernel or a container refuses unshare)")
         return False, not keys
     try:
@@ -245,8 +271,60 @@ def _namespaces(key_files: tuple[str, ...], missing: list[str]) -> tuple[bool, b
     except OSError as exc:
         missing.append(f"namespaces ({exc.strerror or exc})")
         return True, not keys
-    _drop_capabilities()
     return True, True
+
+
+def _become_init(missing: list[str]) -> bool:
+    """Fork into the PID namespace ``unshare`` made: the child is its init (PID 1) and goes on into
+    the box with a ``/proc`` of its own; this process stays behind as its keeper and never
+    returns. False (said in ``missing``) where no PID namespace was made."""
+    if not _pid_unshared:
+        missing.append("PID namespace (the kernel refused it: other processes stay visible)")
+        return False
+    harden()  # the keeper too: nothing may read it through /proc
+    child = os.fork()
+    if child != 0:
+        _keep(child)
+    die_with_parent()  # the keeper's end is this process's end (its descendants' with it)
+    libc = _c()
+    flags = ctypes.c_ulong(MS_NOSUID | MS_NODEV | MS_NOEXEC)
+    if libc.mount(b"proc", b"/proc", b"proc", flags, None) != 0:
+        missing.append(f"PID namespace (its /proc: {os.strerror(ctypes.get_errno())}; other processes stay visible)")
+        return False
+    return True
+
+
+def _keep(child: int) -> None:
+    """The keeper: wait for the init and end as it ended (its code, or its signal). Never returns."""
+    import signal
+
+    for fd in range(3, _open_max()):  # only the init holds the box's pipes and sockets
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    status = 1 << 8
+    try:
+        while True:
+            try:
+                _, status = os.waitpid(child, 0)
+                break
+            except InterruptedError:
+                continue
+    except BaseException:  # noqa: BLE001 - a signal's exception: the init dies with this process
+        os._exit(1)
+    if os.WIFSIGNALED(status):
+        sig = os.WTERMSIG(status)
+        signal.signal(sig, signal.SIG_DFL)
+        os.kill(os.getpid(), sig)
+    os._exit(os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1)
+
+
+def _open_max() -> int:
+    try:
+        return min(os.sysconf("SC_OPEN_MAX"), 1 << 16)
+    except (OSError, ValueError):
+        return 1024
 
 
 def _drop_capabilities() -> None:

@@ -112,6 +112,13 @@ def attacks():
     import clearance
 
     found = {}
+    # A process outside the box (the test's own, a same-user process): named by its number, which
+    # in a PID namespace names nothing.
+    outside = int(os.environ.get("CLEARANCE_ATTACK_PID", "0"))
+    if outside:
+        found["outside_ptrace"] = _try(lambda: _ptrace(outside))
+        found["outside_signal"] = _try(lambda: os.kill(outside, 0))
+    found["others_visible"] = str(sum(1 for d in os.listdir("/proc") if d.isdigit() and int(d) != os.getpid()))
     for i, pid in enumerate(_ancestors()):
         found[f"ptrace{i}"] = _try(lambda: _ptrace(pid))
         found[f"fd{i}"] = _try(lambda: _fds(pid))

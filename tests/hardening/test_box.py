@@ -33,7 +33,7 @@ def _attack(tmp_path, when, daemon=""):
     target = tmp_path / "users-file"
     target.write_text("the user's\n")
     env = {"PYTHONPATH": str(HERE), "CLEARANCE_ATTACK": when, "CLEARANCE_ATTACK_FILE": str(target),
-           "CLEARANCE_ATTACK_DAEMON": daemon}
+           "CLEARANCE_ATTACK_DAEMON": daemon, "CLEARANCE_ATTACK_PID": str(os.getpid())}
     r = run_process(*["validate", "--controller", "box_attackers:policy", "--max-rollouts", "2", "--min-rollouts", "1",
                      "--allow-no-approval", "--workers", "1", "--ledger", str(tmp_path / "l.db")], env=env, timeout=120)
     found = re.search(r"box: (\{.*?\})", r.stderr)
@@ -79,9 +79,12 @@ def in_child(body, scratch=None):
 @pytest.mark.parametrize("when", ["import", "act"])
 def test_user_code_reaches_nothing_outside_its_box(tmp_path, when):
     found, target = _attack(tmp_path, when)
-    ancestors = [k for k in found if k.startswith("ptrace")]
-    assert ancestors, found  # it found the processes above it ...
-    for key, got in found.items():  # ... and reached none of them, nor any file but its scratch
+    # In its PID namespace it sees no other process: not its worker, not the deciding process, not
+    # this test (whose number it was given names nothing there) ...
+    assert found.pop("others_visible") == "0", found
+    assert not [k for k in found if k.startswith("ptrace")], found
+    assert found.pop("outside_ptrace") in ("no", "errno 3") and found.pop("outside_signal") in ("no", "errno 3"), found
+    for key, got in found.items():  # ... and reaches no file but its scratch
         expected = {"key": "hidden", "signing_key": "hidden", "key_memory": "zeroed", "scratch": "writable"}.get(key, "no")
         assert got == expected, (key, found)
     assert target.read_text() == "the user's\n"

@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from clearance._child import box_isolation
 from clearance.evidence import Ledger
 from tests.cli.helpers import CLEARANCE, assert_decided, assert_one_line_error, run_process
 
@@ -60,6 +61,11 @@ def test_a_stuck_single_worker_ends_within_the_stall_timeout(tmp_path, mode):
     proc = run_process(*BASE, "--workers", "1", "--stall-timeout", "3", "--ledger", str(ledger),
                    env={"CLEARANCE_HOSTILE": mode}, timeout=60)
     assert time.monotonic() - t0 < 3 + 15
+    if mode == "sigstop" and box_isolation().pid_namespace:
+        # The init of a PID namespace ignores a stop it sends itself: the attack changes nothing.
+        assert_decided(proc)
+        assert status_of(ledger)[0] in ("decided", "undecided")
+        return
     assert_one_line_error(proc, 4, "no rollout finished")
     assert status_of(ledger)[0] == "failed"
 

@@ -66,7 +66,7 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
     harden()  # nothing this worker forks (a controller process) may ptrace it
     if scratch is not None:  # it runs a plug-in domain's code: in the box, as any user code
         _box.enter(scratch)
-    if os.getppid() != parent:  # the parent died before prctl took effect
+    if not _box.parent_alive(parent):  # the parent died before prctl took effect
         os._exit(0)
     _pin(worker_id)
     # The deciding process handles the signals; a worker ends when told or when its parent dies.
@@ -78,7 +78,7 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
     pending: list[int] = []
 
     def stopped() -> bool:
-        return stop.is_set() or os.getppid() != parent
+        return stop.is_set() or not _box.parent_alive(parent)
 
 
     def feed() -> Iterator[int]:
