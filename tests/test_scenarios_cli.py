@@ -33,7 +33,8 @@ def test_named_regimes_approve_on_average_and_reject_in_the_worn_regime():
 def test_the_scenario_suite_passes_a_lander_and_fails_random_pushes():
     code, out = run_json("validate", "--controller", EXPERT, "--conditions", "example:lander_scenarios",
                          "--regimes", "scenarios", "--fixed", "--max-rollouts", "200")
-    assert out["decision"] == "approve" and out["regimes"]["decision"] != "reject" and code in (0, 3)
+    assert out["decision"] == "approve" and out["regimes"]["decision"] != "reject"
+    assert code == {"approve": 0, "continue": 3}[out["regimes"]["decision"]]  # the exit code is the regimes' decision
     trials = out["regimes"]["trials"]
     assert len(trials) == 7 and max(trials) - min(trials) <= 1  # run in turn: 200 rollouts, 28 or 29 each
     code, out = run_json("validate", "--controller", "random", "--conditions", "example:lander_scenarios",

@@ -20,7 +20,7 @@ pipes through ``/proc``), the ledger, the installed package and the ledger key. 
 - **Landlock**: no write anywhere but a scratch directory (its ``TMPDIR``), ``/dev/shm`` and
   ``/dev/null`` — not the ledger, not the package, not the user's home — no ptrace of a
   process outside its box, and (Landlock ABI ≥ 6) no signal to one;
-- **a seccomp filter** denying ``ptrace``, ``process_vm_readv/writev``, ``pidfd_getfd``, every
+- **a seccomp filter** (x86_64, aarch64 and riscv64: their tables in ``SECCOMP_ARCHES``) denying ``ptrace``, ``process_vm_readv/writev``, ``pidfd_getfd``, every
   mount call, ``unshare``/``setns`` and namespace flags of ``clone``, ``setsid``/``setpgid``,
   module and kexec loading, ``bpf``, ``perf_event_open``, keyrings and the terminal injection
   ``ioctl(TIOCSTI)``; without Landlock's signal scope, also every signal to a process but
@@ -331,7 +331,7 @@ def _drop_capabilities() -> None:
     """Give up the capabilities the new user namespace granted (mount, unmount, ...)."""
     header = struct.pack("<Ii", 0x20080522, 0)  # _LINUX_CAPABILITY_VERSION_3, this process
     data = bytes(24)  # two (effective, permitted, inheritable) triples, all empty
-    _c().syscall(SYSCALLS_X86_64["capset"] if platform.machine() == "x86_64" else 91,
+    _c().syscall(SECCOMP_ARCHES.get(platform.machine(), SECCOMP_ARCHES["aarch64"]).denied["capset"],
                  ctypes.c_char_p(header), ctypes.c_char_p(data))
 
 
@@ -376,6 +376,16 @@ def _landlock(writable: tuple[str | None, ...], missing: list[str]) -> tuple[int
 
 
 # -- seccomp ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SeccompArch:
+    """One architecture's system calls as the filter needs them: its ``AUDIT_ARCH_*`` value, the
+    calls the box denies outright, and those it checks by argument (and ``read``, for tests)."""
+
+    audit_arch: int
+    denied: dict[str, int]
+    calls: dict[str, int]
+
+
 SYSCALLS_X86_64 = {
     "ptrace": 101, "process_vm_readv": 310, "process_vm_writev": 311, "pidfd_getfd": 438,
     "mount": 165, "umount2": 166, "pivot_root": 155, "open_tree": 428, "move_mount": 429, "fsopen": 430,
@@ -384,9 +394,25 @@ SYSCALLS_X86_64 = {
     "finit_module": 313, "delete_module": 176, "bpf": 321, "perf_event_open": 298, "keyctl": 250,
     "add_key": 248, "request_key": 249, "userfaultfd": 323, "capset": 126,
 }
-_NR = {"ioctl": 16, "clone": 56, "clone3": 435, "kill": 62, "tkill": 200, "tgkill": 234,
+_NR = {"read": 0, "ioctl": 16, "clone": 56, "clone3": 435, "kill": 62, "tkill": 200, "tgkill": 234,
        "rt_sigqueueinfo": 129, "rt_tgsigqueueinfo": 297, "pidfd_open": 434, "pidfd_send_signal": 424}
-_AUDIT_ARCH_X86_64 = 0xC000003E
+#: The kernel's generic table (include/uapi/asm-generic/unistd.h), which aarch64 and riscv64 use.
+SYSCALLS_GENERIC = {
+    "ptrace": 117, "process_vm_readv": 270, "process_vm_writev": 271, "pidfd_getfd": 438,
+    "mount": 40, "umount2": 39, "pivot_root": 41, "open_tree": 428, "move_mount": 429, "fsopen": 430,
+    "fsconfig": 431, "fsmount": 432, "fspick": 433, "mount_setattr": 442, "unshare": 97, "setns": 268,
+    "setsid": 157, "setpgid": 154, "kexec_load": 104, "kexec_file_load": 294, "init_module": 105,
+    "finit_module": 273, "delete_module": 106, "bpf": 280, "perf_event_open": 241, "keyctl": 219,
+    "add_key": 217, "request_key": 218, "userfaultfd": 282, "capset": 91,
+}
+_NR_GENERIC = {"read": 63, "ioctl": 29, "clone": 220, "clone3": 435, "kill": 129, "tkill": 130, "tgkill": 131,
+               "rt_sigqueueinfo": 138, "rt_tgsigqueueinfo": 240, "pidfd_open": 434, "pidfd_send_signal": 424}
+#: ``platform.machine()`` → its table (AUDIT_ARCH_X86_64, _AARCH64, _RISCV64: EM_* | 64-bit | LE).
+SECCOMP_ARCHES = {
+    "x86_64": SeccompArch(0xC000003E, SYSCALLS_X86_64, _NR),
+    "aarch64": SeccompArch(0xC00000B7, SYSCALLS_GENERIC, _NR_GENERIC),
+    "riscv64": SeccompArch(0xC00000F3, SYSCALLS_GENERIC, _NR_GENERIC),
+}
 _TIOCSTI = 0x5412
 _CLONE_NAMESPACES = 0x7E020000  # NEWNS | NEWCGROUP | NEWUTS | NEWIPC | NEWUSER | NEWPID | NEWNET
 _ALLOW, _KILL = 0x7FFF0000, 0x80000000
@@ -394,10 +420,11 @@ _EPERM, _ENOSYS = 0x00050000 | errno.EPERM, 0x00050000 | errno.ENOSYS
 
 
 def _seccomp(filter_signals: bool, missing: list[str]) -> bool:
-    if platform.machine() != "x86_64":
-        missing.append(f"seccomp (its filter is written for x86_64, not {platform.machine()})")
+    machine = platform.machine()
+    if machine not in SECCOMP_ARCHES:
+        missing.append(f"seccomp (its filter is written for {', '.join(SECCOMP_ARCHES)}, not {machine})")
         return False
-    prog = _filter(filter_signals, os.getpid())
+    prog = _filter(filter_signals, os.getpid(), machine)
     buf = ctypes.create_string_buffer(b"".join(struct.pack("<HBBI", *ins) for ins in prog))
     fprog = struct.pack("<HxxxxxxQ", len(prog), ctypes.addressof(buf))  # struct sock_fprog
     if _c().prctl(22, ctypes.c_ulong(2), ctypes.c_char_p(fprog), ctypes.c_ulong(0), ctypes.c_ulong(0)) != 0:
@@ -406,25 +433,28 @@ def _seccomp(filter_signals: bool, missing: list[str]) -> bool:
     return True
 
 
-def _filter(filter_signals: bool, pid: int) -> list[tuple[int, int, int, int]]:
-    """The BPF program: (code, jump if true, jump if false, k) instructions."""
+def _filter(filter_signals: bool, pid: int, machine: str = "x86_64") -> list[tuple[int, int, int, int]]:
+    """The BPF program for ``machine``'s table: (code, jump if true, jump if false, k) instructions."""
+    arch = SECCOMP_ARCHES[machine]
+    nr = arch.calls
     ld_nr, ld_arch = (0x20, 0, 0, 0), (0x20, 0, 0, 4)
 
     def ld_arg(i: int) -> tuple[int, int, int, int]:
         return (0x20, 0, 0, 16 + 8 * i)  # the low 32 bits of argument i (little-endian)
 
     ret = {"allow": (0x06, 0, 0, _ALLOW), "eperm": (0x06, 0, 0, _EPERM), "enosys": (0x06, 0, 0, _ENOSYS)}
-    prog = [ld_arch, (0x15, 1, 0, _AUDIT_ARCH_X86_64), (0x06, 0, 0, _KILL), ld_nr,
-            (0x35, 0, 1, 0x40000000), ret["eperm"]]  # x32 calls: another table, denied
-    for nr in SYSCALLS_X86_64.values():
-        prog += [(0x15, 0, 1, nr), ret["eperm"]]
-    prog += [(0x15, 0, 1, _NR["clone3"]), ret["enosys"]]  # its flags are in memory: libc falls back to clone
-    prog += [(0x15, 0, 3, _NR["clone"]), ld_arg(0), (0x45, 0, 1, _CLONE_NAMESPACES), ret["eperm"], ld_nr]
-    prog += [(0x15, 0, 3, _NR["ioctl"]), ld_arg(1), (0x15, 0, 1, _TIOCSTI), ret["eperm"], ld_nr]
+    prog = [ld_arch, (0x15, 1, 0, arch.audit_arch), (0x06, 0, 0, _KILL), ld_nr]
+    if machine == "x86_64":
+        prog += [(0x35, 0, 1, 0x40000000), ret["eperm"]]  # x32 calls: another table, denied
+    for denied in arch.denied.values():
+        prog += [(0x15, 0, 1, denied), ret["eperm"]]
+    prog += [(0x15, 0, 1, nr["clone3"]), ret["enosys"]]  # its flags are in memory: libc falls back to clone
+    prog += [(0x15, 0, 3, nr["clone"]), ld_arg(0), (0x45, 0, 1, _CLONE_NAMESPACES), ret["eperm"], ld_nr]
+    prog += [(0x15, 0, 3, nr["ioctl"]), ld_arg(1), (0x15, 0, 1, _TIOCSTI), ret["eperm"], ld_nr]
     if filter_signals:  # only itself (its pid) and its own group (0 or -pid): nothing outside the box
         for name, arg in (("kill", 0), ("tgkill", 0), ("rt_sigqueueinfo", 0), ("rt_tgsigqueueinfo", 0),
                           ("pidfd_open", 0)):
-            prog += [(0x15, 0, 6, _NR[name]), ld_arg(arg), (0x15, 3, 0, 0), (0x15, 2, 0, pid),
+            prog += [(0x15, 0, 6, nr[name]), ld_arg(arg), (0x15, 3, 0, 0), (0x15, 2, 0, pid),
                      (0x15, 1, 0, (-pid) & 0xFFFFFFFF), ret["eperm"], ret["allow"]]
-        prog += [(0x15, 0, 1, _NR["tkill"]), ret["eperm"]]
+        prog += [(0x15, 0, 1, nr["tkill"]), ret["eperm"]]
     return [*prog, ret["allow"]]
