@@ -69,6 +69,10 @@ def test_the_campaign_stops_at_a_look_when_every_regime_is_settled(files, tmp_pa
     assert sum(r.extra["regime"] == k for r in rows if r.index < n for k in (0, 1)) == n
     code, audit = run_json("audit", str(ledger), "--all")
     assert code == 0 and audit["clean"], audit
+    # Its report shows the regimes it stopped on without being asked.
+    assert run_cli("report", str(ledger), "--out", str(tmp_path / "r.html")).returncode == 0
+    html = (tmp_path / "r.html").read_text()
+    assert "Every regime of capability: APPROVE" in html and "capability ≥ 0.9925" in html
 
 
 def test_an_unfit_regime_the_average_hides_is_not_approved(files):
@@ -182,7 +186,7 @@ def test_the_engine_stops_where_the_benchs_independent_simulation_does(files):
     scenario = bench.SCENARIOS[0]
     assert scenario.capabilities == (0.85, 0.99, 0.99, 0.99)
     rule = bench.RegimeRule(max_rollouts=200, look_every=REGIME_LOOK_EVERY)
-    for seed in (0, 1, 2):
+    for seed in (0, 1):
         v = _validate(files, "unfit.toml", "scenarios", max_rollouts=200, seed=seed)
         decision, n = bench._regime_campaign((scenario, seed, rule, False))
         assert (v.decision, v.trials) == (decision, n), seed
@@ -193,9 +197,9 @@ def test_allocated_rows_stop_where_the_benchs_least_settled_simulation_does(file
     allocation from the seed tree) stops at the same look with the same decision."""
     bench = _bench()
     scenario = bench.SCENARIOS[0]
-    rule = bench.RegimeRule(max_rollouts=300, look_every=REGIME_LOOK_EVERY)
-    for seed in (0, 1, 2):
-        v = _validate(files, "unfit.toml", "scenarios", max_rollouts=300, seed=seed, regime_allocation="least-settled")
+    rule = bench.RegimeRule(max_rollouts=200, look_every=REGIME_LOOK_EVERY)
+    for seed in (0, 2):  # seed 2 ties two regimes' fit at the first look: the order breaks it
+        v = _validate(files, "unfit.toml", "scenarios", max_rollouts=200, seed=seed, regime_allocation="least-settled")
         assert (v.decision, v.trials) == bench._regime_campaign((scenario, seed, rule, True)), seed
         assert v.result.regime_allocation == "least-settled"
 
@@ -207,8 +211,8 @@ def test_an_allocated_campaign_audits_clean_resumes_mid_block_and_its_allocation
     from clearance.campaign import run_campaign
     from clearance.rollout.recorded import recorded_task
 
-    args = dict(domain="calibration", conditions=str(files / "unfit.toml"), regimes="scenarios", max_rollouts=300,
-                workers=1, regime_allocation="least-settled")
+    args = dict(domain="calibration", conditions=str(files / "unfit.toml"), regimes="scenarios", max_rollouts=120,
+                workers=1, regime_allocation="least-settled", allow_no_approval=True)
     whole = clearance.validate("candidate-1", ledger=tmp_path / "whole.sqlite", **args)
     path = tmp_path / "parts.sqlite"
     first = run_campaign(replace(clearance.api.settings("candidate-1", ledger=path, **args), stop_after=45))

@@ -194,7 +194,8 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
                     regimes: str | None = None) -> str:
     """The report of a campaign; ``stills`` maps failed rollout indices to the still of the
     moment each failed (``runs/stills.py``); ``regimes`` (``PARAM:EDGES``) adds each regime's
-    posterior and the one that blocks approval."""
+    posterior and the one that blocks approval — by default, for a campaign that stopped on its
+    regimes, those it stopped on."""
     campaign = ledger.campaign(campaign_id)
     if campaign.is_search:
         from clearance.report.search import search_report
@@ -218,6 +219,8 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
         parts.append(png_img(figures.to_png_bytes(figures.predictive_bars(pp.approve, pp.reject, pp.undecided)),
                           "predictive probability"))
         parts.append(f"<p class='note'>Expected additional rollouts: {pp.expected_additional_rollouts:.1f}.</p>")
+    stopped_on = campaign.regime_stopping
+    regimes = regimes or (stopped_on.split if stopped_on is not None else None)  # the split it stopped on
     if regimes:
         parts.append(_regimes(rule, used, regimes, campaign))
     parts.append(_constraints(campaign, used))
