@@ -193,3 +193,26 @@ def test_a_search_runs_on_ray_row_for_row_as_locally(local_ray):
             for backend in (None, local_ray)]
     assert [(r.conditions, r.record, r.seed) for r in runs[0].results] == \
         [(r.conditions, r.record, r.seed) for r in runs[1].results]
+
+
+def test_rows_allocated_to_regimes_on_ray_are_the_local_ones(tmp_path, local_ray):
+    """A campaign allocating its rows to the least settled regimes runs block by block on any
+    backend: each block's components travel with its task, and Ray's rows are the local ones."""
+    from dataclasses import replace
+
+    from clearance.conditions import ConditionDistribution, Fixed
+    from clearance.conditions.mixture import Mixture
+    from clearance.rollout.regimes import RegimeComponents
+
+    d = get_domain("calibration")
+    base = load_conditions(d, "p0.95")
+    parts = [ConditionDistribution(f"p{p}", {**base.marginals, "capability": Fixed(p)}) for p in (0.85, 0.99, 0.99)]
+    g = Mixture.of("unfit", parts, [0.2, 0.4, 0.4], ["unfit", "fit a", "fit b"])
+    s = CampaignSettings(domain=d, controller=load_controller("candidate-1", d), conditions=g, spec=d.default_spec(),
+                         rule=BayesianRule(max_rollouts=80), master_seed=5, ledger=tmp_path / "local.sqlite",
+                         allow_no_approval=True, regimes=RegimeComponents(), regime_allocation="least-settled",
+                         workers=1)
+    a = run_campaign(s).result
+    b = run_campaign(replace(s, ledger=tmp_path / "ray.sqlite", backend=local_ray)).result
+    assert rows(tmp_path / "local.sqlite") == rows(tmp_path / "ray.sqlite")
+    assert (a.decision, a.trials) == (b.decision, b.trials)
