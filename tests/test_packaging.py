@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.cli.helpers import assert_decided
+from tests.cli.helpers import assert_decided, assert_exit_says_decision
 
 ROOT = Path(__file__).resolve().parents[1]
 INTERPRETERS = ("python3.12", "python3.13")
@@ -94,8 +94,9 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
     # Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22).
     demo = subprocess.run([str(venv / "bin" / "clearance"), "demo", "--json"], capture_output=True, text=True,
                           timeout=600, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
-    assert demo.returncode in (0, 1, 3), demo.stderr
-    assert [v["controller"]["name"] for v in json.loads(demo.stdout)["demo"]] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
+    verdicts = json.loads(demo.stdout)["demo"]
+    assert [v["controller"]["name"] for v in verdicts] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
+    assert_exit_says_decision(demo.returncode, verdicts[-1])  # the demo exits with its last verdict's code
     _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
 
 

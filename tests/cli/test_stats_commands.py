@@ -91,9 +91,14 @@ def test_plan():
 
 
 def test_demo_runs():
+    """Both checkpoints side by side, each with its verdict line; the exit code is the last one's."""
+    import re
+
     proc = run_cli("demo")
-    assert proc.returncode in (0, 1, 3), proc.stderr
-    assert proc.stdout.strip()
+    shown = re.findall(r"^(APPROVE|REJECT|CONTINUE|INCONCLUSIVE)\b", proc.stdout, re.M)
+    assert len(shown) == 2, proc.stdout[:500]
+    assert proc.returncode == {"APPROVE": 0, "REJECT": 1, "CONTINUE": 3, "INCONCLUSIVE": 3}[shown[-1]], proc.stderr
+    assert "Reward and empirical success are not deployment readiness" in " ".join(proc.stdout.split())
 
 
 BAD = [
