@@ -126,7 +126,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     notice = settings.isolation_notice()
     if notice and args.verbosity >= 0:
         print(f"clearance: {notice}", file=sys.stderr)
-    summary = _run_with_progress(settings, quiet=args.verbosity < 0, label=got.controller.name)
+    summary = run_with_progress(settings, quiet=args.verbosity < 0, label=got.controller.name)
     if calibration is not None:
         summary = replace(summary, result=replace(summary.result, calibration=calibration))
     verdict = Verdict.from_summary(summary, rule).judged(judgement)
@@ -170,7 +170,8 @@ def make_backend(args: argparse.Namespace) -> Any:
                  getattr(args, "address", None))
 
 
-def _run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -> CampaignSummary:
+def run_with_progress(settings: CampaignSettings, *, quiet: bool, label: str) -> CampaignSummary:
+    """Run the campaign with a progress bar on a terminal, a progress line otherwise (``quiet``: none)."""
     from clearance.campaign import run_campaign
 
     if quiet:

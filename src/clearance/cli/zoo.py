@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from clearance.cli.common import (
+    DECISION_EXIT,
     add_json_option,
     add_rule_options,
     console,
@@ -21,7 +22,7 @@ from clearance.cli.common import (
     versioned,
     workers_arg,
 )
-from clearance.cli.validate import cmd_validate, make_backend
+from clearance.cli.validate import make_backend
 from clearance.errors import EXIT_CONTINUE, InvalidInputError, expected
 
 if TYPE_CHECKING:
@@ -166,38 +167,27 @@ def demo_checkpoint(name: str) -> Path:
     return Path(str(files("clearance") / "demo" / name))
 
 
-def _validate_arguments(argv: list[str], verbosity: int) -> argparse.Namespace:
-    """``argv`` read by ``validate``'s own parser (its defaults are its options' defaults), at the
-    demo's verbosity."""
-    from clearance.cli.validate import register as register_validate
-
-    parser = argparse.ArgumentParser(prog="clearance")
-    register_validate(parser.add_subparsers(dest="command"))
-    parsed = parser.parse_args(argv)
-    parsed.verbosity = verbosity
-    return parsed
-
-
 def cmd_demo(args: argparse.Namespace) -> int:
     """The main job on built-in defaults: the strongest reward-zoo checkpoint (high reward) and the
-    strongest safety-aware checkpoint validated side by side under `paper`."""
-    picks: list[tuple[str, Path | None]] = [(label, demo_checkpoint(name)) for label, name in DEMO]
-    import contextlib
-    import io
+    strongest safety-aware checkpoint validated side by side under `paper` — each the campaign
+    ``clearance.validate(checkpoint, conditions="paper")`` runs, printed as ``validate`` prints it.
+    The exit code is the last verdict's."""
+    from clearance.api import Verdict, settings
+    from clearance.cli.validate import print_validation, run_with_progress
 
     verdicts, code = [], EXIT_CONTINUE
-    for label, path in picks:
-        argv = ["validate", "--controller", str(path) if path else "tuned-heuristic", "--conditions", "paper",
-                "--seed", "0"] + (["--json"] if args.json else [])
-        parsed = _validate_arguments(argv, args.verbosity)
-        if args.json:  # one JSON object for the whole demo
-            buffer = io.StringIO()
-            with contextlib.redirect_stdout(buffer):
-                code = cmd_validate(parsed)
-            verdicts.append({"zoo": label, **json.loads(buffer.getvalue())})
-        else:
+    for label, name in DEMO:
+        path = demo_checkpoint(name)
+        s = settings(str(path) if path else "tuned-heuristic", conditions="paper", seed=0)
+        if not args.json:
             console().print(f"[bold]{label}[/]: {escape(str(path or 'tuned-heuristic'))}")
-            code = cmd_validate(parsed)
+        verdict = Verdict.from_summary(run_with_progress(s, quiet=args.verbosity < 0 or args.json,
+                                                         label=s.controller.name), s.rule)
+        code = DECISION_EXIT[verdict.deployment_decision]
+        if args.json:  # one JSON object for the whole demo
+            verdicts.append({"zoo": label, **verdict.to_dict()})
+        else:
+            print_validation(verdict)
     if args.json:
         sys.stdout.write(json.dumps(versioned(args, {"demo": verdicts}), indent=2, default=json_default) + "\n")
     else:
