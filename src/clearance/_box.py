@@ -298,11 +298,7 @@ def _keep(child: int) -> None:
     """The keeper: wait for the init and end as it ended (its code, or its signal). Never returns."""
     import signal
 
-    for fd in range(3, _open_max()):  # only the init holds the box's pipes and sockets
-        try:
-            os.close(fd)
-        except OSError:
-            pass
+    os.closerange(3, _open_max())  # only the init holds the box's pipes and sockets (close_range: one call)
     status = 1 << 8
     try:
         while True:
