@@ -216,3 +216,21 @@ def test_rows_allocated_to_regimes_on_ray_are_the_local_ones(tmp_path, local_ray
     b = run_campaign(replace(s, ledger=tmp_path / "ray.sqlite", backend=local_ray)).result
     assert rows(tmp_path / "local.sqlite") == rows(tmp_path / "ray.sqlite")
     assert (a.decision, a.trials) == (b.decision, b.trials)
+
+
+def test_the_notice_on_ray_says_what_runs_boxed_there(tmp_path, local_ray):
+    """A user-code controller runs in its box on a Ray node too (its worker forks its controller
+    process there); a plug-in domain's code runs in Ray's worker itself, unboxed."""
+    from clearance.domains import get_domain
+    from clearance.policies import load_controller
+
+    d = get_domain()
+    module = load_controller("tests.policies.user_controllers:steady", d)
+    s = settings(tmp_path, "n.sqlite", backend=local_ray)
+    assert s.isolation_notice() is None  # a built-in controller on a built-in domain: no user code
+    assert "in its box on Ray's nodes" in CampaignSettings(**{**s.__dict__, "controller": module}).isolation_notice()
+    plugin = get_domain("examples.pendulum_domain:make_domain")
+    on_plugin = CampaignSettings(domain=plugin, controller=load_controller("energy-pd", plugin),
+                                 conditions=load_conditions(plugin, sorted(plugin.presets())[0]),
+                                 spec=plugin.default_spec(), rule=BayesianRule(max_rollouts=60), backend=local_ray)
+    assert "plug-in domain's code runs unboxed in Ray's workers" in on_plugin.isolation_notice()

@@ -81,7 +81,13 @@ class RunSettings:
         from clearance._child import box_isolation
 
         if self.runs_user_code and getattr(self.backend, "name", "local") == "ray":
-            return "user code runs unboxed on Ray's workers (Ray trusts its cluster); --require-isolation refuses that"
+            from clearance.domains.probed import ProbedDomain
+
+            if isinstance(self.domain, ProbedDomain):
+                return ("a plug-in domain's code runs unboxed in Ray's workers (Ray trusts its cluster); "
+                        "--require-isolation refuses that")
+            return ("the controller runs in its box on Ray's nodes, a box not checked from here (Ray trusts its "
+                    "cluster, and its transport pickles); --require-isolation refuses that")
         found = box_isolation() if self.runs_user_code else None
         if found is None or found.complete:
             return None
