@@ -69,6 +69,10 @@ def test_the_campaign_stops_at_a_look_when_every_regime_is_settled(files, tmp_pa
     assert sum(r.extra["regime"] == k for r in rows if r.index < n for k in (0, 1)) == n
     code, audit = run_json("audit", str(ledger), "--all")
     assert code == 0 and audit["clean"], audit
+    code, listed = run_json("ledger", str(ledger))
+    assert code == 0 and listed["campaigns"][0]["stopped_on_regimes"] == "capability:0.9925"
+    table = run_cli("ledger", str(ledger)).stdout  # the cell may wrap: its two parts
+    assert "sequential on" in table and "capability:0.9925" in table
     # Its report shows the regimes it stopped on without being asked.
     assert run_cli("report", str(ledger), "--out", str(tmp_path / "r.html")).returncode == 0
     html = (tmp_path / "r.html").read_text()

@@ -17,7 +17,7 @@ from clearance.cli.common import (
     int_arg,
     workers_arg,
 )
-from clearance.errors import EXIT_RUNTIME_FAILURE, InvalidInputError, expected
+from clearance.errors import EXIT_RUNTIME_FAILURE, ClearanceError, InvalidInputError, expected
 from clearance.evidence.store import existing_ledger
 
 
@@ -39,7 +39,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
         rows: list[dict[str, Any]] = [{"id": c.id, "controller": c.controller_name, "conditions": c.conditions.get("name"),
                  "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
                  "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at,
-                 "keyed": c.keyed}
+                 "keyed": c.keyed, "stopped_on_regimes": _regimes_of(c)}
                 for c in campaigns]
 
     def table() -> None:
@@ -49,13 +49,24 @@ def cmd_ledger(args: argparse.Namespace) -> int:
         for col in ("id", "controller", "conditions", "mode", "seed", "status", "decision", "N_π", "rollouts", "key"):
             t.add_column(col)
         for r in rows:
-            t.add_row(str(r["id"]), escape(r["controller"]), escape(str(r["conditions"])), r["mode"], str(r["seed"]),
+            mode = r["mode"] if r["stopped_on_regimes"] is None else f"{r['mode']} on {escape(r['stopped_on_regimes'])}"
+            t.add_row(str(r["id"]), escape(r["controller"]), escape(str(r["conditions"])), mode, str(r["seed"]),
                       r["status"], str(r["decision"] or "—"), str(r["stopping_time"] or "—"), str(r["rollouts"]),
                       r["keyed"])
         console().print(t)
 
     emit(args, {"ledger": str(path), "campaigns": rows}, table)
     return 0
+
+
+def _regimes_of(c: Any) -> str | None:
+    """The split a campaign stopped on (``validate --regimes``, sequential), or None; a record the
+    ledger cannot read as one is shown as None here (every read of its rows refuses it)."""
+    try:
+        stopping = c.regime_stopping
+    except ClearanceError:
+        return None
+    return None if stopping is None else stopping.split
 
 
 def cmd_report(args: argparse.Namespace) -> int:
