@@ -38,7 +38,7 @@ from clearance.rollout.seeds import check_seeds, rollout_seeds
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.boundary import earliest_stop
 from clearance.stats.hierarchical import RegimeRule
-from clearance.stats.regime_sequential import block_after, regime_campaign_decision
+from clearance.stats.regime_sequential import RegimeWalk, block_after, block_start, next_look
 from clearance.stats.sequential import campaign_decision, stops
 
 __all__ = ["CampaignSettings", "CampaignSummary", "Progress", "RunSettings", "check_isolation", "identity_of",
@@ -239,7 +239,7 @@ def _collect_in_blocks(s: CampaignSettings, ledger: Ledger, cid: int, horizon: i
         return
     while not state.done and state.n < horizon:
         n = state.n  # rows 0 … n − 1 are in; the block holding row n starts at or before n
-        start = 0 if n < rule.min_rollouts else rule.min_rollouts + (n - rule.min_rollouts) // rule.look_every * rule.look_every
+        start = block_start(rule, n)
         prefix = [state.by_index[i] for i in range(start)]
         block = block_after(rule, count, [r.extra[REGIME_KEY] for r in prefix], [int(r.safe) for r in prefix])
         components = {start + j: k for j, k in enumerate(block)}
@@ -330,9 +330,8 @@ class _OrderedEvidence:
                  regime_rule: RegimeRule | None = None, regimes: int = 0) -> None:
         self.rule = rule
         self.fixed = fixed
-        #: Stopping on regimes: the regime rule, and the counts per regime over the prefix.
-        self.regime_rule = regime_rule
-        self.regime_successes, self.regime_trials = [0] * regimes, [0] * regimes
+        #: Stopping on regimes: the regime rule's walk over the prefix (the one an audit recomputes).
+        self.regime_walk = None if regime_rule is None else RegimeWalk(regime_rule, regimes)
         self.by_index: dict[int, RolloutResult] = {}
         self.n = 0
         self.successes = 0
@@ -349,8 +348,11 @@ class _OrderedEvidence:
             row = self.by_index[self.n]
             self.successes += int(row.safe)
             self.n += 1
-            if self.regime_rule is not None:
-                self._look_at_regimes(self.regime_rule, row)
+            if self.regime_walk is not None:
+                d = self.regime_walk.add(row.extra[REGIME_KEY], row.safe)
+                if d is not Decision.CONTINUE:
+                    self.stopping_time, self.decision = self.n, d
+                self.done = d is not Decision.CONTINUE or self.n == self.regime_walk.rule.max_rollouts
                 continue
             d = self.rule.decide(self.successes, self.n)
             if stops(self.rule, d, self.n):
@@ -359,17 +361,6 @@ class _OrderedEvidence:
                 if not self.fixed or self.n == self.rule.max_rollouts:
                     self.done = True
 
-    def _look_at_regimes(self, rule: RegimeRule, row: RolloutResult) -> None:
-        """The regime rule's look after ``row`` (the stopping time is the first look that decides)."""
-        k = row.extra[REGIME_KEY]
-        self.regime_trials[k] += 1
-        self.regime_successes[k] += int(row.safe)
-        if rule.looks_at(self.n):
-            d, _ = rule.decide(self.regime_successes, self.regime_trials)
-            if d is not Decision.CONTINUE:
-                self.stopping_time, self.decision, self.done = self.n, d, True
-        self.done = self.done or self.n == rule.max_rollouts
-
     def frontier(self, workers: int) -> int:
         """The first index not worth starting yet: the rollouts up to the earliest n at which the
         rule could stop (``stats.boundary.earliest_stop``), and one more per worker to keep each
@@ -377,11 +368,8 @@ class _OrderedEvidence:
         A fixed campaign needs every rollout."""
         if self.fixed:
             return self.rule.max_rollouts
-        if self.regime_rule is not None:  # the next look is the earliest the regime rule can stop
-            r = self.regime_rule
-            look = r.min_rollouts if self.n < r.min_rollouts else \
-                r.min_rollouts + -(-(self.n + 1 - r.min_rollouts) // r.look_every) * r.look_every
-            return min(look, r.max_rollouts) + workers
+        if self.regime_walk is not None:  # the next look is the earliest the regime rule can stop
+            return next_look(self.regime_walk.rule, self.n) + workers
         if self._frontier is None or self._frontier[0] != (self.successes, self.n):  # moves only with the prefix
             self._frontier = ((self.successes, self.n), earliest_stop(self.rule, self.successes, self.n))
         return self._frontier[1] + workers
@@ -398,13 +386,8 @@ def summarize(s: CampaignSettings, state: _OrderedEvidence, results: list[Rollou
     """The campaign's verdict from its outcomes in index order (eq:sequential_decision_rule,
     eq:stopping_time), with what the rollouts showed beside it."""
     rule = s.rule
-    outcomes = [int(state.by_index[i].safe) for i in range(state.n)]
-    regime_rule = s.regime_rule()
-    if regime_rule is not None and s.regimes is not None:  # the stopping time an audit recomputes
-        decided: Any = regime_campaign_decision(regime_rule, [state.by_index[i].extra[REGIME_KEY] for i in range(state.n)],
-                                                outcomes, len(s.regimes.labels))
-    else:
-        decided = campaign_decision(rule, outcomes, fixed=s.fixed)
+    decided: Any = (state.regime_walk.stop(state.decision) if state.regime_walk is not None else
+                    campaign_decision(rule, [int(state.by_index[i].safe) for i in range(state.n)], fixed=s.fixed))
     n_used, successes = decided.trials, decided.successes
     used = [state.by_index[i] for i in range(n_used)]
     post = rule.prior.update(successes, n_used)

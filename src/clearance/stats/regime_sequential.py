@@ -17,8 +17,8 @@ from clearance.errors import InvalidInputError, expected
 from clearance.stats.hierarchical import RegimeRule
 from clearance.stats.rules import BayesianRule, Decision, DecisionRule
 
-__all__ = ["ALLOCATIONS", "LEAST_SETTLED", "REGIME_LOOK_EVERY", "RegimeStop", "allocated_regimes", "block_after",
-           "regime_campaign_decision", "regime_stopping_rule"]
+__all__ = ["ALLOCATIONS", "LEAST_SETTLED", "REGIME_LOOK_EVERY", "RegimeStop", "RegimeWalk", "allocated_regimes",
+           "block_after", "block_start", "next_look", "regime_campaign_decision", "regime_stopping_rule"]
 
 #: Rollouts between two looks of a sequential regime campaign (recorded with the campaign's rule).
 REGIME_LOOK_EVERY = 10
@@ -56,6 +56,32 @@ def regime_stopping_rule(rule: DecisionRule, look_every: int = REGIME_LOOK_EVERY
                       max_rollouts=rule.max_rollouts, look_every=look_every)
 
 
+class RegimeWalk:
+    """Outcomes entering a regime campaign in index order: the counts per regime, and the regime
+    rule's decision at each look (the one walk of the stopping rule, for the campaign as the rows
+    arrive and for :func:`regime_campaign_decision` over recorded rows)."""
+
+    def __init__(self, rule: RegimeRule, count: int) -> None:
+        self.rule, self.count = rule, count
+        self.successes, self.trials = [0] * count, [0] * count
+        self.n = 0
+
+    def add(self, regime: int, safe: bool) -> Decision:
+        """Rollout ``n`` in ``regime``; the rule's decision if this is a look that decides, else continue."""
+        if isinstance(regime, bool) or not (isinstance(regime, int) and 0 <= regime < self.count):
+            raise InvalidInputError(expected(f"regimes in 0…{self.count - 1}", f"rollout {self.n} in {regime!r}"))
+        self.trials[regime] += 1
+        self.successes[regime] += int(bool(safe))
+        self.n += 1
+        if not self.rule.looks_at(self.n):
+            return Decision.CONTINUE
+        return self.rule.decide(self.successes, self.trials)[0]
+
+    def stop(self, decision: Decision) -> RegimeStop:
+        return RegimeStop(decision, self.n, None if decision is Decision.CONTINUE else self.n, tuple(self.successes),
+                          tuple(self.trials))
+
+
 def regime_campaign_decision(rule: RegimeRule, regimes: Sequence[int], outcomes: Sequence[int],
                              count: int) -> RegimeStop:
     """The decision of a sequential campaign over ``outcomes`` (1 safe) in index order, rollout i
@@ -63,17 +89,23 @@ def regime_campaign_decision(rule: RegimeRule, regimes: Sequence[int], outcomes:
     if len(regimes) != len(outcomes) or len(outcomes) > rule.max_rollouts:
         raise InvalidInputError(expected(f"one regime per outcome, at most N_max = {rule.max_rollouts} outcomes",
                                          (len(regimes), len(outcomes))))
-    s, n = [0] * count, [0] * count
-    for i, (k, y) in enumerate(zip(regimes, outcomes)):
-        if isinstance(k, bool) or not (isinstance(k, int) and 0 <= k < count):
-            raise InvalidInputError(expected(f"regimes in 0…{count - 1}", f"rollout {i} in {k!r}"))
-        n[k] += 1
-        s[k] += int(bool(y))
-        if rule.looks_at(i + 1):
-            decision, _ = rule.decide(s, n)
-            if decision is not Decision.CONTINUE:
-                return RegimeStop(decision, i + 1, i + 1, tuple(s), tuple(n))
-    return RegimeStop(Decision.CONTINUE, len(outcomes), None, tuple(s), tuple(n))
+    walk = RegimeWalk(rule, count)
+    for k, y in zip(regimes, outcomes):
+        decision = walk.add(k, bool(y))
+        if decision is not Decision.CONTINUE:
+            return walk.stop(decision)
+    return walk.stop(Decision.CONTINUE)
+
+
+def block_start(rule: RegimeRule, n: int) -> int:
+    """The first row of the block that row ``n`` is in: 0 before N_min, else the last look ≤ n."""
+    return 0 if n < rule.min_rollouts else rule.min_rollouts + (n - rule.min_rollouts) // rule.look_every * rule.look_every
+
+
+def next_look(rule: RegimeRule, n: int) -> int:
+    """The first look after ``n`` rollouts (N_max at most): the earliest the rule can stop."""
+    look = rule.min_rollouts if n < rule.min_rollouts else block_start(rule, n) + rule.look_every
+    return min(look, rule.max_rollouts)
 
 
 def block_after(rule: RegimeRule, count: int, regimes: Sequence[int], outcomes: Sequence[int]) -> list[int]:
