@@ -4,7 +4,8 @@ BC-EXPERT2-PPO-250k (the demo checkpoint) under ``paper``, in one run:
 
 1. the reference: a plain campaign of ``--reference`` rollouts (default 20,000) on master seed
    424242, which no estimate below uses (``--reference-ledger`` reuses one already run);
-2. ``estimate --method is-ce`` and ``--method mc`` to ``--target-rse`` (default 0.2) on seed 1;
+2. ``estimate --method is-ce``, ``sis-ce`` and ``mc`` to ``--target-rse`` (default 0.2) on each of
+   ``--seeds`` (default 1);
 3. for each: whether its interval covers the reference, the rollouts it spent, and the
    plain-sampling rollouts its standard error is worth (the gain);
 4. what any proposal over ζ could gain, measured by each estimate itself (``--rerun-failures``:
@@ -17,6 +18,10 @@ Goal (issue 23): the IS interval covers the reference; ≥ 10× fewer rollouts t
 the same relative standard error — or, where failures are spread over ζ, the tool says so.
 
     .venv/bin/python bench/estimate.py [--reference 20000] [--reference-ledger PATH] [--target-rse 0.2] [--rerun-failures 10]
+        [--methods is-ce,sis-ce,mc] [--seeds 1,2,3]
+
+Goal (issue 35): ``sis-ce`` covers the reference on each of 3 seeds with a median of rollouts spent
+(adaptation included) ≤ 1/5 of what plain sampling needs for the same relative standard error.
 """
 
 from __future__ import annotations
@@ -45,8 +50,8 @@ REFERENCE_SEED = 424242
 def reference_rows(args: argparse.Namespace) -> tuple[list[dict], np.ndarray, float]:
     path = args.reference_ledger
     t0 = time.perf_counter()
-    if path is None:
-        path = str(Path(tempfile.mkdtemp(prefix="clearance-bench-")) / "reference.db")
+    if path is None or not Path(path).exists():
+        path = path or str(Path(tempfile.mkdtemp(prefix="clearance-bench-")) / "reference.db")
         clearance = str(Path(sys.executable).with_name("clearance"))
         subprocess.run([clearance, "validate", "--controller", str(CONTROLLER), "--conditions", "paper", "--fixed",
                         "--max-rollouts", str(args.reference), "--seed", str(REFERENCE_SEED), "--ledger", path, "-q",
@@ -64,6 +69,8 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=20000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rerun-failures", type=int, default=10)
+    ap.add_argument("--methods", default="is-ce,sis-ce,mc", help="comma-separated estimate methods")
+    ap.add_argument("--seeds", default="1", help="comma-separated master seeds, one estimate of each method per seed")
     args = ap.parse_args()
     domain = get_domain("lunar-lander")
     g = load_conditions(domain, "paper")
@@ -76,16 +83,19 @@ def main() -> None:
           f"± {half:.5f} (95 %), {wall:.0f} s")
     print(f"plain rollouts for a relative standard error of {args.target_rse:g} at this p: "
           f"{(1 - p_ref) / (p_ref * args.target_rse**2):.0f}")
-    for method in ("is-ce", "mc"):
+    plain_needed = (1 - p_ref) / (p_ref * args.target_rse**2)
+    spent: dict[str, list[int]] = {}
+    for method, seed in ((m, int(k)) for m in args.methods.split(",") for k in args.seeds.split(",")):
         s = SearchSettings(domain=domain, controller=controller, conditions=g, spec=domain.default_spec(),
-                           master_seed=1, workers=args.workers)
+                           master_seed=seed, workers=args.workers)
         t0 = time.perf_counter()
         r = estimate(s, method=method, target_rse=args.target_rse, budget=args.budget,
                      rerun_failures=args.rerun_failures)
         e = r.estimate
         covers = e.confidence_interval is not None and e.confidence_interval[0] <= p_ref <= e.confidence_interval[1]
         interval = "—" if e.confidence_interval is None else f"[{e.confidence_interval[0]:.5f}, {e.confidence_interval[1]:.5f}]"
-        print(f"{method:6s} p̂ = {e.estimate if e.estimate is not None else '—'}  {interval}  covers the reference: "
+        spent.setdefault(method, []).append(e.spent)
+        print(f"{method:6s} seed {seed}  p̂ = {e.estimate if e.estimate is not None else '—'}  {interval}  covers the reference: "
               f"{covers}  rse {e.relative_standard_error}  spent {e.spent}  gain ×{r.gain if r.gain is None else round(r.gain, 2)}"
               f"  {time.perf_counter() - t0:.0f} s")
         if r.proposal_gain is not None:
@@ -96,6 +106,10 @@ def main() -> None:
                   f"maximum likelihood; {r.reruns} re-run rollouts")
         if r.note():
             print(f"       note: {r.note()}")
+    for method, n in spent.items():
+        median = float(np.median(n))
+        print(f"{method:6s} median rollouts spent {median:.0f} over seeds {args.seeds}: {median / plain_needed:.2f} of "
+              f"the {plain_needed:.0f} plain sampling needs for that error at the reference's p")
 
 
 if __name__ == "__main__":

@@ -26,13 +26,14 @@ import numpy as np
 
 from clearance.domains import get_domain
 from clearance.domains.base import renamed_end_reason
+from clearance.domains.nuisance import NUISANCE_KEY
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.campaigns import REGIME_KEY, Campaign
 from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.loader import check_recorded_code, load_recorded_controller
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.recorded import recorded_task
+from clearance.rollout.recorded import recorded_task, weight_mismatch
 from clearance.rollout.seeds import check_seeds
 
 #: The fields of a row an audit compares (wall time is the only one that may differ).
@@ -78,6 +79,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i), domain)]
+        mismatches += [m for i in indices if (m := weight_mismatch(recorded[i], domain, campaign.id)) is not None]
         mismatches += regime_mismatches(campaign, task.conditions, [recorded[i] for i in indices], list(recorded.values()))
         if mismatches:
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))
@@ -170,6 +172,11 @@ def compare(recorded: RolloutResult, replayed: RolloutResult | None, domain: obj
             b = {k: b[k] for k in a}
         if not same_bits(a, b):
             out.append(f"row {recorded.index} {field}: recorded {_short(a)}, re-simulated {_short(b)}")
+    moved = (recorded.extra or {}).get(NUISANCE_KEY), (replayed.extra or {}).get(NUISANCE_KEY)
+    if (moved[0] is not None or moved[1] is not None) and not same_bits(*moved):
+        # A steered row's per-bin draws and their digest: an edited proposal or draw re-simulates
+        # other values even where the outcome happens to agree.
+        out.append(f"row {recorded.index} nuisance: recorded {_short(moved[0])}, re-simulated {_short(moved[1])}")
     return out
 
 

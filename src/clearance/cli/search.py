@@ -228,7 +228,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("estimate", help="P(fail) under G by importance sampling, to a target relative error")
     _common(p, 20000, "rollouts at most (default 20000)")
     p.add_argument("--method", choices=list(ESTIMATE_METHODS), default=ESTIMATE_METHODS[0],
-                   help="is-ce (importance sampling, cross-entropy proposal; default) or mc (plain sampling)")
+                   help="is-ce (importance sampling, cross-entropy proposal over the conditions; default), sis-ce "
+                        "(sequential importance sampling: the per-step nuisance tilted, on domains that can move it) "
+                        "or mc (plain sampling)")
     p.add_argument("--target-rse", type=float_arg, default=0.2, help="relative standard error to stop at (default 0.2)")
     p.add_argument("--stage-size", type=int_arg, default=200, help="rollouts per stage (default 200)")
     p.add_argument("--confidence", type=float_arg, default=0.95, help="interval level (default 0.95)")

@@ -25,6 +25,7 @@ from clearance.conditions import ConditionDistribution, ParameterRange
 from clearance.conditions.files import parse_distribution
 from clearance.domains.base import ERROR, ActionSpace, EndReason, action_space_of, end_reasons_of, observation_layout
 from clearance.domains.factories import make_domain
+from clearance.domains.nuisance import NuisanceBins, NuisanceComponent, nuisance_bins_of, nuisance_components_of
 from clearance.errors import ConfigError, RuntimeFailure, expected
 from clearance.safety import SafetySpec
 from clearance.safety.spec import parse_spec
@@ -82,6 +83,8 @@ def _describe(domain_name: str) -> dict[str, Any]:
         "end_reasons": {k: [r.meaning, r.truncated] for k, r in declared.items() if k != ERROR}
         if (declared := end_reasons_of(d)) else None,
         "renamed_end_reasons": {str(k): str(v) for k, v in dict(getattr(d, "renamed_end_reasons", None) or {}).items()},
+        "nuisance_components": [c.describe() for c in nuisance_components_of(d)],
+        "nuisance_bins": bins.as_json() if (bins := nuisance_bins_of(d)) is not None else None,
     }
 
 
@@ -148,6 +151,9 @@ class ProbedDomain:
             reasons = snap.get("end_reasons")
             self.end_reasons = {str(k): EndReason(str(m), bool(t)) for k, (m, t) in reasons.items()} if reasons else None
             self.renamed_end_reasons = {str(k): str(v) for k, v in (snap.get("renamed_end_reasons") or {}).items()}
+            self.nuisance_components = tuple(NuisanceComponent.from_json(c) for c in snap.get("nuisance_components") or ())
+            bins = snap.get("nuisance_bins")
+            self.nuisance_bins = NuisanceBins.from_json(bins) if bins is not None else None
         except (KeyError, TypeError, AttributeError, ValueError) as exc:
             raise ConfigError(expected(f"the domain {domain_name} to describe itself in the protocol",
                                        f"{exc.__class__.__name__}: {exc}"[:200])) from None

@@ -21,6 +21,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.domains.base import ERROR, Domain, EpisodeOutcome, action_space_of, end_reason_problem
+from clearance.domains.nuisance import Steering
 from clearance.errors import DomainError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import Controller, is_stateful
@@ -53,6 +54,9 @@ class RolloutTask:
     #: A campaign allocating rollouts to regimes: the mixture component each of these indices
     #: draws its ζ from (``Mixture.sample_in``), chosen from the rows before it.
     components: Mapping[int, int] | None = None
+    #: A sequential importance sampler's rollouts: how each of these indices draws its movable
+    #: per-step nuisance (``domains/nuisance.py``): each moved draw is a transform of its own value.
+    steering: Mapping[int, Steering] | None = None
 
     def seed_index(self, index: int) -> int:
         """The seed-tree index of rollout ``index``'s nuisance streams (itself, but in a design)."""
@@ -81,6 +85,14 @@ class _Slot:
         self.sim = sim
         self.id = slot_id  # fixed for the slot's life: a stateful controller keys its state by it
         self.index = -1
+
+
+def _steer(task: RolloutTask, slot: _Slot, steering: Steering) -> None:
+    steer = getattr(slot.sim, "steer", None)
+    if not callable(steer):
+        raise DomainError(expected("a domain whose simulator can move its per-step nuisance (steer), for a "
+                                   "sequential importance sampler", task.domain.name))
+    steer(steering)
 
 
 def _error_result(task: RolloutTask, slot: _Slot, message: str) -> RolloutResult:
@@ -240,6 +252,8 @@ class _Batch:
             slot.t0 = time.perf_counter()
             slot.seeds = rollout_seeds(task.master_seed, task.seed_index(index))
             slot.conditions = task.conditions_of(index, slot.seeds)
+            if task.steering is not None and index in task.steering:
+                _steer(task, slot, task.steering[index])
             try:
                 obs = slot.sim.start(slot.conditions, slot.seeds.env_seed, slot.seeds.noise_rng)
                 obs = np.asarray(obs, dtype=np.float32)

@@ -12,5 +12,6 @@ from G).
 #: where plain sampling finds 0.6 % failing rollouts, Thompson sampling found 39–73 % in 1,000
 #: (bench/falsify.py); single noisy margins misguide CMA-ES and the cross-entropy method longer.
 FALSIFY_METHODS = ("thompson", "cma", "cem", "sobol", "random")
-#: ``clearance estimate --method``: importance sampling with a cross-entropy proposal, or plain sampling.
-ESTIMATE_METHODS = ("is-ce", "mc")
+#: ``clearance estimate --method``: importance sampling with a cross-entropy proposal over ζ (is-ce) or over
+#: the per-step nuisance (sis-ce, sequential), or plain sampling.
+ESTIMATE_METHODS = ("is-ce", "sis-ce", "mc")

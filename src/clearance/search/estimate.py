@@ -3,7 +3,9 @@
 ``is-ce`` — importance sampling from a proposal adapted by the cross-entropy method: stages of
 rollouts from λ·G + (1 − λ)·q (a defensive mixture: every weight g/q ≤ 1/λ), q refitted to the
 rollouts below each stage's level with weights g/q (Rubinstein's multi-level method) until
-the level reaches failure, then frozen. ``mc`` — plain sampling from G, the reference.
+the level reaches failure, then frozen. ``sis-ce`` — the same over the per-step nuisance instead
+of ζ (``search/sequential.py``: ζ from G, the dispersion tilted per bin of the state). ``mc`` —
+plain sampling from G, the reference.
 
 The estimate uses the rollouts drawn after the proposal was frozen, each with its weight
 (the adaptation stages' rollouts are recorded and counted as spent, but their proposals were
@@ -32,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance.domains.nuisance import nuisance_bins_of
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search import ESTIMATE_METHODS
@@ -44,6 +47,7 @@ from clearance.search.runner import (
     margins_of,
 )
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
+from clearance.search.sequential import TiltSampler
 from clearance.search.space import SearchSpace
 from clearance.stats.proposal_gain import ProposalGain, proposal_gain
 from clearance.stats.rare_events import (
@@ -100,7 +104,7 @@ class EstimateResult:
         used = self.estimate.rollouts
         return (f"{self.spent} rollouts spent ({self.failures_seen} failures) in {len(self.stages)} stages"
                 + (f", {adapting} adapting the proposal" if adapting else "")
-                + f"; {used} drawn from the {'frozen proposal' if self.method == 'is-ce' else 'distribution G'} "
+                + f"; {used} drawn from the {'frozen proposal' if self.method != 'mc' else 'distribution G'} "
                   "make the estimate")
 
     @property
@@ -116,14 +120,17 @@ class EstimateResult:
         gain = self.gain
         dropped = next((st["stage"] for st in self.stages if st.get("proposal_dropped")), None)
         possible = self.proposal_gain
-        if possible is not None and possible.upper_bound_high < 1.5:
+        if possible is not None and possible.upper_bound_high < 1.5 and self.method != "sis-ce":
             return (f"no proposal over ζ can gain much here: a failure's ζ fails again in {possible.refail_rate:.1%} of "
                     f"{possible.reruns_each} re-runs with fresh nuisance, so the best proposal gains at most "
                     f"×{possible.upper_bound_high:.2f} — what decides a failure is the nuisance (seeds, noise, per-step draws)")
-        if self.method == "is-ce" and gain is not None and gain < 1.5:
+        if self.method != "mc" and gain is not None and gain < 1.5:
+            why = ("the failures are spread over ζ or decided by the nuisance (seeds, noise), where no proposal over ζ "
+                   "can concentrate them" if self.method == "is-ce" else
+                   "the tilts learned by the adapting stages did not concentrate the failures: what decides them is "
+                   "spread over many steps' draws, and tilting enough of them costs more likelihood than it buys")
             return (f"importance sampling gained {'nothing' if gain < 1 else 'little'} over plain sampling here "
-                    f"(×{gain:.2f}): the failures are spread over ζ or decided by the nuisance (seeds, noise), "
-                    "where no proposal over ζ can concentrate them" +
+                    f"(×{gain:.2f}): {why}" +
                     (f"; the proposal did worse than G and was dropped for G after stage {dropped}"
                      if dropped is not None else ""))
         if not self.target_reached:
@@ -148,7 +155,7 @@ def check_estimate_options(method: str, target_rse: float, confidence: float, de
     """Refuse, before any rollout, what the estimate cannot use."""
     if method == "subset":
         raise InvalidInputError(expected(
-            "method is-ce or mc (subset simulation is not offered: its Markov-chain steps need the outcome to "
+            "method is-ce, sis-ce or mc (subset simulation is not offered: its Markov-chain steps need the outcome to "
             "be a function of ζ, and the nuisance — seeds, noise — makes it not)", method))
     if method not in ESTIMATE_METHODS:
         raise InvalidInputError(expected(f"an estimation method among {list(ESTIMATE_METHODS)}", method))
@@ -167,32 +174,30 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
     budget = check_budget(budget, least=2)
     stage_size = check_budget(stage_size, least=2)
     space = SearchSpace.of(s.conditions)
-    sampler = (RandomSampler(space, s.search_rng()) if method == "mc" else
-               CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True,
-                                   shift_z=2.0))
+    sampler = _sampler(method, s, space, defensive)
     settings = _recorded(method, target_rse, budget, stage_size, confidence, defensive, rerun_failures)
     with SearchCampaign(s, "estimate", settings) as run:
         results: list[RolloutResult] = []
         failed: list[bool] = []
         log_w: list[float] = []
         stages: list[dict[str, Any]] = []
-        adapting = method == "is-ce"
+        adapting = method != "mc"
         est = None
         while len(results) < budget:
-            x, lw = sampler.ask(min(stage_size, budget - len(results)))
-            law = sampler.describe()
-            extras = [{"stage": len(stages), "law": law, "log_weight": float(v), "in_estimate": not adapting}
-                      for v in lw]
-            batch = run.run([space.to_conditions(row) for row in x], extras)
+            x, batch = _stage(run, sampler, min(stage_size, budget - len(results)), len(stages), adapting)
+            weights = np.array([float(_search(r)["log_weight"]) for r in batch])
             results.extend(batch)
             if not adapting:
                 failed.extend(not r.safe for r in batch)
-                log_w.extend(float(v) for v in lw)
+                log_w.extend(weights.tolist())
             stage: dict[str, Any] = {"stage": len(stages), "rollouts": len(batch),
                                      "failures": sum(not r.safe for r in batch),
                                      "adapting": adapting}
             if adapting and isinstance(sampler, CrossEntropySampler):
-                sampler.tell(x, margins_of(s.spec, batch), lw)
+                sampler.tell(x, margins_of(s.spec, batch), weights)
+            elif adapting and isinstance(sampler, TiltSampler):
+                sampler.tell(batch, margins_of(s.spec, batch), weights)
+            if adapting and isinstance(sampler, (CrossEntropySampler, TiltSampler)):
                 stage["level"] = sampler.level
                 adapting = sampler.level > 0 and sampler.stages < MAX_ADAPTATION_STAGES
             stages.append(stage)
@@ -202,7 +207,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 continue
             est = importance_sampling_estimate(np.array(failed), np.array(log_w), confidence, spent=len(results))
             stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
-            if isinstance(sampler, CrossEntropySampler) and not adapting and _worse_than_plain(est):
+            if isinstance(sampler, (CrossEntropySampler, TiltSampler)) and not adapting and _worse_than_plain(est):
                 # Each rollout's term is unbiased under the law it came from, so switching the law
                 # for the rest keeps the pooled estimate unbiased; G bounds the loss at plain sampling's.
                 sampler = RandomSampler(space, sampler.rng)
@@ -217,6 +222,33 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
             result.proposal_gain, result.reruns = _rerun_failures(run, results, est.estimate, rerun_failures)
         run.finish(result.to_json())
     return result
+
+
+Sampler = RandomSampler | CrossEntropySampler | TiltSampler
+
+
+def _sampler(method: str, s: SearchSettings, space: SearchSpace, defensive: float) -> Sampler:
+    if method == "mc":
+        return RandomSampler(space, s.search_rng())
+    if method == "is-ce":
+        return CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True, shift_z=2.0)
+    bins = nuisance_bins_of(s.domain)
+    if bins is None:
+        raise InvalidInputError(expected("a domain whose per-step nuisance can be moved (lunar-lander, "
+                                         "lunar-lander-discrete) for --method sis-ce", s.domain.name))
+    return TiltSampler(space, s.search_rng(), bins, defensive)
+
+
+def _stage(run: SearchCampaign, sampler: Sampler, n: int, stage: int, adapting: bool
+           ) -> tuple[np.ndarray, list[RolloutResult]]:
+    """Draw and run one stage of ``n`` rollouts; each row's search record holds its log weight."""
+    common = {"stage": stage, "law": sampler.describe(), "in_estimate": not adapting}
+    if isinstance(sampler, TiltSampler):
+        x, steering, moves = sampler.ask(n)
+        extras = [{**common, **m} for m in moves]
+        return x, run.run([sampler.space.to_conditions(row) for row in x], extras, steering=steering, weigh=sampler.weigh)
+    x, lw = sampler.ask(n)
+    return x, run.run([sampler.space.to_conditions(row) for row in x], [{**common, "log_weight": float(v)} for v in lw])
 
 
 def _rerun_failures(run: SearchCampaign, results: list[RolloutResult], p: float, k: int
@@ -249,7 +281,7 @@ def _worse_than_plain(est: RareEventEstimate) -> bool:
 def _recorded(method: str, target_rse: float, budget: int, stage_size: int, confidence: float, defensive: float,
               rerun_failures: int = 0) -> dict[str, Any]:
     recorded = {"method": method, "target_rse": target_rse, "budget": budget, "stage_size": stage_size,
-                "confidence": confidence, "defensive": defensive if method == "is-ce" else None, "revision": REVISION}
+                "confidence": confidence, "defensive": defensive if method != "mc" else None, "revision": REVISION}
     if rerun_failures:  # absent when 0: an estimate recorded before re-runs existed is the same estimate
         recorded["rerun_failures"] = rerun_failures
     return recorded

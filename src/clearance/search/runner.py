@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from clearance.campaign.settings import RunSettings
+from clearance.domains.nuisance import Steering
 from clearance.errors import InvalidInputError, RuntimeFailure, expected
 from clearance.evidence.campaigns import SEARCH_MODES
 from clearance.evidence.ledger import Ledger
@@ -89,14 +90,21 @@ class SearchCampaign:
         self.t0 = time.perf_counter()
 
     def run(self, points: Sequence[Mapping[str, Any]], extras: Sequence[Mapping[str, Any]],
-            nuisance: Sequence[int] | None = None) -> list[RolloutResult]:
-        """Run one generation (the next ``len(points)`` indices); its results in index order."""
+            nuisance: Sequence[int] | None = None, steering: Sequence[Steering] | None = None,
+            weigh: Callable[[RolloutResult, Mapping[str, Any]], Mapping[str, Any]] | None = None
+            ) -> list[RolloutResult]:
+        """Run one generation (the next ``len(points)`` indices); its results in index order.
+
+        ``steering`` moves each rollout's per-step nuisance; ``weigh(row, extra)`` adds to a row's
+        search record what only its outcome says (a steered row's importance weight), before the
+        row is committed."""
         first = self.rows
         indices = list(range(first, first + len(points)))
         task = RolloutTask(domain=self.s.domain, controller=self.s.controller.controller, conditions=self.s.conditions,
                            spec=self.s.spec, master_seed=self.s.master_seed, batch_size=self.batch_size,
                            points=dict(zip(indices, points)),
-                           nuisance=None if nuisance is None else dict(zip(indices, nuisance)))
+                           nuisance=None if nuisance is None else dict(zip(indices, nuisance)),
+                           steering=None if steering is None else dict(zip(indices, steering)))
         out: dict[int, RolloutResult] = {}
 
         def seed_of(i: int) -> int:
@@ -104,7 +112,10 @@ class SearchCampaign:
 
         try:
             for r in checked_results(self.backend.run(task, indices, lambda: False), indices, seed_of):
-                r.extra = {**(r.extra or {}), "search": dict(extras[r.index - first])}
+                extra = dict(extras[r.index - first])
+                if weigh is not None:
+                    extra.update(weigh(r, extra))
+                r.extra = {**(r.extra or {}), "search": extra}
                 self.ledger.add_rollout(self.id, r)
                 out[r.index] = r
         except KeyboardInterrupt:

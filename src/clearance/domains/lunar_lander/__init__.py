@@ -19,6 +19,7 @@ from clearance.domains.lunar_lander.heuristics import (
     random_continuous,
     random_discrete,
 )
+from clearance.domains.lunar_lander.nuisance import BINS, COMPONENTS
 from clearance.domains.lunar_lander.spec import OUTCOME_QUANTITIES, PAPER_SPEC
 from clearance.safety import SafetySpec
 
@@ -41,6 +42,9 @@ class LunarLanderDomain:
     }
     #: Where a discrete-action controller goes when no --domain is given.
     discrete_variant: str | None = "lunar-lander-discrete"
+    #: The nuisance by role (``domains/nuisance.py``), and how the movable dispersion's steps are binned.
+    nuisance_components = COMPONENTS
+    nuisance_bins = BINS
 
     def presets(self) -> Mapping[str, ConditionDistribution]:
         return PRESETS

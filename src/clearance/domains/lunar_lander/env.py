@@ -11,7 +11,9 @@ Gymnasium's ``lunar_lander.py``:
   even while the leg still touches another terrain edge, so contact during the touchdown
   window is recomputed from the Box2D contact list;
 - the observation is the true state; sensor noise is added here, only to what the
-  controller sees.
+  controller sees;
+- a steered rollout (``steer``) draws through ``nuisance.DrawFeed``, which stands in for
+  ``np_random`` from the reset on: every draw by its role, the dispersion moved or not.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from clearance.domains.base import EpisodeOutcome
+from clearance.domains.lunar_lander.nuisance import BINS, DrawFeed, dispersion_bin
+from clearance.domains.nuisance import NUISANCE_KEY, Steering
 
 #: Steps of the touchdown window T … T+24 (0.5 s at 50 FPS) for the contact indicators.
 CONTACT_WINDOW = 25
@@ -54,6 +58,8 @@ class LunarLanderSimulator:
         self._fps = ll.FPS
         self._leg_down = ll.LEG_DOWN / ll.SCALE
         self._seen = np.zeros(8, dtype=np.float32)
+        self._steering: Steering | None = None
+        self._feed: DrawFeed | None = None
 
     # -- episode ------------------------------------------------------------------
     def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
@@ -66,7 +72,16 @@ class LunarLanderSimulator:
         self._side_gain = float(conditions.get("side_engine_gain", 1.0))
         self._noise_std = float(conditions.get("sensor_noise", 0.0))
         self._noise_rng = noise_rng
-        obs, _ = env.reset(seed=int(env_seed))
+        self._feed = None
+        if self._steering is None:
+            obs, _ = env.reset(seed=int(env_seed))
+        else:  # the generator reset(seed=env_seed) would make, behind the feed that names each draw
+            from gymnasium.utils import seeding
+
+            self._feed = DrawFeed(seeding.np_random(int(env_seed))[0], self._steering)
+            self._steering = None
+            env.np_random = self._feed
+            obs, _ = env.reset(seed=None)
         if conditions.get("initial_state", False):
             obs = self._set_initial_state(
                 conditions["x0"], conditions["y0"], conditions["vx0"], conditions["vz0"],
@@ -81,8 +96,14 @@ class LunarLanderSimulator:
         self._last_obs = obs
         return self._observe(obs)
 
+    def steer(self, steering: Steering) -> None:
+        """Draw the next episode's dispersion by ``steering`` (``nuisance.DrawFeed``)."""
+        self._steering = steering
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, bool]:
         ll, env = self._ll, self.env
+        if self._feed is not None:
+            self._feed.step_bin = self._step_bin(action)
         ll.MAIN_ENGINE_POWER = self._main_power * self._main_gain
         ll.SIDE_ENGINE_POWER = self._side_power * self._side_gain
         try:
@@ -118,7 +139,9 @@ class LunarLanderSimulator:
             reward=self.reward,
             length=self.steps,
             end_reason=self.end_reason or "error",
-            extra={"touchdown_step": self.touchdown_step},
+            extra={"touchdown_step": self.touchdown_step} if self._feed is None else
+            {"touchdown_step": self.touchdown_step,
+             NUISANCE_KEY: self._feed.statistics.to_json(BINS.component, self._feed.moved)},
         )
 
     def partial_record(self) -> dict[str, float]:
@@ -147,6 +170,19 @@ class LunarLanderSimulator:
         self.env.close()
 
     # -- internals ----------------------------------------------------------------
+    def _step_bin(self, action: np.ndarray) -> int | None:
+        """The bin of this step's dispersion: phase (before touchdown, in the contact window, after
+        it: none), altitude of the true state, and which engines fire (as Gymnasium decides it)."""
+        if self.touchdown_step is None:
+            phase: int | None = 0
+        else:
+            phase = 1 if len(self._contacts) < CONTACT_WINDOW else None
+        if self.continuous:
+            main, side = bool(action[0] > 0.0), bool(abs(action[1]) > 0.5)
+        else:
+            main, side = int(action[0]) == 2, int(action[0]) in (1, 3)
+        return dispersion_bin(phase, float(self._last_obs[1]), main, side)
+
     def _observe(self, obs: np.ndarray) -> np.ndarray:
         if self._noise_std > 0.0:
             seen = obs.copy()
