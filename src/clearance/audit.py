@@ -79,7 +79,8 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         task = recorded_task(campaign, domain, controller.controller, [recorded[i] for i in indices])
         replayed = {r.index: r for r in LocalBackend(workers).run(task, indices, lambda: False)}
         mismatches = [m for i in indices for m in compare(recorded[i], replayed.get(i), domain)]
-        mismatches += [m for i in indices if (m := weight_mismatch(recorded[i], domain, campaign.id)) is not None]
+        if campaign.mode == "estimate":  # its weights are the estimate: each recomputed from its own row
+            mismatches += [m for i in indices if (m := weight_mismatch(recorded[i], domain, campaign.id)) is not None]
         mismatches += regime_mismatches(campaign, task.conditions, [recorded[i] for i in indices], list(recorded.values()))
         if mismatches:
             mismatches.append(machine_note(campaign.versions, campaign.controller.get("kind")))

@@ -106,3 +106,21 @@ def test_an_edited_proposal_draw_or_weight_is_caught_by_the_audit(tmp_path, edit
     code, audit = run_json("audit", str(path), "--all", "--domain", WALK)
     assert code == 4 and not audit["clean"]
     assert any(f"row {idx}" in m and says in m for m in audit["mismatches"]), audit["mismatches"]
+
+
+def test_falsification_that_moves_the_nuisance_finds_what_no_search_over_zeta_can(tmp_path):
+    from clearance.search.falsify import falsify
+
+    plain = falsify(settings(WalkDomain(), seed=2), method="random", budget=600)
+    assert plain.failures <= 3 and not plain.moved_nuisance  # P(fail) = 8e-4 whatever ζ is
+    code, moved = run_json("falsify", "--domain", WALK, "--controller", "zero", "--method", "random", "--budget", "600",
+                           "--seed", "2", "--move-nuisance", "--ledger", str(tmp_path / "f.db"))
+    assert code == 0 and moved["failures"] >= 100 and moved["moved_nuisance"], moved
+    # Each failure found replays with its own draws, and the search audits clean.
+    code, audit = run_json("audit", str(tmp_path / "f.db"), "--all", "--domain", WALK)
+    assert code == 0 and audit["clean"], audit
+    first = moved["modes"][0]["most_likely_member"]
+    proc = run_cli("replay", str(tmp_path / "f.db"), "--index", str(first), "--domain", WALK)
+    assert proc.returncode == 0 and "matches the ledger" in proc.stdout, proc.stdout + proc.stderr
+    with pytest.raises(InvalidInputError, match="--move-nuisance"):
+        falsify(settings(ThresholdDomain()), method="random", budget=100, move_nuisance=True)

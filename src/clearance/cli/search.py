@@ -74,7 +74,8 @@ def cmd_falsify(args: argparse.Namespace) -> int:
         check_new_output(Path(args.emit_conditions), args.force, "--emit-conditions file")
     s = _settings(args)
     line = _progress(args, "falsify")
-    result = falsify(s, method=args.method, budget=args.budget, population=args.generation_size, progress=line)
+    result = falsify(s, method=args.method, budget=args.budget, population=args.generation_size,
+                     move_nuisance=args.move_nuisance, progress=line)
     if line:
         line.finish()
     payload = result.to_json()
@@ -97,7 +98,11 @@ def _print_falsify(r: FalsifyResult, asked: str | None, emitted: str | None) -> 
         c.print(f"[yellow]NO FAILURE FOUND[/] in {n} rollouts ({r.method}): this is not evidence of safety — "
                 "a larger budget, another method, or `clearance validate` for an approval")
         return
-    c.print(f"[red]{f} FAILURES[/] in {n} rollouts ({r.method}): {1000.0 * f / n:.1f} per 1,000")
+    c.print(f"[red]{f} FAILURES[/] in {n} rollouts ({r.method}{', per-step nuisance moved' if r.moved_nuisance else ''}): "
+            f"{1000.0 * f / n:.1f} per 1,000")
+    if r.moved_nuisance:
+        c.print("the dispersion's law is uniform: a moved draw is exactly as likely under it as the value it "
+                "replaced, so members are ranked by G's density of their ζ, and each replays with its own draws")
     from rich.table import Table
 
     t = Table("mode", "violated most", "count", "also failed", "most likely member under G", box=None)
@@ -223,6 +228,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--emit-conditions", metavar="FILE",
                    help="write a conditions TOML concentrated on the failure region found")
     p.add_argument("--force", action="store_true", help="let --emit-conditions replace an existing file")
+    p.add_argument("--move-nuisance", action="store_true",
+                   help="move the per-step nuisance too (the lander's engine dispersion, tilted toward the lowest "
+                        "margins found), on domains that can; each such failure is replayed with its draws")
     p.set_defaults(func=cmd_falsify)
 
     p = sub.add_parser("estimate", help="P(fail) under G by importance sampling, to a target relative error")

@@ -26,9 +26,10 @@ from typing import Any
 from clearance.errors import DomainError, InvalidInputError, expected
 from clearance.stats import tilted_uniform
 
-#: The largest tilt a proposal may put on a bin: a draw's weight stays within e^{±2.1} (the
-#: per-step Kullback–Leibler divergence of the tilted law is 0.12 at |θ| = 1).
-MAX_TILT = 1.0
+#: The largest tilt a proposal may put on a bin: a falsification's stress (θ = ±3 puts the mean
+#: draw at ±0.67). An estimate's proposals stay within ``ESTIMATE_TILT``: there a draw's weight
+#: stays within e^{±2.1} (the per-step Kullback–Leibler divergence of the tilted law is 0.12 at |θ| = 1).
+MAX_TILT, ESTIMATE_TILT = 3.0, 1.0
 #: Where a rollout's nuisance record lives in its outcome's (and row's) ``extra``.
 NUISANCE_KEY = "nuisance"
 

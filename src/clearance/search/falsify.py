@@ -18,8 +18,10 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, TruncatedNormal
+from clearance.domains.nuisance import MAX_TILT, nuisance_bins_of
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
+from clearance.rollout.seeds import SEARCH_STREAM
 from clearance.search.modes import FailureMode, failure_modes
 from clearance.search.runner import (
     SearchCampaign,
@@ -30,6 +32,7 @@ from clearance.search.runner import (
     margins_of,
 )
 from clearance.search.samplers import METHODS, CrossEntropySampler, cma_population, make_sampler
+from clearance.search.sequential import TiltSampler
 from clearance.search.space import SearchSpace
 
 
@@ -55,6 +58,8 @@ class FalsifyResult:
     stress: ConditionDistribution | None
     campaign_id: int
     ledger: str | None
+    #: Whether the per-step nuisance was moved too (``--move-nuisance``).
+    moved_nuisance: bool = False
 
     @property
     def failures(self) -> int:
@@ -70,6 +75,7 @@ class FalsifyResult:
         n = len(self.results)
         return {
             "method": self.method, "budget": self.budget, "rollouts": n, "failures": self.failures,
+            "moved_nuisance": self.moved_nuisance,
             "failures_per_1000": 1000.0 * self.failures / n if n else 0.0,
             "modes": [{**m.describe(), "replay": self.replay_command(m.representative)} for m in self.modes],
             "progress": [asdict(step) for step in self.progress],
@@ -88,7 +94,9 @@ def generation_size(method: str, budget: int, dim: int) -> int:
 
 
 def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, population: int | None = None,
-            progress: SearchProgress = None) -> FalsifyResult:
+            move_nuisance: bool = False, progress: SearchProgress = None) -> FalsifyResult:
+    """Search ζ by ``method``; with ``move_nuisance`` the per-step nuisance too (``search/sequential.py``:
+    every rollout's dispersion tilted toward the lowest margins found so far)."""
     if method not in METHODS:
         raise InvalidInputError(expected(f"a search method among {list(METHODS)}", method))
     budget = check_budget(budget, least=2)
@@ -97,7 +105,8 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
     if isinstance(size, bool) or not 2 <= size <= budget:
         raise InvalidInputError(expected(f"a generation size in [2, {budget}]", size))
     sampler = make_sampler(method, space, s.search_rng(), size, budget)
-    with SearchCampaign(s, "falsify", _recorded(method, budget, size)) as run:
+    stress = _nuisance_stress(s, space) if move_nuisance else None
+    with SearchCampaign(s, "falsify", _recorded(method, budget, size, move_nuisance)) as run:
         results: list[RolloutResult] = []
         steps: list[FalsifyStep] = []
         while len(results) < budget:
@@ -106,26 +115,44 @@ def falsify(s: SearchSettings, *, method: str = "thompson", budget: int = 1000, 
             law = sampler.describe()
             points = [space.to_conditions(row) for row in x]
             extras = [{"generation": len(steps), "law": law} for _ in points]
-            batch = run.run(points, extras)
+            steering = None
+            if stress is not None:
+                steering, moves = stress.steer(n)
+                extras = [{**e, **{k: m[k] for k in ("proposal", "drawn_from")}} for e, m in zip(extras, moves)]
+            batch = run.run(points, extras, steering=steering)
             margins = margins_of(s.spec, batch)
             sampler.tell(x, margins)
+            if stress is not None:
+                stress.tell(batch, margins)
             results.extend(batch)
             failures = sum(not r.safe for r in results)
             steps.append(FalsifyStep(len(steps), len(results), failures, sum(not r.safe for r in batch),
                                      float(margins.min()), float(np.median(margins))))
             if progress:
                 progress(len(results), failures, budget)
-        stress = stress_distribution(space, sampler, results)
-        result = FalsifyResult(method, budget, results, failure_modes(space, s.spec, results), steps, stress, run.id,
-                               run.ledger_path)
+        result = FalsifyResult(method, budget, results, failure_modes(space, s.spec, results), steps,
+                               stress_distribution(space, sampler, results), run.id, run.ledger_path,
+                               moved_nuisance=move_nuisance)
         run.finish({k: v for k, v in result.to_json().items() if k not in ("modes",)} |
                    {"modes": [{k: v for k, v in m.describe().items() if k != "members"} for m in result.modes]})
     return result
 
 
-def _recorded(method: str, budget: int, size: int) -> dict[str, Any]:
-    """The search's settings as its campaign records them (its identity beside G, controller, seed)."""
-    return {"method": method, "budget": budget, "generation_size": size}
+def _recorded(method: str, budget: int, size: int, move_nuisance: bool = False) -> dict[str, Any]:
+    """The search's settings as its campaign records them (its identity beside G, controller, seed;
+    ``move_nuisance`` only when set, so a search recorded before it existed is the same search)."""
+    return {"method": method, "budget": budget, "generation_size": size} | (
+        {"move_nuisance": True} if move_nuisance else {})
+
+
+def _nuisance_stress(s: SearchSettings, space: SearchSpace) -> TiltSampler:
+    bins = nuisance_bins_of(s.domain)
+    if bins is None:
+        raise InvalidInputError(expected("a domain whose per-step nuisance can be moved (lunar-lander, "
+                                         "lunar-lander-discrete) for --move-nuisance", s.domain.name))
+    # Its own branch of the search stream: the ζ proposals draw exactly what they draw without it.
+    rng = np.random.default_rng(np.random.SeedSequence(s.master_seed, spawn_key=(SEARCH_STREAM, 1)))
+    return TiltSampler(space, rng, bins, defensive=0.0, limit=MAX_TILT)
 
 
 def falsify_summary(s: SearchSettings, *, method: str = "thompson", budget: int = 1000) -> dict[str, Any]:

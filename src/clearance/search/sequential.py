@@ -13,7 +13,11 @@ hundreds of steps, which a per-step mixture would not bound). Q/P(path) is compu
 drawn either way from its per-bin counts and sums, which the row records; the estimator is
 unbiased for any θ (each stage's θ depends only on earlier stages). Capping each step's weight
 would bias it, and moving only a window would need the window's end (touchdown) before it happens;
-the tilts are bounded instead (|θ| ≤ ``MAX_TILT``), which bounds the per-step divergence.
+the tilts are bounded instead (|θ| ≤ ``ESTIMATE_TILT``), which bounds the per-step divergence.
+
+``clearance falsify --move-nuisance`` uses the same sampler as a stress: every rollout moved, the
+tilts fitted to each generation's lowest margins without weights (a search for failures need not
+stay unbiased), up to ``MAX_TILT``.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from clearance.domains.nuisance import (
+    ESTIMATE_TILT,
     MAX_TILT,
     NUISANCE_KEY,
     NuisanceBins,
@@ -47,9 +52,9 @@ class TiltSampler:
     name = "sis-ce"
 
     def __init__(self, space: SearchSpace, rng: np.random.Generator, bins: NuisanceBins, defensive: float,
-                 rarity: float = 0.1) -> None:
+                 rarity: float = 0.1, limit: float = ESTIMATE_TILT) -> None:
         self.space, self.rng, self.bins = space, rng, bins
-        self.defensive, self.rarity = defensive, rarity
+        self.defensive, self.rarity, self.limit = defensive, rarity, limit
         self.proposal = TiltProposal.untilted(bins)
         self.level = math.inf
         self.stages = 0
@@ -57,12 +62,16 @@ class TiltSampler:
     def ask(self, n: int) -> tuple[np.ndarray, list[Steering], list[dict[str, Any]]]:
         """``n`` points of G, how each rollout's nuisance is drawn, and what each row records of it."""
         x = self.space.from_unit(self.rng.uniform(size=(n, self.space.dim)))
-        moved = self.rng.uniform(size=n) >= self.defensive
+        return x, *self.steer(n)
+
+    def steer(self, n: int) -> tuple[list[Steering], list[dict[str, Any]]]:
+        """How each of ``n`` rollouts draws its nuisance (from Q with probability 1 − λ), and its record."""
+        moved = self.rng.uniform(size=n) >= self.defensive if self.defensive > 0 else np.ones(n, dtype=bool)
         law = self.proposal.to_json()
         steering = [Steering(self.proposal, bool(m)) for m in moved]
         extras = [{"proposal": law, "drawn_from": "proposal" if m else "G", "defensive": self.defensive}
                   for m in moved]
-        return x, steering, extras
+        return steering, extras
 
     def weigh(self, row: RolloutResult, extra: Mapping[str, Any]) -> dict[str, Any]:
         """The row's log weight, from its nuisance record (an errored rollout has none: it ended
@@ -72,16 +81,17 @@ class TiltSampler:
             return {"log_weight": 0.0}
         return {"log_weight": steered_log_weight(record, self.proposal, float(extra["defensive"]))}
 
-    def tell(self, batch: list[RolloutResult], margins: np.ndarray, log_weights: np.ndarray) -> None:
-        """One cross-entropy stage: the tilts refitted to the rollouts at or below this stage's level."""
+    def tell(self, batch: list[RolloutResult], margins: np.ndarray, log_weights: np.ndarray | None = None) -> None:
+        """One cross-entropy stage: the tilts refitted to the rollouts at or below this stage's level
+        (weighted by their importance weights; unweighted without, as a stress search)."""
         self.stages += 1
         self.level = max(float(np.quantile(margins, self.rarity)), 0.0)
         counts, sums = self._statistics(batch)
         elite = margins <= self.level
-        w = np.where(elite, np.exp(log_weights - log_weights.max()), 0.0)
+        w = elite.astype(float) if log_weights is None else np.where(elite, np.exp(log_weights - log_weights.max()), 0.0)
         previous = np.array(self.proposal.tilts)
-        tilts = cross_entropy_tilts(counts, sums, w, prior=PRIOR_DRAWS, limit=MAX_TILT, previous=previous,
-                                    smoothing=SMOOTHING)
+        tilts = cross_entropy_tilts(counts, sums, w, prior=PRIOR_DRAWS, limit=min(self.limit, MAX_TILT),
+                                    previous=previous, smoothing=SMOOTHING)
         self.proposal = TiltProposal(self.bins.component, self.bins.name,
                                      tuple(tuple(float(v) for v in row) for row in tilts))
 
