@@ -98,3 +98,16 @@ def test_the_lander_names_its_nuisance():
     assert [c.name for c in domain.nuisance_components] == [c.name for c in COMPONENTS]
     assert [c.name for c in COMPONENTS if c.movable] == ["dispersion"] and domain.nuisance_bins is BINS
     assert BINS.count == 48 and len(set(BINS.labels)) == 48
+
+
+def test_clearance_domains_says_each_domains_nuisance():
+    from tests.cli.helpers import run_json
+
+    code, out = run_json("domains", "lunar-lander")
+    assert code == 0
+    nuisance = {c["name"]: c for c in out["domains"][0]["nuisance"]}
+    assert nuisance["dispersion"]["movable"] and nuisance["sensor_noise"]["stream"] == "noise_rng"
+    code, out = run_json("domains", "gym:CartPole-v1")
+    assert code == 0 and [c["name"] for c in out["domains"][0]["nuisance"]] == ["env_draws", "obs_noise",
+                                                                                 "image_noise"]
+    assert not any(c["movable"] for c in out["domains"][0]["nuisance"])

@@ -13,6 +13,7 @@ from clearance.errors import ConfigError, expected
 def cmd_domains(args: argparse.Namespace) -> int:
     from clearance.domains import check_domain, get_domain, list_domains
     from clearance.domains.base import action_space_of, end_reasons_of
+    from clearance.domains.nuisance import nuisance_components_of
     from clearance.domains.probed import check_in_child, is_probed
     from clearance.domains.registry import entry_point_domains
 
@@ -40,7 +41,8 @@ def cmd_domains(args: argparse.Namespace) -> int:
                      "action_space": (space.describe() if (space := action_space_of(d)) else None),
                      "end_reasons": {k: {"meaning": r.meaning, "truncated": r.truncated}
                                      for k, r in (end_reasons_of(d) or {}).items()} or None,
-                     "parameters": {k: r.description for k, r in d.parameter_ranges().items()}})
+                     "parameters": {k: r.description for k, r in d.parameter_ranges().items()},
+                     "nuisance": [c.describe() for c in nuisance_components_of(d)] or None})
 
     def table() -> None:
         from rich.table import Table
@@ -87,6 +89,14 @@ def _describe(row: dict[str, Any]) -> None:
         out.print(ends)
     else:
         out.print("end reasons: not declared (the simulator's words are recorded as given)")
+    if row["nuisance"]:
+        noise = Table(title="nuisance (a rollout's draws that are not ζ, from its seeds; movable: "
+                            "estimate --method sis-ce and falsify --move-nuisance move it)")
+        for col in ("component", "law", "drawn", "from", "movable"):
+            noise.add_column(col)
+        for c in row["nuisance"]:
+            noise.add_row(c["name"], c["law"], c["drawn"], c["stream"], "yes" if c["movable"] else "")
+        out.print(noise)
     out.print("outcome quantities (what a spec's `quantity` may name):")
     out.print("  " + ", ".join(row["outcome_quantities"]), soft_wrap=False)
 

@@ -132,7 +132,10 @@ class EpisodeSimulator(Protocol):
     - ``steps`` (int): steps taken in the current episode (the error record's length);
     - ``reward`` (float): reward accumulated so far (the error record's reward);
     - ``render()`` → an RGB array, only with ``make_simulator(render_mode="rgb_array")`` (replay GIFs);
-    - ``close()``, optional: called when a worker retires the slot.
+    - ``close()``, optional: called when a worker retires the slot;
+    - ``steer(steering)``, optional (a domain with ``nuisance_bins``): draw the next episode's movable
+      per-step nuisance by a ``domains.nuisance.Steering``, and report its ``PathStatistics`` in the
+      outcome's ``extra["nuisance"]``.
 
     ``start`` may be called again after an episode ended (slots are reused). Every random
     draw comes from ``env_seed`` and ``noise_rng``, never a global generator.
@@ -180,7 +183,9 @@ class Domain(Protocol):
       gives, name → :class:`EndReason` (the protocol adds only ``error``); without it any
       lower-case word is recorded as given;
     - ``renamed_end_reasons`` (optional attribute): an end reason earlier versions recorded →
-      the name it has now, so an audit or replay of an old row compares like with like.
+      the name it has now, so an audit or replay of an old row compares like with like;
+    - ``nuisance_components`` / ``nuisance_bins`` (optional attributes): the nuisance by role, and
+      how the steps of its movable per-step component are binned (``domains/nuisance.py``).
     """
 
     name: str

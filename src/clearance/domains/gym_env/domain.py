@@ -16,6 +16,7 @@ from clearance.domains.gym_env.appliers import APPLIERS, MAKE
 from clearance.domains.gym_env.episode import NUMBERS, TERMINATED, TRUNCATED, GymSimulator
 from clearance.domains.gym_env.make import make_env
 from clearance.domains.gym_env.perturbations import GENERIC, IMAGE, NOMINAL
+from clearance.domains.nuisance import NuisanceComponent
 from clearance.domains.observations import Layout, observation_quantities, observation_ranges
 from clearance.domains.random_action import RandomAction
 from clearance.errors import ConfigError, expected
@@ -53,6 +54,15 @@ class GymDomain:
     """A registered Gymnasium environment as a domain (see ``gym_env``'s docstring)."""
 
     end_reasons = END_REASONS
+    #: What a gym: domain can say of its nuisance: the environment draws from its own generator
+    #: (roles unknown to clearance, so nothing is movable), and the perturbations' noise.
+    nuisance_components = (
+        NuisanceComponent("env_draws", "whatever the environment draws from np_random, in its own order "
+                          "(reset(seed=env_seed))", "reset and step", "env_seed"),
+        NuisanceComponent("obs_noise", "N(0, obs_noise) per observation component (obs_noise.KEY per key)",
+                          "observation", "noise_rng"),
+        NuisanceComponent("image_noise", "N(0, image_noise) per pixel (camera frames)", "observation", "noise_rng"),
+    )
     #: Before the domain spoke Gymnasium's words it recorded a termination as a rest and a
     #: truncation as a timeout.
     renamed_end_reasons = {"rest": TERMINATED, "timeout": TRUNCATED}
