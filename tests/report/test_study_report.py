@@ -57,16 +57,19 @@ def test_study_is_incremental(quick_study, tiny_zoo):
     with Ledger(out / "ledger.sqlite", create=False) as led:
         before = led.campaigns()
     searches = [c for c in before if c.is_search]
-    # The falsification section: a falsify and an estimate search per target (the baseline and
-    # the strongest of the run) and the baseline's sensitivity design, each recorded as what it is.
-    assert {c.mode for c in searches} == {"falsify", "estimate", "sensitivity"} and len(searches) == 5
+    # The falsification section: a falsify and two estimate searches (over ζ, over the per-step
+    # nuisance) per target (the baseline and the strongest of the run) and the baseline's sensitivity
+    # design, each recorded as what it is.
+    assert {c.mode for c in searches} == {"falsify", "estimate", "sensitivity"} and len(searches) == 7
+    assert sorted(c.rule.get("method") for c in searches if c.mode == "estimate") == ["is-ce", "is-ce", "sis-ce",
+                                                                                      "sis-ce"]
     code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--reference-rollouts",
                              "60", timeout=600)
     assert code == 0
     with Ledger(out / "ledger.sqlite", create=False) as led:
         # (2 checkpoints + the tuned-heuristic baseline) × 3 campaigns + 1 strongest × 3 presets +
         # the falsification section's searches and stress campaigns, none duplicated by the second run
-        assert len(led.campaigns()) == len(before) >= 12 + 5
+        assert len(led.campaigns()) == len(before) >= 12 + 7
 
 
 def test_report_and_replay(quick_study, tmp_path):

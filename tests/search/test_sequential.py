@@ -124,3 +124,11 @@ def test_falsification_that_moves_the_nuisance_finds_what_no_search_over_zeta_ca
     assert proc.returncode == 0 and "matches the ledger" in proc.stdout, proc.stdout + proc.stderr
     with pytest.raises(InvalidInputError, match="--move-nuisance"):
         falsify(settings(ThresholdDomain()), method="random", budget=100, move_nuisance=True)
+
+
+def test_the_sequential_estimate_refuses_on_the_same_diagnostics():
+    # The budget ends while the proposal still adapts: no number, and what was spent said.
+    short = estimate(settings(WalkDomain(), seed=5), method="sis-ce", budget=150, stage_size=50)
+    assert short.estimate.estimate is None and short.estimate.refusal is not None
+    assert short.spent == 150 and "no estimate" in short.note()
+    assert "adapting the proposal" in short.spending()

@@ -258,6 +258,11 @@ def falsification_lines(rows: list[dict[str, Any]]) -> list[str]:
                     f"{r['reference interval']}; "
                     f"{r['IS rollouts']} rollouts{', ' + r['IS note'] if r['IS note'] else ''})"
                     if est is not None else f"no importance-sampling estimate ({r['IS note']})")
+        sis = r.get("SIS estimate of P(fail)")
+        if "SIS rollouts" in r:  # rows rendered before the sequential sampler have none
+            est_text += ("; moving the per-step dispersion instead (sis-ce): "
+                         + (f"{sis:.4f} {r['SIS interval']} after {r['SIS rollouts']} rollouts" if sis is not None
+                            else "no estimate") + (f" ({r['SIS note']})" if r["SIS note"] else ""))
         out.append(f"- {r['controller']}: falsify found {r['falsify failures / 1000']:.0f} failures per 1,000 rollouts "
                    f"against {r['plain failures / 1000 (reference)']:.1f} for plain sampling ({ratio_text}), "
                    f"{r['modes']} modes ({r['largest modes']}); {est_text}; a proposal over ζ could gain "

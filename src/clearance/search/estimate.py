@@ -118,7 +118,8 @@ class EstimateResult:
         if self.estimate.refusal is not None:
             return f"no estimate: {self.estimate.refusal}"
         gain = self.gain
-        dropped = next((st["stage"] for st in self.stages if st.get("proposal_dropped")), None)
+        dropped = next(((st["stage"], _dropped_why(st["proposal_dropped"])) for st in self.stages
+                        if st.get("proposal_dropped")), None)
         possible = self.proposal_gain
         if possible is not None and possible.upper_bound_high < 1.5 and self.method != "sis-ce":
             return (f"no proposal over ζ can gain much here: a failure's ζ fails again in {possible.refail_rate:.1%} of "
@@ -131,7 +132,7 @@ class EstimateResult:
                    "spread over many steps' draws, and tilting enough of them costs more likelihood than it buys")
             return (f"importance sampling gained {'nothing' if gain < 1 else 'little'} over plain sampling here "
                     f"(×{gain:.2f}): {why}" +
-                    (f"; the proposal did worse than G and was dropped for G after stage {dropped}"
+                    (f"; the proposal was dropped for G after stage {dropped[0]}: {dropped[1]}"
                      if dropped is not None else ""))
         if not self.target_reached:
             return (f"the budget ended at a relative standard error of {self.estimate.relative_standard_error:.3f}, "
@@ -149,6 +150,11 @@ class EstimateResult:
                 "proposal_gain": self.proposal_gain.describe() if self.proposal_gain is not None else None,
                 "rerun_rollouts": self.reruns,
                 "stages": self.stages, "campaign_id": self.campaign_id, "ledger": self.ledger}
+
+
+def _dropped_why(recorded: object) -> str:
+    """Why a stage dropped the proposal (``True`` in summaries recorded before reasons were)."""
+    return recorded if isinstance(recorded, str) else "it did worse than G"
 
 
 def check_estimate_options(method: str, target_rse: float, confidence: float, defensive: float = DEFENSIVE) -> None:
@@ -184,22 +190,25 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         adapting = method != "mc"
         est = None
         while len(results) < budget:
-            x, batch = _stage(run, sampler, min(stage_size, budget - len(results)), len(stages), adapting)
+            # The adapting stages' rows stay out even where a stage is G itself (a sequential sampler's
+            # first): a plain row's weight 1 beside the proposal's ~1/50 makes one failure the estimate.
+            counted = not adapting
+            x, batch = _stage(run, sampler, min(stage_size, budget - len(results)), len(stages), counted)
             weights = np.array([float(_search(r)["log_weight"]) for r in batch])
             results.extend(batch)
-            if not adapting:
+            if counted:
                 failed.extend(not r.safe for r in batch)
                 log_w.extend(weights.tolist())
             stage: dict[str, Any] = {"stage": len(stages), "rollouts": len(batch),
                                      "failures": sum(not r.safe for r in batch),
                                      "adapting": adapting}
-            if adapting and isinstance(sampler, CrossEntropySampler):
-                sampler.tell(x, margins_of(s.spec, batch), weights)
-            elif adapting and isinstance(sampler, TiltSampler):
-                sampler.tell(batch, margins_of(s.spec, batch), weights)
-            if adapting and isinstance(sampler, (CrossEntropySampler, TiltSampler)):
-                stage["level"] = sampler.level
-                adapting = sampler.level > 0 and sampler.stages < MAX_ADAPTATION_STAGES
+            if adapting:
+                adapting = _adapt(sampler, x, batch, margins_of(s.spec, batch), weights, stage)
+                if not adapting and isinstance(sampler, TiltSampler) and sampler.level > 0:
+                    # The tilts never brought the level to failure: they are not aimed at it, and
+                    # estimating from them would be a gamble whose loss only shows many failures later.
+                    sampler = RandomSampler(space, sampler.rng)
+                    stage["proposal_dropped"] = "its level never reached failure"
             stages.append(stage)
             if progress:
                 progress(len(results), sum(not r.safe for r in results), budget)
@@ -211,7 +220,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 # Each rollout's term is unbiased under the law it came from, so switching the law
                 # for the rest keeps the pooled estimate unbiased; G bounds the loss at plain sampling's.
                 sampler = RandomSampler(space, sampler.rng)
-                stage["proposal_dropped"] = True
+                stage["proposal_dropped"] = "it did worse than G"
             if est.refusal is None and est.relative_standard_error is not None and \
                     est.relative_standard_error <= target_rse:
                 break
@@ -239,16 +248,30 @@ def _sampler(method: str, s: SearchSettings, space: SearchSpace, defensive: floa
     return TiltSampler(space, s.search_rng(), bins, defensive)
 
 
-def _stage(run: SearchCampaign, sampler: Sampler, n: int, stage: int, adapting: bool
+def _stage(run: SearchCampaign, sampler: Sampler, n: int, stage: int, counted: bool
            ) -> tuple[np.ndarray, list[RolloutResult]]:
-    """Draw and run one stage of ``n`` rollouts; each row's search record holds its log weight."""
-    common = {"stage": stage, "law": sampler.describe(), "in_estimate": not adapting}
+    """Draw and run one stage of ``n`` rollouts; each row's search record holds its log weight and
+    whether it is in the estimate (decided before it is drawn)."""
+    common = {"stage": stage, "law": sampler.describe(), "in_estimate": counted}
     if isinstance(sampler, TiltSampler):
         x, steering, moves = sampler.ask(n)
         extras = [{**common, **m} for m in moves]
         return x, run.run([sampler.space.to_conditions(row) for row in x], extras, steering=steering, weigh=sampler.weigh)
     x, lw = sampler.ask(n)
     return x, run.run([sampler.space.to_conditions(row) for row in x], [{**common, "log_weight": float(v)} for v in lw])
+
+
+def _adapt(sampler: Sampler, x: np.ndarray, batch: list[RolloutResult], margins: np.ndarray, weights: np.ndarray,
+           stage: dict[str, Any]) -> bool:
+    """One cross-entropy stage of an adapting proposal; whether it adapts on."""
+    if isinstance(sampler, CrossEntropySampler):
+        sampler.tell(x, margins, weights)
+    elif isinstance(sampler, TiltSampler):
+        sampler.tell(batch, margins, weights)
+    else:
+        return False
+    stage["level"] = sampler.level
+    return sampler.level > 0 and sampler.stages < MAX_ADAPTATION_STAGES
 
 
 def _rerun_failures(run: SearchCampaign, results: list[RolloutResult], p: float, k: int

@@ -25,6 +25,7 @@ from clearance.search.runner import SearchSettings
 FALSIFY_SEED_OFFSET = 3_000_003
 ESTIMATE_SEED_OFFSET = 4_000_003
 SENSITIVITY_SEED_OFFSET = 5_000_003
+SEQUENTIAL_SEED_OFFSET = 6_000_003
 
 
 def targets(evidence: Sequence[Any], safe_runs: int = 2) -> list[Any]:
@@ -54,6 +55,9 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
         found = falsify_summary(SearchSettings(**s, master_seed=seed + FALSIFY_SEED_OFFSET), budget=budget)
         e = estimate_summary(SearchSettings(**s, master_seed=seed + ESTIMATE_SEED_OFFSET), target_rse=0.2,
                              budget=estimate_budget, rerun_failures=RERUNS)
+        # The sequential sampler, which moves the per-step dispersion instead of ζ (issue 35).
+        sis = estimate_summary(SearchSettings(**s, master_seed=seed + SEQUENTIAL_SEED_OFFSET), method="sis-ce",
+                               target_rse=0.2, budget=estimate_budget)
         n_ref, s_ref = ev.reference["trials"], ev.reference["successes"]
         p_ref = (n_ref - s_ref) / n_ref
         plain = 1000 * p_ref
@@ -76,7 +80,7 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
             "modes": len(found["modes"]),
             "largest modes": ", ".join(f"{m['constraint']} {m['count']}" for m in found["modes"][:3]) or "—",
             "IS estimate of P(fail)": e["estimate"],
-            "IS interval": "—" if interval is None else f"[{interval[0]:.4f}, {interval[1]:.4f}]",
+            "IS interval": _interval(interval),
             "reference P(fail)": p_ref,
             "reference interval": f"[{ref_lo:.4f}, {ref_hi:.4f}]",
             "overlaps the reference": covers,
@@ -84,11 +88,20 @@ def falsification_rows(evidence: Sequence[Any], controllers: dict[str, LoadedCon
             "IS gain": e["gain"],
             "a proposal over ζ could gain": _possible(e.get("proposal_gain")),
             "IS note": e["note"] or "",
+            "SIS estimate of P(fail)": sis["estimate"],
+            "SIS interval": _interval(sis["confidence_interval"]),
+            "SIS rollouts": sis["spent"],
+            "SIS gain": sis["gain"],
+            "SIS note": sis["note"] or "",
             "under the stress conditions": stress,
         })
         log(f"{name:8s} falsify {found['failures']}/{found['rollouts']} failing (plain {plain:.1f}/1000); IS "
             f"{e['estimate']} ({e['spent']} rollouts); stress: {stress}")
     return rows
+
+
+def _interval(interval: Sequence[float] | None) -> str:
+    return "—" if interval is None else f"[{interval[0]:.4f}, {interval[1]:.4f}]"
 
 
 #: Re-runs of each failure the estimate used (fresh nuisance): what any proposal over ζ could gain.
