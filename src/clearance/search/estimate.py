@@ -174,11 +174,7 @@ def check_estimate_options(method: str, target_rse: float, confidence: float, de
 def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.2, budget: int = 20000,
              stage_size: int = STAGE_SIZE, confidence: float = CONFIDENCE, defensive: float = DEFENSIVE,
              rerun_failures: int = 0, progress: SearchProgress = None) -> EstimateResult:
-    check_estimate_options(method, target_rse, confidence, defensive)
-    if isinstance(rerun_failures, bool) or not isinstance(rerun_failures, int) or not 0 <= rerun_failures <= 1000:
-        raise InvalidInputError(expected("re-runs per failure from 0 to 1000", rerun_failures))
-    budget = check_budget(budget, least=2)
-    stage_size = check_budget(stage_size, least=2)
+    budget, stage_size = _checked(method, target_rse, confidence, defensive, rerun_failures, budget, stage_size)
     space = SearchSpace.of(s.conditions)
     sampler = _sampler(method, s, space, defensive)
     settings = _recorded(method, target_rse, budget, stage_size, confidence, defensive, rerun_failures)
@@ -187,8 +183,7 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
         failed: list[bool] = []
         log_w: list[float] = []
         stages: list[dict[str, Any]] = []
-        adapting = method != "mc"
-        est = None
+        adapting, est = method != "mc", None
         while len(results) < budget:
             # The adapting stages' rows stay out even where a stage is G itself (a sequential sampler's
             # first): a plain row's weight 1 beside the proposal's ~1/50 makes one failure the estimate.
@@ -200,15 +195,13 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 failed.extend(not r.safe for r in batch)
                 log_w.extend(weights.tolist())
             stage: dict[str, Any] = {"stage": len(stages), "rollouts": len(batch),
-                                     "failures": sum(not r.safe for r in batch),
-                                     "adapting": adapting}
+                                     "failures": sum(not r.safe for r in batch), "adapting": adapting}
             if adapting:
                 adapting = _adapt(sampler, x, batch, margins_of(s.spec, batch), weights, stage)
                 if not adapting and isinstance(sampler, TiltSampler) and sampler.level > 0:
-                    # The tilts never brought the level to failure: they are not aimed at it, and
-                    # estimating from them would be a gamble whose loss only shows many failures later.
-                    sampler = RandomSampler(space, sampler.rng)
-                    stage["proposal_dropped"] = "its level never reached failure"
+                    # Tilts whose level never reached failure are not aimed at it: estimating from them
+                    # is a gamble whose loss only shows many failures later.
+                    sampler = _dropped(sampler, space, stage, "its level never reached failure")
             stages.append(stage)
             if progress:
                 progress(len(results), sum(not r.safe for r in results), budget)
@@ -216,20 +209,41 @@ def estimate(s: SearchSettings, *, method: str = "is-ce", target_rse: float = 0.
                 continue
             est = importance_sampling_estimate(np.array(failed), np.array(log_w), confidence, spent=len(results))
             stage.update(estimate=est.estimate, relative_standard_error=est.relative_standard_error)
-            if isinstance(sampler, (CrossEntropySampler, TiltSampler)) and not adapting and _worse_than_plain(est):
-                # Each rollout's term is unbiased under the law it came from, so switching the law
-                # for the rest keeps the pooled estimate unbiased; G bounds the loss at plain sampling's.
-                sampler = RandomSampler(space, sampler.rng)
-                stage["proposal_dropped"] = "it did worse than G"
+            if not adapting and _worse_than_plain(est):
+                sampler = _dropped(sampler, space, stage, "it did worse than G")
             if est.refusal is None and est.relative_standard_error is not None and \
                     est.relative_standard_error <= target_rse:
                 break
-        if est is None:  # the budget ended while the proposal was still adapting
-            est = importance_sampling_estimate(np.zeros(0, bool), np.zeros(0), confidence, spent=len(results))
-        result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
-        if rerun_failures and est.estimate is not None and 0 < est.estimate < 1:
-            result.proposal_gain, result.reruns = _rerun_failures(run, results, est.estimate, rerun_failures)
-        run.finish(result.to_json())
+        return _finish(run, method, target_rse, est, stages, results, rerun_failures, confidence)
+
+
+def _checked(method: str, target_rse: float, confidence: float, defensive: float, rerun_failures: int,
+             budget: int, stage_size: int) -> tuple[int, int]:
+    check_estimate_options(method, target_rse, confidence, defensive)
+    if isinstance(rerun_failures, bool) or not isinstance(rerun_failures, int) or not 0 <= rerun_failures <= 1000:
+        raise InvalidInputError(expected("re-runs per failure from 0 to 1000", rerun_failures))
+    return check_budget(budget, least=2), check_budget(stage_size, least=2)
+
+
+def _dropped(sampler: Sampler, space: SearchSpace, stage: dict[str, Any], why: str) -> Sampler:
+    """G for the rest of the estimate in place of an adapted proposal (a plain sampler stays)."""
+    if isinstance(sampler, RandomSampler):
+        return sampler
+    # Each rollout's term is unbiased under the law it came from, so switching the law for the rest
+    # keeps the pooled estimate unbiased; G bounds the loss at plain sampling's.
+    stage["proposal_dropped"] = why
+    return RandomSampler(space, sampler.rng)
+
+
+def _finish(run: SearchCampaign, method: str, target_rse: float, est: RareEventEstimate | None,
+            stages: list[dict[str, Any]], results: list[RolloutResult], rerun_failures: int,
+            confidence: float) -> EstimateResult:
+    if est is None:  # the budget ended while the proposal was still adapting
+        est = importance_sampling_estimate(np.zeros(0, bool), np.zeros(0), confidence, spent=len(results))
+    result = EstimateResult(method, target_rse, est, stages, run.id, run.ledger_path, results)
+    if rerun_failures and est.estimate is not None and 0 < est.estimate < 1:
+        result.proposal_gain, result.reruns = _rerun_failures(run, results, est.estimate, rerun_failures)
+    run.finish(result.to_json())
     return result
 
 
