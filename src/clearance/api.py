@@ -304,21 +304,24 @@ def search_settings(controller: Any, *, domain: str | Domain | None = None, cond
                         require_isolation=require_isolation)
 
 
-def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", **options: Any) -> FalsifyResult:
+def falsify(controller: Any, *, budget: int = 1000, method: str = "thompson", move_nuisance: bool = False,
+            **options: Any) -> FalsifyResult:
     """Search G's support for conditions under which ``controller`` violates the spec.
 
     ``options`` are :func:`search_settings`'s. The result has the failures found, their modes
     (each with its most likely member under G), the progress and a stress distribution
-    (``result.stress``, a ConditionDistribution to :func:`validate` under). The rollouts are a
-    search campaign: never approval evidence."""
+    (``result.stress``, a ConditionDistribution to :func:`validate` under). ``move_nuisance``:
+    the per-step nuisance is searched too (a domain that can move it: the lander's dispersion).
+    The rollouts are a search campaign: never approval evidence."""
     from clearance.search.falsify import falsify as run
 
-    return run(search_settings(controller, **options), method=method, budget=budget)
+    return run(search_settings(controller, **options), method=method, budget=budget, move_nuisance=move_nuisance)
 
 
 def estimate(controller: Any, *, target_rse: float = 0.2, budget: int = 20000, method: str = "is-ce",
              rerun_failures: int = 0, **options: Any) -> EstimateResult:
-    """P_G(fail) by importance sampling (``is-ce``) or plain sampling (``mc``) to a relative
+    """P_G(fail) by importance sampling over the conditions (``is-ce``), over the per-step nuisance
+    (``sis-ce``: sequential, on a domain that can move it) or plain sampling (``mc``) to a relative
     standard error; ``result.estimate`` holds the number (None when its diagnostics fail) and
     ``result.note()`` says when importance sampling did not help. ``rerun_failures = K``: each
     failure used re-run K times with fresh nuisance, and ``result.proposal_gain`` says what any
