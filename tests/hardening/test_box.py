@@ -209,16 +209,18 @@ def test_a_boxed_process_keeps_what_an_honest_controller_needs():
     assert got == "ok,7"
 
 
-def test_require_isolation_refuses_ray():
-    """Ray's workers run outside the box and its transport pickles: a cluster is trusted, not boxed."""
+def test_require_isolation_on_ray_checks_each_nodes_box():
+    """On Ray the box is each node's: --require-isolation hands the check to the backend, which
+    refuses a chunk from a node whose box is partial (``tests/rollout/test_ray_backend.py``)."""
     from clearance.campaign import check_isolation
-    from clearance.errors import IsolationError
 
     class Ray:
         name = "ray"
+        require_isolation = False
 
-    with pytest.raises(IsolationError, match="--backend ray"):
-        check_isolation(Ray())
+    backend = Ray()
+    check_isolation(backend)
+    assert backend.require_isolation
 
 
 def test_where_the_kernel_refuses_namespaces_the_other_layers_still_hold(tmp_path):

@@ -229,8 +229,43 @@ def test_the_notice_on_ray_says_what_runs_boxed_there(tmp_path, local_ray):
     s = settings(tmp_path, "n.sqlite", backend=local_ray)
     assert s.isolation_notice() is None  # a built-in controller on a built-in domain: no user code
     assert "in its box on Ray's nodes" in CampaignSettings(**{**s.__dict__, "controller": module}).isolation_notice()
+    assert CampaignSettings(**{**s.__dict__, "controller": module, "require_isolation": True}).isolation_notice() is None
     plugin = get_domain("examples.pendulum_domain:make_domain")
     on_plugin = CampaignSettings(domain=plugin, controller=load_controller("energy-pd", plugin),
                                  conditions=load_conditions(plugin, sorted(plugin.presets())[0]),
                                  spec=plugin.default_spec(), rule=BayesianRule(max_rollouts=60), backend=local_ray)
-    assert "plug-in domain's code runs unboxed in Ray's workers" in on_plugin.isolation_notice()
+    assert "a plug-in domain's in a boxed child of Ray's worker" in on_plugin.isolation_notice()
+
+
+@pytest.mark.slow
+def test_a_plug_in_domain_runs_boxed_on_ray_row_for_row_as_locally(tmp_path, local_ray):
+    """Its code runs in a boxed child of the Ray worker (results back as JSON), each node's box is
+    returned with its chunk, and --require-isolation on Ray checks it instead of refusing Ray."""
+    from clearance._child import box_isolation
+
+    plugin = get_domain("examples.pendulum_domain:make_domain")
+    base = dict(domain=plugin, controller=load_controller("energy-pd", plugin),
+                conditions=load_conditions(plugin, sorted(plugin.presets())[0]), spec=plugin.default_spec(),
+                rule=BayesianRule(min_rollouts=8, max_rollouts=12), master_seed=5, allow_no_approval=True, workers=2)
+    local = run_campaign(CampaignSettings(**base, ledger=tmp_path / "local.db")).payload
+    if not box_isolation().complete:
+        pytest.skip("this kernel gives user code a partial box: --require-isolation refuses it (tested below)")
+    from clearance.rollout.ray_backend import RayBackend
+
+    checking = RayBackend(chunk_size=4)  # its own: --require-isolation sets the backend's check
+    on_ray = run_campaign(CampaignSettings(**base, ledger=tmp_path / "ray.db", backend=checking,
+                                           require_isolation=True)).payload
+    assert checking.require_isolation
+    assert rows(tmp_path / "ray.db") == rows(tmp_path / "local.db")
+    assert on_ray["decision"] == local["decision"]
+
+
+def test_a_node_whose_box_is_partial_is_refused_on_ray():
+    from clearance._box import Isolation
+    from clearance.errors import IsolationError
+    from clearance.rollout.ray_backend import check_node_box
+
+    partial = Isolation(False, 0, False, True, False, ("namespaces (EPERM: a container refuses unshare)",))
+    check_node_box(None)  # a chunk without user code: nothing to check
+    with pytest.raises(IsolationError, match="node 'worker-3'.*a container refuses unshare"):
+        check_node_box({**partial.to_json(), "node": "worker-3"})

@@ -71,23 +71,19 @@ class RunSettings:
     def runs_user_code(self) -> bool:
         """Code the gate cannot vouch for runs in this campaign (in the box): the controller's or
         a plug-in domain's."""
-        from clearance.domains.probed import ProbedDomain
-        from clearance.policies.isolation import ControllerRef
+        from clearance.rollout.local import user_code_in
 
-        return isinstance(self.controller.controller, ControllerRef) or isinstance(self.domain, ProbedDomain)
+        return user_code_in(self.controller.controller, self.domain)
 
     def isolation_notice(self) -> str | None:
         """One line when this campaign's user code gets less than the whole box here."""
         from clearance._child import box_isolation
 
         if self.runs_user_code and getattr(self.backend, "name", "local") == "ray":
-            from clearance.domains.probed import ProbedDomain
-
-            if isinstance(self.domain, ProbedDomain):
-                return ("a plug-in domain's code runs unboxed in Ray's workers (Ray trusts its cluster); "
-                        "--require-isolation refuses that")
-            return ("the controller runs in its box on Ray's nodes, a box not checked from here (Ray trusts its "
-                    "cluster, and its transport pickles); --require-isolation refuses that")
+            if self.require_isolation:
+                return None  # every node's box is checked as its chunks return
+            return ("user code runs in its box on Ray's nodes (a plug-in domain's in a boxed child of Ray's worker); "
+                    "each node's box is checked only with --require-isolation")
         found = box_isolation() if self.runs_user_code else None
         if found is None or found.complete:
             return None
@@ -192,13 +188,13 @@ class CampaignSettings(RunSettings):
 
 
 def check_isolation(backend: Any = None) -> None:
-    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``. Ray's
-    workers are never boxed, and Ray's transport pickles: a Ray cluster is trusted, not boxed."""
+    """Refuse (exit 2) where user code cannot get the whole box: ``--require-isolation``. On Ray the
+    box is each node's: the backend checks it as every chunk returns (``rollout/ray_backend.py``)."""
     from clearance._child import box_isolation
 
     if getattr(backend, "name", "local") == "ray":
-        raise IsolationError(expected("--require-isolation on the local backend (user code in the box)",
-                                      "--backend ray: its workers are not boxed and its transport pickles"))
+        backend.require_isolation = True
+        return
     found = box_isolation()
     if not found.complete:
         raise IsolationError(expected("--require-isolation: user code boxed by namespaces, Landlock and seccomp",

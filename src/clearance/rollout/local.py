@@ -320,6 +320,19 @@ def runs_domain_code(task: RolloutTask) -> bool:
     return isinstance(task.domain, ProbedDomain)
 
 
+def runs_user_code(task: RolloutTask) -> bool:
+    """``task`` runs code the gate cannot vouch for anywhere: its controller's or its domain's."""
+    return user_code_in(task.controller, task.domain)
+
+
+def user_code_in(controller: Any, domain: Any) -> bool:
+    """A controller that is user code (a ``ControllerRef``) or a plug-in domain (probed)."""
+    from clearance.domains.probed import ProbedDomain
+    from clearance.policies.isolation import ControllerRef
+
+    return isinstance(controller, ControllerRef) or isinstance(domain, ProbedDomain)
+
+
 def _end_workers(procs: list[Any]) -> None:
     """Wait for the workers to exit (5 s in all), SIGTERM those still running (2 s more), then
     SIGKILL each one's process group (a boxed worker and whatever it left running), and reap."""

@@ -9,19 +9,28 @@ outstanding tasks are cancelled. A task whose worker dies is retried by Ray
 (``max_retries``), so a lost worker's chunk is rerun; a cluster that goes away stops the
 campaign with a resumable ledger.
 
+User code runs on a Ray node as it does here: a user-code controller in its box beside the engine
+(``policies/isolation/``), and a plug-in domain's code — which runs in the engine itself — not in
+Ray's worker but in a boxed child of it (``LocalBackend`` with one worker: its results cross back
+as validated JSON, never as a pickle). So the Ray worker runs only clearance's and Ray's code, and
+what it pickles back is clearance's own objects. Each chunk returns the box its node gives user
+code; with ``require_isolation`` a chunk whose node boxes partially runs nothing and stops the
+campaign (exit 2), as ``--require-isolation`` does locally.
+
 Ray is an optional extra (``pip install 'clearance[ray]'``), imported only here, lazily.
 """
 
 from __future__ import annotations
 
 import os
+import socket
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from clearance._imports import optional_import
-from clearance.errors import InvalidInputError, RuntimeFailure, expected
+from clearance.errors import InvalidInputError, IsolationError, RuntimeFailure, expected
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask, simulate
 
@@ -81,16 +90,45 @@ def _check_reachable(address: str, source: str, timeout: float = 3.0) -> None:
                                          f"{exc.__class__.__name__}: {exc}")) from None
 
 
-def _run_chunk(task: RolloutTask, chunk: list[int]) -> list[RolloutResult]:
-    return list(simulate(task, chunk))
+def _run_chunk(task: RolloutTask, chunk: list[int], require_isolation: bool = False
+               ) -> tuple[list[RolloutResult], dict[str, Any] | None]:
+    """On a Ray worker: the chunk's results and the box this node gives user code (None: the
+    task runs none). Nothing runs where the box is partial and ``require_isolation``."""
+    from clearance._child import box_isolation
+    from clearance.rollout.local import LocalBackend, runs_domain_code, runs_user_code
+
+    if not runs_user_code(task):
+        return list(simulate(task, chunk)), None
+    box = box_isolation()
+    record = {**box.to_json(), "node": socket.gethostname()[:100]}
+    if require_isolation and not box.complete:
+        return [], record
+    if runs_domain_code(task):  # the domain's code in a boxed child, its results back as JSON
+        return list(LocalBackend(workers=1).run(task, chunk, lambda: False)), record
+    return list(simulate(task, chunk)), record
+
+
+def check_node_box(record: dict[str, Any] | None) -> None:
+    """Refuse (exit 2) the results of a node whose box is partial: ``--require-isolation`` on Ray."""
+    from clearance._box import Isolation
+
+    if record is None:
+        return
+    found = Isolation.from_json(record)
+    if not found.complete:
+        raise IsolationError(expected("--require-isolation: user code boxed by namespaces, Landlock and seccomp on "
+                                      "every Ray node", f"node {str(record.get('node'))[:100]!r}: {found.describe()}"))
 
 
 class RayBackend:
     name = "ray"
 
     def __init__(self, address: str | None = None, chunk_size: int = 16, max_in_flight: int | None = None,
-                 num_cpus: int | None = None, max_retries: int = 3, stall_timeout: float = 600.0) -> None:
+                 num_cpus: int | None = None, max_retries: int = 3, stall_timeout: float = 600.0,
+                 require_isolation: bool = False) -> None:
         self.address = address
+        #: Each node's box checked as its chunks return (``campaign.settings.check_isolation`` sets it).
+        self.require_isolation = require_isolation
         #: No chunk finishing for this long stops the campaign (exit 4), as on the local backend.
         self.stall_timeout = stall_timeout
         self.chunk_size = chunk_size
@@ -142,7 +180,7 @@ class RayBackend:
         try:
             while next_chunk < len(chunks) or pending:
                 while next_chunk < len(chunks) and len(pending) < limit and not should_stop():
-                    pending[remote.remote(task_ref, chunks[next_chunk])] = next_chunk
+                    pending[remote.remote(task_ref, chunks[next_chunk], self.require_isolation)] = next_chunk
                     next_chunk += 1
                 if not pending:
                     break
@@ -156,11 +194,13 @@ class RayBackend:
                 for ref in done:
                     pending.pop(ref)
                     try:
-                        results = ray.get(ref)
+                        results, box = ray.get(ref)
                     except Exception as exc:
                         raise RuntimeFailure(f"expected the Ray cluster to finish its tasks, got "
                                              f"{exc.__class__.__name__}: {str(exc).splitlines()[0][:160]}; finished "
                                              "rollouts are in the ledger, continue with --resume") from None
+                    if self.require_isolation:
+                        check_node_box(box)
                     yield from results
                 if should_stop():
                     break
