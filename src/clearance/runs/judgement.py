@@ -40,9 +40,9 @@ class Judgement:
             check_discount_prior(discount_prior)
             return cls(real=read_real_outcomes(real_outcomes), discount_prior=tuple(discount_prior))  # type: ignore[arg-type]
         if regimes is not None:
-            from clearance.runs.regimes import check_regime_rule
+            from clearance.stats.regime_sequential import regime_bayes_rule
 
-            check_regime_rule(rule)
+            regime_bayes_rule(rule)
             return cls(regimes=parse_regimes(regimes) if isinstance(regimes, str) else regimes)
         return cls()
 

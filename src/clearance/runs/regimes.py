@@ -19,14 +19,14 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from clearance.errors import InvalidInputError, expected
 from clearance.evidence.campaigns import REGIME_KEY
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.regimes import COMPONENTS, RegimeBins, RegimeComponents, parse_regimes
 from clearance.stats.hierarchical import RegimeRule, overdispersion
-from clearance.stats.rules import BayesianRule, DecisionRule
+from clearance.stats.regime_sequential import regime_bayes_rule
+from clearance.stats.rules import DecisionRule
 
-__all__ = ["COMPONENTS", "RegimeBins", "RegimeComponents", "RegimeVerdict", "check_regime_rule", "parse_regimes",
+__all__ = ["COMPONENTS", "RegimeBins", "RegimeComponents", "RegimeVerdict", "parse_regimes",
            "regime_verdict"]
 
 @dataclass(frozen=True)
@@ -53,18 +53,10 @@ class RegimeVerdict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
-def check_regime_rule(rule: DecisionRule) -> BayesianRule:
-    """The rule regimes are judged by: a bayes rule (its p0, τ_A and τ_R)."""
-    if not isinstance(rule, BayesianRule):
-        raise InvalidInputError(expected("--regimes with a bayes rule (its τ_A and τ_R decide on the regimes)",
-                                         f"a {rule.name} rule"))
-    return rule
-
-
 def regime_verdict(rows: Sequence[RolloutResult], trials: int, rule: DecisionRule,
                    bins: RegimeBins | RegimeComponents) -> RegimeVerdict:
     """The regimes' decision over the campaign's used rows (index < ``trials``)."""
-    rule = check_regime_rule(rule)
+    rule = regime_bayes_rule(rule)
     k = len(bins.labels)
     s, n = [0] * k, [0] * k
     for r in rows:

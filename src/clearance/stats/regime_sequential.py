@@ -46,12 +46,18 @@ class RegimeStop:
         return sum(self.regime_successes)
 
 
+def regime_bayes_rule(rule: DecisionRule) -> BayesianRule:
+    """The rule regimes are judged and stopped by: a bayes rule (its p0, τ_A and τ_R decide on them)."""
+    if not isinstance(rule, BayesianRule):
+        raise InvalidInputError(expected("--regimes with a bayes rule (its τ_A and τ_R decide on the regimes)",
+                                         f"a {getattr(rule, 'name', type(rule).__name__)} rule"))
+    return rule
+
+
 def regime_stopping_rule(rule: DecisionRule, look_every: int = REGIME_LOOK_EVERY) -> RegimeRule:
     """The regime rule a campaign under the bayes rule ``rule`` stops by: its p0, τ_A, τ_R, N_min
     and N_max, looking every ``look_every`` rollouts."""
-    if not isinstance(rule, BayesianRule):
-        raise InvalidInputError(expected("a bayes rule to stop on the regimes (its τ_A and τ_R decide)",
-                                         f"a {getattr(rule, 'name', type(rule).__name__)} rule"))
+    rule = regime_bayes_rule(rule)
     return RegimeRule(rule.p0, rule.tau_accept, rule.tau_reject, min_rollouts=rule.min_rollouts,
                       max_rollouts=rule.max_rollouts, look_every=look_every)
 
