@@ -33,7 +33,7 @@ from clearance.evidence.ledger import Ledger
 from clearance.evidence.records import RolloutResult
 from clearance.policies.loader import check_recorded_code, load_recorded_controller
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.recorded import recorded_task, weight_mismatch
+from clearance.rollout.recorded import recorded_conditions, recorded_task, weight_mismatch
 from clearance.rollout.seeds import check_seeds
 
 #: The fields of a row an audit compares (wall time is the only one that may differ).
@@ -63,7 +63,7 @@ def audit_ledger(path: str | Path, *, campaign_id: int | None = None, sample: in
         campaign = ledger.campaign(campaign_id)
         recorded = {r.index: r for r in ledger.rollouts(campaign.id)}
         check_seeds(f"{ledger.path}, campaign {campaign.id}", campaign.master_seed, recorded.values(),
-                    design=campaign.is_search)
+                    design=campaign.is_search, conditions=recorded_conditions(campaign))
         indices = sorted(recorded)
         if seed is not None and (isinstance(seed, bool) or not 0 <= int(seed) < 2**63):
             raise InvalidInputError(expected("--seed in [0, 2**63)", seed))

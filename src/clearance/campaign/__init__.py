@@ -34,7 +34,7 @@ from clearance.policies.loader import match_forward
 from clearance.rollout.backend import checked_results
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import check_seeds, rollout_seeds
+from clearance.rollout.seeds import check_seeds
 from clearance.stats import Decision, PosteriorRule, run_sequential
 from clearance.stats.boundary import earliest_stop
 from clearance.stats.hierarchical import RegimeRule
@@ -185,7 +185,7 @@ def _open_campaign(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, 
         raise LedgerError(expected(f"--on-error {campaign.on_error} as campaign {campaign.id} was run with",
                                    s.on_error))
     known = {r.index: r for r in ledger.rollouts(campaign.id)}
-    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values())
+    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values(), conditions=s.conditions)
     return campaign.id, known
 
 
@@ -224,7 +224,7 @@ def _extended(s: CampaignSettings, ledger: Ledger) -> tuple[int, dict[int, Rollo
     if campaign.on_error != s.on_error:
         return None
     known = {r.index: r for r in ledger.rollouts(campaign.id)}
-    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values())
+    check_seeds(f"{ledger.path}, campaign {campaign.id}", s.master_seed, known.values(), conditions=s.conditions)
     cid = _create(s, ledger)
     ledger.add_rollouts(cid, [known[i] for i in sorted(known)])
     return cid, known
@@ -270,7 +270,7 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
     try:
         run = backend.run(task, todo, lambda: stop, state.frontier) if isinstance(backend, LocalBackend) else \
             backend.run(task, todo, lambda: stop)
-        for result in checked_results(run, todo, lambda i: rollout_seeds(s.master_seed, i).env_seed):
+        for result in checked_results(run, todo, lambda i: task.seeds_of(i).env_seed):
             if s.regimes is not None:  # in the chain with the row: what the stopping time is decided on
                 regime = components[result.index] if components is not None else s.regimes.index_of(result)
                 result.extra = {**(result.extra or {}), REGIME_KEY: regime}

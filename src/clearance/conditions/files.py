@@ -54,22 +54,23 @@ def parse_mixture(name: str, table: Mapping[str, Any]) -> Mixture:
         raise ConfigError(expected("a list of mixture components", type(parts).__name__))
     try:
         components = [parse_distribution(str(p["name"]), p["parameters"]) for p in parts]
-        return Mixture.of(name, components, [p["weight"] for p in parts], [p["label"] for p in parts], cycle=cycle)
+        return Mixture.of(name, components, [p["weight"] for p in parts], [p["label"] for p in parts], cycle=cycle,
+                          seeds=[p.get("seeds", []) for p in parts])
     except KeyError as exc:
         raise ConfigError(expected("mixture components with label, weight, name and parameters",
                                    f"missing {exc}")) from None
 
 
 def parse_scenarios(name: str, table: Any, base: str | None, allocation: Any = "weights") -> Mixture:
-    """``[[scenario]]`` tables of a conditions TOML (name, weight, conditions), and its ``allocation``."""
+    """``[[scenario]]`` tables of a conditions TOML (name, weight, conditions, seeds), and its ``allocation``."""
     if not isinstance(table, list) or not table:
         raise ConfigError(expected("[[scenario]] tables", type(table).__name__))
     if allocation not in ALLOCATIONS:
         raise ConfigError(expected(f"allocation among {list(ALLOCATIONS)}", allocation))
-    components, weights, labels = [], [], []
+    components, weights, labels, seeds = [], [], [], []
     for i, entry in enumerate(table):
-        if not isinstance(entry, Mapping) or set(entry) - {"name", "weight", "conditions"}:
-            raise ConfigError(expected("a scenario of name, weight and conditions",
+        if not isinstance(entry, Mapping) or set(entry) - {"name", "weight", "conditions", "seeds"}:
+            raise ConfigError(expected("a scenario of name, weight, conditions and seeds",
                                        sorted(entry) if isinstance(entry, Mapping) else entry))
         label = entry.get("name", f"scenario {i + 1}")
         if not isinstance(label, str) or not label.strip():
@@ -78,4 +79,6 @@ def parse_scenarios(name: str, table: Any, base: str | None, allocation: Any = "
                                                 base=base))
         weights.append(entry.get("weight", 1.0))
         labels.append(label)
-    return Mixture.of(name, components, weights, labels, base, resolved=False, cycle=allocation == "cycle")
+        seeds.append(entry.get("seeds", []))
+    return Mixture.of(name, components, weights, labels, base, resolved=False, cycle=allocation == "cycle",
+                      seeds=seeds)

@@ -25,6 +25,10 @@ A conditions TOML with ``[[scenario]]`` tables (instead of ``[conditions]``) is 
 ``allocation = "cycle"`` (scenarios of equal shares only) runs the suite in turn instead —
 rollout i in component i mod K, each scenario run the same number of times, as a scenario
 library is run — still with ζ from the component and the rest of the row from the seed tree.
+A scenario of such a suite may name its own reset seeds (``seeds = [11, 42, 97]``: a library's
+cases, each a scenario run from a known seed): its j-th rollout (rollout i = j·K + k) resets with
+``seeds[j mod len(seeds)]``; its sensor noise and the controller's randomness still come from the
+seed tree, and the row records the seed it ran with (checked against the scenario's on every read).
 
 Its ``marginals`` are each parameter's span over the components (for range checks, not G's
 marginals: a search over G refuses a mixture).
@@ -44,6 +48,8 @@ from clearance.errors import ConfigError, expected
 
 #: The keys under which a recorded mixture keeps its components and its allocation (``describe()["parameters"]``).
 MIXTURE_KEY = "__mixture__"
+#: The most reset seeds one scenario may name.
+MAX_SEEDS = 100_000
 CYCLE_KEY = "__cycle__"
 ALLOCATIONS = ("weights", "cycle")
 #: A suite of more components than this is a sample, not a suite.
@@ -70,11 +76,13 @@ class Mixture(ConditionDistribution):
     labels: tuple[str, ...] = field(default=())
     #: Rollout i in component i mod K (equal shares only), instead of a draw by the weights.
     cycle: bool = False
+    #: Each component's own reset seeds, in turn (empty: from the seed tree); a suite run in turn only.
+    seeds: tuple[tuple[int, ...], ...] = ()
 
     @classmethod
     def of(cls, name: str, components: Sequence[ConditionDistribution], weights: Sequence[float] | None = None,
            labels: Sequence[str] | None = None, base: str | None = None, resolved: bool = True,
-           cycle: bool = False) -> Mixture:
+           cycle: bool = False, seeds: Sequence[Sequence[int]] | None = None) -> Mixture:
         """``resolved``: the components are the domain's (every one sets every parameter); a file's
         components before resolution set only what they change."""
         if not components or len(components) > MAX_COMPONENTS:
@@ -96,7 +104,8 @@ class Mixture(ConditionDistribution):
         if cycle and max(raw) > min(raw) * (1 + 1e-12):
             raise ConfigError(expected("scenarios of equal weights with allocation = \"cycle\" (run in turn, unequal "
                                        "shares would not be G's)", sorted(set(raw))[:4]))
-        return cls(name, marginals, base, tuple(components), tuple(w / total for w in raw), labels, bool(cycle))
+        return cls(name, marginals, base, tuple(components), tuple(w / total for w in raw), labels, bool(cycle),
+                   _checked_seeds(seeds, labels, cycle))
 
     def component_of(self, rng: np.random.Generator) -> int:
         """The component of a rollout: its condition stream's first uniform, by the weights."""
@@ -115,6 +124,14 @@ class Mixture(ConditionDistribution):
         """Rollout ``index``'s ζ (what the engine draws): its component's, from the rest of its stream."""
         return self.components[self.component_at(index, rng)].sample(rng)
 
+    def seed_at(self, index: int) -> int | None:
+        """Rollout ``index``'s reset seed, where its scenario names seeds (None: the seed tree's)."""
+        if not self.seeds:
+            return None
+        k, j = index % len(self.components), index // len(self.components)
+        own = self.seeds[k]
+        return own[j % len(own)] if own else None
+
     def sample_in(self, component: int, rng: np.random.Generator) -> dict[str, Any]:
         """ζ of a rollout allocated to ``component`` (a campaign allocating rollouts to regimes): the
         stream's first uniform is spent as a draw by the weights would spend it, so a rollout
@@ -126,8 +143,9 @@ class Mixture(ConditionDistribution):
         return self.components[component].sample(rng)
 
     def describe(self) -> dict[str, Any]:
-        parts = [{"label": label, "weight": w, **c.describe()}
-                 for label, w, c in zip(self.labels, self.weights, self.components)]
+        parts = [{"label": label, "weight": w, **c.describe(), **({"seeds": list(self.seeds[k])} if self.seeds and
+                                                                  self.seeds[k] else {})}
+                 for k, (label, w, c) in enumerate(zip(self.labels, self.weights, self.components))]
         return {"name": self.name, "parameters": {MIXTURE_KEY: parts, **({CYCLE_KEY: True} if self.cycle else {})}}
 
     def log_density(self, conditions: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -136,4 +154,26 @@ class Mixture(ConditionDistribution):
 
     def with_components(self, components: Sequence[ConditionDistribution]) -> Mixture:
         """The same mixture over other (resolved) components."""
-        return Mixture.of(self.name, components, self.weights, self.labels, self.base, cycle=self.cycle)
+        return Mixture.of(self.name, components, self.weights, self.labels, self.base, cycle=self.cycle,
+                          seeds=self.seeds or None)
+
+
+def _checked_seeds(seeds: Sequence[Sequence[int]] | None, labels: Sequence[str], cycle: bool
+                   ) -> tuple[tuple[int, ...], ...]:
+    """Each scenario's reset seeds: integers in [0, 2**32) (a Gymnasium reset seed, as the seed
+    tree's are), only for a suite run in turn (a draw by the weights gives no scenario its j-th rollout)."""
+    if seeds is None or not any(seeds):
+        return ()
+    if not cycle:
+        raise ConfigError(expected('allocation = "cycle" for scenarios that name their seeds (each scenario\'s '
+                                   "rollouts then take its seeds in turn)", "a suite drawn by its weights"))
+    if len(seeds) != len(labels):
+        raise ConfigError(expected(f"seeds for each of the {len(labels)} scenarios (or none)", len(seeds)))
+    out = []
+    for label, own in zip(labels, seeds):
+        if not isinstance(own, (list, tuple)) or len(own) > MAX_SEEDS or not all(
+                isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32 for v in own):
+            raise ConfigError(expected(f"seeds of {label!r}: a list of at most {MAX_SEEDS:,} integers in [0, 2**32)",
+                                       repr(own)[:80]))
+        out.append(tuple(int(v) for v in own))
+    return tuple(out)

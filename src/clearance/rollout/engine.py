@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sized
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -28,7 +28,7 @@ from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolation import ControllerRef
 from clearance.policies.isolation.calls import call_batch, check_space, describe_exception
 from clearance.policies.isolation.process import ControllerProcess
-from clearance.rollout.seeds import RolloutSeeds, rollout_seeds
+from clearance.rollout.seeds import RolloutSeeds, env_seed_of, rollout_seeds
 from clearance.safety import SafetySpec
 
 
@@ -61,6 +61,14 @@ class RolloutTask:
     def seed_index(self, index: int) -> int:
         """The seed-tree index of rollout ``index``'s nuisance streams (itself, but in a design)."""
         return index if self.nuisance is None else self.nuisance.get(index, index)
+
+    def seeds_of(self, index: int) -> RolloutSeeds:
+        """Rollout ``index``'s streams: the seed tree's, with its scenario's reset seed where its
+        conditions name one (``rollout.seeds.env_seed_of``)."""
+        seeds = rollout_seeds(self.master_seed, self.seed_index(index))
+        if self.nuisance is None and (own := env_seed_of(self.master_seed, index, self.conditions)) != seeds.env_seed:
+            return replace(seeds, env_seed=own)
+        return seeds
 
     def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
         if self.components is not None and index in self.components:
@@ -250,7 +258,7 @@ class _Batch:
                 return False
             slot.index = index
             slot.t0 = time.perf_counter()
-            slot.seeds = rollout_seeds(task.master_seed, task.seed_index(index))
+            slot.seeds = task.seeds_of(index)
             slot.conditions = task.conditions_of(index, slot.seeds)
             if task.steering is not None and index in task.steering:
                 _steer(task, slot, task.steering[index])

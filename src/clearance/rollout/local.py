@@ -33,7 +33,6 @@ from clearance.evidence.records import RolloutResult
 from clearance.policies.isolation import limit_threads
 from clearance.rollout import wire
 from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
-from clearance.rollout.seeds import rollout_seeds
 
 _DONE, _RESULT, _FAILED = wire.DONE, wire.RESULT, wire.FAILED
 
@@ -127,7 +126,7 @@ def _protocol_violation(kind: Any, wid: Any, payload: Any, workers: int, task: R
         return None
     if not isinstance(payload, RolloutResult) or payload.index not in outstanding:
         return f"worker {wid} sent a result that was not asked for ({type(payload).__name__})"
-    if payload.seed != rollout_seeds(task.master_seed, task.seed_index(payload.index)).env_seed:
+    if payload.seed != task.seeds_of(payload.index).env_seed:
         return f"worker {wid} sent rollout {payload.index} with a seed that is not its own"
     if task.points is not None and payload.conditions != dict(task.points[payload.index]):
         return f"worker {wid} sent rollout {payload.index} under conditions the search did not choose"

@@ -23,7 +23,7 @@ def recorded_task(campaign: Campaign, domain: Domain, controller: Any, rows: Seq
     chosen by its search, so its rows are re-run at their recorded ζ (checked to lie in G's
     support) with their recorded nuisance source; a validation campaign's ζ comes from the seed
     tree again, so a forged ζ shows as a mismatch."""
-    conditions = parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
+    conditions = recorded_conditions(campaign)
     spec = parse_spec(campaign.spec["name"], campaign.spec["constraints"])
     task = RolloutTask(domain=domain, controller=controller, conditions=conditions, spec=spec,
                        master_seed=campaign.master_seed, batch_size=batch_size)
@@ -43,6 +43,11 @@ def recorded_task(campaign: Campaign, domain: Domain, controller: Any, rows: Seq
         task.components = {r.index: k for r in rows if isinstance(k := r.extra.get(REGIME_KEY), int)
                            and not isinstance(k, bool) and 0 <= k < stopping.count}
     return task
+
+
+def recorded_conditions(campaign: Campaign) -> ConditionDistribution:
+    """G as the campaign recorded it (a scenario suite with the seeds it names, if any)."""
+    return parse_distribution(campaign.conditions["name"], campaign.conditions["parameters"])
 
 
 def steering_of(row: RolloutResult, domain: Domain, campaign_id: int) -> Steering | None:

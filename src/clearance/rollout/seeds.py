@@ -70,6 +70,14 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
     )
 
 
+def env_seed_of(master_seed: int, index: int, conditions: Any = None) -> int:
+    """Rollout ``index``'s reset seed: the seed its scenario names where its conditions list seeds
+    for it (``Mixture.seed_at``: a scenario library's own cases), else the seed tree's."""
+    own = getattr(conditions, "seed_at", None)
+    seed = own(index) if callable(own) else None
+    return int(seed) if seed is not None else rollout_seeds(master_seed, index).env_seed
+
+
 def nuisance_index(row: Any) -> int:
     """The seed-tree index a recorded row's nuisance came from: its own, except in a sensitivity
     design, whose rows say which (common random numbers across a design row)."""
@@ -79,12 +87,16 @@ def nuisance_index(row: Any) -> int:
         else int(row.index)
 
 
-def check_seeds(where: str, master_seed: int, rows: Iterable[Any], design: bool = False) -> None:
+def check_seeds(where: str, master_seed: int, rows: Iterable[Any], design: bool = False,
+                conditions: Any = None) -> None:
     """Refuse ``rows`` (objects with ``index`` and ``seed``) if one's seed is not the one the seed
-    tree gives its index: a tampered or foreign row. ``where`` names the ledger and campaign."""
+    tree (or its scenario, ``conditions``) gives its index: a tampered or foreign row. ``where``
+    names the ledger and campaign."""
     for r in sorted(rows, key=lambda r: r.index):
         # Only a sensitivity design's rows may name another index's nuisance (the campaign's
         # mode says which campaigns are designs; a validation row never does).
-        if r.seed != rollout_seeds(master_seed, nuisance_index(r) if design else r.index).env_seed:
+        wanted = rollout_seeds(master_seed, nuisance_index(r)).env_seed if design else \
+            env_seed_of(master_seed, r.index, conditions)
+        if r.seed != wanted:
             raise LedgerError(expected(f"an untampered ledger ({where})",
                                        f"row {r.index} whose seed is not the one its index and master seed give"))

@@ -29,7 +29,7 @@ from clearance.evidence.records import RolloutResult
 from clearance.rollout.backend import checked_results
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
-from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM, rollout_seeds
+from clearance.rollout.seeds import MAX_INDEX, SEARCH_STREAM
 from clearance.safety import SafetySpec
 
 #: Called after each generation with (rollouts so far, failures so far, budget).
@@ -107,11 +107,9 @@ class SearchCampaign:
                            steering=None if steering is None else dict(zip(indices, steering)))
         out: dict[int, RolloutResult] = {}
 
-        def seed_of(i: int) -> int:
-            return rollout_seeds(task.master_seed, task.seed_index(i)).env_seed
-
         try:
-            for r in checked_results(self.backend.run(task, indices, lambda: False), indices, seed_of):
+            for r in checked_results(self.backend.run(task, indices, lambda: False), indices,
+                                     lambda i: task.seeds_of(i).env_seed):
                 extra = dict(extras[r.index - first])
                 if weigh is not None:
                     extra.update(weigh(r, extra))
