@@ -111,3 +111,23 @@ def test_clearance_domains_says_each_domains_nuisance():
     assert code == 0 and [c["name"] for c in out["domains"][0]["nuisance"]] == ["env_draws", "obs_noise",
                                                                                  "image_noise"]
     assert not any(c["movable"] for c in out["domains"][0]["nuisance"])
+
+
+def test_a_steered_rollout_that_errs_keeps_its_draws_so_far():
+    class Fails:
+        """Acts for five steps, then raises: the row is an error, its path five steps long."""
+
+        def __init__(self):
+            self.calls = 0
+
+        def act(self, observations, generators=None):
+            self.calls += 1
+            if self.calls > 5:
+                raise RuntimeError("boom")
+            return np.zeros((len(observations), 2))
+
+    domain = get_domain("lunar-lander")
+    task = RolloutTask(domain, Fails(), PAPER, domain.default_spec(), master_seed=2, batch_size=1)
+    task.steering = {0: Steering(TiltProposal.untilted(BINS), moved=True)}
+    (row,) = run_inline(task, [0])
+    assert row.errored and row.extra[NUISANCE_KEY]["draws"] == 2 * (5 + 1)

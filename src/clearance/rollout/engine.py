@@ -21,7 +21,7 @@ import numpy as np
 
 from clearance.conditions import ConditionDistribution
 from clearance.domains.base import ERROR, Domain, EpisodeOutcome, action_space_of, end_reason_problem
-from clearance.domains.nuisance import Steering
+from clearance.domains.nuisance import NUISANCE_KEY, Steering
 from clearance.errors import DomainError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.policies.base import Controller, is_stateful
@@ -118,7 +118,20 @@ def _error_result(task: RolloutTask, slot: _Slot, message: str) -> RolloutResult
         end_reason=ERROR,
         wall_seconds=time.perf_counter() - slot.t0,
         error=message,
+        extra=_nuisance_so_far(task, slot),
     )
+
+
+def _nuisance_so_far(task: RolloutTask, slot: _Slot) -> dict[str, Any]:
+    """A steered rollout that ended in an error: its draws so far (its weight is that path's)."""
+    if task.steering is None or slot.index not in task.steering:
+        return {}
+    record = getattr(slot.sim, "nuisance_record", None)
+    try:
+        got = record() if callable(record) else None
+    except Exception:  # the simulator is what failed: the row is weighted as drawn from G
+        got = None
+    return {} if got is None else {NUISANCE_KEY: got}
 
 
 def _outcome(task: RolloutTask, slot: _Slot) -> EpisodeOutcome:

@@ -37,6 +37,7 @@ from clearance.domains.nuisance import (
     TiltProposal,
     steered_log_weight,
 )
+from clearance.errors import DomainError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search.space import SearchSpace
 from clearance.stats.tilted_uniform import cross_entropy_tilts
@@ -74,9 +75,12 @@ class TiltSampler:
         return steering, extras
 
     def weigh(self, row: RolloutResult, extra: Mapping[str, Any]) -> dict[str, Any]:
-        """The row's log weight, from its nuisance record (an errored rollout has none: it ended
-        before its outcome, so it is weighted as drawn from G — it is a failure either way)."""
+        """The row's log weight, from its nuisance record (an errored rollout's: its draws until the
+        error; one whose simulator itself failed has none and is weighted as drawn from G)."""
         record = (row.extra or {}).get(NUISANCE_KEY)
+        if record is None and not row.errored:
+            raise DomainError(expected(f"the {self.bins.component} draws of a steered rollout in its outcome's "
+                                       f"extra[{NUISANCE_KEY!r}]", f"rollout {row.index} without them"))
         if record is None:
             return {"log_weight": 0.0}
         return {"log_weight": steered_log_weight(record, self.proposal, float(extra["defensive"]))}

@@ -140,9 +140,13 @@ class LunarLanderSimulator:
             length=self.steps,
             end_reason=self.end_reason or "error",
             extra={"touchdown_step": self.touchdown_step} if self._feed is None else
-            {"touchdown_step": self.touchdown_step,
-             NUISANCE_KEY: self._feed.statistics.to_json(BINS.component, self._feed.moved)},
+            {"touchdown_step": self.touchdown_step, NUISANCE_KEY: self.nuisance_record()},
         )
+
+    def nuisance_record(self) -> dict[str, Any] | None:
+        """A steered episode's draws so far, per bin (``domains/nuisance.py``); None when not steered.
+        The engine records it with a rollout that ended in an error too: its weight is its path's."""
+        return None if self._feed is None else self._feed.statistics.to_json(BINS.component, self._feed.moved)
 
     def partial_record(self) -> dict[str, float]:
         """The outcome quantities already fixed during the episode (for training shaping):
