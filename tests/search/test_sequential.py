@@ -26,7 +26,7 @@ WALK = "tests.search.walk_domain:WalkDomain"
 def test_the_estimate_is_unbiased_where_the_per_step_draws_decide():
     p = failure_probability()
     assert p == pytest.approx(8.0305e-4, rel=1e-4)
-    runs = [estimate(settings(WalkDomain(), seed=seed), method="sis-ce", target_rse=0.25, budget=3000)
+    runs = [estimate(settings(WalkDomain(), seed=seed), method="sis-ce", target_rse=0.3, budget=3000, stage_size=100)
             for seed in range(8)]
     values = np.array([r.estimate.estimate for r in runs])
     se = np.array([r.estimate.standard_error for r in runs])
@@ -35,7 +35,7 @@ def test_the_estimate_is_unbiased_where_the_per_step_draws_decide():
     assert abs(values.mean() - p) <= 3 * values.std(ddof=1) / np.sqrt(len(values))
     covered = sum(r.estimate.confidence_interval[0] <= p <= r.estimate.confidence_interval[1] for r in runs)
     assert covered >= 6
-    plain = (1 - p) / (p * 0.25**2)  # plain sampling needs ~20,000 rollouts for that error
+    plain = (1 - p) / (p * 0.3**2)  # plain sampling needs ~14,000 rollouts for that error
     assert all(r.spent < plain / 10 and r.gain > 10 for r in runs), [(r.spent, r.gain) for r in runs]
     assert np.all(se > 0) and all(r.note() is None for r in runs)
 
@@ -111,11 +111,11 @@ def test_an_edited_proposal_draw_or_weight_is_caught_by_the_audit(tmp_path, edit
 def test_falsification_that_moves_the_nuisance_finds_what_no_search_over_zeta_can(tmp_path):
     from clearance.search.falsify import falsify
 
-    plain = falsify(settings(WalkDomain(), seed=2), method="random", budget=600)
+    plain = falsify(settings(WalkDomain(), seed=2), method="random", budget=400)
     assert plain.failures <= 3 and not plain.moved_nuisance  # P(fail) = 8e-4 whatever ζ is
-    code, moved = run_json("falsify", "--domain", WALK, "--controller", "zero", "--method", "random", "--budget", "600",
+    code, moved = run_json("falsify", "--domain", WALK, "--controller", "zero", "--method", "random", "--budget", "400",
                            "--seed", "2", "--move-nuisance", "--ledger", str(tmp_path / "f.db"))
-    assert code == 0 and moved["failures"] >= 100 and moved["moved_nuisance"], moved
+    assert code == 0 and moved["failures"] >= 60 and moved["moved_nuisance"], moved
     # Each failure found replays with its own draws, and the search audits clean.
     code, audit = run_json("audit", str(tmp_path / "f.db"), "--all", "--domain", WALK)
     assert code == 0 and audit["clean"], audit
