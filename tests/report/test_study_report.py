@@ -63,9 +63,16 @@ def test_study_is_incremental(quick_study, tiny_zoo):
     assert {c.mode for c in searches} == {"falsify", "estimate", "sensitivity"} and len(searches) == 7
     assert sorted(c.rule.get("method") for c in searches if c.mode == "estimate") == ["is-ce", "is-ce", "sis-ce",
                                                                                       "sis-ce"]
+    rendered = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
+                if p.suffix in (".md", ".csv", ".tex") and p.is_file()}
     code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--reference-rollouts",
                              "60", timeout=600)
     assert code == 0
+    # Re-rendered from its ledger (nothing runs again): the same tables and the same README, byte for byte.
+    again = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
+             if p.suffix in (".md", ".csv", ".tex") and p.is_file()}
+    assert len(rendered) > 30 and again.keys() == rendered.keys()
+    assert [k for k in rendered if again[k] != rendered[k]] == []
     with Ledger(out / "ledger.sqlite", create=False) as led:
         # (2 checkpoints + the tuned-heuristic baseline) × 3 campaigns + 1 strongest × 3 presets +
         # the falsification section's searches and stress campaigns, none duplicated by the second run
