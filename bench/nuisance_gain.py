@@ -28,7 +28,7 @@ import numpy as np
 
 from clearance.domains import get_domain
 from clearance.domains.lunar_lander.nuisance import ALTITUDE_BANDS, BINS, PHASES
-from clearance.domains.nuisance import NUISANCE_KEY, Steering, TiltProposal, recorded_log_ratio
+from clearance.domains.nuisance import NUISANCE_KEY, Steering, TiltProposal, steered_log_weight
 from clearance.policies import load_controller
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
@@ -59,8 +59,8 @@ def statistics(rows: list) -> tuple[np.ndarray, np.ndarray]:
 def gain(rows: list, proposal: TiltProposal, p: float) -> str:
     """p(1 − p) / (E_P[1{fail}·w] − p²) over ``rows`` (plain draws), w the defensive-mixture weight;
     where the variance estimate is not positive (few failures), the bound p(1 − p) / E_P[1{fail}·w]."""
-    second = sum(1.0 / (SHARE + (1 - SHARE) * math.exp(min(recorded_log_ratio(r.extra[NUISANCE_KEY], proposal), 700)))
-                 for r in rows if not r.safe) / len(rows)
+    second = sum(math.exp(steered_log_weight(r.extra[NUISANCE_KEY], proposal, SHARE)) for r in rows if not r.safe) \
+        / len(rows)
     if second == 0:
         return "— (no failure among these rows)"
     if second <= p * p:

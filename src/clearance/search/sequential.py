@@ -83,7 +83,8 @@ class TiltSampler:
                                        f"extra[{NUISANCE_KEY!r}]", f"rollout {row.index} without them"))
         if record is None:
             return {"log_weight": 0.0}
-        return {"log_weight": steered_log_weight(record, self.proposal, float(extra["defensive"]))}
+        drawn_by = TiltProposal.from_json(extra["proposal"], self.bins)  # what its row records it came from
+        return {"log_weight": steered_log_weight(record, drawn_by, float(extra["defensive"]))}
 
     def tell(self, batch: list[RolloutResult], margins: np.ndarray, log_weights: np.ndarray | None = None) -> None:
         """One cross-entropy stage: the tilts refitted to the rollouts at or below this stage's level
