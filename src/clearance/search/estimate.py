@@ -34,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from clearance.domains.nuisance import nuisance_bins_of
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search import ESTIMATE_METHODS
@@ -47,7 +46,7 @@ from clearance.search.runner import (
     margins_of,
 )
 from clearance.search.samplers import CrossEntropySampler, RandomSampler
-from clearance.search.sequential import TiltSampler
+from clearance.search.sequential import TiltSampler, movable_bins
 from clearance.search.space import SearchSpace
 from clearance.stats.proposal_gain import ProposalGain, proposal_gain
 from clearance.stats.rare_events import (
@@ -255,11 +254,7 @@ def _sampler(method: str, s: SearchSettings, space: SearchSpace, defensive: floa
         return RandomSampler(space, s.search_rng())
     if method == "is-ce":
         return CrossEntropySampler(space, s.search_rng(), rarity=0.1, defensive=defensive, weighted=True, shift_z=2.0)
-    bins = nuisance_bins_of(s.domain)
-    if bins is None:
-        raise InvalidInputError(expected("a domain whose per-step nuisance can be moved (lunar-lander, "
-                                         "lunar-lander-discrete) for --method sis-ce", s.domain.name))
-    return TiltSampler(space, s.search_rng(), bins, defensive)
+    return TiltSampler(space, s.search_rng(), movable_bins(s.domain, "--method sis-ce"), defensive)
 
 
 def _stage(run: SearchCampaign, sampler: Sampler, n: int, stage: int, counted: bool

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from clearance.conditions import ConditionDistribution, TruncatedNormal
-from clearance.domains.nuisance import MAX_TILT, nuisance_bins_of
+from clearance.domains.nuisance import MAX_TILT
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.seeds import SEARCH_STREAM
@@ -32,7 +32,7 @@ from clearance.search.runner import (
     margins_of,
 )
 from clearance.search.samplers import METHODS, CrossEntropySampler, cma_population, make_sampler
-from clearance.search.sequential import TiltSampler
+from clearance.search.sequential import TiltSampler, movable_bins
 from clearance.search.space import SearchSpace
 
 
@@ -146,10 +146,7 @@ def _recorded(method: str, budget: int, size: int, move_nuisance: bool = False) 
 
 
 def _nuisance_stress(s: SearchSettings, space: SearchSpace) -> TiltSampler:
-    bins = nuisance_bins_of(s.domain)
-    if bins is None:
-        raise InvalidInputError(expected("a domain whose per-step nuisance can be moved (lunar-lander, "
-                                         "lunar-lander-discrete) for --move-nuisance", s.domain.name))
+    bins = movable_bins(s.domain, "--move-nuisance")
     # Its own branch of the search stream: the ζ proposals draw exactly what they draw without it.
     rng = np.random.default_rng(np.random.SeedSequence(s.master_seed, spawn_key=(SEARCH_STREAM, 1)))
     return TiltSampler(space, rng, bins, defensive=0.0, limit=MAX_TILT)

@@ -35,9 +35,10 @@ from clearance.domains.nuisance import (
     NuisanceBins,
     Steering,
     TiltProposal,
+    nuisance_bins_of,
     steered_log_weight,
 )
-from clearance.errors import DomainError, expected
+from clearance.errors import DomainError, InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.search.space import SearchSpace
 from clearance.stats.tilted_uniform import cross_entropy_tilts
@@ -45,6 +46,16 @@ from clearance.stats.tilted_uniform import cross_entropy_tilts
 #: Pseudo-draws of mean 0 each bin's cross-entropy update starts from (a bin the elite paths visit
 #: a few times keeps a small tilt), and the share of the new fit in each smoothed update.
 PRIOR_DRAWS, SMOOTHING = 20.0, 0.7
+
+
+def movable_bins(domain: Any, option: str) -> NuisanceBins:
+    """The bins of the domain's movable per-step nuisance, or a one-line refusal of ``option``."""
+    bins = nuisance_bins_of(domain)
+    if bins is None:
+        raise InvalidInputError(expected(f"a domain whose per-step nuisance can be moved for {option} (`clearance "
+                                         "domains NAME` says which components can; the lander's dispersion can)",
+                                         getattr(domain, "name", "?")))
+    return bins
 
 
 class TiltSampler:
