@@ -28,7 +28,7 @@ from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolation import ControllerRef
 from clearance.policies.isolation.calls import call_batch, check_space, describe_exception
 from clearance.policies.isolation.process import ControllerProcess
-from clearance.rollout.seeds import RolloutSeeds, env_seed_of, rollout_seeds
+from clearance.rollout.seeds import RolloutSeeds, rollout_seeds, scenario_seed
 from clearance.safety import SafetySpec
 
 
@@ -64,11 +64,10 @@ class RolloutTask:
 
     def seeds_of(self, index: int) -> RolloutSeeds:
         """Rollout ``index``'s streams: the seed tree's, with its scenario's reset seed where its
-        conditions name one (``rollout.seeds.env_seed_of``)."""
+        conditions name one (``rollout.seeds.scenario_seed``)."""
         seeds = rollout_seeds(self.master_seed, self.seed_index(index))
-        if self.nuisance is None and (own := env_seed_of(self.master_seed, index, self.conditions)) != seeds.env_seed:
-            return replace(seeds, env_seed=own)
-        return seeds
+        own = scenario_seed(self.conditions, index) if self.nuisance is None else None
+        return seeds if own is None else replace(seeds, env_seed=own)
 
     def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
         if self.components is not None and index in self.components:

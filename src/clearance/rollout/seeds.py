@@ -70,12 +70,18 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
     )
 
 
-def env_seed_of(master_seed: int, index: int, conditions: Any = None) -> int:
-    """Rollout ``index``'s reset seed: the seed its scenario names where its conditions list seeds
-    for it (``Mixture.seed_at``: a scenario library's own cases), else the seed tree's."""
+def scenario_seed(conditions: Any, index: int) -> int | None:
+    """The reset seed rollout ``index``'s scenario names (``Mixture.seed_at``: a scenario library's
+    own cases); None where its conditions name none (the seed tree's)."""
     own = getattr(conditions, "seed_at", None)
     seed = own(index) if callable(own) else None
-    return int(seed) if seed is not None else rollout_seeds(master_seed, index).env_seed
+    return None if seed is None else int(seed)
+
+
+def env_seed_of(master_seed: int, index: int, conditions: Any = None) -> int:
+    """Rollout ``index``'s reset seed: its scenario's where it names one, else the seed tree's."""
+    seed = scenario_seed(conditions, index)
+    return seed if seed is not None else rollout_seeds(master_seed, index).env_seed
 
 
 def nuisance_index(row: Any) -> int:
