@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy import integrate
 
@@ -27,6 +27,8 @@ def test_partition_mean_and_variance_are_the_integrals(theta):
 
 @settings(max_examples=200, deadline=None)
 @given(THETAS, st.floats(0.0, 1.0, exclude_max=True))
+@example(0.306640625, 0.0)  # found by Hypothesis: the division rounded a last bit below −1
+@example(-0.3, 0.9999999999999999)
 def test_the_inverse_transform_is_the_cdfs_inverse(theta, v):
     u = tu.sample(theta, v)
     assert -1.0 <= u <= 1.0

@@ -56,8 +56,10 @@ def sample(theta: float, v: float) -> float:
     if abs(theta) < 1e-12:
         return 2.0 * v - 1.0
     if theta > 0:  # e^{θ(u−1)} = v + (1 − v) e^{−2θ}
-        return 1.0 + math.log(v + (1.0 - v) * math.exp(-2.0 * theta)) / theta
-    return -1.0 + math.log1p(v * math.expm1(2.0 * theta)) / theta
+        u = 1.0 + math.log(v + (1.0 - v) * math.exp(-2.0 * theta)) / theta
+    else:
+        u = -1.0 + math.log1p(v * math.expm1(2.0 * theta)) / theta
+    return min(1.0, max(-1.0, u))  # at the support's ends the division can round a last bit outside it
 
 
 def log_ratio(theta: float, u: float) -> float:
