@@ -29,6 +29,7 @@ def test_partition_mean_and_variance_are_the_integrals(theta):
 @given(THETAS, st.floats(0.0, 1.0, exclude_max=True))
 @example(0.306640625, 0.0)  # found by Hypothesis: the division rounded a last bit below −1
 @example(-0.3, 0.9999999999999999)
+@example(8.067331246312398e-12, 0.0)  # and a tiny θ, where log(e^{−2θ}) lost five digits
 def test_the_inverse_transform_is_the_cdfs_inverse(theta, v):
     u = tu.sample(theta, v)
     assert -1.0 <= u <= 1.0

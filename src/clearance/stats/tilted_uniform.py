@@ -55,8 +55,8 @@ def sample(theta: float, v: float) -> float:
     """The draw of q_θ whose CDF is ``v`` ∈ [0, 1) (inverse transform, stable for any θ)."""
     if abs(theta) < 1e-12:
         return 2.0 * v - 1.0
-    if theta > 0:  # e^{θ(u−1)} = v + (1 − v) e^{−2θ}
-        u = 1.0 + math.log(v + (1.0 - v) * math.exp(-2.0 * theta)) / theta
+    if theta > 0:  # e^{θ(u−1)} = v + (1 − v) e^{−2θ} = 1 + (1 − v)(e^{−2θ} − 1): log1p keeps tiny θ exact
+        u = 1.0 + math.log1p((1.0 - v) * math.expm1(-2.0 * theta)) / theta
     else:
         u = -1.0 + math.log1p(v * math.expm1(2.0 * theta)) / theta
     return min(1.0, max(-1.0, u))  # at the support's ends the division can round a last bit outside it
