@@ -28,7 +28,7 @@ import numpy as np
 
 from clearance.domains import get_domain
 from clearance.domains.lunar_lander.nuisance import ALTITUDE_BANDS, BINS, PHASES
-from clearance.domains.nuisance import NUISANCE_KEY, Steering, TiltProposal, steered_log_weight
+from clearance.domains.nuisance import NUISANCE_KEY, Steering, TiltProposal, bin_statistics, steered_log_weight
 from clearance.policies import load_controller
 from clearance.rollout.engine import RolloutTask
 from clearance.rollout.local import LocalBackend
@@ -45,15 +45,6 @@ def plain_rows(n: int, workers: int, seed: int) -> list:
                        domain.default_spec(), master_seed=seed, batch_size=16)
     task.steering = {i: Steering(TiltProposal.untilted(BINS), moved=False) for i in range(n)}
     return sorted(LocalBackend(workers).run(task, list(range(n)), lambda: False), key=lambda r: r.index)
-
-
-def statistics(rows: list) -> tuple[np.ndarray, np.ndarray]:
-    counts = np.zeros((len(rows), BINS.dims, BINS.count))
-    sums = np.zeros_like(counts)
-    for i, r in enumerate(rows):
-        for d, b, k, s in r.extra[NUISANCE_KEY]["bins"]:
-            counts[i, d, b], sums[i, d, b] = k, s
-    return counts, sums
 
 
 def gain(rows: list, proposal: TiltProposal, p: float) -> str:
@@ -96,7 +87,7 @@ def main() -> None:
     p = failed.mean()
     print(f"{args.rollouts} plain rollouts (seed {args.seed}), {failed.sum()} failures: p = {p:.5f} "
           f"({time.perf_counter() - t0:.0f} s)")
-    counts, sums = statistics(rows)
+    counts, sums = bin_statistics([r.extra[NUISANCE_KEY] for r in rows], BINS)
     half = np.arange(len(rows)) % 2 == 0
     for name, limit in (("cross-entropy tilts (|θ| ≤ 1, as sis-ce fits them)", 1.0), ("cross-entropy tilts, |θ| ≤ 3", 3.0)):
         fits = {side: as_proposal(cross_entropy_tilts(counts, sums, (failed & (half == side)).astype(float),

@@ -23,6 +23,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from clearance.errors import DomainError, InvalidInputError, expected
 from clearance.stats import tilted_uniform
 
@@ -173,19 +175,37 @@ class PathStatistics:
                 "digest": self._hash.hexdigest()[:32]}
 
 
-def recorded_log_ratio(record: object, proposal: TiltProposal) -> float:
-    """log Q/P of a recorded row's path under ``proposal``, from its nuisance record alone."""
+def recorded_cells(record: object, dims: int, count: int) -> list[tuple[int, int, int, float]]:
+    """A row's nuisance record's non-empty bins as (draw, bin, draws there, their sum), checked:
+    the one reader of what :meth:`PathStatistics.to_json` writes."""
     if not isinstance(record, Mapping) or not isinstance(record.get("bins"), list):
         raise DomainError(expected("a row's nuisance record with its bins", repr(record)[:80]))
-    total = 0.0
+    cells = []
     for cell in record["bins"]:
         if not (isinstance(cell, list) and len(cell) == 4 and all(isinstance(c, int) and not isinstance(c, bool)
                                                                    for c in cell[:3])
-                and isinstance(cell[3], (int, float)) and 0 <= cell[0] < len(proposal.tilts)
-                and 0 <= cell[1] < len(proposal.tilts[0])):
+                and isinstance(cell[3], (int, float)) and 0 <= cell[0] < dims and 0 <= cell[1] < count):
             raise DomainError(expected("nuisance bins as [draw, bin, count, sum]", repr(cell)[:80]))
-        d, b, n, s = cell
-        total += tilted_uniform.path_log_ratio([n], [float(s)], [proposal.tilts[d][b]])
+        cells.append((cell[0], cell[1], cell[2], float(cell[3])))
+    return cells
+
+
+def bin_statistics(records: Sequence[object], bins: NuisanceBins) -> tuple[np.ndarray, np.ndarray]:
+    """Per path, draw and bin: the counts and sums of ``records`` (None: a path with no draws), as
+    arrays of shape (paths, draws per step, bins) — what a cross-entropy update fits."""
+    counts = np.zeros((len(records), bins.dims, bins.count))
+    sums = np.zeros_like(counts)
+    for i, record in enumerate(records):
+        for d, b, n, total in (() if record is None else recorded_cells(record, bins.dims, bins.count)):
+            counts[i, d, b], sums[i, d, b] = n, total
+    return counts, sums
+
+
+def recorded_log_ratio(record: object, proposal: TiltProposal) -> float:
+    """log Q/P of a recorded row's path under ``proposal``, from its nuisance record alone."""
+    total = 0.0
+    for d, b, n, s in recorded_cells(record, len(proposal.tilts), len(proposal.tilts[0])):
+        total += tilted_uniform.path_log_ratio([n], [s], [proposal.tilts[d][b]])
     return total
 
 

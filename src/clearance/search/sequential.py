@@ -35,6 +35,7 @@ from clearance.domains.nuisance import (
     NuisanceBins,
     Steering,
     TiltProposal,
+    bin_statistics,
     nuisance_bins_of,
     steered_log_weight,
 )
@@ -102,7 +103,7 @@ class TiltSampler:
         (weighted by their importance weights; unweighted without, as a stress search)."""
         self.stages += 1
         self.level = max(float(np.quantile(margins, self.rarity)), 0.0)
-        counts, sums = self._statistics(batch)
+        counts, sums = bin_statistics([(r.extra or {}).get(NUISANCE_KEY) for r in batch], self.bins)
         elite = margins <= self.level
         w = elite.astype(float) if log_weights is None else np.where(elite, np.exp(log_weights - log_weights.max()), 0.0)
         previous = np.array(self.proposal.tilts)
@@ -110,14 +111,6 @@ class TiltSampler:
                                     previous=previous, smoothing=SMOOTHING)
         self.proposal = TiltProposal(self.bins.component, self.bins.name,
                                      tuple(tuple(float(v) for v in row) for row in tilts))
-
-    def _statistics(self, batch: list[RolloutResult]) -> tuple[np.ndarray, np.ndarray]:
-        shape = (len(batch), self.bins.dims, self.bins.count)
-        counts, sums = np.zeros(shape), np.zeros(shape)
-        for i, r in enumerate(batch):
-            for d, b, n, s in ((r.extra or {}).get(NUISANCE_KEY) or {}).get("bins", ()):
-                counts[i, d, b], sums[i, d, b] = n, s
-        return counts, sums
 
     def describe(self) -> dict[str, Any]:
         tilted = sum(1 for row in self.proposal.tilts for v in row if v != 0.0)
