@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from clearance._spawned import first_uniforms
 from clearance.domains.calibration import NOISE_CHILD
 from clearance.stats import BayesianRule, operating_characteristics
 from clearance.stats.hierarchical import RegimeRule
@@ -50,17 +51,18 @@ SCENARIOS = (
 )
 
 
-def _u(c: int, i: int, child: int) -> float:
-    return float(np.random.default_rng(np.random.SeedSequence(c, spawn_key=(i, child))).random())
+def _u(c: int, big_n: int, child: int) -> np.ndarray:
+    """The first uniform of child ``child`` of rollouts 0 … big_n − 1 of campaign c (the seed tree's)."""
+    return first_uniforms(c, np.arange(big_n), child)
 
 
-def _regime_by_weight(sc: Scenario, c: int, i: int) -> int:
-    return int(np.searchsorted(np.cumsum(sc.weights), _u(c, i, CONDITION_CHILD) * sum(sc.weights), side="right"))
+def _regimes_by_weight(sc: Scenario, c: int, big_n: int) -> np.ndarray:
+    return np.searchsorted(np.cumsum(sc.weights), _u(c, big_n, CONDITION_CHILD) * sum(sc.weights), side="right")
 
 
 def _pooled(job: tuple[Scenario, int, int]) -> tuple[str, int]:
     sc, c, big_n = job
-    y = [int(_u(c, i, NOISE_CHILD) < sc.capabilities[_regime_by_weight(sc, c, i)]) for i in range(big_n)]
+    y = (_u(c, big_n, NOISE_CHILD) < np.asarray(sc.capabilities)[_regimes_by_weight(sc, c, big_n)]).astype(int).tolist()
     d = campaign_decision(BayesianRule(max_rollouts=big_n), y, fixed=False)
     return d.decision.value, d.trials
 
@@ -75,11 +77,13 @@ def _regime_campaign(job: tuple[Scenario, int, RegimeRule, bool]) -> tuple[str, 
     regimes: list[int] = []
     outcomes: list[int] = []
     block: list[int] = []
+    by_weight = _regimes_by_weight(sc, c, rule.max_rollouts).tolist()
+    noise = _u(c, rule.max_rollouts, NOISE_CHILD).tolist()
     for i in range(rule.max_rollouts):
         if allocate and not block:
             block = block_after(rule, k, regimes, outcomes)
-        regime = block.pop(0) if allocate else _regime_by_weight(sc, c, i)
-        safe = int(_u(c, i, NOISE_CHILD) < sc.capabilities[regime])
+        regime = block.pop(0) if allocate else by_weight[i]
+        safe = int(noise[i] < sc.capabilities[regime])
         regimes.append(regime)
         outcomes.append(safe)
         n[regime] += 1

@@ -33,7 +33,8 @@ def _imported(node):
         full = f"{node.module}.{alias.name}"
         if full in MODULES:
             found.add(full)
-        elif not any(package_dir.glob(f"{alias.name}.*.so")):  # an attribute of the module itself
+        elif not (any(package_dir.glob(f"{alias.name}.*.so")) or (package_dir / f"{alias.name}.c").is_file()):
+            # an attribute of the module itself (an extension, built or not where no compiler is, is a leaf)
             found.add(node.module)
     return {m for m in found if m in MODULES}
 

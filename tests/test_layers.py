@@ -7,6 +7,7 @@ import clearance
 
 RANK = {
     "errors": 0, "_imports": 0, "_toml": 0, "_files": 0, "_json": 0, "_format": 0, "_child": 0, "_box": 0, "_machine": 0,
+    "_spawned": 0,
     "stats": 1, "safety": 1, "conditions": 1,
     "evidence": 2, "rulefile": 2,
     "domains": 3,

@@ -97,7 +97,9 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
     verdicts = json.loads(demo.stdout)["demo"]
     assert [v["controller"]["name"] for v in verdicts] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
     assert_exit_says_decision(demo.returncode, verdicts[-1])  # the demo exits with its last verdict's code
-    _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
+    if interpreter == INTERPRETERS[-1] or _find(INTERPRETERS[-1]) is None:
+        # What the wheel carries does not depend on the interpreter: checked once, on the newest.
+        _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
 
 
 def _the_readme_commands_run_without_a_checkout(clearance, cwd):

@@ -3,6 +3,7 @@ refuses edited rows and campaign fields on every read, and `clearance audit` re-
 rows, which a forged but self-consistent ledger cannot survive."""
 
 import json
+import shutil
 import sqlite3
 from pathlib import Path
 
@@ -18,13 +19,23 @@ ARGS = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollout
         "--seed", "4", "--workers", "1", "--quiet"]
 
 
-@pytest.fixture
-def rejected(tmp_path):
-    """A decided campaign with failures (the tuned heuristic fails a few of 40 under paper)."""
-    ledger = tmp_path / "l.sqlite"
+@pytest.fixture(scope="module")
+def _rejected_once(tmp_path_factory):
+    """The campaign, run once for the module (40 rollouts): each test edits its own copy."""
+    ledger = tmp_path_factory.mktemp("rejected") / "l.sqlite"
     code, out = run_json(*ARGS, "--ledger", str(ledger))
     assert out["failures"] >= 1, out
     return ledger, out
+
+
+@pytest.fixture
+def rejected(_rejected_once, tmp_path):
+    """A decided campaign with failures (the tuned heuristic fails a few of 40 under paper), in
+    this test's own directory: a copy of the module's run, file for file."""
+    made, out = _rejected_once
+    for f in made.parent.glob(made.name + "*"):
+        shutil.copy2(f, tmp_path / f.name)
+    return tmp_path / made.name, dict(out)
 
 
 def edit(ledger, sql, *params):

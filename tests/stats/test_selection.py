@@ -56,7 +56,7 @@ def _select_at(rule, k, p, repetitions, seed):
     approved = 0
     for r in range(repetitions):
         masters = [candidate_master_seed(seed + r, j) for j in range(k)]
-        chosen, _, _ = simulate_selection(allocation, k, lambda j, a, b, m=masters: (cal.draws(m[j], a, b) < p))
+        chosen, _, _ = simulate_selection(allocation, k, lambda j, a, b, m=masters: (cal.cached_draws(m[j], a, b) < p))
         approved += chosen is not None
     return approved
 
@@ -96,7 +96,7 @@ def test_the_interval_check_can_fail(streams):
 
 def test_streams_are_the_calibration_domains_draws():
     assert np.array_equal(bernoulli_outcomes(5, 50, 0.9), (cal.draws(5, 0, 50) < 0.9).astype(np.int8))
-    assert np.array_equal(cal._cached_draws(9, 60, 130), cal.draws(9, 60, 130))
+    assert np.array_equal(cal.cached_draws(9, 60, 130), cal.draws(9, 60, 130))
 
 
 def test_reliability_under_the_rules_own_prior_is_calibrated():

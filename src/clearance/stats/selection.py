@@ -139,8 +139,8 @@ class Allocation:
     def chosen(self, candidates: list[CandidateEvidence]) -> int | None:
         """The approved candidate selection would deploy now (by P(best)), or None."""
         approved = [j for j, c in enumerate(candidates) if c.decision is Decision.APPROVE]
-        if not approved:
-            return None
+        if len(approved) <= 1:  # nothing to rank (P(best) over every candidate costs K integrals)
+            return approved[0] if approved else None
         best = self.probability_best(candidates)
         return max(approved, key=lambda j: (best[j], -j))
 

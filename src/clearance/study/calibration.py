@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance._spawned import first_uniforms
 from clearance.domains.calibration import NOISE_CHILD
 from clearance.rollout.seeds import candidate_master_seed
 from clearance.stats import DecisionRule, operating_characteristics
@@ -33,8 +34,7 @@ LEVEL = 0.99
 
 def draws(master_seed: int, start: int, stop: int) -> np.ndarray:
     """The calibration domain's u of rollouts start … stop − 1 of a campaign (safe iff u < p)."""
-    return np.array([np.random.default_rng(np.random.SeedSequence(master_seed, spawn_key=(i, NOISE_CHILD))).random()
-                     for i in range(start, stop)])
+    return first_uniforms(master_seed, np.arange(start, stop), NOISE_CHILD)
 
 
 def interval(hits: int, trials: int, level: float = LEVEL) -> tuple[float, float]:
@@ -60,7 +60,7 @@ class Streams:
     """Draws of many calibration campaigns, generated once up to the longest horizon asked."""
 
     def __init__(self, campaigns: int, horizon: int, seed: int = CALIBRATION_SEED) -> None:
-        self.u = np.stack([draws(seed + c, 0, horizon) for c in range(campaigns)])
+        self.u = first_uniforms(seed + np.arange(campaigns)[:, None], np.arange(horizon)[None, :], NOISE_CHILD)
 
     def approvals(self, rule: DecisionRule, p: float) -> int:
         """How many of the campaigns ``rule`` approves at capability p (run_sequential, vectorized)."""
@@ -93,7 +93,7 @@ def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch:
         masters = [candidate_master_seed(seed + r, j) for j in range(k)]
 
         def source(j: int, start: int, stop: int, m: list[int] = masters) -> np.ndarray:
-            return (_cached_draws(m[j], start, stop) < p).astype(np.int8)
+            return (cached_draws(m[j], start, stop) < p).astype(np.int8)
 
         chosen, _, spent = simulate_selection(allocation, k, source)
         approved += chosen is not None
@@ -103,7 +103,9 @@ def selection_row(rule: DecisionRule, k: int, p: float, repetitions: int, batch:
                          bound_within_interval=None, mean_rollouts=used / repetitions)
 
 
-_BLOCK = 20  # draws generated at a time for a selection's candidate (two turns of 10)
+#: Draws generated at a time for a selection's candidate, which reads them in turns of 10: one
+#: array computation costs about as much for 100 draws as for 20 (``clearance._spawned``).
+_BLOCK = 100
 
 
 @functools.lru_cache(maxsize=4096)
@@ -111,7 +113,7 @@ def _cached_block(master_seed: int, block: int) -> np.ndarray:
     return draws(master_seed, block * _BLOCK, block * _BLOCK + _BLOCK)
 
 
-def _cached_draws(master_seed: int, start: int, stop: int) -> np.ndarray:
+def cached_draws(master_seed: int, start: int, stop: int) -> np.ndarray:
     """Draws start … stop − 1, generated in blocks (a selection reads a candidate in turns)."""
     blocks = range(start // _BLOCK, (stop - 1) // _BLOCK + 1) if stop > start else range(0)
     joined = np.concatenate([_cached_block(master_seed, b) for b in blocks]) if blocks else np.zeros(0)

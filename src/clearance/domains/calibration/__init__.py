@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from clearance._spawned import first_uniforms
 from clearance.conditions import ConditionDistribution, Fixed, ParameterRange
 from clearance.domains.base import EndReason, EpisodeOutcome, PresetDomain
 from clearance.safety import Constraint, SafetySpec
@@ -73,9 +74,7 @@ class IdleController:
 def bernoulli_outcomes(master_seed: int, rollouts: int, capability: float) -> np.ndarray:
     """Outcome i (1 safe) of a calibration campaign with ``master_seed``, for i < ``rollouts``,
     drawn exactly as ``BernoulliSimulator`` draws it in a campaign."""
-    draws = np.array([np.random.default_rng(np.random.SeedSequence(master_seed, spawn_key=(i, NOISE_CHILD))).random()
-                      for i in range(rollouts)])
-    return (draws < capability).astype(np.int8)
+    return (first_uniforms(master_seed, np.arange(rollouts), NOISE_CHILD) < capability).astype(np.int8)
 
 
 class CalibrationDomain(PresetDomain):
