@@ -28,6 +28,7 @@ smallest such τ_A exactly.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -285,6 +286,13 @@ def design_rule(req: DesignRequirements) -> DesignResult:
     Raises:
         Nothing of its own: DesignRequirements checks its fields when built (InvalidInputError).
     """
+    return _design_rule(req)
+
+
+@functools.lru_cache(maxsize=32)
+def _design_rule(req: DesignRequirements) -> DesignResult:
+    """``design_rule``, kept per process: a pure function of the (frozen) requirements, which a
+    study asks for on every render and a resumed selection or a notebook again and again."""
     t0 = time.perf_counter()
     priors = [BetaPrior(a, b) for a, b in SEARCH_PRIORS] if req.search_prior else [req.prior]
     candidates = lattices = 0

@@ -33,6 +33,7 @@ condition at p0 is the condition on all of [0, p0] (``operating.false_approval_r
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -238,9 +239,15 @@ def optimal_test(p0: float = 0.95, alpha: float = 0.05, p1: float = 0.99, power:
         InvalidInputError: a probability outside (0, 1), p1 ≤ p0, an unknown ``minimize``,
             or a horizon outside 1 … ``MAX_OPTIMAL_HORIZON``.
     """
+    return _optimal_test(_Requirements.checked(p0, alpha, p1, power, max_rollouts, minimize, prior))
+
+
+@functools.lru_cache(maxsize=32)
+def _optimal_test(req: _Requirements) -> OptimalDesign:
+    """``optimal_test`` of checked requirements, kept per process: a pure function of them (a
+    selection designs its candidates' table on every call; a study, the same table three times)."""
     t0 = time.perf_counter()
-    req = _Requirements.checked(p0, alpha, p1, power, max_rollouts, minimize, prior)
-    dual = _Dual(_Programme(req.p0, req.p1, req.horizon, minimize), req.alpha, req.power)
+    dual = _Dual(_Programme(req.p0, req.p1, req.horizon, req.minimize), req.alpha, req.power)
     dual.maximise(tolerance=1e-9)
     _probe_around(dual)
     chosen, feasible = _best_deterministic(dual.policies, req)
@@ -252,7 +259,7 @@ def optimal_test(p0: float = 0.95, alpha: float = 0.05, p1: float = 0.99, power:
     return OptimalDesign(rule=chosen.rule, feasible=feasible, false_approval_rate=chosen.false_approval_rate,
                          power=chosen.power, expected_rollouts_p0=chosen.expected_rollouts_p0,
                          expected_rollouts_p1=chosen.expected_rollouts_p1, lower_bound=lower,
-                         minimize=minimize, planes=len(dual.planes), seconds=time.perf_counter() - t0)
+                         minimize=req.minimize, planes=len(dual.planes), seconds=time.perf_counter() - t0)
 
 
 @dataclass(frozen=True)
