@@ -83,7 +83,10 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
         pytest.skip(f"{interpreter} not on this machine")
     venv = tmp_path / "venv"
     subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=120)
-    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--disable-pip-version-check", str(ROOT)],
+    # --no-compile: what is imported compiles on first use (byte-compiling all of scipy and
+    # matplotlib up front took half of the install).
+    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--no-compile", "--disable-pip-version-check",
+                          str(ROOT)],
                          capture_output=True, text=True, timeout=900)
     assert pip.returncode == 0, pip.stderr[-2000:]
     run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",

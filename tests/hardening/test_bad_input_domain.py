@@ -8,7 +8,7 @@ import json
 import pytest
 
 from clearance.evidence import Ledger
-from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli
 
 BIG = "1" + "0" * 400
 FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1", "--quiet"]
@@ -23,7 +23,7 @@ def test_an_integer_no_float_holds_is_one_line(tmp_path, flag, text, where):
     path = tmp_path / "f.toml"
     path.write_text(text)
     extra = [] if flag == "--rule-file" else FAST
-    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", flag, str(path), *extra), 2,
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", flag, str(path), *extra), 2,
                           "401 digits", where)
 
 
@@ -35,7 +35,7 @@ def test_an_integer_no_float_holds_is_one_line(tmp_path, flag, text, where):
 ])
 def test_a_domain_breaking_its_protocol_is_the_domains_error(tmp_path, factory, fragment):
     ledger = tmp_path / "l.sqlite"
-    proc = run_process("validate", "--domain", f"tests.domains.bad_domains:{factory}", "--controller", "zero", *FAST,
+    proc = run_cli("validate", "--domain", f"tests.domains.bad_domains:{factory}", "--controller", "zero", *FAST,
                    "--ledger", str(ledger), timeout=120)
     assert_one_line_error(proc, 2, fragment, "fake domain")
     with Ledger(ledger, create=False, readonly=True) as led:
@@ -43,11 +43,11 @@ def test_a_domain_breaking_its_protocol_is_the_domains_error(tmp_path, factory, 
 
 
 def test_fixed_n_needs_no_n_min_above_it():
-    proc = run_process("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--allow-no-approval", "--json",
+    proc = run_cli("validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "10", "--allow-no-approval", "--json",
                    "--quiet", "--workers", "1")
     assert_decided(proc)
     assert json.loads(proc.stdout)["trials"] == 10
-    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10", "--allow-no-approval",
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--max-rollouts", "10", "--allow-no-approval",
                                   "--min-rollouts", "20"), 2, "min rollouts ≤ max rollouts = 10, got 20")
 
 
@@ -79,10 +79,10 @@ def test_norm_obs_that_is_not_a_bool_is_one_line():
 def test_a_parquet_column_of_mixed_kinds_is_written_as_json_text(tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     ledger, out = tmp_path / "l.sqlite", tmp_path / "rows.parquet"
-    proc = run_process("validate", "--domain", "tests.domains.bad_domains:mixed_record", "--controller", "zero",
+    proc = run_cli("validate", "--domain", "tests.domains.bad_domains:mixed_record", "--controller", "zero",
                    "--max-rollouts", "20", "--allow-no-approval", "--min-rollouts", "20", "--fixed", "--quiet", "--ledger", str(ledger))
     assert_decided(proc)
-    assert run_process("ledger", str(ledger), "--export", str(out)).returncode == 0
+    assert run_cli("ledger", str(ledger), "--export", str(out)).returncode == 0
     column = pq.read_table(out).column("touchdown.x").to_pylist()
     assert "true" in column and any(v not in ("true", None) for v in column)  # every value kept, as JSON text
 

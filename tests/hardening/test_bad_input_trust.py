@@ -1,4 +1,8 @@
-"""Bad input of the hostile kind ends in one line and exit 2, with nothing lost (issue 11 item 8)."""
+"""Bad input of the hostile kind ends in one line and exit 2, with nothing lost (issue 11 item 8).
+
+Refusals run in this process (``run_cli``: the exit code and both streams as a user sees them);
+input that attacks the process itself — nesting past the recursion limit, a zip bomb, a FIFO
+that would block, a second writer — runs in its own."""
 
 import json
 import os
@@ -6,7 +10,7 @@ import zipfile
 
 import pytest
 
-from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
+from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli, run_process
 
 FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--workers", "1"]
 
@@ -23,7 +27,7 @@ FAST = ["--max-rollouts", "5", "--allow-no-approval", "--min-rollouts", "5", "--
     (["validate", "--controller", "tuned-heuristic", "--campaign", "3", *FAST], "--campaign only with --resume"),
 ])
 def test_hostile_numbers_are_one_line(args, fragment):
-    assert_one_line_error(run_process(*args, timeout=60), 2, fragment)
+    assert_one_line_error(run_cli(*args, timeout=60), 2, fragment)
 
 
 def _nested(depth: int) -> str:
@@ -54,7 +58,7 @@ def test_a_zip_bomb_is_refused_before_it_is_inflated(tmp_path):
 @pytest.fixture
 def ledger(tmp_path):
     path = tmp_path / "l.sqlite"
-    proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(path))
+    proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--ledger", str(path))
     assert_decided(proc)
     return path
 
@@ -65,17 +69,17 @@ def test_outputs_never_overwrite_evidence(ledger, tmp_path):
                  ["report", str(ledger), "--out", str(ledger), "--force"],
                  ["ledger", str(ledger), "--export", str(ledger)],
                  ["replay", str(ledger), "--index", "0", "--out", str(ledger), "--force"]):
-        assert_one_line_error(run_process(*args), 2, "other than the ledger")
+        assert_one_line_error(run_cli(*args), 2, "other than the ledger")
     assert ledger.read_bytes() == before
     other = tmp_path / "other.html"
     other.write_text("keep me")
-    assert_one_line_error(run_process("report", str(ledger), "--out", str(other)), 2, "--force")
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(other)), 2, "--force")
     assert other.read_text() == "keep me"
-    assert run_process("report", str(ledger), "--out", str(other), "--force").returncode == 0
-    assert_one_line_error(run_process("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
+    assert run_cli("report", str(ledger), "--out", str(other), "--force").returncode == 0
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
                           "an existing directory")
-    assert_one_line_error(run_process("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")
-    assert_one_line_error(run_process("report", str(ledger), "--out", "/proc/clearance-report.html"), 2,
+    assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")
+    assert_one_line_error(run_cli("report", str(ledger), "--out", "/proc/clearance-report.html"), 2,
                           "a writable path")
 
 
@@ -109,15 +113,15 @@ def test_invalid_json_in_a_ledger_is_one_line(ledger, table, column, value):
     with sqlite3.connect(ledger) as conn:
         conn.execute(f"UPDATE {table} SET {column} = ?", (value,))
     for args in (["ledger", str(ledger)], ["report", str(ledger), "--out", str(ledger) + ".html"]):
-        assert_one_line_error(run_process(*args), 2, "untampered ledger")
+        assert_one_line_error(run_cli(*args), 2, "untampered ledger")
 
 
 def test_json_out_is_the_verdict_written_whole(tmp_path):
     out = tmp_path / "verdict.json"
-    proc = run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json", "--json-out", str(out))
+    proc = run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json", "--json-out", str(out))
     assert json.loads(out.read_text()) == json.loads(proc.stdout)
     assert not list(tmp_path.glob(".*.tmp"))
-    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out",
                                   str(tmp_path / "missing" / "v.json")), 2, "an existing directory")
 
 
@@ -133,12 +137,12 @@ def test_no_output_flag_writes_over_a_ledger_or_an_existing_file(ledger, tmp_pat
         for args in (["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target)],
                      ["validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(target), "--force"],
                      ["design", "--max-budget", "200", "--out", str(target), "--force"]):
-            assert_one_line_error(run_process(*args), 2, "not a ledger")
+            assert_one_line_error(run_cli(*args), 2, "not a ledger")
     assert ledger.read_bytes() == before
     verdict = tmp_path / "verdict.json"
     verdict.write_text("{}")
-    assert_one_line_error(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
+    assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict)),
                           2, "--force")
     assert verdict.read_text() == "{}"
-    assert_decided(run_process("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict), "--force"))
+    assert_decided(run_cli("validate", "--controller", "tuned-heuristic", *FAST, "--json-out", str(verdict), "--force"))
     assert json.loads(verdict.read_text())["command"] == "validate"

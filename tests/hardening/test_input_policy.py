@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from tests.cli.helpers import assert_one_line_error, run_process
+from tests.cli.helpers import assert_one_line_error, run_cli, run_process
 
 BILLION_LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 10)}]\n" for i in range(8))
@@ -42,20 +42,20 @@ def test_an_oversized_file_is_refused_before_it_is_read(tmp_path):
     big = tmp_path / "outcomes.txt"
     with open(big, "wb") as fh:
         fh.truncate(17 * 2**20)  # sparse: 17 MiB of zeros
-    assert_one_line_error(run_process("sequential", "--outcomes-file", str(big)), 2, "at most 16,777,216 bytes")
+    assert_one_line_error(run_cli("sequential", "--outcomes-file", str(big)), 2, "at most 16,777,216 bytes")
 
 
 def test_a_directory_and_bad_text_are_one_line(tmp_path):
-    assert_one_line_error(run_process("oc", "--p", "0.9", "--rule-file", str(tmp_path)), 2, "directory")
+    assert_one_line_error(run_cli("oc", "--p", "0.9", "--rule-file", str(tmp_path)), 2, "directory")
     bad = tmp_path / "r.toml"
     bad.write_bytes(b"rule = \"bayes\"\n\xff\xfe")
-    assert_one_line_error(run_process("oc", "--p", "0.9", "--rule-file", str(bad)), 2, "UTF-8")
+    assert_one_line_error(run_cli("oc", "--p", "0.9", "--rule-file", str(bad)), 2, "UTF-8")
 
 
 def test_a_rule_name_that_is_not_a_string_is_one_line(tmp_path):
     f = tmp_path / "r.toml"
     f.write_text('rule = ["bayes"]\n')
-    assert_one_line_error(run_process("oc", "--p", "0.9", "--rule-file", str(f)), 2, "rule = a name among")
+    assert_one_line_error(run_cli("oc", "--p", "0.9", "--rule-file", str(f)), 2, "rule = a name among")
 
 
 def _zoo_folder(tmp_path, config_text):

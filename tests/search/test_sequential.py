@@ -7,6 +7,7 @@ proposal, draw or weight caught.
 """
 
 import json
+import shutil
 import sqlite3
 
 import numpy as np
@@ -54,11 +55,23 @@ def test_a_domain_that_cannot_move_its_nuisance_is_refused_before_any_rollout(tm
     assert_one_line_error(proc, 2, "per-step nuisance can be moved")
 
 
-def steered_ledger(path):
+@pytest.fixture(scope="module")
+def _steered_once(tmp_path_factory):
+    """One sis-ce estimate of the walk into a ledger (800 rollouts), run once for the module."""
+    path = tmp_path_factory.mktemp("steered") / "walk.db"
     code, out = run_json("estimate", "--domain", WALK, "--controller", "zero", "--method", "sis-ce",
                          "--budget", "800", "--stage-size", "100", "--seed", "4", "--ledger", str(path))
     assert code == 0 and out["method"] == "sis-ce" and out["estimate"] is not None, out
-    return out
+    return path, out
+
+
+@pytest.fixture
+def steered(_steered_once, tmp_path):
+    """This test's own copy of the steered ledger, and the estimate that wrote it."""
+    made, out = _steered_once
+    path = tmp_path / made.name
+    shutil.copy2(made, path)
+    return path, dict(out)
 
 
 def rows(path):
@@ -66,9 +79,8 @@ def rows(path):
         return list(ledger.rollouts(ledger.campaign(None).id))
 
 
-def test_steered_rows_carry_their_law_and_weight_and_audit_clean(tmp_path):
-    path = tmp_path / "walk.db"
-    out = steered_ledger(path)
+def test_steered_rows_carry_their_law_and_weight_and_audit_clean(steered):
+    path, out = steered
     recorded = rows(path)
     moved = [r for r in recorded if r.extra["search"].get("drawn_from") == "proposal"]
     kept = [r for r in recorded if r.extra["search"].get("drawn_from") == "G"]
@@ -83,9 +95,8 @@ def test_steered_rows_carry_their_law_and_weight_and_audit_clean(tmp_path):
     ("weight", "log_weight"),      # a weight its nuisance record does not give
     ("sum", "nuisance"),           # a draw's sum edited: the re-simulation hands out the true ones
 ])
-def test_an_edited_proposal_draw_or_weight_is_caught_by_the_audit(tmp_path, edit, says):
-    path = tmp_path / "walk.db"
-    steered_ledger(path)
+def test_an_edited_proposal_draw_or_weight_is_caught_by_the_audit(steered, edit, says):
+    path, _ = steered
     conn = sqlite3.connect(path)
     conn.row_factory = sqlite3.Row
     idx, extra_json = conn.execute("SELECT idx, extra_json FROM rollouts WHERE extra_json LIKE "
