@@ -239,19 +239,72 @@ def test_an_allocated_campaign_audits_clean_resumes_mid_block_and_its_allocation
     assert line.startswith("row 35 regime: recorded") and "allocated" in line
 
 
+def test_rows_allocated_to_bins_of_a_parameter_come_from_their_bin(files, tmp_path):
+    """``--regimes PARAM:EDGES --allocate least-settled``: each row's ζ from G given its bin (the
+    binned parameter truncated to the bin, the rest as G draws it), a block's rows in turn, and
+    the audit re-simulates each row in its bin; the unfit bin the average hides is found."""
+    (files / "wide.toml").write_text(SPREAD.replace("[0.985, 1.0]", "[0.8, 1.0]"))
+    path = tmp_path / "bins.sqlite"
+    args = dict(domain="calibration", conditions=str(files / "wide.toml"), regimes="capability:0.9", workers=1,
+                regime_allocation="least-settled", allow_no_approval=True)
+    v = clearance.validate("candidate-1", ledger=path, max_rollouts=300, **args)
+    assert v.regimes.decision == "reject" and v.regimes.blocking == "capability < 0.9"
+    with Ledger(path, create=False, readonly=True) as led:
+        c = led.campaign()
+        rows = list(led.rollouts(c.id))
+    assert c.regime_stopping.allocated and c.conditions["parameters"]["capability"] == {"uniform": [0.8, 1.0]}
+    assert [r.extra["regime"] for r in rows[:6]] == [0, 1, 0, 1, 0, 1]
+    assert all((r.conditions["capability"] >= 0.9) == (r.extra["regime"] == 1) for r in rows)
+    assert all(0.8 <= r.conditions["capability"] <= 1.0 for r in rows)
+    code, audit = run_json("audit", str(path), "--all")
+    assert code == 0 and audit["clean"], audit
+    # A row's ζ moved into the other bin, re-chained with the key, is re-simulated in its own bin.
+    from tests.evidence.test_tamper import rechain
+
+    conn = sqlite3.connect(path)
+    conn.row_factory = sqlite3.Row
+    (zeta,) = conn.execute("SELECT conditions_json FROM rollouts WHERE idx = 4").fetchone()
+    forged = {**json.loads(zeta), "capability": 0.95}
+    with conn:
+        conn.execute("UPDATE rollouts SET conditions_json = ? WHERE idx = 4",
+                     (json.dumps(forged, sort_keys=True, separators=(",", ":")),))
+        rechain(conn)
+    conn.close()
+    code, audit = run_json("audit", str(path), "--all")
+    assert code == 4 and any("row 4" in m and "capability" in m for m in audit["mismatches"]), audit
+
+
+def test_binned_rows_resume_mid_block_to_the_decision_of_one_run(files, tmp_path):
+    from dataclasses import replace
+
+    from clearance.campaign import run_campaign
+
+    args = dict(domain="calibration", conditions=str(files / "spread.toml"), regimes="capability:0.9925",
+                max_rollouts=200, workers=1, regime_allocation="least-settled")
+    whole = clearance.validate("candidate-1", ledger=tmp_path / "whole.sqlite", **args)
+    path = tmp_path / "parts.sqlite"
+    first = run_campaign(replace(clearance.api.settings("candidate-1", ledger=path, **args), stop_after=35))
+    assert first.result.paused and first.result.trials == 35
+    resumed = clearance.validate("candidate-1", ledger=path, resume=True, **args)
+    assert (resumed.decision, resumed.trials, resumed.successes) == (whole.decision, whole.trials, whole.successes)
+    assert whole.regimes.decision == "approve"  # fit in both bins
+
+
 def test_allocation_is_refused_where_a_row_cannot_be_drawn_from_its_regime(files, tmp_path):
-    with pytest.raises(InvalidInputError, match="least settled regimes with --regimes scenarios"):
+    with pytest.raises(InvalidInputError, match="positive probability"):  # G never reaches capability < 0.5
         clearance.api.settings("candidate-1", domain="calibration", conditions=str(files / "spread.toml"),
-                               regimes="capability:0.9925", regime_allocation="least-settled")
+                               regimes="capability:0.5", regime_allocation="least-settled")
+    with pytest.raises(InvalidInputError, match="product distribution"):
+        clearance.api.settings("candidate-1", domain="calibration", conditions=str(files / "unfit.toml"),
+                               regimes="capability:0.9", regime_allocation="least-settled")
     cycle = tmp_path / "cycle.toml"
     cycle.write_text(ONE_UNFIT.replace('base = "p0.95"', 'base = "p0.95"\nallocation = "cycle"')
                      .replace("weight = 0.2666666666666667\n", "").replace("weight = 0.2\n", ""))
     with pytest.raises(InvalidInputError, match="cycle"):
         clearance.api.settings("candidate-1", domain="calibration", conditions=str(cycle), regimes="scenarios",
                                regime_allocation="least-settled")
-    proc = run_cli("validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions",
-                   str(files / "unfit.toml"), "--allocate", "least-settled")
-    assert_one_line_error(proc, 2, "least settled regimes")
+    with pytest.raises(InvalidInputError, match="with --regimes"):
+        clearance.api.settings("candidate-1", domain="calibration", regime_allocation="least-settled")
 
 
 def _bench():

@@ -29,6 +29,17 @@ def test_without_fixed_the_campaign_stops_as_soon_as_the_weak_engine_regime_is_s
     assert out["approval_probability"] < 0.95  # the pooled rule had not approved when the regimes settled
 
 
+def test_rows_allocated_to_the_weak_engine_bin_settle_it_sooner():
+    """The guide's allocated command: half of each block goes to the weak engine's bin (its rows drawn
+    from G given main_engine_gain < 0.82), which is settled unfit sooner than G's 12 % share allows."""
+    args = [a for a in LANDER if a != "--fixed"]
+    _, by_g = run_json("validate", *args, "--regimes", "main_engine_gain:0.82")
+    code, out = run_json("validate", *args, "--regimes", "main_engine_gain:0.82", "--allocate", "least-settled")
+    r = out["regimes"]
+    assert (code, r["decision"], r["blocking"]) == (1, "reject", "main_engine_gain < 0.82")
+    assert r["trials"][0] == r["trials"][1] and out["stopping_time"] < by_g["stopping_time"]
+
+
 def test_a_controller_unfit_everywhere_is_rejected_in_every_regime():
     code, out = run_json("validate", "--controller", "random", "--conditions", "example:lander_weak_engine",
                          "--regimes", "main_engine_gain:0.82")

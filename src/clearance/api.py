@@ -261,7 +261,8 @@ def validate(controller: Any, *, domain: str | Domain | None = None, conditions:
             (``"PARAM:EDGES"`` or ``"scenarios"``: the verdict's ``regimes`` approves only when every bin of
             that condition parameter, or every component of a mixture G, is fit, ``deployment_decision``;
             a sequential campaign stops on them) and ``regime_allocation`` (``"least-settled"``: rows allocated every
-            10 rollouts to the regimes least settled, each from its own component; ``--regimes scenarios`` only).
+            10 rollouts to the regimes least settled, each drawn from its own regime: its component, or G given
+            the parameter's bin).
 
     Returns:
         The :class:`Verdict`.

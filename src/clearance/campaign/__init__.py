@@ -262,7 +262,8 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
     """Run the rollouts ``todo`` on the backend, committing each as it arrives, until the rule
     stops; every way the run can end without a decision leaves the campaign's status saying so.
     ``components``: the regime each row was allocated (its ζ drawn from that component)."""
-    task = RolloutTask(domain=s.domain, controller=s.controller.controller, conditions=s.conditions,
+    task = RolloutTask(domain=s.domain, controller=s.controller.controller,
+                       conditions=s.conditions if components is None else s.task_conditions(),
                        spec=s.spec, master_seed=s.master_seed, batch_size=s.chosen_batch_size(),
                        components=components)
     backend = s.backend or LocalBackend(s.workers, stall_timeout=s.stall_timeout)

@@ -20,7 +20,7 @@ from clearance.evidence.matching import campaign_identity
 from clearance.policies.base import LoadedController
 from clearance.rollout.backend import Backend
 from clearance.rollout.limits import check_batch_size, check_workers
-from clearance.rollout.regimes import RegimeComponents, RegimeSplit
+from clearance.rollout.regimes import RegimeSplit, allocation_conditions
 from clearance.rollout.seeds import check_master_seed
 from clearance.safety import SafetySpec
 from clearance.stats import PosteriorRule
@@ -128,7 +128,8 @@ class CampaignSettings(RunSettings):
     #: of ``rule``'s p0, τ_A, τ_R, N_min and N_max), and each row records its regime.
     regimes: RegimeSplit | None = None
     #: With ``regimes``: rows drawn from G (``"G"``), or allocated block by block to the regimes
-    #: least settled (``"least-settled"``: a mixture's components only, each row's ζ from its own).
+    #: least settled (``"least-settled"``: each row's ζ from its regime's own sub-distribution of G,
+    #: a mixture's component or G given the parameter's bin).
     regime_allocation: str = BY_G
 
     def __post_init__(self) -> None:
@@ -156,12 +157,16 @@ class CampaignSettings(RunSettings):
             raise InvalidInputError(expected(f"a regime allocation among {list(ALLOCATIONS)}", self.regime_allocation))
         if self.regime_allocation == BY_G:
             return
-        if not isinstance(self.regimes, RegimeComponents) or getattr(self.conditions, "cycle", False):
-            raise InvalidInputError(expected(
-                "allocation to the least settled regimes with --regimes scenarios on a mixture drawn by its weights "
-                "(each row's ζ from its own component)", "bins of a parameter" if self.regimes is not None and not
-                isinstance(self.regimes, RegimeComponents) else "no regimes" if self.regimes is None else
-                "a suite run in turn (allocation = \"cycle\")"))
+        if self.regimes is None:
+            raise InvalidInputError(expected("allocation to the least settled regimes with --regimes", "no regimes"))
+        self.task_conditions()  # each regime drawable on its own, refused before any rollout otherwise
+
+    def task_conditions(self) -> ConditionDistribution:
+        """What the engine draws ζ from: G, or — rows allocated to regimes — G's view by regime
+        (``rollout.regimes.allocation_conditions``)."""
+        if not self.allocates or self.regimes is None:
+            return self.conditions
+        return allocation_conditions(self.regimes, self.conditions)
 
     @property
     def mode(self) -> str:

@@ -394,8 +394,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "a hierarchical Beta-binomial model (the exit code is then that decision's); without --fixed "
                         "the campaign stops on them")
     p.add_argument("--allocate", choices=["G", "least-settled"], default="G",
-                   help="with --regimes scenarios (sequential): rows drawn from G (default), or allocated every 10 "
-                        "rollouts to the regimes least settled, each row's ζ from its own scenario")
+                   help="with --regimes (sequential): rows drawn from G (default), or allocated every 10 rollouts to "
+                        "the regimes least settled, each row's ζ from its own regime (its scenario, or G given its "
+                        "parameter's bin)")
     p.add_argument("--sim-discount-prior", type=discount_prior_arg, default=(1.0, 1.0), metavar="C,D",
                    help="Beta(C, D) prior on how much of the simulated evidence transfers (default 1,1: uniform)")
     add_quiet_option(p)

@@ -13,6 +13,7 @@ from clearance.errors import DomainError, InvalidInputError, LedgerError, expect
 from clearance.evidence.campaigns import REGIME_KEY, Campaign
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.engine import RolloutTask
+from clearance.rollout.regimes import allocation_conditions, parse_regimes
 from clearance.rollout.seeds import nuisance_index
 from clearance.safety import parse_spec
 
@@ -39,7 +40,8 @@ def recorded_task(campaign: Campaign, domain: Domain, controller: Any, rows: Seq
         task.steering = steering or None
     stopping = campaign.regime_stopping
     if stopping is not None and stopping.allocated:
-        # Each row's ζ came from the component it was allocated (audit checks the allocation itself).
+        # Each row's ζ came from the regime it was allocated (audit checks the allocation itself).
+        task.conditions = allocation_conditions(parse_regimes(stopping.split), conditions)
         task.components = {r.index: k for r in rows if isinstance(k := r.extra.get(REGIME_KEY), int)
                            and not isinstance(k, bool) and 0 <= k < stopping.count}
     return task

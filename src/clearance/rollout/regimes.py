@@ -14,12 +14,13 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from clearance.conditions import Mixture
+from clearance.conditions import ConditionDistribution, Mixture
+from clearance.conditions.binned import Binned
 from clearance.errors import InvalidInputError, expected
 from clearance.evidence.records import RolloutResult
 from clearance.rollout.seeds import rollout_seeds
 
-__all__ = ["COMPONENTS", "RegimeBins", "RegimeComponents", "RegimeSplit", "parse_regimes"]
+__all__ = ["COMPONENTS", "RegimeBins", "RegimeComponents", "RegimeSplit", "allocation_conditions", "parse_regimes"]
 
 #: ``--regimes scenarios``: the regimes are the mixture's components.
 COMPONENTS = "scenarios"
@@ -107,6 +108,20 @@ class RegimeComponents:
             raise InvalidInputError(expected("the campaign's mixture and master seed for --regimes scenarios",
                                              "regimes not bound to a campaign"))
         return self.mixture.component_at(row.index, rollout_seeds(self.master_seed, row.index).condition_rng)
+
+
+def allocation_conditions(split: RegimeBins | RegimeComponents, conditions: ConditionDistribution
+                          ) -> ConditionDistribution:
+    """What a row allocated to a regime draws its ζ from (``RolloutTask.components``): a mixture's
+    own components, or G seen through the bins of the split's parameter (``conditions.Binned``).
+    The one rule for a campaign that allocates and for the audit and replay of its rows."""
+    if isinstance(split, RegimeBins):
+        return Binned.of(conditions, split.parameter, split.edges)
+    if getattr(conditions, "cycle", False):
+        raise InvalidInputError(expected("rows allocated to the components of a mixture drawn by its weights",
+                                         "a suite run in turn (allocation = \"cycle\" already fixes each row's scenario)"))
+    split.check_conditions(conditions)
+    return conditions
 
 
 def parse_regimes(text: str) -> RegimeBins | RegimeComponents:
