@@ -34,9 +34,12 @@ demo: $(STAMP)
 	echo "clearance exit code $$code (0 approve, 1 reject, 3 continue)"; \
 	[ $$code -ne 2 ] && [ $$code -ne 4 ]
 
+# The sources are byte-compiled first: where PYTHONDONTWRITEBYTECODE is set (CI images often set
+# it), every process the suite starts would otherwise compile each module it imports again.
 test: $(STAMP) browser
 	$(BIN)/python -m ruff check
 	$(BIN)/python -m mypy
+	$(BIN)/python -m compileall -q -j 0 src tests > /dev/null
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # The suite on the lowest versions pyproject.toml admits (not part of `make test`: a second

@@ -19,6 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 INTERPRETERS = ("python3.12", "python3.13")
 
 
+#: What the installed commands run under: no display, and bytecode cached as a user's Python
+#: caches it (an environment that forbids it would recompile scipy for every command).
+RUN_ENV = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}, "SDL_VIDEODRIVER": "dummy"}
+
+
 def _find(name: str) -> str | None:
     """An interpreter that runs (a pyenv shim without a selected version does not)."""
     pyenv = Path(os.environ.get("PYENV_ROOT", Path.home() / ".pyenv")) / "versions"
@@ -83,20 +88,20 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
         pytest.skip(f"{interpreter} not on this machine")
     venv = tmp_path / "venv"
     subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=120)
-    # --no-compile: what is imported compiles on first use (byte-compiling all of scipy and
-    # matplotlib up front took half of the install).
+    # --no-compile: what is imported compiles on first use and is cached then (byte-compiling all
+    # of scipy and matplotlib up front took half of the install).
     pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--no-compile", "--disable-pip-version-check",
                           str(ROOT)],
                          capture_output=True, text=True, timeout=900)
     assert pip.returncode == 0, pip.stderr[-2000:]
     run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",
                           "--max-rollouts", "30", "--allow-no-approval", "--json"], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
+                         env=RUN_ENV, cwd=tmp_path)
     assert_decided(run)
     assert '"decision"' in run.stdout
     # Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22).
     demo = subprocess.run([str(venv / "bin" / "clearance"), "demo", "--json"], capture_output=True, text=True,
-                          timeout=600, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, cwd=tmp_path)
+                          timeout=600, env=RUN_ENV, cwd=tmp_path)
     verdicts = json.loads(demo.stdout)["demo"]
     assert [v["controller"]["name"] for v in verdicts] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
     assert_exit_says_decision(demo.returncode, verdicts[-1])  # the demo exits with its last verdict's code
@@ -110,7 +115,7 @@ def _the_readme_commands_run_without_a_checkout(clearance, cwd):
     (``example:cartpole``), the demo policies (``demo:NAME``), each giving its verdict."""
     def run(*args):
         return subprocess.run([str(clearance), *args], capture_output=True, text=True, timeout=600, cwd=cwd,
-                              env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+                              env=RUN_ENV)
 
     listed = run("examples", "--json")
     assert listed.returncode == 0, listed.stderr
