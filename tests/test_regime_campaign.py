@@ -9,6 +9,7 @@ import sqlite3
 import pytest
 
 import clearance
+import clearance.api  # its settings(), which the package does not import until asked
 from clearance.errors import InvalidInputError, LedgerError
 from clearance.evidence import Ledger
 from clearance.stats.regime_sequential import REGIME_LOOK_EVERY

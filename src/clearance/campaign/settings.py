@@ -155,18 +155,18 @@ class CampaignSettings(RunSettings):
     def _check_allocation(self) -> None:
         if self.regime_allocation not in ALLOCATIONS:
             raise InvalidInputError(expected(f"a regime allocation among {list(ALLOCATIONS)}", self.regime_allocation))
+        self._allocated_from = self.conditions
         if self.regime_allocation == BY_G:
             return
         if self.regimes is None:
             raise InvalidInputError(expected("allocation to the least settled regimes with --regimes", "no regimes"))
-        self.task_conditions()  # each regime drawable on its own, refused before any rollout otherwise
+        # Each regime drawable on its own, refused before any rollout otherwise; built once here.
+        self._allocated_from = allocation_conditions(self.regimes, self.conditions)
 
     def task_conditions(self) -> ConditionDistribution:
         """What the engine draws ζ from: G, or — rows allocated to regimes — G's view by regime
         (``rollout.regimes.allocation_conditions``)."""
-        if not self.allocates or self.regimes is None:
-            return self.conditions
-        return allocation_conditions(self.regimes, self.conditions)
+        return self._allocated_from
 
     @property
     def mode(self) -> str:
