@@ -155,18 +155,19 @@ class CampaignSettings(RunSettings):
     def _check_allocation(self) -> None:
         if self.regime_allocation not in ALLOCATIONS:
             raise InvalidInputError(expected(f"a regime allocation among {list(ALLOCATIONS)}", self.regime_allocation))
-        self._allocated_from = self.conditions
         if self.regime_allocation == BY_G:
             return
         if self.regimes is None:
             raise InvalidInputError(expected("allocation to the least settled regimes with --regimes", "no regimes"))
-        # Each regime drawable on its own, refused before any rollout otherwise; built once here.
-        self._allocated_from = allocation_conditions(self.regimes, self.conditions)
+        self.task_conditions()  # each regime drawable on its own, refused before any rollout otherwise
 
     def task_conditions(self) -> ConditionDistribution:
         """What the engine draws ζ from: G, or — rows allocated to regimes — G's view by regime
-        (``rollout.regimes.allocation_conditions``)."""
-        return self._allocated_from
+        (``rollout.regimes.allocation_conditions``; built per block of rows: a bisection per bin
+        edge, nothing beside the block's rollouts, and the settings stay plain fields)."""
+        if not self.allocates or self.regimes is None:
+            return self.conditions
+        return allocation_conditions(self.regimes, self.conditions)
 
     @property
     def mode(self) -> str:
