@@ -99,15 +99,19 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
                          env=RUN_ENV, cwd=tmp_path)
     assert_decided(run)
     assert '"decision"' in run.stdout
-    # Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22).
-    demo = subprocess.run([str(venv / "bin" / "clearance"), "demo", "--json"], capture_output=True, text=True,
-                          timeout=600, env=RUN_ENV, cwd=tmp_path)
+    if interpreter == INTERPRETERS[-1] or _find(INTERPRETERS[-1]) is None:
+        # What the wheel carries does not depend on the interpreter: checked once, on the newest.
+        _the_demo_runs_without_a_checkout(venv / "bin" / "clearance", tmp_path)
+        _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
+
+
+def _the_demo_runs_without_a_checkout(clearance, cwd):
+    """Without a checkout, the demo is the same as in one: both shipped checkpoints (issue 22)."""
+    demo = subprocess.run([str(clearance), "demo", "--json"], capture_output=True, text=True, timeout=600,
+                          env=RUN_ENV, cwd=cwd)
     verdicts = json.loads(demo.stdout)["demo"]
     assert [v["controller"]["name"] for v in verdicts] == ["PPO-4M", "BC-EXPERT2-PPO-250k"]
     assert_exit_says_decision(demo.returncode, verdicts[-1])  # the demo exits with its last verdict's code
-    if interpreter == INTERPRETERS[-1] or _find(INTERPRETERS[-1]) is None:
-        # What the wheel carries does not depend on the interpreter: checked once, on the newest.
-        _the_readme_commands_run_without_a_checkout(venv / "bin" / "clearance", tmp_path)
 
 
 def _the_readme_commands_run_without_a_checkout(clearance, cwd):

@@ -26,6 +26,14 @@ def settings(**kw):
     return CampaignSettings(**base)
 
 
+def calibration_settings(**kw):
+    """A campaign whose rollouts are instant Bernoulli draws (p = 0.99): for what is about the
+    campaign's bookkeeping (resume, rules, the ledger), not about simulating a lander."""
+    d = get_domain("calibration")
+    return settings(domain=d, controller=load_controller("candidate-1", d), conditions=load_conditions(d, "p0.99"),
+                    spec=d.default_spec(), **kw)
+
+
 def fake_settings(plan=None, **kw):
     d = FakeDomain(plan)
     base = dict(domain=d, controller=load_controller("zero", d), conditions=load_conditions(d, "default"),
@@ -82,22 +90,22 @@ def test_errors_count_unsafe_or_abort(tmp_path):
 
 def test_resume_refuses_a_different_rule(tmp_path):
     path = tmp_path / "r.sqlite"
-    run_campaign(settings(ledger=path))
+    run_campaign(calibration_settings(ledger=path))
     with pytest.raises(LedgerError, match="expected the same decision rule"):
-        run_campaign(settings(ledger=path, resume=True, rule=BayesianRule(p0=0.9, min_rollouts=10, max_rollouts=40)))
+        run_campaign(calibration_settings(ledger=path, resume=True, rule=BayesianRule(p0=0.9, min_rollouts=10, max_rollouts=40)))
     with pytest.raises(LedgerError, match="expected the same decision rule"):  # a shorter N_max is another rule
-        run_campaign(settings(ledger=path, resume=True, rule=BayesianRule(min_rollouts=10, max_rollouts=39)))
+        run_campaign(calibration_settings(ledger=path, resume=True, rule=BayesianRule(min_rollouts=10, max_rollouts=39)))
     with pytest.raises(LedgerError, match="expected the same master seed"):
-        run_campaign(settings(ledger=path, resume=True, master_seed=2))
+        run_campaign(calibration_settings(ledger=path, resume=True, master_seed=2))
 
 
 def test_resume_with_only_a_larger_n_max_continues_the_same_evidence(tmp_path):
     # It was refused as another rule, and the rollouts of a rule that could not approve were lost.
     path = tmp_path / "r.sqlite"
-    first = run_campaign(settings(ledger=path, fixed=True)).payload  # 40 rollouts: cannot approve
+    first = run_campaign(calibration_settings(ledger=path, fixed=True)).payload  # 40 rollouts: cannot approve
     longer = BayesianRule(min_rollouts=10, max_rollouts=100)
-    resumed = run_campaign(settings(ledger=path, fixed=True, resume=True, rule=longer, allow_no_approval=False))
-    fresh = run_campaign(settings(ledger=tmp_path / "fresh.sqlite", fixed=True, rule=longer))
+    resumed = run_campaign(calibration_settings(ledger=path, fixed=True, resume=True, rule=longer, allow_no_approval=False))
+    fresh = run_campaign(calibration_settings(ledger=tmp_path / "fresh.sqlite", fixed=True, rule=longer))
     assert resumed.payload["rollouts_computed_now"] == 60 and first["rollouts_computed"] == 40
     assert {k: resumed.payload[k] for k in ("decision", "successes", "trials")} == \
         {k: fresh.payload[k] for k in ("decision", "successes", "trials")}
@@ -109,8 +117,8 @@ def test_resume_with_only_a_larger_n_max_continues_the_same_evidence(tmp_path):
 
 def test_resume_of_a_finished_campaign_recomputes_nothing(tmp_path):
     path = tmp_path / "r.sqlite"
-    first = run_campaign(settings(ledger=path, fixed=True)).payload
-    again = run_campaign(settings(ledger=path, fixed=True, resume=True)).payload
+    first = run_campaign(calibration_settings(ledger=path, fixed=True)).payload
+    again = run_campaign(calibration_settings(ledger=path, fixed=True, resume=True)).payload
     assert again["rollouts_computed_now"] == 0
     assert again["decision"] == first["decision"] and again["successes"] == first["successes"]
 
@@ -180,5 +188,5 @@ def test_a_ledger_removed_or_replaced_mid_campaign_gives_no_verdict(tmp_path, ho
                 os.replace(tmp_path / "other", path)
 
     with pytest.raises(RuntimeFailure, match="removed or replaced while the campaign ran"):
-        run_campaign(settings(ledger=path, fixed=True), progress=meddle)
+        run_campaign(calibration_settings(ledger=path, fixed=True), progress=meddle)
     assert done

@@ -47,8 +47,7 @@ def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_pa
         _json("report", str(ledger), "--out", str(tmp_path / "r.html")),
         _json("audit", str(ledger), "--sample", "3", "--seed", "1"),
         _json("replay", str(ledger), "--index", "2"),
-        _json("domains"),
-        _json("demo"),
+        _json("domains"),  # (demo's: tests/cli/test_validate_cli.py, where it runs anyway)
         _json("compare", str(ledger), f"{ledger}:1"),
     ]
     validator = jsonschema.Draft202012Validator(SCHEMA)
@@ -56,7 +55,7 @@ def test_every_commands_json_validates_against_the_shipped_schema(ledger, tmp_pa
         errors = sorted(validator.iter_errors(out), key=str)
         assert not errors, (out.get("command"), [e.message for e in errors][:3])
         assert out["schema_version"] == 1
-    assert {o["command"] for o in outputs} >= {"posterior", "validate", "ledger", "report", "audit", "demo"}
+    assert {o["command"] for o in outputs} >= {"posterior", "validate", "ledger", "report", "audit"}
     # One shape: the rule is nested the same way wherever a rule decides.
     rules = [o["rule"] for o in outputs if "rule" in o and o["command"] != "design"]
     assert len(rules) >= 7 and all(r["rule"] == "bayes" and r["p0"] == 0.95 for r in rules)

@@ -11,13 +11,16 @@ import pytest
 
 from tests.cli.helpers import CLEARANCE
 
-VALIDATE_APPROVE = ["validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--max-rollouts", "60",
-                    "--workers", "1"]
-VALIDATE_REJECT = ["validate", "--controller", "random", "--max-rollouts", "60", "--workers", "1"]
+# Verdicts on the calibration domain (instant Bernoulli rollouts): what is tested is the pipe, not the
+# simulation; seed 1 approves at p = 0.99 within 60 rollouts, p = 0.90 rejects at N_min.
+VALIDATE_APPROVE = ["validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", "p0.99",
+                    "--max-rollouts", "60", "--seed", "1", "--workers", "1"]
+VALIDATE_REJECT = ["validate", "--domain", "calibration", "--controller", "candidate-1", "--conditions", "p0.90",
+                   "--max-rollouts", "60", "--workers", "1"]
 POSTERIOR_APPROVE = ["posterior", "--successes", "100", "--trials", "100"]
 POSTERIOR_REJECT = ["posterior", "--successes", "50", "--trials", "100"]
-SELECT = ["select", "candidate-1", "candidate-2", "candidate-3", "candidate-4", "--domain", "calibration",
-          "--conditions", "p0.99", "--max-rollouts", "300", "--workers", "1"]
+SELECT = ["select", "candidate-1", "candidate-2", "--domain", "calibration", "--conditions", "p0.99",
+          "--max-rollouts", "200", "--workers", "1"]
 
 
 def run_into_closed_pipe(argv: list[str], stream: str = "stdout") -> subprocess.CompletedProcess:

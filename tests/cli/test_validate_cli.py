@@ -1,4 +1,4 @@
-from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli, run_json
+from tests.cli.helpers import assert_decided, assert_matches_output_schema, assert_one_line_error, run_cli, run_json
 
 FAST = ["--min-rollouts", "5", "--max-rollouts", "12", "--allow-no-approval", "--workers", "2", "--quiet"]
 
@@ -113,6 +113,7 @@ def test_bad_validate_inputs(tmp_path):
 
 def test_demo_is_a_validation_of_both_zoos():
     code, out = run_json("demo")
+    assert_matches_output_schema(out)
     verdicts = out["demo"]
     assert [v["zoo"] for v in verdicts] == ["reward zoo", "safe zoo"]  # shipped in the package: everywhere
     for v in verdicts:

@@ -21,11 +21,15 @@ def tiny_zoo(tmp_path_factory):
     return out
 
 
+#: The quick study at the suite's sizes: every section runs (an estimate of 300 rollouts still adapts
+#: and estimates, 8 Saltelli rows still give indices), at about 2/3 of the quick study's rollouts.
+QUICK_STUDY = ("--quick", "--reference-rollouts", "60", "--estimate-budget", "300", "--sensitivity-samples", "8")
+
+
 @pytest.fixture(scope="module")
 def quick_study(tiny_zoo, tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick",
-                             "--reference-rollouts", "60", timeout=600)
+    code, payload = run_json("study", *QUICK_STUDY, "--zoo", str(tiny_zoo), "--out", str(out), timeout=600)
     assert code == 0
     return out, payload
 
@@ -65,8 +69,7 @@ def test_study_is_incremental(quick_study, tiny_zoo):
                                                                                       "sis-ce"]
     rendered = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
                 if p.suffix in (".md", ".csv", ".tex") and p.is_file()}
-    code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--reference-rollouts",
-                             "60", timeout=600)
+    code, payload = run_json("study", *QUICK_STUDY, "--zoo", str(tiny_zoo), "--out", str(out), timeout=600)
     assert code == 0
     # Re-rendered from its ledger (nothing runs again): the same tables and the same README, byte for byte.
     again = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
