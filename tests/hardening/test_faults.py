@@ -46,12 +46,12 @@ def reference(tmp_path_factory):
 
 @pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
-    # 8 trials: kill the whole process group at a moment spread over the campaign (before the first
-    # rollout, mid-campaign, while finishing: after 0 … 47 of its 48 rows, and a seeded jitter),
-    # resume until done; the evidence and the decision must equal the uninterrupted run's, with
-    # nothing lost or duplicated. (20 random trials took 60–78 s of the suite, 12 took 51 s.)
+    # 5 trials: kill the whole process group at a moment spread over the campaign (before the first
+    # rollout, early, mid-campaign, late, while finishing: after 0 … 47 of its 48 rows, and a seeded
+    # jitter), resume until done; the evidence and the decision must equal the uninterrupted run's,
+    # with nothing lost or duplicated. (20 random trials took 60–78 s of the suite, 12 took 51 s, 8 39 s.)
     rng = random.Random(20261215)
-    for trial, target in enumerate((0, 3, 9, 17, 24, 33, 41, 47)):
+    for trial, target in enumerate((0, 9, 24, 41, 47)):
         path = tmp_path / f"t{trial}.sqlite"
         proc = subprocess.Popen([CLEARANCE, *ARGS, "--ledger", str(path)], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)

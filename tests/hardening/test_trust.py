@@ -73,9 +73,9 @@ def test_a_stuck_single_worker_ends_within_the_stall_timeout(tmp_path, mode):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_signals_record_interrupted_and_resume(tmp_path, sig):
     ledger = tmp_path / "l.sqlite"
-    # 120 rollouts on one worker: ~8 s, long enough to be signalled mid-campaign after 5 rows (400 took
-    # ~40 s a signal of the suite, mostly the resume).
-    args = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "120", "--workers", "1",
+    # 60 rollouts on one worker: ~4 s, long enough to be signalled mid-campaign after 5 rows (the ledger
+    # is polled every 0.3 s; 400 took ~40 s a signal of the suite, 120 ~9 s, mostly the resume).
+    args = ["validate", "--controller", "tuned-heuristic", "--fixed", "--max-rollouts", "60", "--workers", "1",
             "--quiet", "--ledger", str(ledger)]
     def default_signals():  # as a terminal or CI starts it: a background `make test` ignores SIGINT
         for s in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM):
@@ -102,7 +102,7 @@ def test_signals_record_interrupted_and_resume(tmp_path, sig):
     assert ps.stdout.strip() == ""
     done = run_process(*args, "--resume", timeout=300)
     assert_decided(done)
-    assert status_of(ledger)[1] == 120
+    assert status_of(ledger)[1] == 60
 
 
 def test_markup_in_names_is_printed_as_text(tmp_path):

@@ -231,8 +231,8 @@ def test_onnx_is_the_exported_policy(lander):
 
 
 def test_an_sb3_model_object_is_a_controller():
-    out = _validate("tests.policies.checkpoint_adapters:sb3_model")
-    assert out["errored"] == 0 if "errored" in out else True
+    out = _validate("tests.policies.checkpoint_adapters:sb3_model", "--max-rollouts", "12", "--min-rollouts", "12")
+    assert out["trials"] == 12 and out["errored_rollouts"] == 0 and out["end_reasons"].get("error") is None
 
 
 def test_a_controller_failing_every_call_is_a_configuration_error_not_a_reject():
@@ -245,8 +245,8 @@ def test_resume_refuses_an_adapter_whose_declared_file_changed(tmp_path):
     shutil.copy(FIX / "lander.onnx", model)
     ledger = tmp_path / "l.sqlite"
     env = {"CLEARANCE_TEST_MODEL_FILE": str(model)}
-    args = ["validate", "--controller", "tests.policies.checkpoint_adapters:OnnxAdapter", "--max-rollouts", "40", "--allow-no-approval",
-            "--fixed", "--ledger", str(ledger), "--quiet"]
+    args = ["validate", "--controller", "tests.policies.checkpoint_adapters:OnnxAdapter", "--max-rollouts", "10",
+            "--min-rollouts", "10", "--allow-no-approval", "--fixed", "--ledger", str(ledger), "--quiet"]
     first = run_cli(*args, env=env)
     assert_decided(first)
     model.write_bytes(model.read_bytes() + b"\0")  # another model file

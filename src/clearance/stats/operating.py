@@ -216,10 +216,16 @@ def monte_carlo_operating_characteristics(
     out = {k: np.zeros(p.size) for k in ("approve", "reject", "undecided", "expected")}
     stop_pmf = np.zeros((p.size, big_n + 1))
     approve_by_n = np.zeros((p.size, big_n + 1))
+    if evaluate_rule:
+        # The rule's own formula at every (S, n) a path can reach, evaluated once; each path reads
+        # its decisions from it (the same calls as per path, never the threshold lattice). S > n
+        # cannot occur: those cells are filled with S = n and never read.
+        reachable = np.minimum(np.arange(big_n + 1)[:, None], n)
+        formula = rule.decide_array(reachable, np.broadcast_to(n, reachable.shape))
     for j, pj in enumerate(p):
         s = np.cumsum(rng.random((replications, big_n)) < pj, axis=1)
         if evaluate_rule:
-            codes = rule.decide_array(s, np.broadcast_to(n, s.shape))
+            codes = formula[s, np.arange(big_n)]
         else:
             codes = np.where(s >= th.approve_min[1:], APPROVE_CODE,
                              np.where(s <= th.reject_max[1:], REJECT_CODE, 0))
