@@ -1,5 +1,8 @@
 """Evidence is bitwise reproducible for neural controllers too (DESIGN, Trust; issue 11 item 5):
-rollout i's row is identical with 1 or 2 workers, batch size 1 or 16, and in replay."""
+rollout i's row is identical with 1 or 2 workers, batch size 1 or 16, and in replay.
+
+24 rollouts a campaign: more than one batch of 16, so that rows finish out of order and slots are
+refilled while others run."""
 
 from pathlib import Path
 
@@ -14,6 +17,7 @@ from clearance.stats import BayesianRule
 
 REPO = Path(__file__).resolve().parents[1]
 PPO = REPO / "models" / "ppo-4M"
+ROWS = 24
 
 
 def rows(path):
@@ -31,7 +35,7 @@ def ledgers(tmp_path_factory):
     out = {}
     for label, workers, batch in (("w1b16", 1, 16), ("w2b16", 2, 16), ("w1b1", 1, 1)):
         s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
-                             spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40),
+                             spec=d.default_spec(), rule=BayesianRule(min_rollouts=ROWS, max_rollouts=ROWS),
                              master_seed=5, fixed=True, workers=workers, batch_size=batch, ledger=tmp / f"{label}.sqlite",
                              allow_no_approval=True)
         run_campaign(s)
@@ -41,12 +45,12 @@ def ledgers(tmp_path_factory):
 
 def test_ppo_rows_identical_across_workers_and_batch_sizes(ledgers):
     reference = rows(ledgers["w1b16"])
-    assert len(reference) == 40
+    assert len(reference) == ROWS
     assert rows(ledgers["w2b16"]) == reference
     assert rows(ledgers["w1b1"]) == reference
 
 
-@pytest.mark.parametrize("index", [0, 13, 39])
+@pytest.mark.parametrize("index", [0, 13, ROWS - 1])
 def test_replay_of_a_batched_row_matches_bitwise(ledgers, index):
     replay = replay_rollout(ledgers["w2b16"], index, every=1000)
     assert replay.matches, replay.mismatches
@@ -59,7 +63,7 @@ def test_ppo_rows_on_ray_equal_the_local_ones(ledgers, tmp_path):
 
     d = get_domain()
     s = CampaignSettings(domain=d, controller=load_controller(str(PPO), d), conditions=load_conditions(d, "paper"),
-                         spec=d.default_spec(), rule=BayesianRule(min_rollouts=40, max_rollouts=40), master_seed=5,
+                         spec=d.default_spec(), rule=BayesianRule(min_rollouts=ROWS, max_rollouts=ROWS), master_seed=5,
                          fixed=True, backend=RayBackend(chunk_size=7, num_cpus=2), ledger=tmp_path / "ray.sqlite",
                          allow_no_approval=True)
     try:

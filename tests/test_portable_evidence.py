@@ -3,6 +3,7 @@ bits at every SIMD level and with every BLAS kernel, a campaign audits clean in 
 limited to the x86-64 baseline, and the ledger records the machine so that an audit
 difference says whether the machines differ."""
 
+import functools
 import json
 import os
 import subprocess
@@ -23,7 +24,6 @@ import sys, numpy as np
 from clearance.domains import get_domain
 from clearance.policies.loader import load_controller_here, numpy_forward
 from clearance.policies.mlp import MLPPolicy
-forward = sys.argv[1]
 rng = np.random.default_rng(0)
 obs = rng.normal(0, 2, (4096, 8)).astype(np.float32)
 d = get_domain()
@@ -32,22 +32,32 @@ sizes = [8, 400, 300, 2]
 wide = MLPPolicy([(rng.normal(0, 1 / np.sqrt(i), (o, i)).astype(np.float32), np.zeros(o, np.float32),
                    "relu" if k < 2 else "identity") for k, (i, o) in enumerate(zip(sizes[:-1], sizes[1:]))],
                  "tanh_scale", -np.ones(2), np.ones(2))
-out = []
-for net in nets + [wide]:
-    numpy_forward(net).set_forward(forward)
-    out.append(np.concatenate([net.act(obs[i:i + 16]) for i in range(0, len(obs), 16)]))
-sys.stdout.buffer.write(np.concatenate(out).tobytes())
+for forward in sys.argv[1].split(","):  # each forward's actions, one equal-sized block after another
+    out = []
+    for net in nets + [wide]:
+        numpy_forward(net).set_forward(forward)
+        out.append(np.concatenate([net.act(obs[i:i + 16]) for i in range(0, len(obs), 16)]))
+    sys.stdout.buffer.write(np.concatenate(out).tobytes())
 """
+FORWARDS = ("portable-1", "einsum-1")
 
 NETS = [str(FIX / n) for n in ("ppo-tanh.zip", "a2c-elu.zip", "ppo-silu.zip", "sac-gsde.zip")]
 
 
-def _forward_bits(forward, env=None):
-    run_env = {**os.environ, **(env or {})}
-    proc = subprocess.run([sys.executable, "-c", _FORWARD, forward, *NETS], capture_output=True, env=run_env,
-                          timeout=300)
+@functools.cache
+def _all_forward_bits(baseline: bool) -> dict[str, bytes]:
+    """Every forward's actions on the same observations, in one process here or at the baseline."""
+    run_env = {**os.environ, **(BASELINE if baseline else {})}
+    proc = subprocess.run([sys.executable, "-c", _FORWARD, ",".join(FORWARDS), *NETS], capture_output=True,
+                          env=run_env, timeout=300)
     assert proc.returncode == 0, proc.stderr.decode()[-2000:]
-    return proc.stdout
+    size = len(proc.stdout) // len(FORWARDS)
+    assert size > 0 and size * len(FORWARDS) == len(proc.stdout)
+    return {f: proc.stdout[k * size:(k + 1) * size] for k, f in enumerate(FORWARDS)}
+
+
+def _forward_bits(forward, env=None):
+    return _all_forward_bits(env is not None)[forward]
 
 
 def _has_avx2():

@@ -19,9 +19,15 @@ def test_the_average_approves_and_the_weak_engine_regime_rejects():
     assert sum(r["trials"]) == out["trials"] == 400 and r["fit"][1] > 0.99 > 0.05 > r["fit"][0]
 
 
-def test_without_fixed_the_campaign_stops_as_soon_as_the_weak_engine_regime_is_settled():
+@pytest.fixture(scope="module")
+def sequential_by_g():
+    """The guide's sequential command (rows drawn by G), run once for the tests that read it."""
+    return run_json("validate", *(a for a in LANDER if a != "--fixed"), "--regimes", "main_engine_gain:0.82")
+
+
+def test_without_fixed_the_campaign_stops_as_soon_as_the_weak_engine_regime_is_settled(sequential_by_g):
     """The guide's sequential command: the campaign stops on its regimes, long before N_max."""
-    code, out = run_json("validate", *(a for a in LANDER if a != "--fixed"), "--regimes", "main_engine_gain:0.82")
+    code, out = sequential_by_g
     assert_matches_output_schema(out)
     r = out["regimes"]
     assert (code, out["decision"], r["decision"], r["blocking"]) == (1, "reject", "reject", "main_engine_gain < 0.82")
@@ -29,11 +35,11 @@ def test_without_fixed_the_campaign_stops_as_soon_as_the_weak_engine_regime_is_s
     assert out["approval_probability"] < 0.95  # the pooled rule had not approved when the regimes settled
 
 
-def test_rows_allocated_to_the_weak_engine_bin_settle_it_sooner():
+def test_rows_allocated_to_the_weak_engine_bin_settle_it_sooner(sequential_by_g):
     """The guide's allocated command: half of each block goes to the weak engine's bin (its rows drawn
     from G given main_engine_gain < 0.82), which is settled unfit sooner than G's 12 % share allows."""
     args = [a for a in LANDER if a != "--fixed"]
-    _, by_g = run_json("validate", *args, "--regimes", "main_engine_gain:0.82")
+    _, by_g = sequential_by_g
     code, out = run_json("validate", *args, "--regimes", "main_engine_gain:0.82", "--allocate", "least-settled")
     r = out["regimes"]
     assert (code, r["decision"], r["blocking"]) == (1, "reject", "main_engine_gain < 0.82")
