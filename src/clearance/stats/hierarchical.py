@@ -26,6 +26,7 @@ error is below 10⁻⁶ in P(every regime fit) and 10⁻⁵ per regime against a
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -139,8 +140,16 @@ def regime_posterior(successes: Sequence[int], trials: Sequence[int], p0: float,
     """
     if len(successes) != len(trials) or not len(trials):
         raise InvalidInputError(expected("successes and trials for each of ≥ 1 regimes", (successes, trials)))
-    pairs = [check_counts(s, n) for s, n in zip(successes, trials)]
-    p0 = check_open_unit("p0", p0)
+    pairs = tuple(check_counts(s, n) for s, n in zip(successes, trials))
+    return _posterior(pairs, check_open_unit("p0", p0), tuple(nodes), tuple(kappa_range))
+
+
+@functools.lru_cache(maxsize=256)
+def _posterior(pairs: tuple[tuple[int, int], ...], p0: float, nodes: tuple[int, int],
+               kappa_range: tuple[float, float]) -> RegimePosterior:
+    """``regime_posterior`` on checked counts, kept per process: a campaign allocating to regimes
+    asks for the same look twice (its stopping rule, then the next block's allocation), and a
+    look costs ~30 ms (the incomplete beta function at every node of every regime)."""
     mu, kappa, log_w = _grid(p0, nodes, kappa_range)
     a, b = mu * kappa, (1 - mu) * kappa
     prior_beta = special.betaln(a, b)
