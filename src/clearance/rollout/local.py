@@ -30,7 +30,7 @@ from clearance._child import (
 )
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
-from clearance.policies.isolation import limit_threads
+from clearance.policies.isolation import limit_threads, thread_pools
 from clearance.rollout import wire
 from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 
@@ -58,7 +58,7 @@ def _pin(worker_id: int) -> None:
 
 
 def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, stop: Any, parent: int,
-                 others: Sequence[Any] = (), scratch: str | None = None) -> None:
+                 others: Sequence[Any] = (), scratch: str | None = None, pools: Any = None) -> None:
     die_with_parent()
     for conn in others:  # the other workers' pipes and the deciding process's ends: not this worker's to touch
         conn.close()
@@ -73,7 +73,7 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     stdout_to_stderr()
-    limit_threads()
+    limit_threads(pools)
     pending: list[int] = []
 
     def stopped() -> bool:
@@ -176,10 +176,11 @@ class LocalBackend:
         readers = [r for r, _ in pipes]
         harden()  # the deciding process: nothing a worker or a controller process starts may read it
         scratch = [make_scratch() if runs_domain_code(task) else None for _ in range(n)]
+        pools = thread_pools()  # scanned once here, just before the fork: the workers hold the same libraries
         procs = [ctx.Process(target=_worker_main, daemon=True,
                              args=(w, task, tasks, pipes[w][1], stop, os.getpid(),
                                    [c for k, (r, s) in enumerate(pipes) for c in (r, s) if c is not pipes[w][1]],
-                                   scratch[w]))
+                                   scratch[w], pools))
                  for w in range(n)]
         for p in procs:
             p.start()
@@ -338,8 +339,10 @@ def _end_workers(procs: list[Any]) -> None:
     for grace, last in ((5.0, False), (KILL_GRACE, True)):
         deadline = time.monotonic() + grace
         for p in procs:
+            pause = 0.0005  # a worker told to stop exits within a few ms: look again soon, then less often
             while p.pid is not None and exit_status(p.pid) is None and time.monotonic() < deadline:
-                time.sleep(0.01)
+                time.sleep(pause)
+                pause = min(2 * pause, 0.01)
         for p in procs:
             if p.pid is not None and exit_status(p.pid) is None:
                 (p.kill if last else p.terminate)()

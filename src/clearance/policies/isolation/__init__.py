@@ -28,6 +28,8 @@ from clearance.policies.isolation.reference import (
     PROBE_TIMEOUT,
     ControllerRef,
     limit_threads,
+    thread_pools,
 )
 
-__all__ = ["CALL_TIMEOUT", "MEMORY_LIMIT", "PROBE_TIMEOUT", "ControllerRef", "ProbeAnswer", "limit_threads"]
+__all__ = ["CALL_TIMEOUT", "MEMORY_LIMIT", "PROBE_TIMEOUT", "ControllerRef", "ProbeAnswer", "limit_threads",
+           "thread_pools"]

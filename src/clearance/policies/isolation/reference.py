@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 #: Seconds a probe (or a controller process) may take to import and load a controller (a torch
 #: import is ~2 s here).
@@ -32,15 +33,26 @@ class ControllerRef:
     memory_limit: int = MEMORY_LIMIT
 
 
-def limit_threads() -> None:
-    """One BLAS/torch thread per worker: workers are the parallelism; nested pools fight."""
+def thread_pools() -> Any:
+    """This process's BLAS/OpenMP thread pools (threadpoolctl's scan of the loaded libraries).
+
+    A process about to fork rollout workers scans here (~1 ms) and hands the result to each: a
+    forked worker holds the same libraries, and the same scan made in the worker costs ~15 ms
+    (its first touch of threadpoolctl's pages), at every block of every campaign."""
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return None
+    return ThreadpoolController()
+
+
+def limit_threads(pools: Any = None) -> None:
+    """One BLAS/torch thread per worker: workers are the parallelism; nested pools fight.
+    ``pools``: the scan its parent made just before forking it (``thread_pools``), else scanned here."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        pass
+    pools = pools if pools is not None else thread_pools()
+    if pools is not None:
+        pools.limit(limits=1)
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(1)
