@@ -76,3 +76,30 @@ def test_stop_request_ends_early():
     for r in LocalBackend(2, chunk_size=2).run(task, list(range(2000)), lambda: len(seen) >= 20):
         seen.append(r)
     assert 20 <= len(seen) < 2000
+
+
+class _BlasThreads:
+    """Acts 0 and writes, from the worker it runs in, how many threads its BLAS pools use."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def act(self, obs, gens=None):
+        from threadpoolctl import threadpool_info
+
+        self.path.write_text(repr(sorted({p["num_threads"] for p in threadpool_info()})))
+        return np.zeros((len(obs), 1))
+
+
+def test_each_worker_runs_its_blas_pools_on_one_thread(tmp_path):
+    """The deciding process scans the pools before the fork (``thread_pools``); each worker limits
+    what it holds to one thread, and the deciding process keeps its own."""
+    from threadpoolctl import threadpool_info
+
+    before = [p["num_threads"] for p in threadpool_info()]
+    if max(before, default=1) <= 1:
+        pytest.skip("this process's BLAS runs on one thread already: nothing to tell apart")
+    seen = tmp_path / "threads"
+    list(LocalBackend(2).run(make_task(controller=_BlasThreads(seen)), list(range(8)), lambda: False))
+    assert seen.read_text() == "[1]"
+    assert [p["num_threads"] for p in threadpool_info()] == before
