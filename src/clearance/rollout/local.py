@@ -112,6 +112,9 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
 
 #: Seconds a worker gets to exit after SIGTERM before SIGKILL.
 KILL_GRACE = 2.0
+#: Seconds between looks for a finished worker's exit: the first, doubling up to the last (a worker
+#: told to stop exits within a few ms; a block of instant rollouts waited 10 ms for it).
+EXIT_POLL = (0.0005, 0.01)
 
 
 def _protocol_violation(kind: Any, wid: Any, payload: Any, workers: int, task: RolloutTask,
@@ -339,10 +342,10 @@ def _end_workers(procs: list[Any]) -> None:
     for grace, last in ((5.0, False), (KILL_GRACE, True)):
         deadline = time.monotonic() + grace
         for p in procs:
-            pause = 0.0005  # a worker told to stop exits within a few ms: look again soon, then less often
+            pause = EXIT_POLL[0]
             while p.pid is not None and exit_status(p.pid) is None and time.monotonic() < deadline:
                 time.sleep(pause)
-                pause = min(2 * pause, 0.01)
+                pause = min(2 * pause, EXIT_POLL[1])
         for p in procs:
             if p.pid is not None and exit_status(p.pid) is None:
                 (p.kill if last else p.terminate)()

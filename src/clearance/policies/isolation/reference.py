@@ -37,8 +37,8 @@ def thread_pools() -> Any:
     """This process's BLAS/OpenMP thread pools (threadpoolctl's scan of the loaded libraries).
 
     A process about to fork rollout workers scans here (~1 ms) and hands the result to each: a
-    forked worker holds the same libraries, and the same scan made in the worker costs ~15 ms
-    (its first touch of threadpoolctl's pages), at every block of every campaign."""
+    forked worker holds the same libraries, and the worker that scanned for itself imported
+    threadpoolctl and scanned at every block of every campaign (``bench/worker_start.py``)."""
     try:
         from threadpoolctl import ThreadpoolController
     except ImportError:  # pragma: no cover - threadpoolctl is a dependency
