@@ -1,8 +1,14 @@
+import dataclasses
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from clearance.domains import load_conditions
+from clearance.errors import InvalidInputError
 from clearance.rollout import LocalBackend, RolloutTask, rollout_seeds, run_inline
+from clearance.rollout.seeds import tree_env_seed
 from tests.fakes import CenteringController, FakeDomain, FaultPlan, FaultyController, env_seed_of
 
 
@@ -103,3 +109,19 @@ def test_each_worker_runs_its_blas_pools_on_one_thread(tmp_path):
     list(LocalBackend(2).run(make_task(controller=_BlasThreads(seen)), list(range(8)), lambda: False))
     assert seen.read_text() == "[1]"
     assert [p["num_threads"] for p in threadpool_info()] == before
+
+
+@settings(max_examples=200, deadline=None)
+@given(master=st.integers(0, 2**63 - 1), index=st.integers(0, 2**31 - 1))
+def test_the_reset_seed_alone_is_the_one_of_the_four_streams(master, index):
+    """``tree_env_seed`` reads the node ``rollout_seeds`` spawns as its second child directly."""
+    assert tree_env_seed(master, index) == rollout_seeds(master, index).env_seed
+
+
+def test_a_tasks_reset_seed_is_its_streams_one_in_a_design_too():
+    task = make_task(seed=7)
+    assert [task.env_seed_of(i) for i in range(20)] == [task.seeds_of(i).env_seed for i in range(20)]
+    design = dataclasses.replace(task, nuisance={3: 11, 4: 11})
+    assert design.env_seed_of(3) == design.seeds_of(3).env_seed == rollout_seeds(7, 11).env_seed
+    with pytest.raises(InvalidInputError, match="rollout index"):
+        tree_env_seed(7, 2**31)

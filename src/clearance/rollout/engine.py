@@ -28,7 +28,7 @@ from clearance.policies.base import Controller, is_stateful
 from clearance.policies.isolation import ControllerRef
 from clearance.policies.isolation.calls import call_batch, check_space, describe_exception
 from clearance.policies.isolation.process import ControllerProcess
-from clearance.rollout.seeds import RolloutSeeds, rollout_seeds, scenario_seed
+from clearance.rollout.seeds import RolloutSeeds, rollout_seeds, scenario_seed, tree_env_seed
 from clearance.safety import SafetySpec
 
 
@@ -68,6 +68,12 @@ class RolloutTask:
         seeds = rollout_seeds(self.master_seed, self.seed_index(index))
         own = scenario_seed(self.conditions, index) if self.nuisance is None else None
         return seeds if own is None else replace(seeds, env_seed=own)
+
+    def env_seed_of(self, index: int) -> int:
+        """Rollout ``index``'s reset seed, as ``seeds_of(index).env_seed`` gives it, without the
+        other streams (what a result's seed is checked against)."""
+        own = scenario_seed(self.conditions, index) if self.nuisance is None else None
+        return tree_env_seed(self.master_seed, self.seed_index(index)) if own is None else own
 
     def conditions_of(self, index: int, seeds: RolloutSeeds) -> dict[str, Any]:
         if self.components is not None and index in self.components:

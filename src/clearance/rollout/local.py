@@ -129,7 +129,7 @@ def _protocol_violation(kind: Any, wid: Any, payload: Any, workers: int, task: R
         return None
     if not isinstance(payload, RolloutResult) or payload.index not in outstanding:
         return f"worker {wid} sent a result that was not asked for ({type(payload).__name__})"
-    if payload.seed != task.seeds_of(payload.index).env_seed:
+    if payload.seed != task.env_seed_of(payload.index):
         return f"worker {wid} sent rollout {payload.index} with a seed that is not its own"
     if task.points is not None and payload.conditions != dict(task.points[payload.index]):
         return f"worker {wid} sent rollout {payload.index} under conditions the search did not choose"

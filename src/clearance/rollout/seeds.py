@@ -70,6 +70,21 @@ def rollout_seeds(master_seed: int, index: int) -> RolloutSeeds:
     )
 
 
+#: The child of a rollout's node that seeds its environment's reset (``rollout_seeds``' second stream).
+ENV_CHILD = 1
+
+
+def tree_env_seed(master_seed: int, index: int) -> int:
+    """Rollout ``index``'s reset seed from the seed tree, without the other three streams: the
+    node ``SeedSequence(master_seed, spawn_key=(index, ENV_CHILD))`` is the child that
+    ``rollout_seeds`` spawns (a child's key is its parent's plus its own position). ~12 µs where
+    ``rollout_seeds`` takes ~70 µs, for what checks a row's seed (every row on resume and audit,
+    every result a worker sends)."""
+    if not 0 <= index <= MAX_INDEX:
+        raise InvalidInputError(expected(f"a rollout index in [0, {MAX_INDEX}]", index))
+    return int(np.random.SeedSequence(master_seed, spawn_key=(index, ENV_CHILD)).generate_state(1, dtype=np.uint32)[0])
+
+
 def scenario_seed(conditions: Any, index: int) -> int | None:
     """The reset seed rollout ``index``'s scenario names (``Mixture.seed_at``: a scenario library's
     own cases); None where its conditions name none (the seed tree's)."""
@@ -81,7 +96,7 @@ def scenario_seed(conditions: Any, index: int) -> int | None:
 def env_seed_of(master_seed: int, index: int, conditions: Any = None) -> int:
     """Rollout ``index``'s reset seed: its scenario's where it names one, else the seed tree's."""
     seed = scenario_seed(conditions, index)
-    return seed if seed is not None else rollout_seeds(master_seed, index).env_seed
+    return seed if seed is not None else tree_env_seed(master_seed, index)
 
 
 def nuisance_index(row: Any) -> int:
@@ -101,7 +116,7 @@ def check_seeds(where: str, master_seed: int, rows: Iterable[Any], design: bool 
     for r in sorted(rows, key=lambda r: r.index):
         # Only a sensitivity design's rows may name another index's nuisance (the campaign's
         # mode says which campaigns are designs; a validation row never does).
-        wanted = rollout_seeds(master_seed, nuisance_index(r)).env_seed if design else \
+        wanted = tree_env_seed(master_seed, nuisance_index(r)) if design else \
             env_seed_of(master_seed, r.index, conditions)
         if r.seed != wanted:
             raise LedgerError(expected(f"an untampered ledger ({where})",

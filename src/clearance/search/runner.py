@@ -109,7 +109,7 @@ class SearchCampaign:
 
         try:
             for r in checked_results(self.backend.run(task, indices, lambda: False), indices,
-                                     lambda i: task.seeds_of(i).env_seed):
+                                     lambda i: task.env_seed_of(i)):
                 extra = dict(extras[r.index - first])
                 if weigh is not None:
                     extra.update(weigh(r, extra))
