@@ -107,10 +107,11 @@ def test_study_runs_under_a_boundary_table(tiny_zoo, tmp_path):
     rule_file = tmp_path / "optimal.toml"
     rule_file.write_text(rule_file_text(table))
     out = tmp_path / "study"
-    # The searches' sections are the quick study's test (above): here only the campaigns the table decides.
+    # The searches' sections and the baseline are the quick study's test (above): here only the
+    # zoo's campaigns, which the table decides.
     code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--rule-file",
                              str(rule_file), "--reference-rollouts", "60", "--falsify-budget", "0",
-                             "--sensitivity-samples", "0", timeout=600)
+                             "--sensitivity-samples", "0", "--baseline", timeout=600)
     assert code == 0, payload
     assert "boundary table" in (out / "tables" / "validation_parameters.md").read_text()
     assert payload["sequential_outcomes"] and all(r["decision"] in ("approve", "reject")
