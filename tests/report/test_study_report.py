@@ -23,7 +23,8 @@ def tiny_zoo(tmp_path_factory):
 
 #: The quick study at the suite's sizes: every section runs (an estimate of 300 rollouts still adapts
 #: and estimates, 8 Saltelli rows still give indices), at about 2/3 of the quick study's rollouts.
-QUICK_STUDY = ("--quick", "--reference-rollouts", "60", "--estimate-budget", "300", "--sensitivity-samples", "8")
+QUICK_STUDY = ("--quick", "--reference-rollouts", "40", "--shift-rollouts", "50", "--estimate-budget", "300",
+               "--sensitivity-samples", "8")
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +111,8 @@ def test_study_runs_under_a_boundary_table(tiny_zoo, tmp_path):
     # The searches' sections and the baseline are the quick study's test (above): here only the
     # zoo's campaigns, which the table decides.
     code, payload = run_json("study", "--zoo", str(tiny_zoo), "--out", str(out), "--quick", "--rule-file",
-                             str(rule_file), "--reference-rollouts", "60", "--falsify-budget", "0",
-                             "--sensitivity-samples", "0", "--baseline", timeout=600)
+                             str(rule_file), "--reference-rollouts", "40", "--shift-rollouts", "50",
+                             "--falsify-budget", "0", "--sensitivity-samples", "0", "--baseline", timeout=600)
     assert code == 0, payload
     assert "boundary table" in (out / "tables" / "validation_parameters.md").read_text()
     assert payload["sequential_outcomes"] and all(r["decision"] in ("approve", "reject")
@@ -146,6 +147,8 @@ def test_report_escapes_user_strings(tmp_path):
 
 
 def test_study_bad_input(tmp_path):
+    assert_one_line_error(run_cli("study", "--zoo", str(tmp_path), "--out", str(tmp_path / "s"), "--shift-rollouts",
+                                  "0"), 2, "expected --shift-rollouts ≥ 1, got 0")
     assert_one_line_error(run_cli("study", "--zoo", str(tmp_path / "none"), "--out", str(tmp_path / "s")), 2,
                           "expected a zoo directory")
     empty = tmp_path / "empty"

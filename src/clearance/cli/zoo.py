@@ -103,7 +103,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     rule = posterior_rule_from_args(args)
     cfg = StudyConfig(zoo=Path(args.zoo), out=Path(args.out), conditions=args.conditions,
-                      reference_rollouts=args.reference_rollouts, workers=args.workers, quick=args.quick,
+                      reference_rollouts=args.reference_rollouts, shift_rollouts=args.shift_rollouts,
+                      workers=args.workers, quick=args.quick,
                       seed=args.seed, rule=rule, backend=make_backend(args), baselines=tuple(args.baseline),
                       falsify_budget=args.falsify_budget, estimate_budget=args.estimate_budget,
                       sensitivity_samples=args.sensitivity_samples)
@@ -245,6 +246,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--conditions", default="paper")
     p.add_argument("--out", default="study", help="output directory (default study/); its ledger is reused")
     p.add_argument("--reference-rollouts", type=int_arg, default=1000)
+    p.add_argument("--shift-rollouts", type=int_arg, default=1000,
+                   help="rollouts of each distribution-shift campaign (the strongest checkpoints under every preset)")
     p.add_argument("--workers", type=workers_arg)
     p.add_argument("--seed", type=int_arg, default=0)
     p.add_argument("--quick", action="store_true", help="first and last checkpoint per algorithm, few rollouts")

@@ -57,8 +57,9 @@ class StudyConfig:
 
     def __post_init__(self) -> None:
         self.zoo, self.out = Path(self.zoo), Path(self.out)
-        if self.reference_rollouts < 1:
-            raise InvalidInputError(expected("--reference-rollouts ≥ 1", self.reference_rollouts))
+        for name in ("reference_rollouts", "shift_rollouts"):
+            if getattr(self, name) < 1:
+                raise InvalidInputError(expected(f"--{name.replace('_', '-')} ≥ 1", getattr(self, name)))
         if self.quick:
             self.reference_rollouts = min(self.reference_rollouts, 150)
             self.shift_rollouts = min(self.shift_rollouts, 100)
