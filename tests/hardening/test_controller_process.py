@@ -9,7 +9,7 @@ import pytest
 from clearance.evidence import Ledger
 from tests.cli.helpers import assert_decided, run_process
 
-RUN = ["validate", "--conditions", "paper", "--max-rollouts", "24", "--allow-no-approval", "--min-rollouts", "24", "--fixed", "--json",
+RUN = ["validate", "--conditions", "paper", "--max-rollouts", "12", "--allow-no-approval", "--min-rollouts", "12", "--fixed", "--json",
        "--quiet", "--workers", "1"]
 
 

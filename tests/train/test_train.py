@@ -40,18 +40,20 @@ def test_tiny_run_writes_loadable_checkpoints_and_resumes(tmp_path, algo):
     from clearance.train.runner import TrainConfig, train
 
     out = tmp_path / "zoo"
+    # SAC takes a gradient step per environment step after learning_starts: half PPO's horizon.
+    steps = 1024 if algo == "ppo" else 512
     hp = {"n_steps": 256} if algo == "ppo" else {"learning_starts": 200, "buffer_size": 10_000}
-    cfg = TrainConfig(algo=algo, timesteps=1024, checkpoint_every=1024, conditions="paper", seed=3, out=out,
+    cfg = TrainConfig(algo=algo, timesteps=steps, checkpoint_every=steps, conditions="paper", seed=3, out=out,
                       n_envs=2, hyperparameters=hp, snapshot_every=10**9)
     manifest = train(cfg, show_progress=False)
     first = manifest["runs"][algo]["checkpoints"][0]
-    assert first["name"] == f"{algo.upper()}-1.024k" or first["timesteps"] >= 1024
+    assert first["name"] == f"{algo.upper()}-{'1.024k' if steps == 1024 else '512'}" or first["timesteps"] >= steps
     # resume with a longer horizon: the step count continues from the checkpoint
-    cfg2 = TrainConfig(algo=algo, timesteps=2048, checkpoint_every=1024, conditions="paper", seed=3, out=out,
+    cfg2 = TrainConfig(algo=algo, timesteps=2 * steps, checkpoint_every=steps, conditions="paper", seed=3, out=out,
                        n_envs=2, hyperparameters=hp, resume=True, snapshot_every=10**9)
     manifest = train(cfg2, show_progress=False)
     cks = manifest["runs"][algo]["checkpoints"]
-    assert len(cks) == 2 and cks[1]["timesteps"] >= 2048 and cks[0] == first
+    assert len(cks) == 2 and cks[1]["timesteps"] >= 2 * steps and cks[0] == first
     algo_cls = PPO if algo == "ppo" else SAC
     model = algo_cls.load(out / cks[1]["zip"], device="cpu")
     assert model.num_timesteps == cks[1]["timesteps"]
@@ -64,7 +66,7 @@ def test_tiny_run_writes_loadable_checkpoints_and_resumes(tmp_path, algo):
         assert sha256_file(out / rel) == digest
     # a resume with other settings is refused, nothing overwritten
     with pytest.raises(InvalidInputError, match="expected the same seed"):
-        train(TrainConfig(algo=algo, timesteps=2048, checkpoint_every=1024, conditions="paper", seed=4, out=out,
+        train(TrainConfig(algo=algo, timesteps=2 * steps, checkpoint_every=steps, conditions="paper", seed=4, out=out,
                           n_envs=2, hyperparameters=hp, resume=True), show_progress=False)
 
 
