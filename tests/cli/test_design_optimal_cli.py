@@ -81,7 +81,7 @@ def test_validate_under_the_table_records_q_and_says_what_decided(optimal_file, 
     rule = load_rule_file(out)[0]
     assert v["decision"] == rule.decide(v["successes"], v["trials"]).value
     report = tmp_path / "report.html"
-    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert run_cli("report", str(ledger), "--out", str(report), "--stills", "0").returncode == 0
     assert "boundary table" in report.read_text()
     assert_one_line_error(run_cli("validate", "--controller", "tuned-heuristic", "--rule-file", str(out),
                                   "--calibrate-alpha", "0.05"), 2, "--calibrate-alpha with a bayes rule")

@@ -327,7 +327,7 @@ def test_a_forged_ledger_is_not_laundered_by_a_downgrade(rejected):
     compare = run_cli("compare", str(ledger))
     assert compare.returncode == 0 and "(unverified)" in compare.stdout
     report = Path(str(ledger) + ".html")
-    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert run_cli("report", str(ledger), "--out", str(report), "--stills", "0").returncode == 0  # its text is the point
     assert "UNVERIFIED" in report.read_text()
     code, out = run_json("audit", str(ledger), "--all")
     assert code == 4 and not out["clean"]
@@ -435,8 +435,9 @@ def _audit_in_process(ledger, sample=3):
     return audit_ledger(ledger, sample=sample, seed=1, workers=1)
 
 
-def test_audit_records_are_chained(rejected):
-    """An inserted 'clean' audit, an edited one, or one removed from the middle is refused (issue 25)."""
+def test_audit_records_are_chained(rejected, monkeypatch):
+    """An inserted 'clean' audit, an edited one, or one removed from the middle is refused (issue 25),
+    by the report before it replays any rollout for its stills."""
     ledger, _ = rejected
     for _ in range(2):
         assert _audit_in_process(ledger).clean
@@ -444,13 +445,15 @@ def test_audit_records_are_chained(rejected):
     last = _last_audit(ledger)
     assert last["chained"] and last["current"] and last["mismatches"] == []
     report = ledger.parent / "r.html"
-    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert run_cli("report", str(ledger), "--out", str(report), "--stills", "0").returncode == 0
     assert "every field identical" in report.read_text()
     # An inserted audit claiming every row clean, with a made-up digest
     with sqlite3.connect(ledger) as conn:
         conn.execute("INSERT INTO audits SELECT campaign_id, at, '[0,1,2,3,4,5,6,7,8,9]', '[]', head, "
                      "'0000', tag FROM audits WHERE rowid = ?", (r2,))
-    assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
+    with monkeypatch.context() as m:
+        m.setattr("clearance.runs.stills.replay_rollout", lambda *a, **k: pytest.fail("replayed for a refusal"))
+        assert_one_line_error(run_cli("report", str(ledger), "--out", str(report), "--force"), 2, "audit")
     edit(ledger, "DELETE FROM audits WHERE rowid > ?", r2)
     assert _last_audit(ledger)["chained"]
     edit(ledger, "UPDATE audits SET mismatches_json = '[]', checked_json = '[1]' WHERE rowid = ?", r1)
@@ -469,7 +472,7 @@ def test_an_audit_from_before_schema_4_proves_nothing(rejected):
         conn.execute("ALTER TABLE audits DROP COLUMN head")
         conn.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
     report = ledger.parent / "r.html"
-    assert run_cli("report", str(ledger), "--out", str(report)).returncode == 0
+    assert run_cli("report", str(ledger), "--out", str(report), "--stills", "0").returncode == 0
     assert "proves nothing" in report.read_text()
     assert _audit_in_process(ledger).clean  # a writer: migrates to 4, then a chained audit
     assert _last_audit(ledger)["chained"]

@@ -75,7 +75,7 @@ def test_outputs_never_overwrite_evidence(ledger, tmp_path):
     other.write_text("keep me")
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(other)), 2, "--force")
     assert other.read_text() == "keep me"
-    assert run_cli("report", str(ledger), "--out", str(other), "--force").returncode == 0
+    assert run_cli("report", str(ledger), "--out", str(other), "--force", "--stills", "0").returncode == 0
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path / "no" / "r.html")), 2,
                           "an existing directory")
     assert_one_line_error(run_cli("report", str(ledger), "--out", str(tmp_path)), 2, "a file path")

@@ -70,7 +70,7 @@ def _regimes_of(c: Any) -> str | None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from clearance.report.html import write_report
+    from clearance.report.html import check_reportable, write_report
 
     ledger = existing_ledger(args.ledger)
     check_output_beside_ledger(Path(args.out), ledger, args.force, "report")
@@ -78,6 +78,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         from clearance.runs.regimes import parse_regimes
 
         parse_regimes(args.regimes)  # refused before the stills replay
+    check_reportable(ledger, args.campaign)  # a forged audit record too: nothing replayed for a refusal
     from clearance.runs.stills import failure_stills
 
     pictures = failure_stills(ledger, args.campaign, args.stills)

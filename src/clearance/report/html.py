@@ -239,6 +239,14 @@ def campaign_report(ledger: Ledger, campaign_id: int | None = None, stills: Mapp
     return "\n".join(parts)
 
 
+def check_reportable(ledger_path: str | Path, campaign_id: int | None = None) -> None:
+    """Refuse now what the report of campaign ``campaign_id`` would refuse when it reads the
+    campaign and its last audit (an id the ledger lacks, an audit record edited, inserted or
+    removed), so that nothing is replayed for its stills first."""
+    with Ledger(ledger_path, create=False, readonly=True) as ledger:
+        ledger.last_audit(ledger.campaign(campaign_id).id)
+
+
 def write_report(ledger_path: str | Path, out: str | Path, campaign_id: int | None = None,
                  stills: Mapping[int, Still] | None = None, regimes: str | None = None) -> Path:
     """Write the report of a campaign; ``stills``: images of failed rollouts, made by
