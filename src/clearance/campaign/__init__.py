@@ -271,7 +271,7 @@ def _collect(s: CampaignSettings, ledger: Ledger, cid: int, todo: list[int], sta
     try:
         run = backend.run(task, todo, lambda: stop, state.frontier) if isinstance(backend, LocalBackend) else \
             backend.run(task, todo, lambda: stop)
-        for result in checked_results(run, todo, lambda i: task.env_seed_of(i)):
+        for result in checked_results(run, todo, task.env_seed_of):
             if s.regimes is not None:  # in the chain with the row: what the stopping time is decided on
                 regime = components[result.index] if components is not None else s.regimes.index_of(result)
                 result.extra = {**(result.extra or {}), REGIME_KEY: regime}

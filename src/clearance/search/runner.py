@@ -108,8 +108,7 @@ class SearchCampaign:
         out: dict[int, RolloutResult] = {}
 
         try:
-            for r in checked_results(self.backend.run(task, indices, lambda: False), indices,
-                                     lambda i: task.env_seed_of(i)):
+            for r in checked_results(self.backend.run(task, indices, lambda: False), indices, task.env_seed_of):
                 extra = dict(extras[r.index - first])
                 if weigh is not None:
                     extra.update(weigh(r, extra))
