@@ -19,9 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 INTERPRETERS = ("python3.12", "python3.13")
 
 
-#: What the installed commands run under: no display, and bytecode cached as a user's Python
-#: caches it (an environment that forbids it would recompile scipy for every command).
-RUN_ENV = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}, "SDL_VIDEODRIVER": "dummy"}
+#: What the installed commands run under: no display, bytecode cached as a user's Python caches it
+#: (an environment that forbids it would recompile scipy for every command), and no PYTHONPATH (one
+#: naming a checkout's src/ would run the checkout, not the installed package).
+RUN_ENV = {**{k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPATH")},
+           "SDL_VIDEODRIVER": "dummy"}
 
 
 def _find(name: str) -> str | None:

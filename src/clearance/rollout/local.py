@@ -112,6 +112,9 @@ def _worker_main(worker_id: int, task: RolloutTask, tasks: Any, results: Any, st
 
 #: Seconds a worker gets to exit after SIGTERM before SIGKILL.
 KILL_GRACE = 2.0
+#: How long stopped workers get to exit on their own (a rollout in progress ends first) — unless
+#: they were all silent past the stall timeout: a stuck worker is terminated at once.
+EXIT_GRACE = 5.0
 #: Seconds between looks for a finished worker's exit: the first, doubling up to the last (a worker
 #: told to stop exits within a few ms; a block of instant rollouts waited 10 ms for it).
 EXIT_POLL = (0.0005, 0.01)
@@ -219,7 +222,7 @@ class LocalBackend:
                         watch.fail(f"worker {wid} failed: {payload}")
         finally:
             stop.set()
-            _end_workers(procs)
+            _end_workers(procs, 0.0 if watch.stuck else EXIT_GRACE)
             tasks.cancel_join_thread()
             for reader in readers:
                 reader.close()
@@ -265,6 +268,9 @@ class _Watch:
         #: The first domain protocol error a worker reported (exit 2, not a runtime failure).
         self.domain_error: str | None = None
         self.last_message = time.monotonic()
+        #: Every running worker was silent past the point of waiting (``silent()``): none is
+        #: going to exit of its own accord, so they are ended without a grace.
+        self.stuck = False
 
     def fail(self, what: str) -> None:
         self.failure = self.failure or what
@@ -310,8 +316,10 @@ class _Watch:
         silent = time.monotonic() - self.last_message
         if silent > self.stall_timeout:
             self.fail(f"no rollout finished for {silent:.0f} s (a worker is stuck: a hung controller or environment?)")
-            return True
-        return self.stop.is_set() and silent > 10.0
+            self.stuck = True
+        elif self.stop.is_set() and silent > 10.0:
+            self.stuck = True
+        return self.stuck
 
 
 def runs_domain_code(task: RolloutTask) -> bool:
@@ -336,10 +344,11 @@ def user_code_in(controller: Any, domain: Any) -> bool:
     return isinstance(controller, ControllerRef) or isinstance(domain, ProbedDomain)
 
 
-def _end_workers(procs: list[Any]) -> None:
-    """Wait for the workers to exit (5 s in all), SIGTERM those still running (2 s more), then
-    SIGKILL each one's process group (a boxed worker and whatever it left running), and reap."""
-    for grace, last in ((5.0, False), (KILL_GRACE, True)):
+def _end_workers(procs: list[Any], patience: float) -> None:
+    """Wait for the workers to exit (``patience`` seconds in all), SIGTERM those still running
+    (``KILL_GRACE`` more), then SIGKILL each one's process group (a boxed worker and whatever it
+    left running), and reap."""
+    for grace, last in ((patience, False), (KILL_GRACE, True)):
         deadline = time.monotonic() + grace
         for p in procs:
             pause = EXIT_POLL[0]
