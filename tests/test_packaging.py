@@ -79,7 +79,7 @@ def test_the_sdist_carries_tests_examples_and_the_license(tmp_path):
     with tarfile.open(tmp_path / name) as tar:
         members = {m.split("/", 1)[1] for m in tar.getnames() if "/" in m}
     for wanted in ("LICENSE", "src/clearance/py.typed", "tests/test_api.py", "examples/pid_integrator.py",
-                   "tests/fixtures/checkpoints/ppo-tanh.zip", "constraints.txt"):
+                   "tests/fixtures/checkpoints/ppo-tanh.zip", "constraints.txt", "conftest.py"):
         assert wanted in members, wanted
 
 

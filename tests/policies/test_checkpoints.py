@@ -24,8 +24,9 @@ from clearance.policies.sb3 import read_sb3_zip
 from clearance.policies.vecnormalize import read_statistics
 from clearance.policies.wrappers import FrameStack
 from tests.cli.helpers import assert_decided, assert_one_line_error, run_cli
+from tests.requires import requires
 
-pytest.importorskip("torch")
+pytestmark = requires("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 ZOO = FIX / "rl-zoo" / "ppo" / "LunarLanderContinuous-v3_1"
 ENV = "LunarLanderContinuous-v3"

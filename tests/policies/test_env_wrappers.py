@@ -17,8 +17,9 @@ from clearance.errors import ControllerLoadError
 from clearance.policies import checkpoint
 from clearance.policies.wrappers import TimeFeature
 from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.requires import requires
 
-pytest.importorskip("torch")
+pytestmark = requires("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 RUN = FIX / "rl-zoo" / "sac" / "Pendulum-v1_1"
 

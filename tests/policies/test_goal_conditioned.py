@@ -20,8 +20,9 @@ from clearance.policies.sb3 import read_sb3_zip
 from clearance.policies.sb3_trusted import TrustedSB3Controller
 from tests.cli.helpers import assert_one_line_error, run_cli
 from tests.policies.zip_edits import with_data
+from tests.requires import requires
 
-pytest.importorskip("torch")
+pytestmark = requires("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 GOAL = "gym:tests.domains.goal_envs:GoalPoint-v0"
 RUN = FIX / "rl-zoo" / "td3" / "GoalPoint-v0_1"

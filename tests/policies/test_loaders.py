@@ -14,8 +14,9 @@ from clearance.policies.loader import load_controller_here
 from clearance.policies.sb3 import read_sb3_zip
 from clearance.rollout.seeds import rollout_seeds
 from tests.cli.helpers import assert_decided
+from tests.requires import requires
 
-sb3 = pytest.importorskip("stable_baselines3")
+pytestmark = requires("stable_baselines3")
 
 
 @pytest.fixture(scope="module")

@@ -19,8 +19,9 @@ from clearance.errors import ControllerLoadError
 from clearance.policies import checkpoint
 from clearance.policies.cnn import CNNPolicy
 from clearance.policies.sb3 import read_sb3_zip
+from tests.requires import requires
 
-pytest.importorskip("torch")
+pytestmark = requires("torch")
 FIX = Path(__file__).resolve().parents[1] / "fixtures" / "checkpoints"
 
 

@@ -6,9 +6,10 @@ from pathlib import Path
 import pytest
 
 from tests.cli.helpers import assert_matches_output_schema, assert_one_line_error, run_cli, run_json
+from tests.requires import requires
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
-pytest.importorskip("stable_baselines3")
+pytestmark = requires("stable_baselines3")
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,9 @@ from clearance.evidence import Ledger
 from clearance.policies import load_controller
 from clearance.stats import BayesianRule
 from tests.cli.helpers import assert_decided, assert_one_line_error, run_process
+from tests.requires import requires
 
-ray = pytest.importorskip("ray")
+pytestmark = requires("ray")
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +24,8 @@ def local_runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def local_ray(local_runs):
+    import ray
+
     from clearance.rollout.ray_backend import RayBackend
 
     ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)

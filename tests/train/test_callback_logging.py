@@ -2,8 +2,9 @@
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("tensorboard")
+from tests.requires import requires
+
+pytestmark = requires("stable_baselines3", "tensorboard")
 
 
 def _scalars(folder):

@@ -8,8 +8,9 @@ import pytest
 from clearance.errors import InvalidInputError
 from clearance.train.steps import format_steps, parse_steps
 from tests.cli.helpers import assert_one_line_error, run_cli
+from tests.requires import requires
 
-pytest.importorskip("stable_baselines3")
+pytestmark = requires("stable_baselines3")
 REPO = Path(__file__).resolve().parents[2]
 
 
