@@ -24,25 +24,3 @@ if "CLEARANCE_KEY_FILE" not in os.environ:
 # never imported by the suite's doctest collection.
 collect_ignore = ["fixtures/checkpoints/make_ars_1x.py"]
 
-
-#: Test modules that import torch, Stable-Baselines3, Ray or a browser driver into the pytest
-#: process itself, the longest first. They run after the others: every campaign a test runs in
-#: process forks its workers from the pytest process, and a fork of a process holding torch costs
-#: several times one that does not (14 ms against 4 ms a fork here, and copy-on-write after it).
-HEAVY_MODULES = (
-    "tests/report/test_study_report.py", "tests/hardening/test_faults.py", "tests/rollout/test_ray_backend.py",
-    "tests/policies/test_checkpoints.py", "tests/test_api.py", "tests/test_bitwise_evidence.py",
-    "tests/train/test_train.py", "tests/policies/test_goal_conditioned.py", "tests/policies/test_loaders.py",
-    "tests/policies/test_pixels.py", "tests/report/test_failure_report.py", "tests/policies/test_discrete.py",
-    "tests/domains/test_end_reasons.py", "tests/train/test_callback_logging.py", "tests/train/test_objectives.py",
-)
-
-
-def pytest_collection_modifyitems(config, items):
-    """Light modules first, then the heavy ones in the order above (a stable sort: each module's
-    tests keep their order; every xdist worker sorts alike)."""
-    def rank(item):
-        path = item.nodeid.split("::", 1)[0]
-        return HEAVY_MODULES.index(path) + 1 if path in HEAVY_MODULES else 0
-
-    items.sort(key=rank)
