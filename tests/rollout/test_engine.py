@@ -1,4 +1,6 @@
 import dataclasses
+import os
+import time
 
 import numpy as np
 import pytest
@@ -6,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from clearance.domains import load_conditions
-from clearance.errors import InvalidInputError
+from clearance.errors import InvalidInputError, RuntimeFailure
 from clearance.rollout import LocalBackend, RolloutTask, rollout_seeds, run_inline
+from clearance.rollout.local import EXIT_GRACE
 from clearance.rollout.seeds import tree_env_seed
 from tests.fakes import CenteringController, FakeDomain, FaultPlan, FaultyController, env_seed_of
 
@@ -83,6 +86,28 @@ def test_stop_request_ends_early():
         seen.append(r)
     assert 20 <= len(seen) < 2000
 
+
+
+class _HangsInWorker(CenteringController):
+    """Never returns from its first call in a worker (a hung controller)."""
+
+    def __init__(self, parent: int) -> None:
+        self.parent = parent
+
+    def act(self, observations, generators=None):
+        if os.getpid() != self.parent:
+            time.sleep(3600)
+        return super().act(observations, generators)
+
+
+def test_a_stuck_worker_is_ended_as_soon_as_the_stall_timeout_says_so():
+    # Silent past the stall timeout, a worker will not exit of its own accord: it is terminated at
+    # once, not after the 5 s that stopped workers get to finish a rollout (EXIT_GRACE).
+    task = make_task(controller=_HangsInWorker(os.getpid()))
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeFailure, match="no rollout finished"):
+        list(LocalBackend(1, stall_timeout=0.5).run(task, list(range(4)), lambda: False))
+    assert time.monotonic() - t0 < 0.5 + EXIT_GRACE - 1.0
 
 class _BlasThreads:
     """Acts 0 and writes, from the worker it runs in, how many threads its BLAS pools use."""
