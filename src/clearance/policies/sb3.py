@@ -2,7 +2,8 @@
 
 A SB3 zip carries cloudpickled objects in its ``data`` JSON; SB3's own loader unpickles
 them, which runs whatever code they contain. By default clearance never does: it reads
-the weights from ``policy.pth`` with ``torch.load(weights_only=True)``, the architecture
+the weights from ``policy.pth`` (``torch_archive``: torch's zip format read without torch, any
+other content left to ``torch.load(weights_only=True)``), the architecture
 from the tensor names and shapes, and the rest from the zip's readable JSON fields (class
 references are read as names only, ``safe_pickle.class_name``). Only
 ``trust_model_code=True`` hands the file to SB3's loader.
@@ -44,6 +45,7 @@ from clearance._imports import optional_import
 from clearance.errors import ControllerLoadError, expected
 from clearance.policies.mlp import MLPPolicy
 from clearance.policies.safe_pickle import class_name
+from clearance.policies.torch_archive import NotTheFastPath, read_state_dict
 
 #: torch.nn class names → our activation names.
 ACTIVATION_NAMES = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu", "SiLU": "silu",
@@ -122,7 +124,8 @@ class SB3Zip:
 
 
 def open_sb3_zip(path: str | Path) -> SB3Zip:
-    """The JSON fields and weights of a SB3 zip (bounded sizes; ``weights_only`` torch load)."""
+    """The JSON fields and weights of a SB3 zip (bounded sizes; the weights as ``torch_archive`` or a
+    ``weights_only`` torch load reads them)."""
     path = Path(path)
     try:
         zf = zipfile.ZipFile(path)
@@ -149,6 +152,15 @@ def open_sb3_zip(path: str | Path) -> SB3Zip:
         version = zf.read("_stable_baselines3_version").decode(errors="replace") if "_stable_baselines3_version" in names else "?"
     if not isinstance(data, dict):
         raise ControllerLoadError(expected("a JSON object in the SB3 zip's data", type(data).__name__))
+    try:
+        state = read_state_dict(raw)  # torch's archive format read without torch: the common case
+    except NotTheFastPath:
+        state = _torch_state_dict(raw, path)  # anything else: torch decides, as it always did
+    return SB3Zip(path, data, state, version.strip())
+
+
+def _torch_state_dict(raw: bytes, path: Path) -> dict[str, np.ndarray]:
+    """``policy.pth`` loaded by ``torch.load(weights_only=True)``: float64 arrays by name."""
     torch = _import_torch()
     try:
         with warnings.catch_warnings():  # torch warns about pickle protocols; the error below says enough
@@ -159,8 +171,7 @@ def open_sb3_zip(path: str | Path) -> SB3Zip:
                                            f"{path} ({exc.__class__.__name__})")) from None
     if not isinstance(state_t, dict):
         raise ControllerLoadError(expected("a state dict in policy.pth", type(state_t).__name__))
-    state = {k: v.detach().cpu().double().numpy() for k, v in state_t.items() if hasattr(v, "detach")}
-    return SB3Zip(path, data, state, version.strip())
+    return {k: v.detach().cpu().double().numpy() for k, v in state_t.items() if hasattr(v, "detach")}
 
 
 def _activation(z: SB3Zip, default: str) -> str:
