@@ -115,3 +115,29 @@ def test_export_csv_and_json(tmp_path):
         assert '"rollouts"' in js.read_text()
         with pytest.raises(Exception, match="does not exist yet"):
             export_campaign(led, cid, tmp_path / "e.csv")
+
+
+def test_a_ledger_read_as_malformed_for_a_moment_is_read_again(tmp_path, monkeypatch):
+    """A DatabaseError other than "not a database" (an image read while another process finished
+    with it) is tried once more, then said as what it is — never "a file of another kind"."""
+    from clearance.evidence import schema
+
+    path = tmp_path / "l.sqlite"
+    with Ledger(path) as led:
+        led.create_campaign(**IDENTITY)
+    real, failures = schema._format_row, []
+
+    def flaky(conn):
+        if len(failures) < failing:
+            failures.append(1)
+            raise sqlite3.DatabaseError("database disk image is malformed")
+        return real(conn)
+
+    monkeypatch.setattr(schema, "_format_row", flaky)
+    failing = 1
+    with Ledger(path, create=False, readonly=True) as led:
+        assert [c.id for c in led.campaigns()] == [1]
+    failures.clear()
+    failing = 2
+    with pytest.raises(LedgerError, match="expected a readable ledger.*malformed"):
+        Ledger(path, create=False, readonly=True)

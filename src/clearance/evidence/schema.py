@@ -102,8 +102,8 @@ def check_format(ledger: Ledger) -> None:
                 row = _format_row(ledger.conn)
             except sqlite3.OperationalError as again:
                 raise LedgerError(expected("a readable ledger", f"{ledger.path} ({again})")) from None
-    except sqlite3.DatabaseError:
-        row = None
+    except sqlite3.DatabaseError as exc:
+        row = _format_row_again(ledger, exc)
     if row is None and not ledger.readonly and _holds_nothing(ledger.conn):
         # A creation that was interrupted (a signal, a full disk) before the schema was
         # committed left an SQLite file with no tables: no evidence in it, start afresh.
@@ -131,6 +131,20 @@ def check_format(ledger: Ledger) -> None:
         for c in ledger.campaigns():  # every old row is checked before it is migrated
             ledger.verify(c.id)
         migrate(ledger)
+
+
+def _format_row_again(ledger: Ledger, exc: sqlite3.DatabaseError) -> sqlite3.Row | None:
+    """After a DatabaseError reading the format: None for a file that is not an SQLite database
+    of ours ("file is not a database": another kind); anything else (an image read as malformed
+    while another process finished with it) is tried once more after a pause, then said as
+    what it is."""
+    if "not a database" in str(exc):
+        return None
+    time.sleep(0.5)
+    try:
+        return _format_row(ledger.conn)
+    except sqlite3.DatabaseError as again:
+        raise LedgerError(expected("a readable ledger", f"{ledger.path} ({again})")) from None
 
 
 def _format_row(conn: sqlite3.Connection) -> sqlite3.Row | None:
