@@ -78,9 +78,18 @@ def test_what_it_does_not_know_is_left_to_torch():
     for raw in (_saved({"w": torch.ones(2)}, _use_new_zipfile_serialization=False),  # the pre-1.6 format
                 _saved({"w": torch.ones(2, dtype=torch.bfloat16)}),  # no numpy dtype
                 _saved({"w": torch.ones(2, dtype=torch.complex64)}),
+                _deflated(_saved({"w": torch.zeros(4096)})),  # torch never compresses a member
                 b"not an archive"):
         with pytest.raises(NotTheFastPath):
             read_state_dict(raw)
+
+
+def _deflated(raw: bytes) -> bytes:
+    archive, out = zipfile.ZipFile(io.BytesIO(raw)), io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for name in archive.namelist():
+            z.writestr(name, archive.read(name))
+    return out.getvalue()
 
 
 class _Runs:

@@ -100,6 +100,10 @@ def read_state_dict(raw: bytes) -> dict[str, np.ndarray]:
     except zipfile.BadZipFile:
         raise NotTheFastPath("not the zip format") from None
     with archive:
+        if sum(info.file_size for info in archive.infolist()) > len(raw):
+            # torch stores its members uncompressed: more inflated bytes than the file holds is
+            # not what torch writes (and is never inflated here)
+            raise NotTheFastPath("compressed members")
         pickles = [n for n in archive.namelist() if n.endswith("/data.pkl") and n.count("/") == 1]
         if len(pickles) != 1:
             raise NotTheFastPath("no single data.pkl")
