@@ -91,17 +91,6 @@ def check_format(ledger: Ledger) -> None:
     every campaign verified first."""
     try:
         row = _format_row(ledger.conn)
-    except sqlite3.OperationalError as exc:
-        if "no such table" in str(exc):  # an SQLite file without our tables: another kind
-            row = None
-        else:
-            # Busy or momentarily unopenable (a WAL another process is just checkpointing):
-            # once more after a pause, then say what it was — not "a file of another kind".
-            time.sleep(0.5)
-            try:
-                row = _format_row(ledger.conn)
-            except sqlite3.OperationalError as again:
-                raise LedgerError(expected("a readable ledger", f"{ledger.path} ({again})")) from None
     except sqlite3.DatabaseError as exc:
         row = _format_row_again(ledger, exc)
     if row is None and not ledger.readonly and _holds_nothing(ledger.conn):
@@ -134,11 +123,11 @@ def check_format(ledger: Ledger) -> None:
 
 
 def _format_row_again(ledger: Ledger, exc: sqlite3.DatabaseError) -> sqlite3.Row | None:
-    """After a DatabaseError reading the format: None for a file that is not an SQLite database
-    of ours ("file is not a database": another kind); anything else (an image read as malformed
-    while another process finished with it) is tried once more after a pause, then said as
-    what it is."""
-    if "not a database" in str(exc):
+    """After a DatabaseError reading the format: None for a file of another kind (not an SQLite
+    database, or one without our tables); anything else — busy, momentarily unopenable (a WAL
+    another process is just checkpointing), an image read as malformed while another process
+    finished with it — is tried once more after a pause, then said as what it is."""
+    if "not a database" in str(exc) or "no such table" in str(exc):
         return None
     time.sleep(0.5)
     try:
