@@ -31,8 +31,9 @@ from clearance.stats import (
     operating_characteristics,
     optimal_test,
 )
-from clearance.stats.design import design_sprt
-from clearance.stats.rules import _thresholds
+from clearance.stats.design import _design_rule, design_sprt
+from clearance.stats.optimal import _optimal_test
+from clearance.stats.rule_base import _thresholds
 
 #: (label, requirements, horizon) of the optimal-test arms.
 OPTIMAL_CASES = (
@@ -47,6 +48,7 @@ def optimal_arms(repeats: int) -> None:
     for label, req, horizon in OPTIMAL_CASES:
         times, d = [], None
         for _ in range(repeats):
+            _optimal_test.cache_clear()
             t0 = time.perf_counter()
             d = optimal_test(max_rollouts=horizon, **req)
             times.append(time.perf_counter() - t0)
@@ -98,6 +100,7 @@ def main() -> None:
 def bayes_arms(args: argparse.Namespace) -> None:
     times, result = [], None
     for _ in range(args.repeats):
+        _design_rule.cache_clear()  # design_rule keeps its answers per process; each repeat searches
         t0 = time.perf_counter()
         result = design_rule(DesignRequirements(max_budget=args.budget))
         times.append(time.perf_counter() - t0)

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from clearance.stats import BayesianRule, monte_carlo_operating_characteristics, operating_characteristics
-from clearance.stats.rules import _thresholds
+from clearance.stats.rule_base import _thresholds
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:

@@ -95,6 +95,38 @@ def test_other_objectives_meet_the_requirements(objective):
         assert r.design.rule.max_rollouts <= 124  # the fixed-N test is in the family's reach
 
 
+
+@pytest.mark.parametrize("req", [
+    DesignRequirements(max_budget=200),
+    DesignRequirements(objective="en-mean", p0=0.8, p1=0.9, max_budget=100),
+    DesignRequirements(objective="max-n", p0=0.9, alpha=0.1, p1=0.97, power=0.9, max_budget=100, search_prior=True),
+    DesignRequirements(max_budget=60),  # infeasible: the closest design, which the bound never touches
+], ids=["en-p1", "en-mean", "max-n-priors", "infeasible"])
+def test_the_bound_changes_no_design(req, monkeypatch):
+    """The branch and bound leaves out rules that cannot win; without it (the plain programme
+    over every rule and every truncation), the same design, with the same numbers to the bit."""
+    from clearance.stats import design as module
+
+    looks = []
+    real_may_improve = module._Best.may_improve
+
+    def counted(self, *args):
+        keep = real_may_improve(self, *args)
+        looks.append(int((~keep).sum()))
+        return keep
+
+    module._design_rule.cache_clear()
+    monkeypatch.setattr(module._Best, "may_improve", counted)
+    bounded = module.design_rule(req)
+    monkeypatch.setattr(module, "_bounded_programme",
+                        lambda am, rm, p, start, best: module.propagate(am, rm, p, start)[:2])
+    module._design_rule.cache_clear()
+    plain = module.design_rule(req)
+    module._design_rule.cache_clear()
+    assert bounded.design == plain.design and bounded.feasible == plain.feasible
+    assert (bounded.candidates, bounded.lattices) == (plain.candidates, plain.lattices)
+    assert (sum(looks) > 0) == bounded.feasible  # it prunes once a design is held, and only then
+
 def test_requirements_are_checked():
     with pytest.raises(InvalidInputError, match="expected p1 > p0"):
         DesignRequirements(p1=0.9)

@@ -39,7 +39,7 @@ import numpy as np
 
 from clearance.errors import InvalidInputError, expected
 from clearance.stats._checks import check_count, check_open_unit
-from clearance.stats.operating import false_approval_rate, propagate
+from clearance.stats.operating import Band, advance, binomial_band, false_approval_rate, fixed_success, propagate
 from clearance.stats.posterior import BetaPrior, approval_probability_array
 from clearance.stats.rules import BayesianRule, DecisionRule, SPRTRule
 
@@ -204,6 +204,15 @@ class _Best:
     closest: Design[BayesianRule] | None = None
     gap: tuple = ()
 
+    def may_improve(self, far: np.ndarray, en0: np.ndarray, en1: np.ndarray, n: int) -> np.ndarray:
+        """Which rules, truncated at n (arrays of shape (C,)), may still give a better design than
+        the one held, at some N_max ≥ n. P(approve | p0) and the objective never fall as N_max
+        grows, so a rule past α or past the held objective is done. The sums here run in another
+        order than ``offer``'s, so the margins keep a rounding-level tie alive."""
+        primary = _objective(self.req.objective, en0, en1, np.full(far.shape, float(n)))
+        bound = self.key[0] + 1e-9 * max(1.0, abs(self.key[0]))
+        return (far <= self.req.alpha * (1.0 + 1e-9)) & (primary <= bound)
+
     def offer(self, rule_of: Callable[[int, int], BayesianRule], far: np.ndarray, pw: np.ndarray, en0: np.ndarray,
               en1: np.ndarray) -> None:
         """Consider every (candidate, N_max) of one batch; arrays have shape (C, budget + 1)."""
@@ -211,7 +220,7 @@ class _Best:
         ok = (far <= req.alpha) & (pw >= req.power)
         if ok.any():
             nmax = np.broadcast_to(np.arange(far.shape[1]), far.shape)
-            primary = {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": nmax}[req.objective]
+            primary = _objective(req.objective, en0, en1, nmax)
             # Lexicographic: the objective, then E[N | p1], then E[N | p0], then N_max.
             keys = [np.where(ok, x, np.inf).ravel() for x in (nmax, en0, en1, primary)]
             c, m = np.unravel_index(np.lexsort(keys)[0], far.shape)
@@ -232,6 +241,11 @@ class _Best:
                                       float(en1[c, m]))
 
 
+def _objective(objective: str, en0: np.ndarray, en1: np.ndarray, max_n: np.ndarray) -> np.ndarray:
+    """What a design minimises first (``DesignRequirements.objective``)."""
+    return {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": max_n}[objective]
+
+
 def _evaluate(table: _Lattices, req: DesignRequirements, prior: BetaPrior, taus: list[tuple[float, float]],
               min_rollouts: int, best: _Best) -> tuple[int, int]:
     """Propagate every (τ_A, τ_R) at one N_min; offer all their truncations to ``best``."""
@@ -247,22 +261,66 @@ def _evaluate(table: _Lattices, req: DesignRequirements, prior: BetaPrior, taus:
     approve_min = np.stack([np.frombuffer(k[0], dtype=np.int64) for k in keys])
     reject_max = np.stack([np.frombuffer(k[1], dtype=np.int64) for k in keys])
     p = np.array([req.p0, req.p1])
-    approve_pmf, reject_pmf, _ = propagate(approve_min, reject_max, p, start=min_rollouts - 1)
-    n = np.arange(budget + 1)
-    approve_cum = np.cumsum(approve_pmf, axis=2)
-    stop_pmf = approve_pmf + reject_pmf
-    stop_cum = np.cumsum(stop_pmf, axis=2)
-    expected_n = np.cumsum(stop_pmf * n, axis=2) + n * np.clip(1.0 - stop_cum, 0.0, None)
-    valid = n >= min_rollouts  # N_max < N_min is not a rule of the family
-    far = np.where(valid, approve_cum[:, 0], np.inf)
-    pw = np.where(valid, approve_cum[:, 1], -np.inf)
+    approve_pmf, reject_pmf = _bounded_programme(approve_min, reject_max, p, min_rollouts - 1, best)
+    far, pw, en0, en1 = _truncations(approve_pmf, reject_pmf)
+    valid = np.arange(budget + 1) >= min_rollouts  # N_max < N_min is not a rule of the family
+    far = np.where(valid, far, np.inf)
+    pw = np.where(valid, pw, -np.inf)
 
     def rule_of(c: int, m: int) -> BayesianRule:
         ta, tr = lattices[keys[c]]
         return BayesianRule(req.p0, ta, tr, prior, min_rollouts, int(m))
 
-    best.offer(rule_of, far, pw, expected_n[:, 0], expected_n[:, 1])
+    best.offer(rule_of, far, pw, en0, en1)
     return len(taus) * int(valid.sum()), len(keys)
+
+
+def _truncations(approve_pmf: np.ndarray, reject_pmf: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For every rule and truncation N_max = 0 … (the last column): P(approve | p0),
+    P(approve | p1), E[N | p0], E[N | p1], each of shape (C, N_max + 1)."""
+    n = np.arange(approve_pmf.shape[2])
+    approve_cum = np.cumsum(approve_pmf, axis=2)
+    stop_pmf = approve_pmf + reject_pmf
+    stop_cum = np.cumsum(stop_pmf, axis=2)
+    expected_n = np.cumsum(stop_pmf * n, axis=2) + n * np.clip(1.0 - stop_cum, 0.0, None)
+    return approve_cum[:, 0], approve_cum[:, 1], expected_n[:, 0], expected_n[:, 1]
+
+
+#: Rollouts between two looks of the bound in ``_bounded_programme`` (a look costs about as much
+#: as a few steps of the programme).
+BOUND_EVERY = 25
+
+
+def _bounded_programme(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, start: int, best: _Best
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``propagate``'s pmfs, with a branch and bound once ``best`` holds a design that meets the
+    requirements (``_Best.may_improve``): a rule none of whose later truncations could be chosen
+    is left at zero from there, which the choice never reads."""
+    n_rules, n_p, budget = approve_min.shape[0], p.size, approve_min.shape[1] - 1
+    approve_pmf = np.zeros((n_rules, n_p, budget + 1))
+    reject_pmf = np.zeros((n_rules, n_p, budget + 1))
+    alive = np.arange(n_rules)
+    # Running sums over n ≤ the last step of the alive rows: P(approved), P(stopped), Σ n P(stop at n).
+    approved, stopped, stopped_n = (np.zeros((n_rules, n_p)) for _ in range(3))
+    band: Band | None = binomial_band(n_rules, p, start)
+    success = fixed_success(p)
+    while band is not None and band.n < budget:
+        first, stop = band.n + 1, min(band.n + BOUND_EVERY, budget)
+        a, r = np.zeros((alive.size, n_p, stop + 1 - first)), np.zeros((alive.size, n_p, stop + 1 - first))
+        band = advance(approve_min[alive], reject_max[alive], band, stop, success, a, r)
+        approve_pmf[alive, :, first:stop + 1], reject_pmf[alive, :, first:stop + 1] = a, r
+        approved += a.sum(axis=2)
+        stopped += (a + r).sum(axis=2)
+        stopped_n += ((a + r) * np.arange(first, stop + 1)).sum(axis=2)
+        if band is not None and best.design is not None:
+            expected_n = stopped_n + stop * np.clip(1.0 - stopped, 0.0, None)
+            keep = best.may_improve(approved[:, 0], expected_n[:, 0], expected_n[:, 1], stop)
+            alive, band = alive[keep], band.rows(keep)
+            approved, stopped, stopped_n = approved[keep], stopped[keep], stopped_n[keep]
+            if alive.size == 0:
+                break
+    return approve_pmf, reject_pmf
 
 
 def _refined(values: np.ndarray, chosen: float, count: int) -> np.ndarray:

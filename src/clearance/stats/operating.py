@@ -64,28 +64,49 @@ def propagate(approve_min: np.ndarray, reject_max: np.ndarray, p: np.ndarray, st
         ``approve_pmf``, ``reject_pmf``, shape (C, P, N + 1): P(stop at n with that decision);
         ``undecided``, shape (C, P): the mass still continuing at N.
     """
-    from scipy import stats
-
-    n_rules = approve_min.shape[0]
-    if start > 0:
-        cont = np.broadcast_to(stats.binom.pmf(np.arange(start + 1), start, p[:, None]),
-                               (n_rules, p.size, start + 1)).copy()
-    else:
-        cont = np.ones((n_rules, p.size, 1))
-    safe = p[None, :, None]
-    return band_programme(approve_min, reject_max, cont, lo=0, start=start, success=lambda n, lo, width: safe)
+    return band_programme(approve_min, reject_max, binomial_band(approve_min.shape[0], p, start).mass, lo=0,
+                          start=start, success=fixed_success(p))
 
 
 SuccessLaw = Callable[[int, int, int], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Band:
+    """The continuing mass after rollout ``n``: ``mass[c, j, w]`` = P(rule c has not stopped and
+    S_n = ``lo`` + w | the j-th capability), on one band of S shared by the C rules."""
+
+    n: int
+    lo: int
+    mass: np.ndarray
+
+    def rows(self, keep: np.ndarray) -> Band:
+        return Band(self.n, self.lo, self.mass[keep])
+
+
+def binomial_band(n_rules: int, p: np.ndarray, start: int) -> Band:
+    """The band at n = ``start`` of rules that decide nothing before: S_start ~ Binomial(start, p)."""
+    from scipy import stats
+
+    if start == 0:
+        return Band(0, 0, np.ones((n_rules, p.size, 1)))
+    pmf = stats.binom.pmf(np.arange(start + 1), start, p[:, None])
+    return Band(start, 0, np.broadcast_to(pmf, (n_rules, p.size, start + 1)).copy())
+
+
+def fixed_success(p: np.ndarray) -> SuccessLaw:
+    """The success law of i.i.d. Bernoulli(p) rollouts, one p per column."""
+    safe = p[None, :, None]
+    return lambda n, lo, width: safe
 
 
 def band_programme(approve_min: np.ndarray, reject_max: np.ndarray, cont: np.ndarray, lo: int, start: int,
                    success: SuccessLaw) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Carry the continuing mass of S from n = ``start`` to N through the rules' stopping band.
 
-    The one implementation of the band propagation: ``propagate`` (a fixed capability per
-    column) and ``predictive_probability`` (the Beta-binomial predictive, whose per-rollout
-    success probability depends on S) both run it.
+    The one entry to the band propagation (``advance``) for a whole pass: ``propagate`` (a fixed
+    capability per column) and ``predictive_probability`` (the Beta-binomial predictive, whose
+    per-rollout success probability depends on S) both run it.
 
     Args:
         approve_min, reject_max: shape (C, N + 1), the rules' lattices.
@@ -95,16 +116,32 @@ def band_programme(approve_min: np.ndarray, reject_max: np.ndarray, cont: np.nda
 
     Returns:
         As ``propagate``.
-
-    The continuing mass lives on one band of S shared by the C rules (their union), so a
-    step costs O(C · P · band width) and the whole pass O(N · C · P · width).
     """
     n_rules, n_p, big_n = cont.shape[0], cont.shape[1], approve_min.shape[1] - 1
     approve_pmf = np.zeros((n_rules, n_p, big_n + 1))
     reject_pmf = np.zeros((n_rules, n_p, big_n + 1))
+    band = advance(approve_min, reject_max, Band(start, lo, cont), big_n, success,
+                   approve_pmf[:, :, start + 1:], reject_pmf[:, :, start + 1:])
+    return approve_pmf, reject_pmf, np.zeros((n_rules, n_p)) if band is None else band.mass.sum(axis=2)
+
+
+def advance(approve_min: np.ndarray, reject_max: np.ndarray, band: Band, stop: int, success: SuccessLaw,
+            approve_out: np.ndarray, reject_out: np.ndarray) -> Band | None:
+    """Steps n = ``band.n`` + 1 … ``stop`` of the programme; P(approve at n) and P(reject at n)
+    go to column n − ``band.n`` − 1 of ``approve_out`` / ``reject_out`` (shape (C, P, ≥ stop − band.n)).
+
+    Returns:
+        The band after ``stop``, or None once no mass continues under any of the rules.
+
+    The continuing mass lives on one band of S shared by the C rules (their union), so a
+    step costs O(C · P · band width).
+    """
+    cont, lo, first = band.mass, band.lo, band.n + 1
+    n_rules, n_p = cont.shape[0], cont.shape[1]
     # Python ints of the band edges, read once (numpy scalars cost a microsecond per use).
-    band_lo, band_hi = (reject_max.min(axis=0) + 1).tolist(), (approve_min.max(axis=0) - 1).tolist()
-    for n in range(start + 1, big_n + 1):
+    band_lo = (reject_max[:, first:stop + 1].min(axis=0) + 1).tolist()
+    band_hi = (approve_min[:, first:stop + 1].max(axis=0) - 1).tolist()
+    for i, n in enumerate(range(first, stop + 1)):
         width = cont.shape[2]
         pc = success(n, lo, width)
         new = np.empty((n_rules, n_p, width + 1))
@@ -112,24 +149,24 @@ def band_programme(approve_min: np.ndarray, reject_max: np.ndarray, cont: np.nda
         new[:, :, width] = 0.0
         new[:, :, 1:] += cont * pc
         if n_rules == 1:  # one rule: its band edges are slices (the common, fastest case)
-            cut_a = min(max(band_hi[n] + 1 - lo, 0), width + 1)
-            cut_r = min(max(band_lo[n] - lo, 0), width + 1)
-            approve_pmf[0, :, n] = new[0, :, cut_a:].sum(axis=1)
-            reject_pmf[0, :, n] = new[0, :, :cut_r].sum(axis=1)
+            cut_a = min(max(band_hi[i] + 1 - lo, 0), width + 1)
+            cut_r = min(max(band_lo[i] - lo, 0), width + 1)
+            approve_out[0, :, i] = new[0, :, cut_a:].sum(axis=1)
+            reject_out[0, :, i] = new[0, :, :cut_r].sum(axis=1)
         else:
             a, r = approve_min[:, n], reject_max[:, n]
             s = lo + np.arange(width + 1)
             approving = s[None, :] >= a[:, None]
             rejecting = s[None, :] <= r[:, None]
-            approve_pmf[:, :, n] = np.einsum("cpw,cw->cp", new, approving)
-            reject_pmf[:, :, n] = np.einsum("cpw,cw->cp", new, rejecting)
+            approve_out[:, :, i] = np.einsum("cpw,cw->cp", new, approving)
+            reject_out[:, :, i] = np.einsum("cpw,cw->cp", new, rejecting)
             new *= ~(approving | rejecting)[:, None, :]
-        keep_lo, keep_hi = max(lo, band_lo[n]), min(lo + width, band_hi[n])
+        keep_lo, keep_hi = max(lo, band_lo[i]), min(lo + width, band_hi[i])
         if keep_lo > keep_hi:
-            return approve_pmf, reject_pmf, np.zeros((n_rules, n_p))
+            return None
         cont = new[:, :, keep_lo - lo: keep_hi - lo + 1]
         lo = keep_lo
-    return approve_pmf, reject_pmf, cont.sum(axis=2)
+    return Band(stop, lo, cont)
 
 
 def operating_characteristics(rule: DecisionRule, p: object) -> OperatingCharacteristics:
