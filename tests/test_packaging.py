@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 import tarfile
 import tomllib
 from pathlib import Path
@@ -89,11 +90,13 @@ def test_pip_install_without_extras_works_on(interpreter, tmp_path):
     if python is None:
         pytest.skip(f"{interpreter} not on this machine")
     venv = tmp_path / "venv"
-    subprocess.run([python, "-m", "venv", str(venv)], check=True, timeout=120)
-    # --no-compile: what is imported compiles on first use and is cached then (byte-compiling all
-    # of scipy and matplotlib up front took half of the install).
-    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", "--no-compile", "--disable-pip-version-check",
-                          str(ROOT)],
+    # The suite's own pip installs into the new environment (``--python``: pip runs there, under
+    # its interpreter, and resolves and builds for it), which spares installing pip into it first
+    # (ensurepip: ~4.5 s a run). --no-compile: what is imported compiles on first use and is cached
+    # then (byte-compiling all of scipy and matplotlib up front took half of the install).
+    subprocess.run([python, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    pip = subprocess.run([sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--quiet",
+                          "--no-compile", "--disable-pip-version-check", str(ROOT)],
                          capture_output=True, text=True, timeout=900)
     assert pip.returncode == 0, pip.stderr[-2000:]
     run = subprocess.run([str(venv / "bin" / "clearance"), "validate", "--controller", "tuned-heuristic",

@@ -155,16 +155,20 @@ def fixed_n_test(p0: float, alpha: float, p1: float, power: float, limit: int = 
     p0, alpha, p1, power = (check_open_unit(k, v) for k, v in
                             (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
     limit = check_count("limit", limit, minimum=1)
-    for n in range(1, limit + 1):
-        k = int(stats.binom.ppf(alpha, n, 1.0 - p0))  # smallest k with cdf ≥ alpha
-        while k >= 0 and stats.binom.cdf(k, n, 1.0 - p0) > alpha:
-            k -= 1
-        if k < 0:
-            continue
-        achieved = float(stats.binom.cdf(k, n, 1.0 - p1))
-        if achieved >= power:
-            return FixedNTest(n, k, float(stats.binom.cdf(k, n, 1.0 - p0)), achieved)
-    return None
+    # Every N at once (one scipy call costs more than the arithmetic of hundreds of N).
+    n = np.arange(1, limit + 1)
+    k = stats.binom.ppf(alpha, n, 1.0 - p0).astype(np.int64)  # the smallest k with cdf ≥ alpha
+    while True:  # then down to the largest k with cdf ≤ alpha (one step, or none, in practice)
+        over = (k >= 0) & (stats.binom.cdf(k, n, 1.0 - p0) > alpha)
+        if not over.any():
+            break
+        k[over] -= 1
+    achieved = np.where(k >= 0, stats.binom.cdf(k, n, 1.0 - p1), -np.inf)
+    meets = np.flatnonzero(achieved >= power)
+    if meets.size == 0:
+        return None
+    i = int(meets[0])
+    return FixedNTest(int(n[i]), int(k[i]), float(stats.binom.cdf(k[i], n[i], 1.0 - p0)), float(achieved[i]))
 
 
 def _q_table(p0: float, prior: BetaPrior, budget: int) -> np.ndarray:
