@@ -268,6 +268,9 @@ def save(fig_or_ax: Any, path_stem: str | Path, formats: Sequence[str] = ("png",
     for ext in formats:
         p = Path(f"{path_stem}.{ext}")
         fig.savefig(p, dpi=130)
+        # The first format's layout stands for the others: constrained layout measures every
+        # label again on each draw, as much time as drawing the figure.
+        fig.set_layout_engine("none")
         out.append(p)
     plt.close(fig)
     return out
