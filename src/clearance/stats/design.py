@@ -310,6 +310,13 @@ def _bounded_programme(approve_min: np.ndarray, reject_max: np.ndarray, p: np.nd
     band: Band | None = binomial_band(n_rules, p, start)
     success = fixed_success(p)
     while band is not None and band.n < budget:
+        if best.design is not None:  # a look (the first before any step: an N_min past the best's E[N])
+            expected_n = stopped_n + band.n * np.clip(1.0 - stopped, 0.0, None)
+            keep = best.may_improve(approved[:, 0], expected_n[:, 0], expected_n[:, 1], band.n)
+            alive, band = alive[keep], band.rows(keep)
+            approved, stopped, stopped_n = approved[keep], stopped[keep], stopped_n[keep]
+            if alive.size == 0:
+                break
         first, stop = band.n + 1, min(band.n + BOUND_EVERY, budget)
         a, r = np.zeros((alive.size, n_p, stop + 1 - first)), np.zeros((alive.size, n_p, stop + 1 - first))
         band = advance(approve_min[alive], reject_max[alive], band, stop, success, a, r)
@@ -317,13 +324,6 @@ def _bounded_programme(approve_min: np.ndarray, reject_max: np.ndarray, p: np.nd
         approved += a.sum(axis=2)
         stopped += (a + r).sum(axis=2)
         stopped_n += ((a + r) * np.arange(first, stop + 1)).sum(axis=2)
-        if band is not None and best.design is not None:
-            expected_n = stopped_n + stop * np.clip(1.0 - stopped, 0.0, None)
-            keep = best.may_improve(approved[:, 0], expected_n[:, 0], expected_n[:, 1], stop)
-            alive, band = alive[keep], band.rows(keep)
-            approved, stopped, stopped_n = approved[keep], stopped[keep], stopped_n[keep]
-            if alive.size == 0:
-                break
     return approve_pmf, reject_pmf
 
 
