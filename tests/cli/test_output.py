@@ -88,15 +88,14 @@ def test_the_verdicts_headline_names_domain_conditions_and_spec(capsys, tmp_path
     from clearance.cli import main
 
     argv = ["validate", "--controller", "tuned-heuristic", "--conditions", "nominal", "--workers", "1", "-q"]
-    assert main(argv) == 0
+    summary = tmp_path / "summary.md"
+    assert main([*argv, "--summary-md", str(summary)]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith("APPROVE  tuned-heuristic on lunar-lander under nominal, spec paper ("), first
+    assert "lunar-lander under `nominal`, spec `paper`" in summary.read_text()
     assert main([*argv, "--p0", "0.9"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert "spec paper, rule p0 = 0.9, τ_A = 0.95" in first, first
-    summary = tmp_path / "summary.md"
-    assert main([*argv, "--summary-md", str(summary)]) == 0
-    assert "lunar-lander under `nominal`, spec `paper`" in summary.read_text()
 
 
 def test_a_zoo_run_is_named_as_rl_zoo_names_it_and_compare_shows_every_campaign(tmp_path, capsys):
