@@ -163,6 +163,7 @@ def test_sequential_matches_step_by_step(y):
 @pytest.mark.parametrize(("call", "message"), [
     (lambda: cs.fixed_n_test(0.95, 1.5, 0.99, 0.8), "alpha in (0, 1)"),
     (lambda: cs.fixed_n_test(0.95, 0.05, 0.99, 0.8, limit=0), "limit"),
+    (lambda: cs.fixed_n_test(0.95, 0.05, 0.95, 0.8), "p1 > p0 = 0.95"),
     (lambda: cs.success_run_length(1.5, 0.9), "reliability in (0, 1)"),
     (lambda: cs.success_run_length(0.9, 1.0), "confidence in (0, 1)"),
     (lambda: cs.monte_carlo_operating_characteristics(

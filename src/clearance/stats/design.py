@@ -154,6 +154,8 @@ def fixed_n_test(p0: float, alpha: float, p1: float, power: float, limit: int = 
 
     p0, alpha, p1, power = (check_open_unit(k, v) for k, v in
                             (("p0", p0), ("alpha", alpha), ("p1", p1), ("power", power)))
+    if p1 <= p0:
+        raise InvalidInputError(expected(f"p1 > p0 = {p0}", p1))
     limit = check_count("limit", limit, minimum=1)
     # Every N at once (one scipy call costs more than the arithmetic of hundreds of N).
     n = np.arange(1, limit + 1)
