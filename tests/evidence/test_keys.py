@@ -48,7 +48,11 @@ def test_every_row_and_the_seal_are_tagged_and_checked(own_key, tmp_path):
     assert key_id == load_key().id and tag and untagged == 0
     assert run_json("ledger", str(ledger))[1]["campaigns"][0]["keyed"] == "verified"
     with sqlite3.connect(ledger) as conn:  # one tag changed: refused on every read
-        conn.execute("UPDATE rollouts SET tag = '00' || substr(tag, 3) WHERE idx = 3")
+        # Its first byte made another (a fresh key each run: 1 tag in 256 already starts with 00).
+        before = conn.execute("SELECT tag FROM rollouts WHERE idx = 3").fetchone()[0]
+        conn.execute("UPDATE rollouts SET tag = (CASE WHEN substr(tag, 1, 2) = '00' THEN 'ff' ELSE '00' END)"
+                     " || substr(tag, 3) WHERE idx = 3")
+        assert conn.execute("SELECT tag FROM rollouts WHERE idx = 3").fetchone()[0] != before
     assert_one_line_error(run_cli("ledger", str(ledger)), 2, "row 3", "key's tag")
 
 
