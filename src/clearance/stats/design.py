@@ -289,8 +289,14 @@ def _truncations(approve_pmf: np.ndarray, reject_pmf: np.ndarray
     approve_cum = np.cumsum(approve_pmf, axis=2)
     stop_pmf = approve_pmf + reject_pmf
     stop_cum = np.cumsum(stop_pmf, axis=2)
-    expected_n = np.cumsum(stop_pmf * n, axis=2) + n * np.clip(1.0 - stop_cum, 0.0, None)
+    expected_n = _truncated_expectation(np.cumsum(stop_pmf * n, axis=2), stop_cum, n)
     return approve_cum[:, 0], approve_cum[:, 1], expected_n[:, 0], expected_n[:, 1]
+
+
+def _truncated_expectation(stopped_n: np.ndarray, stopped: np.ndarray, n: np.ndarray | int) -> np.ndarray:
+    """E[N] of a rule truncated at N_max = n, from Σ_{k ≤ n} k P(stop at k) and P(stopped by n):
+    the campaigns still running at n stop there."""
+    return stopped_n + n * np.clip(1.0 - stopped, 0.0, None)
 
 
 #: Rollouts between two looks of the bound in ``_bounded_programme`` (a look costs about as much
@@ -313,7 +319,7 @@ def _bounded_programme(approve_min: np.ndarray, reject_max: np.ndarray, p: np.nd
     success = fixed_success(p)
     while band is not None and band.n < budget:
         if best.design is not None:  # a look (the first before any step: an N_min past the best's E[N])
-            expected_n = stopped_n + band.n * np.clip(1.0 - stopped, 0.0, None)
+            expected_n = _truncated_expectation(stopped_n, stopped, band.n)
             keep = best.may_improve(approved[:, 0], expected_n[:, 0], expected_n[:, 1], band.n)
             alive, band = alive[keep], band.rows(keep)
             approved, stopped, stopped_n = approved[keep], stopped[keep], stopped_n[keep]
@@ -412,7 +418,7 @@ def design_sprt(req: DesignRequirements) -> Design[SPRTRule]:
     n = np.arange(req.max_budget + 1)
     stop_pmf = (approve_pmf + reject_pmf)[0]
     far, pw = np.cumsum(approve_pmf[0], axis=1)
-    expected_n = np.cumsum(stop_pmf * n, axis=1) + n * np.clip(1.0 - np.cumsum(stop_pmf, axis=1), 0.0, None)
+    expected_n = _truncated_expectation(np.cumsum(stop_pmf * n, axis=1), np.cumsum(stop_pmf, axis=1), n)
     en0, en1 = expected_n
     primary = {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": n.astype(float)}[req.objective]
     ok = (far <= req.alpha) & (pw >= req.power) & (n >= 1)
