@@ -4,6 +4,7 @@
 import pytest
 
 from tests.cli.helpers import (
+    assert_decided,
     assert_exit_says_decision,
     assert_matches_output_schema,
     assert_one_line_error,
@@ -117,3 +118,26 @@ def test_what_each_search_prints_is_what_it_found(spread):
     top = out["outputs"]["margin"]["indices"][0]
     assert f"{top['parameter']} {top['first']:.3f} [{top['first_interval'][0]:.3f}" in text
     assert f"{top['total']:.3f}" in text
+
+
+def test_a_report_shows_its_controllers_sensitivity_and_verifies_only_what_it_shows(tmp_path, spread, monkeypatch):
+    """The Sobol' section of a validation campaign's report is the newest sensitivity search of
+    the same controller, G and spec; finding it verifies that campaign's chain and no other (a
+    study renders one report per checkpoint over one ledger: verifying every chain for each
+    report made the study's rendering grow with the square of its ledger)."""
+    from clearance.evidence import ledger as ledger_module
+    from clearance.report.html import write_report
+
+    ledger = str(tmp_path / "l.db")
+    validate = ("validate", "--fixed", "--max-rollouts", "40", "--allow-no-approval", "--ledger", ledger)
+    for controller in ("candidate-1", "candidate-2"):
+        args = ("--domain", "calibration", "--controller", controller, "--conditions", spread, "--workers", "1")
+        assert_decided(run_cli(*validate, *args))
+        assert run_cli("sensitivity", *args, "--base-samples", "16", "--ledger", ledger).returncode == 0
+    # campaigns: 1 validate candidate-1, 2 its sensitivity, 3 validate candidate-2, 4 its sensitivity
+    verified: list[int] = []
+    real = ledger_module.verify_campaign
+    monkeypatch.setattr(ledger_module, "verify_campaign", lambda led, c: (verified.append(c.id), real(led, c))[1])
+    html = write_report(ledger, tmp_path / "r.html", 3).read_text()
+    assert "Sobol' indices (campaign 4," in html and "(campaign 2," not in html
+    assert sorted(set(verified)) == [3, 4]

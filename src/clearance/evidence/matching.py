@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from clearance.errors import LedgerError, expected
-from clearance.evidence.campaigns import SEARCH_MODES, Campaign, not_evidence
+from clearance.evidence.campaigns import SEARCH_MODES, Campaign, not_evidence, parse_campaign
 from clearance.evidence.codec import canonical_json
 from clearance.evidence.keys import KEY_ENV
 from clearance.evidence.migrate import UNVERIFIED
@@ -93,6 +93,20 @@ def find_search(ledger: Ledger, identity: Mapping[str, Any]) -> Campaign | None:
     """The newest finished search campaign whose whole identity equals ``identity``."""
     for row in ledger.conn.execute("SELECT * FROM campaigns WHERE status = 'searched' ORDER BY id DESC").fetchall():
         if row["mode"] in SEARCH_MODES and first_difference(row, identity) is None:
+            ledger.verify(row["id"])
+            return ledger.shown(row)
+    return None
+
+
+def find_beside(ledger: Ledger, mode: str, campaign: Campaign) -> Campaign | None:
+    """The newest finished ``mode`` search of ``campaign``'s controller, conditions and spec (what
+    a validation campaign's report shows beside its evidence). Only that one is verified: a
+    report of one campaign must not verify every chain of a study's ledger to find it."""
+    for row in ledger.conn.execute("SELECT * FROM campaigns WHERE status = 'searched' AND mode = ? ORDER BY id DESC",
+                                   (mode,)).fetchall():
+        other = parse_campaign(row)
+        if (other.controller.get("sha256") == campaign.controller.get("sha256")
+                and other.conditions == campaign.conditions and other.spec == campaign.spec):
             ledger.verify(row["id"])
             return ledger.shown(row)
     return None

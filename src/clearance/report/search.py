@@ -8,6 +8,7 @@ from typing import Any
 
 from clearance.evidence.campaigns import Campaign
 from clearance.evidence.ledger import Ledger
+from clearance.evidence.matching import find_beside
 from clearance.report import figures
 from clearance.report.html_parts import CSS, e, png_img, rows_table
 
@@ -78,13 +79,10 @@ def _estimate(s: dict[str, Any]) -> str:
 def sensitivity_beside(ledger: Ledger, campaign: Campaign) -> str:
     """In a validation campaign's report: the Sobol' indices of the newest ``clearance
     sensitivity`` campaign of the same controller, G and spec in the ledger, if there is one."""
-    match = [c for c in ledger.campaigns() if c.mode == "sensitivity" and c.status == "searched"
-             and c.controller.get("sha256") == campaign.controller.get("sha256")
-             and c.conditions == campaign.conditions and c.spec == campaign.spec]
-    if not match:
+    c = find_beside(ledger, "sensitivity", campaign)
+    if c is None:
         return ("<p class='note'>What drives failures globally (Sobol' indices): <code>clearance sensitivity</code> "
                 "with this ledger adds them here.</p>")
-    c = match[-1]
     return (f"<h3>What drives failures: Sobol' indices (campaign {c.id}, {ledger.count(c.id)} rollouts of a "
             f"sensitivity design, not evidence)</h3>" + _sensitivity(c.summary or {}))
 
