@@ -10,7 +10,13 @@ introspection lazily).
 
 from __future__ import annotations
 
+import os
 import platform
+
+
+def default_workers() -> int:
+    """The cores this process may run on: the default number of worker processes."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
 def cpu_model() -> str:

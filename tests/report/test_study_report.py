@@ -70,13 +70,15 @@ def test_study_is_incremental(quick_study, tiny_zoo):
     assert sorted(c.rule.get("method") for c in searches if c.mode == "estimate") == ["is-ce", "is-ce", "sis-ce",
                                                                                       "sis-ce"]
     rendered = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
-                if p.suffix in (".md", ".csv", ".tex") and p.is_file()}
-    code, payload = run_json("study", *QUICK_STUDY, "--zoo", str(tiny_zoo), "--out", str(out), timeout=600)
+                if p.suffix in (".md", ".csv", ".tex", ".html") and p.is_file()}
+    # Re-rendered from its ledger (nothing runs again), in one process where the first run wrote its
+    # reports in two: the same tables, README and reports, byte for byte.
+    code, payload = run_json("study", *QUICK_STUDY, "--zoo", str(tiny_zoo), "--out", str(out), "--workers", "1",
+                             timeout=600)
     assert code == 0
-    # Re-rendered from its ledger (nothing runs again): the same tables and the same README, byte for byte.
     again = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*"))
-             if p.suffix in (".md", ".csv", ".tex") and p.is_file()}
-    assert len(rendered) > 30 and again.keys() == rendered.keys()
+             if p.suffix in (".md", ".csv", ".tex", ".html") and p.is_file()}
+    assert len(rendered) > 30 and again.keys() == rendered.keys() and len([k for k in rendered if k.parts[0] == "reports"]) == 3
     assert [k for k in rendered if again[k] != rendered[k]] == []
     with Ledger(out / "ledger.sqlite", create=False) as led:
         # (2 checkpoints + the tuned-heuristic baseline) × 3 campaigns + 1 strongest × 3 presets +

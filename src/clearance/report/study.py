@@ -7,10 +7,14 @@ from __future__ import annotations
 
 import html
 import json
+import multiprocessing as mp
+import signal
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from clearance._json import json_default
+from clearance._machine import default_workers
 from clearance.report import figures
 from clearance.report.html import write_report
 from clearance.report.study_readme import study_readme
@@ -82,9 +86,7 @@ def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], stronges
         o.table("sensitivity", sensitivity,
                 f"What drives failures: Sobol' indices of the safety margin and the failure indicator of "
                 f"{sensitivity[0]['controller']} ({cfg.sensitivity_samples} design rows; the nuisance as one more input)")
-    for ev in evidence:
-        write_report(ledger_path, o.out / "reports" / f"{ev.entry.name}.html", ev.fixed["campaign_id"])
-        o.written["reports"].append(ev.entry.name)
+    _write_reports(o, cfg, ledger_path, evidence)
     readme = study_readme(cfg, evidence, o.rows)
     (o.out / "README.md").write_text(readme)
     (o.out / "index.html").write_text(_index_html(cfg, o.written, readme))
@@ -92,6 +94,32 @@ def write_outputs(cfg: StudyConfig, evidence: list[ControllerEvidence], stronges
             "strongest_by_run": analysis.strongest_by_run(evidence), **o.written,
             "sequential_outcomes": o.rows["sequential_outcomes"], "summary": o.rows["training_progression_summary"],
             "ranking": o.rows["ranking"]}
+
+
+def _write_reports(o: _Outputs, cfg: StudyConfig, ledger_path: Path, evidence: list[ControllerEvidence]) -> None:
+    """One campaign report per checkpoint, ``cfg.workers`` at a time. They are independent, read
+    the ledger only, and are most of a re-rendered study's time (~2 s each; the full study has
+    53). The processes are forked as the rollout workers are, on the local backend only: a process
+    that runs Ray's threads is not forked (``tests/rollout/test_ray_backend.py``)."""
+    jobs = [(ledger_path, o.out / "reports" / f"{ev.entry.name}.html", ev.fixed["campaign_id"]) for ev in evidence]
+    processes = min(len(jobs), default_workers() if cfg.workers is None else cfg.workers)
+    if processes <= 1 or cfg.backend is not None:
+        for job in jobs:
+            write_report(*job)
+    else:
+        pool = ProcessPoolExecutor(processes, mp_context=mp.get_context("fork"), initializer=_report_process)
+        try:
+            list(pool.map(write_report, *zip(*jobs)))
+        finally:  # interrupted, or a report refused: the reports not yet started are not
+            pool.shutdown(wait=True, cancel_futures=True)
+    o.written["reports"] += [ev.entry.name for ev in evidence]
+
+
+def _report_process() -> None:
+    """A report process leaves the signals to the command that started it (which stops it)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 def _parameter_tables(o: _Outputs, rule: PosteriorRule, domain: Domain) -> None:

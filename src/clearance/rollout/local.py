@@ -28,6 +28,7 @@ from clearance._child import (
     remove_scratch,
     stdout_to_stderr,
 )
+from clearance._machine import default_workers
 from clearance.errors import DomainError, RuntimeFailure
 from clearance.evidence.records import RolloutResult
 from clearance.policies.isolation import limit_threads, thread_pools
@@ -35,10 +36,6 @@ from clearance.rollout import wire
 from clearance.rollout.engine import PENDING, RolloutTask, close_controller_processes, simulate
 
 _DONE, _RESULT, _FAILED = wire.DONE, wire.RESULT, wire.FAILED
-
-
-def default_workers() -> int:
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
 def _chunks(indices: Sequence[int], size: int) -> list[list[int]]:
