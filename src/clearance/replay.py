@@ -64,6 +64,11 @@ class _RecordingSimulator:
 
     def __init__(self, sim: Any, every: int, watch: SafetySpec | None = None) -> None:
         self.sim, self.every, self.watch = sim, every, watch
+        # A still, or frames further apart than an animation's: a simulator whose drawing ages what
+        # it draws (LunarLander's exhaust) leaves that out (``render_sparsely``, optional).
+        sparsely = getattr(sim, "render_sparsely", None)
+        if (watch is not None or every > 2) and sparsely is not None:
+            sparsely()
         self.frames: list[Any] = []
         self.failure: FailureMoment | None = None
         #: Per constraint: None while it has held at every step, (step, frame) once it crossed,

@@ -37,3 +37,10 @@ def test_a_landing_that_fails_at_touchdown_shows_its_last_frame(tmp_path):
     assert rep.matches and not rep.recorded.safe
     assert rep.failure is None and len(rep.frames) == 1  # touchdown quantities cross nowhere: the end
     assert np.array_equal(rep.frames[0], replay_rollout(ledger, 0, every=10**6).frames[-1])
+    # No exhaust in a still: Gymnasium ages its particles only as it draws a frame, so between
+    # sparse frames every puff of the episode piled up in the picture (R > G = B: a particle's colour).
+    r, g, b = (rep.frames[0][..., c].astype(int) for c in range(3))
+    assert not np.any((r > g) & (g == b) & (g > 40))
+    animation = replay_rollout(ledger, 0, every=1).frames  # an animation keeps them, aging as Gymnasium does
+    assert any(np.any((f[..., 0].astype(int) > f[..., 1]) & (f[..., 1] == f[..., 2]) & (f[..., 1] > 40))
+               for f in animation)

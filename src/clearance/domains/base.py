@@ -132,6 +132,8 @@ class EpisodeSimulator(Protocol):
     - ``steps`` (int): steps taken in the current episode (the error record's length);
     - ``reward`` (float): reward accumulated so far (the error record's reward);
     - ``render()`` → an RGB array, only with ``make_simulator(render_mode="rgb_array")`` (replay GIFs);
+    - ``render_sparsely()``, optional: frames will be taken at a few steps only (a failure's still),
+      so rendering state that ages only as frames are drawn is left out (LunarLander's exhaust);
     - ``close()``, optional: called when a worker retires the slot;
     - ``steer(steering)``, optional (a domain with ``nuisance_bins``): draw the next episode's movable
       per-step nuisance by a ``domains.nuisance.Steering``, and report its ``PathStatistics`` in the

@@ -60,6 +60,7 @@ class LunarLanderSimulator:
         self._seen = np.zeros(8, dtype=np.float32)
         self._steering: Steering | None = None
         self._feed: DrawFeed | None = None
+        self._sparse = False
 
     # -- episode ------------------------------------------------------------------
     def start(self, conditions: Mapping[str, Any], env_seed: int, noise_rng: np.random.Generator) -> np.ndarray:
@@ -168,7 +169,22 @@ class LunarLanderSimulator:
         return values, 1.0 / (1.0 + 4.0 * max(float(o[1]), 0.0))
 
     def render(self) -> np.ndarray | None:
-        return self.env.render()
+        if not self._sparse:
+            return self.env.render()
+        self.env.render_mode = "rgb_array"
+        try:
+            return self.env.render()
+        finally:
+            self.env.render_mode = None
+
+    def render_sparsely(self) -> None:
+        """Frames at a few steps only: no exhaust particles. Gymnasium makes them on every engine
+        step while a render mode is set, and ages and removes them only as it draws a frame; between
+        sparse frames they pile up (hundreds of bodies on the ground in a still, and Box2D's step
+        100 times slower). The lander's physics is the same either way: a particle collides with
+        the ground only."""
+        self._sparse = True
+        self.env.render_mode = None
 
     def close(self) -> None:
         self.env.close()
