@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from clearance.stats import PosteriorRule, approval_boundary  # noqa: E402
+from clearance.stats import BetaPrior, PosteriorRule, approval_boundary  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -59,16 +59,16 @@ def approval_trajectories(trajectories: Mapping[str, tuple[Sequence[int], Sequen
 
 def posterior_density(alpha: float, beta: float, p0: float, ax: Axes | None = None,
                       prior: tuple[float, float] = (1.0, 1.0)) -> Axes:
-    """Posterior Beta(α, β) density with p0 and the approval mass shaded."""
-    from scipy import stats
-
+    """Posterior Beta(α, β) density with p0 and the approval mass shaded (``stats.posterior``'s
+    density and quantile: scipy.stats would cost a report command ~0.45 s of import)."""
     ax = _ax(ax)
-    lo = max(0.0, min(stats.beta.ppf(1e-4, alpha, beta), p0) - 0.05)
+    density = BetaPrior(alpha, beta).update(0, 0)
+    lo = max(0.0, min(density.credible_interval(1.0 - 2e-4)[0], p0) - 0.05)  # its 10⁻⁴ quantile
     p = np.linspace(lo, 1.0, 600)
-    d = stats.beta.pdf(p, alpha, beta)
+    d = density.pdf(p)
     ax.plot(p, d, color=COLORS[0], label=f"posterior Beta({alpha:g}, {beta:g})")
     ax.fill_between(p, d, where=p >= p0, color=COLORS[2], alpha=0.3, label="P(p ≥ p0)")
-    ax.plot(p, stats.beta.pdf(p, *prior), color="gray", ls=":", label=f"prior Beta{prior}")
+    ax.plot(p, BetaPrior(*prior).update(0, 0).pdf(p), color="gray", ls=":", label=f"prior Beta{prior}")
     ax.axvline(p0, color="black", ls="--", lw=1, label=f"p0 = {p0:g}")
     ax.set_xlabel("capability p")
     ax.set_ylabel("density")
