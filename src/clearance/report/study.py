@@ -102,7 +102,7 @@ def _write_reports(o: _Outputs, cfg: StudyConfig, ledger_path: Path, evidence: l
     53). The processes are forked as the rollout workers are, on the local backend only: a process
     that runs Ray's threads is not forked (``tests/rollout/test_ray_backend.py``)."""
     jobs = [(ledger_path, o.out / "reports" / f"{ev.entry.name}.html", ev.fixed["campaign_id"]) for ev in evidence]
-    processes = min(len(jobs), cfg.workers or default_workers(), default_workers())  # as many as the rollouts'
+    processes = min(len(jobs), cfg.workers or default_workers(), default_workers())  # capped as the workers are
     if processes <= 1 or cfg.backend is not None:
         for job in jobs:
             write_report(*job)
