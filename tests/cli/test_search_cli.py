@@ -120,11 +120,12 @@ def test_what_each_search_prints_is_what_it_found(spread):
     assert f"{top['total']:.3f}" in text
 
 
-def test_a_report_shows_its_controllers_sensitivity_and_verifies_only_what_it_shows(tmp_path, spread, monkeypatch):
+def test_a_report_or_an_export_verifies_only_the_campaigns_it_shows(tmp_path, spread, monkeypatch):
     """The Sobol' section of a validation campaign's report is the newest sensitivity search of
     the same controller, G and spec; finding it verifies that campaign's chain and no other (a
     study renders one report per checkpoint over one ledger: verifying every chain for each
-    report made the study's rendering grow with the square of its ledger)."""
+    report made the study's rendering grow with the square of its ledger). An export of one
+    campaign verifies that one."""
     from clearance.evidence import ledger as ledger_module
     from clearance.report.html import write_report
 
@@ -141,3 +142,7 @@ def test_a_report_shows_its_controllers_sensitivity_and_verifies_only_what_it_sh
     html = write_report(ledger, tmp_path / "r.html", 3).read_text()
     assert "Sobol' indices (campaign 4," in html and "(campaign 2," not in html
     assert sorted(set(verified)) == [3, 4]
+    verified.clear()
+    export = tmp_path / "rows.csv"
+    assert run_cli("ledger", ledger, "--export", str(export), "--campaign", "1").returncode == 0 and export.is_file()
+    assert verified == [1]

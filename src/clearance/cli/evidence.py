@@ -28,8 +28,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
     if args.export:
         check_output_beside_ledger(Path(args.export), path, args.force, "export")
     with Ledger(path, create=False, readonly=True) as ledger:
-        campaigns = ledger.campaigns()
-        if args.export:
+        if args.export:  # one campaign: only its chain is verified (a study's ledger holds hundreds)
             campaign = ledger.campaign(args.campaign)
             out = export_campaign(ledger, campaign.id, args.export)
             payload: dict[str, Any] = {"exported": str(out), "campaign_id": campaign.id,
@@ -40,7 +39,7 @@ def cmd_ledger(args: argparse.Namespace) -> int:
                  "mode": c.mode, "seed": c.master_seed, "status": c.status, "decision": c.decision,
                  "stopping_time": c.stopping_time, "rollouts": ledger.count(c.id), "created_at": c.created_at,
                  "keyed": c.keyed, "stopped_on_regimes": _regimes_of(c)}
-                for c in campaigns]
+                for c in ledger.campaigns()]
 
     def table() -> None:
         from rich.table import Table
