@@ -420,7 +420,7 @@ def design_sprt(req: DesignRequirements) -> Design[SPRTRule]:
     far, pw = np.cumsum(approve_pmf[0], axis=1)
     expected_n = _truncated_expectation(np.cumsum(stop_pmf * n, axis=1), np.cumsum(stop_pmf, axis=1), n)
     en0, en1 = expected_n
-    primary = {"en-p1": en1, "en-p0": en0, "en-mean": 0.5 * (en0 + en1), "max-n": n.astype(float)}[req.objective]
+    primary = _objective(req.objective, en0, en1, n.astype(float))
     ok = (far <= req.alpha) & (pw >= req.power) & (n >= 1)
     if ok.any():
         m = int(np.argmin(np.where(ok, primary, np.inf)))
